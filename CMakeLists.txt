@@ -1,0 +1,55 @@
+cmake_minimum_required(VERSION 3.25)
+project(quadjoule VERSION 0.1.0 DESCRIPTION "Least-energy quadrotor missions: plan, track, tune" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(QUADJOULE_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(QUADJOULE_BUILD_BENCH "Build the Google Benchmark executables" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+
+set(QJ_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wno-deprecated-copy)
+# errno from libm is never read; without it GCC fuses sin/cos pairs into one sincos call.
+set(QJ_MATH_FLAGS -fno-math-errno)
+
+# --- core: parameters, physics, energy, files -------------------------------------------------------
+add_library(quadjoule_core
+  src/model/params.cpp
+  src/model/plant.cpp
+  src/io/params_yaml.cpp
+  src/io/yaml_util.cpp
+  src/io/output.cpp
+  src/sim/open_loop.cpp
+)
+add_library(quadjoule::core ALIAS quadjoule_core)
+target_include_directories(quadjoule_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+target_link_libraries(quadjoule_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
+target_compile_options(quadjoule_core PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
+
+# --- the command-line tool -------------------------------------------------------------------------
+add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp)
+target_link_libraries(quadjoule PRIVATE quadjoule::core CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
+target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
+set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+if(QUADJOULE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(QUADJOULE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,109 @@
+#include "commands.hpp"
+
+#include <fmt/format.h>
+
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/output.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/sim/open_loop.hpp"
+
+namespace quadjoule::cli {
+
+namespace {
+
+void add_common(CLI::App* cmd, Common& c, const std::string& name, bool writes) {
+  cmd->add_option("--params", c.params_file, "YAML file overriding vehicle/motor/actuator parameters")
+      ->check(CLI::ExistingFile);
+  if (writes) {
+    c.out_dir = "quadjoule-out/" + name;
+    cmd->add_option("--out", c.out_dir, "output directory")->capture_default_str();
+  }
+  cmd->add_flag("--json", c.json, "print the summary JSON on stdout");
+}
+
+Params effective_params(const Common& c) { return c.params_file.empty() ? Params{} : load_params(c.params_file); }
+
+}  // namespace
+
+void add_params_command(CLI::App& app, Common& common, Runner& run) {
+  CLI::App* cmd = app.add_subcommand("params", "print the effective parameters (defaults plus --params overrides)");
+  add_common(cmd, common, "params", false);
+  cmd->callback([&common, &run] {
+    run = [&common] {
+      const Params p = effective_params(common);
+      if (common.json) {
+        const EnergyCoefficients k = p.energy_coefficients();
+        nlohmann::json j;
+        j["vehicle"] = {{"mass_kg", p.vehicle.mass}, {"Ix_kgm2", p.vehicle.Ix}, {"Iy_kgm2", p.vehicle.Iy},
+                        {"Iz_kgm2", p.vehicle.Iz}, {"Jtp_Nms2", p.vehicle.Jtp}, {"cT_Ns2", p.vehicle.cT},
+                        {"cQ_Nms2", p.vehicle.cQ}, {"arm_length_m", p.vehicle.arm_length},
+                        {"rotor_speed_min_radps", p.vehicle.rotor_speed_min},
+                        {"rotor_speed_max_radps", p.vehicle.rotor_speed_max}, {"gravity_mps2", p.vehicle.gravity}};
+        j["energy_coefficients"] = {k.c[0], k.c[1], k.c[2], k.c[3], k.c[4], k.c[5]};
+        j["hover_speed_radps"] = p.hover_speed();
+        j["hover_power_W"] = p.hover_power();
+        std::cout << j.dump(2) << "\n";
+      } else {
+        std::cout << params_to_yaml(p);
+      }
+      return 0;
+    };
+  });
+}
+
+void add_sim_command(CLI::App& app, Common& common, Runner& run) {
+  CLI::App* cmd = app.add_subcommand("sim", "fly the plant open loop on hover or a rotor-speed profile");
+  add_common(cmd, common, "sim", true);
+  static std::string profile_file;
+  static OpenLoopOptions opt;
+  cmd->add_option("--profile", profile_file, "CSV with columns t_s, O1..O4 [rad/s] (rotor-speed commands)")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--duration", opt.duration, "simulated time [s]")->capture_default_str()->check(CLI::Range(0.0, 3600.0));
+  cmd->add_option("--dt", opt.dt, "plant RK4 step [s]")->capture_default_str()->check(CLI::Range(1e-6, 0.1));
+  cmd->add_option("--record-period", opt.record_period, "time between CSV rows [s]")->capture_default_str()->check(CLI::Range(1e-6, 10.0));
+  cmd->callback([&common, &run] {
+    run = [&common] {
+      const Params p = effective_params(common);
+      RotorProfile profile;
+      if (!profile_file.empty()) profile = RotorProfile::from_table(read_csv(profile_file), profile_file);
+      const OpenLoopResult r = simulate_open_loop(p, profile, opt);
+      nlohmann::json j;
+      j["command"] = "sim";
+      j["profile"] = profile_file.empty() ? "hover" : profile_file;
+      j["duration_s"] = r.duration;
+      j["dt_s"] = opt.dt;
+      j["energy_J"] = r.energy;
+      j["mean_power_W"] = r.duration > 0 ? r.energy / r.duration : 0.0;
+      j["final_position_m"] = {r.final_state(ps::x), r.final_state(ps::y), r.final_state(ps::z)};
+      j["actuator"] = p.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
+      ensure_directory(common.out_dir);
+      write_file_atomic(std::filesystem::path(common.out_dir) / "sim.csv", r.series.to_csv());
+      write_file_atomic(std::filesystem::path(common.out_dir) / "sim.json", j.dump(2) + "\n");
+      if (common.json) {
+        std::cout << j.dump(2) << "\n";
+      } else {
+        std::cout << fmt::format("sim: {:.3f} s, energy {:.1f} J (mean {:.1f} W), final position ({:.3f}, {:.3f}, {:.3f}) m\n",
+                                 r.duration, r.energy, j["mean_power_W"].get<double>(), r.final_state(ps::x),
+                                 r.final_state(ps::y), r.final_state(ps::z));
+        std::cout << fmt::format("wrote {}/sim.csv, {}/sim.json\n", common.out_dir, common.out_dir);
+      }
+      return 0;
+    };
+  });
+}
+
+void add_unavailable_command(CLI::App& app, const std::string& name, const std::string& what, int issue, Runner& run) {
+  CLI::App* cmd = app.add_subcommand(name, what + " (not in this build yet)");
+  cmd->allow_extras();
+  cmd->callback([name, issue, &run] {
+    run = [name, issue] {
+      std::cerr << fmt::format("quadjoule {}: not available in this build yet (issue #{})\n", name, issue);
+      return static_cast<int>(ExitCode::NotAvailable);
+    };
+  });
+}
+
+}  // namespace quadjoule::cli

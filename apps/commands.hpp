@@ -1,0 +1,22 @@
+#pragma once
+// The CLI's commands: each parses nothing itself (main does), calls the library, writes, prints.
+
+#include <CLI/CLI.hpp>
+#include <string>
+
+namespace quadjoule::cli {
+
+/// Options every command shares.
+struct Common {
+  std::string params_file;  ///< --params
+  std::string out_dir;      ///< --out (default quadjoule-out/COMMAND)
+  bool json = false;        ///< --json: print the summary JSON on stdout
+};
+
+/// Adds a subcommand to `app`; the returned callback runs it and returns its exit code.
+using Runner = std::function<int()>;
+void add_params_command(CLI::App& app, Common& common, Runner& run);
+void add_sim_command(CLI::App& app, Common& common, Runner& run);
+void add_unavailable_command(CLI::App& app, const std::string& name, const std::string& what, int issue, Runner& run);
+
+}  // namespace quadjoule::cli

@@ -1,0 +1,40 @@
+#pragma once
+// Output files: every file is written to a temporary name beside its target and renamed into place, so a
+// failed run never leaves a half-written file. CSV files start with a header row of `name_unit` columns.
+
+#include <filesystem>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace quadjoule {
+
+/// Writes `contents` to `path` atomically (temporary file + rename). Throws IoError.
+void write_file_atomic(const std::filesystem::path& path, std::string_view contents);
+/// Creates `dir` and its parents if needed. Throws IoError.
+void ensure_directory(const std::filesystem::path& dir);
+
+/// A column-major-by-row table of doubles with named columns ("t_s", "x_m", ...).
+class Table {
+ public:
+  explicit Table(std::vector<std::string> columns) : columns_(std::move(columns)) {}
+  void add_row(const std::vector<double>& row);
+  template <typename Vec>
+  void add_row_from(const Vec& v) {
+    add_row(std::vector<double>(v.data(), v.data() + v.size()));
+  }
+  [[nodiscard]] std::size_t rows() const { return columns_.empty() ? 0 : data_.size() / columns_.size(); }
+  [[nodiscard]] const std::vector<std::string>& columns() const { return columns_; }
+  [[nodiscard]] double at(std::size_t row, std::size_t col) const { return data_[row * columns_.size() + col]; }
+  [[nodiscard]] std::string to_csv() const;
+
+ private:
+  std::vector<std::string> columns_;
+  std::vector<double> data_;
+};
+
+/// Reads a CSV with a header row; every field must be a finite number. Throws InputError naming
+/// file:line and the column.
+Table read_csv(const std::string& path);
+
+}  // namespace quadjoule

@@ -1,0 +1,27 @@
+#pragma once
+// The rotor mixer of SPEC section 1: U = M (O1^2, O2^2, O3^2, O4^2) and its exact inverse.
+
+#include <Eigen/Core>
+
+#include "quadjoule/model/params.hpp"
+
+namespace quadjoule {
+
+using Vec4 = Eigen::Matrix<double, 4, 1>;
+
+/// Squared rotor speeds [rad^2/s^2] -> (U1 [N], U2, U3, U4 [N m]).
+inline Vec4 mix(const VehicleParams& v, const Vec4& speed_sq) {
+  const double tl = v.cT * v.arm_length;
+  return {v.cT * speed_sq.sum(), tl * (speed_sq(3) - speed_sq(1)), tl * (speed_sq(2) - speed_sq(0)),
+          v.cQ * (-speed_sq(0) + speed_sq(1) - speed_sq(2) + speed_sq(3))};
+}
+
+/// (U1, U2, U3, U4) -> squared rotor speeds. The result may be negative for a wrench no rotor can make.
+inline Vec4 unmix(const VehicleParams& v, const Vec4& U) {
+  const double a = U(0) / (4.0 * v.cT);
+  const double b = 1.0 / (2.0 * v.cT * v.arm_length);
+  const double c = U(3) / (4.0 * v.cQ);
+  return {a - b * U(2) - c, a - b * U(1) + c, a + b * U(2) - c, a + b * U(1) + c};
+}
+
+}  // namespace quadjoule

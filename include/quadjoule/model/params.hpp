@@ -1,0 +1,78 @@
+#pragma once
+// Vehicle, motor and actuator parameters with the SPEC defaults (AscTec Hummingbird) built in.
+// Units are SI unless a field says otherwise. Every field can be overridden from YAML (io/params_yaml.hpp).
+
+#include <array>
+#include <numbers>
+#include <optional>
+
+namespace quadjoule {
+
+inline constexpr double kRpmToRadPerS = 2.0 * std::numbers::pi / 60.0;
+
+/// Rigid body, rotor aerodynamics and rotor-speed range.
+struct VehicleParams {
+  double mass = 0.698;                                    ///< m [kg]
+  double Ix = 0.0034;                                     ///< roll inertia [kg m^2]
+  double Iy = 0.0034;                                     ///< pitch inertia [kg m^2]
+  double Iz = 0.006;                                      ///< yaw inertia [kg m^2]
+  double Jtp = 1.302e-6;                                  ///< rotor + propeller inertia about its axis [N m s^2]
+  double cT = 7.6184e-8 / (kRpmToRadPerS * kRpmToRadPerS); ///< thrust coefficient [N s^2] (7.6184e-8 N/rpm^2)
+  double cQ = 2.6839e-9 / (kRpmToRadPerS * kRpmToRadPerS); ///< drag-torque coefficient [N m s^2]
+  double arm_length = 0.171;                              ///< l, centre to rotor axis [m]
+  double rotor_speed_min = 110.0 * std::numbers::pi / 3.0; ///< O_min [rad/s] (1100 rpm)
+  double rotor_speed_max = 860.0 * std::numbers::pi / 3.0; ///< O_max [rad/s] (8600 rpm)
+  double gravity = 9.81;                                  ///< g [m/s^2]
+};
+
+/// Brushless DC motor (SPEC section 3). KT = KE = 60/(2 pi KV) [V s/rad].
+struct MotorParams {
+  double resistance = 0.2;          ///< winding resistance R [ohm]
+  double kv = 920.0;                ///< speed constant [rpm/V]
+  double friction_torque = 4e-2;    ///< Coulomb friction Tf [N m]
+  double viscous_damping = 2e-4;    ///< viscous damping Df [N m s/rad]
+  std::optional<double> load_torque_coeff; ///< kt0 in T_L = kt0 O^2 [N m s^2]; unset means vehicle cQ
+  double shaft_inertia = 3.9454e-5; ///< J, motor + propeller [kg m^2]
+
+  [[nodiscard]] double torque_constant() const { return 60.0 / (2.0 * std::numbers::pi * kv); }
+};
+
+/// How rotor speeds follow their commands in the simulated plant.
+enum class ActuatorModel {
+  Lag,   ///< first-order lag with rate limit: O' = clip((O_cmd - O)/tau, +-accel_max) (nominal plant)
+  Ideal, ///< rotor speeds jump to their (clipped) command, as in the original study
+};
+
+struct ActuatorParams {
+  ActuatorModel model = ActuatorModel::Lag;
+  double time_constant = 0.0125; ///< tau_m [s]
+  double accel_max = 5000.0;     ///< alpha_max, rotor-acceleration limit [rad/s^2]
+};
+
+/// P_i = c1 + c2 O + c3 O^2 + c4 O^3 + c5 O^4 + c6 (O')^2 [W], per motor (SPEC section 3).
+struct EnergyCoefficients {
+  std::array<double, 6> c{};  ///< c1..c6 stored as c[0]..c[5]
+};
+
+struct Params {
+  VehicleParams vehicle;
+  MotorParams motor;
+  ActuatorParams actuator;
+
+  /// kt0, defaulting to the vehicle's drag coefficient.
+  [[nodiscard]] double load_torque_coeff() const { return motor.load_torque_coeff.value_or(vehicle.cQ); }
+  [[nodiscard]] EnergyCoefficients energy_coefficients() const;
+  /// Rotor speed at which the four rotors carry the weight: sqrt(m g / (4 cT)) [rad/s].
+  [[nodiscard]] double hover_speed() const;
+  /// Electrical power of all four motors in hover [W].
+  [[nodiscard]] double hover_power() const;
+};
+
+/// Power of one motor at rotor speed `omega` [rad/s] and rotor acceleration `omega_dot` [rad/s^2], in W.
+template <typename Scalar>
+Scalar motor_power(const EnergyCoefficients& k, const Scalar& omega, const Scalar& omega_dot) {
+  const auto& c = k.c;
+  return c[0] + omega * (c[1] + omega * (c[2] + omega * (c[3] + omega * c[4]))) + c[5] * omega_dot * omega_dot;
+}
+
+}  // namespace quadjoule

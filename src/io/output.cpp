@@ -1,0 +1,116 @@
+#include "quadjoule/io/output.hpp"
+
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include "quadjoule/io/error.hpp"
+
+namespace quadjoule {
+
+void ensure_directory(const std::filesystem::path& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw IoError(fmt::format("{}: cannot create directory: {}", dir.string(), ec.message()));
+}
+
+void write_file_atomic(const std::filesystem::path& path, std::string_view contents) {
+  const std::filesystem::path tmp = path.string() + fmt::format(".tmp.{}", static_cast<long>(::getpid()));
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw IoError(fmt::format("{}: cannot write: {}", tmp.string(), std::strerror(errno)));
+    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
+    out.flush();
+    if (!out) {
+      std::error_code ignore;
+      std::filesystem::remove(tmp, ignore);
+      throw IoError(fmt::format("{}: write failed", tmp.string()));
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::error_code ignore;
+    std::filesystem::remove(tmp, ignore);
+    throw IoError(fmt::format("{}: cannot rename into place: {}", path.string(), ec.message()));
+  }
+}
+
+void Table::add_row(const std::vector<double>& row) {
+  if (row.size() != columns_.size())
+    throw std::logic_error(fmt::format("Table row has {} values for {} columns", row.size(), columns_.size()));
+  data_.insert(data_.end(), row.begin(), row.end());
+}
+
+std::string Table::to_csv() const {
+  std::string s;
+  for (std::size_t c = 0; c < columns_.size(); ++c) s += (c ? "," : "") + columns_[c];
+  s += '\n';
+  const std::size_t n = columns_.size();
+  for (std::size_t r = 0; r < rows(); ++r) {
+    for (std::size_t c = 0; c < n; ++c) {
+      if (c) s += ',';
+      s += fmt::format("{:.10g}", data_[r * n + c]);
+    }
+    s += '\n';
+  }
+  return s;
+}
+
+Table read_csv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(fmt::format("{}: cannot open file", path));
+  std::string line;
+  std::size_t lineno = 0;
+  std::vector<std::string> header;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    std::stringstream ss(line);
+    std::string f;
+    while (std::getline(ss, f, ',')) header.push_back(f);
+    break;
+  }
+  if (header.empty()) throw InputError(fmt::format("{}:{}: missing CSV header row", path, lineno));
+  Table t(header);
+  std::vector<double> row;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    row.clear();
+    std::size_t start = 0;
+    while (true) {
+      const std::size_t end = line.find(',', start);
+      const std::string field = line.substr(start, end == std::string::npos ? std::string::npos : end - start);
+      const std::size_t col = row.size();
+      const std::string colname = col < header.size() ? header[col] : fmt::format("#{}", col + 1);
+      double v = 0.0;
+      const char* b = field.data();
+      while (*b == ' ') ++b;
+      const char* e = field.data() + field.size();
+      auto [ptr, ec] = std::from_chars(b, e, v);
+      while (ptr != e && *ptr == ' ') ++ptr;
+      if (ec != std::errc() || ptr != e)
+        throw InputError(fmt::format("{}:{}: column {}: '{}' is not a number", path, lineno, colname, field));
+      if (!std::isfinite(v))
+        throw InputError(fmt::format("{}:{}: column {}: value {} is not finite", path, lineno, colname, field));
+      row.push_back(v);
+      if (end == std::string::npos) break;
+      start = end + 1;
+    }
+    if (row.size() != header.size())
+      throw InputError(fmt::format("{}:{}: expected {} fields, found {}", path, lineno, header.size(), row.size()));
+    t.add_row(row);
+  }
+  return t;
+}
+
+}  // namespace quadjoule

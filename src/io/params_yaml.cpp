@@ -1,0 +1,140 @@
+#include "quadjoule/io/params_yaml.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "quadjoule/io/error.hpp"
+#include "yaml_util.hpp"
+
+namespace quadjoule {
+
+using yamlio::MapReader;
+using yamlio::non_negative;
+using yamlio::positive;
+
+namespace {
+
+Params read(const YAML::Node& root, const std::string& origin, const Params& base) {
+  Params p = base;
+  MapReader top(root, "", origin);
+  if (auto m = top.map("vehicle")) {
+    VehicleParams& v = p.vehicle;
+    m->number("mass", v.mass, positive());
+    m->number("Ix", v.Ix, positive());
+    m->number("Iy", v.Iy, positive());
+    m->number("Iz", v.Iz, positive());
+    m->number("Jtp", v.Jtp, non_negative());
+    m->number("cT", v.cT, positive());
+    m->number("cQ", v.cQ, positive());
+    m->number("arm_length", v.arm_length, positive());
+    m->number("rotor_speed_min", v.rotor_speed_min, non_negative());
+    m->number("rotor_speed_max", v.rotor_speed_max, positive());
+    m->number("gravity", v.gravity, positive());
+    if (v.rotor_speed_min >= v.rotor_speed_max) {
+      const std::string key = m->has("rotor_speed_min") ? "rotor_speed_min" : "rotor_speed_max";
+      m->fail(key, fmt::format("rotor_speed_min {} must be below rotor_speed_max {}", v.rotor_speed_min,
+                               v.rotor_speed_max));
+    }
+    const double hover = std::sqrt(v.mass * v.gravity / (4.0 * v.cT));
+    if (hover <= v.rotor_speed_min || hover >= v.rotor_speed_max) {
+      const std::string key = m->has("mass") ? "mass" : (m->has("cT") ? "cT" : "rotor_speed_max");
+      m->fail(key, fmt::format("hover speed {:.1f} rad/s lies outside the rotor-speed range [{:.1f}, {:.1f}]",
+                               hover, v.rotor_speed_min, v.rotor_speed_max));
+    }
+    m->finish();
+  }
+  if (auto m = top.map("motor")) {
+    MotorParams& mo = p.motor;
+    m->number("resistance", mo.resistance, positive());
+    m->number("kv", mo.kv, positive());
+    m->number("friction_torque", mo.friction_torque, non_negative());
+    m->number("viscous_damping", mo.viscous_damping, non_negative());
+    double kt0 = 0.0;
+    if (m->number("load_torque_coeff", kt0, non_negative())) mo.load_torque_coeff = kt0;
+    m->number("shaft_inertia", mo.shaft_inertia, non_negative());
+    m->finish();
+  }
+  if (auto m = top.map("actuator")) {
+    std::string model;
+    if (m->text("model", model, {"lag", "ideal"}))
+      p.actuator.model = model == "lag" ? ActuatorModel::Lag : ActuatorModel::Ideal;
+    m->number("time_constant", p.actuator.time_constant, positive());
+    m->number("accel_max", p.actuator.accel_max, positive());
+    m->finish();
+  }
+  top.finish();
+  validate_params(p, origin);
+  return p;
+}
+
+}  // namespace
+
+Params parse_params(const std::string& yaml_text, const std::string& origin, const Params& base) {
+  return read(yamlio::load_string(yaml_text, origin), origin, base);
+}
+
+Params load_params(const std::string& path, const Params& base) {
+  return read(yamlio::load_file(path), path, base);
+}
+
+void validate_params(const Params& p, const std::string& origin) {
+  const auto bad = [&](const char* key, double value, const char* what) {
+    throw InputError(fmt::format("{}: {}: value {} {}", origin, key, value, what));
+  };
+  const VehicleParams& v = p.vehicle;
+  const double fields[] = {v.mass, v.Ix, v.Iy, v.Iz, v.Jtp, v.cT, v.cQ, v.arm_length, v.rotor_speed_min,
+                           v.rotor_speed_max, v.gravity, p.motor.resistance, p.motor.kv, p.motor.friction_torque,
+                           p.motor.viscous_damping, p.load_torque_coeff(), p.motor.shaft_inertia,
+                           p.actuator.time_constant, p.actuator.accel_max};
+  for (double f : fields)
+    if (!std::isfinite(f)) bad("(parameter)", f, "is not finite");
+  if (!(v.mass > 0)) bad("vehicle.mass", v.mass, "must be > 0");
+  if (!(v.Ix > 0)) bad("vehicle.Ix", v.Ix, "must be > 0");
+  if (!(v.Iy > 0)) bad("vehicle.Iy", v.Iy, "must be > 0");
+  if (!(v.Iz > 0)) bad("vehicle.Iz", v.Iz, "must be > 0");
+  if (!(v.cT > 0)) bad("vehicle.cT", v.cT, "must be > 0");
+  if (!(v.cQ > 0)) bad("vehicle.cQ", v.cQ, "must be > 0");
+  if (!(v.rotor_speed_min < v.rotor_speed_max)) bad("vehicle.rotor_speed_min", v.rotor_speed_min, "must be below rotor_speed_max");
+  if (!(p.actuator.time_constant > 0)) bad("actuator.time_constant", p.actuator.time_constant, "must be > 0");
+}
+
+std::string params_to_yaml(const Params& p) {
+  const VehicleParams& v = p.vehicle;
+  const MotorParams& m = p.motor;
+  const EnergyCoefficients k = p.energy_coefficients();
+  std::string s;
+  s += "# quadjoule effective parameters (SI units; kv in rpm/V)\n";
+  s += "vehicle:\n";
+  s += fmt::format("  mass: {:.10g}             # kg\n", v.mass);
+  s += fmt::format("  Ix: {:.10g}               # kg m^2\n", v.Ix);
+  s += fmt::format("  Iy: {:.10g}               # kg m^2\n", v.Iy);
+  s += fmt::format("  Iz: {:.10g}               # kg m^2\n", v.Iz);
+  s += fmt::format("  Jtp: {:.10g}              # N m s^2\n", v.Jtp);
+  s += fmt::format("  cT: {:.10g}               # N s^2\n", v.cT);
+  s += fmt::format("  cQ: {:.10g}               # N m s^2\n", v.cQ);
+  s += fmt::format("  arm_length: {:.10g}       # m\n", v.arm_length);
+  s += fmt::format("  rotor_speed_min: {:.10g}  # rad/s\n", v.rotor_speed_min);
+  s += fmt::format("  rotor_speed_max: {:.10g}  # rad/s\n", v.rotor_speed_max);
+  s += fmt::format("  gravity: {:.10g}          # m/s^2\n", v.gravity);
+  s += "motor:\n";
+  s += fmt::format("  resistance: {:.10g}       # ohm\n", m.resistance);
+  s += fmt::format("  kv: {:.10g}               # rpm/V (KT = KE = {:.6g} V s/rad)\n", m.kv, m.torque_constant());
+  s += fmt::format("  friction_torque: {:.10g}  # N m\n", m.friction_torque);
+  s += fmt::format("  viscous_damping: {:.10g}  # N m s/rad\n", m.viscous_damping);
+  s += fmt::format("  load_torque_coeff: {:.10g} # N m s^2{}\n", p.load_torque_coeff(),
+                   m.load_torque_coeff ? "" : " (defaults to vehicle.cQ)");
+  s += fmt::format("  shaft_inertia: {:.10g}    # kg m^2\n", m.shaft_inertia);
+  s += "actuator:\n";
+  s += fmt::format("  model: {}\n", p.actuator.model == ActuatorModel::Lag ? "lag" : "ideal");
+  s += fmt::format("  time_constant: {:.10g}    # s\n", p.actuator.time_constant);
+  s += fmt::format("  accel_max: {:.10g}        # rad/s^2\n", p.actuator.accel_max);
+  s += "# derived (not read back):\n";
+  s += fmt::format("#   c1..c6 = {:.4e} W, {:.4e} W s, {:.4e} W s^2, {:.4e} W s^3, {:.4e} W s^4, {:.4e} W s^4\n",
+                   k.c[0], k.c[1], k.c[2], k.c[3], k.c[4], k.c[5]);
+  s += fmt::format("#   hover speed = {:.2f} rad/s, hover power = {:.1f} W ({:.2f} W per rotor)\n",
+                   p.hover_speed(), p.hover_power(), p.hover_power() / 4.0);
+  return s;
+}
+
+}  // namespace quadjoule

@@ -1,0 +1,63 @@
+#pragma once
+// Private helpers for the YAML readers: every value is checked for type, finiteness and range, every
+// map for unknown keys, and every message names file:line, the dotted key and the value.
+
+#include <yaml-cpp/yaml.h>
+
+#include <functional>
+#include <initializer_list>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "quadjoule/io/error.hpp"
+
+namespace quadjoule::yamlio {
+
+/// Loads a YAML file; a missing file or a syntax error raises InputError naming file:line.
+YAML::Node load_file(const std::string& path);
+/// Parses YAML text (`origin` names it in messages).
+YAML::Node load_string(const std::string& text, const std::string& origin);
+
+/// A map being read: remembers which keys were consumed so `finish` can reject the rest.
+class MapReader {
+ public:
+  MapReader(const YAML::Node& node, std::string key_path, std::string file);
+
+  [[nodiscard]] bool has(const std::string& key) const;
+  /// Reads a finite number if the key is present; `check` returns an error text or empty.
+  bool number(const std::string& key, double& out,
+              const std::function<std::string(double)>& check = {});
+  bool integer(const std::string& key, int& out, int min_value, int max_value);
+  bool boolean(const std::string& key, bool& out);
+  bool text(const std::string& key, std::string& out, std::initializer_list<const char*> allowed = {});
+  /// A fixed-length list of finite numbers.
+  bool numbers(const std::string& key, std::vector<double>& out, std::size_t expected_size);
+  /// A sub-map (nullopt if absent).
+  std::optional<MapReader> map(const std::string& key);
+  /// A sequence node (for lists of maps); marks the key used.
+  std::optional<YAML::Node> sequence(const std::string& key);
+
+  /// Raises InputError for the first key that was never read.
+  void finish() const;
+
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const;
+  [[nodiscard]] std::string where(const YAML::Node& n) const;
+  [[nodiscard]] std::string path_of(const std::string& key) const;
+  [[nodiscard]] const std::string& file() const { return file_; }
+  [[nodiscard]] const YAML::Node& node() const { return node_; }
+
+ private:
+  YAML::Node node_;
+  std::string path_;
+  std::string file_;
+  std::set<std::string> used_;
+};
+
+/// Range checks for MapReader::number.
+std::function<std::string(double)> positive();
+std::function<std::string(double)> non_negative();
+std::function<std::string(double)> in_range(double lo, double hi);
+
+}  // namespace quadjoule::yamlio

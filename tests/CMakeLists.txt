@@ -1,0 +1,17 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+function(quadjoule_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE quadjoule::core GTest::gtest GTest::gtest_main ${QJ_TEST_LIBS})
+  target_compile_definitions(${name} PRIVATE
+    QUADJOULE_EXE="$<TARGET_FILE:quadjoule>"
+    QUADJOULE_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
+    QUADJOULE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  add_dependencies(${name} quadjoule)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+quadjoule_test(test_model test_model.cpp)
+quadjoule_test(test_io test_io.cpp)
+quadjoule_test(test_cli test_cli.cpp)

@@ -1,0 +1,88 @@
+// The executable: help, version, parameter validation exit codes, and the open-loop sim outputs.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "test_util.hpp"
+
+using qjtest::run_quadjoule;
+using qjtest::ScratchDir;
+
+TEST(Cli, HelpAndVersion) {
+  EXPECT_EQ(run_quadjoule("--help").exit_code, 0);
+  const auto v = run_quadjoule("--version");
+  EXPECT_EQ(v.exit_code, 0);
+  EXPECT_NE(v.output.find("quadjoule"), std::string::npos);
+  for (const char* cmd : {"params", "sim", "plan", "track", "tune", "mc", "report", "run"}) {
+    const auto h = run_quadjoule(std::string(cmd) + " --help");
+    EXPECT_EQ(h.exit_code, 0) << cmd;
+    EXPECT_NE(h.output.find("Usage"), std::string::npos) << cmd;
+  }
+  EXPECT_EQ(run_quadjoule("no-such-command").exit_code, 2);
+  EXPECT_EQ(run_quadjoule("sim --dt -1").exit_code, 2);
+}
+
+TEST(Cli, ParamsPrintsDerivedValues) {
+  const auto r = run_quadjoule("params");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("hover power = 692.1"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("hover speed = 496.4"), std::string::npos) << r.output;
+  const auto j = run_quadjoule("params --json");
+  ASSERT_EQ(j.exit_code, 0);
+  const auto js = nlohmann::json::parse(j.output);
+  EXPECT_NEAR(js["hover_power_W"].get<double>(), 692.1, 0.1);
+}
+
+TEST(Cli, BadParameterFilesExitWith2AndWriteNothing) {
+  ScratchDir dir("cli-params");
+  struct Case {
+    std::string yaml, expected;
+  };
+  const std::vector<Case> cases = {
+      {"vehicle:\n  mass: 0\n", ":2: vehicle.mass: value 0 must be > 0"},
+      {"vehicle:\n  mass: 0.7\n  wingspan: 1\n", ":3: vehicle.wingspan: unknown key"},
+      {"vehicle:\n  Ix: fast\n", ":2: vehicle.Ix: expected a number, got 'fast'"},
+      {"vehicle:\n  Iy: -1\n", ":2: vehicle.Iy: value -1 must be > 0"},
+      {"vehicle:\n  rotor_speed_min: 950\n", ":2: vehicle.rotor_speed_min: rotor_speed_min 950 must be below"},
+      {"motor:\n  kv: .nan\n", ":2: motor.kv: value .nan is not finite"},
+      {"motor:\n  kv: -.inf\n", ":2: motor.kv: value -.inf is not finite"},
+  };
+  int i = 0;
+  for (const auto& c : cases) {
+    const std::string file = dir.file("p" + std::to_string(i++) + ".yaml", c.yaml);
+    const auto out = dir.path / ("out" + std::to_string(i));
+    const auto r = run_quadjoule("sim --duration 0.1 --params " + file + " --out " + out.string());
+    EXPECT_EQ(r.exit_code, 2) << c.yaml;
+    EXPECT_NE(r.output.find(file + c.expected), std::string::npos) << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+    EXPECT_FALSE(std::filesystem::exists(out)) << "output written despite bad input";
+  }
+}
+
+TEST(Cli, SimHoverWritesCsvAndJson) {
+  ScratchDir dir("cli-sim");
+  const auto r = run_quadjoule("sim --duration 10 --json --out " + dir.path.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto js = nlohmann::json::parse(r.output);
+  EXPECT_NEAR(js["energy_J"].get<double>(), 6921.0, 1.0);
+  std::ifstream csv(dir.path / "sim.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header.rfind("t_s,x_m,y_m,z_m,u_mps", 0), 0u);
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "sim.json"));
+}
+
+TEST(Cli, SimFollowsAProfileAndRejectsABadOne) {
+  ScratchDir dir("cli-profile");
+  const std::string good = dir.file("p.csv", "t_s,O1_radps,O2_radps,O3_radps,O4_radps\n0,600,600,600,600\n1,600,600,600,600\n");
+  const auto r = run_quadjoule("sim --duration 1 --json --profile " + good + " --out " + (dir.path / "a").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_GT(nlohmann::json::parse(r.output)["final_position_m"][2].get<double>(), 0.5);  // climbs
+  const std::string bad = dir.file("b.csv", "t_s,O1_radps,O2_radps,O3_radps,O4_radps\n0,600,600,600,600\n0,600,inf,600,600\n");
+  const auto b = run_quadjoule("sim --profile " + bad + " --out " + (dir.path / "b").string());
+  EXPECT_EQ(b.exit_code, 2);
+  EXPECT_NE(b.output.find(bad + ":3: column O2_radps: value inf is not finite"), std::string::npos) << b.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "b"));
+}
