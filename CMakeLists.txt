@@ -39,6 +39,14 @@ target_include_directories(quadjoule_core PUBLIC
 target_link_libraries(quadjoule_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(quadjoule_core PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
+# --- control: QP solver, LPV-MPC attitude loop, position loop -------------------------------------
+add_library(quadjoule_control
+  src/control/qp.cpp
+)
+add_library(quadjoule::control ALIAS quadjoule_control)
+target_link_libraries(quadjoule_control PUBLIC quadjoule::core)
+target_compile_options(quadjoule_control PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
+
 # --- the command-line tool -------------------------------------------------------------------------
 add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp)
 target_link_libraries(quadjoule PRIVATE quadjoule::core CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)

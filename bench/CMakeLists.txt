@@ -1,3 +1,5 @@
 find_package(benchmark REQUIRED)
 add_executable(bench_plant bench_plant.cpp)
 target_link_libraries(bench_plant PRIVATE quadjoule::core benchmark::benchmark benchmark::benchmark_main)
+add_executable(bench_qp bench_qp.cpp)
+target_link_libraries(bench_qp PRIVATE quadjoule::control benchmark::benchmark benchmark::benchmark_main)

@@ -1,0 +1,1 @@
+#include "quadjoule/control/qp.hpp"
