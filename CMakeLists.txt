@@ -39,6 +39,18 @@ target_include_directories(quadjoule_core PUBLIC
 target_link_libraries(quadjoule_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(quadjoule_core PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
+# --- plan: LGR collocation, hp mesh refinement, IPOPT ---------------------------------------------
+add_library(quadjoule_plan
+  src/plan/lgr.cpp
+  src/plan/transcription.cpp
+  src/plan/collocation_nlp.cpp
+  src/plan/trajectory.cpp
+  src/plan/planner.cpp
+)
+add_library(quadjoule::plan ALIAS quadjoule_plan)
+target_link_libraries(quadjoule_plan PUBLIC quadjoule::core PRIVATE PkgConfig::IPOPT fmt::fmt)
+target_compile_options(quadjoule_plan PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
+
 # --- control: QP solver, LPV-MPC attitude loop, position loop -------------------------------------
 add_library(quadjoule_control
   src/control/qp.cpp
@@ -61,3 +73,7 @@ endif()
 if(QUADJOULE_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# --- examples (built and run by the test suite) -------------------------------------------------------
+add_executable(example_01_plan_default examples/01_plan_default.cpp)
+target_link_libraries(example_01_plan_default PRIVATE quadjoule::plan)

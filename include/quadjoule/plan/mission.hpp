@@ -1,0 +1,58 @@
+#pragma once
+// A mission: where to go, through which waypoints, in what time, avoiding what (SPEC section 4).
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "quadjoule/model/plant.hpp"
+
+namespace quadjoule {
+
+struct SphereObstacle {
+  Vec3 center = Vec3::Zero();  ///< m
+  double radius = 1.0;         ///< m
+};
+
+/// Vertical cylinder of infinite height.
+struct CylinderObstacle {
+  double x = 0.0, y = 0.0;  ///< axis position [m]
+  double radius = 1.0;      ///< m
+};
+
+/// Axis-aligned box the vehicle must stay inside.
+struct Geofence {
+  Vec3 min = Vec3::Constant(-1e3), max = Vec3::Constant(1e3);  ///< m
+};
+
+/// The planner's bounds beside the physical ones (SPEC section 4, "tracking margin").
+struct PlanBounds {
+  double rotor_margin = 0.1;     ///< plan rotor speeds in [(1 + margin) O_min, (1 - margin) O_max]; 0 plans on the limits
+  double accel_fraction = 0.8;   ///< |alpha| <= accel_fraction * alpha_max
+  double angle_max_deg = 60.0;   ///< |phi|, |theta| <= angle_max
+};
+
+struct Mission {
+  Vec3 start = Vec3::Zero();             ///< m
+  Vec3 goal = Vec3(10.0, 25.0, 15.0);    ///< m
+  double start_yaw = 0.0;                ///< rad
+  double goal_yaw = 0.0;                 ///< rad
+  std::vector<Vec3> waypoints;           ///< passed through in order, each ends a phase [m]
+  std::optional<double> final_time;      ///< fixed tf [s]; unset: tf is free in [tf_min, tf_max]
+  double tf_min = 0.5;                   ///< s
+  double tf_max = 60.0;                  ///< s
+  double z_min = 0.0;                    ///< altitude floor [m]
+  std::optional<Geofence> geofence;
+  std::vector<SphereObstacle> spheres;
+  std::vector<CylinderObstacle> cylinders;
+  PlanBounds bounds;
+
+  [[nodiscard]] int phases() const { return static_cast<int>(waypoints.size()) + 1; }
+};
+
+/// Reads a mission YAML file (docs/mission.md); unknown keys, wrong types, NaN/inf and non-physical values
+/// raise InputError naming file:line, key and value.
+Mission load_mission(const std::string& path);
+Mission parse_mission(const std::string& yaml_text, const std::string& origin);
+
+}  // namespace quadjoule

@@ -1,0 +1,70 @@
+#pragma once
+// The least-energy planner: Legendre-Gauss-Radau collocation on an hp-adaptive mesh, solved by IPOPT
+// (docs/planner.md). One call, one result: a status, an info struct, the trajectory.
+
+#include <string>
+#include <vector>
+
+#include "quadjoule/model/params.hpp"
+#include "quadjoule/plan/mission.hpp"
+#include "quadjoule/plan/trajectory.hpp"
+
+namespace quadjoule {
+
+enum class PlanStatus : int {
+  Solved = 0,                ///< NLP solved and the mesh error is below the tolerance
+  MeshToleranceNotMet = 1,   ///< NLP solved on every mesh, but the mesh budget ran out above the tolerance
+  Infeasible = -1,           ///< no trajectory satisfies the bounds (IPOPT or the mission's own check)
+  IterationLimit = -2,       ///< IPOPT stopped at its iteration or time limit
+  SolverFailed = -3,         ///< any other IPOPT failure
+};
+const char* to_string(PlanStatus s);
+inline bool succeeded(PlanStatus s) { return static_cast<int>(s) >= 0; }
+
+enum class HessianMode { Exact, LimitedMemory };
+
+struct PlannerSettings {
+  double mesh_tolerance = 1e-6;   ///< target max relative state error per interval (GPOPS-II style estimate)
+  int max_mesh_iterations = 12;   ///< NLP solves at most; raise for tighter tolerances
+  int initial_intervals = 8;      ///< per phase, equal width
+  int initial_points = 5;         ///< collocation points per interval of the initial mesh
+  int min_points = 3;             ///< N_min: points per new subinterval when an interval is split
+  int max_points = 12;            ///< N_max: above this an interval is split instead of raised in degree
+  int max_total_points = 3000;    ///< refinement stops before the mesh exceeds this many collocation points
+  double nlp_tolerance = 1e-9;    ///< IPOPT tol (scaled problem)
+  int max_nlp_iterations = 1000;  ///< per NLP solve
+  double max_cpu_seconds = 120.0; ///< per NLP solve
+  HessianMode hessian = HessianMode::Exact;
+  int print_level = 0;            ///< IPOPT output, 0 silent .. 12
+};
+
+struct MeshIterationInfo {
+  int intervals = 0, points = 0, nlp_iterations = 0;
+  double mesh_error = 0.0, energy = 0.0, tf = 0.0, solve_time = 0.0;
+  std::string nlp_status;
+};
+
+struct PlanInfo {
+  PlanStatus status = PlanStatus::SolverFailed;
+  std::string message;            ///< one line, the reason on failure
+  double tf = 0.0;                ///< s
+  double energy = 0.0;            ///< J
+  int phases = 1;
+  int mesh_intervals = 0;
+  int nodes = 0;                  ///< collocation points of the final mesh
+  double mesh_error = 0.0;
+  int nlp_iterations = 0;         ///< summed over mesh iterations
+  double solve_time = 0.0;        ///< s, wall
+  std::vector<MeshIterationInfo> history;
+};
+
+struct PlanResult {
+  PlanInfo info;
+  Trajectory trajectory;  ///< empty unless succeeded(info.status)
+};
+
+/// Solves the least-energy problem for `mission`. Never throws for solver trouble: it is in info.status.
+/// Throws InputError for a malformed mission (bad bounds).
+PlanResult plan_mission(const Params& params, const Mission& mission, const PlannerSettings& settings = {});
+
+}  // namespace quadjoule

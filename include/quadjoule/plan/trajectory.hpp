@@ -1,0 +1,57 @@
+#pragma once
+// A planned trajectory that can be sampled at any time: inside each mesh interval the state is the
+// collocation polynomial (barycentric Lagrange interpolation through the interval's support points) and
+// the control the polynomial through its collocation points. Accelerations and jerks come from the model
+// evaluated on the interpolated state, not from differentiating the polynomial.
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "quadjoule/model/plant.hpp"
+#include "quadjoule/plan/ocp_model.hpp"
+
+namespace quadjoule {
+
+using OcpState = Eigen::Matrix<double, kOcpStates, 1>;
+using OcpControl = Eigen::Matrix<double, kOcpControls, 1>;
+
+struct TrajectorySample {
+  double t = 0.0;        ///< s
+  OcpState state;        ///< planner state layout (os::)
+  OcpControl control;    ///< rotor accelerations [rad/s^2]
+  Vec3 acceleration;     ///< inertial [m/s^2]
+  Vec3 jerk;             ///< inertial [m/s^3]
+  Vec4 wrench;           ///< U1 [N], U2..U4 [N m]
+  double power = 0.0;    ///< W
+};
+
+/// One mesh interval on the time axis.
+struct TrajectoryInterval {
+  double t0 = 0.0, t1 = 0.0;              ///< s
+  Eigen::VectorXd state_tau, state_bary;  ///< support points on [-1, 1] and their barycentric weights
+  Eigen::MatrixXd states;                 ///< (N + 1) x 16
+  Eigen::VectorXd control_tau, control_bary;
+  Eigen::MatrixXd controls;               ///< N x 4
+};
+
+class Trajectory {
+ public:
+  Trajectory() = default;
+  Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals);
+
+  [[nodiscard]] double duration() const { return intervals_.empty() ? 0.0 : intervals_.back().t1; }
+  [[nodiscard]] bool empty() const { return intervals_.empty(); }
+  /// Samples at time t, clamped to [0, duration]; after the end the vehicle holds the final hover.
+  [[nodiscard]] TrajectorySample sample(double t) const;
+  [[nodiscard]] OcpState state(double t) const;
+  [[nodiscard]] OcpControl control(double t) const;
+  [[nodiscard]] const std::vector<TrajectoryInterval>& intervals() const { return intervals_; }
+  [[nodiscard]] const OcpModel& model() const { return model_; }
+
+ private:
+  [[nodiscard]] std::size_t find(double t) const;
+  OcpModel model_{Params{}};
+  std::vector<TrajectoryInterval> intervals_;
+};
+
+}  // namespace quadjoule

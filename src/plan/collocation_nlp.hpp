@@ -1,0 +1,98 @@
+#pragma once
+// Private: the LGR transcription as an IPOPT TNLP, with exact sparse first and second derivatives from
+// forward-mode automatic differentiation (Eigen's AutoDiffScalar, nested for the Hessian) node by node.
+
+#include <IpTNLP.hpp>
+
+#include <Eigen/Core>
+#include <array>
+#include <vector>
+
+#include "quadjoule/plan/mission.hpp"
+#include "transcription.hpp"
+
+namespace quadjoule::detail {
+
+/// Bounds on states and controls, the boundary conditions and scales for one problem.
+struct ProblemBounds {
+  std::array<double, kOcpVars> lower{}, upper{}, scale{};
+  std::array<double, kOcpStates> start{}, goal{};
+  std::vector<Vec3> waypoints;
+  double duration_lower = 0.0, duration_upper = 60.0;   ///< per phase
+  double total_lower = 0.5, total_upper = 60.0;         ///< sum of durations
+  double duration_scale = 5.0, objective_scale = 1e-3;
+};
+
+/// Structural sparsity of the model, found once by AD at random points.
+struct ModelPattern {
+  std::array<std::array<bool, kOcpVars>, kOcpStates> jac{};  ///< df_r / dz_c may be nonzero
+  std::array<bool, kOcpVars> cost{};                         ///< dL / dz_c may be nonzero
+  std::array<std::array<bool, kOcpVars>, kOcpVars> hess{};   ///< lower triangle of the Lagrangian's Hessian
+  explicit ModelPattern(const OcpModel& model);
+};
+
+class CollocationNlp : public Ipopt::TNLP {
+ public:
+  CollocationNlp(const OcpModel& model, const Mission& mission, const ProblemBounds& bounds, const Layout& layout,
+                 std::vector<double> start_point, bool exact_hessian);
+
+  bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac_g, Ipopt::Index& nnz_h_lag,
+                    IndexStyleEnum& index_style) override;
+  bool get_bounds_info(Ipopt::Index n, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index m, Ipopt::Number* g_l,
+                       Ipopt::Number* g_u) override;
+  bool get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool init_z, Ipopt::Number* z_L,
+                          Ipopt::Number* z_U, Ipopt::Index m, bool init_lambda, Ipopt::Number* lambda) override;
+  bool get_scaling_parameters(Ipopt::Number& obj_scaling, bool& use_x_scaling, Ipopt::Index n,
+                              Ipopt::Number* x_scaling, bool& use_g_scaling, Ipopt::Index m,
+                              Ipopt::Number* g_scaling) override;
+  bool eval_f(Ipopt::Index n, const Ipopt::Number* x, bool new_x, Ipopt::Number& obj_value) override;
+  bool eval_grad_f(Ipopt::Index n, const Ipopt::Number* x, bool new_x, Ipopt::Number* grad_f) override;
+  bool eval_g(Ipopt::Index n, const Ipopt::Number* x, bool new_x, Ipopt::Index m, Ipopt::Number* g) override;
+  bool eval_jac_g(Ipopt::Index n, const Ipopt::Number* x, bool new_x, Ipopt::Index m, Ipopt::Index nele_jac,
+                  Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Number* values) override;
+  bool eval_h(Ipopt::Index n, const Ipopt::Number* x, bool new_x, Ipopt::Number obj_factor, Ipopt::Index m,
+              const Ipopt::Number* lambda, bool new_lambda, Ipopt::Index nele_hess, Ipopt::Index* iRow,
+              Ipopt::Index* jCol, Ipopt::Number* values) override;
+  void finalize_solution(Ipopt::SolverReturn status, Ipopt::Index n, const Ipopt::Number* x, const Ipopt::Number* z_L,
+                         const Ipopt::Number* z_U, Ipopt::Index m, const Ipopt::Number* g,
+                         const Ipopt::Number* lambda, Ipopt::Number obj_value, const Ipopt::IpoptData* ip_data,
+                         Ipopt::IpoptCalculatedQuantities* ip_cq) override;
+
+  [[nodiscard]] const std::vector<double>& solution() const { return solution_; }
+  [[nodiscard]] double objective() const { return objective_; }
+  [[nodiscard]] Ipopt::SolverReturn status() const { return status_; }
+  [[nodiscard]] int constraints() const { return constraints_; }
+
+  /// Fills the Jacobian's structure (values == nullptr) or its values at the cached point.
+  void jacobian(Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Number* values) const;
+
+ private:
+  void evaluate_nodes(const double* z);
+  void hessian(const double* z, double obj_factor, const double* lambda, Ipopt::Index* iRow, Ipopt::Index* jCol,
+               Ipopt::Number* values) const;
+  [[nodiscard]] double phase_duration(const double* z, int phase) const { return z[layout_.duration_col(phase)]; }
+  [[nodiscard]] double quadrature_weight(const IntervalLayout& iv, int l) const { return 0.5 * iv.h * iv.rule->weights(l); }
+
+  const OcpModel& model_;
+  const Mission& mission_;
+  ProblemBounds bounds_;
+  const Layout& layout_;
+  ModelPattern pattern_;
+  std::vector<double> start_;
+  bool exact_hessian_;
+  int constraints_ = 0, nnz_jac_ = 0, nnz_hess_ = 0;
+  int obstacle_rows_ = 0;
+
+  // Per collocation point: f, df/dz (16 x 20), L, dL/dz at the last x.
+  std::vector<Eigen::Matrix<double, kOcpStates, 1>> f_;
+  std::vector<Eigen::Matrix<double, kOcpStates, kOcpVars>> df_;
+  std::vector<double> cost_;
+  std::vector<Eigen::Matrix<double, kOcpVars, 1>> dcost_;
+  std::vector<double> z_;  ///< the point the caches belong to
+
+  std::vector<double> solution_;
+  double objective_ = 0.0;
+  Ipopt::SolverReturn status_ = Ipopt::INTERNAL_ERROR;
+};
+
+}  // namespace quadjoule::detail
