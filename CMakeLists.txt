@@ -31,12 +31,13 @@ add_library(quadjoule_core
   src/io/params_yaml.cpp
   src/io/yaml_util.cpp
   src/io/output.cpp
+  src/io/mission_yaml.cpp
   src/sim/open_loop.cpp
 )
 add_library(quadjoule::core ALIAS quadjoule_core)
 target_include_directories(quadjoule_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
-target_link_libraries(quadjoule_core PUBLIC Eigen3::Eigen PRIVATE yaml-cpp nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(quadjoule_core PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json PRIVATE yaml-cpp fmt::fmt)
 target_compile_options(quadjoule_core PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- plan: LGR collocation, hp mesh refinement, IPOPT ---------------------------------------------
@@ -46,6 +47,7 @@ add_library(quadjoule_plan
   src/plan/collocation_nlp.cpp
   src/plan/trajectory.cpp
   src/plan/planner.cpp
+  src/plan/plan_io.cpp
 )
 add_library(quadjoule::plan ALIAS quadjoule_plan)
 target_link_libraries(quadjoule_plan PUBLIC quadjoule::core PRIVATE PkgConfig::IPOPT fmt::fmt)
@@ -60,8 +62,8 @@ target_link_libraries(quadjoule_control PUBLIC quadjoule::core)
 target_compile_options(quadjoule_control PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- the command-line tool -------------------------------------------------------------------------
-add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp)
-target_link_libraries(quadjoule PRIVATE quadjoule::core CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp)
+target_link_libraries(quadjoule PRIVATE quadjoule::core quadjoule::plan CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
 target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
 set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

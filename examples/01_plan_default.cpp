@@ -8,6 +8,8 @@ int main(int argc, char** argv) {
   PlannerSettings settings;
   if (argc > 1) settings.print_level = std::atoi(argv[1]);
   if (argc > 2) settings.mesh_tolerance = std::atof(argv[2]);
+  if (argc > 3) settings.max_points = std::atoi(argv[3]);
+  if (argc > 4) settings.min_points = std::atoi(argv[4]);
   const PlanResult r = plan_mission(Params{}, Mission{}, settings);
   std::printf("status %s: %s\n", to_string(r.info.status), r.info.message.c_str());
   for (const auto& h : r.info.history)

@@ -288,7 +288,8 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
     q_ = 0;
     is_active_.head(m).setZero();
     work_.head(n).noalias() = J.transpose() * f;
-    x_.head(n).noalias() = -(J * work_.head(n));
+    x_.head(n).noalias() = J * work_.head(n);
+    x_.head(n) = -x_.head(n);
   }
 
   const int max_iterations = settings_.max_iterations > 0 ? settings_.max_iterations : 10 * (n + m);

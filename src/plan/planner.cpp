@@ -291,7 +291,8 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
   for (int p = 0; p < info.phases; ++p) {
     std::vector<MeshInterval> ivs;
     const int K = std::max(1, settings.initial_intervals);
-    for (int k = 0; k < K; ++k) ivs.push_back({static_cast<double>(k) / K, k + 1 == K ? 1.0 : static_cast<double>(k + 1) / K, std::max(2, settings.initial_points)});
+    const int pts = std::max(2, settings.initial_points);
+    for (int k = 0; k < K; ++k) ivs.push_back({static_cast<double>(k) / K, k + 1 == K ? 1.0 : static_cast<double>(k + 1) / K, pts});
     mesh.phases.push_back(std::move(ivs));
   }
 
@@ -305,6 +306,10 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
   app->Options()->SetNumericValue("max_cpu_time", settings.max_cpu_seconds);
   app->Options()->SetStringValue("nlp_scaling_method", "user-scaling");
   app->Options()->SetStringValue("mu_strategy", "adaptive");
+  // MUMPS: a tight workspace (IPOPT grows it on demand) and AMD ordering; both measured several times
+  // faster than the defaults on this problem's KKT systems (docs/planner.md).
+  app->Options()->SetIntegerValue("mumps_mem_percent", 100);
+  app->Options()->SetIntegerValue("mumps_pivot_order", 0);
   app->Options()->SetStringValue("hessian_approximation", settings.hessian == HessianMode::Exact ? "exact" : "limited-memory");
   if (app->Initialize() != Ipopt::Solve_Succeeded) {
     info.status = PlanStatus::SolverFailed;
@@ -395,6 +400,23 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
   result.trajectory = std::move(last);
   info.solve_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return result;
+}
+
+std::vector<SweepPoint> sweep_final_time(const Params& params, const Mission& mission, const PlannerSettings& settings,
+                                         double tf_from, double tf_to, int count) {
+  if (count < 1 || !(tf_from > 0.0) || !(tf_to >= tf_from))
+    throw InputError(fmt::format("sweep: need 0 < A <= B and N >= 1 (got {}:{}:{})", tf_from, tf_to, count));
+  std::vector<SweepPoint> out;
+  for (int i = 0; i < count; ++i) {
+    Mission m = mission;
+    const double tf = count == 1 ? tf_from : tf_from + (tf_to - tf_from) * i / (count - 1);
+    m.final_time = tf;
+    m.tf_min = std::min(m.tf_min, tf);
+    m.tf_max = std::max(m.tf_max, tf);
+    const PlanResult r = plan_mission(params, m, settings);
+    out.push_back({tf, r.info.status, succeeded(r.info.status) ? r.info.energy : std::nan(""), r.info.mesh_error, r.info.nodes});
+  }
+  return out;
 }
 
 }  // namespace quadjoule

@@ -26,10 +26,11 @@ enum class HessianMode { Exact, LimitedMemory };
 struct PlannerSettings {
   double mesh_tolerance = 1e-6;   ///< target max relative state error per interval (GPOPS-II style estimate)
   int max_mesh_iterations = 12;   ///< NLP solves at most; raise for tighter tolerances
-  int initial_intervals = 8;      ///< per phase, equal width
-  int initial_points = 5;         ///< collocation points per interval of the initial mesh
+  int initial_intervals = 16;     ///< per phase, equal width
+  int initial_points = 4;         ///< collocation points per interval of the initial mesh
   int min_points = 3;             ///< N_min: points per new subinterval when an interval is split
-  int max_points = 12;            ///< N_max: above this an interval is split instead of raised in degree
+  int max_points = 8;             ///< N_max: above this an interval is split instead of raised in degree
+                                  ///< (KKT fronts grow as N^3 per interval: 8 measured fastest here)
   int max_total_points = 3000;    ///< refinement stops before the mesh exceeds this many collocation points
   double nlp_tolerance = 1e-9;    ///< IPOPT tol (scaled problem)
   int max_nlp_iterations = 1000;  ///< per NLP solve
@@ -62,6 +63,20 @@ struct PlanResult {
   PlanInfo info;
   Trajectory trajectory;  ///< empty unless succeeded(info.status)
 };
+
+/// One point of an energy-against-final-time sweep.
+struct SweepPoint {
+  double tf = 0.0;      ///< s (fixed)
+  PlanStatus status = PlanStatus::SolverFailed;
+  double energy = 0.0;  ///< J (NaN when the solve failed)
+  double mesh_error = 0.0;
+  int nodes = 0;
+};
+
+/// Solves the fixed-final-time problem at `count` final times evenly spaced in [tf_from, tf_to]; the
+/// minimum of the energy curve is the free-time optimum. Failed points carry their status.
+std::vector<SweepPoint> sweep_final_time(const Params& params, const Mission& mission, const PlannerSettings& settings,
+                                         double tf_from, double tf_to, int count);
 
 /// Solves the least-energy problem for `mission`. Never throws for solver trouble: it is in info.status.
 /// Throws InputError for a malformed mission (bad bounds).

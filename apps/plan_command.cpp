@@ -1,0 +1,112 @@
+// `quadjoule plan`: the least-energy planner on the default mission, a mission file or flags.
+#include <fmt/format.h>
+
+#include <cmath>
+#include <iostream>
+#include <sstream>
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/plan_io.hpp"
+
+namespace quadjoule::cli {
+
+namespace {
+struct PlanOptions {
+  std::string mission_file;
+  std::vector<double> start, goal;
+  double tf = 0.0;
+  std::string sweep;
+  double csv_dt = 0.01;
+  std::string hessian = "exact";
+  PlannerSettings settings;
+};
+
+Vec3 as_vec3(const std::vector<double>& v) { return Vec3(v[0], v[1], v[2]); }
+
+int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const Mission& m) {
+  double a = 0, b = 0;
+  int n = 0;
+  char c1 = 0, c2 = 0;
+  std::istringstream ss(o.sweep);
+  if (!(ss >> a >> c1 >> b >> c2 >> n) || c1 != ':' || c2 != ':' || !(a > 0) || !(b >= a) || n < 1 || n > 1000)
+    throw InputError(fmt::format("--sweep-tf: '{}' is not A:B:N with 0 < A <= B and 1 <= N <= 1000", o.sweep));
+  const auto points = sweep_final_time(p, m, o.settings, a, b, n);
+  Table t({"tf_s", "energy_J", "status", "mesh_error", "nodes"});
+  nlohmann::json j;
+  j["command"] = "plan --sweep-tf";
+  j["points"] = nlohmann::json::array();
+  int best = -1;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const auto& s = points[i];
+    t.add_row({s.tf, s.energy, static_cast<double>(static_cast<int>(s.status)), s.mesh_error, static_cast<double>(s.nodes)});
+    j["points"].push_back({{"tf_s", s.tf}, {"status", to_string(s.status)},
+                           {"energy_J", std::isfinite(s.energy) ? nlohmann::json(s.energy) : nlohmann::json(nullptr)},
+                           {"mesh_error", s.mesh_error}});
+    if (succeeded(s.status) && (best < 0 || s.energy < points[best].energy)) best = static_cast<int>(i);
+  }
+  if (best >= 0) j["best"] = {{"tf_s", points[best].tf}, {"energy_J", points[best].energy}};
+  ensure_directory(common.out_dir);
+  write_file_atomic(std::filesystem::path(common.out_dir) / "sweep.csv", t.to_csv());
+  write_file_atomic(std::filesystem::path(common.out_dir) / "sweep.json", j.dump(2) + "\n");
+  if (common.json) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << fmt::format("{:>9}  {:>12}  {}\n", "tf [s]", "energy [J]", "status");
+    for (const auto& s : points) std::cout << fmt::format("{:9.3f}  {:12.2f}  {}\n", s.tf, s.energy, to_string(s.status));
+    std::cout << fmt::format("wrote {}/sweep.csv, {}/sweep.json\n", common.out_dir, common.out_dir);
+  }
+  return best >= 0 ? 0 : static_cast<int>(ExitCode::SolverFailed);
+}
+}  // namespace
+
+void add_plan_command(CLI::App& app, Common& common, Runner& run) {
+  static PlanOptions o;
+  CLI::App* cmd = app.add_subcommand("plan", "solve the least-energy optimal-control problem (LGR collocation, hp mesh, IPOPT)");
+  cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
+  common.out_dir = "quadjoule-out/plan";
+  cmd->add_option("--out", common.out_dir, "output directory")->capture_default_str();
+  cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
+  cmd->add_option("--mission", o.mission_file, "mission YAML file (default: the built-in mission (0,0,0) -> (10,25,15) m)")->check(CLI::ExistingFile);
+  cmd->add_option("--start", o.start, "start position X,Y,Z [m]")->expected(3)->delimiter(',');
+  cmd->add_option("--goal", o.goal, "goal position X,Y,Z [m]")->expected(3)->delimiter(',');
+  cmd->add_option("--tf", o.tf, "fixed final time [s] (default: free final time)")->check(CLI::Range(1e-3, 3600.0));
+  cmd->add_option("--sweep-tf", o.sweep, "A:B:N solve the fixed-tf problem at N times in [A, B] s; writes sweep.csv/json");
+  cmd->add_option("--tolerance", o.settings.mesh_tolerance, "mesh error tolerance (relative)")->capture_default_str()->check(CLI::Range(1e-12, 1.0));
+  cmd->add_option("--max-mesh-iterations", o.settings.max_mesh_iterations, "NLP solves at most")->capture_default_str()->check(CLI::Range(1, 100));
+  cmd->add_option("--max-iterations", o.settings.max_nlp_iterations, "IPOPT iterations per solve")->capture_default_str()->check(CLI::Range(1, 100000));
+  cmd->add_option("--hessian", o.hessian, "exact (nested AD) or lbfgs (limited memory)")->capture_default_str()->check(CLI::IsMember({"exact", "lbfgs"}));
+  cmd->add_option("--csv-dt", o.csv_dt, "time between plan.csv rows [s]")->capture_default_str()->check(CLI::Range(1e-4, 1.0));
+  cmd->add_option("--print-level", o.settings.print_level, "IPOPT output level 0..12")->capture_default_str()->check(CLI::Range(0, 12));
+  cmd->callback([&common, &run] {
+    run = [&common] {
+      const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
+      Mission m = o.mission_file.empty() ? Mission{} : load_mission(o.mission_file);
+      if (!o.start.empty()) m.start = as_vec3(o.start);
+      if (!o.goal.empty()) m.goal = as_vec3(o.goal);
+      if (o.tf > 0.0) m.final_time = o.tf;
+      o.settings.hessian = o.hessian == "exact" ? HessianMode::Exact : HessianMode::LimitedMemory;
+      if (!o.sweep.empty()) return run_sweep(common, o, p, m);
+      const PlanResult r = plan_mission(p, m, o.settings);
+      write_plan(common.out_dir, r, m, o.settings, o.csv_dt);
+      const nlohmann::json j = plan_summary(r.info, m, o.settings);
+      if (common.json) std::cout << j.dump(2) << "\n";
+      if (!succeeded(r.info.status)) {
+        std::cerr << fmt::format("quadjoule plan: {}: {}\n", to_string(r.info.status), r.info.message);
+        return static_cast<int>(ExitCode::SolverFailed);
+      }
+      if (!common.json) {
+        std::cout << fmt::format("plan: {}  tf* = {:.4f} s  E* = {:.2f} J  ({} phase{}, {} intervals, {} nodes, mesh error {:.1e}, {} NLP iterations, {:.2f} s)\n",
+                                 to_string(r.info.status), r.info.tf, r.info.energy, r.info.phases, r.info.phases > 1 ? "s" : "",
+                                 r.info.mesh_intervals, r.info.nodes, r.info.mesh_error, r.info.nlp_iterations, r.info.solve_time);
+        if (!r.info.message.empty()) std::cout << "note: " << r.info.message << "\n";
+        std::cout << fmt::format("wrote {0}/plan.json, {0}/plan.csv, {0}/plan_trajectory.json\n", common.out_dir);
+      }
+      return 0;
+    };
+  });
+}
+
+}  // namespace quadjoule::cli

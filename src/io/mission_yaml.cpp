@@ -1,0 +1,109 @@
+// Mission files (docs/mission.md): every key optional, unknown keys rejected, values checked.
+#include <fmt/format.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/plan/mission.hpp"
+#include "yaml_util.hpp"
+
+namespace quadjoule {
+
+using yamlio::MapReader;
+
+namespace {
+
+Vec3 to_vec3(const std::vector<double>& v) { return Vec3(v[0], v[1], v[2]); }
+
+bool read_vec3(MapReader& m, const std::string& key, Vec3& out) {
+  std::vector<double> v;
+  if (!m.numbers(key, v, 3)) return false;
+  out = to_vec3(v);
+  return true;
+}
+
+Mission read(const YAML::Node& root, const std::string& origin) {
+  Mission m;
+  MapReader top(root, "", origin);
+  read_vec3(top, "start", m.start);
+  read_vec3(top, "goal", m.goal);
+  double deg = 0.0;
+  if (top.number("start_yaw_deg", deg, yamlio::in_range(-360.0, 360.0))) m.start_yaw = deg * std::numbers::pi / 180.0;
+  if (top.number("goal_yaw_deg", deg, yamlio::in_range(-360.0, 360.0))) m.goal_yaw = deg * std::numbers::pi / 180.0;
+  if (auto seq = top.sequence("waypoints")) {
+    for (std::size_t i = 0; i < seq->size(); ++i) {
+      const YAML::Node n = (*seq)[i];
+      if (!n.IsSequence() || n.size() != 3)
+        throw InputError(fmt::format("{}: waypoints[{}]: expected a list of 3 numbers", top.where(n), i));
+      Vec3 w;
+      for (int c = 0; c < 3; ++c) {
+        double v = 0.0;
+        try {
+          v = n[c].as<double>();
+        } catch (const YAML::Exception&) {
+          throw InputError(fmt::format("{}: waypoints[{}]: expected a number, got '{}'", top.where(n[c]), i,
+                                       n[c].IsScalar() ? n[c].Scalar() : "a non-scalar"));
+        }
+        if (!std::isfinite(v))
+          throw InputError(fmt::format("{}: waypoints[{}]: value {} is not finite", top.where(n[c]), i, n[c].Scalar()));
+        w(c) = v;
+      }
+      m.waypoints.push_back(w);
+    }
+  }
+  double tf = 0.0;
+  if (top.number("final_time", tf, yamlio::in_range(1e-3, 3600.0))) m.final_time = tf;
+  top.number("tf_min", m.tf_min, yamlio::in_range(1e-3, 3600.0));
+  top.number("tf_max", m.tf_max, yamlio::in_range(1e-3, 3600.0));
+  if (m.tf_min >= m.tf_max) top.fail(top.has("tf_min") ? "tf_min" : "tf_max", fmt::format("tf_min {} must be below tf_max {}", m.tf_min, m.tf_max));
+  top.number("z_min", m.z_min);
+  if (auto g = top.map("geofence")) {
+    Geofence fence;
+    read_vec3(*g, "min", fence.min);
+    read_vec3(*g, "max", fence.max);
+    if ((fence.min.array() >= fence.max.array()).any()) g->fail("max", "every component must exceed geofence.min");
+    g->finish();
+    m.geofence = fence;
+  }
+  const auto read_list = [&](const char* key, auto&& each) {
+    if (auto seq = top.sequence(key))
+      for (std::size_t i = 0; i < seq->size(); ++i) {
+        MapReader item((*seq)[i], fmt::format("{}[{}]", key, i), origin);
+        each(item);
+        item.finish();
+      }
+  };
+  read_list("spheres", [&](MapReader& item) {
+    SphereObstacle s;
+    if (!read_vec3(item, "center", s.center)) item.fail("center", "is required");
+    if (!item.number("radius", s.radius, yamlio::positive())) item.fail("radius", "is required");
+    m.spheres.push_back(s);
+  });
+  read_list("cylinders", [&](MapReader& item) {
+    CylinderObstacle c;
+    std::vector<double> xy;
+    if (!item.numbers("center", xy, 2)) item.fail("center", "is required ([x, y])");
+    c.x = xy[0];
+    c.y = xy[1];
+    if (!item.number("radius", c.radius, yamlio::positive())) item.fail("radius", "is required");
+    m.cylinders.push_back(c);
+  });
+  if (auto b = top.map("bounds")) {
+    b->number("rotor_margin", m.bounds.rotor_margin, yamlio::in_range(0.0, 0.49));
+    b->number("accel_fraction", m.bounds.accel_fraction, yamlio::in_range(0.01, 1.0));
+    b->number("angle_max_deg", m.bounds.angle_max_deg, yamlio::in_range(1.0, 89.0));
+    b->finish();
+  }
+  top.finish();
+  return m;
+}
+
+}  // namespace
+
+Mission load_mission(const std::string& path) { return read(yamlio::load_file(path), path); }
+Mission parse_mission(const std::string& text, const std::string& origin) {
+  return read(yamlio::load_string(text, origin), origin);
+}
+
+}  // namespace quadjoule
