@@ -77,6 +77,7 @@ nlohmann::json trajectory_to_json(const Trajectory& trajectory) {
     ivs.push_back({{"t0_s", iv.t0}, {"t1_s", iv.t1}, {"state_tau", vec(iv.state_tau)}, {"states", mat(iv.states)},
                    {"control_tau", vec(iv.control_tau)}, {"controls", mat(iv.controls)}});
   return {{"format", "quadjoule-trajectory-1"},
+          {"control_limit_radps2", trajectory.control_limit()},
           {"state_order", "x y z xdot ydot zdot phi theta psi p q r O1 O2 O3 O4 [SI]"},
           {"control_order", "alpha1..alpha4 [rad/s^2]"},
           {"intervals", ivs}};
@@ -121,7 +122,7 @@ Trajectory trajectory_from_json(const nlohmann::json& j, const Params& params, c
     throw InputError(fmt::format("{}: malformed trajectory: {}", origin, e.what()));
   }
   if (out.empty()) throw InputError(fmt::format("{}: trajectory has no intervals", origin));
-  return Trajectory(params, std::move(out));
+  return Trajectory(params, std::move(out), j.value("control_limit_radps2", 1e300));
 }
 
 void write_plan(const std::filesystem::path& dir, const PlanResult& result, const Mission& mission,

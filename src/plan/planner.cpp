@@ -176,7 +176,7 @@ std::vector<double> sample_guess(const Layout& layout, const Guess& guess, const
   return z;
 }
 
-Trajectory make_trajectory(const Params& params, const Layout& layout, const std::vector<double>& z) {
+Trajectory make_trajectory(const Params& params, const Layout& layout, const std::vector<double>& z, double control_limit) {
   std::vector<TrajectoryInterval> out;
   std::vector<double> phase_t0(layout.phases, 0.0);
   for (int p = 1; p < layout.phases; ++p) phase_t0[p] = phase_t0[p - 1] + z[layout.duration_col(p - 1)];
@@ -197,7 +197,7 @@ Trajectory make_trajectory(const Params& params, const Layout& layout, const std
       for (int c = 0; c < kOcpControls; ++c) ti.controls(j, c) = z[layout.control_col(iv.first + j) + c];
     out.push_back(std::move(ti));
   }
-  return Trajectory(params, std::move(out));
+  return Trajectory(params, std::move(out), control_limit);
 }
 
 // Relative error of interval `iv` (GPOPS-II's estimate): the state polynomial against the integral of the
@@ -353,7 +353,7 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
       return result;
     }
     last_z = nlp->solution();
-    last = make_trajectory(params, *layout, last_z);
+    last = make_trajectory(params, *layout, last_z, bounds.upper[kOcpStates]);
     std::vector<double> errors;
     for (const IntervalLayout& iv : layout->intervals) errors.push_back(interval_error(model, iv, *layout, last_z, rules));
     mi.mesh_error = *std::max_element(errors.begin(), errors.end());

@@ -9,8 +9,8 @@
 
 namespace quadjoule {
 
-Trajectory::Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals)
-    : model_(params), intervals_(std::move(intervals)) {}
+Trajectory::Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals, double control_limit)
+    : model_(params), control_limit_(control_limit), intervals_(std::move(intervals)) {}
 
 std::size_t Trajectory::find(double t) const {
   const auto it = std::upper_bound(intervals_.begin(), intervals_.end(), t,
@@ -31,7 +31,8 @@ OcpControl Trajectory::control(double t) const {
   const TrajectoryInterval& iv = intervals_[find(t)];
   const double tc = std::clamp(t, iv.t0, iv.t1);
   const double tau = 2.0 * (tc - iv.t0) / (iv.t1 - iv.t0) - 1.0;
-  return (lagrange_row(iv.control_tau, iv.control_bary, tau) * iv.controls).transpose();
+  const OcpControl u = (lagrange_row(iv.control_tau, iv.control_bary, tau) * iv.controls).transpose();
+  return u.cwiseMax(-control_limit_).cwiseMin(control_limit_);
 }
 
 TrajectorySample Trajectory::sample(double t) const {

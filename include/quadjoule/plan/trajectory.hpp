@@ -37,7 +37,9 @@ struct TrajectoryInterval {
 class Trajectory {
  public:
   Trajectory() = default;
-  Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals);
+  /// `control_limit` [rad/s^2]: the interpolated control is clipped to +-limit (the plan's bound), since
+  /// the polynomial through the collocation values may overshoot a bound it rides between the points.
+  Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals, double control_limit = 1e300);
 
   [[nodiscard]] double duration() const { return intervals_.empty() ? 0.0 : intervals_.back().t1; }
   [[nodiscard]] bool empty() const { return intervals_.empty(); }
@@ -47,10 +49,12 @@ class Trajectory {
   [[nodiscard]] OcpControl control(double t) const;
   [[nodiscard]] const std::vector<TrajectoryInterval>& intervals() const { return intervals_; }
   [[nodiscard]] const OcpModel& model() const { return model_; }
+  [[nodiscard]] double control_limit() const { return control_limit_; }
 
  private:
   [[nodiscard]] std::size_t find(double t) const;
   OcpModel model_{Params{}};
+  double control_limit_ = 1e300;
   std::vector<TrajectoryInterval> intervals_;
 };
 

@@ -1,0 +1,420 @@
+// The planner: LGR rules, exact derivatives, the default mission against the independent reference,
+// flyability through the plant, bounds on the dense trajectory, missions with waypoints and obstacles,
+// and failures that surface as statuses.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <random>
+
+#include "collocation_nlp.hpp"
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/output.hpp"
+#include "quadjoule/model/plant.hpp"
+#include "quadjoule/plan/lgr.hpp"
+#include "quadjoule/plan/plan_io.hpp"
+#include "quadjoule/plan/planner.hpp"
+#include "test_util.hpp"
+
+using namespace quadjoule;
+
+// ---------------------------------------------------------------------------------------------------
+// LGR rule
+
+TEST(Lgr, ThreePointRuleMatchesClosedForm) {
+  const LgrRule r = lgr_rule(3);
+  const double s6 = std::sqrt(6.0);
+  EXPECT_NEAR(r.points(0), -1.0, 1e-15);
+  EXPECT_NEAR(r.points(1), (1.0 - s6) / 5.0, 1e-14);
+  EXPECT_NEAR(r.points(2), (1.0 + s6) / 5.0, 1e-14);
+  EXPECT_NEAR(r.weights(0), 2.0 / 9.0, 1e-14);
+  EXPECT_NEAR(r.weights(1), (16.0 + s6) / 18.0, 1e-14);
+  EXPECT_NEAR(r.weights(2), (16.0 - s6) / 18.0, 1e-14);
+}
+
+TEST(Lgr, QuadratureAndDifferentiationAreExactOnPolynomials) {
+  for (int n = 1; n <= 20; ++n) {
+    const LgrRule r = lgr_rule(n);
+    EXPECT_NEAR(r.weights.sum(), 2.0, 1e-13) << n;
+    // Quadrature exact to degree 2n - 2: integral of x^k over [-1, 1].
+    for (int k = 0; k <= 2 * n - 2; ++k) {
+      double q = 0.0;
+      for (int i = 0; i < n; ++i) q += r.weights(i) * std::pow(r.points(i), k);
+      const double exact = (k % 2 == 0) ? 2.0 / (k + 1) : 0.0;
+      EXPECT_NEAR(q, exact, 1e-13) << "n " << n << " k " << k;
+    }
+    // D differentiates polynomials of degree <= n exactly at the collocation points.
+    for (int k = 0; k <= n; ++k) {
+      Eigen::VectorXd p(n + 1);
+      for (int j = 0; j <= n; ++j) p(j) = std::pow(r.support(j), k);
+      const Eigen::VectorXd d = r.D * p;
+      for (int i = 0; i < n; ++i) {
+        const double exact = k == 0 ? 0.0 : k * std::pow(r.points(i), k - 1);
+        EXPECT_NEAR(d(i), exact, 1e-13 * std::max(1.0, static_cast<double>(n * n))) << "n " << n << " k " << k;
+      }
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Derivatives of the NLP against central finite differences
+
+namespace {
+struct SmallProblem {
+  Params params;
+  OcpModel model{params};
+  Mission mission;
+  detail::Mesh mesh;
+  detail::RuleCache rules;
+  std::unique_ptr<detail::Layout> layout;
+  detail::ProblemBounds bounds;
+  SmallProblem() {
+    mission.waypoints = {Vec3(4.0, 10.0, 8.0)};
+    mission.spheres = {{Vec3(2.0, 5.0, 4.0), 1.0}};
+    mission.cylinders = {{7.0, 18.0, 1.0}};
+    mesh.phases = {{{0.0, 0.5, 3}, {0.5, 1.0, 4}}, {{0.0, 1.0, 5}}};
+    layout = std::make_unique<detail::Layout>(mesh, rules);
+    for (int c = 0; c < kOcpVars; ++c) {
+      bounds.lower[c] = -1e19;
+      bounds.upper[c] = 1e19;
+      bounds.scale[c] = 1.0;
+    }
+  }
+};
+}  // namespace
+
+TEST(PlannerNlp, DerivativesMatchFiniteDifferences) {
+  SmallProblem sp;
+  const detail::Layout& L = *sp.layout;
+  const int n = L.variables();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<double> z(n);
+  for (int i = 0; i < n; ++i) {
+    const int c = i % kOcpVars;
+    z[i] = u(rng) * (c >= os::phi && c <= os::psi ? 0.5 : 3.0);
+    if (i < kOcpVars * L.collocation_points + kOcpStates && c >= os::O1 && c <= os::O4) z[i] = 500.0 + 50.0 * u(rng);
+    if (i < kOcpVars * L.collocation_points && c >= kOcpStates) z[i] = 1000.0 * u(rng);
+  }
+  for (int p = 0; p < L.phases; ++p) z[L.duration_col(p)] = 2.0 + u(rng);
+  Ipopt::SmartPtr<detail::CollocationNlp> nlp = new detail::CollocationNlp(sp.model, sp.mission, sp.bounds, L, z, true);
+  Ipopt::Index nn, m, nnz_j, nnz_h;
+  Ipopt::TNLP::IndexStyleEnum style;
+  ASSERT_TRUE(nlp->get_nlp_info(nn, m, nnz_j, nnz_h, style));
+  ASSERT_EQ(nn, n);
+
+  // Gradient of the objective.
+  std::vector<double> grad(n);
+  ASSERT_TRUE(nlp->eval_grad_f(n, z.data(), true, grad.data()));
+  const auto f_at = [&](std::vector<double> x) {
+    double v;
+    nlp->eval_f(n, x.data(), true, v);
+    return v;
+  };
+  for (int i = 0; i < n; ++i) {
+    const double h = 1e-6 * std::max(1.0, std::abs(z[i]));
+    auto zp = z, zm = z;
+    zp[i] += h;
+    zm[i] -= h;
+    const double fd = (f_at(zp) - f_at(zm)) / (2 * h);
+    EXPECT_NEAR(grad[i], fd, 1e-5 * std::max(1.0, std::abs(fd))) << "objective gradient " << i;
+  }
+
+  // Constraint Jacobian.
+  std::vector<Ipopt::Index> ir(nnz_j), jc(nnz_j);
+  std::vector<double> jv(nnz_j);
+  nlp->eval_jac_g(n, z.data(), true, m, nnz_j, ir.data(), jc.data(), nullptr);
+  ASSERT_TRUE(nlp->eval_jac_g(n, z.data(), true, m, nnz_j, nullptr, nullptr, jv.data()));
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(m, n);
+  for (int k = 0; k < nnz_j; ++k) J(ir[k], jc[k]) += jv[k];
+  const auto g_at = [&](std::vector<double> x) {
+    std::vector<double> g(m);
+    nlp->eval_g(n, x.data(), true, m, g.data());
+    return Eigen::Map<Eigen::VectorXd>(g.data(), m).eval();
+  };
+  for (int i = 0; i < n; ++i) {
+    const double h = 1e-6 * std::max(1.0, std::abs(z[i]));
+    auto zp = z, zm = z;
+    zp[i] += h;
+    zm[i] -= h;
+    const Eigen::VectorXd fd = (g_at(zp) - g_at(zm)) / (2 * h);
+    for (int r = 0; r < m; ++r) EXPECT_NEAR(J(r, i), fd(r), 1e-5 * std::max(1.0, std::abs(fd(r)))) << "jac " << r << "," << i;
+  }
+
+  // Hessian of the Lagrangian against differences of its gradient.
+  std::vector<double> lambda(m);
+  for (double& l : lambda) l = u(rng);
+  const double sigma = 0.7;
+  std::vector<Ipopt::Index> hr(nnz_h), hc(nnz_h);
+  std::vector<double> hv(nnz_h);
+  nlp->eval_h(n, z.data(), true, sigma, m, lambda.data(), true, nnz_h, hr.data(), hc.data(), nullptr);
+  ASSERT_TRUE(nlp->eval_h(n, z.data(), true, sigma, m, lambda.data(), true, nnz_h, nullptr, nullptr, hv.data()));
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
+  for (int k = 0; k < nnz_h; ++k) {
+    ASSERT_GE(hr[k], hc[k]) << "Hessian entries must be in the lower triangle";
+    H(hr[k], hc[k]) += hv[k];
+    if (hr[k] != hc[k]) H(hc[k], hr[k]) += hv[k];
+  }
+  const auto lag_grad = [&](std::vector<double> x) {
+    std::vector<double> gf(n), jvals(nnz_j);
+    nlp->eval_grad_f(n, x.data(), true, gf.data());
+    nlp->eval_jac_g(n, x.data(), true, m, nnz_j, nullptr, nullptr, jvals.data());
+    Eigen::VectorXd g = sigma * Eigen::Map<Eigen::VectorXd>(gf.data(), n);
+    for (int k = 0; k < nnz_j; ++k) g(jc[k]) += lambda[ir[k]] * jvals[k];
+    return g;
+  };
+  for (int i = 0; i < n; ++i) {
+    const double h = 1e-5 * std::max(1.0, std::abs(z[i]));
+    auto zp = z, zm = z;
+    zp[i] += h;
+    zm[i] -= h;
+    const Eigen::VectorXd fd = (lag_grad(zp) - lag_grad(zm)) / (2 * h);
+    for (int r = 0; r < n; ++r) EXPECT_NEAR(H(r, i), fd(r), 2e-4 * std::max(1.0, std::abs(fd(r)))) << "hess " << r << "," << i;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The default mission, solved once for several tests
+
+namespace {
+const PlanResult& default_plan() {
+  static const PlanResult r = plan_mission(Params{}, Mission{}, PlannerSettings{});
+  return r;
+}
+
+struct Reference {
+  Table table{{}};
+  Reference() : table(read_csv(std::string(QUADJOULE_SHARED_DIR) + "/data/default_mission_reference.csv")) {}
+  std::size_t col(const std::string& name) const {
+    for (std::size_t c = 0; c < table.columns().size(); ++c)
+      if (table.columns()[c] == name) return c;
+    throw std::runtime_error("no column " + name);
+  }
+};
+
+// Plant state (body velocities) from a planner state (inertial velocities).
+PlantState to_plant_state(const OcpState& s) {
+  PlantState x;
+  x.segment<3>(ps::x) = s.segment<3>(os::x);
+  x.segment<3>(ps::phi) = s.segment<3>(os::phi);
+  x.segment<3>(ps::p) = s.segment<3>(os::p);
+  x.segment<4>(ps::O1) = s.segment<4>(os::O1);
+  x.segment<3>(ps::u) = Vec3::Zero();
+  const Vec3 v_inertial = s.segment<3>(os::vx);
+  PlantState probe = x;
+  // R^T v: rotate with the plant's own kinematics by asking for the inertial velocity of unit body vectors.
+  Eigen::Matrix3d R;
+  for (int i = 0; i < 3; ++i) {
+    probe.segment<3>(ps::u) = Vec3::Unit(i);
+    R.col(i) = inertial_velocity(probe);
+  }
+  x.segment<3>(ps::u) = R.transpose() * v_inertial;
+  return x;
+}
+}  // namespace
+
+TEST(Planner, DefaultMissionMatchesTheIndependentReference) {
+  const PlanResult& r = default_plan();
+  ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
+  EXPECT_LE(r.info.mesh_error, 1e-6);
+  // PSOPT (60-node global LGL, estimated error 9.4e-4): tf* = 3.548196 s, E* = 3293.516 J.
+  EXPECT_NEAR(r.info.tf, 3.548196, 3.548196 * 1e-4);
+  EXPECT_NEAR(r.info.energy, 3293.516, 3293.516 * 2e-5);
+  const Reference ref;
+  double worst_pos = 0.0, worst_speed = 0.0;
+  for (std::size_t k = 0; k < ref.table.rows(); ++k) {
+    const double t = ref.table.at(k, ref.col("t"));
+    const OcpState s = r.trajectory.state(t * r.info.tf / 3.548196);  // compare at the same phase of the flight
+    const Vec3 p_ref(ref.table.at(k, ref.col("x")), ref.table.at(k, ref.col("y")), ref.table.at(k, ref.col("z")));
+    worst_pos = std::max(worst_pos, (s.segment<3>(os::x) - p_ref).norm());
+    for (int i = 0; i < 4; ++i)
+      worst_speed = std::max(worst_speed, std::abs(s(os::O1 + i) - ref.table.at(k, ref.col("O" + std::to_string(i + 1)))));
+  }
+  EXPECT_LT(worst_pos, 0.02) << "position [m]";
+  EXPECT_LT(worst_speed, 15.0) << "rotor speed [rad/s]";
+}
+
+TEST(Planner, RefinementLowersTheErrorEstimate) {
+  const PlanResult& r = default_plan();
+  ASSERT_GE(r.info.history.size(), 3u);
+  EXPECT_LT(r.info.history.back().mesh_error, 1e-3 * r.info.history.front().mesh_error);
+  EXPECT_GT(r.info.history.back().points, r.info.history.front().points);
+}
+
+TEST(Planner, EveryBoundHoldsOnTheDenseTrajectory) {
+  const PlanResult& r = default_plan();
+  const Params p;
+  const Mission m;
+  const double lo = 1.1 * p.vehicle.rotor_speed_min, hi = 0.9 * p.vehicle.rotor_speed_max;
+  const double amax = 0.8 * p.actuator.accel_max;
+  const double tilt = 60.0 * std::numbers::pi / 180.0;
+  double worst_rotor = 0.0, worst_accel = 0.0, worst_tilt = 0.0, lowest = 1e9;
+  for (double t = 0.0; t <= r.info.tf; t += 1e-4) {
+    const TrajectorySample s = r.trajectory.sample(t);
+    for (int i = 0; i < 4; ++i) {
+      worst_rotor = std::max({worst_rotor, lo - s.state(os::O1 + i), s.state(os::O1 + i) - hi});
+      worst_accel = std::max(worst_accel, std::abs(s.control(i)) - amax);
+    }
+    worst_tilt = std::max({worst_tilt, std::abs(s.state(os::phi)) - tilt, std::abs(s.state(os::theta)) - tilt});
+    lowest = std::min(lowest, s.state(os::z));
+  }
+  // Between collocation points the polynomials may overshoot a bound they ride by a hair.
+  EXPECT_LT(worst_rotor, 0.05) << "rad/s beyond the planner's rotor-speed bounds";
+  EXPECT_LT(worst_accel, 5.0) << "rad/s^2 beyond the planner's acceleration bound";
+  EXPECT_LT(worst_tilt, 1e-4) << "rad beyond the tilt bound";
+  EXPECT_GT(lowest, m.z_min - 1e-4);
+  const OcpState end = r.trajectory.state(r.info.tf);
+  EXPECT_LT((end.segment<3>(os::x) - m.goal).norm(), 1e-9);
+  EXPECT_LT(end.segment<3>(os::vx).norm(), 1e-9);
+}
+
+TEST(Planner, PlannedRotorSpeedsReplayedThroughThePlantReproduceThePlan) {
+  const PlanResult& r = default_plan();
+  const Params p;
+  Plant plant(p);
+  PlantState x = to_plant_state(r.trajectory.state(0.0));
+  const double dt = 1e-4;
+  double energy = 0.0, worst = 0.0;
+  const int steps = static_cast<int>(std::floor(r.info.tf / dt));
+  // RK4 on the rigid body of SPEC section 2 with the plan's rotor speeds (and accelerations, for the
+  // energy meter) imposed as functions of time.
+  for (int k = 0; k < steps; ++k) {
+    const double t = k * dt;
+    const auto f = [&](PlantState xs, double ts) {
+      const TrajectorySample s = r.trajectory.sample(ts);
+      xs.segment<4>(ps::O1) = s.state.segment<4>(os::O1);
+      return plant.rate(xs, Vec4(s.control), Vec3::Zero(), Vec3::Zero());
+    };
+    const PlantRate k1 = f(x, t), k2 = f(x + 0.5 * dt * k1.dx, t + 0.5 * dt), k3 = f(x + 0.5 * dt * k2.dx, t + 0.5 * dt),
+                    k4 = f(x + dt * k3.dx, t + dt);
+    x += dt / 6.0 * (k1.dx + 2 * k2.dx + 2 * k3.dx + k4.dx);
+    energy += dt / 6.0 * (k1.power + 2 * k2.power + 2 * k3.power + k4.power);
+    if (t + dt <= 2.0) worst = std::max(worst, (x.segment<3>(ps::x) - r.trajectory.state(t + dt).segment<3>(os::x)).norm());
+  }
+  EXPECT_LT(worst, 0.01) << "m over the first 2 s";
+  // The rest of the final step at the plan's own power.
+  energy += (r.info.tf - steps * dt) * r.trajectory.sample(r.info.tf).power;
+  EXPECT_NEAR(energy, r.info.energy, 1e-3 * r.info.energy);
+}
+
+TEST(Planner, PlanFilesRoundTrip) {
+  const PlanResult& r = default_plan();
+  qjtest::ScratchDir dir("plan-files");
+  write_plan(dir.path, r, Mission{}, PlannerSettings{});
+  const Trajectory back = load_plan(dir.path, Params{});
+  for (double t : {0.0, 0.37, 1.5, 3.0, r.info.tf}) EXPECT_LT((back.state(t) - r.trajectory.state(t)).norm(), 1e-6) << t;
+  const Table csv = read_csv((dir.path / "plan.csv").string());
+  EXPECT_EQ(csv.columns(), plan_columns());
+  EXPECT_NEAR(csv.at(csv.rows() - 1, 0), r.info.tf, 1e-8);
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Other missions (looser tolerance to keep the suite quick)
+
+namespace {
+PlannerSettings quick() {
+  PlannerSettings s;
+  s.mesh_tolerance = 1e-4;
+  return s;
+}
+}  // namespace
+
+TEST(Planner, FixedFinalTimeCostsMoreThanTheFreeOptimum) {
+  Mission m;
+  m.final_time = 5.0;
+  const PlanResult r = plan_mission(Params{}, m, quick());
+  ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
+  EXPECT_NEAR(r.info.tf, 5.0, 1e-9);
+  EXPECT_GT(r.info.energy, default_plan().info.energy);
+}
+
+TEST(Planner, WaypointsAreVisitedInOrder) {
+  Mission m;
+  m.waypoints = {Vec3(8.0, 5.0, 5.0)};
+  const PlanResult r = plan_mission(Params{}, m, quick());
+  ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
+  EXPECT_EQ(r.info.phases, 2);
+  // Some interval boundary (the phase boundary) sits exactly on the waypoint.
+  double closest = 1e9;
+  for (const auto& iv : r.trajectory.intervals())
+    closest = std::min(closest, (r.trajectory.state(iv.t0).segment<3>(os::x) - m.waypoints[0]).norm());
+  EXPECT_LT(closest, 1e-9);
+  EXPECT_GT(r.info.energy, default_plan().info.energy);
+}
+
+TEST(Planner, ObstaclesAreAvoided) {
+  Mission m;
+  m.spheres = {{Vec3(5.0, 12.5, 7.5), 2.0}};
+  m.cylinders = {{2.0, 5.0, 1.0}};
+  const PlanResult r = plan_mission(Params{}, m, quick());
+  ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
+  const auto clearance = [&](double t) {
+    const Vec3 p = r.trajectory.state(t).segment<3>(os::x);
+    return std::min((p - m.spheres[0].center).norm() - 2.0, std::hypot(p.x() - 2.0, p.y() - 5.0) - 1.0);
+  };
+  // Exact at the collocation points; between them the path may cut a corner (docs/mission.md: add a margin).
+  double at_nodes = 1e9, anywhere = 1e9;
+  for (const auto& iv : r.trajectory.intervals())
+    for (int j = 0; j < iv.state_tau.size(); ++j) at_nodes = std::min(at_nodes, clearance(iv.t0 + (iv.state_tau(j) + 1.0) / 2.0 * (iv.t1 - iv.t0)));
+  for (double t = 0.0; t <= r.info.tf; t += 1e-3) anywhere = std::min(anywhere, clearance(t));
+  EXPECT_GT(at_nodes, -1e-6);
+  EXPECT_GT(anywhere, -0.05);
+}
+
+TEST(Planner, GoalInsideAnObstacleIsInfeasible) {
+  Mission m;
+  m.spheres = {{m.goal, 1.0}};
+  const PlanResult r = plan_mission(Params{}, m, quick());
+  EXPECT_EQ(r.info.status, PlanStatus::Infeasible);
+  EXPECT_NE(r.info.message.find("inside sphere obstacle 1"), std::string::npos) << r.info.message;
+  EXPECT_TRUE(r.trajectory.empty());
+}
+
+TEST(Planner, UnreachableGoalFailsWithAStatusNotACrash) {
+  Mission m;
+  m.goal = Vec3(200.0, 0.0, 0.0);
+  m.tf_max = 2.0;
+  PlannerSettings s = quick();
+  s.max_nlp_iterations = 300;
+  const PlanResult r = plan_mission(Params{}, m, s);
+  EXPECT_FALSE(succeeded(r.info.status));
+  EXPECT_FALSE(r.info.message.empty());
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The command line
+
+TEST(PlanCli, FailureExitsWith3AndLeavesNoCsv) {
+  qjtest::ScratchDir dir("plan-cli");
+  const std::string mission = dir.file("m.yaml", "goal: [10, 25, 15]\nspheres:\n  - {center: [10, 25, 15], radius: 1}\n");
+  const auto out = dir.path / "out";
+  const auto r = qjtest::run_quadjoule("plan --mission " + mission + " --out " + out.string());
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("infeasible: goal (10, 25, 15) m is inside sphere obstacle 1"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(out / "plan.csv"));
+  EXPECT_TRUE(std::filesystem::exists(out / "plan.json"));
+}
+
+TEST(PlanCli, BadMissionFilesExitWith2) {
+  qjtest::ScratchDir dir("plan-bad");
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"goal: [1, 2]\n", ":1: goal: expected a list of 3 numbers"},
+      {"goal: [1, .nan, 2]\n", ":1: goal: value .nan is not finite"},
+      {"final_time: .inf\n", ":1: final_time: value .inf is not finite"},
+      {"tf_min: 5\ntf_max: 2\n", ":1: tf_min: tf_min 5 must be below tf_max 2"},
+      {"spheres:\n  - {center: [1, 2, 3], radius: -1}\n", ":2: spheres[0].radius: value -1 must be > 0"},
+      {"goal: [1, 2, 3]\nspeed: 4\n", ":2: speed: unknown key"},
+      {"bounds:\n  angle_max_deg: 95\n", ":2: bounds.angle_max_deg: value 95 must be in [1, 89]"},
+  };
+  int i = 0;
+  for (const auto& [yaml, expected] : cases) {
+    const std::string file = dir.file("m" + std::to_string(i++) + ".yaml", yaml);
+    const auto out = dir.path / ("out" + std::to_string(i));
+    const auto r = qjtest::run_quadjoule("plan --mission " + file + " --out " + out.string());
+    EXPECT_EQ(r.exit_code, 2) << yaml << r.output;
+    EXPECT_NE(r.output.find(file + expected), std::string::npos) << r.output;
+    EXPECT_FALSE(std::filesystem::exists(out));
+  }
+}
