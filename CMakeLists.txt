@@ -56,14 +56,24 @@ target_compile_options(quadjoule_plan PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 # --- control: QP solver, LPV-MPC attitude loop, position loop -------------------------------------
 add_library(quadjoule_control
   src/control/qp.cpp
+  src/control/lpv_mpc.cpp
+  src/control/controller.cpp
+  src/io/controller_yaml.cpp
 )
 add_library(quadjoule::control ALIAS quadjoule_control)
-target_link_libraries(quadjoule_control PUBLIC quadjoule::core)
+target_link_libraries(quadjoule_control PUBLIC quadjoule::core PRIVATE fmt::fmt yaml-cpp)
+target_include_directories(quadjoule_control PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/io)
 target_compile_options(quadjoule_control PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
+# --- sim: closed-loop flight and its measures ---------------------------------------------------------
+add_library(quadjoule_sim src/sim/closed_loop.cpp)
+add_library(quadjoule::sim ALIAS quadjoule_sim)
+target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::plan PRIVATE fmt::fmt)
+target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
+
 # --- the command-line tool -------------------------------------------------------------------------
-add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp)
-target_link_libraries(quadjoule PRIVATE quadjoule::core quadjoule::plan CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp)
+target_link_libraries(quadjoule PRIVATE quadjoule::core quadjoule::plan quadjoule::sim CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
 target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
 set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
@@ -79,3 +89,5 @@ endif()
 # --- examples (built and run by the test suite) -------------------------------------------------------
 add_executable(example_01_plan_default examples/01_plan_default.cpp)
 target_link_libraries(example_01_plan_default PRIVATE quadjoule::plan)
+add_executable(example_02_track_default examples/02_track_default.cpp)
+target_link_libraries(example_02_track_default PRIVATE quadjoule::sim)

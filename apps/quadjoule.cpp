@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   cli::add_params_command(app, common, run);
   cli::add_sim_command(app, common, run);
   cli::add_plan_command(app, common, run);
-  cli::add_unavailable_command(app, "track", "fly a plan in closed loop with the MPC cascade", 4, run);
+  cli::add_track_command(app, common, run);
   cli::add_unavailable_command(app, "tune", "tune the controller automatically", 5, run);
   cli::add_unavailable_command(app, "mc", "Monte Carlo over wind, noise and model mismatch", 6, run);
   cli::add_unavailable_command(app, "report", "turn outputs into figures and an HTML page", 7, run);

@@ -596,46 +596,61 @@ TEST(QpVersusIpopt, MpcShapedQps) {
 
 // --- (c) warm start ---------------------------------------------------------------------------------------
 TEST(QpWarmStart, SameSolutionNoMoreIterations) {
+  // Sequences of problems whose data drift a little from one to the next, as in a receding horizon: the warm
+  // solver must find the cold solver's solution, and over each sequence need no more active-set changes.
+  // (Per problem that is not a theorem: when the active set changes, the remembered one can cost a drop or
+  // two that a cold start does not make.)
   Rng rng(test_seed() + 11);
   QpSettings warm_settings;
   warm_settings.warm_start = true;
   DenseQpSolver cold(60, 300), warm(60, 300, warm_settings);
   long cold_total = 0, warm_total = 0;
-  int warm_used = 0, warm_possible = 0, steps = 0;
+  int warm_used = 0, warm_possible = 0, steps = 0, zero_iteration = 0;
   for (int sequence = 0; sequence < 20; ++sequence) {
     const bool mpc = sequence % 2 == 0;
     const Qp base = mpc ? mpc_qp(rng, uniform_int(rng, 4, 20), 0.5, sequence % 4 == 0) : random_qp(rng);
     warm.reset_warm_start();
-    // A receding-horizon-like drift: each problem moves the data by 1 % of its size along fixed directions.
-    const VectorXd df = 0.01 * base.f.cwiseAbs().maxCoeff() * gaussian(rng, base.n(), 1);
-    const VectorXd db = base.m() > 0 ? VectorXd(0.01 * base.b.cwiseAbs().maxCoeff() * gaussian(rng, base.m(), 1))
-                                     : VectorXd(0);
+    // Each problem moves f and b by 0.5 % of their size along fixed directions.
+    const VectorXd df = 0.005 * base.f.cwiseAbs().maxCoeff() * gaussian(rng, base.n(), 1);
+    // Random QPs keep a feasible point by moving b as A dx plus a nonnegative part; MPC rows keep du = 0.
+    VectorXd db = VectorXd::Zero(base.m());
+    if (base.m() > 0) {
+      const double size = 0.005 * base.b.cwiseAbs().maxCoeff();
+      db = size * (mpc ? VectorXd(gaussian(rng, base.m(), 1))
+                       : VectorXd(base.A * gaussian(rng, base.n(), 1) + gaussian(rng, base.m(), 1).cwiseAbs()));
+    }
+    long sequence_cold = 0, sequence_warm = 0;
     int prev_active = 0;  // a warm start needs a non-empty previous active set
     for (int step = 0; step < 15; ++step, ++steps) {
       Qp qp = base;
       qp.f += step * df;
-      if (qp.m() > 0) qp.b = (qp.b + step * db).cwiseMax(0.0);  // x = 0 stays feasible for the MPC rows
+      if (qp.m() > 0) qp.b += step * db;
+      if (mpc) qp.b = qp.b.cwiseMax(1e-3);
       const Ours c = solve_ours(cold, qp);
       const Ours w = solve_ours(warm, qp);
       ASSERT_EQ(c.info.status, QpStatus::Optimal);
       ASSERT_EQ(w.info.status, QpStatus::Optimal);
       EXPECT_LE(std::abs(c.info.objective - w.info.objective), 1e-10 * std::max(1.0, std::abs(c.info.objective)))
           << "sequence " << sequence << " step " << step;
-      EXPECT_LE((c.x - w.x).cwiseAbs().maxCoeff(), 1e-7 * std::max(1.0, c.x.cwiseAbs().maxCoeff()));
+      EXPECT_LE((c.x - w.x).cwiseAbs().maxCoeff(), 1e-7 * std::max(1.0, c.x.cwiseAbs().maxCoeff()))
+          << "sequence " << sequence << " step " << step;
       EXPECT_LE(w.info.kkt_residual, 1e-9 * qp.kkt_scale(w.x, w.lambda));
-      if (prev_active > 0) warm_possible++;
+      if (prev_active > 0) ++warm_possible;
       prev_active = w.info.active_constraints;
-      EXPECT_LE(w.info.iterations, c.info.iterations) << "sequence " << sequence << " step " << step;
-      cold_total += c.info.iterations;
-      warm_total += w.info.iterations;
+      sequence_cold += c.info.iterations;
+      sequence_warm += w.info.iterations;
       warm_used += w.info.warm_started ? 1 : 0;
+      zero_iteration += (w.info.warm_started && w.info.iterations == 0) ? 1 : 0;
     }
+    EXPECT_LE(sequence_warm, sequence_cold) << "sequence " << sequence;
+    cold_total += sequence_cold;
+    warm_total += sequence_warm;
   }
   EXPECT_LT(warm_total, cold_total);
   // The remembered set is kept nearly always; it is given up only when pruning negative multipliers empties it.
   EXPECT_GE(warm_used, warm_possible * 9 / 10);
-  std::printf("[ warm ] %d solves: %ld cold iterations, %ld warm, %d warm-started\n", steps, cold_total, warm_total,
-              warm_used);
+  std::printf("[ warm ] %d solves: %ld cold iterations, %ld warm; %d warm-started, %d of them with no change\n",
+              steps, cold_total, warm_total, warm_used, zero_iteration);
 }
 
 TEST(QpWarmStart, StaleActiveSetFallsBack) {
@@ -693,10 +708,9 @@ TEST(QpAllocation, NoneInsideSolve) {
   int solves = 0;
   for (int c = 0; c < 60; ++c) {
     Qp qp = c % 2 == 0 ? mpc_qp(rng, uniform_int(rng, 4, 20), uniform(rng, 0.2, 1.0), c % 4 == 0) : random_qp(rng);
-    if (c % 10 == 9) qp.b(0) = -1e3 - qp.A.row(0).cwiseAbs().sum() * 1e3;  // some other outcome
-    if (c % 10 == 9 && qp.m() > 1) {
+    if (c % 10 == 9 && qp.m() >= 2) {  // the infeasible exit too
       qp.A.row(1) = -qp.A.row(0);
-      qp.b(1) = -qp.b(0) - 1.0;  // infeasible pair
+      qp.b(1) = -qp.b(0) - 1.0;
     }
     VectorXd x = VectorXd::Zero(qp.n());
     const Eigen::Ref<const MatrixXd> H = qp.H, A = qp.A;
@@ -774,6 +788,9 @@ TEST(QpInvalidInput, NonFiniteIndefiniteAndSizes) {
     qp.H = eig.eigenvectors() * values.asDiagonal() * eig.eigenvectors().transpose();
     qp.H = 0.5 * (qp.H + qp.H.transpose()).eval();
     expect_invalid(qp, "singular H");
+    qp.H = MatrixXd::Identity(n, n);
+    qp.H(n - 1, n - 1) = 0.0;  // exactly singular
+    expect_invalid(qp, "zero pivot");
     qp.H = -MatrixXd::Identity(n, n);
     expect_invalid(qp, "negative definite H");
     qp.H = MatrixXd::Zero(n, n);

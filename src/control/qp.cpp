@@ -19,8 +19,8 @@
 // admit no common point and the problem is infeasible. Every step raises the dual objective (strictly, but
 // for degenerate ties), so the active set does not cycle in practice; max_iterations guards the rest.
 //
-// Adding p rotates d2 onto its first entry with Givens rotations applied to the columns of J, and appends
-// [d1; |d2|] to R as a new column. Dropping row k deletes column k of R and restores the triangle with
+// Adding p reflects the last n - q columns of J (one Householder reflection, so d2 becomes -+|d2| e1) and
+// appends [d1; -+|d2|] to R as a new column. Dropping row k deletes column k of R and restores the triangle with
 // rotations of adjacent rows of R, applied alike to the columns of J. Each update costs O(n^2), the slacks
 // O(m n); nothing is refactorized.
 //
@@ -34,6 +34,8 @@
 
 #include "quadjoule/control/qp.hpp"
 
+#include <Eigen/Cholesky>
+#include <Eigen/Jacobi>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -44,9 +46,11 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kEps = std::numeric_limits<double>::epsilon();
 /// Relative asymmetry of H beyond which it is rejected.
 constexpr double kSymmetryTol = 1e-10;
+/// H is rejected when a Cholesky pivot falls below kPivotTol n max_i H_ii: numerically singular, or a
+/// condition number beyond about 1e12 / n, where the 1e-9 KKT accuracy could not be met anyway.
+constexpr double kPivotTol = 1e-12;
 
 /// Rotation with c a + s b = h, -s a + c b = 0.
 struct Givens {
@@ -59,15 +63,9 @@ Givens givens(double a, double b) {
   return {a / h, b / h, h};
 }
 
-/// (M_i, M_j) <- (c M_i + s M_j, -s M_i + c M_j) on the first `rows` entries of columns i and j.
+/// (M_i, M_j) <- (c M_i + s M_j, c M_j - s M_i) on the first `rows` entries of columns i and j.
 void rotate_columns(Eigen::MatrixXd& M, int i, int j, int rows, const Givens& g) {
-  double* mi = M.col(i).data();
-  double* mj = M.col(j).data();
-  for (int k = 0; k < rows; ++k) {
-    const double a = mi[k], b = mj[k];
-    mi[k] = g.c * a + g.s * b;
-    mj[k] = g.c * b - g.s * a;
-  }
+  M.topRows(rows).applyOnTheRight(i, j, Eigen::JacobiRotation<double>(g.c, -g.s));  // Eigen's sign convention
 }
 
 }  // namespace
@@ -101,28 +99,21 @@ bool DenseQpSolver::factorize(const Eigen::Ref<const Eigen::MatrixXd>& H) {
   double max_diag = 0.0;
   for (int j = 0; j < n; ++j) max_diag = std::max(max_diag, H(j, j));
   if (!(max_diag > 0.0)) return false;
-  const double pivot_min = n * kEps * max_diag;
 
-  // Left-looking Cholesky H = L L', lower triangle, in R_'s storage (R_ is rebuilt from empty anyway).
-  auto L = R_.topLeftCorner(n, n);
-  for (int j = 0; j < n; ++j) {
-    auto col = L.col(j).segment(j, n - j);
-    col = H.col(j).segment(j, n - j);
-    for (int k = 0; k < j; ++k) col -= L(j, k) * L.col(k).segment(j, n - j);
-    if (!(col(0) > pivot_min)) return false;
-    const double ljj = std::sqrt(col(0));
-    col(0) = ljj;
-    col.tail(n - j - 1) /= ljj;
-  }
-  // J = L^-T, upper triangular: column j solves L' y = e_j by back substitution.
+  // H = L L' in place in R_'s storage (R_ is rebuilt from empty afterwards), then J = L^-T.
+  Eigen::Ref<Eigen::MatrixXd> L = R_.topLeftCorner(n, n);
+  L.triangularView<Eigen::Lower>() = H.triangularView<Eigen::Lower>();
+  const Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(L);
+  if (llt.info() != Eigen::Success) return false;
+  const double min_pivot = L.diagonal().minCoeff();
+  if (!(min_pivot * min_pivot > kPivotTol * n * max_diag)) return false;
+  // Column j of the upper triangular J = L^-T solves L(0:j, 0:j)' y = e_j (n^3/6 multiply-adds in all).
   auto J = J_.topLeftCorner(n, n);
   J.setZero();
   for (int j = 0; j < n; ++j) {
-    J(j, j) = 1.0 / L(j, j);
-    for (int i = j - 1; i >= 0; --i)
-      J(i, j) = -L.col(i).segment(i + 1, j - i).dot(J.col(j).segment(i + 1, j - i)) / L(i, i);
+    J(j, j) = 1.0;
+    L.topLeftCorner(j + 1, j + 1).triangularView<Eigen::Lower>().transpose().solveInPlace(J.col(j).head(j + 1));
   }
-  R_.topLeftCorner(n, n).setZero();
   return true;
 }
 
@@ -137,14 +128,22 @@ bool DenseQpSolver::normal_independent(int n) const {
 }
 
 void DenseQpSolver::add_constraint(int n) {
-  const int q = q_;
-  for (int i = n - 1; i > q; --i) {
-    const Givens g = givens(d_(i - 1), d_(i));
-    if (g.s == 0.0) continue;
-    d_(i - 1) = g.h;
-    d_(i) = 0.0;
-    rotate_columns(J_, i - 1, i, n, g);
+  // Householder reflection P = I - beta v v' of the last n - q columns of J with P d2 = alpha e1.
+  const int q = q_, k = n - q;
+  auto d2 = d_.segment(q, k);
+  const double alpha = d2(0) > 0.0 ? -d2.norm() : d2.norm();
+  auto v = d2;  // d2 is overwritten by v, then by alpha e1
+  v(0) -= alpha;
+  const double vv = v.squaredNorm();
+  if (vv > 0.0) {
+    auto J2 = J_.block(0, q, n, k);
+    auto w = work_.head(n);
+    w.noalias() = J2 * v;
+    w *= 2.0 / vv;
+    J2.noalias() -= w * v.transpose();
   }
+  d2.setZero();
+  d2(0) = alpha;
   R_.col(q).head(q + 1) = d_.head(q + 1);
   ++q_;
 }
@@ -272,7 +271,11 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
   const int m = static_cast<int>(A.rows());
   const bool sizes_ok = n >= 1 && n <= n_max_ && H.cols() == n && f.size() == n && x.size() == n && m <= m_max_ &&
                         (A.cols() == n || m == 0) && b.size() == m;
-  if (!sizes_ok || !H.allFinite() || !f.allFinite() || !A.allFinite() || !b.allFinite()) return info;
+  if (!sizes_ok) return info;
+  // 0 v is NaN exactly when v is not finite, so one vectorized sum per argument checks them all.
+  const double poison = (H.array() * 0.0).sum() + (f.array() * 0.0).sum() + (A.array() * 0.0).sum() +
+                        (b.array() * 0.0).sum();
+  if (!std::isfinite(poison)) return info;
   const double h_scale = H.cwiseAbs().maxCoeff();
   for (int j = 0; j < n; ++j)
     for (int i = j + 1; i < n; ++i)
@@ -281,7 +284,8 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
   if (!factorize(H)) return info;
 
   is_active_.head(m).setZero();
-  for (int i = 0; i < m; ++i) row_abs_(i) = A.row(i).cwiseAbs().sum();
+  row_abs_.head(m).setZero();
+  for (int j = 0; j < n; ++j) row_abs_.head(m) += A.col(j).cwiseAbs();
   auto J = J_.topLeftCorner(n, n);
   if (settings_.warm_start && warm_q_ > 0 && warm_n_ == n) info.warm_started = warm_start_point(f, A, b, n, m);
   if (!info.warm_started) {

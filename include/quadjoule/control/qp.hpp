@@ -61,7 +61,8 @@ class DenseQpSolver {
   DenseQpSolver(int n_max, int m_max, const QpSettings& settings = {});
 
   /// Solves the QP and writes the minimizer into x (size n). H (n x n) must be symmetric to a relative
-  /// 1e-10 and positive definite; its lower triangle is factorized. A is m x n and b has m entries (m may
+  /// 1e-10 and positive definite with every Cholesky pivot above 1e-12 n max_i H_ii (condition number up
+  /// to about 1e12 / n); its lower triangle is factorized. A is m x n and b has m entries (m may
   /// be 0). On Infeasible or IterationLimit, x is the last iterate; on InvalidInput it is left untouched.
   /// Pass plain matrices or blocks of them: an expression that needs a temporary to bind to Ref would
   /// allocate in the caller's conversion, outside this function.

@@ -1,0 +1,94 @@
+// `quadjoule track`: fly a plan (a plan output directory, or the default mission planned first) in closed
+// loop with the MPC cascade on the simulated plant.
+#include <fmt/format.h>
+
+#include <fstream>
+#include <iostream>
+
+#include "commands.hpp"
+#include "quadjoule/io/controller_yaml.hpp"
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/plan_io.hpp"
+#include "quadjoule/sim/closed_loop.hpp"
+
+namespace quadjoule::cli {
+
+namespace {
+struct TrackCliOptions {
+  std::string plan_dir, preset = "default", controller_file, actuator;
+  TrackOptions track;
+};
+}  // namespace
+
+int run_track(const Common& common, const std::string& plan_dir, const std::string& preset_name,
+              const std::string& controller_file, const std::string& actuator, const TrackOptions& topt,
+              nlohmann::json* summary_out) {
+  const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
+  ControllerSettings s = preset(preset_name);
+  if (!controller_file.empty()) s = load_controller(controller_file, s);
+  Params plant = p;
+  // The seed preset reproduces the original study, whose plant had ideal actuators.
+  if (actuator == "ideal" || (actuator.empty() && s.name == "seed")) plant.actuator.model = ActuatorModel::Ideal;
+  if (actuator == "lag") plant.actuator.model = ActuatorModel::Lag;
+  Trajectory plan;
+  double energy_plan = 0.0;
+  if (!plan_dir.empty()) {
+    plan = load_plan(plan_dir, p);
+    std::ifstream in(std::filesystem::path(plan_dir) / "plan.json");
+    nlohmann::json pj;
+    if (in) in >> pj;
+    energy_plan = pj.value("energy_J", 0.0);
+  } else {
+    const PlanResult r = plan_mission(p, Mission{}, PlannerSettings{});
+    if (!succeeded(r.info.status)) {
+      std::cerr << fmt::format("quadjoule track: planning the default mission failed: {}: {}\n", to_string(r.info.status), r.info.message);
+      return static_cast<int>(ExitCode::SolverFailed);
+    }
+    plan = r.trajectory;
+    energy_plan = r.info.energy;
+  }
+  const TrackResult r = track_plan(plant, p, s, plan, energy_plan, topt);
+  nlohmann::json j = r.metrics.to_json();
+  j["command"] = "track";
+  j["preset"] = s.name;
+  j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
+  ensure_directory(common.out_dir);
+  write_file_atomic(std::filesystem::path(common.out_dir) / "track.csv", r.series.to_csv());
+  write_file_atomic(std::filesystem::path(common.out_dir) / "track.json", j.dump(2) + "\n");
+  write_file_atomic(std::filesystem::path(common.out_dir) / "controller.yaml", controller_to_yaml(s));
+  if (summary_out) *summary_out = j;
+  if (common.json) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    const TrackMetrics& m = r.metrics;
+    std::cout << fmt::format("track ({}): {}  completion {} (plan tf {:.3f} s)  RMS {:.2f} cm  max {:.2f} cm over [0, tf]  energy {:.1f} J ({:+.2f}% vs plan)  saturation {:.1f}%  QP median {:.1f} us, failures {}\n",
+                             s.name, m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
+                             m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"), m.tf_plan,
+                             100 * m.rms_pos_err, 100 * m.max_pos_err, m.energy, 100 * (m.energy / m.energy_plan - 1.0),
+                             100 * m.saturation_fraction, m.qp_median_us, m.qp_failures);
+    std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv, {0}/controller.yaml\n", common.out_dir);
+  }
+  if (r.metrics.diverged || r.metrics.completion_time < 0) return static_cast<int>(ExitCode::TrackFailed);
+  return 0;
+}
+
+void add_track_command(CLI::App& app, Common& common, Runner& run) {
+  static TrackCliOptions o;
+  CLI::App* cmd = app.add_subcommand("track", "fly a plan in closed loop with the MPC cascade");
+  cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
+  common.out_dir = "quadjoule-out/track";
+  cmd->add_option("--out", common.out_dir, "output directory")->capture_default_str();
+  cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
+  cmd->add_option("--plan", o.plan_dir, "a `quadjoule plan` output directory (default: plan the default mission first)")->check(CLI::ExistingDirectory);
+  cmd->add_option("--preset", o.preset, "controller preset: default (tuned) or seed (the original study)")->capture_default_str()->check(CLI::IsMember({"default", "seed"}));
+  cmd->add_option("--controller", o.controller_file, "controller YAML overriding the preset (docs/tracker.md)")->check(CLI::ExistingFile);
+  cmd->add_option("--actuator", o.actuator, "plant actuators: lag or ideal (default: lag; ideal for --preset seed)")->check(CLI::IsMember({"lag", "ideal"}));
+  cmd->add_option("--plant-dt", o.track.plant_dt, "plant RK4 step [s]")->capture_default_str()->check(CLI::Range(1e-5, 0.1));
+  cmd->add_option("--max-extra-time", o.track.max_extra_time, "fly at most tf + this long waiting for completion [s]")->capture_default_str()->check(CLI::Range(0.0, 600.0));
+  cmd->callback([&common, &run] {
+    run = [&common] { return run_track(common, o.plan_dir, o.preset, o.controller_file, o.actuator, o.track, nullptr); };
+  });
+}
+
+}  // namespace quadjoule::cli

@@ -1,0 +1,132 @@
+#pragma once
+// The tracking controller of SPEC section 5: a feedback-linearized position loop giving thrust and roll /
+// pitch references, and an LPV-MPC attitude loop solving a small constrained QP every step. It runs on
+// measurements alone (no simulator inside), so the same object flies a real vehicle (see the C API).
+//
+// Position loop (every `outer_every` inner steps), per axis with poles (p1, p2) < 0:
+//   v = a_ff + Kd (v_ref - v) + Kp (p_ref - p),  Kp = p1 p2,  Kd = -(p1 + p2)
+//   theta_ref = atan(a c + b d),  phi_ref = atan((a d - b c) / sqrt(1 + (a c + b d)^2)),
+//   a = v_x/(v_z + g), b = v_y/(v_z + g), c = cos psi_ref, d = sin psi_ref
+//   U1 = m (v_z + g) / (cos phi cos theta)          (recomputed every inner step with the measured angles)
+// Attitude loop: src/control/lpv_mpc.cpp states the model and the condensed QP.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "quadjoule/control/qp.hpp"
+#include "quadjoule/model/params.hpp"
+#include "quadjoule/model/plant.hpp"
+
+namespace quadjoule {
+
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+
+/// Every setting of the cascade, with its unit and what changing it does.
+struct ControllerSettings {
+  std::string name = "default";
+  double Ts = 0.01;         ///< inner (attitude) sample time [s]; the horizon N Ts must stay >= ~0.08 s
+  int outer_every = 1;      ///< position loop every k inner steps
+  int horizon = 10;         ///< N, MPC horizon in inner steps
+  Vec3 Q = Vec3(400.0, 400.0, 100.0);   ///< weights on roll, pitch, yaw errors [1/rad^2]
+  Vec3 S = Vec3(400.0, 400.0, 100.0);   ///< terminal weights
+  Vec3 R = Vec3(100.0, 100.0, 100.0);   ///< weights on moment increments [1/(N m)^2]; 1e4 diverges
+  Vec3 pole1 = Vec3(-4.0, -4.0, -4.0);  ///< position-loop poles per axis x, y, z [1/s]
+  Vec3 pole2 = Vec3(-6.0, -6.0, -6.0);
+  bool accel_feedforward = true;   ///< add the plan's acceleration to the virtual input
+  bool preview = true;             ///< attitude reference over the horizon from the plan (else held)
+  bool plan_feedforward = true;    ///< plan's moments as the nominal input, MPC on deviations + model offset
+  bool schedule_on_attitude = true;///< input matrix T(phi, theta) diag(1/I) (false: the original T = I)
+  bool lag_compensation = true;    ///< invert the rotor lag over one step (needs actuator_time_constant)
+  double actuator_time_constant = 0.0125;  ///< tau_m the controller assumes [s]
+  double du_max = 0.0;             ///< bound on each moment increment per step [N m]; 0 = none
+  int qp_max_iterations = 0;       ///< 0: solver default
+  bool warm_start = true;          ///< warm-start the QP from the last active set
+};
+
+/// The original study's settings (SPEC section 5, "seed baseline").
+ControllerSettings seed_preset();
+/// Our tuned settings.
+ControllerSettings default_preset();
+/// "seed" or "default"; throws InputError for another name.
+ControllerSettings preset(const std::string& name);
+
+/// Reference at one control instant, in the planner's terms.
+struct ReferencePoint {
+  Vec3 position = Vec3::Zero(), velocity = Vec3::Zero(), acceleration = Vec3::Zero();  ///< inertial, SI
+  Vec3 euler = Vec3::Zero();        ///< phi, theta, psi [rad]
+  Vec3 euler_rate = Vec3::Zero();   ///< [rad/s]
+  Vec4 wrench = Vec4::Zero();       ///< U1 [N], U2..U4 [N m]
+  Vec4 rotor_speed = Vec4::Zero();  ///< [rad/s]
+  Vec4 rotor_accel = Vec4::Zero();  ///< [rad/s^2]
+};
+
+/// The reference sampled at t_k = k Ts, k = 0..size-1; beyond the end it holds the last point (hover).
+struct ReferenceTable {
+  double Ts = 0.005;
+  std::vector<ReferencePoint> points;
+  [[nodiscard]] const ReferencePoint& at(long k) const {
+    return points[static_cast<std::size_t>(std::clamp<long>(k, 0, static_cast<long>(points.size()) - 1))];
+  }
+};
+
+/// What the controller measures each step.
+struct Measurement {
+  Vec3 position = Vec3::Zero();     ///< inertial [m]
+  Vec3 velocity = Vec3::Zero();     ///< inertial [m/s]
+  Vec3 euler = Vec3::Zero();        ///< phi, theta, psi [rad]
+  Vec3 body_rate = Vec3::Zero();    ///< p, q, r [rad/s]
+  Vec4 rotor_speed = Vec4::Zero();  ///< [rad/s]
+};
+Measurement measure(const PlantState& x);
+
+enum class ControlStatus : int {
+  Ok = 0,
+  QpFallback = 1,        ///< QP infeasible or at its limit: the previous moments, saturated, were used
+  BadMeasurement = -1,   ///< non-finite measurement refused: the last safe command is held
+};
+
+struct ControlOutput {
+  Vec4 rotor_speed_cmd = Vec4::Zero();  ///< to the ESCs [rad/s], always finite and within [O_min, O_max]
+  Vec4 wrench = Vec4::Zero();           ///< U1..U4 the controller asked for
+  Vec3 attitude_ref = Vec3::Zero();     ///< phi_ref, theta_ref, psi_ref [rad]
+  bool saturated = false;               ///< a rotor speed had to be clipped to its bound
+  ControlStatus status = ControlStatus::Ok;
+  QpInfo qp;
+  double qp_seconds = 0.0;              ///< wall time of the QP solve
+};
+
+class LpvMpc;  // src/control/lpv_mpc.hpp
+
+class Controller {
+ public:
+  /// Allocates everything; `step` allocates nothing afterwards.
+  Controller(const Params& params, const ControllerSettings& settings, ReferenceTable reference);
+  ~Controller();
+  Controller(Controller&&) noexcept;
+  Controller& operator=(Controller&&) noexcept;
+
+  /// One inner step at t = k Ts (k counts calls since reset()).
+  ControlOutput step(const Measurement& m);
+  void reset();
+
+  [[nodiscard]] const ControllerSettings& settings() const { return settings_; }
+  [[nodiscard]] const ReferenceTable& reference() const { return reference_; }
+  [[nodiscard]] long steps() const { return k_; }
+
+ private:
+  Params params_;
+  ControllerSettings settings_;
+  ReferenceTable reference_;
+  std::unique_ptr<LpvMpc> mpc_;
+  long k_ = 0;
+  Vec3 virtual_input_ = Vec3::Zero();
+  Vec3 attitude_ref_ = Vec3::Zero();
+  Vec3 outer_offset_ = Vec3::Zero();  ///< attitude_ref - plan attitude at the last outer step
+  ControlOutput last_;
+  double lag_decay_ = 0.0;  ///< exp(-Ts / tau)
+};
+
+}  // namespace quadjoule

@@ -1,0 +1,57 @@
+#pragma once
+// Closed-loop flight: the controller flies a plan on the plant of SPEC section 2, and the measures of
+// SPEC section 6 are taken (docs/tracker.md).
+
+#include <nlohmann/json.hpp>
+
+#include "quadjoule/control/controller.hpp"
+#include "quadjoule/io/output.hpp"
+#include "quadjoule/plan/trajectory.hpp"
+
+namespace quadjoule {
+
+/// The plan sampled every Ts (plus `extra` samples past its end, which hold the final hover).
+ReferenceTable make_reference(const Trajectory& plan, double Ts, int extra = 0);
+
+struct TrackOptions {
+  double plant_dt = 1e-3;            ///< plant RK4 step [s]; the inner sample time must be a multiple
+  double max_extra_time = 15.0;      ///< fly at most tf + this long [s] waiting for completion
+  double goal_radius = 0.05;         ///< completion: within this distance of the goal [m] ...
+  double goal_speed = 0.1;           ///< ... slower than this [m/s] ...
+  double settle_time = 1.0;          ///< ... for at least this long [s]
+  double divergence_distance = 50.0; ///< stop and flag divergence beyond this position error [m]
+  bool record = true;                ///< keep the per-step table
+};
+
+struct TrackMetrics {
+  double tf_plan = 0.0;              ///< s
+  double completion_time = -1.0;     ///< s; -1 when the vehicle never settled at the goal
+  double flight_time = 0.0;          ///< s simulated
+  double rms_pos_err = 0.0, max_pos_err = 0.0;            ///< over [0, tf_plan] [m]
+  double rms_pos_err_all = 0.0, max_pos_err_all = 0.0;    ///< over the whole flight [m]
+  double energy = 0.0;               ///< drawn over [0, tf_plan] [J]
+  double energy_to_completion = 0.0; ///< drawn until completion (or the end of the flight) [J]
+  double energy_plan = 0.0;          ///< E* [J]
+  double saturation_fraction = 0.0;  ///< share of control steps with a rotor at its bound
+  bool diverged = false;
+  long steps = 0;
+  long qp_solves = 0, qp_failures = 0, bad_measurements = 0;
+  double qp_median_us = 0.0, qp_p99_us = 0.0, qp_max_us = 0.0;      ///< QP solve time
+  double step_median_us = 0.0, step_p99_us = 0.0, step_max_us = 0.0; ///< whole controller step
+  [[nodiscard]] nlohmann::json to_json() const;
+};
+
+struct TrackResult {
+  TrackMetrics metrics;
+  Table series{{}};  ///< one row per control step (see track_columns())
+};
+
+std::vector<std::string> track_columns();
+
+/// Flies `plan` with a controller using `controller_params` on a plant with `plant_params` (pass the same
+/// for the nominal case). `energy_plan` is E* for the report.
+TrackResult track_plan(const Params& plant_params, const Params& controller_params,
+                       const ControllerSettings& settings, const Trajectory& plan, double energy_plan,
+                       const TrackOptions& options = {});
+
+}  // namespace quadjoule

@@ -1,0 +1,134 @@
+#include "lpv_mpc.hpp"
+
+#include <chrono>
+#include <cmath>
+
+namespace quadjoule {
+
+namespace {
+QpSettings qp_settings(const ControllerSettings& s) {
+  QpSettings qs;
+  qs.warm_start = s.warm_start;
+  qs.max_iterations = s.qp_max_iterations;
+  return qs;
+}
+}  // namespace
+
+LpvMpc::LpvMpc(const Params& params, const ControllerSettings& settings)
+    : params_(params),
+      s_(settings),
+      N_(settings.horizon),
+      rows_(8 * settings.horizon + (settings.du_max > 0.0 ? 6 * settings.horizon : 0)),
+      qp_(3 * settings.horizon, 8 * settings.horizon + (settings.du_max > 0.0 ? 6 * settings.horizon : 0),
+          qp_settings(settings)) {
+  const int n = 3 * N_;
+  ref.setZero(3, N_);
+  u_ff.setZero(3, N_);
+  offset.setZero(6, N_);
+  Theta_.setZero(n, n);
+  QTheta_.setZero(n, n);
+  H_.setZero(n, n);
+  Aqp_.setZero(rows_, n);
+  f_.setZero(n);
+  yfree_.setZero(n);
+  qbar_.setZero(n);
+  bqp_.setZero(rows_);
+  dw_.setZero(n);
+  S_.setZero(3, n);
+  for (int k = 0; k < N_; ++k) qbar_.segment<3>(3 * k) = (k + 1 == N_) ? s_.S : s_.Q;
+}
+
+void LpvMpc::discretise(double phi_rate, double theta_rate, double Or, double phi, double theta) {
+  const VehicleParams& v = params_.vehicle;
+  Mat6 A = Mat6::Zero();
+  A(0, 1) = 1.0;
+  A(1, 3) = -Or * v.Jtp / v.Ix;
+  A(1, 5) = theta_rate * (v.Iy - v.Iz) / v.Ix;
+  A(2, 3) = 1.0;
+  A(3, 1) = Or * v.Jtp / v.Iy;
+  A(3, 5) = phi_rate * (v.Iz - v.Ix) / v.Iy;
+  A(4, 5) = 1.0;
+  A(5, 1) = 0.5 * theta_rate * (v.Ix - v.Iy) / v.Iz;
+  A(5, 3) = 0.5 * phi_rate * (v.Ix - v.Iy) / v.Iz;
+  Eigen::Matrix3d T = Eigen::Matrix3d::Identity();
+  if (s_.schedule_on_attitude) {
+    const double sp = std::sin(phi), cp = std::cos(phi), ct = std::cos(theta), tt = std::tan(theta);
+    T << 1.0, sp * tt, cp * tt, 0.0, cp, -sp, 0.0, sp / ct, cp / ct;
+  }
+  Mat63 B = Mat63::Zero();
+  const Eigen::Vector3d inv_I(1.0 / v.Ix, 1.0 / v.Iy, 1.0 / v.Iz);
+  for (int r = 0; r < 3; ++r) B.row(2 * r + 1) = (T.row(r).transpose().cwiseProduct(inv_I)).transpose();
+  // Zero-order hold: Ad = sum (A Ts)^j / j!, Bd = sum A^j Ts^(j+1)/(j+1)! B; |A Ts| is small, 14 terms
+  // reach rounding.
+  const double Ts = s_.Ts;
+  Mat6 term = Mat6::Identity();
+  Mat6 ad = Mat6::Identity();
+  Mat6 phi1 = Mat6::Identity() * Ts;
+  for (int j = 1; j < 14; ++j) {
+    term = term * A * (Ts / j);
+    ad += term;
+    phi1 += term * (Ts / (j + 1));
+  }
+  Ad_ = ad;
+  Bd_ = phi1 * B;
+}
+
+QpInfo LpvMpc::solve() {
+  const int n = 3 * N_;
+  // Output blocks S_m = C (sum_{l<=m} Ad^l) Bd, with C picking the angles (rows 0, 2, 4).
+  Mat63 power = Bd_, sum = Bd_;
+  for (int m = 0; m < N_; ++m) {
+    for (int r = 0; r < 3; ++r) S_.block<1, 3>(r, 3 * m) = sum.row(2 * r);
+    power = Ad_ * power;
+    sum += power;
+  }
+  Theta_.setZero();
+  for (int k = 1; k <= N_; ++k)
+    for (int i = 0; i < k; ++i) Theta_.block<3, 3>(3 * (k - 1), 3 * i) = S_.block<3, 3>(0, 3 * (k - 1 - i));
+  // Free response with dw = 0.
+  Vec6 x = x0;
+  for (int k = 0; k < N_; ++k) {
+    x = Ad_ * x + Bd_ * (u_ff.col(k) + w_prev) + offset.col(k);
+    const Vec3 y(x(0), x(2), x(4));
+    yfree_.segment<3>(3 * k) = y - ref.col(k);
+  }
+  QTheta_.noalias() = qbar_.asDiagonal() * Theta_;
+  H_.noalias() = Theta_.transpose() * QTheta_;
+  for (int k = 0; k < N_; ++k) H_.diagonal().segment<3>(3 * k) += s_.R;
+  f_.noalias() = QTheta_.transpose() * yfree_;
+
+  // Rotor-speed bounds through the mixer inverse: O_i^2 = U1/(4 cT) + m_i . u.
+  const VehicleParams& v = params_.vehicle;
+  const double a = 1.0 / (4.0 * v.cT), b = 1.0 / (2.0 * v.cT * v.arm_length), c = 1.0 / (4.0 * v.cQ);
+  const Eigen::Matrix<double, 4, 3> M = (Eigen::Matrix<double, 4, 3>() << 0, -b, -c, -b, 0, c, 0, b, -c, b, 0, c).finished();
+  const double lo2 = v.rotor_speed_min * v.rotor_speed_min, hi2 = v.rotor_speed_max * v.rotor_speed_max;
+  Aqp_.setZero();
+  int row = 0;
+  for (int k = 0; k < N_; ++k) {
+    const Vec3 u0 = u_ff.col(k) + w_prev;
+    for (int i = 0; i < 4; ++i) {
+      const double base = a * thrust + M.row(i).dot(u0);
+      for (int j = 0; j <= k; ++j) {
+        Aqp_.block<1, 3>(row, 3 * j) = M.row(i);
+        Aqp_.block<1, 3>(row + 1, 3 * j) = -M.row(i);
+      }
+      bqp_(row) = hi2 - base;
+      bqp_(row + 1) = base - lo2;
+      row += 2;
+    }
+  }
+  if (s_.du_max > 0.0)
+    for (int j = 0; j < n; ++j) {
+      Aqp_(row, j) = 1.0;
+      bqp_(row++) = s_.du_max;
+      Aqp_(row, j) = -1.0;
+      bqp_(row++) = s_.du_max;
+    }
+  const auto t0 = std::chrono::steady_clock::now();
+  const QpInfo info = qp_.solve(H_, f_, Aqp_, bqp_, dw_);
+  qp_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (info.status == QpStatus::Optimal) w_prev += dw_.head<3>();
+  return info;
+}
+
+}  // namespace quadjoule

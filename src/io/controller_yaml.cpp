@@ -1,0 +1,83 @@
+#include "quadjoule/io/controller_yaml.hpp"
+
+#include <fmt/format.h>
+
+#include "quadjoule/io/error.hpp"
+#include "yaml_util.hpp"
+
+namespace quadjoule {
+
+using yamlio::MapReader;
+
+namespace {
+void read_vec3(MapReader& m, const std::string& key, Vec3& out, bool positive, bool negative) {
+  std::vector<double> v;
+  if (!m.numbers(key, v, 3)) return;
+  for (double x : v) {
+    if (positive && !(x > 0.0)) m.fail(key, fmt::format("value {} must be > 0", x));
+    if (negative && !(x < 0.0)) m.fail(key, fmt::format("value {} must be < 0 (a stable pole)", x));
+  }
+  out = Vec3(v[0], v[1], v[2]);
+}
+
+ControllerSettings read(const YAML::Node& root, const std::string& origin, ControllerSettings s) {
+  MapReader top(root, "", origin);
+  std::string name;
+  if (top.text("preset", name, {"default", "seed"})) {
+    s = name == "seed" ? seed_preset() : default_preset();
+  }
+  if (top.has("name")) top.text("name", s.name);
+  top.number("Ts", s.Ts, yamlio::in_range(1e-4, 1.0));
+  top.integer("outer_every", s.outer_every, 1, 1000);
+  top.integer("horizon", s.horizon, 1, 60);
+  read_vec3(top, "Q", s.Q, true, false);
+  read_vec3(top, "S", s.S, true, false);
+  read_vec3(top, "R", s.R, true, false);
+  read_vec3(top, "pole1", s.pole1, false, true);
+  read_vec3(top, "pole2", s.pole2, false, true);
+  top.boolean("accel_feedforward", s.accel_feedforward);
+  top.boolean("preview", s.preview);
+  top.boolean("plan_feedforward", s.plan_feedforward);
+  top.boolean("schedule_on_attitude", s.schedule_on_attitude);
+  top.boolean("lag_compensation", s.lag_compensation);
+  top.number("actuator_time_constant", s.actuator_time_constant, yamlio::in_range(1e-5, 1.0));
+  top.number("du_max", s.du_max, yamlio::non_negative());
+  top.integer("qp_max_iterations", s.qp_max_iterations, 0, 100000);
+  top.boolean("warm_start", s.warm_start);
+  top.finish();
+  return s;
+}
+}  // namespace
+
+ControllerSettings load_controller(const std::string& path, const ControllerSettings& base) {
+  return read(yamlio::load_file(path), path, base);
+}
+ControllerSettings parse_controller(const std::string& text, const std::string& origin, const ControllerSettings& base) {
+  return read(yamlio::load_string(text, origin), origin, base);
+}
+
+std::string controller_to_yaml(const ControllerSettings& s) {
+  const auto v3 = [](const Vec3& v) { return fmt::format("[{:.10g}, {:.10g}, {:.10g}]", v(0), v(1), v(2)); };
+  std::string out = "# quadjoule controller settings\n";
+  out += fmt::format("name: {}\n", s.name);
+  out += fmt::format("Ts: {:.10g}                  # inner sample time [s]\n", s.Ts);
+  out += fmt::format("outer_every: {}               # position loop every k inner steps\n", s.outer_every);
+  out += fmt::format("horizon: {}                  # MPC horizon [steps]\n", s.horizon);
+  out += fmt::format("Q: {}   # roll, pitch, yaw error weights [1/rad^2]\n", v3(s.Q));
+  out += fmt::format("S: {}   # terminal weights\n", v3(s.S));
+  out += fmt::format("R: {}   # moment-increment weights [1/(N m)^2]\n", v3(s.R));
+  out += fmt::format("pole1: {}   # position-loop poles x, y, z [1/s]\n", v3(s.pole1));
+  out += fmt::format("pole2: {}\n", v3(s.pole2));
+  out += fmt::format("accel_feedforward: {}\n", s.accel_feedforward);
+  out += fmt::format("preview: {}\n", s.preview);
+  out += fmt::format("plan_feedforward: {}\n", s.plan_feedforward);
+  out += fmt::format("schedule_on_attitude: {}\n", s.schedule_on_attitude);
+  out += fmt::format("lag_compensation: {}\n", s.lag_compensation);
+  out += fmt::format("actuator_time_constant: {:.10g}   # [s]\n", s.actuator_time_constant);
+  out += fmt::format("du_max: {:.10g}                # [N m] per step, 0 = none\n", s.du_max);
+  out += fmt::format("qp_max_iterations: {}\n", s.qp_max_iterations);
+  out += fmt::format("warm_start: {}\n", s.warm_start);
+  return out;
+}
+
+}  // namespace quadjoule

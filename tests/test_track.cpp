@@ -1,0 +1,271 @@
+// The tracking controller: the condensed MPC against a brute-force prediction, allocation-free steps,
+// faults, and the closed-loop targets of the default preset beside the seed preset's known behaviour.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <random>
+
+#include <Eigen/Cholesky>
+
+#include "lpv_mpc.hpp"
+#include "quadjoule/control/controller.hpp"
+#include "quadjoule/io/controller_yaml.hpp"
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/model/mixer.hpp"
+#include "quadjoule/plan/planner.hpp"
+#include "quadjoule/sim/closed_loop.hpp"
+#include "test_util.hpp"
+
+// Counting global allocator: the controller step must not touch the heap after setup.
+namespace {
+std::atomic<long> g_allocations{0};
+std::atomic<bool> g_counting{false};
+}  // namespace
+void* operator new(std::size_t n) {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace quadjoule;
+
+namespace {
+const PlanResult& free_time_plan() {
+  static const PlanResult r = plan_mission(Params{}, Mission{}, PlannerSettings{});
+  return r;
+}
+const PlanResult& gentle_plan() {
+  static const PlanResult r = [] {
+    Mission m;
+    m.final_time = 6.0;
+    return plan_mission(Params{}, m, PlannerSettings{});
+  }();
+  return r;
+}
+Params ideal_plant() {
+  Params p;
+  p.actuator.model = ActuatorModel::Ideal;
+  return p;
+}
+}  // namespace
+
+TEST(LpvMpc, UnconstrainedSolutionEqualsTheClosedForm) {
+  const Params params;
+  ControllerSettings s = default_preset();
+  s.horizon = 6;
+  LpvMpc mpc(params, s);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int N = s.horizon;
+  mpc.x0 << 0.1, 0.3, -0.05, -0.2, 0.2, 0.1;
+  mpc.euler = Vec3(0.1, -0.05, 0.2);
+  mpc.net_rotor_speed = 20.0;
+  mpc.thrust = params.vehicle.mass * params.vehicle.gravity;
+  for (int k = 0; k < N; ++k) {
+    mpc.ref.col(k) = Vec3(0.12 + 0.01 * k, -0.04, 0.2);
+    mpc.u_ff.col(k) = Vec3(1e-3 * u(rng), 1e-3 * u(rng), 1e-4 * u(rng));
+    mpc.offset.col(k) = 1e-4 * Vec6::NullaryExpr([&](Eigen::Index) { return u(rng); });
+  }
+  mpc.w_prev = Vec3(2e-3, -1e-3, 5e-4);
+  mpc.discretise(0.3, -0.2, 20.0, 0.1, -0.05);
+  const Vec3 w_before = mpc.w_prev;
+  const QpInfo info = mpc.solve();
+  ASSERT_EQ(info.status, QpStatus::Optimal);
+  ASSERT_EQ(info.active_constraints, 0);
+
+  // Brute force: simulate the discrete model for each unit increment to get the prediction matrix.
+  const auto predict = [&](const Eigen::VectorXd& dw) {
+    Eigen::VectorXd y(3 * N);
+    Vec6 x = mpc.x0;
+    Vec3 w = w_before;
+    for (int k = 0; k < N; ++k) {
+      w += dw.segment<3>(3 * k);
+      x = mpc.Ad() * x + mpc.Bd() * (mpc.u_ff.col(k) + w) + mpc.offset.col(k);
+      y.segment<3>(3 * k) = Vec3(x(0), x(2), x(4)) - mpc.ref.col(k);
+    }
+    return y;
+  };
+  const Eigen::VectorXd y0 = predict(Eigen::VectorXd::Zero(3 * N));
+  Eigen::MatrixXd G(3 * N, 3 * N);
+  for (int i = 0; i < 3 * N; ++i) G.col(i) = predict(Eigen::VectorXd::Unit(3 * N, i)) - y0;
+  Eigen::VectorXd q(3 * N), r(3 * N);
+  for (int k = 0; k < N; ++k) {
+    q.segment<3>(3 * k) = k + 1 == N ? s.S : s.Q;
+    r.segment<3>(3 * k) = s.R;
+  }
+  const Eigen::MatrixXd H = G.transpose() * q.asDiagonal() * G + Eigen::MatrixXd(r.asDiagonal());
+  const Eigen::VectorXd dw = -H.ldlt().solve(G.transpose() * q.asDiagonal() * y0);
+  EXPECT_LT((mpc.increments() - dw).cwiseAbs().maxCoeff(), 1e-9 * std::max(1.0, dw.cwiseAbs().maxCoeff()));
+  EXPECT_LT((mpc.w_prev - (w_before + dw.head<3>())).norm(), 1e-9);
+}
+
+TEST(Controller, StepAllocatesNothingAfterSetup) {
+  const PlanResult& plan = free_time_plan();
+  ASSERT_TRUE(succeeded(plan.info.status));
+  for (int N : {4, 10, 20}) {
+    ControllerSettings s = default_preset();
+    s.horizon = N;
+    Controller c(Params{}, s, make_reference(plan.trajectory, s.Ts, N + 2));
+    Plant plant(Params{});
+    PlantState x = plant.hover_state();
+    c.step(measure(x));  // warm-up
+    g_allocations = 0;
+    g_counting = true;
+    for (int k = 0; k < 200; ++k) {
+      const ControlOutput out = c.step(measure(x));
+      PlantInput in;
+      in.rotor_speed_cmd = out.rotor_speed_cmd;
+      for (int j = 0; j < 10; ++j) plant.step(x, in, 1e-3);
+    }
+    g_counting = false;
+    EXPECT_EQ(g_allocations.load(), 0) << "heap allocations in 200 steps at N = " << N;
+  }
+}
+
+TEST(Controller, NonFiniteMeasurementIsRefusedAndTheLastSafeCommandHeld) {
+  const PlanResult& plan = free_time_plan();
+  Controller c(Params{}, default_preset(), make_reference(plan.trajectory, 0.01, 12));
+  Plant plant(Params{});
+  const ControlOutput good = c.step(measure(plant.hover_state()));
+  ASSERT_EQ(good.status, ControlStatus::Ok);
+  Measurement bad = measure(plant.hover_state());
+  bad.body_rate(1) = std::nan("");
+  const ControlOutput out = c.step(bad);
+  EXPECT_EQ(out.status, ControlStatus::BadMeasurement);
+  EXPECT_TRUE(out.rotor_speed_cmd.allFinite());
+  EXPECT_EQ(out.rotor_speed_cmd, good.rotor_speed_cmd);
+  bad.position(0) = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(c.step(bad).status, ControlStatus::BadMeasurement);
+}
+
+TEST(Controller, QpLimitFallsBackAndIsCounted) {
+  const PlanResult& plan = free_time_plan();
+  ControllerSettings s = default_preset();
+  s.qp_max_iterations = 1;
+  Controller c(Params{}, s, make_reference(plan.trajectory, s.Ts, 12));
+  Plant plant(Params{});
+  PlantState x = plant.hover_state();
+  x(ps::phi) = 0.9;  // far off: the QP needs several active rotor bounds
+  x(ps::p) = 8.0;
+  const ControlOutput out = c.step(measure(x));
+  EXPECT_EQ(out.status, ControlStatus::QpFallback);
+  EXPECT_EQ(out.qp.status, QpStatus::IterationLimit);
+  EXPECT_TRUE(out.rotor_speed_cmd.allFinite());
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_GE(out.rotor_speed_cmd(i), Params{}.vehicle.rotor_speed_min);
+    EXPECT_LE(out.rotor_speed_cmd(i), Params{}.vehicle.rotor_speed_max);
+  }
+}
+
+TEST(Track, DefaultPresetMeetsTheTargetsOnTheFreeTimeOptimum) {
+  const PlanResult& plan = free_time_plan();
+  const TrackResult r = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy);
+  const TrackMetrics& m = r.metrics;
+  ASSERT_FALSE(m.diverged);
+  ASSERT_GE(m.completion_time, 0.0);
+  EXPECT_LE(m.completion_time, plan.info.tf + 0.3);
+  EXPECT_LE(m.rms_pos_err, 0.02);
+  EXPECT_LE(m.max_pos_err, 0.05);
+  EXPECT_LE(m.energy, 1.02 * plan.info.energy);
+  EXPECT_GE(m.energy, 0.98 * plan.info.energy);
+  EXPECT_EQ(m.saturation_fraction, 0.0);
+  EXPECT_EQ(m.qp_failures, 0);
+  // Rotor limits hold at every step, commanded and actual.
+  const Params p;
+  for (std::size_t k = 0; k < r.series.rows(); ++k)
+    for (std::size_t c = 26; c < 34; ++c) {
+      EXPECT_GE(r.series.at(k, c), p.vehicle.rotor_speed_min - 1e-9);
+      EXPECT_LE(r.series.at(k, c), p.vehicle.rotor_speed_max + 1e-9);
+    }
+}
+
+TEST(Track, SimulationsAreDeterministic) {
+  const PlanResult& plan = free_time_plan();
+  const TrackResult a = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy);
+  const TrackResult b = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy);
+  EXPECT_EQ(a.metrics.rms_pos_err, b.metrics.rms_pos_err);
+  EXPECT_EQ(a.metrics.energy, b.metrics.energy);
+  EXPECT_EQ(a.metrics.completion_time, b.metrics.completion_time);
+}
+
+TEST(Track, SeedPresetReachesTheGentleGoalLateWithMetreErrors) {
+  // SPEC section 5: the original study's settings reach the goal of a gentle plan late, about a metre off.
+  const PlanResult& plan = gentle_plan();
+  ASSERT_TRUE(succeeded(plan.info.status));
+  const TrackResult r = track_plan(ideal_plant(), Params{}, seed_preset(), plan.trajectory, plan.info.energy);
+  const TrackMetrics& m = r.metrics;
+  ASSERT_FALSE(m.diverged);
+  ASSERT_GE(m.completion_time, 0.0);
+  EXPECT_GT(m.completion_time, plan.info.tf + 2.0);
+  EXPECT_GT(m.rms_pos_err, 0.5);
+  EXPECT_LT(m.max_pos_err, 3.0);
+  const Params p;
+  for (std::size_t k = 0; k < r.series.rows(); ++k)
+    for (std::size_t c = 26; c < 34; ++c) {
+      EXPECT_GE(r.series.at(k, c), p.vehicle.rotor_speed_min - 1e-9);
+      EXPECT_LE(r.series.at(k, c), p.vehicle.rotor_speed_max + 1e-9);
+    }
+}
+
+TEST(Track, SeedPresetLosesTheFreeTimeOptimum) {
+  const PlanResult& plan = free_time_plan();
+  const TrackResult r = track_plan(ideal_plant(), Params{}, seed_preset(), plan.trajectory, plan.info.energy);
+  EXPECT_TRUE(r.metrics.diverged || r.metrics.completion_time < 0.0 || r.metrics.max_pos_err > 1.0);
+}
+
+TEST(Track, DefaultPresetAlsoFliesTheGentlePlan) {
+  const PlanResult& plan = gentle_plan();
+  const TrackResult r = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy);
+  ASSERT_FALSE(r.metrics.diverged);
+  EXPECT_LE(r.metrics.completion_time, plan.info.tf + 0.3);
+  EXPECT_LE(r.metrics.rms_pos_err, 0.02);
+}
+
+TEST(ControllerYaml, OverridesAndRejections) {
+  const ControllerSettings s = parse_controller("preset: seed\nhorizon: 7\nQ: [1, 2, 3]\n", "c.yaml", default_preset());
+  EXPECT_EQ(s.horizon, 7);
+  EXPECT_DOUBLE_EQ(s.Ts, 0.1);
+  EXPECT_DOUBLE_EQ(s.Q(2), 3.0);
+  const auto msg = [](const std::string& y) {
+    try {
+      parse_controller(y, "c.yaml", default_preset());
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(none)");
+  };
+  EXPECT_EQ(msg("horizon: 0\n"), "c.yaml:1: horizon: value 0 must be in [1, 60]");
+  EXPECT_EQ(msg("pole1: [-1, 2, -1]\n"), "c.yaml:1: pole1: value 2 must be < 0 (a stable pole)");
+  EXPECT_EQ(msg("Ts: .nan\n"), "c.yaml:1: Ts: value .nan is not finite");
+  EXPECT_EQ(msg("gain: 3\n"), "c.yaml:1: gain: unknown key");
+  const ControllerSettings back = parse_controller(controller_to_yaml(s), "printed", default_preset());
+  EXPECT_EQ(back.horizon, 7);
+  EXPECT_EQ(back.name, "seed");
+  EXPECT_DOUBLE_EQ(back.Q(1), 2.0);
+}
+
+TEST(TrackCli, WritesOutputsAndRejectsBadControllerFiles) {
+  qjtest::ScratchDir dir("track-cli");
+  const auto plan_dir = dir.path / "plan";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-5 --out " + plan_dir.string()).exit_code, 0);
+  const auto r = qjtest::run_quadjoule("track --json --plan " + plan_dir.string() + " --out " + (dir.path / "t").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto j = nlohmann::json::parse(r.output);
+  for (const char* key : {"completion_time_s", "tf_plan_s", "rms_pos_err_m", "max_pos_err_m", "energy_J", "energy_plan_J", "saturation_fraction"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  for (const char* key : {"solves", "failures", "median_us", "p99_us", "max_us"}) EXPECT_TRUE(j["qp"].contains(key)) << key;
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "t" / "track.csv"));
+  const std::string bad = dir.file("c.yaml", "horizon: -3\n");
+  const auto b = qjtest::run_quadjoule("track --plan " + plan_dir.string() + " --controller " + bad + " --out " + (dir.path / "b").string());
+  EXPECT_EQ(b.exit_code, 2);
+  EXPECT_NE(b.output.find(bad + ":1: horizon: value -3 must be in [1, 60]"), std::string::npos) << b.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "b"));
+}
