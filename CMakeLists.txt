@@ -72,7 +72,7 @@ target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::plan PR
 target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- the command-line tool -------------------------------------------------------------------------
-add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp)
+add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp)
 target_link_libraries(quadjoule PRIVATE quadjoule::core quadjoule::plan quadjoule::sim CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
 target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")

@@ -46,6 +46,8 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+/// Per-row state in is_active_.
+constexpr char kInactive = 0, kActive = 1, kSetAside = 2;
 /// Relative asymmetry of H beyond which it is rejected.
 constexpr double kSymmetryTol = 1e-10;
 /// H is rejected when a Cholesky pivot falls below kPivotTol n max_i H_ii: numerically singular, or a
@@ -149,7 +151,7 @@ void DenseQpSolver::add_constraint(int n) {
 }
 
 void DenseQpSolver::drop_constraint(int k, int n) {
-  is_active_(active_(k)) = 0;
+  is_active_(active_(k)) = kInactive;
   for (int j = k; j + 1 < q_; ++j) {
     active_(j) = active_(j + 1);
     u_(j) = u_(j + 1);
@@ -183,7 +185,7 @@ bool DenseQpSolver::warm_start_point(const Eigen::Ref<const Eigen::VectorXd>& f,
     if (!normal_independent(n)) continue;  // dependent on the rows already in: skip it
     add_constraint(n);
     active_(q_ - 1) = row;
-    is_active_(row) = 1;
+    is_active_(row) = kActive;
   }
   auto J = J_.topLeftCorner(n, n);
   while (q_ > 0) {
@@ -299,6 +301,7 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
   const int max_iterations = settings_.max_iterations > 0 ? settings_.max_iterations : 10 * (n + m);
   QpStatus status = QpStatus::Optimal;
   int iterations = 0;
+  int set_aside = 0;  // rows marked kSetAside
   for (;;) {
     // Step 1: the most violated row, or optimality.
     if (m == 0) break;
@@ -319,6 +322,19 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
     }
     if (p < 0) break;
     load_normal(A, p, n);
+    if (!normal_independent(n) &&
+        slack_(p) >= -settings_.dependent_row_tol * (1.0 + std::abs(b(p)) + row_abs_(p) * x_max)) {
+      // The normal depends on the active ones, so the active rows fix this row's value and no exchange can
+      // satisfy it better than their rounding: set it aside until x or the active set changes.
+      is_active_(p) = kSetAside;
+      ++set_aside;
+      continue;
+    }
+    if (set_aside > 0) {  // x and the active set are about to change: every row is a candidate again
+      for (int i = 0; i < m; ++i)
+        if (is_active_(i) == kSetAside) is_active_(i) = kInactive;
+      set_aside = 0;
+    }
     double u_p = 0.0;
 
     // Step 2: move towards row p, dropping rows whose multiplier reaches zero, until p is active.
@@ -359,7 +375,7 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
         add_constraint(n);
         active_(q) = p;
         u_(q) = u_p;
-        is_active_(p) = 1;
+        is_active_(p) = kActive;
         break;
       }
       drop_constraint(drop, n);

@@ -31,7 +31,7 @@ struct ControllerSettings {
   int outer_every = 1;      ///< position loop every k inner steps
   int horizon = 10;         ///< N, MPC horizon in inner steps
   Vec3 Q = Vec3(400.0, 400.0, 100.0);   ///< weights on roll, pitch, yaw errors [1/rad^2]
-  Vec3 S = Vec3(400.0, 400.0, 100.0);   ///< terminal weights
+  Vec3 S = Vec3(4e4, 4e4, 1e4);         ///< terminal weights; large S keeps short horizons stable (N = 4 diverges with S = Q)
   Vec3 R = Vec3(100.0, 100.0, 100.0);   ///< weights on moment increments [1/(N m)^2]; 1e4 diverges
   Vec3 pole1 = Vec3(-4.0, -4.0, -4.0);  ///< position-loop poles per axis x, y, z [1/s]
   Vec3 pole2 = Vec3(-6.0, -6.0, -6.0);

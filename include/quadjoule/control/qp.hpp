@@ -50,6 +50,11 @@ struct QpSettings {
   /// dependency_tol times its norm is treated as linearly dependent on them. Default 1e-10; raising it
   /// protects against ill-conditioned active sets, lowering it admits nearly parallel rows.
   double dependency_tol = 1e-10;
+  /// A violated row whose normal depends on the active ones (its value is fixed by them, so only rounding
+  /// separates it from them) is set aside, not taken as proof of infeasibility, when violated by less than
+  /// dependent_row_tol (1 + |b_i| + |a_i|_1 |x|_inf). Default 1e-9; matters at degenerate vertices of
+  /// ill-conditioned problems. Such a row's violation shows in kkt_residual.
+  double dependent_row_tol = 1e-9;
   /// Newton refinement passes of the final KKT system with the factorization at hand (O(n^2) each).
   /// Default 1; removes the rounding error the incremental updates accumulate.
   int refinement_steps = 1;
@@ -117,7 +122,7 @@ class DenseQpSolver {
   Eigen::VectorXd lambda_;  ///< multipliers per row, m entries
   Eigen::VectorXi active_;  ///< row indices of the active set
   Eigen::VectorXi warm_;    ///< active set kept for the next warm start
-  Eigen::Matrix<char, Eigen::Dynamic, 1> is_active_;  ///< per row: in the active set
+  Eigen::Matrix<char, Eigen::Dynamic, 1> is_active_;  ///< per row: inactive, active, or set aside
   int q_ = 0;               ///< size of the active set
   int warm_q_ = -1;         ///< size of warm_, -1 when there is none
   int warm_n_ = 0;          ///< n of the solve that left warm_

@@ -1,0 +1,83 @@
+// `quadjoule run`: the main job. Plans the default mission (or --mission), flies the plan with the tuned
+// default preset and with the original study's seed preset, writes everything under --out and prints a
+// summary table.
+#include <fmt/format.h>
+
+#include <iostream>
+
+#include "commands.hpp"
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/controller_yaml.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/plan_io.hpp"
+#include "quadjoule/sim/closed_loop.hpp"
+
+namespace quadjoule::cli {
+
+void add_run_command(CLI::App& app, Common& common, Runner& run) {
+  static std::string mission_file;
+  static PlannerSettings settings;
+  CLI::App* cmd = app.add_subcommand("run", "plan the default mission and fly it with the default and seed presets");
+  cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
+  common.out_dir = "quadjoule-out/run";
+  cmd->add_option("--out", common.out_dir, "output directory (plan/, track-default/, track-seed/, run.json)")->capture_default_str();
+  cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
+  cmd->add_option("--mission", mission_file, "mission YAML file (default: the built-in mission)")->check(CLI::ExistingFile);
+  cmd->add_option("--tolerance", settings.mesh_tolerance, "planner mesh tolerance")->capture_default_str()->check(CLI::Range(1e-12, 1.0));
+  cmd->callback([&common, &run] {
+    run = [&common] {
+      const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
+      const Mission m = mission_file.empty() ? Mission{} : load_mission(mission_file);
+      const std::filesystem::path out = common.out_dir;
+      const PlanResult plan = plan_mission(p, m, settings);
+      write_plan(out / "plan", plan, m, settings);
+      if (!succeeded(plan.info.status)) {
+        std::cerr << fmt::format("quadjoule run: planning failed: {}: {}\n", to_string(plan.info.status), plan.info.message);
+        return static_cast<int>(ExitCode::SolverFailed);
+      }
+      nlohmann::json summary;
+      summary["command"] = "run";
+      summary["plan"] = plan_summary(plan.info, m, settings);
+      summary["plan"].erase("mesh_history");
+      std::vector<std::pair<std::string, TrackMetrics>> rows;
+      for (const std::string name : {"default", "seed"}) {
+        const ControllerSettings s = preset(name);
+        Params plant = p;
+        if (name == "seed") plant.actuator.model = ActuatorModel::Ideal;  // the original study's plant
+        const TrackResult r = track_plan(plant, p, s, plan.trajectory, plan.info.energy);
+        nlohmann::json j = r.metrics.to_json();
+        j["preset"] = name;
+        j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
+        const auto dir = out / ("track-" + name);
+        ensure_directory(dir);
+        write_file_atomic(dir / "track.csv", r.series.to_csv());
+        write_file_atomic(dir / "track.json", j.dump(2) + "\n");
+        write_file_atomic(dir / "controller.yaml", controller_to_yaml(s));
+        summary["track"][name] = j;
+        rows.emplace_back(name, r.metrics);
+      }
+      write_file_atomic(out / "run.json", summary.dump(2) + "\n");
+      if (common.json) {
+        std::cout << summary.dump(2) << "\n";
+      } else {
+        std::cout << fmt::format("Default mission ({:g}, {:g}, {:g}) -> ({:g}, {:g}, {:g}) m, least energy, free final time\n",
+                                 m.start.x(), m.start.y(), m.start.z(), m.goal.x(), m.goal.y(), m.goal.z());
+        std::cout << fmt::format("plan: tf* = {:.4f} s, E* = {:.2f} J, {} nodes, mesh error {:.1e}, solved in {:.2f} s\n\n",
+                                 plan.info.tf, plan.info.energy, plan.info.nodes, plan.info.mesh_error, plan.info.solve_time);
+        std::cout << fmt::format("{:<9} {:>9} {:>14} {:>13} {:>13} {:>12} {:>10} {:>11}\n", "preset", "result", "completion [s]",
+                                 "RMS err [cm]", "max err [cm]", "energy [J]", "vs E* [%]", "QP med [us]");
+        for (const auto& [name, mt] : rows)
+          std::cout << fmt::format("{:<9} {:>9} {:>14} {:>13.2f} {:>13.2f} {:>12.1f} {:>+10.2f} {:>11.1f}\n", name,
+                                   mt.diverged ? "diverged" : (mt.completion_time >= 0 ? "completed" : "late"),
+                                   mt.completion_time >= 0 ? fmt::format("{:.3f}", mt.completion_time) : std::string("-"),
+                                   100 * mt.rms_pos_err, 100 * mt.max_pos_err, mt.energy, 100 * (mt.energy / mt.energy_plan - 1.0),
+                                   mt.qp_median_us);
+        std::cout << fmt::format("\n(errors and energy over [0, tf*]; seed = the original study's settings on ideal actuators)\nwrote {}/\n", out.string());
+      }
+      const TrackMetrics& def = rows.front().second;
+      return (def.diverged || def.completion_time < 0) ? static_cast<int>(ExitCode::TrackFailed) : 0;
+    };
+  });
+}
+
+}  // namespace quadjoule::cli
