@@ -582,6 +582,30 @@ TEST(QpAnalytic, StatusNames) {
   EXPECT_EQ(static_cast<int>(QpStatus::InvalidInput), -3);
 }
 
+TEST(QpAnalytic, DegenerateVertices) {
+  // Every row passes through x0 (m up to 8n, some rows repeated or integer-valued so that many are parallel)
+  // and f pulls the minimizer away: heavily degenerate vertices, where dependent rows are violated only by
+  // rounding. The KKT conditions certify the optimum of a convex QP, so they are the check here.
+  Rng rng(test_seed() + 5);
+  DenseQpSolver solver(30, 240);
+  for (int c = 0; c < 300; ++c) {
+    const int n = uniform_int(rng, 1, 30);
+    const int m = uniform_int(rng, 1, 8 * n);
+    Qp qp;
+    qp.H = random_spd(rng, n, std::pow(10.0, uniform(rng, 0.0, 6.0)), 1.0);
+    qp.A = gaussian(rng, m, n);
+    if (c % 3 == 1) qp.A = qp.A.array().round().matrix();
+    if (c % 3 == 2)
+      for (int i = 1; i < m; ++i) qp.A.row(i) = qp.A.row(uniform_int(rng, 0, std::min(i - 1, 2)));
+    const VectorXd x0 = gaussian(rng, n, 1);
+    qp.b = qp.A * x0;
+    qp.f = -qp.H * (x0 + 10.0 * gaussian(rng, n, 1));
+    const Ours ours = solve_ours(solver, qp);
+    ASSERT_EQ(ours.info.status, QpStatus::Optimal) << "case " << c << " n=" << n << " m=" << m;
+    EXPECT_LE(ours.info.kkt_residual, 1e-9 * qp.kkt_scale(ours.x, ours.lambda)) << "case " << c;
+  }
+}
+
 // --- (b) against IPOPT ------------------------------------------------------------------------------------
 TEST(QpVersusIpopt, RandomQps) {
   compare_with_ipopt("random", random_case_count(), [](Rng& rng) { return random_qp(rng); });
