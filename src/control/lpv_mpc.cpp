@@ -25,8 +25,7 @@ LpvMpc::LpvMpc(const Params& params, const ControllerSettings& settings)
   ref.setZero(3, N_);
   u_ff.setZero(3, N_);
   offset.setZero(6, N_);
-  Theta_.setZero(n, n);
-  QTheta_.setZero(n, n);
+  QS_.setZero(3, n);
   H_.setZero(n, n);
   Aqp_.setZero(rows_, n);
   f_.setZero(n);
@@ -82,20 +81,39 @@ QpInfo LpvMpc::solve() {
     power = Ad_ * power;
     sum += power;
   }
-  Theta_.setZero();
-  for (int k = 1; k <= N_; ++k)
-    for (int i = 0; i < k; ++i) Theta_.block<3, 3>(3 * (k - 1), 3 * i) = S_.block<3, 3>(0, 3 * (k - 1 - i));
-  // Free response with dw = 0.
+  // Free response with dw = 0: e_k = y_free,k - r_k.
   Vec6 x = x0;
   for (int k = 0; k < N_; ++k) {
     x = Ad_ * x + Bd_ * (u_ff.col(k) + w_prev) + offset.col(k);
     const Vec3 y(x(0), x(2), x(4));
     yfree_.segment<3>(3 * k) = y - ref.col(k);
   }
-  QTheta_.noalias() = qbar_.asDiagonal() * Theta_;
-  H_.noalias() = Theta_.transpose() * QTheta_;
+  // H = Theta' Qbar Theta + Rbar without forming Theta: with Theta_{r,i} = S_{r-i} (Toeplitz, lower),
+  //   H_ij = sum_{m=0}^{N-2-i} S_m' Q S_{m+d} + S_{N-1-i}' S_w S_{N-1-j},  d = i - j >= 0,
+  // accumulated along each block diagonal d from the bottom-right corner: O(N^2) 3x3 products.
+  for (int m = 0; m < N_; ++m) QS_.block<3, 3>(0, 3 * m) = s_.Q.asDiagonal() * S_.block<3, 3>(0, 3 * m);
+  for (int d = 0; d < N_; ++d) {
+    Eigen::Matrix3d acc = Eigen::Matrix3d::Zero();
+    for (int i = N_ - 1; i >= d; --i) {
+      const int M = N_ - 2 - i;
+      if (M >= 0) acc.noalias() += QS_.block<3, 3>(0, 3 * M).transpose() * S_.block<3, 3>(0, 3 * (M + d));
+      const int j = i - d;
+      const Eigen::Matrix3d block =
+          acc + S_.block<3, 3>(0, 3 * (N_ - 1 - i)).transpose() * s_.S.asDiagonal() * S_.block<3, 3>(0, 3 * (N_ - 1 - j));
+      H_.block<3, 3>(3 * i, 3 * j) = block;
+      if (d > 0) H_.block<3, 3>(3 * j, 3 * i) = block.transpose();
+    }
+  }
   for (int k = 0; k < N_; ++k) H_.diagonal().segment<3>(3 * k) += s_.R;
-  f_.noalias() = QTheta_.transpose() * yfree_;
+  // f_i = sum_{r >= i} S_{r-i}' Qbar_r e_r.
+  for (int i = 0; i < N_; ++i) {
+    Vec3 fi = Vec3::Zero();
+    for (int r = i; r < N_; ++r) {
+      const Vec3 qe = (r + 1 == N_ ? s_.S : s_.Q).cwiseProduct(yfree_.segment<3>(3 * r));
+      fi.noalias() += S_.block<3, 3>(0, 3 * (r - i)).transpose() * qe;
+    }
+    f_.segment<3>(3 * i) = fi;
+  }
 
   // Rotor-speed bounds through the mixer inverse: O_i^2 = U1/(4 cT) + m_i . u.
   const VehicleParams& v = params_.vehicle;

@@ -9,7 +9,8 @@
 // affine term c_k that makes the model exact along the plan: x_{k+1} = Ad x_k + Bd u_k + c_k.
 // Cost: 1/2 sum_{k=1}^{N-1} e_k' Q e_k + 1/2 e_N' S e_N + 1/2 sum_{k=0}^{N-1} dw_k' R dw_k, e = angles - ref.
 // Condensed: y = y_free + Theta dw, Theta block (k, i) = C (sum_{l=0}^{k-1-i} Ad^l) Bd for i < k (Toeplitz),
-//   H = Theta' Qbar Theta + Rbar,  f = Theta' Qbar (y_free - r).
+//   H = Theta' Qbar Theta + Rbar,  f = Theta' Qbar (y_free - r), both formed block by block in O(N^2)
+//   from the Toeplitz blocks (Theta itself is never built).
 // Constraints: O_min^2 <= (mixer inverse)_i (U1, u_k) <= O_max^2 for each rotor i and step k (U1 held),
 // optional |dw| <= du_max. All matrices are allocated once in the constructor.
 
@@ -59,9 +60,10 @@ class LpvMpc {
   int rows_;
   Mat6 Ad_;
   Mat63 Bd_;
-  Eigen::MatrixXd Theta_, QTheta_, H_, Aqp_;
+  Eigen::MatrixXd H_, Aqp_;
   Eigen::VectorXd f_, yfree_, qbar_, bqp_, dw_;
-  Eigen::Matrix<double, 3, Eigen::Dynamic> S_;  ///< C (sum Ad^l) Bd, blocks of 3 columns
+  Eigen::Matrix<double, 3, Eigen::Dynamic> S_;   ///< C (sum Ad^l) Bd, blocks of 3 columns
+  Eigen::Matrix<double, 3, Eigen::Dynamic> QS_;  ///< Q S_m
   DenseQpSolver qp_;
   double qp_seconds_ = 0.0;
 };
