@@ -418,3 +418,42 @@ TEST(PlanCli, BadMissionFilesExitWith2) {
     EXPECT_FALSE(std::filesystem::exists(out));
   }
 }
+
+// ---------------------------------------------------------------------------------------------------
+// Problems with known analytic solutions, through the whole planner (IPOPT, mesh refinement)
+
+TEST(PlannerAnalytic, FixedTimeStationKeepingCostsHoverPowerTimesTime) {
+  // Start = goal with tf fixed: the power is convex in thrust and the mean thrust must carry the weight, so
+  // hovering is optimal and E* = P_hover tf exactly.
+  Mission m;
+  m.goal = m.start = Vec3(1.0, 2.0, 3.0);
+  m.final_time = 5.0;
+  const PlanResult r = plan_mission(Params{}, m, PlannerSettings{});
+  ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
+  const double exact = Params{}.hover_power() * 5.0;
+  EXPECT_NEAR(r.info.energy, exact, 1e-6 * exact);
+  for (double t : {0.0, 1.3, 2.5, 4.9}) EXPECT_LT((r.trajectory.state(t).segment<3>(os::x) - m.start).norm(), 1e-5) << t;
+}
+
+TEST(PlannerAnalytic, FreeTimeStationKeepingEndsAtTheShortestTime) {
+  Mission m;
+  m.goal = m.start;
+  m.tf_min = 0.8;
+  const PlanResult r = plan_mission(Params{}, m, PlannerSettings{});
+  ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
+  EXPECT_NEAR(r.info.tf, 0.8, 1e-6);
+  const double exact = Params{}.hover_power() * 0.8;
+  EXPECT_NEAR(r.info.energy, exact, 1e-6 * exact);
+}
+
+TEST(Planner, EnergyAgainstFinalTimeHasItsMinimumAtTheFreeOptimum) {
+  PlannerSettings s;
+  s.mesh_tolerance = 1e-4;
+  const auto sweep = sweep_final_time(Params{}, Mission{}, s, 3.0, 4.2, 3);
+  ASSERT_EQ(sweep.size(), 3u);
+  for (const auto& p : sweep) ASSERT_TRUE(succeeded(p.status));
+  const double Estar = default_plan().info.energy;
+  EXPECT_GT(sweep[0].energy, sweep[1].energy);  // 3.0 s
+  EXPECT_GT(sweep[2].energy, sweep[1].energy);  // 4.2 s
+  for (const auto& p : sweep) EXPECT_GE(p.energy, Estar * (1.0 - 1e-6));
+}
