@@ -78,6 +78,25 @@ target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
 target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
 set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
+# --- install: headers, libraries, the executable and a CMake package -------------------------------
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim)
+  string(REPLACE "quadjoule_" "" short ${t})
+  set_target_properties(${t} PROPERTIES EXPORT_NAME ${short})
+endforeach()
+install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim EXPORT quadjouleTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS quadjoule RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/quadjoule DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT quadjouleTargets NAMESPACE quadjoule:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)
+configure_package_config_file(cmake/quadjouleConfig.cmake.in ${CMAKE_BINARY_DIR}/quadjouleConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/quadjouleConfigVersion.cmake COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/quadjouleConfig.cmake ${CMAKE_BINARY_DIR}/quadjouleConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)
+
 if(QUADJOULE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -23,3 +23,9 @@ target_include_directories(test_plan PRIVATE ${CMAKE_SOURCE_DIR}/src/plan)
 quadjoule_test(test_track test_track.cpp)
 target_link_libraries(test_track PRIVATE quadjoule::sim)
 target_include_directories(test_track PRIVATE ${CMAKE_SOURCE_DIR}/src/control)
+
+# Install into a scratch prefix and build a consumer project against it with find_package.
+add_test(NAME Install.ConsumerBuildsAgainstThePackage
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
+                 -DSCRATCH=${CMAKE_BINARY_DIR}/install-test -P ${CMAKE_SOURCE_DIR}/tests/consumer/run.cmake)
+set_tests_properties(Install.ConsumerBuildsAgainstThePackage PROPERTIES TIMEOUT 600)

@@ -6,7 +6,8 @@
 //
 // Heap accounting: the global operator new/delete are replaced by counting versions, and so are malloc,
 // calloc and realloc (forwarding to glibc's __libc_* entry points), because Eigen allocates through
-// std::malloc, not operator new.
+// std::malloc, not operator new. The malloc part is left out on other C libraries and under sanitizers,
+// which bring their own malloc.
 
 #include <gtest/gtest.h>
 
@@ -19,15 +20,30 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <limits>
+#if defined(__GLIBC__)
 #include <malloc.h>
+#endif
 #include <new>
 #include <ostream>
 #include <random>
 #include <string>
 
 #include "quadjoule/control/qp.hpp"
+
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+#define QJ_COUNT_MALLOC 1
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
+#undef QJ_COUNT_MALLOC
+#define QJ_COUNT_MALLOC 0
+#endif
+#endif
+#else
+#define QJ_COUNT_MALLOC 0
+#endif
 
 // --- counting allocators ---------------------------------------------------------------------------------
 namespace {
@@ -61,6 +77,7 @@ struct AllocationCounter {
 };
 }  // namespace
 
+#if QJ_COUNT_MALLOC
 extern "C" {
 void* __libc_malloc(std::size_t);
 void* __libc_calloc(std::size_t, std::size_t);
@@ -79,6 +96,7 @@ void* realloc(void* ptr, std::size_t size) {
   return __libc_realloc(ptr, size);
 }
 }
+#endif
 
 void* operator new(std::size_t size) { return counted_new(size); }
 void* operator new[](std::size_t size) { return counted_new(size); }
@@ -367,9 +385,11 @@ class IpoptReference {
   IpoptReference() : app_(IpoptApplicationFactory()) {
     // IPOPT and MUMPS allocate and free their work space in every solve; keep glibc from handing it back to
     // the kernel each time (halves the wall time of these tests on a small VM).
+#if defined(__GLIBC__)
     mallopt(M_TRIM_THRESHOLD, 512 << 20);
     mallopt(M_TOP_PAD, 64 << 20);
     mallopt(M_MMAP_THRESHOLD, 256 << 20);
+#endif
     app_->Options()->SetIntegerValue("print_level", 0);
     app_->Options()->SetStringValue("sb", "yes");
     app_->Options()->SetNumericValue("tol", 1e-12);
@@ -416,7 +436,7 @@ Ours solve_ours(DenseQpSolver& solver, const Qp& qp) {
   return out;
 }
 
-/// Compares our solver with IPOPT on `count` problems from `make`; returns a summary line.
+/// Compares our solver with IPOPT on `count` problems from `make` and prints a summary line.
 template <typename Make>
 void compare_with_ipopt(const char* what, int count, Make make) {
   IpoptReference ipopt;
@@ -712,7 +732,7 @@ TEST(QpAllocation, CounterSeesEigenAllocations) {
     g_escape = v.data();  // keeps the compiler from eliding the allocation
     malloc_calls = counter.malloc_calls();
   }
-  EXPECT_GE(malloc_calls, 1);
+  if (QJ_COUNT_MALLOC) EXPECT_GE(malloc_calls, 1);
   long new_calls = 0;
   {
     AllocationCounter counter;

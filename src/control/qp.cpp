@@ -18,6 +18,10 @@
 // If d2 = 0 (n_p depends on the active normals) there is no t2; with neither t1 nor t2 the rows p and W
 // admit no common point and the problem is infeasible. Every step raises the dual objective (strictly, but
 // for degenerate ties), so the active set does not cycle in practice; max_iterations guards the rest.
+// Numerically "d2 = 0" means |d2| <= dependency_tol |d|. A dependent row violated by no more than rounding
+// (dependent_row_tol) is set aside instead of pivoted on: the active rows fix its value, so only their
+// rounding separates them, and taking that for infeasibility would be wrong at degenerate vertices. Rows
+// set aside become candidates again as soon as x or W changes.
 //
 // Adding p reflects the last n - q columns of J (one Householder reflection, so d2 becomes -+|d2| e1) and
 // appends [d1; -+|d2|] to R as a new column. Dropping row k deletes column k of R and restores the triangle with
@@ -27,7 +31,8 @@
 // Warm start: rebuild J, R from the previous active set, then solve the equality-constrained problem
 //     w1 = R^-T c_W,   w2 = -(J'f)_2,   u_W = R^-1 (w1 + (J'f)_1),   x = J w,
 // dropping the row with the most negative multiplier while any is negative; what is left is a dual
-// feasible start for the same iteration.
+// feasible start for the same iteration. If nothing is left, the rotated J still has J J' = H^-1, which is
+// all the cold start x = -J J' f needs.
 // Refinement: with r1 = Hx + f - N_W u_W and r2 = N_W'x - c_W, the Newton correction of the KKT system
 //     H dx - N_W du = -r1,   N_W' dx = -r2
 // is w1 = -R^-T r2, w2 = -(J'r1)_2, du = R^-1 (w1 + (J'r1)_1), dx = J w, from the same factors.
@@ -282,8 +287,8 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
   for (int j = 0; j < n; ++j)
     for (int i = j + 1; i < n; ++i)
       if (std::abs(H(i, j) - H(j, i)) > kSymmetryTol * h_scale) return info;
-  q_ = 0;
   if (!factorize(H)) return info;
+  q_ = 0;
 
   is_active_.head(m).setZero();
   row_abs_.head(m).setZero();

@@ -75,6 +75,8 @@ class DenseQpSolver {
                const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b,
                Eigen::Ref<Eigen::VectorXd> x);
 
+  // The accessors below describe the last solve that did not return InvalidInput.
+
   /// Multipliers lambda >= 0 of the last solve, one per row of A, in its first m entries (zero for rows
   /// not in the active set): Hx + f + A'lambda = 0 at the optimum.
   [[nodiscard]] const Eigen::VectorXd& multipliers() const { return lambda_; }
@@ -111,7 +113,7 @@ class DenseQpSolver {
   Eigen::MatrixXd J_;       ///< n x n: J = L^-T Q, with H = L L' and J' N = [R; 0] for the active normals N
   Eigen::MatrixXd R_;       ///< q x q upper triangular part of J' N
   Eigen::VectorXd x_;       ///< current iterate
-  Eigen::VectorXd u_;       ///< multipliers of the active set, in active-set order (q + 1 entries used)
+  Eigen::VectorXd u_;       ///< multipliers of the active set, in active-set order
   Eigen::VectorXd normal_;  ///< normal of the row being added, n_p = -a_p
   Eigen::VectorXd d_;       ///< J' n_p
   Eigen::VectorXd z_;       ///< primal step direction
