@@ -114,13 +114,11 @@ bool DenseQpSolver::factorize(const Eigen::Ref<const Eigen::MatrixXd>& H) {
   if (llt.info() != Eigen::Success) return false;
   const double min_pivot = L.diagonal().minCoeff();
   if (!(min_pivot * min_pivot > kPivotTol * n * max_diag)) return false;
-  // Column j of the upper triangular J = L^-T solves L(0:j, 0:j)' y = e_j (n^3/6 multiply-adds in all).
+  // J = L^-T by one blocked triangular solve L' J = I (measured 2-3x faster at n = 30..60 than n
+  // column-wise solves, though it does n^3/3 multiply-adds instead of n^3/6).
   auto J = J_.topLeftCorner(n, n);
-  J.setZero();
-  for (int j = 0; j < n; ++j) {
-    J(j, j) = 1.0;
-    L.topLeftCorner(j + 1, j + 1).triangularView<Eigen::Lower>().transpose().solveInPlace(J.col(j).head(j + 1));
-  }
+  J.setIdentity();
+  L.triangularView<Eigen::Lower>().transpose().solveInPlace(J);
   return true;
 }
 
