@@ -71,9 +71,15 @@ add_library(quadjoule::sim ALIAS quadjoule_sim)
 target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::plan PRIVATE fmt::fmt)
 target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
+# --- report: figures (gnuplot) and an HTML page -------------------------------------------------------
+add_library(quadjoule_report src/report/report.cpp)
+add_library(quadjoule::report ALIAS quadjoule_report)
+target_link_libraries(quadjoule_report PUBLIC quadjoule::core PRIVATE fmt::fmt)
+target_compile_options(quadjoule_report PRIVATE ${QJ_WARNINGS})
+
 # --- the command-line tool -------------------------------------------------------------------------
-add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp)
-target_link_libraries(quadjoule PRIVATE quadjoule::core quadjoule::plan quadjoule::sim CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp apps/report_command.cpp)
+target_link_libraries(quadjoule PRIVATE quadjoule::core quadjoule::plan quadjoule::sim quadjoule::report CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
 target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
 set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
@@ -81,11 +87,11 @@ set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINA
 # --- install: headers, libraries, the executable and a CMake package -------------------------------
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim)
+foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report)
   string(REPLACE "quadjoule_" "" short ${t})
   set_target_properties(${t} PROPERTIES EXPORT_NAME ${short})
 endforeach()
-install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim EXPORT quadjouleTargets
+install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report EXPORT quadjouleTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS quadjoule RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

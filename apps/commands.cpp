@@ -3,24 +3,29 @@
 #include <fmt/format.h>
 
 #include <iostream>
+#include <list>
 #include <nlohmann/json.hpp>
 
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/sim/open_loop.hpp"
+#include <nlohmann/json.hpp>
 
 namespace quadjoule::cli {
 
+std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std::string& help) {
+  static std::list<std::string> storage;  // one per command, alive as long as the app
+  std::string& out = storage.emplace_back(default_dir);
+  cmd->add_option("--out", out, help)->capture_default_str();
+  return out;
+}
+
 namespace {
 
-void add_common(CLI::App* cmd, Common& c, const std::string& name, bool writes) {
+void add_common(CLI::App* cmd, Common& c) {
   cmd->add_option("--params", c.params_file, "YAML file overriding vehicle/motor/actuator parameters")
       ->check(CLI::ExistingFile);
-  if (writes) {
-    c.out_dir = "quadjoule-out/" + name;
-    cmd->add_option("--out", c.out_dir, "output directory")->capture_default_str();
-  }
   cmd->add_flag("--json", c.json, "print the summary JSON on stdout");
 }
 
@@ -30,7 +35,7 @@ Params effective_params(const Common& c) { return c.params_file.empty() ? Params
 
 void add_params_command(CLI::App& app, Common& common, Runner& run) {
   CLI::App* cmd = app.add_subcommand("params", "print the effective parameters (defaults plus --params overrides)");
-  add_common(cmd, common, "params", false);
+  add_common(cmd, common);
   cmd->callback([&common, &run] {
     run = [&common] {
       const Params p = effective_params(common);
@@ -56,7 +61,8 @@ void add_params_command(CLI::App& app, Common& common, Runner& run) {
 
 void add_sim_command(CLI::App& app, Common& common, Runner& run) {
   CLI::App* cmd = app.add_subcommand("sim", "fly the plant open loop on hover or a rotor-speed profile");
-  add_common(cmd, common, "sim", true);
+  add_common(cmd, common);
+  std::string& out = out_option(cmd, "quadjoule-out/sim");
   static std::string profile_file;
   static OpenLoopOptions opt;
   cmd->add_option("--profile", profile_file, "CSV with columns t_s, O1..O4 [rad/s] (rotor-speed commands)")
@@ -64,7 +70,8 @@ void add_sim_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--duration", opt.duration, "simulated time [s]")->capture_default_str()->check(CLI::Range(0.0, 3600.0));
   cmd->add_option("--dt", opt.dt, "plant RK4 step [s]")->capture_default_str()->check(CLI::Range(1e-6, 0.1));
   cmd->add_option("--record-period", opt.record_period, "time between CSV rows [s]")->capture_default_str()->check(CLI::Range(1e-6, 10.0));
-  cmd->callback([&common, &run] {
+  cmd->callback([&common, &run, &out] {
+    common.out_dir = out;
     run = [&common] {
       const Params p = effective_params(common);
       RotorProfile profile;

@@ -13,6 +13,10 @@ struct Common {
   bool json = false;        ///< --json: print the summary JSON on stdout
 };
 
+/// Adds `--out` to `cmd` with its own default; the command's callback copies it into common.out_dir
+/// (one shared variable with per-command defaults would keep only the last command's default).
+std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std::string& help = "output directory");
+
 /// Adds a subcommand to `app`; the returned callback runs it and returns its exit code.
 using Runner = std::function<int()>;
 void add_params_command(CLI::App& app, Common& common, Runner& run);
@@ -20,6 +24,7 @@ void add_sim_command(CLI::App& app, Common& common, Runner& run);
 void add_plan_command(CLI::App& app, Common& common, Runner& run);
 void add_track_command(CLI::App& app, Common& common, Runner& run);
 void add_run_command(CLI::App& app, Common& common, Runner& run);
+void add_report_command(CLI::App& app, Common& common, Runner& run);
 void add_unavailable_command(CLI::App& app, const std::string& name, const std::string& what, int issue, Runner& run);
 
 }  // namespace quadjoule::cli

@@ -66,8 +66,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   static PlanOptions o;
   CLI::App* cmd = app.add_subcommand("plan", "solve the least-energy optimal-control problem (LGR collocation, hp mesh, IPOPT)");
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
-  common.out_dir = "quadjoule-out/plan";
-  cmd->add_option("--out", common.out_dir, "output directory")->capture_default_str();
+  std::string& out = out_option(cmd, "quadjoule-out/plan");
   cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
   cmd->add_option("--mission", o.mission_file, "mission YAML file (default: the built-in mission (0,0,0) -> (10,25,15) m)")->check(CLI::ExistingFile);
   cmd->add_option("--start", o.start, "start position X,Y,Z [m]")->expected(3)->delimiter(',');
@@ -80,7 +79,8 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--hessian", o.hessian, "exact (nested AD) or lbfgs (limited memory)")->capture_default_str()->check(CLI::IsMember({"exact", "lbfgs"}));
   cmd->add_option("--csv-dt", o.csv_dt, "time between plan.csv rows [s]")->capture_default_str()->check(CLI::Range(1e-4, 1.0));
   cmd->add_option("--print-level", o.settings.print_level, "IPOPT output level 0..12")->capture_default_str()->check(CLI::Range(0, 12));
-  cmd->callback([&common, &run] {
+  cmd->callback([&common, &run, &out] {
+    common.out_dir = out;
     run = [&common] {
       const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
       Mission m = o.mission_file.empty() ? Mission{} : load_mission(o.mission_file);

@@ -24,7 +24,7 @@ int main(int argc, char** argv) {
   cli::add_track_command(app, common, run);
   cli::add_unavailable_command(app, "tune", "tune the controller automatically", 5, run);
   cli::add_unavailable_command(app, "mc", "Monte Carlo over wind, noise and model mismatch", 6, run);
-  cli::add_unavailable_command(app, "report", "turn outputs into figures and an HTML page", 7, run);
+  cli::add_report_command(app, common, run);
   cli::add_run_command(app, common, run);
 
   try {

@@ -10,6 +10,7 @@
 #include "quadjoule/io/controller_yaml.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/plan/plan_io.hpp"
+#include "quadjoule/report/report.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
 
 namespace quadjoule::cli {
@@ -19,12 +20,12 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
   static PlannerSettings settings;
   CLI::App* cmd = app.add_subcommand("run", "plan the default mission and fly it with the default and seed presets");
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
-  common.out_dir = "quadjoule-out/run";
-  cmd->add_option("--out", common.out_dir, "output directory (plan/, track-default/, track-seed/, run.json)")->capture_default_str();
+  std::string& out_dir = out_option(cmd, "quadjoule-out/run", "output directory (plan/, track-default/, track-seed/, report/, run.json)");
   cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
   cmd->add_option("--mission", mission_file, "mission YAML file (default: the built-in mission)")->check(CLI::ExistingFile);
   cmd->add_option("--tolerance", settings.mesh_tolerance, "planner mesh tolerance")->capture_default_str()->check(CLI::Range(1e-12, 1.0));
-  cmd->callback([&common, &run] {
+  cmd->callback([&common, &run, &out_dir] {
+    common.out_dir = out_dir;
     run = [&common] {
       const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
       const Mission m = mission_file.empty() ? Mission{} : load_mission(mission_file);
@@ -57,6 +58,7 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
         rows.emplace_back(name, r.metrics);
       }
       write_file_atomic(out / "run.json", summary.dump(2) + "\n");
+      const ReportResult report = write_report(out, out / "report");
       if (common.json) {
         std::cout << summary.dump(2) << "\n";
       } else {
@@ -72,7 +74,7 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
                                    mt.completion_time >= 0 ? fmt::format("{:.3f}", mt.completion_time) : std::string("-"),
                                    100 * mt.rms_pos_err, 100 * mt.max_pos_err, mt.energy, 100 * (mt.energy / mt.energy_plan - 1.0),
                                    mt.qp_median_us);
-        std::cout << fmt::format("\n(errors and energy over [0, tf*]; seed = the original study's settings on ideal actuators)\nwrote {}/\n", out.string());
+        std::cout << fmt::format("\n(errors and energy over [0, tf*]; seed = the original study's settings on ideal actuators)\nwrote {}/; figures: {}\n", out.string(), report.index.string());
       }
       const TrackMetrics& def = rows.front().second;
       return (def.diverged || def.completion_time < 0) ? static_cast<int>(ExitCode::TrackFailed) : 0;

@@ -77,8 +77,7 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   static TrackCliOptions o;
   CLI::App* cmd = app.add_subcommand("track", "fly a plan in closed loop with the MPC cascade");
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
-  common.out_dir = "quadjoule-out/track";
-  cmd->add_option("--out", common.out_dir, "output directory")->capture_default_str();
+  std::string& out = out_option(cmd, "quadjoule-out/track");
   cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
   cmd->add_option("--plan", o.plan_dir, "a `quadjoule plan` output directory (default: plan the default mission first)")->check(CLI::ExistingDirectory);
   cmd->add_option("--preset", o.preset, "controller preset: default (tuned) or seed (the original study)")->capture_default_str()->check(CLI::IsMember({"default", "seed"}));
@@ -86,7 +85,8 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--actuator", o.actuator, "plant actuators: lag or ideal (default: lag; ideal for --preset seed)")->check(CLI::IsMember({"lag", "ideal"}));
   cmd->add_option("--plant-dt", o.track.plant_dt, "plant RK4 step [s]")->capture_default_str()->check(CLI::Range(1e-5, 0.1));
   cmd->add_option("--max-extra-time", o.track.max_extra_time, "fly at most tf + this long waiting for completion [s]")->capture_default_str()->check(CLI::Range(0.0, 600.0));
-  cmd->callback([&common, &run] {
+  cmd->callback([&common, &run, &out] {
+    common.out_dir = out;
     run = [&common] { return run_track(common, o.plan_dir, o.preset, o.controller_file, o.actuator, o.track, nullptr); };
   });
 }

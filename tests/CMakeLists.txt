@@ -29,3 +29,5 @@ add_test(NAME Install.ConsumerBuildsAgainstThePackage
          COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
                  -DSCRATCH=${CMAKE_BINARY_DIR}/install-test -P ${CMAKE_SOURCE_DIR}/tests/consumer/run.cmake)
 set_tests_properties(Install.ConsumerBuildsAgainstThePackage PROPERTIES TIMEOUT 600)
+quadjoule_test(test_report test_report.cpp)
+target_link_libraries(test_report PRIVATE quadjoule::report)

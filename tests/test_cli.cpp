@@ -86,3 +86,12 @@ TEST(Cli, SimFollowsAProfileAndRejectsABadOne) {
   EXPECT_NE(b.output.find(bad + ":3: column O2_radps: value inf is not finite"), std::string::npos) << b.output;
   EXPECT_FALSE(std::filesystem::exists(dir.path / "b"));
 }
+
+TEST(Cli, EachCommandWritesToItsOwnDefaultDirectory) {
+  ScratchDir dir("cli-default-out");
+  const std::string cd = "cd " + dir.path.string() + " && " + std::string(QUADJOULE_EXE);
+  ASSERT_EQ(std::system((cd + " sim --duration 0.05 > /dev/null").c_str()), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "quadjoule-out" / "sim" / "sim.json"));
+  ASSERT_EQ(std::system((cd + " plan --tolerance 1e-2 > /dev/null").c_str()), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "quadjoule-out" / "plan" / "plan.json"));
+}

@@ -1,0 +1,275 @@
+#include "quadjoule/report/report.hpp"
+
+#include <fmt/format.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/output.hpp"
+#include "quadjoule/model/params.hpp"
+
+namespace quadjoule {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Flight {
+  std::string label;
+  fs::path csv;
+  nlohmann::json summary;
+};
+
+struct Inputs {
+  fs::path plan_csv, sweep_csv;
+  nlohmann::json plan_summary;
+  std::vector<Flight> flights;
+};
+
+nlohmann::json read_json(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) return nlohmann::json::object();
+  try {
+    nlohmann::json j;
+    in >> j;
+    return j;
+  } catch (const std::exception& e) {
+    throw InputError(fmt::format("{}: not valid JSON: {}", p.string(), e.what()));
+  }
+}
+
+Inputs discover(const fs::path& dir) {
+  Inputs in;
+  for (const fs::path& d : {dir, dir / "plan"}) {
+    if (in.plan_csv.empty() && fs::exists(d / "plan.csv")) {
+      in.plan_csv = fs::absolute(d / "plan.csv");
+      in.plan_summary = read_json(d / "plan.json");
+    }
+    if (in.sweep_csv.empty() && fs::exists(d / "sweep.csv")) in.sweep_csv = fs::absolute(d / "sweep.csv");
+  }
+  if (fs::exists(dir / "track.csv")) in.flights.push_back({"flown", fs::absolute(dir / "track.csv"), read_json(dir / "track.json")});
+  if (fs::is_directory(dir)) {
+    std::vector<fs::path> subs;
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.is_directory() && e.path().filename().string().rfind("track", 0) == 0 && fs::exists(e.path() / "track.csv"))
+        subs.push_back(e.path());
+    std::sort(subs.begin(), subs.end());
+    for (const auto& s : subs) {
+      std::string label = s.filename().string();
+      if (label.rfind("track-", 0) == 0) label = label.substr(6);
+      in.flights.push_back({label, fs::absolute(s / "track.csv"), read_json(s / "track.json")});
+    }
+  }
+  if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty())
+    throw InputError(fmt::format("{}: no plan.csv, track.csv or sweep.csv here or in plan/, track-*/", dir.string()));
+  return in;
+}
+
+// Cumulative energy of the plan (trapezoid on its power column), for the energy figure.
+void write_plan_energy(const fs::path& plan_csv, const fs::path& out) {
+  const Table t = read_csv(plan_csv.string());
+  std::size_t ct = 0, cp = 0;
+  for (std::size_t c = 0; c < t.columns().size(); ++c) {
+    if (t.columns()[c] == "t_s") ct = c;
+    if (t.columns()[c] == "power_W") cp = c;
+  }
+  Table e({"t_s", "energy_J"});
+  double E = 0.0;
+  for (std::size_t r = 0; r < t.rows(); ++r) {
+    if (r > 0) E += 0.5 * (t.at(r, cp) + t.at(r - 1, cp)) * (t.at(r, ct) - t.at(r - 1, ct));
+    e.add_row({t.at(r, ct), E});
+  }
+  write_file_atomic(out, e.to_csv());
+}
+
+// A gnuplot single-quoted string (a quote inside is doubled).
+std::string q(const fs::path& p) {
+  std::string s = "'";
+  for (char c : p.string()) s += c == '\'' ? std::string("''") : std::string(1, c);
+  return s + "'";
+}
+
+const char* kColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e"};
+
+struct Figure {
+  std::string name, title, body;  ///< body: gnuplot commands after the terminal is set
+};
+
+// Multiplot panels sharing time on x: for each panel, plan column and flight column (with optional
+// reference column from the flight).
+std::string panels(const Inputs& in, const std::vector<std::tuple<std::string, std::string, std::string, std::string, double>>& spec,
+                   bool flight_ref) {
+  std::string s = fmt::format("set multiplot layout {},1 title TITLE\nunset title\nset key outside right top\nset xlabel 't [s]'\n", spec.size());
+  for (const auto& [ylabel, plan_col, flight_col, ref_col, scale] : spec) {
+    s += fmt::format("set ylabel '{}'\nplot ", ylabel);
+    std::vector<std::string> items;
+    if (!in.plan_csv.empty() && !plan_col.empty())
+      items.push_back(fmt::format("{} using \"t_s\":(column(\"{}\")*{}) with lines lw 3 lc rgb '#888888' title 'plan'", q(in.plan_csv), plan_col, scale));
+    for (std::size_t f = 0; f < in.flights.size(); ++f) {
+      const auto& fl = in.flights[f];
+      if (flight_ref && !ref_col.empty())
+        items.push_back(fmt::format("{} using \"t_s\":(column(\"{}\")*{}) with lines dt 2 lw 1.5 lc rgb '{}' title '{} ref'", q(fl.csv), ref_col, scale, kColors[f % 5], fl.label));
+      if (!flight_col.empty())
+        items.push_back(fmt::format("{} using \"t_s\":(column(\"{}\")*{}) with lines lw 1.5 lc rgb '{}' title '{}'", q(fl.csv), flight_col, scale, kColors[f % 5], fl.label));
+    }
+    for (std::size_t i = 0; i < items.size(); ++i) s += (i ? ", \\\n     " : "") + items[i];
+    s += "\n";
+  }
+  return s + "unset multiplot\n";
+}
+
+std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
+  std::vector<Figure> figs;
+  const Params p;  // bounds drawn on the rotor-speed figure are the defaults (the files do not carry them)
+  const double rad2deg = 180.0 / 3.14159265358979323846;
+  if (!in.plan_csv.empty() || !in.flights.empty()) {
+    std::string s = "set xlabel 'x [m]'\nset ylabel 'y [m]'\nset zlabel 'z [m]'\nset view 60, 30\nset ticslevel 0\nsplot ";
+    std::vector<std::string> items;
+    if (!in.plan_csv.empty()) items.push_back(fmt::format("{} using \"x_m\":\"y_m\":\"z_m\" with lines lw 4 lc rgb '#888888' title 'plan'", q(in.plan_csv)));
+    for (std::size_t f = 0; f < in.flights.size(); ++f)
+      items.push_back(fmt::format("{} using \"x_m\":\"y_m\":\"z_m\" with lines lw 2 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
+    for (std::size_t i = 0; i < items.size(); ++i) s += (i ? ", \\\n      " : "") + items[i];
+    figs.push_back({"path3d", "3D path, planned and flown", s + "\n"});
+    figs.push_back({"position", "Position, reference and actual",
+                    panels(in, {{"x [m]", "x_m", "x_m", "x_ref_m", 1.0}, {"y [m]", "y_m", "y_m", "y_ref_m", 1.0}, {"z [m]", "z_m", "z_m", "z_ref_m", 1.0}}, true)});
+    figs.push_back({"velocity", "Inertial velocity, reference and actual",
+                    panels(in, {{"vx [m/s]", "xdot_mps", "vx_mps", "vx_ref_mps", 1.0}, {"vy [m/s]", "ydot_mps", "vy_mps", "vy_ref_mps", 1.0}, {"vz [m/s]", "zdot_mps", "vz_mps", "vz_ref_mps", 1.0}}, true)});
+    figs.push_back({"attitude", "Attitude: plan, controller reference (dashed) and actual",
+                    panels(in, {{"roll [deg]", "phi_rad", "phi_rad", "phi_ref_rad", rad2deg}, {"pitch [deg]", "theta_rad", "theta_rad", "theta_ref_rad", rad2deg}, {"yaw [deg]", "psi_rad", "psi_rad", "psi_ref_rad", rad2deg}}, true)});
+    figs.push_back({"wrench", "Thrust U1 and moments U2..U4",
+                    panels(in, {{"U1 [N]", "U1_N", "U1_N", "", 1.0}, {"U2 [N m]", "U2_Nm", "U2_Nm", "", 1.0}, {"U3 [N m]", "U3_Nm", "U3_Nm", "", 1.0}, {"U4 [N m]", "U4_Nm", "U4_Nm", "", 1.0}}, false)});
+    std::string rotors = panels(in, {{"O1 [rad/s]", "O1_radps", "O1_radps", "", 1.0}, {"O2 [rad/s]", "O2_radps", "O2_radps", "", 1.0}, {"O3 [rad/s]", "O3_radps", "O3_radps", "", 1.0}, {"O4 [rad/s]", "O4_radps", "O4_radps", "", 1.0}}, false);
+    const std::string bounds = fmt::format(
+        "set arrow 1 from graph 0, first {0} to graph 1, first {0} nohead lc rgb 'black' lw 1.5\n"
+        "set arrow 2 from graph 0, first {1} to graph 1, first {1} nohead lc rgb 'black' lw 1.5\n"
+        "set arrow 3 from graph 0, first {2} to graph 1, first {2} nohead lc rgb 'black' dt 3\n"
+        "set arrow 4 from graph 0, first {3} to graph 1, first {3} nohead lc rgb 'black' dt 3\n"
+        "set yrange [{4}:{5}]\n",
+        p.vehicle.rotor_speed_min, p.vehicle.rotor_speed_max, 1.1 * p.vehicle.rotor_speed_min, 0.9 * p.vehicle.rotor_speed_max,
+        p.vehicle.rotor_speed_min - 50.0, p.vehicle.rotor_speed_max + 50.0);
+    figs.push_back({"rotor_speeds", "Rotor speeds with the physical bounds (solid) and the planner's margins (dotted)", bounds + rotors});
+    std::string e = "set multiplot layout 2,1 title TITLE\nunset title\nset key outside right top\nset xlabel 't [s]'\nset ylabel 'power [W]'\nplot ";
+    std::vector<std::string> pw, en;
+    if (!in.plan_csv.empty()) {
+      write_plan_energy(in.plan_csv, out / "plan_energy.csv");
+      pw.push_back(fmt::format("{} using \"t_s\":\"power_W\" with lines lw 3 lc rgb '#888888' title 'plan'", q(in.plan_csv)));
+      en.push_back(fmt::format("{} using \"t_s\":\"energy_J\" with lines lw 3 lc rgb '#888888' title 'plan'", q(fs::absolute(out / "plan_energy.csv"))));
+    }
+    for (std::size_t f = 0; f < in.flights.size(); ++f) {
+      pw.push_back(fmt::format("{} using \"t_s\":\"power_W\" with lines lw 1.5 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
+      en.push_back(fmt::format("{} using \"t_s\":\"energy_J\" with lines lw 1.5 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
+    }
+    for (std::size_t i = 0; i < pw.size(); ++i) e += (i ? ", \\\n     " : "") + pw[i];
+    e += "\nset ylabel 'cumulative energy [J]'\nplot ";
+    for (std::size_t i = 0; i < en.size(); ++i) e += (i ? ", \\\n     " : "") + en[i];
+    figs.push_back({"power_energy", "Motor power and cumulative energy, planned and flown", e + "\nunset multiplot\n"});
+  }
+  if (!in.sweep_csv.empty())
+    figs.push_back({"sweep", "Least energy against the fixed final time (its minimum is the free-time optimum)",
+                    fmt::format("set xlabel 'final time [s]'\nset ylabel 'energy [J]'\nplot {} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'fixed-tf optimum'\n", q(in.sweep_csv))});
+  return figs;
+}
+
+void run_gnuplot(const fs::path& script) {
+  const std::string cmd = fmt::format("gnuplot {} 2>&1", q(script));
+  std::string output;
+  FILE* pipe = ::popen(cmd.c_str(), "r");
+  if (!pipe) throw IoError("report: cannot start gnuplot");
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, pipe)) output += buf;
+  const int status = ::pclose(pipe);
+  if (status != 0) {
+    if (output.find("not found") != std::string::npos)
+      throw IoError("report: gnuplot is not installed (Debian package gnuplot-nox; scripts/setup.sh installs it)");
+    std::istringstream ss(output);
+    std::string line, last;
+    while (std::getline(ss, line))
+      if (line.find_first_not_of(" ^") != std::string::npos) last = line;
+    throw IoError(fmt::format("report: gnuplot failed on {}: {}", script.string(), last));
+  }
+}
+
+std::string html_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '<') o += "&lt;";
+    else if (c == '>') o += "&gt;";
+    else if (c == '&') o += "&amp;";
+    else o += c;
+  }
+  return o;
+}
+
+std::string value_cell(const nlohmann::json& v) {
+  if (v.is_number_float()) return fmt::format("{:.6g}", v.get<double>());
+  if (v.is_null()) return "-";
+  if (v.is_string()) return html_escape(v.get<std::string>());
+  return html_escape(v.dump());
+}
+
+std::string summary_table(const std::string& title, const nlohmann::json& j) {
+  std::string s = fmt::format("<h2>{}</h2>\n<table>\n", html_escape(title));
+  for (const auto& [k, v] : j.items()) {
+    if (v.is_array() && !v.empty() && v.front().is_object()) continue;  // histories: too long for a table
+    if (v.is_object()) {
+      for (const auto& [k2, v2] : v.items()) s += fmt::format("<tr><th>{}.{}</th><td>{}</td></tr>\n", html_escape(k), html_escape(k2), value_cell(v2));
+      continue;
+    }
+    s += fmt::format("<tr><th>{}</th><td>{}</td></tr>\n", html_escape(k), value_cell(v));
+  }
+  return s + "</table>\n";
+}
+
+}  // namespace
+
+ReportResult write_report(const fs::path& dir, const fs::path& out) {
+  const Inputs in = discover(dir);
+  ensure_directory(out);
+  ReportResult result;
+  const auto figs = figures(in, out);
+  std::string script = "set datafile separator ','\nset key autotitle columnhead\nset grid\nset key box opaque\n";
+  for (const Figure& f : figs) {
+    for (const char* ext : {"png", "svg"}) {
+      const bool png = std::string(ext) == "png";
+      script += png ? fmt::format("set terminal pngcairo size {},{} enhanced font 'sans,11'\n", kFigureWidth, kFigureHeight)
+                    : fmt::format("set terminal svg size {},{} enhanced font 'sans,11'\n", kFigureWidth, kFigureHeight);
+      std::string body = f.body;
+      for (std::size_t at = body.find("TITLE"); at != std::string::npos; at = body.find("TITLE")) body.replace(at, 5, q(f.title));
+      script += fmt::format("set output {}\nset title {}\n{}\nset output\nreset\nset datafile separator ','\nset key autotitle columnhead\nset grid\nset key box opaque\n",
+                            q(fs::absolute(out / (f.name + "." + ext + ".tmp"))), q(f.title), body);
+    }
+    result.figures.push_back(f.name);
+  }
+  const fs::path script_path = out / "figures.gp";
+  write_file_atomic(script_path, script);
+  try {
+    run_gnuplot(script_path);
+  } catch (...) {
+    std::error_code ec;
+    for (const Figure& f : figs)
+      for (const char* ext : {"png", "svg"}) fs::remove(out / (f.name + "." + ext + ".tmp"), ec);
+    throw;
+  }
+  for (const Figure& f : figs)
+    for (const char* ext : {"png", "svg"}) fs::rename(out / (f.name + "." + ext + ".tmp"), out / (f.name + "." + ext));
+
+  std::string html = "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>quadjoule report</title>\n"
+                     "<style>body{font-family:sans-serif;max-width:1250px;margin:auto} table{border-collapse:collapse;margin-bottom:1em}"
+                     " th,td{border:1px solid #ccc;padding:2px 8px;text-align:left} th{background:#f4f4f4} img{width:100%}</style></head><body>\n"
+                     "<h1>quadjoule report</h1>\n";
+  html += fmt::format("<p>Source: {}</p>\n", html_escape(fs::absolute(dir).string()));
+  if (!in.plan_summary.empty()) html += summary_table("Plan", in.plan_summary);
+  for (const auto& f : in.flights)
+    if (!f.summary.empty()) html += summary_table("Flight: " + f.label, f.summary);
+  for (const Figure& f : figs)
+    html += fmt::format("<h2>{}</h2>\n<a href='{}.svg'><img src='{}.png' alt='{}'></a>\n", html_escape(f.title), f.name, f.name, f.name);
+  html += "</body></html>\n";
+  result.index = out / "index.html";
+  write_file_atomic(result.index, html);
+  return result;
+}
+
+}  // namespace quadjoule

@@ -1,0 +1,65 @@
+// Reports: the figures exist, are valid PNG and SVG of the promised size, and the page shows each one.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
+
+#include "quadjoule/report/report.hpp"
+#include "test_util.hpp"
+
+namespace {
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+unsigned be32(const std::string& s, std::size_t at) {
+  return (static_cast<unsigned char>(s[at]) << 24) | (static_cast<unsigned char>(s[at + 1]) << 16) |
+         (static_cast<unsigned char>(s[at + 2]) << 8) | static_cast<unsigned char>(s[at + 3]);
+}
+}  // namespace
+
+TEST(Report, RunWritesEveryFigureAsPngAndSvgAndThePageShowsThem) {
+  qjtest::ScratchDir dir("report");
+  const auto out = dir.path / "run";
+  const auto r = qjtest::run_quadjoule("run --tolerance 1e-4 --out " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto rep = qjtest::run_quadjoule("report --json " + out.string());
+  ASSERT_EQ(rep.exit_code, 0) << rep.output;
+  const auto j = nlohmann::json::parse(rep.output);
+  const auto figures = j["figures"].get<std::vector<std::string>>();
+  for (const char* expected : {"path3d", "position", "velocity", "attitude", "wrench", "rotor_speeds", "power_energy"})
+    EXPECT_NE(std::find(figures.begin(), figures.end(), expected), figures.end()) << expected;
+  const std::string html = slurp(out / "report" / "index.html");
+  for (const auto& f : figures) {
+    const std::string png = slurp(out / "report" / (f + ".png"));
+    ASSERT_GT(png.size(), 1000u) << f;
+    EXPECT_EQ(png.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << f;
+    EXPECT_EQ(png.substr(12, 4), "IHDR") << f;
+    EXPECT_EQ(be32(png, 16), static_cast<unsigned>(quadjoule::kFigureWidth)) << f;
+    EXPECT_EQ(be32(png, 20), static_cast<unsigned>(quadjoule::kFigureHeight)) << f;
+    const std::string svg = slurp(out / "report" / (f + ".svg"));
+    EXPECT_NE(svg.find("<svg"), std::string::npos) << f;
+    EXPECT_NE(svg.find("width=\"1200\""), std::string::npos) << f;
+    EXPECT_NE(svg.find("</svg>"), std::string::npos) << f;
+    EXPECT_NE(html.find("src='" + f + ".png'"), std::string::npos) << f;
+    EXPECT_NE(html.find("href='" + f + ".svg'"), std::string::npos) << f;
+    EXPECT_FALSE(std::filesystem::exists(out / "report" / (f + ".png.tmp")));
+  }
+  EXPECT_NE(html.find("rms_pos_err_m"), std::string::npos);
+}
+
+TEST(Report, SweepGetsItsFigure) {
+  qjtest::ScratchDir dir("report-sweep");
+  ASSERT_EQ(qjtest::run_quadjoule("plan --sweep-tf 3:5:3 --tolerance 1e-3 --out " + dir.path.string()).exit_code, 0);
+  const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
+  ASSERT_EQ(rep.exit_code, 0) << rep.output;
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "report" / "sweep.png"));
+}
+
+TEST(Report, NothingToReportIsBadInput) {
+  qjtest::ScratchDir dir("report-empty");
+  const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(rep.exit_code, 2);
+  EXPECT_NE(rep.output.find("no plan.csv, track.csv or sweep.csv"), std::string::npos) << rep.output;
+}
