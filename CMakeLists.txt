@@ -71,6 +71,27 @@ add_library(quadjoule::sim ALIAS quadjoule_sim)
 target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::plan PRIVATE fmt::fmt)
 target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
+# --- tune: CMA-ES (pagmo2) over the controller settings, threads or MPI ranks -------------------------
+find_package(Pagmo REQUIRED)
+find_package(Threads REQUIRED)
+add_library(quadjoule_tune src/tune/tuner.cpp src/tune/tune_space.cpp)
+add_library(quadjoule::tune ALIAS quadjoule_tune)
+target_link_libraries(quadjoule_tune PUBLIC quadjoule::sim PRIVATE Pagmo::pagmo fmt::fmt yaml-cpp Threads::Threads)
+target_include_directories(quadjoule_tune PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/io)
+target_compile_options(quadjoule_tune PRIVATE ${QJ_WARNINGS})
+option(QUADJOULE_WITH_MPI "Spread tuner evaluations over MPI ranks (OpenMPI)" ON)
+if(QUADJOULE_WITH_MPI)
+  find_package(MPI COMPONENTS CXX)
+  if(MPI_CXX_FOUND)
+    target_sources(quadjoule_tune PRIVATE src/tune/mpi_evaluator.cpp)
+    target_link_libraries(quadjoule_tune PUBLIC MPI::MPI_CXX)
+    target_compile_definitions(quadjoule_tune PUBLIC QUADJOULE_WITH_MPI)
+  else()
+    message(STATUS "quadjoule: MPI not found, the tuner runs on threads only")
+    set(QUADJOULE_WITH_MPI OFF)
+  endif()
+endif()
+
 # --- report: figures (gnuplot) and an HTML page -------------------------------------------------------
 add_library(quadjoule_report src/report/report.cpp)
 add_library(quadjoule::report ALIAS quadjoule_report)
@@ -78,20 +99,27 @@ target_link_libraries(quadjoule_report PUBLIC quadjoule::core PRIVATE fmt::fmt)
 target_compile_options(quadjoule_report PRIVATE ${QJ_WARNINGS})
 
 # --- the command-line tool -------------------------------------------------------------------------
-add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp apps/report_command.cpp)
-target_link_libraries(quadjoule PRIVATE quadjoule::core quadjoule::plan quadjoule::sim quadjoule::report CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp apps/report_command.cpp apps/tune_command.cpp)
+# Debian's sequential MUMPS (behind IPOPT) exports stub MPI_Init & co.; with MPI, OpenMPI goes first on the
+# link line so that it comes first in the load order, or MPI_Init resolves to the stub.
+set(QJ_MPI_FIRST "")
+if(QUADJOULE_WITH_MPI)
+  set(QJ_MPI_FIRST MPI::MPI_CXX)
+endif()
+target_link_libraries(quadjoule PRIVATE ${QJ_MPI_FIRST} quadjoule::core quadjoule::plan quadjoule::sim quadjoule::report quadjoule::tune CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
 target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
 set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
+
 # --- install: headers, libraries, the executable and a CMake package -------------------------------
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report)
+foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report quadjoule_tune)
   string(REPLACE "quadjoule_" "" short ${t})
   set_target_properties(${t} PROPERTIES EXPORT_NAME ${short})
 endforeach()
-install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report EXPORT quadjouleTargets
+install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report quadjoule_tune EXPORT quadjouleTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS quadjoule RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

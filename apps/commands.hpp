@@ -25,6 +25,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run);
 void add_track_command(CLI::App& app, Common& common, Runner& run);
 void add_run_command(CLI::App& app, Common& common, Runner& run);
 void add_report_command(CLI::App& app, Common& common, Runner& run);
+void add_tune_command(CLI::App& app, Common& common, Runner& run);
 void add_unavailable_command(CLI::App& app, const std::string& name, const std::string& what, int issue, Runner& run);
 
 }  // namespace quadjoule::cli

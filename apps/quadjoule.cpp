@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
   cli::add_sim_command(app, common, run);
   cli::add_plan_command(app, common, run);
   cli::add_track_command(app, common, run);
-  cli::add_unavailable_command(app, "tune", "tune the controller automatically", 5, run);
+  cli::add_tune_command(app, common, run);
   cli::add_unavailable_command(app, "mc", "Monte Carlo over wind, noise and model mismatch", 6, run);
   cli::add_report_command(app, common, run);
   cli::add_run_command(app, common, run);

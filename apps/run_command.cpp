@@ -69,7 +69,7 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
         std::cout << fmt::format("{:<9} {:>9} {:>14} {:>13} {:>13} {:>12} {:>10} {:>11}\n", "preset", "result", "completion [s]",
                                  "RMS err [cm]", "max err [cm]", "energy [J]", "vs E* [%]", "QP med [us]");
         for (const auto& [name, mt] : rows)
-          std::cout << fmt::format("{:<9} {:>9} {:>14} {:>13.2f} {:>13.2f} {:>12.1f} {:>+10.2f} {:>11.1f}\n", name,
+          std::cout << fmt::format("{:<9} {:>9} {:>14} {:>13.3f} {:>13.3f} {:>12.1f} {:>+10.2f} {:>11.1f}\n", name,
                                    mt.diverged ? "diverged" : (mt.completion_time >= 0 ? "completed" : "late"),
                                    mt.completion_time >= 0 ? fmt::format("{:.3f}", mt.completion_time) : std::string("-"),
                                    100 * mt.rms_pos_err, 100 * mt.max_pos_err, mt.energy, 100 * (mt.energy / mt.energy_plan - 1.0),

@@ -62,7 +62,7 @@ int run_track(const Common& common, const std::string& plan_dir, const std::stri
     std::cout << j.dump(2) << "\n";
   } else {
     const TrackMetrics& m = r.metrics;
-    std::cout << fmt::format("track ({}): {}  completion {} (plan tf {:.3f} s)  RMS {:.2f} cm  max {:.2f} cm over [0, tf]  energy {:.1f} J ({:+.2f}% vs plan)  saturation {:.1f}%  QP median {:.1f} us, failures {}\n",
+    std::cout << fmt::format("track ({}): {}  completion {} (plan tf {:.3f} s)  RMS {:.3f} cm  max {:.3f} cm over [0, tf]  energy {:.1f} J ({:+.2f}% vs plan)  saturation {:.1f}%  QP median {:.1f} us, failures {}\n",
                              s.name, m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
                              m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"), m.tf_plan,
                              100 * m.rms_pos_err, 100 * m.max_pos_err, m.energy, 100 * (m.energy / m.energy_plan - 1.0),

@@ -31,3 +31,8 @@ add_test(NAME Install.ConsumerBuildsAgainstThePackage
 set_tests_properties(Install.ConsumerBuildsAgainstThePackage PROPERTIES TIMEOUT 600)
 quadjoule_test(test_report test_report.cpp)
 target_link_libraries(test_report PRIVATE quadjoule::report)
+quadjoule_test(test_tune test_tune.cpp)
+target_link_libraries(test_tune PRIVATE quadjoule::tune)
+if(QUADJOULE_WITH_MPI AND MPIEXEC_EXECUTABLE)
+  target_compile_definitions(test_tune PRIVATE QUADJOULE_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+endif()

@@ -24,17 +24,18 @@ namespace quadjoule {
 
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 
-/// Every setting of the cascade, with its unit and what changing it does.
+/// Every setting of the cascade, with its unit and what changing it does. The defaults are the outcome of
+/// `quadjoule tune --from seed --evaluations 2400 --seed 1 --time-limit 0` (docs/tuner.md), rounded.
 struct ControllerSettings {
   std::string name = "default";
-  double Ts = 0.01;         ///< inner (attitude) sample time [s]; the horizon N Ts must stay >= ~0.08 s
-  int outer_every = 1;      ///< position loop every k inner steps
-  int horizon = 10;         ///< N, MPC horizon in inner steps
-  Vec3 Q = Vec3(400.0, 400.0, 100.0);   ///< weights on roll, pitch, yaw errors [1/rad^2]
-  Vec3 S = Vec3(4e4, 4e4, 1e4);         ///< terminal weights; large S keeps short horizons stable (N = 4 diverges with S = Q)
-  Vec3 R = Vec3(100.0, 100.0, 100.0);   ///< weights on moment increments [1/(N m)^2]; 1e4 diverges
-  Vec3 pole1 = Vec3(-4.0, -4.0, -4.0);  ///< position-loop poles per axis x, y, z [1/s]
-  Vec3 pole2 = Vec3(-6.0, -6.0, -6.0);
+  double Ts = 0.005;        ///< inner (attitude) sample time [s]; 1 ms is the plant step, so multiples of it
+  int outer_every = 1;      ///< position loop every k inner steps; 2 costs ~5x in RMS error
+  int horizon = 4;          ///< N, MPC horizon in inner steps; short is fine with a strong terminal weight
+  Vec3 Q = Vec3(0.1016, 0.1016, 2.324);   ///< weights on roll, pitch, yaw errors [1/rad^2]
+  Vec3 S = Vec3(7231.0, 7231.0, 9685.0);  ///< terminal weights; S = Q with N Ts < ~0.08 s diverges
+  Vec3 R = Vec3::Constant(0.01896);       ///< weights on moment increments [1/(N m)^2]; large R is sluggish
+  Vec3 pole1 = Vec3(-12.0, -12.0, -12.0); ///< position-loop poles per axis x, y, z [1/s]
+  Vec3 pole2 = Vec3(-12.0, -12.0, -12.0);
   bool accel_feedforward = true;   ///< add the plan's acceleration to the virtual input
   bool preview = true;             ///< attitude reference over the horizon from the plan (else held)
   bool plan_feedforward = true;    ///< plan's moments as the nominal input, MPC on deviations + model offset

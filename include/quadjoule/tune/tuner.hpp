@@ -1,0 +1,103 @@
+#pragma once
+// Automatic tuning of the tracking controller (docs/tuner.md): CMA-ES (pagmo2) over the controller's
+// weights, horizon, sample time, loop ratio, poles and feed-forward switches, minimising a weighted sum of
+// tracking measures over a scenario set. Scenarios are evaluated in parallel threads, or over MPI ranks.
+
+#include <atomic>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "quadjoule/control/controller.hpp"
+#include "quadjoule/plan/trajectory.hpp"
+
+namespace quadjoule {
+
+/// Bounds of the search space (weights in log10). Defaults are built in; a YAML file may override them.
+struct TuneSpace {
+  double log_q_min = -1.0, log_q_max = 5.0;   ///< roll/pitch and yaw error weights Q
+  double log_s_min = -1.0, log_s_max = 6.0;   ///< terminal weights S
+  double log_r_min = -2.0, log_r_max = 4.0;   ///< moment-increment weight R (all three axes)
+  int horizon_min = 3, horizon_max = 20;      ///< N
+  double ts_min = 0.005, ts_max = 0.05;       ///< inner sample time [s], rounded to the plant step
+  int outer_min = 1, outer_max = 4;           ///< position loop every k inner steps
+  double pole_min = -12.0, pole_max = -0.5;   ///< faster position pole p1 [1/s] per axis group (xy, z)
+  double ratio_min = 1.0, ratio_max = 3.0;    ///< p2 = p1 / ratio (the slower pole)
+  bool search_switches = true;                ///< search feed-forward and preview on/off
+};
+/// Reads a YAML file of TuneSpace keys; throws InputError naming file:line.
+TuneSpace load_tune_space(const std::string& path);
+
+/// One closed-loop test case: a plan, its energy, and the plant that flies it (which may differ from the
+/// model the controller knows: mass, rotor lag).
+struct TuneScenario {
+  std::string name;
+  Trajectory plan;
+  double energy_plan = 0.0;
+  Params plant;
+};
+
+struct ScenarioScore {
+  std::string name;
+  double score = 0.0;       ///< this scenario's objective
+  double rms = 0.0, max = 0.0, completion_excess = 0.0, energy_ratio = 0.0, saturation = 0.0;
+  bool failed = false;      ///< diverged or never completed
+};
+
+struct TuneSettings {
+  std::string from = "seed";    ///< start point: a preset name
+  long evaluations = 0;         ///< objective evaluations at most; 0: no limit
+  double time_limit = 60.0;     ///< s of wall time for the whole run (setup included); 0: no limit
+  unsigned seed = 1;            ///< CMA-ES and random-mission seed
+  int random_missions = 2;      ///< seeded random missions besides the default mission
+  int threads = 0;              ///< 0: one per hardware thread
+  int population = 16;          ///< CMA-ES population per generation
+  double sigma0 = 0.5;          ///< CMA-ES initial step, relative to the box
+  std::string checkpoint;       ///< file written after every generation ("" = none)
+  bool resume = false;          ///< continue from `checkpoint`
+};
+
+struct ConvergenceRow {
+  int generation = 0;
+  long evaluations = 0;
+  double wall_time = 0.0;       ///< s since start
+  double best = 0.0;            ///< best objective so far
+  double generation_best = 0.0; ///< best of this generation's population
+};
+
+struct TuneResult {
+  ControllerSettings best;
+  double best_objective = 0.0;
+  std::vector<ScenarioScore> breakdown;   ///< the best settings per scenario
+  std::vector<ConvergenceRow> convergence;
+  long evaluations = 0;
+  int generations = 0;
+  double wall_time = 0.0;
+  std::string stop_reason;                ///< "evaluations", "time limit", "interrupted", "converged"
+};
+
+/// The objective of settings `s` (controller model `params`) on one scenario (docs/tuner.md); finite for
+/// every input.
+ScenarioScore score_scenario(const Params& params, const ControllerSettings& s, const TuneScenario& scenario);
+
+/// Decodes a point of the search space into settings (names the result `tuned`).
+ControllerSettings decode(const std::vector<double>& x, const TuneSpace& space);
+/// Encodes settings into the search space, clamped to its bounds.
+std::vector<double> encode(const ControllerSettings& s, const TuneSpace& space);
+int tune_dimension(const TuneSpace& space);
+
+/// Evaluates the scenarios' scores for one point; the default runs them on threads. MPI plugs in its own.
+using ScenarioEvaluator = std::function<std::vector<ScenarioScore>(const ControllerSettings&)>;
+ScenarioEvaluator thread_evaluator(const Params& params, const std::vector<TuneScenario>& scenarios, int threads);
+
+/// The default mission on the nominal plant and on two mismatched plants (mass +10 % with a 20 ms rotor lag,
+/// and a 5 ms rotor lag, both unknown to the controller), plus `count` seeded random missions on the
+/// nominal plant, planned (throws if a plan fails).
+std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsigned seed);
+
+/// Runs the search. `progress` (may be empty) is called after each generation; `stop` ends it cleanly.
+TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const ScenarioEvaluator& evaluate,
+                const std::function<void(const ConvergenceRow&, const TuneSettings&)>& progress,
+                const std::atomic<bool>& stop);
+
+}  // namespace quadjoule

@@ -1,0 +1,121 @@
+#include "quadjoule/tune/mpi_evaluator.hpp"
+
+#include <mpi.h>
+
+#include <thread>
+
+namespace quadjoule {
+
+namespace {
+constexpr int kSettingsLength = 28;
+constexpr int kScoreLength = 7;
+
+std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
+  std::array<double, kSettingsLength> a{};
+  int i = 0;
+  a[i++] = s.Ts;
+  a[i++] = s.outer_every;
+  a[i++] = s.horizon;
+  for (const Vec3* v : {&s.Q, &s.S, &s.R, &s.pole1, &s.pole2})
+    for (int k = 0; k < 3; ++k) a[i++] = (*v)(k);
+  for (bool b : {s.accel_feedforward, s.preview, s.plan_feedforward, s.schedule_on_attitude, s.lag_compensation, s.warm_start})
+    a[i++] = b ? 1.0 : 0.0;
+  a[i++] = s.actuator_time_constant;
+  a[i++] = s.du_max;
+  a[i++] = s.qp_max_iterations;
+  return a;
+}
+
+ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
+  ControllerSettings s = default_preset();
+  s.name = "tuned";
+  int i = 0;
+  s.Ts = a[i++];
+  s.outer_every = static_cast<int>(a[i++]);
+  s.horizon = static_cast<int>(a[i++]);
+  for (Vec3* v : {&s.Q, &s.S, &s.R, &s.pole1, &s.pole2})
+    for (int k = 0; k < 3; ++k) (*v)(k) = a[i++];
+  for (bool* b : {&s.accel_feedforward, &s.preview, &s.plan_feedforward, &s.schedule_on_attitude, &s.lag_compensation, &s.warm_start})
+    *b = a[i++] != 0.0;
+  s.actuator_time_constant = a[i++];
+  s.du_max = a[i++];
+  s.qp_max_iterations = static_cast<int>(a[i++]);
+  return s;
+}
+
+// Scores this rank's share into slots of `buf` (zeros elsewhere), then sums over the ranks.
+std::vector<ScenarioScore> evaluate_share(const Params& params, const std::vector<TuneScenario>& scenarios, int threads,
+                                          const ControllerSettings& s, int rank, int size) {
+  std::vector<TuneScenario> mine;
+  std::vector<std::size_t> index;
+  for (std::size_t i = 0; i < scenarios.size(); ++i)
+    if (static_cast<int>(i % size) == rank) {
+      mine.push_back(scenarios[i]);
+      index.push_back(i);
+    }
+  std::vector<double> local(scenarios.size() * kScoreLength, 0.0), total(local.size(), 0.0);
+  if (!mine.empty()) {
+    const auto scores = thread_evaluator(params, mine, threads)(s);
+    for (std::size_t j = 0; j < scores.size(); ++j) {
+      double* slot = local.data() + index[j] * kScoreLength;
+      const ScenarioScore& c = scores[j];
+      slot[0] = c.score; slot[1] = c.rms; slot[2] = c.max; slot[3] = c.completion_excess;
+      slot[4] = c.energy_ratio; slot[5] = c.saturation; slot[6] = c.failed ? 1.0 : 0.0;
+    }
+  }
+  MPI_Allreduce(local.data(), total.data(), static_cast<int>(local.size()), MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
+  std::vector<ScenarioScore> out(scenarios.size());
+  for (std::size_t i = 0; i < scenarios.size(); ++i) {
+    const double* slot = total.data() + i * kScoreLength;
+    out[i] = {scenarios[i].name, slot[0], slot[1], slot[2], slot[3], slot[4], slot[5], slot[6] != 0.0};
+  }
+  return out;
+}
+}  // namespace
+
+MpiSession::MpiSession() {
+  int initialised = 0;
+  MPI_Initialized(&initialised);
+  if (!initialised) {
+    MPI_Init(nullptr, nullptr);
+    owns_ = true;
+  }
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
+  MPI_Comm_size(MPI_COMM_WORLD, &size_);
+}
+
+MpiSession::~MpiSession() {
+  if (is_root()) stop_workers();
+  if (owns_) MPI_Finalize();
+}
+
+ScenarioEvaluator MpiSession::evaluator(const Params& params, const std::vector<TuneScenario>& scenarios, int threads) {
+  return [this, params, &scenarios, threads](const ControllerSettings& s) {
+    int command = 1;
+    MPI_Bcast(&command, 1, MPI_INT, 0, MPI_COMM_WORLD);
+    auto a = pack(s);
+    MPI_Bcast(a.data(), kSettingsLength, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    // Evaluate what the workers see, so rank 0 and the workers run identical settings.
+    return evaluate_share(params, scenarios, threads, unpack(a), rank_, size_);
+  };
+}
+
+void MpiSession::serve(const Params& params, const std::vector<TuneScenario>& scenarios, int threads) {
+  for (;;) {
+    int command = 0;
+    MPI_Bcast(&command, 1, MPI_INT, 0, MPI_COMM_WORLD);
+    if (command == 0) return;
+    std::array<double, kSettingsLength> a{};
+    MPI_Bcast(a.data(), kSettingsLength, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    evaluate_share(params, scenarios, threads, unpack(a), rank_, size_);
+  }
+}
+
+void MpiSession::stop_workers() {
+  if (stopped_ || size_ == 1) return;
+  stopped_ = true;
+  int command = 0;
+  MPI_Bcast(&command, 1, MPI_INT, 0, MPI_COMM_WORLD);
+}
+
+}  // namespace quadjoule

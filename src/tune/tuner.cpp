@@ -1,0 +1,304 @@
+// The tuner: CMA-ES from pagmo2 over a 14-dimensional encoding of the controller settings. The objective
+// is deterministic (no wall-clock terms), so a run bounded by --evaluations gives the same result for the
+// same seed whatever the number of threads or MPI ranks.
+#include "quadjoule/tune/tuner.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <future>
+#include <nlohmann/json.hpp>
+#include <pagmo/algorithms/cmaes.hpp>
+#include <pagmo/population.hpp>
+#include <pagmo/problem.hpp>
+#include <random>
+#include <thread>
+
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/output.hpp"
+#include "quadjoule/plan/planner.hpp"
+#include "quadjoule/sim/closed_loop.hpp"
+
+namespace quadjoule {
+
+namespace {
+// Encoding: [log Q_rp, log Q_yaw, log S_rp, log S_yaw, log R, N, Ts, outer, p1_xy, ratio_xy, p1_z, ratio_z,
+//            feedforward switch, preview switch]
+constexpr int kDim = 14;
+double clampd(double v, double lo, double hi) { return std::min(hi, std::max(lo, v)); }
+}  // namespace
+
+int tune_dimension(const TuneSpace&) { return kDim; }
+
+ControllerSettings decode(const std::vector<double>& x, const TuneSpace& sp) {
+  ControllerSettings s = default_preset();
+  s.name = "tuned";
+  const auto p10 = [](double v) { return std::pow(10.0, v); };
+  s.Q = Vec3(p10(x[0]), p10(x[0]), p10(x[1]));
+  s.S = Vec3(p10(x[2]), p10(x[2]), p10(x[3]));
+  s.R = Vec3::Constant(p10(x[4]));
+  s.horizon = static_cast<int>(std::lround(clampd(x[5], sp.horizon_min, sp.horizon_max)));
+  s.Ts = std::max(1e-3, std::round(clampd(x[6], sp.ts_min, sp.ts_max) * 1000.0) / 1000.0);  // multiple of 1 ms
+  s.outer_every = static_cast<int>(std::lround(clampd(x[7], sp.outer_min, sp.outer_max)));
+  s.pole1 = Vec3(x[8], x[8], x[10]);
+  s.pole2 = Vec3(x[8] / x[9], x[8] / x[9], x[10] / x[11]);
+  const bool ff = !sp.search_switches || x[12] >= 0.5;
+  const bool preview = !sp.search_switches || x[13] >= 0.5;
+  s.accel_feedforward = ff;
+  s.plan_feedforward = ff;
+  s.lag_compensation = ff;
+  s.schedule_on_attitude = true;
+  s.preview = preview;
+  return s;
+}
+
+std::vector<double> encode(const ControllerSettings& s, const TuneSpace& sp) {
+  std::vector<double> x(kDim);
+  x[0] = clampd(std::log10(s.Q(0)), sp.log_q_min, sp.log_q_max);
+  x[1] = clampd(std::log10(s.Q(2)), sp.log_q_min, sp.log_q_max);
+  x[2] = clampd(std::log10(s.S(0)), sp.log_s_min, sp.log_s_max);
+  x[3] = clampd(std::log10(s.S(2)), sp.log_s_min, sp.log_s_max);
+  x[4] = clampd(std::log10(s.R(0)), sp.log_r_min, sp.log_r_max);
+  x[5] = clampd(s.horizon, sp.horizon_min, sp.horizon_max);
+  x[6] = clampd(s.Ts, sp.ts_min, sp.ts_max);
+  x[7] = clampd(s.outer_every, sp.outer_min, sp.outer_max);
+  x[8] = clampd(std::min(s.pole1(0), s.pole2(0)), sp.pole_min, sp.pole_max);
+  x[9] = clampd(std::min(s.pole1(0), s.pole2(0)) / std::max(s.pole1(0), s.pole2(0)), sp.ratio_min, sp.ratio_max);
+  x[10] = clampd(std::min(s.pole1(2), s.pole2(2)), sp.pole_min, sp.pole_max);
+  x[11] = clampd(std::min(s.pole1(2), s.pole2(2)) / std::max(s.pole1(2), s.pole2(2)), sp.ratio_min, sp.ratio_max);
+  x[12] = s.plan_feedforward ? 0.75 : 0.25;
+  x[13] = s.preview ? 0.75 : 0.25;
+  return x;
+}
+
+ScenarioScore score_scenario(const Params& params, const ControllerSettings& s, const TuneScenario& sc) {
+  ScenarioScore out;
+  out.name = sc.name;
+  TrackOptions opt;
+  opt.record = false;
+  opt.max_extra_time = 5.0;
+  TrackMetrics m;
+  try {
+    m = track_plan(sc.plant, params, s, sc.plan, sc.energy_plan, opt).metrics;
+  } catch (const std::exception&) {
+    out.failed = true;
+    out.score = 1e3;
+    return out;
+  }
+  out.rms = m.rms_pos_err;
+  out.max = m.max_pos_err;
+  out.energy_ratio = m.energy_plan > 0 ? m.energy / m.energy_plan : 1.0;
+  out.saturation = m.saturation_fraction;
+  const double tf = m.tf_plan;
+  if (m.diverged || m.completion_time < 0.0) {
+    // Finite penalty, smaller the longer the flight held together.
+    out.failed = true;
+    out.completion_excess = opt.max_extra_time;
+    out.score = 100.0 + 100.0 * std::max(0.0, 1.0 - m.flight_time / std::max(tf, 1e-3)) + std::min(100.0, m.rms_pos_err_all);
+    return out;
+  }
+  out.completion_excess = m.completion_time - tf;
+  const double fail_fraction = m.qp_solves ? static_cast<double>(m.qp_failures) / m.qp_solves : 0.0;
+  // Each term is 1 at the tracker issue's target: RMS 2 cm, max 5 cm, completion tf + 0.3 s, energy +2 %.
+  // The computing cost is a deterministic proxy, (N / Ts) relative to N = 10 at 10 ms, lightly weighted.
+  const double cost_proxy = (s.horizon * s.horizon / s.Ts) / (100.0 / 0.01);
+  out.score = m.rms_pos_err / 0.02 + 0.5 * m.max_pos_err / 0.05 + std::max(0.0, out.completion_excess) / 0.3 +
+              std::max(0.0, out.energy_ratio - 1.0) / 0.02 + 10.0 * m.saturation_fraction + 10.0 * fail_fraction +
+              0.05 * cost_proxy;
+  if (!std::isfinite(out.score)) {
+    out.failed = true;
+    out.score = 1e3;
+  }
+  return out;
+}
+
+ScenarioEvaluator thread_evaluator(const Params& params, const std::vector<TuneScenario>& scenarios, int threads) {
+  const int n = threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency());
+  return [params, &scenarios, n](const ControllerSettings& s) {
+    std::vector<ScenarioScore> scores(scenarios.size());
+    std::atomic<std::size_t> next{0};
+    const auto worker = [&] {
+      for (std::size_t i = next++; i < scenarios.size(); i = next++) scores[i] = score_scenario(params, s, scenarios[i]);
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < std::min<int>(n, static_cast<int>(scenarios.size())); ++t) pool.emplace_back(worker);
+    worker();
+    for (auto& t : pool) t.join();
+    return scores;
+  };
+}
+
+std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsigned seed) {
+  std::vector<TuneScenario> out;
+  PlannerSettings ps;
+  ps.mesh_tolerance = 1e-4;  // plenty for tuning, and ~4x faster to set up than 1e-6
+  const auto add = [&](const std::string& name, const Mission& m) {
+    const PlanResult r = plan_mission(params, m, ps);
+    if (!succeeded(r.info.status)) throw std::runtime_error(fmt::format("tune: planning scenario {} failed: {}", name, r.info.message));
+    out.push_back({name, r.trajectory, r.info.energy, params});
+  };
+  add("default", Mission{});
+  TuneScenario heavy = out.back(), quick = out.back();
+  heavy.name = "heavy-slow";  // mass +10 %, rotor lag 20 ms
+  heavy.plant.vehicle.mass *= 1.1;
+  heavy.plant.actuator.time_constant = 0.02;
+  quick.name = "fast-rotor";  // rotor lag 5 ms
+  quick.plant.actuator.time_constant = 0.005;
+  out.push_back(heavy);
+  out.push_back(quick);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> horizontal(-15.0, 15.0), vertical(0.0, 12.0);
+  for (int i = 0; i < count; ++i) {
+    Mission m;
+    do {
+      m.goal = Vec3(horizontal(rng), horizontal(rng), vertical(rng));
+    } while (m.goal.norm() < 5.0);
+    add(fmt::format("random{}", i + 1), m);
+  }
+  return out;
+}
+
+namespace {
+struct Context {
+  TuneSpace space;
+  const ScenarioEvaluator* evaluate = nullptr;
+  long evaluations = 0;
+  double best = 1e300;
+  std::vector<double> best_x;
+  std::vector<ScenarioScore> best_breakdown;
+};
+
+// pagmo user-defined problem; it holds a pointer because pagmo copies problems.
+struct TuneProblem {
+  Context* ctx = nullptr;
+  [[nodiscard]] pagmo::vector_double fitness(const pagmo::vector_double& x) const {
+    const auto scores = (*ctx->evaluate)(decode(x, ctx->space));
+    double J = 0.0;
+    for (const auto& s : scores) J += s.score;
+    J /= static_cast<double>(std::max<std::size_t>(1, scores.size()));
+    ++ctx->evaluations;
+    if (J < ctx->best) {
+      ctx->best = J;
+      ctx->best_x = x;
+      ctx->best_breakdown = scores;
+    }
+    return {J};
+  }
+  [[nodiscard]] std::pair<pagmo::vector_double, pagmo::vector_double> get_bounds() const {
+    const TuneSpace& s = ctx->space;
+    return {{s.log_q_min, s.log_q_min, s.log_s_min, s.log_s_min, s.log_r_min, static_cast<double>(s.horizon_min), s.ts_min,
+             static_cast<double>(s.outer_min), s.pole_min, s.ratio_min, s.pole_min, s.ratio_min, 0.0, 0.0},
+            {s.log_q_max, s.log_q_max, s.log_s_max, s.log_s_max, s.log_r_max, static_cast<double>(s.horizon_max), s.ts_max,
+             static_cast<double>(s.outer_max), s.pole_max, s.ratio_max, s.pole_max, s.ratio_max, 1.0, 1.0}};
+  }
+};
+
+void write_checkpoint(const std::string& path, const pagmo::population& pop, const Context& ctx, const TuneResult& r) {
+  nlohmann::json j;
+  j["format"] = "quadjoule-tune-checkpoint-1";
+  j["evaluations"] = ctx.evaluations;
+  j["generations"] = r.generations;
+  j["best"] = ctx.best;
+  j["best_x"] = ctx.best_x;
+  j["population_x"] = pop.get_x();
+  nlohmann::json conv = nlohmann::json::array();
+  for (const auto& c : r.convergence) conv.push_back({c.generation, c.evaluations, c.wall_time, c.best, c.generation_best});
+  j["convergence"] = conv;
+  write_file_atomic(path, j.dump() + "\n");
+}
+}  // namespace
+
+TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const ScenarioEvaluator& evaluate,
+                const std::function<void(const ConvergenceRow&, const TuneSettings&)>& progress, const std::atomic<bool>& stop) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  Context ctx;
+  ctx.space = space;
+  ctx.evaluate = &evaluate;
+  pagmo::problem prob{TuneProblem{&ctx}};
+  const auto [lb, ub] = prob.get_bounds();
+  TuneResult r;
+  std::vector<std::vector<double>> start;
+  int generation0 = 0;
+  if (settings.resume) {
+    std::ifstream in(settings.checkpoint);
+    if (!in) throw InputError(fmt::format("--resume: cannot open checkpoint {}", settings.checkpoint));
+    nlohmann::json j;
+    try {
+      in >> j;
+      if (j.at("format") != "quadjoule-tune-checkpoint-1") throw std::runtime_error("unknown format");
+      start = j.at("population_x").get<std::vector<std::vector<double>>>();
+      generation0 = j.at("generations").get<int>();
+      ctx.evaluations = j.at("evaluations").get<long>();
+      ctx.best = j.at("best").get<double>();
+      ctx.best_x = j.at("best_x").get<std::vector<double>>();
+      for (const auto& c : j.at("convergence"))
+        r.convergence.push_back({c[0].get<int>(), c[1].get<long>(), c[2].get<double>(), c[3].get<double>(), c[4].get<double>()});
+    } catch (const std::exception& e) {
+      throw InputError(fmt::format("{}: not a tune checkpoint: {}", settings.checkpoint, e.what()));
+    }
+    for (auto& x : start)
+      if (static_cast<int>(x.size()) != kDim) throw InputError(fmt::format("{}: checkpoint has the wrong dimension", settings.checkpoint));
+  } else {
+    // The start preset, and the rest of the first population spread uniformly over the box: the seed
+    // preset sits where everything diverges, so a population huddled around it learns nothing.
+    const std::vector<double> x0 = encode(preset(settings.from), space);
+    std::mt19937 rng(settings.seed);
+    std::uniform_real_distribution<double> u01(0.0, 1.0);
+    start.push_back(x0);
+    for (int i = 1; i < settings.population; ++i) {
+      std::vector<double> x(kDim);
+      for (int d = 0; d < kDim; ++d) x[d] = lb[d] + (ub[d] - lb[d]) * u01(rng);
+      start.push_back(x);
+    }
+  }
+  pagmo::population pop(prob, 0u, settings.seed);
+  for (const auto& x : start) {
+    if (settings.evaluations > 0 && ctx.evaluations >= settings.evaluations) break;
+    pop.push_back(x);
+  }
+  const unsigned pop_size = static_cast<unsigned>(pop.size());
+  pagmo::cmaes algo(1, -1, -1, -1, -1, settings.sigma0, 1e-12, 1e-12, true, true, settings.seed + static_cast<unsigned>(generation0));
+  r.stop_reason = "converged";
+  double last_generation_time = 0.0;
+  for (int g = generation0 + 1;; ++g) {
+    if (stop.load()) {
+      r.stop_reason = "interrupted";
+      break;
+    }
+    if (settings.evaluations > 0 && ctx.evaluations + pop_size > settings.evaluations) {
+      r.stop_reason = "evaluations";
+      break;
+    }
+    if (settings.time_limit > 0.0 && elapsed() + last_generation_time > settings.time_limit) {
+      r.stop_reason = "time limit";
+      break;
+    }
+    if (pop_size < 5) {
+      r.stop_reason = "evaluations";
+      break;
+    }
+    const double g0 = elapsed();
+    pop = algo.evolve(pop);
+    last_generation_time = elapsed() - g0;
+    double gen_best = 1e300;
+    for (const auto& f : pop.get_f()) gen_best = std::min(gen_best, f[0]);
+    const ConvergenceRow row{g, ctx.evaluations, elapsed(), ctx.best, gen_best};
+    r.convergence.push_back(row);
+    r.generations = g;
+    if (!settings.checkpoint.empty()) write_checkpoint(settings.checkpoint, pop, ctx, r);
+    if (progress) progress(row, settings);
+  }
+  if (ctx.best_x.empty()) throw std::runtime_error("tune: no evaluation was made (raise --evaluations)");
+  r.best = decode(ctx.best_x, space);
+  r.best_objective = ctx.best;
+  r.breakdown = ctx.best_breakdown.empty() ? evaluate(r.best) : ctx.best_breakdown;  // resumed: re-score the best
+  r.evaluations = ctx.evaluations;
+  r.wall_time = elapsed();
+  return r;
+}
+
+}  // namespace quadjoule

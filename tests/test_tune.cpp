@@ -1,0 +1,123 @@
+// The tuner: encoding, finite penalties, reproducibility across threads and MPI ranks, resume, and the
+// tracker targets reached from the seed preset.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "quadjoule/io/controller_yaml.hpp"
+#include "quadjoule/tune/tuner.hpp"
+#include "test_util.hpp"
+
+using namespace quadjoule;
+
+namespace {
+nlohmann::json read_json(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  nlohmann::json j;
+  in >> j;
+  return j;
+}
+}  // namespace
+
+TEST(TuneSpace, DecodeInvertsEncodeOnTheDefaultPreset) {
+  const TuneSpace space;
+  const ControllerSettings d = default_preset();
+  const ControllerSettings back = decode(encode(d, space), space);
+  EXPECT_EQ(back.horizon, d.horizon);
+  EXPECT_DOUBLE_EQ(back.Ts, d.Ts);
+  EXPECT_EQ(back.outer_every, d.outer_every);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(back.Q(i), d.Q(i), 1e-9 * d.Q(i));
+    EXPECT_NEAR(back.S(i), d.S(i), 1e-9 * d.S(i));
+    EXPECT_NEAR(back.pole1(i), d.pole1(i), 1e-12);
+    EXPECT_NEAR(back.pole2(i), d.pole2(i), 1e-12);
+  }
+  EXPECT_EQ(back.plan_feedforward, d.plan_feedforward);
+  EXPECT_EQ(back.preview, d.preview);
+  // Every point of the box decodes to settings the controller accepts.
+  std::vector<double> lo(tune_dimension(space), -1e9), hi(tune_dimension(space), 1e9);
+  for (const auto& x : {lo, hi}) {
+    const ControllerSettings s = decode(x, space);
+    EXPECT_GE(s.horizon, space.horizon_min);
+    EXPECT_LE(s.Ts, space.ts_max + 1e-12);
+    EXPECT_GT(s.Ts, 0.0);
+  }
+}
+
+TEST(Tune, ScoresAreFiniteEvenForDivergingSettings) {
+  const auto scenarios = make_scenarios(Params{}, 0, 1);
+  ASSERT_EQ(scenarios.size(), 3u);
+  ControllerSettings bad = seed_preset();  // diverges on the free-time optimum
+  for (const auto& sc : scenarios) {
+    const ScenarioScore s = score_scenario(Params{}, bad, sc);
+    EXPECT_TRUE(std::isfinite(s.score));
+    EXPECT_TRUE(s.failed);
+    EXPECT_GE(s.score, 100.0);
+    const ScenarioScore good = score_scenario(Params{}, default_preset(), sc);
+    EXPECT_FALSE(good.failed) << sc.name;
+    EXPECT_LT(good.score, 10.0) << sc.name;
+  }
+}
+
+TEST(TuneCli, SameSeedSameResultOnOneOrTwoThreads) {
+  qjtest::ScratchDir dir("tune-threads");
+  const std::string common = " --evaluations 48 --seed 5 --random-missions 0 --time-limit 0 --out ";
+  ASSERT_EQ(qjtest::run_quadjoule("tune --threads 1" + common + (dir.path / "a").string()).exit_code, 0);
+  ASSERT_EQ(qjtest::run_quadjoule("tune --threads 2" + common + (dir.path / "b").string()).exit_code, 0);
+  const auto a = read_json(dir.path / "a" / "tune.json"), b = read_json(dir.path / "b" / "tune.json");
+  EXPECT_EQ(a["best_objective"].get<double>(), b["best_objective"].get<double>());
+  EXPECT_EQ(a["evaluations"], b["evaluations"]);
+  std::ifstream ya(dir.path / "a" / "best.yaml"), yb(dir.path / "b" / "best.yaml");
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(ya), {}), std::string(std::istreambuf_iterator<char>(yb), {}));
+}
+
+TEST(TuneCli, ResumeContinuesFromTheCheckpoint) {
+  qjtest::ScratchDir dir("tune-resume");
+  const std::string out = (dir.path / "t").string();
+  ASSERT_EQ(qjtest::run_quadjoule("tune --evaluations 48 --seed 2 --random-missions 0 --time-limit 0 --out " + out).exit_code, 0);
+  const auto first = read_json(dir.path / "t" / "tune.json");
+  const auto r = qjtest::run_quadjoule("tune --resume --evaluations 96 --seed 2 --random-missions 0 --time-limit 0 --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto second = read_json(dir.path / "t" / "tune.json");
+  EXPECT_GT(second["generations"].get<int>(), first["generations"].get<int>());
+  EXPECT_LE(second["best_objective"].get<double>(), first["best_objective"].get<double>());
+  EXPECT_LE(second["evaluations"].get<long>(), 96);
+  std::ifstream csv(dir.path / "t" / "convergence.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "generation,evaluations,wall_time_s,best_objective,generation_best_objective");
+  const auto bad = qjtest::run_quadjoule("tune --resume --out " + (dir.path / "none").string());
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+}
+
+TEST(TuneCli, FromTheSeedPresetItFindsSettingsThatMeetTheTrackerTargets) {
+  qjtest::ScratchDir dir("tune-seed");
+  const std::string out = (dir.path / "t").string();
+  const auto r = qjtest::run_quadjoule("tune --from seed --evaluations 400 --seed 1 --time-limit 0 --out " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  // Fly the result with track, as a user would.
+  const auto t = qjtest::run_quadjoule("track --json --controller " + out + "/best.yaml --out " + (dir.path / "track").string());
+  ASSERT_EQ(t.exit_code, 0) << t.output;
+  const auto m = nlohmann::json::parse(t.output);
+  EXPECT_LE(m["completion_time_s"].get<double>(), m["tf_plan_s"].get<double>() + 0.3);
+  EXPECT_LE(m["rms_pos_err_m"].get<double>(), 0.02);
+  EXPECT_LE(m["max_pos_err_m"].get<double>(), 0.05);
+  EXPECT_LE(m["energy_J"].get<double>(), 1.02 * m["energy_plan_J"].get<double>());
+  EXPECT_EQ(m["saturation_fraction"].get<double>(), 0.0);
+}
+
+#ifdef QUADJOULE_MPIEXEC
+TEST(TuneCli, TwoMpiRanksGiveTheThreadedResult) {
+  qjtest::ScratchDir dir("tune-mpi");
+  const std::string common = " --evaluations 48 --seed 7 --random-missions 1 --time-limit 0 --out ";
+  ASSERT_EQ(qjtest::run_quadjoule("tune" + common + (dir.path / "threads").string()).exit_code, 0);
+  const std::string mpi = std::string(QUADJOULE_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 2 " + QUADJOULE_EXE +
+                          " tune" + common + (dir.path / "mpi").string() + " 2>&1";
+  ASSERT_EQ(std::system(mpi.c_str()), 0);
+  const auto a = read_json(dir.path / "threads" / "tune.json"), b = read_json(dir.path / "mpi" / "tune.json");
+  EXPECT_EQ(a["best_objective"].get<double>(), b["best_objective"].get<double>());
+  EXPECT_EQ(a["evaluations"], b["evaluations"]);
+}
+#endif
