@@ -6,7 +6,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake pkg-config
   libeigen3-dev coinor-libipopt-dev libpagmo-dev libopenmpi-dev openmpi-bin libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev
-  libopenblas0-serial gnuplot-nox
+  libopenblas0-serial gnuplot-nox fonts-dejavu-core
   libgtest-dev libbenchmark-dev
 )
 
