@@ -76,6 +76,7 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
       }
 #endif
       ensure_directory(dir);
+      std::signal(SIGINT, on_sigint);  // from here on Ctrl-C stops cleanly (after the first population at the earliest)
       const auto setup_start = std::chrono::steady_clock::now();
       const auto scenarios = make_scenarios(p, ts.random_missions, ts.seed);
       const double setup_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - setup_start).count();
@@ -85,7 +86,6 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
 #else
       const ScenarioEvaluator evaluate = thread_evaluator(p, scenarios, ts.threads);
 #endif
-      std::signal(SIGINT, on_sigint);
       const TuneResult r = tune(space, ts, evaluate, print_progress, g_stop);
       std::signal(SIGINT, SIG_DFL);
 #ifdef QUADJOULE_WITH_MPI

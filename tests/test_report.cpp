@@ -61,5 +61,14 @@ TEST(Report, NothingToReportIsBadInput) {
   qjtest::ScratchDir dir("report-empty");
   const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
   EXPECT_EQ(rep.exit_code, 2);
-  EXPECT_NE(rep.output.find("no plan.csv, track.csv or sweep.csv"), std::string::npos) << rep.output;
+  EXPECT_NE(rep.output.find("no plan.csv, track.csv, sweep.csv or convergence.csv"), std::string::npos) << rep.output;
+}
+
+TEST(Report, TunerConvergenceGetsItsFigure) {
+  qjtest::ScratchDir dir("report-tune");
+  ASSERT_EQ(qjtest::run_quadjoule("tune --evaluations 32 --random-missions 0 --time-limit 0 --out " + dir.path.string()).exit_code, 0);
+  const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
+  ASSERT_EQ(rep.exit_code, 0) << rep.output;
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "report" / "tune_convergence.png"));
+  EXPECT_NE(slurp(dir.path / "report" / "index.html").find("best_objective"), std::string::npos);
 }

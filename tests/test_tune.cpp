@@ -108,6 +108,18 @@ TEST(TuneCli, FromTheSeedPresetItFindsSettingsThatMeetTheTrackerTargets) {
   EXPECT_EQ(m["saturation_fraction"].get<double>(), 0.0);
 }
 
+TEST(TuneCli, CtrlCStopsCleanlyAndWritesTheBestSoFar) {
+  qjtest::ScratchDir dir("tune-sigint");
+  const std::string out = (dir.path / "t").string();
+  const std::string cmd = "(" + std::string(QUADJOULE_EXE) + " tune --random-missions 0 --time-limit 0 --out " + out +
+                          " > /dev/null 2>&1 & pid=$!; sleep 2; kill -INT $pid; wait $pid)";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const auto j = read_json(dir.path / "t" / "tune.json");
+  EXPECT_EQ(j["stop_reason"], "interrupted");
+  EXPECT_GT(j["evaluations"].get<long>(), 0);
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "t" / "best.yaml"));
+}
+
 #ifdef QUADJOULE_MPIEXEC
 TEST(TuneCli, TwoMpiRanksGiveTheThreadedResult) {
   qjtest::ScratchDir dir("tune-mpi");

@@ -24,7 +24,8 @@ struct Flight {
 };
 
 struct Inputs {
-  fs::path plan_csv, sweep_csv;
+  fs::path plan_csv, sweep_csv, convergence_csv;
+  nlohmann::json tune_summary;
   nlohmann::json plan_summary;
   std::vector<Flight> flights;
 };
@@ -50,6 +51,10 @@ Inputs discover(const fs::path& dir) {
     }
     if (in.sweep_csv.empty() && fs::exists(d / "sweep.csv")) in.sweep_csv = fs::absolute(d / "sweep.csv");
   }
+  if (fs::exists(dir / "convergence.csv")) {
+    in.convergence_csv = fs::absolute(dir / "convergence.csv");
+    in.tune_summary = read_json(dir / "tune.json");
+  }
   if (fs::exists(dir / "track.csv")) in.flights.push_back({"flown", fs::absolute(dir / "track.csv"), read_json(dir / "track.json")});
   if (fs::is_directory(dir)) {
     std::vector<fs::path> subs;
@@ -63,8 +68,8 @@ Inputs discover(const fs::path& dir) {
       in.flights.push_back({label, fs::absolute(s / "track.csv"), read_json(s / "track.json")});
     }
   }
-  if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty())
-    throw InputError(fmt::format("{}: no plan.csv, track.csv or sweep.csv here or in plan/, track-*/", dir.string()));
+  if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty() && in.convergence_csv.empty())
+    throw InputError(fmt::format("{}: no plan.csv, track.csv, sweep.csv or convergence.csv here or in plan/, track-*/", dir.string()));
   return in;
 }
 
@@ -170,6 +175,12 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
   if (!in.sweep_csv.empty())
     figs.push_back({"sweep", "Least energy against the fixed final time (its minimum is the free-time optimum)",
                     fmt::format("set xlabel 'final time [s]'\nset ylabel 'energy [J]'\nplot {} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'fixed-tf optimum'\n", q(in.sweep_csv))});
+  if (!in.convergence_csv.empty())
+    figs.push_back({"tune_convergence", "Tuner convergence: best objective against evaluations",
+                    fmt::format("set xlabel 'objective evaluations'\nset ylabel 'objective'\nset logscale y\n"
+                                "plot {0} using \"evaluations\":\"best_objective\" with steps lw 2 lc rgb '#d62728' title 'best so far', \\\n"
+                                "     {0} using \"evaluations\":\"generation_best_objective\" with points pt 7 ps 0.5 lc rgb '#1f77b4' title 'generation best'\n",
+                                q(in.convergence_csv))});
   return figs;
 }
 
@@ -262,6 +273,7 @@ ReportResult write_report(const fs::path& dir, const fs::path& out) {
                      "<h1>quadjoule report</h1>\n";
   html += fmt::format("<p>Source: {}</p>\n", html_escape(fs::absolute(dir).string()));
   if (!in.plan_summary.empty()) html += summary_table("Plan", in.plan_summary);
+  if (!in.tune_summary.empty()) html += summary_table("Tuner", in.tune_summary);
   for (const auto& f : in.flights)
     if (!f.summary.empty()) html += summary_table("Flight: " + f.label, f.summary);
   for (const Figure& f : figs)
