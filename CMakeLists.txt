@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(quadjoule VERSION 0.1.0 DESCRIPTION "Least-energy quadrotor missions: plan, track, tune" LANGUAGES CXX)
+project(quadjoule VERSION 0.1.0 DESCRIPTION "Least-energy quadrotor missions: plan, track, tune" LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -92,6 +92,12 @@ if(QUADJOULE_WITH_MPI)
   endif()
 endif()
 
+# --- capi: the controller for C flight code ------------------------------------------------------------
+add_library(quadjoule_capi src/capi/controller_c.cpp)
+add_library(quadjoule::capi ALIAS quadjoule_capi)
+target_link_libraries(quadjoule_capi PUBLIC quadjoule::sim)
+target_compile_options(quadjoule_capi PRIVATE ${QJ_WARNINGS})
+
 # --- report: figures (gnuplot) and an HTML page -------------------------------------------------------
 add_library(quadjoule_report src/report/report.cpp)
 add_library(quadjoule::report ALIAS quadjoule_report)
@@ -115,11 +121,11 @@ set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINA
 # --- install: headers, libraries, the executable and a CMake package -------------------------------
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report quadjoule_tune)
+foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
   string(REPLACE "quadjoule_" "" short ${t})
   set_target_properties(${t} PROPERTIES EXPORT_NAME ${short})
 endforeach()
-install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report quadjoule_tune EXPORT quadjouleTargets
+install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi EXPORT quadjouleTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS quadjoule RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
@@ -130,6 +136,24 @@ configure_package_config_file(cmake/quadjouleConfig.cmake.in ${CMAKE_BINARY_DIR}
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/quadjouleConfigVersion.cmake COMPATIBILITY SameMajorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/quadjouleConfig.cmake ${CMAKE_BINARY_DIR}/quadjouleConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)
+
+# --- python: bindings for Debian's python3 (pybind11, numpy) -------------------------------------------
+option(QUADJOULE_BUILD_PYTHON "Build the Python module (pybind11)" ON)
+if(QUADJOULE_BUILD_PYTHON)
+  if(EXISTS /usr/bin/python3 AND NOT Python3_EXECUTABLE)
+    set(Python3_EXECUTABLE /usr/bin/python3)  # Debian's, which has python3-numpy and matches pybind11-dev
+  endif()
+  find_package(Python3 COMPONENTS Interpreter Development)
+  find_package(pybind11 CONFIG)
+  if(Python3_FOUND AND pybind11_FOUND)
+    pybind11_add_module(quadjoule_python python/quadjoule_py.cpp)
+    set_target_properties(quadjoule_python PROPERTIES OUTPUT_NAME quadjoule LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+    target_link_libraries(quadjoule_python PRIVATE quadjoule::sim)
+  else()
+    message(STATUS "quadjoule: pybind11 or Python3 development files not found, no Python module")
+    set(QUADJOULE_BUILD_PYTHON OFF)
+  endif()
+endif()
 
 if(QUADJOULE_BUILD_TESTS)
   enable_testing()
@@ -144,3 +168,5 @@ add_executable(example_01_plan_default examples/01_plan_default.cpp)
 target_link_libraries(example_01_plan_default PRIVATE quadjoule::plan)
 add_executable(example_02_track_default examples/02_track_default.cpp)
 target_link_libraries(example_02_track_default PRIVATE quadjoule::sim)
+add_executable(example_03_flight_loop examples/03_flight_loop.c)
+target_link_libraries(example_03_flight_loop PRIVATE quadjoule::capi m)

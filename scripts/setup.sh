@@ -7,6 +7,7 @@ PACKAGES=(
   build-essential cmake pkg-config
   libeigen3-dev coinor-libipopt-dev libpagmo-dev libopenmpi-dev openmpi-bin libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev
   libopenblas0-serial gnuplot-nox fonts-dejavu-core
+  pybind11-dev python3-dev python3-numpy
   libgtest-dev libbenchmark-dev
 )
 

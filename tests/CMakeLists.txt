@@ -36,3 +36,17 @@ target_link_libraries(test_tune PRIVATE quadjoule::tune)
 if(QUADJOULE_WITH_MPI AND MPIEXEC_EXECUTABLE)
   target_compile_definitions(test_tune PRIVATE QUADJOULE_MPIEXEC="${MPIEXEC_EXECUTABLE}")
 endif()
+
+# Examples are built and run: 01 plans, 02 plans and tracks, 03 drives the C API on a plan made first.
+add_test(NAME Examples.01_plan_default COMMAND example_01_plan_default 0 1e-4)
+add_test(NAME Examples.02_track_default COMMAND example_02_track_default default)
+add_test(NAME Examples.CapiPlanFixture COMMAND quadjoule plan --tolerance 1e-4 --out ${CMAKE_BINARY_DIR}/capi-plan)
+set_tests_properties(Examples.CapiPlanFixture PROPERTIES FIXTURES_SETUP capi_plan)
+add_test(NAME Examples.03_flight_loop COMMAND example_03_flight_loop ${CMAKE_BINARY_DIR}/capi-plan)
+set_tests_properties(Examples.03_flight_loop PROPERTIES FIXTURES_REQUIRED capi_plan)
+set_tests_properties(Examples.01_plan_default Examples.02_track_default Examples.03_flight_loop PROPERTIES TIMEOUT 600)
+
+if(QUADJOULE_BUILD_PYTHON)
+  add_test(NAME Python.PlanTrackAndStep COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tests/python/test_python.py)
+  set_tests_properties(Python.PlanTrackAndStep PROPERTIES ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python" TIMEOUT 600)
+endif()

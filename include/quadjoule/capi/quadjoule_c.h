@@ -1,0 +1,56 @@
+/* quadjoule C API for flight code: the tracking controller (position loop + LPV-MPC attitude loop) behind
+ * an opaque handle. create() allocates everything; step() allocates nothing and is safe to call from a
+ * real-time loop at the controller's sample time (qj_controller_sample_time). All quantities SI. */
+#ifndef QUADJOULE_C_H
+#define QUADJOULE_C_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct qj_controller qj_controller;
+
+/* What the controller measures each step (inertial frame z up; ZYX Euler angles). */
+typedef struct {
+  double position[3];    /* m */
+  double velocity[3];    /* m/s, inertial */
+  double euler[3];       /* phi, theta, psi [rad] */
+  double body_rate[3];   /* p, q, r [rad/s] */
+  double rotor_speed[4]; /* rad/s */
+} qj_measurement;
+
+typedef enum {
+  QJ_OK = 0,
+  QJ_QP_FALLBACK = 1,      /* QP infeasible or at its limit: previous moments, saturated */
+  QJ_BAD_MEASUREMENT = -1, /* non-finite measurement refused: the last safe command is held */
+  QJ_INVALID_ARGUMENT = -2 /* null pointer */
+} qj_status;
+
+typedef struct {
+  double rotor_speed_cmd[4]; /* to the ESCs [rad/s], finite and within the rotor-speed range */
+  double wrench[4];          /* U1 [N], U2..U4 [N m] asked for */
+  double attitude_ref[3];    /* rad */
+  int saturated;             /* 1 when a rotor speed had to be clipped */
+  int qp_iterations;
+} qj_command;
+
+/* Creates a controller for the plan in `plan_dir` (a `quadjoule plan` output directory), with the default
+ * preset or the settings file `controller_yaml` (may be NULL) and the parameters file `params_yaml` (may be
+ * NULL). Returns NULL on failure with a one-line reason in `error` (if not NULL, `error_size` bytes). */
+qj_controller* qj_controller_create(const char* plan_dir, const char* controller_yaml, const char* params_yaml,
+                                    char* error, size_t error_size);
+/* One step at t = k Ts, k counting the steps since create or reset. */
+qj_status qj_controller_step(qj_controller* c, const qj_measurement* m, qj_command* out);
+void qj_controller_reset(qj_controller* c);
+double qj_controller_sample_time(const qj_controller* c);
+/* Duration of the plan [s]. */
+double qj_controller_plan_duration(const qj_controller* c);
+void qj_controller_destroy(qj_controller* c);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* QUADJOULE_C_H */

@@ -1,0 +1,81 @@
+#include "quadjoule/capi/quadjoule_c.h"
+
+#include <cstring>
+#include <exception>
+#include <memory>
+#include <string>
+
+#include "quadjoule/io/controller_yaml.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/plan_io.hpp"
+#include "quadjoule/sim/closed_loop.hpp"
+
+struct qj_controller {
+  quadjoule::Controller controller;
+  double plan_duration;
+};
+
+namespace {
+void set_error(char* error, size_t size, const std::string& what) {
+  if (!error || size == 0) return;
+  std::strncpy(error, what.c_str(), size - 1);
+  error[size - 1] = '\0';
+}
+}  // namespace
+
+extern "C" {
+
+qj_controller* qj_controller_create(const char* plan_dir, const char* controller_yaml, const char* params_yaml,
+                                    char* error, size_t error_size) {
+  using namespace quadjoule;
+  try {
+    if (!plan_dir) throw std::invalid_argument("plan_dir is NULL");
+    const Params params = params_yaml ? load_params(params_yaml) : Params{};
+    ControllerSettings s = default_preset();
+    if (controller_yaml) s = load_controller(controller_yaml, s);
+    const Trajectory plan = load_plan(plan_dir, params);
+    return new qj_controller{Controller(params, s, make_reference(plan, s.Ts, s.horizon + 2)), plan.duration()};
+  } catch (const std::exception& e) {
+    set_error(error, error_size, e.what());
+    return nullptr;
+  }
+}
+
+qj_status qj_controller_step(qj_controller* c, const qj_measurement* m, qj_command* out) {
+  using namespace quadjoule;
+  if (!c || !m || !out) return QJ_INVALID_ARGUMENT;
+  Measurement meas;
+  for (int i = 0; i < 3; ++i) {
+    meas.position(i) = m->position[i];
+    meas.velocity(i) = m->velocity[i];
+    meas.euler(i) = m->euler[i];
+    meas.body_rate(i) = m->body_rate[i];
+  }
+  for (int i = 0; i < 4; ++i) meas.rotor_speed(i) = m->rotor_speed[i];
+  const ControlOutput o = c->controller.step(meas);
+  for (int i = 0; i < 4; ++i) {
+    out->rotor_speed_cmd[i] = o.rotor_speed_cmd(i);
+    out->wrench[i] = o.wrench(i);
+  }
+  for (int i = 0; i < 3; ++i) out->attitude_ref[i] = o.attitude_ref(i);
+  out->saturated = o.saturated ? 1 : 0;
+  out->qp_iterations = o.qp.iterations;
+  switch (o.status) {
+    case ControlStatus::Ok: return QJ_OK;
+    case ControlStatus::QpFallback: return QJ_QP_FALLBACK;
+    case ControlStatus::BadMeasurement: return QJ_BAD_MEASUREMENT;
+  }
+  return QJ_BAD_MEASUREMENT;
+}
+
+void qj_controller_reset(qj_controller* c) {
+  if (c) c->controller.reset();
+}
+
+double qj_controller_sample_time(const qj_controller* c) { return c ? c->controller.settings().Ts : 0.0; }
+
+double qj_controller_plan_duration(const qj_controller* c) { return c ? c->plan_duration : 0.0; }
+
+void qj_controller_destroy(qj_controller* c) { delete c; }
+
+}  // extern "C"
