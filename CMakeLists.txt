@@ -66,7 +66,7 @@ target_include_directories(quadjoule_control PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
 target_compile_options(quadjoule_control PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- sim: closed-loop flight and its measures ---------------------------------------------------------
-add_library(quadjoule_sim src/sim/closed_loop.cpp)
+add_library(quadjoule_sim src/sim/closed_loop.cpp src/sim/wind.cpp src/sim/monte_carlo.cpp)
 add_library(quadjoule::sim ALIAS quadjoule_sim)
 target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::plan PRIVATE fmt::fmt)
 target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
@@ -105,7 +105,7 @@ target_link_libraries(quadjoule_report PUBLIC quadjoule::core PRIVATE fmt::fmt)
 target_compile_options(quadjoule_report PRIVATE ${QJ_WARNINGS})
 
 # --- the command-line tool -------------------------------------------------------------------------
-add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp apps/report_command.cpp apps/tune_command.cpp)
+add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp apps/report_command.cpp apps/tune_command.cpp apps/mc_command.cpp)
 # Debian's sequential MUMPS (behind IPOPT) exports stub MPI_Init & co.; with MPI, OpenMPI goes first on the
 # link line so that it comes first in the load order, or MPI_Init resolves to the stub.
 set(QJ_MPI_FIRST "")

@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
   cli::add_plan_command(app, common, run);
   cli::add_track_command(app, common, run);
   cli::add_tune_command(app, common, run);
-  cli::add_unavailable_command(app, "mc", "Monte Carlo over wind, noise and model mismatch", 6, run);
+  cli::add_mc_command(app, common, run);
   cli::add_report_command(app, common, run);
   cli::add_run_command(app, common, run);
 

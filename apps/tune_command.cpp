@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "progress.hpp"
 #include "quadjoule/io/controller_yaml.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
@@ -28,17 +29,9 @@ void print_progress(const ConvergenceRow& row, const TuneSettings& s) {
   double frac = 0.0;
   if (s.evaluations > 0) frac = static_cast<double>(row.evaluations) / s.evaluations;
   if (s.time_limit > 0) frac = std::max(frac, row.wall_time / s.time_limit);
-  frac = std::min(1.0, frac);
-  const double eta = frac > 0 ? row.wall_time * (1.0 - frac) / frac : 0.0;
-  if (::isatty(STDERR_FILENO)) {
-    const int width = 30, filled = static_cast<int>(frac * width);
-    std::cerr << fmt::format("\r[{}{}] {:3.0f}%  gen {:3d}  evals {:5d}  best {:9.4f}  ETA {:4.0f} s ", std::string(filled, '#'),
-                             std::string(width - filled, ' '), 100 * frac, row.generation, row.evaluations, row.best, eta)
-              << std::flush;
-  } else {
-    std::cerr << fmt::format("tune: generation {} evaluations {} best {:.6g} generation best {:.6g} elapsed {:.1f} s ETA {:.0f} s\n",
-                             row.generation, row.evaluations, row.best, row.generation_best, row.wall_time, eta);
-  }
+  show_progress(frac, row.wall_time,
+                fmt::format("tune: generation {} evaluations {} best {:.6g} generation best {:.6g}", row.generation,
+                            row.evaluations, row.best, row.generation_best));
 }
 }  // namespace
 
@@ -91,7 +84,7 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
 #ifdef QUADJOULE_WITH_MPI
       mpi.stop_workers();
 #endif
-      if (::isatty(STDERR_FILENO)) std::cerr << "\n";
+      end_progress();
       Table conv({"generation", "evaluations", "wall_time_s", "best_objective", "generation_best_objective"});
       for (const auto& c : r.convergence) conv.add_row({double(c.generation), double(c.evaluations), c.wall_time, c.best, c.generation_best});
       nlohmann::json j;

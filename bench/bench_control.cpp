@@ -21,21 +21,20 @@ const PlanResult& plan() {
 }  // namespace
 
 // Steps the controller along a closed-loop flight of the plan; the plant steps are excluded from timing.
-// range(1) = 0: the default (tuned) preset, whose aggressive weights keep rotor bounds active at N >= 10;
-// range(1) = 1: the earlier hand-tuned preset (Q 400/100, S 4e4/1e4, R 100, Ts 10 ms, poles -4/-6), whose
-// QPs rarely have an active bound: the cost of the unconstrained path.
+// range(1) = 0: the default preset (hand-tuned; its QPs rarely have an active bound);
+// range(1) = 1: the tuner's nominal outcome (docs/tuner.md), whose aggressive weights keep rotor bounds
+// active at N >= 10.
 static void BM_ControllerStep(benchmark::State& state) {
   ControllerSettings s = default_preset();
   s.horizon = static_cast<int>(state.range(0));
   if (state.range(1) == 1) {
-    s.Ts = 0.01;
-    s.Q = Vec3(400.0, 400.0, 100.0);
-    s.S = Vec3(4e4, 4e4, 1e4);
-    s.R = Vec3::Constant(100.0);
-    s.pole1 = Vec3::Constant(-4.0);
-    s.pole2 = Vec3::Constant(-6.0);
+    s.Ts = 0.005;
+    s.Q = Vec3(0.1016, 0.1016, 2.324);
+    s.S = Vec3(7231.0, 7231.0, 9685.0);
+    s.R = Vec3::Constant(0.01896);
+    s.pole1 = s.pole2 = Vec3::Constant(-12.0);
   }
-  state.SetLabel(state.range(1) ? "hand-tuned preset" : "default preset");
+  state.SetLabel(state.range(1) ? "tuner outcome" : "default preset");
   const Params params;
   Controller controller(params, s, make_reference(plan().trajectory, s.Ts, s.horizon + 2));
   Plant plant(params);

@@ -61,7 +61,7 @@ TEST(LpvMpc, UnconstrainedSolutionEqualsTheClosedForm) {
   const Params params;
   ControllerSettings s = default_preset();
   s.horizon = 6;
-  s.Ts = 0.01;  // moderate weights, so that no rotor bound is active at this state
+  s.Ts = 0.01;  // moderate weights (the default preset's), so that no rotor bound is active at this state
   s.Q = Vec3(400.0, 400.0, 100.0);
   s.S = Vec3(4e4, 4e4, 1e4);
   s.R = Vec3::Constant(100.0);

@@ -31,8 +31,9 @@ TEST(TuneSpace, DecodeInvertsEncodeOnTheDefaultPreset) {
   for (int i = 0; i < 3; ++i) {
     EXPECT_NEAR(back.Q(i), d.Q(i), 1e-9 * d.Q(i));
     EXPECT_NEAR(back.S(i), d.S(i), 1e-9 * d.S(i));
-    EXPECT_NEAR(back.pole1(i), d.pole1(i), 1e-12);
-    EXPECT_NEAR(back.pole2(i), d.pole2(i), 1e-12);
+    // The encoding orders the two poles (faster first); the gains Kp = p1 p2 and Kd = -(p1 + p2) are what count.
+    EXPECT_NEAR(back.pole1(i) * back.pole2(i), d.pole1(i) * d.pole2(i), 1e-9);
+    EXPECT_NEAR(back.pole1(i) + back.pole2(i), d.pole1(i) + d.pole2(i), 1e-12);
   }
   EXPECT_EQ(back.plan_feedforward, d.plan_feedforward);
   EXPECT_EQ(back.preview, d.preview);
@@ -48,7 +49,7 @@ TEST(TuneSpace, DecodeInvertsEncodeOnTheDefaultPreset) {
 
 TEST(Tune, ScoresAreFiniteEvenForDivergingSettings) {
   const auto scenarios = make_scenarios(Params{}, 0, 1);
-  ASSERT_EQ(scenarios.size(), 3u);
+  ASSERT_EQ(scenarios.size(), 4u);  // default, heavy-slow, fast-rotor, windy
   ControllerSettings bad = seed_preset();  // diverges on the free-time optimum
   for (const auto& sc : scenarios) {
     const ScenarioScore s = score_scenario(Params{}, bad, sc);
@@ -57,7 +58,8 @@ TEST(Tune, ScoresAreFiniteEvenForDivergingSettings) {
     EXPECT_GE(s.score, 100.0);
     const ScenarioScore good = score_scenario(Params{}, default_preset(), sc);
     EXPECT_FALSE(good.failed) << sc.name;
-    EXPECT_LT(good.score, 10.0) << sc.name;
+    EXPECT_LT(good.score, 30.0) << sc.name;  // energy on the heavy plants alone is ~6-9 of it
+    EXPECT_LT(good.score, s.score) << sc.name;
   }
 }
 

@@ -26,6 +26,7 @@ ControllerSettings seed_preset() {
   s.plan_feedforward = false;
   s.schedule_on_attitude = false;
   s.lag_compensation = false;
+  s.position_integral_gain = 0.0;
   s.warm_start = true;
   return s;
 }
@@ -81,6 +82,7 @@ void Controller::reset() {
   k_ = 0;
   virtual_input_.setZero();
   outer_offset_.setZero();
+  error_integral_.setZero();
   mpc_->w_prev.setZero();
   const ReferencePoint& r0 = reference_.at(0);
   attitude_ref_ = r0.euler;
@@ -105,7 +107,12 @@ ControlOutput Controller::step(const Measurement& m) {
   if (k % s.outer_every == 0) {
     const Vec3 kp = s.pole1.cwiseProduct(s.pole2);
     const Vec3 kd = -(s.pole1 + s.pole2);
-    virtual_input_ = kd.cwiseProduct(ref.velocity - m.velocity) + kp.cwiseProduct(ref.position - m.position);
+    const Vec3 e = ref.position - m.position;
+    virtual_input_ = kd.cwiseProduct(ref.velocity - m.velocity) + kp.cwiseProduct(e);
+    if (s.position_integral_gain > 0.0) {
+      error_integral_ += e * (s.Ts * s.outer_every);
+      virtual_input_ += s.position_integral_gain * error_integral_;
+    }
     if (s.accel_feedforward) virtual_input_ += ref.acceleration;
     virtual_input_(2) = std::max(virtual_input_(2), -0.9 * g);  // never ask for less than 10% of g
     const double a = virtual_input_(0) / (virtual_input_(2) + g), b = virtual_input_(1) / (virtual_input_(2) + g);

@@ -35,6 +35,7 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
   read_vec3(top, "R", s.R, true, false);
   read_vec3(top, "pole1", s.pole1, false, true);
   read_vec3(top, "pole2", s.pole2, false, true);
+  top.number("position_integral_gain", s.position_integral_gain, yamlio::non_negative());
   top.boolean("accel_feedforward", s.accel_feedforward);
   top.boolean("preview", s.preview);
   top.boolean("plan_feedforward", s.plan_feedforward);
@@ -68,6 +69,7 @@ std::string controller_to_yaml(const ControllerSettings& s) {
   out += fmt::format("R: {}   # moment-increment weights [1/(N m)^2]\n", v3(s.R));
   out += fmt::format("pole1: {}   # position-loop poles x, y, z [1/s]\n", v3(s.pole1));
   out += fmt::format("pole2: {}\n", v3(s.pole2));
+  out += fmt::format("position_integral_gain: {:.10g}   # [1/s^3], 0 = off\n", s.position_integral_gain);
   out += fmt::format("accel_feedforward: {}\n", s.accel_feedforward);
   out += fmt::format("preview: {}\n", s.preview);
   out += fmt::format("plan_feedforward: {}\n", s.plan_feedforward);

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/model/dynamics.hpp"
@@ -108,6 +109,9 @@ TrackResult track_plan(const Params& plant_params, const Params& controller_para
   double settled_since = -1.0;
   std::vector<double> row(track_columns().size());
   PlantInput in;
+  std::optional<Wind> wind;
+  if (opt.wind) wind.emplace(*opt.wind);
+  Vec3 wind_now = opt.wind ? opt.wind->steady : Vec3::Zero();
   long k = 0;
   for (; k < max_steps; ++k) {
     const double t = static_cast<double>(k) * settings.Ts;
@@ -167,8 +171,13 @@ TrackResult track_plan(const Params& plant_params, const Params& controller_para
     }
     in.rotor_speed_cmd = out.rotor_speed_cmd;
     for (long j = 0; j < ratio; ++j) {
-      const double e = plant.step(x, in, opt.plant_dt);
       const double tj = t + static_cast<double>(j) * opt.plant_dt;
+      if (wind) {
+        const Vec3 v = inertial_velocity(x);
+        wind_now = wind->step(tj, opt.plant_dt, x(ps::z), (v - wind_now).norm());
+        in.force = wind->drag_force(v, wind_now);
+      }
+      const double e = plant.step(x, in, opt.plant_dt);
       if (tj < tf - 1e-12) M.energy += tj + opt.plant_dt <= tf ? e : e * (tf - tj) / opt.plant_dt;
       energy += e;
     }

@@ -80,6 +80,7 @@ ScenarioScore score_scenario(const Params& params, const ControllerSettings& s, 
   TrackOptions opt;
   opt.record = false;
   opt.max_extra_time = 5.0;
+  if (sc.wind) opt.wind = &*sc.wind;
   TrackMetrics m;
   try {
     m = track_plan(sc.plant, params, s, sc.plan, sc.energy_plan, opt).metrics;
@@ -93,14 +94,16 @@ ScenarioScore score_scenario(const Params& params, const ControllerSettings& s, 
   out.energy_ratio = m.energy_plan > 0 ? m.energy / m.energy_plan : 1.0;
   out.saturation = m.saturation_fraction;
   const double tf = m.tf_plan;
-  if (m.diverged || m.completion_time < 0.0) {
+  if (m.diverged) {
     // Finite penalty, smaller the longer the flight held together.
     out.failed = true;
     out.completion_excess = opt.max_extra_time;
     out.score = 100.0 + 100.0 * std::max(0.0, 1.0 - m.flight_time / std::max(tf, 1e-3)) + std::min(100.0, m.rms_pos_err_all);
     return out;
   }
-  out.completion_excess = m.completion_time - tf;
+  // A flight that held together but never settled counts its whole extra time as completion excess.
+  out.failed = m.completion_time < 0.0;
+  out.completion_excess = out.failed ? opt.max_extra_time : m.completion_time - tf;
   const double fail_fraction = m.qp_solves ? static_cast<double>(m.qp_failures) / m.qp_solves : 0.0;
   // Each term is 1 at the tracker issue's target: RMS 2 cm, max 5 cm, completion tf + 0.3 s, energy +2 %.
   // The computing cost is a deterministic proxy, (N / Ts) relative to N = 10 at 10 ms, lightly weighted.
@@ -138,7 +141,7 @@ std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsign
   const auto add = [&](const std::string& name, const Mission& m) {
     const PlanResult r = plan_mission(params, m, ps);
     if (!succeeded(r.info.status)) throw std::runtime_error(fmt::format("tune: planning scenario {} failed: {}", name, r.info.message));
-    out.push_back({name, r.trajectory, r.info.energy, params});
+    out.push_back({name, r.trajectory, r.info.energy, params, std::nullopt});
   };
   add("default", Mission{});
   TuneScenario heavy = out.back(), quick = out.back();
@@ -147,8 +150,17 @@ std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsign
   heavy.plant.actuator.time_constant = 0.02;
   quick.name = "fast-rotor";  // rotor lag 5 ms
   quick.plant.actuator.time_constant = 0.005;
+  TuneScenario windy = out.back();
+  windy.name = "windy";  // 3 m/s steady crosswind, light turbulence, mass +10 %
+  windy.plant.vehicle.mass *= 1.1;
+  WindSettings w;
+  w.steady = Vec3(-3.0 * std::sqrt(0.5), 3.0 * std::sqrt(0.5), 0.0);
+  w.turbulence = Turbulence::Light;
+  w.seed = seed;
+  windy.wind = w;
   out.push_back(heavy);
   out.push_back(quick);
+  out.push_back(windy);
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> horizontal(-15.0, 15.0), vertical(0.0, 12.0);
   for (int i = 0; i < count; ++i) {

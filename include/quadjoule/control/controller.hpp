@@ -24,18 +24,21 @@ namespace quadjoule {
 
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 
-/// Every setting of the cascade, with its unit and what changing it does. The defaults are the outcome of
-/// `quadjoule tune --from seed --evaluations 2400 --seed 1 --time-limit 0` (docs/tuner.md), rounded.
+/// Every setting of the cascade, with its unit and what changing it does. The defaults were set by hand
+/// from sweeps (docs/tracker.md); tuner outcomes track tighter on the nominal plant but diverged in steady
+/// wind from some directions, so they are not the default (docs/tuner.md).
 struct ControllerSettings {
   std::string name = "default";
-  double Ts = 0.005;        ///< inner (attitude) sample time [s]; 1 ms is the plant step, so multiples of it
+  double Ts = 0.01;         ///< inner (attitude) sample time [s], a multiple of the 1 ms plant step
   int outer_every = 1;      ///< position loop every k inner steps; 2 costs ~5x in RMS error
-  int horizon = 4;          ///< N, MPC horizon in inner steps; short is fine with a strong terminal weight
-  Vec3 Q = Vec3(0.1016, 0.1016, 2.324);   ///< weights on roll, pitch, yaw errors [1/rad^2]
-  Vec3 S = Vec3(7231.0, 7231.0, 9685.0);  ///< terminal weights; S = Q with N Ts < ~0.08 s diverges
-  Vec3 R = Vec3::Constant(0.01896);       ///< weights on moment increments [1/(N m)^2]; large R is sluggish
-  Vec3 pole1 = Vec3(-12.0, -12.0, -12.0); ///< position-loop poles per axis x, y, z [1/s]
-  Vec3 pole2 = Vec3(-12.0, -12.0, -12.0);
+  int horizon = 10;         ///< N, MPC horizon in inner steps; N Ts >= ~0.08 s unless S is large
+  Vec3 Q = Vec3(400.0, 400.0, 100.0);   ///< weights on roll, pitch, yaw errors [1/rad^2]
+  Vec3 S = Vec3(4e4, 4e4, 1e4);         ///< terminal weights; S = Q with N Ts < ~0.08 s diverges
+  Vec3 R = Vec3::Constant(100.0);       ///< weights on moment increments [1/(N m)^2]; 1e4 is sluggish and diverges
+  Vec3 pole1 = Vec3(-4.0, -4.0, -4.0);  ///< position-loop poles per axis x, y, z [1/s]
+  Vec3 pole2 = Vec3(-6.0, -6.0, -6.0);
+  double position_integral_gain = 10.0; ///< Ki [1/s^3]: v += Ki integral(p_ref - p) dt, the outer loop's
+                                       ///< disturbance estimate (steady wind, mass error); 0 = off
   bool accel_feedforward = true;   ///< add the plan's acceleration to the virtual input
   bool preview = true;             ///< attitude reference over the horizon from the plan (else held)
   bool plan_feedforward = true;    ///< plan's moments as the nominal input, MPC on deviations + model offset
@@ -126,6 +129,7 @@ class Controller {
   Vec3 virtual_input_ = Vec3::Zero();
   Vec3 attitude_ref_ = Vec3::Zero();
   Vec3 outer_offset_ = Vec3::Zero();  ///< attitude_ref - plan attitude at the last outer step
+  Vec3 error_integral_ = Vec3::Zero(); ///< integral of the position error [m s]
   ControlOutput last_;
   double lag_decay_ = 0.0;  ///< exp(-Ts / tau)
 };

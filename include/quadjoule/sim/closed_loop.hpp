@@ -7,6 +7,7 @@
 #include "quadjoule/control/controller.hpp"
 #include "quadjoule/io/output.hpp"
 #include "quadjoule/plan/trajectory.hpp"
+#include "quadjoule/sim/wind.hpp"
 
 namespace quadjoule {
 
@@ -21,6 +22,7 @@ struct TrackOptions {
   double settle_time = 1.0;          ///< ... for at least this long [s]
   double divergence_distance = 50.0; ///< stop and flag divergence beyond this position error [m]
   bool record = true;                ///< keep the per-step table
+  const WindSettings* wind = nullptr; ///< wind and drag acting on the plant (none when null)
 };
 
 struct TrackMetrics {

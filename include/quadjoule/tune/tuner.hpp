@@ -10,6 +10,9 @@
 
 #include "quadjoule/control/controller.hpp"
 #include "quadjoule/plan/trajectory.hpp"
+#include "quadjoule/sim/wind.hpp"
+
+#include <optional>
 
 namespace quadjoule {
 
@@ -35,6 +38,7 @@ struct TuneScenario {
   Trajectory plan;
   double energy_plan = 0.0;
   Params plant;
+  std::optional<WindSettings> wind;  ///< wind and drag (none when empty)
 };
 
 struct ScenarioScore {
@@ -90,9 +94,10 @@ int tune_dimension(const TuneSpace& space);
 using ScenarioEvaluator = std::function<std::vector<ScenarioScore>(const ControllerSettings&)>;
 ScenarioEvaluator thread_evaluator(const Params& params, const std::vector<TuneScenario>& scenarios, int threads);
 
-/// The default mission on the nominal plant and on two mismatched plants (mass +10 % with a 20 ms rotor lag,
-/// and a 5 ms rotor lag, both unknown to the controller), plus `count` seeded random missions on the
-/// nominal plant, planned (throws if a plan fails).
+/// The default mission on the nominal plant, on two mismatched plants (mass +10 % with a 20 ms rotor lag,
+/// and a 5 ms rotor lag, both unknown to the controller) and in a steady 3 m/s crosswind with light Dryden
+/// turbulence and mass +10 %, plus `count` seeded random missions on the nominal plant, planned (throws if
+/// a plan fails).
 std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsigned seed);
 
 /// Runs the search. `progress` (may be empty) is called after each generation; `stop` ends it cleanly.

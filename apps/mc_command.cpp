@@ -1,0 +1,104 @@
+// `quadjoule mc`: Monte Carlo of the default mission (or --plan) over wind, turbulence, gusts and mismatch.
+#include <fmt/format.h>
+
+#include <chrono>
+#include <csignal>
+#include <fstream>
+#include <iostream>
+
+#include "commands.hpp"
+#include "progress.hpp"
+#include "quadjoule/io/controller_yaml.hpp"
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/plan_io.hpp"
+#include "quadjoule/sim/monte_carlo.hpp"
+
+namespace quadjoule::cli {
+
+namespace {
+std::atomic<bool> g_mc_stop{false};
+extern "C" void on_mc_sigint(int) { g_mc_stop.store(true); }
+}  // namespace
+
+void add_mc_command(CLI::App& app, Common& common, Runner& run) {
+  static McSettings ms;
+  static std::string turbulence = "none", plan_dir, preset_name = "default", controller_file;
+  CLI::App* cmd = app.add_subcommand("mc", "Monte Carlo over wind, turbulence, gusts and model mismatch");
+  cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
+  std::string& out = out_option(cmd, "quadjoule-out/mc");
+  cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
+  cmd->add_option("-n,--runs", ms.runs, "number of runs")->capture_default_str()->check(CLI::Range(1, 1000000));
+  cmd->add_option("--wind", ms.wind_speed, "steady wind speed [m/s], random direction per run")->capture_default_str()->check(CLI::Range(0.0, 30.0));
+  cmd->add_option("--turbulence", turbulence, "Dryden turbulence: none, light, moderate, severe")->capture_default_str()->check(CLI::IsMember({"none", "light", "moderate", "severe"}));
+  cmd->add_option("--gust", ms.gust, "1-cosine gust amplitude [m/s], random direction and time per run")->capture_default_str()->check(CLI::Range(0.0, 30.0));
+  cmd->add_option("--mass-scale", ms.mass_scale, "plant mass / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
+  cmd->add_option("--inertia-scale", ms.inertia_scale, "plant inertia / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
+  cmd->add_option("--cT-scale", ms.cT_scale, "plant thrust coefficient / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
+  cmd->add_option("--cQ-scale", ms.cQ_scale, "plant drag-torque coefficient / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
+  cmd->add_option("--motor-lag", ms.motor_lag, "plant rotor time constant [s] (default: the nominal)")->check(CLI::Range(1e-4, 0.2));
+  cmd->add_option("--seed", ms.seed, "seed; run i uses seed and i")->capture_default_str();
+  cmd->add_option("--threads", ms.threads, "threads, 0 = all hardware threads")->capture_default_str()->check(CLI::Range(0, 256));
+  cmd->add_option("--plan", plan_dir, "a plan output directory (default: plan the default mission)")->check(CLI::ExistingDirectory);
+  cmd->add_option("--preset", preset_name, "controller preset")->capture_default_str()->check(CLI::IsMember({"default", "seed"}));
+  cmd->add_option("--controller", controller_file, "controller YAML overriding the preset")->check(CLI::ExistingFile);
+  cmd->callback([&common, &run, &out] {
+    common.out_dir = out;
+    run = [&common] {
+      const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
+      ControllerSettings s = preset(preset_name);
+      if (!controller_file.empty()) s = load_controller(controller_file, s);
+      ms.turbulence = parse_turbulence(turbulence);
+      Trajectory plan;
+      double energy_plan = 0.0;
+      if (!plan_dir.empty()) {
+        plan = load_plan(plan_dir, p);
+        std::ifstream in(std::filesystem::path(plan_dir) / "plan.json");
+        nlohmann::json pj;
+        if (in) in >> pj;
+        energy_plan = pj.value("energy_J", 0.0);
+      } else {
+        const PlanResult r = plan_mission(p, Mission{}, PlannerSettings{});
+        if (!succeeded(r.info.status)) {
+          std::cerr << fmt::format("quadjoule mc: planning failed: {}: {}\n", to_string(r.info.status), r.info.message);
+          return static_cast<int>(ExitCode::SolverFailed);
+        }
+        plan = r.trajectory;
+        energy_plan = r.info.energy;
+      }
+      const std::filesystem::path dir = common.out_dir;
+      ensure_directory(dir);
+      std::signal(SIGINT, on_mc_sigint);
+      const auto t0 = std::chrono::steady_clock::now();
+      const McResult r = monte_carlo(p, s, plan, energy_plan, ms, [&](int done, int total) {
+        show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                      fmt::format("mc: {}/{} runs", done, total));
+      }, g_mc_stop);
+      std::signal(SIGINT, SIG_DFL);
+      end_progress();
+      nlohmann::json j = r.summary();
+      j["command"] = "mc";
+      j["preset"] = s.name;
+      j["tf_plan_s"] = plan.duration();
+      j["energy_plan_J"] = energy_plan;
+      j["settings"] = {{"wind_mps", ms.wind_speed}, {"turbulence", to_string(ms.turbulence)}, {"gust_mps", ms.gust},
+                       {"mass_scale", ms.mass_scale}, {"inertia_scale", ms.inertia_scale}, {"cT_scale", ms.cT_scale},
+                       {"cQ_scale", ms.cQ_scale}, {"motor_lag_s", ms.motor_lag > 0 ? ms.motor_lag : p.actuator.time_constant},
+                       {"seed", ms.seed}, {"interrupted", g_mc_stop.load()}};
+      write_file_atomic(dir / "mc.csv", r.table().to_csv());
+      write_file_atomic(dir / "mc.json", j.dump(2) + "\n");
+      if (common.json) {
+        std::cout << j.dump(2) << "\n";
+      } else {
+        std::cout << fmt::format("mc: {} runs, {} failures, {} divergences ({:.1f} s)\n", r.runs.size(), r.failures, r.divergences, r.wall_time);
+        for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "completion_time_s", "energy_J"})
+          std::cout << fmt::format("  {:<18} p50 {:10.4f}  p95 {:10.4f}  max {:10.4f}\n", key, j[key]["p50"].get<double>(),
+                                   j[key]["p95"].get<double>(), j[key]["max"].get<double>());
+        std::cout << fmt::format("wrote {0}/mc.json, {0}/mc.csv\n", dir.string());
+      }
+      return 0;
+    };
+  });
+}
+
+}  // namespace quadjoule::cli

@@ -1,0 +1,30 @@
+#pragma once
+// Progress display shared by long commands: a bar with ETA on a terminal, one plain line otherwise.
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <iostream>
+#include <string>
+
+namespace quadjoule::cli {
+
+/// `fraction` in [0, 1] of the work done after `elapsed` seconds; `what` describes the state.
+inline void show_progress(double fraction, double elapsed, const std::string& what) {
+  fraction = std::min(1.0, std::max(0.0, fraction));
+  const double eta = fraction > 0 ? elapsed * (1.0 - fraction) / fraction : 0.0;
+  if (::isatty(STDERR_FILENO)) {
+    const int width = 30, filled = static_cast<int>(fraction * width);
+    std::cerr << fmt::format("\r[{}{}] {:3.0f}%  {}  ETA {:4.0f} s ", std::string(filled, '#'), std::string(width - filled, ' '),
+                             100 * fraction, what, eta)
+              << std::flush;
+  } else {
+    std::cerr << fmt::format("{}  ({:.0f}%, {:.1f} s, ETA {:.0f} s)\n", what, 100 * fraction, elapsed, eta);
+  }
+}
+
+/// Ends the bar's line on a terminal.
+inline void end_progress() {
+  if (::isatty(STDERR_FILENO)) std::cerr << "\n";
+}
+
+}  // namespace quadjoule::cli

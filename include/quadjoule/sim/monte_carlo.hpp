@@ -1,0 +1,50 @@
+#pragma once
+// Monte Carlo over wind, turbulence, gusts and model mismatch (docs/robustness.md). Run i draws its wind
+// direction, gust timing and turbulence from seed + i, so every run is reproducible on its own and the
+// table does not depend on the number of threads.
+
+#include <atomic>
+#include <functional>
+#include <nlohmann/json.hpp>
+
+#include "quadjoule/sim/closed_loop.hpp"
+
+namespace quadjoule {
+
+struct McSettings {
+  int runs = 200;
+  double wind_speed = 0.0;            ///< steady horizontal wind [m/s], direction uniform per run
+  Turbulence turbulence = Turbulence::None;
+  double gust = 0.0;                  ///< 1-cosine gust amplitude [m/s], random direction and time per run
+  double mass_scale = 1.0;            ///< plant mass / controller's
+  double inertia_scale = 1.0;         ///< plant Ix, Iy, Iz / controller's
+  double cT_scale = 1.0, cQ_scale = 1.0;
+  double motor_lag = -1.0;            ///< plant rotor time constant [s]; < 0: the nominal one
+  Vec3 drag = Vec3::Constant(0.1);    ///< N s/m
+  unsigned seed = 1;
+  int threads = 0;                    ///< 0: hardware threads
+};
+
+struct McRun {
+  int index = 0;
+  unsigned long seed = 0;
+  double wind_direction = 0.0;        ///< rad from +x
+  TrackMetrics metrics;
+};
+
+struct McResult {
+  std::vector<McRun> runs;
+  int failures = 0;     ///< never completed (includes divergences)
+  int divergences = 0;
+  double wall_time = 0.0;
+  [[nodiscard]] nlohmann::json summary() const;  ///< runs, failures, divergences, p50/p95/max tables
+  [[nodiscard]] Table table() const;             ///< one row per run
+};
+
+/// The plant of one run: the controller's parameters with the mismatch of `s` applied.
+Params mismatched_plant(const Params& nominal, const McSettings& s);
+
+McResult monte_carlo(const Params& params, const ControllerSettings& controller, const Trajectory& plan, double energy_plan,
+                     const McSettings& s, const std::function<void(int done, int total)>& progress, const std::atomic<bool>& stop);
+
+}  // namespace quadjoule

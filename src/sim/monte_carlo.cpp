@@ -1,0 +1,125 @@
+#include "quadjoule/sim/monte_carlo.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <numbers>
+#include <random>
+#include <thread>
+
+namespace quadjoule {
+
+Params mismatched_plant(const Params& nominal, const McSettings& s) {
+  Params p = nominal;
+  p.vehicle.mass *= s.mass_scale;
+  p.vehicle.Ix *= s.inertia_scale;
+  p.vehicle.Iy *= s.inertia_scale;
+  p.vehicle.Iz *= s.inertia_scale;
+  p.vehicle.cT *= s.cT_scale;
+  p.vehicle.cQ *= s.cQ_scale;
+  if (s.motor_lag > 0.0) p.actuator.time_constant = s.motor_lag;
+  return p;
+}
+
+McResult monte_carlo(const Params& params, const ControllerSettings& controller, const Trajectory& plan, double energy_plan,
+                     const McSettings& s, const std::function<void(int, int)>& progress, const std::atomic<bool>& stop) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Params plant = mismatched_plant(params, s);
+  McResult res;
+  res.runs.resize(static_cast<std::size_t>(std::max(0, s.runs)));
+  std::vector<char> done(res.runs.size(), 0);
+  std::atomic<int> next{0}, finished{0};
+  std::mutex progress_mutex;
+  const auto worker = [&] {
+    for (int i = next++; i < s.runs && !stop.load(); i = next++) {
+      McRun& run = res.runs[static_cast<std::size_t>(i)];
+      run.index = i;
+      run.seed = static_cast<unsigned long>(s.seed) * 1000003ul + static_cast<unsigned long>(i);
+      std::mt19937_64 rng(run.seed);
+      std::uniform_real_distribution<double> u01(0.0, 1.0);
+      run.wind_direction = 2.0 * std::numbers::pi * u01(rng);
+      WindSettings w;
+      w.steady = s.wind_speed * Vec3(std::cos(run.wind_direction), std::sin(run.wind_direction), 0.0);
+      w.turbulence = s.turbulence;
+      w.drag = s.drag;
+      w.seed = rng();
+      if (s.gust != 0.0) {
+        const double a = 2.0 * std::numbers::pi * u01(rng);
+        w.gust_amplitude = s.gust;
+        w.gust_direction = Vec3(std::cos(a), std::sin(a), 0.0);
+        w.gust_start = u01(rng) * plan.duration();
+        w.gust_length = 0.25 + 0.5 * u01(rng);
+      }
+      TrackOptions opt;
+      opt.record = false;
+      opt.wind = &w;
+      run.metrics = track_plan(plant, params, controller, plan, energy_plan, opt).metrics;
+      done[static_cast<std::size_t>(i)] = 1;
+      const int f = ++finished;
+      if (progress) {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        progress(f, s.runs);
+      }
+    }
+  };
+  const int n = s.threads > 0 ? s.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < n; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  // Interrupted: keep the runs that finished, in order.
+  std::vector<McRun> kept;
+  for (std::size_t i = 0; i < res.runs.size(); ++i)
+    if (done[i]) kept.push_back(res.runs[i]);
+  res.runs = std::move(kept);
+  for (const McRun& r : res.runs) {
+    if (r.metrics.diverged) ++res.divergences;
+    if (r.metrics.diverged || r.metrics.completion_time < 0.0) ++res.failures;
+  }
+  res.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+namespace {
+nlohmann::json percentiles(std::vector<double> v) {
+  if (v.empty()) return {{"p50", nullptr}, {"p95", nullptr}, {"max", nullptr}};
+  std::sort(v.begin(), v.end());
+  // Nearest-rank percentiles.
+  const auto at = [&](double q) { return v[std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(q * v.size())) - 1)]; };
+  return {{"p50", at(0.5)}, {"p95", at(0.95)}, {"max", v.back()}};
+}
+}  // namespace
+
+nlohmann::json McResult::summary() const {
+  std::vector<double> rms, completion, energy, maxerr;
+  for (const McRun& r : runs) {
+    rms.push_back(r.metrics.rms_pos_err);
+    maxerr.push_back(r.metrics.max_pos_err);
+    energy.push_back(r.metrics.energy);
+    // A run that never completed counts with its whole flight time (a lower bound on its completion).
+    completion.push_back(r.metrics.completion_time >= 0.0 ? r.metrics.completion_time : r.metrics.flight_time);
+  }
+  nlohmann::json j;
+  j["runs"] = runs.size();
+  j["failures"] = failures;
+  j["divergences"] = divergences;
+  j["rms_pos_err_m"] = percentiles(rms);
+  j["max_pos_err_m"] = percentiles(maxerr);
+  j["completion_time_s"] = percentiles(completion);
+  j["energy_J"] = percentiles(energy);
+  j["wall_time_s"] = wall_time;
+  return j;
+}
+
+Table McResult::table() const {
+  Table t({"run", "seed", "wind_direction_rad", "completed", "diverged", "completion_time_s", "rms_pos_err_m", "max_pos_err_m",
+           "energy_J", "saturation_fraction", "qp_failures"});
+  for (const McRun& r : runs)
+    t.add_row({double(r.index), double(r.seed % 1000000007ul), r.wind_direction, r.metrics.completion_time >= 0 ? 1.0 : 0.0,
+               r.metrics.diverged ? 1.0 : 0.0, r.metrics.completion_time, r.metrics.rms_pos_err, r.metrics.max_pos_err,
+               r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures)});
+  return t;
+}
+
+}  // namespace quadjoule
