@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <fstream>
 #include <iostream>
 #include <list>
 #include <nlohmann/json.hpp>
@@ -9,6 +10,7 @@
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
 #include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/plan_io.hpp"
 #include "quadjoule/sim/open_loop.hpp"
 #include <nlohmann/json.hpp>
 
@@ -19,6 +21,28 @@ std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std
   std::string& out = storage.emplace_back(default_dir);
   cmd->add_option("--out", out, help)->capture_default_str();
   return out;
+}
+
+FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command) {
+  FlightPlan f;
+  if (!plan_dir.empty()) {
+    f.trajectory = load_plan(plan_dir, params);
+    std::ifstream in(std::filesystem::path(plan_dir) / "plan.json");
+    nlohmann::json pj;
+    if (in) in >> pj;
+    f.energy = pj.value("energy_J", 0.0);
+    f.ok = true;
+    return f;
+  }
+  const PlanResult r = plan_mission(params, Mission{}, PlannerSettings{});
+  if (!succeeded(r.info.status)) {
+    std::cerr << fmt::format("quadjoule {}: planning the default mission failed: {}: {}\n", command, to_string(r.info.status), r.info.message);
+    return f;
+  }
+  f.trajectory = r.trajectory;
+  f.energy = r.info.energy;
+  f.ok = true;
+  return f;
 }
 
 namespace {

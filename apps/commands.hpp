@@ -4,6 +4,8 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
+#include "quadjoule/plan/trajectory.hpp"
+
 namespace quadjoule::cli {
 
 /// Options every command shares.
@@ -16,6 +18,15 @@ struct Common {
 /// Adds `--out` to `cmd` with its own default; the command's callback copies it into common.out_dir
 /// (one shared variable with per-command defaults would keep only the last command's default).
 std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std::string& help = "output directory");
+
+/// The plan a flight command flies: loaded from a plan output directory, or the default mission planned
+/// now. On a planning failure, prints the reason (prefixed by `command`) and leaves `ok` false.
+struct FlightPlan {
+  bool ok = false;
+  Trajectory trajectory;
+  double energy = 0.0;  ///< E* [J]
+};
+FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command);
 
 /// Adds a subcommand to `app`; the returned callback runs it and returns its exit code.
 using Runner = std::function<int()>;

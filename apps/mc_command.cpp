@@ -49,23 +49,10 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       ControllerSettings s = preset(preset_name);
       if (!controller_file.empty()) s = load_controller(controller_file, s);
       ms.turbulence = parse_turbulence(turbulence);
-      Trajectory plan;
-      double energy_plan = 0.0;
-      if (!plan_dir.empty()) {
-        plan = load_plan(plan_dir, p);
-        std::ifstream in(std::filesystem::path(plan_dir) / "plan.json");
-        nlohmann::json pj;
-        if (in) in >> pj;
-        energy_plan = pj.value("energy_J", 0.0);
-      } else {
-        const PlanResult r = plan_mission(p, Mission{}, PlannerSettings{});
-        if (!succeeded(r.info.status)) {
-          std::cerr << fmt::format("quadjoule mc: planning failed: {}: {}\n", to_string(r.info.status), r.info.message);
-          return static_cast<int>(ExitCode::SolverFailed);
-        }
-        plan = r.trajectory;
-        energy_plan = r.info.energy;
-      }
+      const FlightPlan fp = plan_for_flight(p, plan_dir, "mc");
+      if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
+      const Trajectory& plan = fp.trajectory;
+      const double energy_plan = fp.energy;
       const std::filesystem::path dir = common.out_dir;
       ensure_directory(dir);
       std::signal(SIGINT, on_mc_sigint);

@@ -31,24 +31,9 @@ int run_track(const Common& common, const std::string& plan_dir, const std::stri
   // The seed preset reproduces the original study, whose plant had ideal actuators.
   if (actuator == "ideal" || (actuator.empty() && s.name == "seed")) plant.actuator.model = ActuatorModel::Ideal;
   if (actuator == "lag") plant.actuator.model = ActuatorModel::Lag;
-  Trajectory plan;
-  double energy_plan = 0.0;
-  if (!plan_dir.empty()) {
-    plan = load_plan(plan_dir, p);
-    std::ifstream in(std::filesystem::path(plan_dir) / "plan.json");
-    nlohmann::json pj;
-    if (in) in >> pj;
-    energy_plan = pj.value("energy_J", 0.0);
-  } else {
-    const PlanResult r = plan_mission(p, Mission{}, PlannerSettings{});
-    if (!succeeded(r.info.status)) {
-      std::cerr << fmt::format("quadjoule track: planning the default mission failed: {}: {}\n", to_string(r.info.status), r.info.message);
-      return static_cast<int>(ExitCode::SolverFailed);
-    }
-    plan = r.trajectory;
-    energy_plan = r.info.energy;
-  }
-  const TrackResult r = track_plan(plant, p, s, plan, energy_plan, topt);
+  const FlightPlan fp = plan_for_flight(p, plan_dir, "track");
+  if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
+  const TrackResult r = track_plan(plant, p, s, fp.trajectory, fp.energy, topt);
   nlohmann::json j = r.metrics.to_json();
   j["command"] = "track";
   j["preset"] = s.name;
