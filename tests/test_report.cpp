@@ -61,7 +61,7 @@ TEST(Report, NothingToReportIsBadInput) {
   qjtest::ScratchDir dir("report-empty");
   const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
   EXPECT_EQ(rep.exit_code, 2);
-  EXPECT_NE(rep.output.find("no plan.csv, track.csv, sweep.csv or convergence.csv"), std::string::npos) << rep.output;
+  EXPECT_NE(rep.output.find("no plan.csv, track.csv, sweep.csv, convergence.csv or mc.csv"), std::string::npos) << rep.output;
 }
 
 TEST(Report, TunerConvergenceGetsItsFigure) {
@@ -71,4 +71,18 @@ TEST(Report, TunerConvergenceGetsItsFigure) {
   ASSERT_EQ(rep.exit_code, 0) << rep.output;
   EXPECT_TRUE(std::filesystem::exists(dir.path / "report" / "tune_convergence.png"));
   EXPECT_NE(slurp(dir.path / "report" / "index.html").find("best_objective"), std::string::npos);
+}
+
+TEST(Report, MonteCarloGetsItsHistograms) {
+  qjtest::ScratchDir dir("report-mc");
+  const auto plan = dir.path / "plan";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan.string()).exit_code, 0);
+  const auto mc = dir.path / "mc";
+  ASSERT_EQ(qjtest::run_quadjoule("mc -n 8 --wind 2 --plan " + plan.string() + " --out " + mc.string()).exit_code, 0);
+  const auto rep = qjtest::run_quadjoule("report " + mc.string());
+  ASSERT_EQ(rep.exit_code, 0) << rep.output;
+  const std::string png = slurp(mc / "report" / "mc_histograms.png");
+  ASSERT_GT(png.size(), 1000u);
+  EXPECT_EQ(be32(png, 16), static_cast<unsigned>(quadjoule::kFigureWidth));
+  EXPECT_NE(slurp(mc / "report" / "index.html").find("src='mc_histograms.png'"), std::string::npos);
 }

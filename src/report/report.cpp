@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <cstdlib>
+#include <tuple>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -24,8 +25,8 @@ struct Flight {
 };
 
 struct Inputs {
-  fs::path plan_csv, sweep_csv, convergence_csv;
-  nlohmann::json tune_summary;
+  fs::path plan_csv, sweep_csv, convergence_csv, mc_csv;
+  nlohmann::json tune_summary, mc_summary;
   nlohmann::json plan_summary;
   std::vector<Flight> flights;
 };
@@ -51,6 +52,10 @@ Inputs discover(const fs::path& dir) {
     }
     if (in.sweep_csv.empty() && fs::exists(d / "sweep.csv")) in.sweep_csv = fs::absolute(d / "sweep.csv");
   }
+  if (fs::exists(dir / "mc.csv")) {
+    in.mc_csv = fs::absolute(dir / "mc.csv");
+    in.mc_summary = read_json(dir / "mc.json");
+  }
   if (fs::exists(dir / "convergence.csv")) {
     in.convergence_csv = fs::absolute(dir / "convergence.csv");
     in.tune_summary = read_json(dir / "tune.json");
@@ -68,8 +73,8 @@ Inputs discover(const fs::path& dir) {
       in.flights.push_back({label, fs::absolute(s / "track.csv"), read_json(s / "track.json")});
     }
   }
-  if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty() && in.convergence_csv.empty())
-    throw InputError(fmt::format("{}: no plan.csv, track.csv, sweep.csv or convergence.csv here or in plan/, track-*/", dir.string()));
+  if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty() && in.convergence_csv.empty() && in.mc_csv.empty())
+    throw InputError(fmt::format("{}: no plan.csv, track.csv, sweep.csv, convergence.csv or mc.csv here or in plan/, track-*/", dir.string()));
   return in;
 }
 
@@ -175,6 +180,27 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
   if (!in.sweep_csv.empty())
     figs.push_back({"sweep", "Least energy against the fixed final time (its minimum is the free-time optimum)",
                     fmt::format("set xlabel 'final time [s]'\nset ylabel 'energy [J]'\nplot {} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'fixed-tf optimum'\n", q(in.sweep_csv))});
+  if (!in.mc_csv.empty()) {
+    // Histograms of the Monte Carlo measures, 20 bins between each column's min and max.
+    const Table t = read_csv(in.mc_csv.string());
+    std::string body = "set multiplot layout 3,1 title TITLE\nunset title\nset style fill solid 0.6 border -1\nset ylabel 'runs'\n";
+    for (const auto& [col, label, scale] : std::vector<std::tuple<std::string, std::string, double>>{
+             {"rms_pos_err_m", "RMS position error [cm]", 100.0}, {"completion_time_s", "completion time [s]", 1.0}, {"energy_J", "energy [J]", 1.0}}) {
+      std::size_t c = 0;
+      while (c < t.columns().size() && t.columns()[c] != col) ++c;
+      double lo = 1e300, hi = -1e300;
+      for (std::size_t r = 0; r < t.rows(); ++r)
+        if (c < t.columns().size() && t.at(r, c) >= 0.0) {
+          lo = std::min(lo, t.at(r, c) * scale);
+          hi = std::max(hi, t.at(r, c) * scale);
+        }
+      if (!(hi > lo)) hi = lo + 1.0;
+      const double width = (hi - lo) / 20.0;
+      body += fmt::format("set xlabel '{}'\nset boxwidth {}\nplot {} using (column(\"{}\") < 0 ? NaN : floor((column(\"{}\")*{}-{})/{})*{}+{}+{}/2):(1.0) smooth frequency with boxes lc rgb '#1f77b4' title 'runs'\n",
+                          label, 0.9 * width, q(in.mc_csv), col, col, scale, lo, width, width, lo, width);
+    }
+    figs.push_back({"mc_histograms", "Monte Carlo: RMS position error, completion time (runs that never completed left out) and energy", body + "unset multiplot\n"});
+  }
   if (!in.convergence_csv.empty())
     figs.push_back({"tune_convergence", "Tuner convergence: best objective against evaluations",
                     fmt::format("set xlabel 'objective evaluations'\nset ylabel 'objective'\nset logscale y\n"
@@ -274,6 +300,7 @@ ReportResult write_report(const fs::path& dir, const fs::path& out) {
   html += fmt::format("<p>Source: {}</p>\n", html_escape(fs::absolute(dir).string()));
   if (!in.plan_summary.empty()) html += summary_table("Plan", in.plan_summary);
   if (!in.tune_summary.empty()) html += summary_table("Tuner", in.tune_summary);
+  if (!in.mc_summary.empty()) html += summary_table("Monte Carlo", in.mc_summary);
   for (const auto& f : in.flights)
     if (!f.summary.empty()) html += summary_table("Flight: " + f.label, f.summary);
   for (const Figure& f : figs)
