@@ -126,15 +126,4 @@ void add_sim_command(CLI::App& app, Common& common, Runner& run) {
   });
 }
 
-void add_unavailable_command(CLI::App& app, const std::string& name, const std::string& what, int issue, Runner& run) {
-  CLI::App* cmd = app.add_subcommand(name, what + " (not in this build yet)");
-  cmd->allow_extras();
-  cmd->callback([name, issue, &run] {
-    run = [name, issue] {
-      std::cerr << fmt::format("quadjoule {}: not available in this build yet (issue #{})\n", name, issue);
-      return static_cast<int>(ExitCode::NotAvailable);
-    };
-  });
-}
-
 }  // namespace quadjoule::cli

@@ -38,6 +38,5 @@ void add_run_command(CLI::App& app, Common& common, Runner& run);
 void add_report_command(CLI::App& app, Common& common, Runner& run);
 void add_tune_command(CLI::App& app, Common& common, Runner& run);
 void add_mc_command(CLI::App& app, Common& common, Runner& run);
-void add_unavailable_command(CLI::App& app, const std::string& name, const std::string& what, int issue, Runner& run);
 
 }  // namespace quadjoule::cli

@@ -14,7 +14,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.footer(
       "Exit codes: 0 ok, 1 internal error, 2 bad input (nothing written), 3 planner failed,\n"
-      "            4 tracking failed, 5 command not available in this build.");
+      "            4 tracking failed (diverged or never settled).");
 
   cli::Common common;
   cli::Runner run;

@@ -12,7 +12,6 @@ enum class ExitCode : int {
   BadInput = 2,       ///< a file, key, value or flag is wrong; nothing was written
   SolverFailed = 3,   ///< the planner found no acceptable solution (infeasible, IPOPT failure, limits)
   TrackFailed = 4,    ///< the closed loop diverged or never completed the mission
-  NotAvailable = 5,   ///< the command is not part of this build yet
 };
 
 /// Bad input: the message is one line naming what is wrong and where (file:line: key: ...).
