@@ -50,6 +50,15 @@ const PlanResult& gentle_plan() {
   }();
   return r;
 }
+// Rotor speeds, actual and commanded (track.csv columns O1_radps .. O4_cmd_radps), within the plant's range.
+void expect_rotor_speeds_within_limits(const Table& series) {
+  const Params p;
+  for (std::size_t k = 0; k < series.rows(); ++k)
+    for (std::size_t c = 26; c < 34; ++c) {
+      EXPECT_GE(series.at(k, c), p.vehicle.rotor_speed_min - 1e-9);
+      EXPECT_LE(series.at(k, c), p.vehicle.rotor_speed_max + 1e-9);
+    }
+}
 Params ideal_plant() {
   Params p;
   p.actuator.model = ActuatorModel::Ideal;
@@ -182,13 +191,7 @@ TEST(Track, DefaultPresetMeetsTheTargetsOnTheFreeTimeOptimum) {
   EXPECT_GE(m.energy, 0.98 * plan.info.energy);
   EXPECT_EQ(m.saturation_fraction, 0.0);
   EXPECT_EQ(m.qp_failures, 0);
-  // Rotor limits hold at every step, commanded and actual.
-  const Params p;
-  for (std::size_t k = 0; k < r.series.rows(); ++k)
-    for (std::size_t c = 26; c < 34; ++c) {
-      EXPECT_GE(r.series.at(k, c), p.vehicle.rotor_speed_min - 1e-9);
-      EXPECT_LE(r.series.at(k, c), p.vehicle.rotor_speed_max + 1e-9);
-    }
+  expect_rotor_speeds_within_limits(r.series);
 }
 
 TEST(Track, SimulationsAreDeterministic) {
@@ -211,12 +214,7 @@ TEST(Track, SeedPresetReachesTheGentleGoalLateWithMetreErrors) {
   EXPECT_GT(m.completion_time, plan.info.tf + 2.0);
   EXPECT_GT(m.rms_pos_err, 0.5);
   EXPECT_LT(m.max_pos_err, 3.0);
-  const Params p;
-  for (std::size_t k = 0; k < r.series.rows(); ++k)
-    for (std::size_t c = 26; c < 34; ++c) {
-      EXPECT_GE(r.series.at(k, c), p.vehicle.rotor_speed_min - 1e-9);
-      EXPECT_LE(r.series.at(k, c), p.vehicle.rotor_speed_max + 1e-9);
-    }
+  expect_rotor_speeds_within_limits(r.series);
 }
 
 TEST(Track, SeedPresetLosesTheFreeTimeOptimum) {

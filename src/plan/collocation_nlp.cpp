@@ -14,6 +14,22 @@ using AD1 = Eigen::AutoDiffScalar<Grad>;
 using AD2 = Eigen::AutoDiffScalar<Eigen::Matrix<AD1, kOcpVars, 1>>;
 constexpr double kInf = 2e19;
 
+/// Writes sparse entries in one fixed order: the structure (rows, cols), the values, or just the count.
+struct Triplets {
+  Ipopt::Index* rows;
+  Ipopt::Index* cols;
+  Ipopt::Number* values;
+  int count = 0;
+  void operator()(int row, int col, double value) {
+    if (rows) {
+      rows[count] = row;
+      cols[count] = col;
+    }
+    if (values) values[count] = value;
+    ++count;
+  }
+};
+
 /// psi(z) = w_cost L(z) - sum_r mu_r f_r(z) with its gradient and Hessian by nested forward AD.
 void second_order(const OcpModel& model, const double* z, double w_cost, const double* mu, Grad& grad,
                   Eigen::Matrix<double, kOcpVars, kOcpVars>& hess) {
@@ -45,10 +61,10 @@ ModelPattern::ModelPattern(const OcpModel& model) {
     std::array<double, kOcpStates> mu;
     for (double& m : mu) m = u(rng);
     Grad grad;
-    Eigen::Matrix<double, kOcpVars, kOcpVars> hess;
-    second_order(model, z.data(), 1.0 + u(rng), mu.data(), grad, hess);
+    Eigen::Matrix<double, kOcpVars, kOcpVars> H;
+    second_order(model, z.data(), 1.0 + u(rng), mu.data(), grad, H);
     for (int a = 0; a < kOcpVars; ++a)
-      for (int b = 0; b <= a; ++b) this->hess[a][b] = this->hess[a][b] || hess(a, b) != 0.0;
+      for (int b = 0; b <= a; ++b) hess[a][b] = hess[a][b] || H(a, b) != 0.0;
     std::array<AD1, kOcpVars> za;
     for (int c = 0; c < kOcpVars; ++c) za[c] = AD1(z[c], kOcpVars, c);
     std::array<AD1, kOcpStates> f;
@@ -246,15 +262,7 @@ bool CollocationNlp::eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::I
 }
 
 void CollocationNlp::jacobian(Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Number* values) const {
-  int k = 0;
-  const auto emit = [&](int row, int col, double value) {
-    if (iRow) {
-      iRow[k] = row;
-      jCol[k] = col;
-    }
-    if (values) values[k] = value;
-    ++k;
-  };
+  Triplets emit{iRow, jCol, values};
   const bool want = values != nullptr;
   const double* z = want ? z_.data() : nullptr;
   const int N = layout_.collocation_points;
@@ -292,7 +300,7 @@ void CollocationNlp::jacobian(Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Num
     }
   if (layout_.phases > 1)
     for (int p = 0; p < layout_.phases; ++p) emit(row, layout_.duration_col(p), 1.0);
-  if (!iRow && !values) const_cast<CollocationNlp*>(this)->nnz_jac_ = k;
+  if (!iRow && !values) const_cast<CollocationNlp*>(this)->nnz_jac_ = emit.count;
 }
 
 bool CollocationNlp::eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Index nele_jac,
@@ -308,15 +316,7 @@ bool CollocationNlp::eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipop
 
 void CollocationNlp::hessian(const double* z, double obj_factor, const double* lambda, Ipopt::Index* iRow,
                              Ipopt::Index* jCol, Ipopt::Number* values) const {
-  int k = 0;
-  const auto emit = [&](int row, int col, double value) {
-    if (iRow) {
-      iRow[k] = row;
-      jCol[k] = col;
-    }
-    if (values) values[k] = value;
-    ++k;
-  };
+  Triplets emit{iRow, jCol, values};
   const bool want = values != nullptr;
   const bool obstacles = !mission_.spheres.empty() || !mission_.cylinders.empty();
   const int N = layout_.collocation_points;
@@ -354,7 +354,7 @@ void CollocationNlp::hessian(const double* z, double obj_factor, const double* l
         if (grad_pattern[a]) emit(layout_.duration_col(iv.phase), base + a, want ? grad(a) : 0.0);
     }
   }
-  if (!iRow && !values) const_cast<CollocationNlp*>(this)->nnz_hess_ = k;
+  if (!iRow && !values) const_cast<CollocationNlp*>(this)->nnz_hess_ = emit.count;
 }
 
 bool CollocationNlp::eval_h(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number obj_factor, Ipopt::Index,
