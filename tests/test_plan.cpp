@@ -87,6 +87,8 @@ struct SmallProblem {
 
 TEST(PlannerNlp, DerivativesMatchFiniteDifferences) {
   SmallProblem sp;
+  // The Hessian takes its fast path (nested AD over the 14 nonlinear variables) on this model.
+  EXPECT_EQ(detail::ModelPattern(sp.model).nonlinear.size(), 14u);
   const detail::Layout& L = *sp.layout;
   const int n = L.variables();
   std::mt19937 rng(7);

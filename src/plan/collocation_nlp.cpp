@@ -49,6 +49,31 @@ void second_order(const OcpModel& model, const double* z, double w_cost, const d
     hess.row(a) = psi.derivatives()(a).derivatives().transpose();
   }
 }
+/// Hessian of psi restricted to the K variables `idx` that enter the model nonlinearly: nested AD with K
+/// directions instead of 20 (the cost of nested AD grows as the square of the directions).
+template <int K>
+void hessian_subset(const OcpModel& model, const double* z, double w_cost, const double* mu, const std::vector<int>& idx,
+                    Eigen::Matrix<double, K, K>& H) {
+  using A1 = Eigen::AutoDiffScalar<Eigen::Matrix<double, K, 1>>;
+  using A2 = Eigen::AutoDiffScalar<Eigen::Matrix<A1, K, 1>>;
+  std::array<A2, kOcpVars> zz;
+  for (int c = 0; c < kOcpVars; ++c) {
+    zz[c].value() = A1(z[c]);
+    zz[c].derivatives() = Eigen::Matrix<A1, K, 1>::Constant(A1(0.0));
+  }
+  for (int j = 0; j < K; ++j) {
+    zz[idx[j]].value() = A1(z[idx[j]], K, j);
+    zz[idx[j]].derivatives()(j) = A1(1.0);
+  }
+  std::array<A2, kOcpStates> f;
+  model.dynamics(zz.data(), zz.data() + kOcpStates, f.data());
+  A2 psi = w_cost * model.running_cost(zz.data(), zz.data() + kOcpStates);
+  for (int r = 0; r < kOcpStates; ++r)
+    if (mu[r] != 0.0) psi = psi - mu[r] * f[r];
+  for (int a = 0; a < K; ++a) H.row(a) = psi.derivatives()(a).derivatives().transpose();
+}
+constexpr int kNonlinearVars = 14;  ///< angles, rates, rotor speeds and rotor accelerations of OcpModel
+
 }  // namespace
 
 ModelPattern::ModelPattern(const OcpModel& model) {
@@ -73,6 +98,11 @@ ModelPattern::ModelPattern(const OcpModel& model) {
     for (int r = 0; r < kOcpStates; ++r)
       for (int c = 0; c < kOcpVars; ++c) jac[r][c] = jac[r][c] || f[r].derivatives()(c) != 0.0;
     for (int c = 0; c < kOcpVars; ++c) cost[c] = cost[c] || L.derivatives()(c) != 0.0;
+  }
+  for (int a = 0; a < kOcpVars; ++a) {
+    bool any = false;
+    for (int b = 0; b < kOcpVars; ++b) any = any || (b <= a ? hess[a][b] : hess[b][a]);
+    if (any) nonlinear.push_back(a);
   }
 }
 
@@ -335,7 +365,18 @@ void CollocationNlp::hessian(const double* z, double obj_factor, const double* l
       Vec3 obstacle_diag = Vec3::Zero();
       if (want) {
         for (int r = 0; r < kOcpStates; ++r) mu[r] = 0.5 * iv.h * lambda[kOcpStates * i + r];
-        second_order(model_, z + layout_.state_col(i), obj_factor * quadrature_weight(iv, l), mu.data(), grad, hess);
+        const double w_cost = obj_factor * quadrature_weight(iv, l);
+        if (static_cast<int>(pattern_.nonlinear.size()) == kNonlinearVars) {
+          // Gradient from the cached first derivatives, Hessian by nested AD over the nonlinear variables.
+          Eigen::Map<const Eigen::Matrix<double, kOcpStates, 1>> m(mu.data());
+          grad = w_cost * dcost_[i] - df_[i].transpose() * m;
+          Eigen::Matrix<double, kNonlinearVars, kNonlinearVars> Hs;
+          hessian_subset<kNonlinearVars>(model_, z + layout_.state_col(i), w_cost, mu.data(), pattern_.nonlinear, Hs);
+          for (int a = 0; a < kNonlinearVars; ++a)
+            for (int b = 0; b < kNonlinearVars; ++b) hess(pattern_.nonlinear[a], pattern_.nonlinear[b]) = Hs(a, b);
+        } else {
+          second_order(model_, z + layout_.state_col(i), w_cost, mu.data(), grad, hess);
+        }
         if (obstacles && i > 0) {
           int row = kOcpStates * N + (i - 1);
           for (std::size_t s = 0; s < mission_.spheres.size(); ++s, row += N - 1) obstacle_diag += Vec3::Constant(2.0 * lambda[row]);
@@ -365,6 +406,7 @@ bool CollocationNlp::eval_h(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::N
     hessian(nullptr, 0.0, nullptr, iRow, jCol, nullptr);
     return true;
   }
+  evaluate_nodes(x);  // the gradient part uses the cached first derivatives at x
   hessian(x, obj_factor, lambda, nullptr, nullptr, values);
   return nele_hess == nnz_hess_;
 }

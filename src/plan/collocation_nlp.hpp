@@ -28,6 +28,7 @@ struct ModelPattern {
   std::array<std::array<bool, kOcpVars>, kOcpStates> jac{};  ///< df_r / dz_c may be nonzero
   std::array<bool, kOcpVars> cost{};                         ///< dL / dz_c may be nonzero
   std::array<std::array<bool, kOcpVars>, kOcpVars> hess{};   ///< lower triangle of the Lagrangian's Hessian
+  std::vector<int> nonlinear;                                ///< variables with any Hessian entry
   explicit ModelPattern(const OcpModel& model);
 };
 
