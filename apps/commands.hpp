@@ -4,7 +4,11 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
 #include "quadjoule/plan/trajectory.hpp"
+#include "quadjoule/sim/closed_loop.hpp"
 
 namespace quadjoule::cli {
 
@@ -27,6 +31,14 @@ struct FlightPlan {
   double energy = 0.0;  ///< E* [J]
 };
 FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command);
+
+/// The plant a flight uses: `params` with actuators "lag" or "ideal", or, when `actuator` is empty, ideal for
+/// the seed preset (the original study's plant) and lag otherwise.
+Params flight_plant(const Params& params, const ControllerSettings& settings, const std::string& actuator = "");
+/// Writes track.csv, track.json and controller.yaml into `dir`; returns the track.json summary (with a
+/// "command" key when `command` is not empty).
+nlohmann::json write_track_outputs(const std::filesystem::path& dir, const TrackResult& result,
+                                   const ControllerSettings& settings, const Params& plant, const std::string& command = "");
 
 /// Adds a subcommand to `app`; the returned callback runs it and returns its exit code.
 using Runner = std::function<int()>;

@@ -43,18 +43,9 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
       std::vector<std::pair<std::string, TrackMetrics>> rows;
       for (const std::string name : {"default", "seed"}) {
         const ControllerSettings s = preset(name);
-        Params plant = p;
-        if (name == "seed") plant.actuator.model = ActuatorModel::Ideal;  // the original study's plant
+        const Params plant = flight_plant(p, s);  // the seed preset flies the original study's ideal plant
         const TrackResult r = track_plan(plant, p, s, plan.trajectory, plan.info.energy);
-        nlohmann::json j = r.metrics.to_json();
-        j["preset"] = name;
-        j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
-        const auto dir = out / ("track-" + name);
-        ensure_directory(dir);
-        write_file_atomic(dir / "track.csv", r.series.to_csv());
-        write_file_atomic(dir / "track.json", j.dump(2) + "\n");
-        write_file_atomic(dir / "controller.yaml", controller_to_yaml(s));
-        summary["track"][name] = j;
+        summary["track"][name] = write_track_outputs(out / ("track-" + name), r, s, plant);
         rows.emplace_back(name, r.metrics);
       }
       write_file_atomic(out / "run.json", summary.dump(2) + "\n");

@@ -19,30 +19,17 @@ struct TrackCliOptions {
   std::string plan_dir, preset = "default", controller_file, actuator;
   TrackOptions track;
 };
-}  // namespace
 
 int run_track(const Common& common, const std::string& plan_dir, const std::string& preset_name,
-              const std::string& controller_file, const std::string& actuator, const TrackOptions& topt,
-              nlohmann::json* summary_out) {
+              const std::string& controller_file, const std::string& actuator, const TrackOptions& topt) {
   const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
   ControllerSettings s = preset(preset_name);
   if (!controller_file.empty()) s = load_controller(controller_file, s);
-  Params plant = p;
-  // The seed preset reproduces the original study, whose plant had ideal actuators.
-  if (actuator == "ideal" || (actuator.empty() && s.name == "seed")) plant.actuator.model = ActuatorModel::Ideal;
-  if (actuator == "lag") plant.actuator.model = ActuatorModel::Lag;
+  const Params plant = flight_plant(p, s, actuator);
   const FlightPlan fp = plan_for_flight(p, plan_dir, "track");
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   const TrackResult r = track_plan(plant, p, s, fp.trajectory, fp.energy, topt);
-  nlohmann::json j = r.metrics.to_json();
-  j["command"] = "track";
-  j["preset"] = s.name;
-  j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
-  ensure_directory(common.out_dir);
-  write_file_atomic(std::filesystem::path(common.out_dir) / "track.csv", r.series.to_csv());
-  write_file_atomic(std::filesystem::path(common.out_dir) / "track.json", j.dump(2) + "\n");
-  write_file_atomic(std::filesystem::path(common.out_dir) / "controller.yaml", controller_to_yaml(s));
-  if (summary_out) *summary_out = j;
+  const nlohmann::json j = write_track_outputs(common.out_dir, r, s, plant, "track");
   if (common.json) {
     std::cout << j.dump(2) << "\n";
   } else {
@@ -56,6 +43,27 @@ int run_track(const Common& common, const std::string& plan_dir, const std::stri
   }
   if (r.metrics.diverged || r.metrics.completion_time < 0) return static_cast<int>(ExitCode::TrackFailed);
   return 0;
+}
+}  // namespace
+
+Params flight_plant(const Params& params, const ControllerSettings& settings, const std::string& actuator) {
+  Params plant = params;
+  if (actuator == "ideal" || (actuator.empty() && settings.name == "seed")) plant.actuator.model = ActuatorModel::Ideal;
+  if (actuator == "lag") plant.actuator.model = ActuatorModel::Lag;
+  return plant;
+}
+
+nlohmann::json write_track_outputs(const std::filesystem::path& dir, const TrackResult& result,
+                                   const ControllerSettings& settings, const Params& plant, const std::string& command) {
+  nlohmann::json j = result.metrics.to_json();
+  if (!command.empty()) j["command"] = command;
+  j["preset"] = settings.name;
+  j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
+  ensure_directory(dir);
+  write_file_atomic(dir / "track.csv", result.series.to_csv());
+  write_file_atomic(dir / "track.json", j.dump(2) + "\n");
+  write_file_atomic(dir / "controller.yaml", controller_to_yaml(settings));
+  return j;
 }
 
 void add_track_command(CLI::App& app, Common& common, Runner& run) {
@@ -72,7 +80,7 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--max-extra-time", o.track.max_extra_time, "fly at most tf + this long waiting for completion [s]")->capture_default_str()->check(CLI::Range(0.0, 600.0));
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
-    run = [&common] { return run_track(common, o.plan_dir, o.preset, o.controller_file, o.actuator, o.track, nullptr); };
+    run = [&common] { return run_track(common, o.plan_dir, o.preset, o.controller_file, o.actuator, o.track); };
   });
 }
 

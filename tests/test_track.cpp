@@ -79,8 +79,6 @@ TEST(LpvMpc, UnconstrainedSolutionEqualsTheClosedForm) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   const int N = s.horizon;
   mpc.x0 << 0.1, 0.3, -0.05, -0.2, 0.2, 0.1;
-  mpc.euler = Vec3(0.1, -0.05, 0.2);
-  mpc.net_rotor_speed = 20.0;
   mpc.thrust = params.vehicle.mass * params.vehicle.gravity;
   for (int k = 0; k < N; ++k) {
     mpc.ref.col(k) = Vec3(0.12 + 0.01 * k, -0.04, 0.2);

@@ -30,8 +30,6 @@ class LpvMpc {
 
   /// Inputs of one solve; the controller fills these in place.
   Vec6 x0 = Vec6::Zero();
-  Vec3 euler = Vec3::Zero();          ///< measured phi, theta, psi (for the input matrix)
-  double net_rotor_speed = 0.0;       ///< Or
   double thrust = 0.0;                ///< U1 held over the horizon [N]
   Eigen::Matrix<double, 3, Eigen::Dynamic> ref;      ///< angle references for k = 1..N (column k-1)
   Eigen::Matrix<double, 3, Eigen::Dynamic> u_ff;     ///< feed-forward moments for k = 0..N-1
