@@ -65,10 +65,17 @@ target_link_libraries(quadjoule_control PUBLIC quadjoule::core PRIVATE fmt::fmt 
 target_include_directories(quadjoule_control PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/io)
 target_compile_options(quadjoule_control PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
-# --- sim: closed-loop flight and its measures ---------------------------------------------------------
-add_library(quadjoule_sim src/sim/closed_loop.cpp src/sim/wind.cpp src/sim/monte_carlo.cpp)
+# --- estimate: error-state Kalman filter (IMU + position/heading fixes) -------------------------------
+add_library(quadjoule_estimate src/estimate/ekf.cpp)
+add_library(quadjoule::estimate ALIAS quadjoule_estimate)
+target_include_directories(quadjoule_estimate PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+target_link_libraries(quadjoule_estimate PUBLIC Eigen3::Eigen)
+target_compile_options(quadjoule_estimate PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
+
+# --- sim: closed-loop flight, wind, sensors and their measures --------------------------------------
+add_library(quadjoule_sim src/sim/closed_loop.cpp src/sim/wind.cpp src/sim/sensors.cpp src/sim/monte_carlo.cpp)
 add_library(quadjoule::sim ALIAS quadjoule_sim)
-target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::plan PRIVATE fmt::fmt)
+target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::plan quadjoule::estimate PRIVATE fmt::fmt)
 target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- tune: CMA-ES (pagmo2) over the controller settings, threads or MPI ranks -------------------------
@@ -121,11 +128,11 @@ set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINA
 # --- install: headers, libraries, the executable and a CMake package -------------------------------
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
+foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
   string(REPLACE "quadjoule_" "" short ${t})
   set_target_properties(${t} PROPERTIES EXPORT_NAME ${short})
 endforeach()
-install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi EXPORT quadjouleTargets
+install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi EXPORT quadjouleTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS quadjoule RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -23,6 +23,39 @@ std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std
   return out;
 }
 
+void add_sensor_options(CLI::App* cmd, SensorOptions& o, bool with_seed) {
+  SensorSettings& s = o.settings;
+  const auto on = [&o](const auto&) { o.enabled = true; };
+  cmd->add_flag("--sensors", o.enabled, "fly on simulated sensors (MEMS IMU, position and heading fixes) through the Kalman filter");
+  cmd->add_option("--position-noise", s.position_sigma, "position fix noise, 1 sigma per axis [m] (implies --sensors)")->capture_default_str()->check(CLI::Range(1e-3, 10.0))->each(on);
+  cmd->add_option("--position-rate", s.position_rate, "position fixes per second [Hz] (implies --sensors)")->capture_default_str()->check(CLI::Range(0.1, 1000.0))->each(on);
+  cmd->add_option("--position-delay", s.position_delay, "age of a position fix on arrival [s] (implies --sensors)")->capture_default_str()->check(CLI::Range(0.0, 0.5))->each(on);
+  cmd->add_option("--yaw-noise", s.yaw_sigma, "heading fix noise, 1 sigma [rad] (implies --sensors)")->capture_default_str()->check(CLI::Range(1e-3, 1.0))->each(on);
+  cmd->add_option("--imu-noise-scale", o.imu_noise_scale, "scale on every IMU noise density, bias walk and bias (implies --sensors)")->capture_default_str()->check(CLI::Range(0.0, 100.0))->each(on);
+  cmd->add_option("--sensor-faults", s.fault_probability, "share of IMU outputs and fixes replaced by NaN (implies --sensors)")->capture_default_str()->check(CLI::Range(0.0, 1.0))->each(on);
+  if (with_seed) cmd->add_option("--sensor-seed", s.seed, "seed of the sensor noise")->capture_default_str()->each(on);
+}
+
+const SensorSettings* SensorOptions::get() {
+  if (!enabled) return nullptr;
+  ImuNoise& n = settings.imu;
+  const ImuNoise d;
+  n.gyro_noise_density = d.gyro_noise_density * imu_noise_scale;
+  n.gyro_bias_walk = d.gyro_bias_walk * imu_noise_scale;
+  n.gyro_bias_sigma = d.gyro_bias_sigma * imu_noise_scale;
+  n.accel_noise_density = d.accel_noise_density * imu_noise_scale;
+  n.accel_bias_walk = d.accel_bias_walk * imu_noise_scale;
+  n.accel_bias_sigma = d.accel_bias_sigma * imu_noise_scale;
+  if (const char* e = std::getenv("QJ_EXP")) {
+    std::string x(e);
+    if (x.find("g0") != std::string::npos) n.gyro_noise_density = 0;
+    if (x.find("gb0") != std::string::npos) { n.gyro_bias_sigma = 0; n.gyro_bias_walk = 0; }
+    if (x.find("a0") != std::string::npos) n.accel_noise_density = 0;
+    if (x.find("ab0") != std::string::npos) { n.accel_bias_sigma = 0; n.accel_bias_walk = 0; }
+  }
+  return &settings;
+}
+
 FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command) {
   FlightPlan f;
   if (!plan_dir.empty()) {

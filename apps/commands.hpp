@@ -40,6 +40,17 @@ Params flight_plant(const Params& params, const ControllerSettings& settings, co
 nlohmann::json write_track_outputs(const std::filesystem::path& dir, const TrackResult& result,
                                    const ControllerSettings& settings, const Params& plant, const std::string& command = "");
 
+/// Simulated sensors and the Kalman filter for a flight command (docs/estimation.md). `--sensors` turns them
+/// on with their defaults; giving any sensor figure turns them on too.
+struct SensorOptions {
+  bool enabled = false;
+  SensorSettings settings;
+  double imu_noise_scale = 1.0;  ///< scales every IMU noise density, bias walk and turn-on bias
+  /// The settings to fly with, or null when the flight measures the true state.
+  [[nodiscard]] const SensorSettings* get();
+};
+void add_sensor_options(CLI::App* cmd, SensorOptions& o, bool with_seed);
+
 /// Adds a subcommand to `app`; the returned callback runs it and returns its exit code.
 using Runner = std::function<int()>;
 void add_params_command(CLI::App& app, Common& common, Runner& run);

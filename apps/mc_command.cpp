@@ -24,6 +24,8 @@ extern "C" void on_mc_sigint(int) { g_mc_stop.store(true); }
 void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   static McSettings ms;
   static std::string turbulence = "none", plan_dir, preset_name = "default", controller_file;
+  static SensorOptions sensors;
+  static int replay = -1;
   CLI::App* cmd = app.add_subcommand("mc", "Monte Carlo over wind, turbulence, gusts and model mismatch");
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
   std::string& out = out_option(cmd, "quadjoule-out/mc");
@@ -42,9 +44,12 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--plan", plan_dir, "a plan output directory (default: plan the default mission)")->check(CLI::ExistingDirectory);
   cmd->add_option("--preset", preset_name, "controller preset")->capture_default_str()->check(CLI::IsMember({"default", "seed"}));
   cmd->add_option("--controller", controller_file, "controller YAML overriding the preset")->check(CLI::ExistingFile);
+  add_sensor_options(cmd, sensors, false);
+  cmd->add_option("--replay", replay, "fly run I of the table alone and write its track.csv / track.json into --out")->check(CLI::Range(0, 999999));
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
     run = [&common] {
+      if (const SensorSettings* ss = sensors.get()) ms.sensors = *ss;
       const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
       ControllerSettings s = preset(preset_name);
       if (!controller_file.empty()) s = load_controller(controller_file, s);
@@ -54,6 +59,19 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       const Trajectory& plan = fp.trajectory;
       const double energy_plan = fp.energy;
       const std::filesystem::path dir = common.out_dir;
+      if (replay >= 0) {
+        const Params plant = mismatched_plant(p, ms);
+        const auto [mr, tr] = mc_run(plant, p, s, plan, energy_plan, ms, replay, true);
+        nlohmann::json j = write_track_outputs(dir, tr, s, plant, "mc --replay");
+        const TrackMetrics& m = mr.metrics;
+        std::cout << fmt::format("mc run {} (seed {}, wind from {:.1f} deg): {}  completion {}  RMS {:.2f} cm  max {:.2f} cm\n", replay, mr.seed,
+                                 mr.wind_direction * 180.0 / 3.141592653589793,
+                                 m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
+                                 m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"),
+                                 100 * m.rms_pos_err, 100 * m.max_pos_err);
+        std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv\n", dir.string());
+        return 0;
+      }
       ensure_directory(dir);
       std::signal(SIGINT, on_mc_sigint);
       const auto t0 = std::chrono::steady_clock::now();
@@ -72,13 +90,25 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
                        {"mass_scale", ms.mass_scale}, {"inertia_scale", ms.inertia_scale}, {"cT_scale", ms.cT_scale},
                        {"cQ_scale", ms.cQ_scale}, {"motor_lag_s", ms.motor_lag > 0 ? ms.motor_lag : p.actuator.time_constant},
                        {"seed", ms.seed}, {"interrupted", g_mc_stop.load()}};
+      if (ms.sensors) {
+        const SensorSettings& ss = *ms.sensors;
+        j["settings"]["sensors"] = {{"position_sigma_m", ss.position_sigma}, {"position_rate_hz", ss.position_rate},
+                                    {"position_delay_s", ss.position_delay}, {"yaw_sigma_rad", ss.yaw_sigma},
+                                    {"gyro_noise_density_radps_per_rthz", ss.imu.gyro_noise_density},
+                                    {"accel_noise_density_mps2_per_rthz", ss.imu.accel_noise_density},
+                                    {"gyro_bias_sigma_radps", ss.imu.gyro_bias_sigma}, {"accel_bias_sigma_mps2", ss.imu.accel_bias_sigma},
+                                    {"fault_probability", ss.fault_probability}};
+      } else {
+        j["settings"]["sensors"] = nullptr;
+      }
       write_file_atomic(dir / "mc.csv", r.table().to_csv());
       write_file_atomic(dir / "mc.json", j.dump(2) + "\n");
       if (common.json) {
         std::cout << j.dump(2) << "\n";
       } else {
         std::cout << fmt::format("mc: {} runs, {} failures, {} divergences ({:.1f} s)\n", r.runs.size(), r.failures, r.divergences, r.wall_time);
-        for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "completion_time_s", "energy_J"})
+        for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "completion_time_s", "energy_J", "estimation_rms_position_error_m", "estimation_nis_mean"})
+          if (j.contains(key))
           std::cout << fmt::format("  {:<18} p50 {:10.4f}  p95 {:10.4f}  max {:10.4f}\n", key, j[key]["p50"].get<double>(),
                                    j[key]["p95"].get<double>(), j[key]["max"].get<double>());
         std::cout << fmt::format("wrote {0}/mc.json, {0}/mc.csv\n", dir.string());

@@ -18,6 +18,7 @@ namespace {
 struct TrackCliOptions {
   std::string plan_dir, preset = "default", controller_file, actuator;
   TrackOptions track;
+  SensorOptions sensors;
 };
 
 int run_track(const Common& common, const std::string& plan_dir, const std::string& preset_name,
@@ -39,6 +40,11 @@ int run_track(const Common& common, const std::string& plan_dir, const std::stri
                              m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"), m.tf_plan,
                              100 * m.rms_pos_err, 100 * m.max_pos_err, m.energy, 100 * (m.energy / m.energy_plan - 1.0),
                              100 * m.saturation_fraction, m.qp_median_us, m.qp_failures);
+    if (m.estimation.used)
+      std::cout << fmt::format("estimation: RMS position {:.2f} cm, velocity {:.2f} cm/s, attitude {:.3f} deg; mean NIS {:.2f} (4 if consistent); {} fixes fused, {} refused, {} IMU samples refused\n",
+                               100 * m.estimation.rms_position_error, 100 * m.estimation.rms_velocity_error,
+                               m.estimation.rms_attitude_error * 180 / 3.141592653589793, m.estimation.nis_mean,
+                               m.estimation.fixes_fused, m.estimation.fixes_refused, m.estimation.imu_refused);
     std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv, {0}/controller.yaml\n", common.out_dir);
   }
   if (r.metrics.diverged || r.metrics.completion_time < 0) return static_cast<int>(ExitCode::TrackFailed);
@@ -78,9 +84,13 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--actuator", o.actuator, "plant actuators: lag or ideal (default: lag; ideal for --preset seed)")->check(CLI::IsMember({"lag", "ideal"}));
   cmd->add_option("--plant-dt", o.track.plant_dt, "plant RK4 step [s]")->capture_default_str()->check(CLI::Range(1e-5, 0.1));
   cmd->add_option("--max-extra-time", o.track.max_extra_time, "fly at most tf + this long waiting for completion [s]")->capture_default_str()->check(CLI::Range(0.0, 600.0));
+  add_sensor_options(cmd, o.sensors, true);
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
-    run = [&common] { return run_track(common, o.plan_dir, o.preset, o.controller_file, o.actuator, o.track); };
+    run = [&common] {
+      o.track.sensors = o.sensors.get();
+      return run_track(common, o.plan_dir, o.preset, o.controller_file, o.actuator, o.track);
+    };
   });
 }
 

@@ -1,6 +1,7 @@
 // Off the nominal model: Dryden turbulence statistics, the gust shape, drag, and the Monte Carlo table.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -96,4 +97,114 @@ TEST(MonteCarloCli, WritesTheTablesAndRejectsBadFlags) {
   EXPECT_TRUE(std::filesystem::exists(dir.path / "mc" / "mc.csv"));
   EXPECT_EQ(qjtest::run_quadjoule("mc --turbulence strong --out " + (dir.path / "bad").string()).exit_code, 2);
   EXPECT_FALSE(std::filesystem::exists(dir.path / "bad"));
+}
+
+namespace {
+/// The default mission, planned once per test process.
+const PlanResult& default_plan() {
+  static const PlanResult plan = [] {
+    PlannerSettings ps;
+    ps.mesh_tolerance = 1e-5;
+    return plan_mission(Params{}, Mission{}, ps);
+  }();
+  return plan;
+}
+}  // namespace
+
+TEST(Sensors, FilterFedFlightTracksTheNominalPlanAndIsReproducible) {
+  const PlanResult& plan = default_plan();
+  ASSERT_TRUE(succeeded(plan.info.status));
+  SensorSettings ss;
+  ss.seed = 5;
+  TrackOptions opt;
+  opt.sensors = &ss;
+  const TrackResult a = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy, opt);
+  const TrackMetrics& m = a.metrics;
+  EXPECT_FALSE(m.diverged);
+  EXPECT_GE(m.completion_time, 0.0);
+  EXPECT_LE(m.completion_time, plan.info.tf + 1.0);
+  EXPECT_LT(m.rms_pos_err, 0.03);  // 2 cm fixes: centimetres, against 0.05 cm on the true state
+  ASSERT_TRUE(m.estimation.used);
+  EXPECT_LT(m.estimation.rms_position_error, 0.015);
+  EXPECT_LT(m.estimation.rms_attitude_error, 0.5 * 3.14159 / 180);
+  EXPECT_GT(m.estimation.fixes_fused, 400);  // 5 s of alignment and the flight at 50 Hz
+  EXPECT_EQ(m.estimation.fixes_refused, 0);
+  EXPECT_NEAR(m.estimation.nis_mean, 4.0, 0.6);
+  // Seeded: the same seed flies the same flight; another seed another one.
+  const TrackResult b = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy, opt);
+  EXPECT_EQ(a.metrics.rms_pos_err, b.metrics.rms_pos_err);
+  EXPECT_EQ(a.metrics.estimation.nis_mean, b.metrics.estimation.nis_mean);
+  ss.seed = 6;
+  const TrackResult c = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy, opt);
+  EXPECT_NE(a.metrics.rms_pos_err, c.metrics.rms_pos_err);
+  // The recorded estimate differs from the truth, by about the filter's error.
+  const Table& t = a.series;
+  const auto col = [&](const char* name) {
+    const auto& names = t.columns();
+    return static_cast<std::size_t>(std::find(names.begin(), names.end(), name) - names.begin());
+  };
+  double diff = 0.0;
+  for (std::size_t i = 0; i < t.rows(); ++i) diff = std::max(diff, std::abs(t.at(i, col("x_est_m")) - t.at(i, col("x_m"))));
+  EXPECT_GT(diff, 1e-4);
+  EXPECT_LT(diff, 0.1);
+}
+
+TEST(Sensors, InnovationsAreConsistentOverManyFlights) {
+  // On the nominal model the mean NIS over every fix of 16 seeded flights lies within 10 % of its
+  // dimension 4 (the filter's 100 Hz discretisation of the flip adds a little; a filter told its fixes are
+  // half as noisy as they are reads about 10, see the next check).
+  const PlanResult& plan = default_plan();
+  ASSERT_TRUE(succeeded(plan.info.status));
+  McSettings s;
+  s.runs = 16;
+  s.sensors = SensorSettings{};
+  std::atomic<bool> stop{false};
+  const McResult r = monte_carlo(Params{}, default_preset(), plan.trajectory, plan.info.energy, s, {}, stop);
+  double nis = 0.0, fixes = 0.0;
+  for (const McRun& run : r.runs) {
+    nis += run.metrics.estimation.nis_mean * static_cast<double>(run.metrics.estimation.fixes_fused);
+    fixes += static_cast<double>(run.metrics.estimation.fixes_fused);
+    EXPECT_FALSE(run.metrics.diverged);
+  }
+  EXPECT_NEAR(nis / fixes, 4.0, 0.4) << fixes << " fixes";
+}
+
+TEST(Sensors, NonFiniteSamplesAreRefusedAndNeverReachTheRotors) {
+  const PlanResult& plan = default_plan();
+  ASSERT_TRUE(succeeded(plan.info.status));
+  SensorSettings ss;
+  ss.fault_probability = 0.05;  // one IMU output and one fix in twenty are NaN
+  TrackOptions opt;
+  opt.sensors = &ss;
+  const TrackResult r = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy, opt);
+  EXPECT_FALSE(r.metrics.diverged);
+  EXPECT_GE(r.metrics.completion_time, 0.0);
+  EXPECT_GT(r.metrics.estimation.imu_refused, 10);
+  EXPECT_GT(r.metrics.estimation.fixes_refused, 10);
+  const auto& names = r.series.columns();
+  for (std::size_t i = 0; i < r.series.rows(); ++i)
+    for (std::size_t c = 0; c < names.size(); ++c)
+      if (names[c].find("_cmd_") != std::string::npos || names[c].find("est") != std::string::npos)
+        ASSERT_TRUE(std::isfinite(r.series.at(i, c))) << names[c];
+}
+
+TEST(MonteCarlo, IssueTargetWithSensorsWindTurbulenceAndMassError) {
+  // The robustness target: 200 seeds, 3 m/s wind from a random direction, moderate Dryden turbulence,
+  // 2 cm position fixes, a MEMS IMU, mass +10 %: p95 RMS <= 10 cm, p95 completion <= tf* + 1 s, no
+  // divergence.
+  const PlanResult& plan = default_plan();
+  ASSERT_TRUE(succeeded(plan.info.status));
+  McSettings s;
+  s.runs = 200;
+  s.wind_speed = 3.0;
+  s.turbulence = Turbulence::Moderate;
+  s.mass_scale = 1.1;
+  s.sensors = SensorSettings{};
+  std::atomic<bool> stop{false};
+  const McResult r = monte_carlo(Params{}, default_preset(), plan.trajectory, plan.info.energy, s, {}, stop);
+  const auto j = r.summary();
+  EXPECT_EQ(r.divergences, 0);
+  EXPECT_EQ(r.failures, 0);
+  EXPECT_LE(j["rms_pos_err_m"]["p95"].get<double>(), 0.10);
+  EXPECT_LE(j["completion_time_s"]["p95"].get<double>(), plan.info.tf + 1.0);
 }

@@ -27,6 +27,8 @@ ControllerSettings seed_preset() {
   s.schedule_on_attitude = false;
   s.lag_compensation = false;
   s.position_integral_gain = 0.0;
+  s.realized_moments = false;
+  s.rotor_accel_limit = false;
   s.warm_start = true;
   return s;
 }
@@ -152,6 +154,13 @@ ControlOutput Controller::step(const Measurement& m) {
     }
   }
   if (!s.plan_feedforward && k == 0) mpc.w_prev = ref.wrench.tail<3>();  // start from the hover moments (zero)
+  mpc.rotor_speed = m.rotor_speed;
+  mpc.rotor_offset = s.plan_feedforward ? Vec4(s.Ts * ref.rotor_accel) : Vec4::Zero();
+  if (s.realized_moments && s.lag_compensation && k > 0) {
+    // With the lag inverted the rotors reach each step's target, so their moments are the last correction
+    // plus this step's feed-forward; where they fell short (acceleration or speed limit) this is the truth.
+    mpc.w_prev = mix(v, m.rotor_speed.cwiseAbs2()).tail<3>() - mpc.u_ff.col(0);
+  }
   ControlOutput out;
   out.qp = mpc.solve();
   out.qp_seconds = mpc.last_qp_seconds();

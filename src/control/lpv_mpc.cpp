@@ -6,6 +6,9 @@
 namespace quadjoule {
 
 namespace {
+int constraint_rows(const ControllerSettings& s) {
+  return 8 * s.horizon + (s.du_max > 0.0 ? 6 * s.horizon : 0) + (s.rotor_accel_limit && s.lag_compensation ? 8 * s.horizon : 0);
+}
 QpSettings qp_settings(const ControllerSettings& s) {
   QpSettings qs;
   qs.warm_start = s.warm_start;
@@ -18,9 +21,12 @@ LpvMpc::LpvMpc(const Params& params, const ControllerSettings& settings)
     : params_(params),
       s_(settings),
       N_(settings.horizon),
-      rows_(8 * settings.horizon + (settings.du_max > 0.0 ? 6 * settings.horizon : 0)),
-      qp_(3 * settings.horizon, 8 * settings.horizon + (settings.du_max > 0.0 ? 6 * settings.horizon : 0),
-          qp_settings(settings)) {
+      rows_(constraint_rows(settings)),
+      qp_(3 * settings.horizon, constraint_rows(settings), qp_settings(settings)) {
+  if (s_.rotor_accel_limit && s_.lag_compensation) {
+    const double tau = s_.actuator_time_constant;
+    reach_ = params_.actuator.accel_max * tau * (1.0 - std::exp(-s_.Ts / tau));
+  }
   const int n = 3 * N_;
   ref.setZero(3, N_);
   u_ff.setZero(3, N_);
@@ -142,6 +148,29 @@ QpInfo LpvMpc::solve() {
       Aqp_(row, j) = -1.0;
       bqp_(row++) = s_.du_max;
     }
+  if (reach_ > 0.0) {
+    const double d = reach_;
+    for (int i = 0; i < 4; ++i) {
+      const double O = rotor_speed(i);
+      // Step 0, on the absolute squares, relaxed to contain dw_0 = 0 (hold the moments).
+      const double base = a * thrust + M.row(i).dot(u_ff.col(0) + w_prev);
+      const double up = std::pow(std::max(O + d - rotor_offset(i), v.rotor_speed_min), 2);
+      const double dn = std::pow(std::max(O - d - rotor_offset(i), v.rotor_speed_min), 2);
+      Aqp_.block<1, 3>(row, 0) = M.row(i);
+      bqp_(row++) = std::max(up - base, 0.0);
+      Aqp_.block<1, 3>(row, 0) = -M.row(i);
+      bqp_(row++) = std::max(base - dn, 0.0);
+      // Later steps, on the change of the squares: m_i . (du_ff_k + dw_k).
+      const double grow = (O + d) * (O + d) - O * O, shrink = O * O - std::pow(std::max(O - d, 0.0), 2);
+      for (int k = 1; k < N_; ++k) {
+        const double ff = M.row(i).dot(u_ff.col(k) - u_ff.col(k - 1));
+        Aqp_.block<1, 3>(row, 3 * k) = M.row(i);
+        bqp_(row++) = std::max(grow - ff, 0.0);
+        Aqp_.block<1, 3>(row, 3 * k) = -M.row(i);
+        bqp_(row++) = std::max(shrink + ff, 0.0);
+      }
+    }
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const QpInfo info = qp_.solve(H_, f_, Aqp_, bqp_, dw_);
   qp_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

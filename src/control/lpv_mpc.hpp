@@ -12,7 +12,12 @@
 //   H = Theta' Qbar Theta + Rbar,  f = Theta' Qbar (y_free - r), both formed block by block in O(N^2)
 //   from the Toeplitz blocks (Theta itself is never built).
 // Constraints: O_min^2 <= (mixer inverse)_i (U1, u_k) <= O_max^2 for each rotor i and step k (U1 held),
-// optional |dw| <= du_max. All matrices are allocated once in the constructor.
+// optional |dw| <= du_max, and the rotors' reach in one step (rotor_accel_limit): with the lag inverted and
+// the acceleration limited to alpha_max, a rotor moves at most delta = alpha_max tau (1 - exp(-Ts/tau)) per
+// step, so step 0 keeps (mixer inverse)_i (U1, u_0) within [(O_i - delta - o_i)^2, (O_i + delta - o_i)^2]
+// (O_i measured, o_i the plan's own change over the step, which the lag inversion adds), relaxed so that
+// holding the moments stays feasible, and each later step keeps m_i . (u_k - u_{k-1}) within
+// [(O_i - delta)^2 - O_i^2, (O_i + delta)^2 - O_i^2]. All matrices are allocated once in the constructor.
 
 #include <Eigen/Core>
 
@@ -35,6 +40,8 @@ class LpvMpc {
   Eigen::Matrix<double, 3, Eigen::Dynamic> u_ff;     ///< feed-forward moments for k = 0..N-1
   Eigen::Matrix<double, 6, Eigen::Dynamic> offset;   ///< c_k, k = 0..N-1
   Vec3 w_prev = Vec3::Zero();
+  Vec4 rotor_speed = Vec4::Zero();    ///< measured [rad/s] (for the rotor-reach rows)
+  Vec4 rotor_offset = Vec4::Zero();   ///< the plan's rotor-speed change over this step [rad/s]
 
   /// Solves; on success w_prev becomes the new correction w_0. Returns the QP's info.
   QpInfo solve();
@@ -56,6 +63,7 @@ class LpvMpc {
   ControllerSettings s_;
   int N_;
   int rows_;
+  double reach_ = 0.0;  ///< delta, rotor-speed reach per step [rad/s]; 0: no reach rows
   Mat6 Ad_;
   Mat63 Bd_;
   Eigen::MatrixXd H_, Aqp_;

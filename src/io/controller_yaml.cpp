@@ -41,6 +41,8 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
   top.boolean("plan_feedforward", s.plan_feedforward);
   top.boolean("schedule_on_attitude", s.schedule_on_attitude);
   top.boolean("lag_compensation", s.lag_compensation);
+  top.boolean("realized_moments", s.realized_moments);
+  top.boolean("rotor_accel_limit", s.rotor_accel_limit);
   top.number("actuator_time_constant", s.actuator_time_constant, yamlio::in_range(1e-5, 1.0));
   top.number("du_max", s.du_max, yamlio::non_negative());
   top.integer("qp_max_iterations", s.qp_max_iterations, 0, 100000);
@@ -75,6 +77,8 @@ std::string controller_to_yaml(const ControllerSettings& s) {
   out += fmt::format("plan_feedforward: {}\n", s.plan_feedforward);
   out += fmt::format("schedule_on_attitude: {}\n", s.schedule_on_attitude);
   out += fmt::format("lag_compensation: {}\n", s.lag_compensation);
+  out += fmt::format("realized_moments: {}         # start each MPC solve from the measured rotors' moments\n", s.realized_moments);
+  out += fmt::format("rotor_accel_limit: {}        # moments within the rotors' one-step reach\n", s.rotor_accel_limit);
   out += fmt::format("actuator_time_constant: {:.10g}   # [s]\n", s.actuator_time_constant);
   out += fmt::format("du_max: {:.10g}                # [N m] per step, 0 = none\n", s.du_max);
   out += fmt::format("qp_max_iterations: {}\n", s.qp_max_iterations);

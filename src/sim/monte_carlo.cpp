@@ -22,6 +22,39 @@ Params mismatched_plant(const Params& nominal, const McSettings& s) {
   return p;
 }
 
+std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, const ControllerSettings& controller,
+                                      const Trajectory& plan, double energy_plan, const McSettings& s, int i, bool record) {
+  McRun run;
+  run.index = i;
+  run.seed = static_cast<unsigned long>(s.seed) * 1000003ul + static_cast<unsigned long>(i);
+  std::mt19937_64 rng(run.seed);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  run.wind_direction = 2.0 * std::numbers::pi * u01(rng);
+  WindSettings w;
+  w.steady = s.wind_speed * Vec3(std::cos(run.wind_direction), std::sin(run.wind_direction), 0.0);
+  w.turbulence = s.turbulence;
+  w.drag = s.drag;
+  w.seed = rng();
+  if (s.gust != 0.0) {
+    const double a = 2.0 * std::numbers::pi * u01(rng);
+    w.gust_amplitude = s.gust;
+    w.gust_direction = Vec3(std::cos(a), std::sin(a), 0.0);
+    w.gust_start = u01(rng) * plan.duration();
+    w.gust_length = 0.25 + 0.5 * u01(rng);
+  }
+  TrackOptions opt;
+  opt.record = record;
+  opt.wind = &w;
+  std::optional<SensorSettings> sensors = s.sensors;
+  if (sensors) {
+    sensors->seed = rng();
+    opt.sensors = &*sensors;
+  }
+  TrackResult r = track_plan(plant, params, controller, plan, energy_plan, opt);
+  run.metrics = r.metrics;
+  return {run, std::move(r)};
+}
+
 McResult monte_carlo(const Params& params, const ControllerSettings& controller, const Trajectory& plan, double energy_plan,
                      const McSettings& s, const std::function<void(int, int)>& progress, const std::atomic<bool>& stop) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -34,27 +67,7 @@ McResult monte_carlo(const Params& params, const ControllerSettings& controller,
   const auto worker = [&] {
     for (int i = next++; i < s.runs && !stop.load(); i = next++) {
       McRun& run = res.runs[static_cast<std::size_t>(i)];
-      run.index = i;
-      run.seed = static_cast<unsigned long>(s.seed) * 1000003ul + static_cast<unsigned long>(i);
-      std::mt19937_64 rng(run.seed);
-      std::uniform_real_distribution<double> u01(0.0, 1.0);
-      run.wind_direction = 2.0 * std::numbers::pi * u01(rng);
-      WindSettings w;
-      w.steady = s.wind_speed * Vec3(std::cos(run.wind_direction), std::sin(run.wind_direction), 0.0);
-      w.turbulence = s.turbulence;
-      w.drag = s.drag;
-      w.seed = rng();
-      if (s.gust != 0.0) {
-        const double a = 2.0 * std::numbers::pi * u01(rng);
-        w.gust_amplitude = s.gust;
-        w.gust_direction = Vec3(std::cos(a), std::sin(a), 0.0);
-        w.gust_start = u01(rng) * plan.duration();
-        w.gust_length = 0.25 + 0.5 * u01(rng);
-      }
-      TrackOptions opt;
-      opt.record = false;
-      opt.wind = &w;
-      run.metrics = track_plan(plant, params, controller, plan, energy_plan, opt).metrics;
+      run = mc_run(plant, params, controller, plan, energy_plan, s, i, false).first;
       done[static_cast<std::size_t>(i)] = 1;
       const int f = ++finished;
       if (progress) {
@@ -92,8 +105,12 @@ nlohmann::json percentiles(std::vector<double> v) {
 }  // namespace
 
 nlohmann::json McResult::summary() const {
-  std::vector<double> rms, completion, energy, maxerr;
+  std::vector<double> rms, completion, energy, maxerr, est, nis;
   for (const McRun& r : runs) {
+    if (r.metrics.estimation.used) {
+      est.push_back(r.metrics.estimation.rms_position_error);
+      nis.push_back(r.metrics.estimation.nis_mean);
+    }
     rms.push_back(r.metrics.rms_pos_err);
     maxerr.push_back(r.metrics.max_pos_err);
     energy.push_back(r.metrics.energy);
@@ -108,17 +125,22 @@ nlohmann::json McResult::summary() const {
   j["max_pos_err_m"] = percentiles(maxerr);
   j["completion_time_s"] = percentiles(completion);
   j["energy_J"] = percentiles(energy);
+  if (!est.empty()) {
+    j["estimation_rms_position_error_m"] = percentiles(est);
+    j["estimation_nis_mean"] = percentiles(nis);
+  }
   j["wall_time_s"] = wall_time;
   return j;
 }
 
 Table McResult::table() const {
   Table t({"run", "seed", "wind_direction_rad", "completed", "diverged", "completion_time_s", "rms_pos_err_m", "max_pos_err_m",
-           "energy_J", "saturation_fraction", "qp_failures"});
+           "energy_J", "saturation_fraction", "qp_failures", "est_rms_pos_err_m", "nis_mean"});
   for (const McRun& r : runs)
     t.add_row({double(r.index), double(r.seed % 1000000007ul), r.wind_direction, r.metrics.completion_time >= 0 ? 1.0 : 0.0,
                r.metrics.diverged ? 1.0 : 0.0, r.metrics.completion_time, r.metrics.rms_pos_err, r.metrics.max_pos_err,
-               r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures)});
+               r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
+               r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean});
   return t;
 }
 

@@ -34,7 +34,7 @@ struct ControllerSettings {
   int horizon = 10;         ///< N, MPC horizon in inner steps; N Ts >= ~0.08 s unless S is large
   Vec3 Q = Vec3(400.0, 400.0, 100.0);   ///< weights on roll, pitch, yaw errors [1/rad^2]
   Vec3 S = Vec3(4e4, 4e4, 1e4);         ///< terminal weights; S = Q with N Ts < ~0.08 s diverges
-  Vec3 R = Vec3::Constant(100.0);       ///< weights on moment increments [1/(N m)^2]; 1e4 is sluggish and diverges
+  Vec3 R = Vec3::Constant(300.0);       ///< weights on moment increments [1/(N m)^2]; 30 and 1e4 diverge in wind
   Vec3 pole1 = Vec3(-4.0, -4.0, -4.0);  ///< position-loop poles per axis x, y, z [1/s]
   Vec3 pole2 = Vec3(-6.0, -6.0, -6.0);
   double position_integral_gain = 10.0; ///< Ki [1/s^3]: v += Ki integral(p_ref - p) dt, the outer loop's
@@ -45,6 +45,12 @@ struct ControllerSettings {
   bool schedule_on_attitude = true;///< input matrix T(phi, theta) diag(1/I) (false: the original T = I)
   bool lag_compensation = true;    ///< invert the rotor lag over one step (needs actuator_time_constant)
   double actuator_time_constant = 0.0125;  ///< tau_m the controller assumes [s]
+  bool realized_moments = true;    ///< start each solve from the moments the measured rotor speeds give
+                                   ///< (anti-windup: when a rotor hits its acceleration or speed limit
+                                   ///< the MPC sees what it got, not what it asked for); needs lag_compensation
+  bool rotor_accel_limit = false;  ///< constrain each step's moments to what the rotors can reach under
+                                   ///< their acceleration limit (needs lag_compensation); off: measured
+                                   ///< worse (docs/robustness.md)
   double du_max = 0.0;             ///< bound on each moment increment per step [N m]; 0 = none
   int qp_max_iterations = 0;       ///< 0: solver default
   bool warm_start = true;          ///< warm-start the QP from the last active set

@@ -7,6 +7,7 @@
 #include "quadjoule/control/controller.hpp"
 #include "quadjoule/io/output.hpp"
 #include "quadjoule/plan/trajectory.hpp"
+#include "quadjoule/sim/sensors.hpp"
 #include "quadjoule/sim/wind.hpp"
 
 namespace quadjoule {
@@ -23,6 +24,21 @@ struct TrackOptions {
   double divergence_distance = 50.0; ///< stop and flag divergence beyond this position error [m]
   bool record = true;                ///< keep the per-step table
   const WindSettings* wind = nullptr; ///< wind and drag acting on the plant (none when null)
+  /// Sensors and the error-state Kalman filter between plant and controller; null: the controller
+  /// measures the true state. The measures (errors, completion) always use the true state.
+  const SensorSettings* sensors = nullptr;
+};
+
+/// How the estimator did over one flight (only with sensors).
+struct EstimationMetrics {
+  bool used = false;
+  double rms_position_error = 0.0;   ///< estimate vs truth, whole flight [m]
+  double max_position_error = 0.0;   ///< m
+  double rms_velocity_error = 0.0;   ///< m/s
+  double rms_attitude_error = 0.0;   ///< rad, rotation angle between estimate and truth
+  double nis_mean = 0.0;             ///< mean NIS of the fused fixes (4 for a consistent filter)
+  long fixes_fused = 0, fixes_refused = 0, imu_refused = 0, resets = 0;  ///< counts include the alignment
+  [[nodiscard]] nlohmann::json to_json() const;
 };
 
 struct TrackMetrics {
@@ -40,6 +56,7 @@ struct TrackMetrics {
   long qp_solves = 0, qp_failures = 0, bad_measurements = 0;
   double qp_median_us = 0.0, qp_p99_us = 0.0, qp_max_us = 0.0;      ///< QP solve time
   double step_median_us = 0.0, step_p99_us = 0.0, step_max_us = 0.0; ///< whole controller step
+  EstimationMetrics estimation;
   [[nodiscard]] nlohmann::json to_json() const;
 };
 

@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <functional>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "quadjoule/sim/closed_loop.hpp"
@@ -23,6 +24,8 @@ struct McSettings {
   Vec3 drag = Vec3::Constant(0.1);    ///< N s/m
   unsigned seed = 1;
   int threads = 0;                    ///< 0: hardware threads
+  /// Sensors and the Kalman filter (their noise seeded per run); empty: the true state is measured.
+  std::optional<SensorSettings> sensors;
 };
 
 struct McRun {
@@ -43,6 +46,11 @@ struct McResult {
 
 /// The plant of one run: the controller's parameters with the mismatch of `s` applied.
 Params mismatched_plant(const Params& nominal, const McSettings& s);
+
+/// Run i of a Monte Carlo on its own (`plant` = mismatched_plant(params, s)); with `record` the result holds
+/// the per-step table, so one run of a table can be flown again and looked at.
+std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, const ControllerSettings& controller,
+                                      const Trajectory& plan, double energy_plan, const McSettings& s, int i, bool record);
 
 McResult monte_carlo(const Params& params, const ControllerSettings& controller, const Trajectory& plan, double energy_plan,
                      const McSettings& s, const std::function<void(int done, int total)>& progress, const std::atomic<bool>& stop);
