@@ -48,6 +48,7 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--seed", ts.seed, "random seed (CMA-ES and the random missions)")->capture_default_str();
   cmd->add_option("--threads", ts.threads, "threads for scenario evaluations, 0 = all hardware threads")->capture_default_str()->check(CLI::Range(0, 256));
   cmd->add_option("--population", ts.population, "CMA-ES population per generation")->capture_default_str()->check(CLI::Range(5, 1000));
+  cmd->add_option("--disturbed", ts.disturbed, "seeded flights of the robustness case (wind, turbulence, mass +10 %, sensors)")->capture_default_str()->check(CLI::Range(0, 100));
   cmd->add_option("--random-missions", ts.random_missions, "seeded random missions besides the default one")->capture_default_str()->check(CLI::Range(0, 100));
   cmd->add_option("--space", space_file, "YAML file with search-space bounds (docs/tuner.md)")->check(CLI::ExistingFile);
   cmd->add_flag("--resume", ts.resume, "continue from OUT/checkpoint.json");
@@ -63,7 +64,7 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
 #ifdef QUADJOULE_WITH_MPI
       MpiSession mpi;
       if (!mpi.is_root()) {  // workers evaluate scenarios until the root says stop
-        const auto scenarios = make_scenarios(p, ts.random_missions, ts.seed);
+        const auto scenarios = make_scenarios(p, ts.random_missions, ts.seed, ts.disturbed);
         mpi.serve(p, scenarios, ts.threads);
         return 0;
       }
@@ -71,7 +72,8 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
       ensure_directory(dir);
       std::signal(SIGINT, on_sigint);  // from here on Ctrl-C stops cleanly (after the first population at the earliest)
       const auto setup_start = std::chrono::steady_clock::now();
-      const auto scenarios = make_scenarios(p, ts.random_missions, ts.seed);
+      const auto scenarios = make_scenarios(p, ts.random_missions, ts.seed, ts.disturbed);
+      ts.warmup_scenarios = ts.disturbed > 0 ? 4 + ts.random_missions : 0;  // the undisturbed ones lead
       const double setup_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - setup_start).count();
       if (ts.time_limit > 0.0) ts.time_limit = std::max(1.0, ts.time_limit - setup_s);  // the limit covers the whole run
 #ifdef QUADJOULE_WITH_MPI
@@ -85,8 +87,9 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
       mpi.stop_workers();
 #endif
       end_progress();
-      Table conv({"generation", "evaluations", "wall_time_s", "best_objective", "generation_best_objective"});
-      for (const auto& c : r.convergence) conv.add_row({double(c.generation), double(c.evaluations), c.wall_time, c.best, c.generation_best});
+      Table conv({"generation", "evaluations", "wall_time_s", "best_objective", "generation_best_objective", "phase"});
+      for (const auto& c : r.convergence)
+        conv.add_row({double(c.generation), double(c.evaluations), c.wall_time, c.best, c.generation_best, double(c.phase)});
       nlohmann::json j;
       j["command"] = "tune";
       j["from"] = ts.from;

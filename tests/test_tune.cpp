@@ -48,8 +48,8 @@ TEST(TuneSpace, DecodeInvertsEncodeOnTheDefaultPreset) {
 }
 
 TEST(Tune, ScoresAreFiniteEvenForDivergingSettings) {
-  const auto scenarios = make_scenarios(Params{}, 0, 1);
-  ASSERT_EQ(scenarios.size(), 4u);  // default, heavy-slow, fast-rotor, windy
+  const auto scenarios = make_scenarios(Params{}, 0, 1, 1);
+  ASSERT_EQ(scenarios.size(), 5u);  // default, heavy-slow, fast-rotor, windy, disturbed1
   ControllerSettings bad = seed_preset();  // diverges on the free-time optimum
   for (const auto& sc : scenarios) {
     const ScenarioScore s = score_scenario(Params{}, bad, sc);
@@ -89,15 +89,16 @@ TEST(TuneCli, ResumeContinuesFromTheCheckpoint) {
   std::ifstream csv(dir.path / "t" / "convergence.csv");
   std::string header;
   std::getline(csv, header);
-  EXPECT_EQ(header, "generation,evaluations,wall_time_s,best_objective,generation_best_objective");
+  EXPECT_EQ(header, "generation,evaluations,wall_time_s,best_objective,generation_best_objective,phase");
   const auto bad = qjtest::run_quadjoule("tune --resume --out " + (dir.path / "none").string());
   EXPECT_EQ(bad.exit_code, 2) << bad.output;
 }
 
-TEST(TuneCli, FromTheSeedPresetItFindsSettingsThatMeetTheTrackerTargets) {
+TEST(TuneCli, FromTheSeedPresetItFindsSettingsThatMeetTheTrackerTargetsAndTheyAreTheDefault) {
+  // The documented reproduction of the built-in default preset (docs/tuner.md).
   qjtest::ScratchDir dir("tune-seed");
   const std::string out = (dir.path / "t").string();
-  const auto r = qjtest::run_quadjoule("tune --from seed --evaluations 400 --seed 1 --time-limit 0 --out " + out);
+  const auto r = qjtest::run_quadjoule("tune --from seed --seed 1 --evaluations 320 --time-limit 0 --out " + out);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   // Fly the result with track, as a user would.
   const auto t = qjtest::run_quadjoule("track --json --controller " + out + "/best.yaml --out " + (dir.path / "track").string());
@@ -108,6 +109,17 @@ TEST(TuneCli, FromTheSeedPresetItFindsSettingsThatMeetTheTrackerTargets) {
   EXPECT_LE(m["max_pos_err_m"].get<double>(), 0.05);
   EXPECT_LE(m["energy_J"].get<double>(), 1.02 * m["energy_plan_J"].get<double>());
   EXPECT_EQ(m["saturation_fraction"].get<double>(), 0.0);
+  // The outcome is the built-in default, to the 10 digits the YAML carries.
+  const ControllerSettings tuned = load_controller(out + "/best.yaml", default_preset());
+  const ControllerSettings d = default_preset();
+  EXPECT_EQ(tuned.Ts, d.Ts);
+  EXPECT_EQ(tuned.horizon, d.horizon);
+  EXPECT_EQ(tuned.outer_every, d.outer_every);
+  for (const auto& [a, b] : {std::pair{tuned.Q, d.Q}, {tuned.S, d.S}, {tuned.R, d.R}, {tuned.pole1, d.pole1}, {tuned.pole2, d.pole2}})
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(a(i), b(i), 1e-9 * std::abs(b(i))) << i;
+  EXPECT_EQ(tuned.accel_feedforward, d.accel_feedforward);
+  EXPECT_EQ(tuned.preview, d.preview);
+  EXPECT_EQ(tuned.plan_feedforward, d.plan_feedforward);
 }
 
 TEST(TuneCli, CtrlCStopsCleanlyAndWritesTheBestSoFar) {

@@ -201,7 +201,7 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
     }
     figs.push_back({"mc_histograms", "Monte Carlo: RMS position error, completion time (runs that never completed left out) and energy", body + "unset multiplot\n"});
   }
-  if (!in.convergence_csv.empty())
+  if (!in.convergence_csv.empty() && read_csv(in.convergence_csv.string()).rows() > 0)  // a run stopped before its first generation has none
     figs.push_back({"tune_convergence", "Tuner convergence: best objective against evaluations",
                     fmt::format("set xlabel 'objective evaluations'\nset ylabel 'objective'\nset logscale y\n"
                                 "plot {0} using \"evaluations\":\"best_objective\" with steps lw 2 lc rgb '#d62728' title 'best so far', \\\n"

@@ -7,7 +7,7 @@
 namespace quadjoule {
 
 namespace {
-constexpr int kSettingsLength = 28;
+constexpr int kSettingsLength = 29;  // the settings, then the scenario count
 constexpr int kScoreLength = 7;
 
 std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
@@ -23,7 +23,7 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.actuator_time_constant;
   a[i++] = s.du_max;
   a[i++] = s.qp_max_iterations;
-  return a;
+  return a;  // the last slot carries the scenario count
 }
 
 ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
@@ -44,8 +44,9 @@ ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
 }
 
 // Scores this rank's share into slots of `buf` (zeros elsewhere), then sums over the ranks.
-std::vector<ScenarioScore> evaluate_share(const Params& params, const std::vector<TuneScenario>& scenarios, int threads,
-                                          const ControllerSettings& s, int rank, int size) {
+std::vector<ScenarioScore> evaluate_share(const Params& params, const std::vector<TuneScenario>& all, int threads,
+                                          const ControllerSettings& s, std::size_t count, int rank, int size) {
+  const std::vector<TuneScenario> scenarios(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(std::min(count, all.size())));
   std::vector<TuneScenario> mine;
   std::vector<std::size_t> index;
   for (std::size_t i = 0; i < scenarios.size(); ++i)
@@ -55,7 +56,7 @@ std::vector<ScenarioScore> evaluate_share(const Params& params, const std::vecto
     }
   std::vector<double> local(scenarios.size() * kScoreLength, 0.0), total(local.size(), 0.0);
   if (!mine.empty()) {
-    const auto scores = thread_evaluator(params, mine, threads)(s);
+    const auto scores = thread_evaluator(params, mine, threads)(s, mine.size());
     for (std::size_t j = 0; j < scores.size(); ++j) {
       double* slot = local.data() + index[j] * kScoreLength;
       const ScenarioScore& c = scores[j];
@@ -90,13 +91,14 @@ MpiSession::~MpiSession() {
 }
 
 ScenarioEvaluator MpiSession::evaluator(const Params& params, const std::vector<TuneScenario>& scenarios, int threads) {
-  return [this, params, &scenarios, threads](const ControllerSettings& s) {
+  return [this, params, &scenarios, threads](const ControllerSettings& s, std::size_t count) {
     int command = 1;
     MPI_Bcast(&command, 1, MPI_INT, 0, MPI_COMM_WORLD);
     auto a = pack(s);
+    a[kSettingsLength - 1] = static_cast<double>(std::min(count, scenarios.size()));
     MPI_Bcast(a.data(), kSettingsLength, MPI_DOUBLE, 0, MPI_COMM_WORLD);
     // Evaluate what the workers see, so rank 0 and the workers run identical settings.
-    return evaluate_share(params, scenarios, threads, unpack(a), rank_, size_);
+    return evaluate_share(params, scenarios, threads, unpack(a), static_cast<std::size_t>(a[kSettingsLength - 1]), rank_, size_);
   };
 }
 
@@ -107,7 +109,7 @@ void MpiSession::serve(const Params& params, const std::vector<TuneScenario>& sc
     if (command == 0) return;
     std::array<double, kSettingsLength> a{};
     MPI_Bcast(a.data(), kSettingsLength, MPI_DOUBLE, 0, MPI_COMM_WORLD);
-    evaluate_share(params, scenarios, threads, unpack(a), rank_, size_);
+    evaluate_share(params, scenarios, threads, unpack(a), static_cast<std::size_t>(a[kSettingsLength - 1]), rank_, size_);
   }
 }
 

@@ -81,6 +81,7 @@ ScenarioScore score_scenario(const Params& params, const ControllerSettings& s, 
   opt.record = false;
   opt.max_extra_time = 5.0;
   if (sc.wind) opt.wind = &*sc.wind;
+  if (sc.sensors) opt.sensors = &*sc.sensors;
   TrackMetrics m;
   try {
     m = track_plan(sc.plant, params, s, sc.plan, sc.energy_plan, opt).metrics;
@@ -120,28 +121,29 @@ ScenarioScore score_scenario(const Params& params, const ControllerSettings& s, 
 
 ScenarioEvaluator thread_evaluator(const Params& params, const std::vector<TuneScenario>& scenarios, int threads) {
   const int n = threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency());
-  return [params, &scenarios, n](const ControllerSettings& s) {
-    std::vector<ScenarioScore> scores(scenarios.size());
+  return [params, &scenarios, n](const ControllerSettings& s, std::size_t count) {
+    const std::size_t m = std::min(count, scenarios.size());
+    std::vector<ScenarioScore> scores(m);
     std::atomic<std::size_t> next{0};
     const auto worker = [&] {
-      for (std::size_t i = next++; i < scenarios.size(); i = next++) scores[i] = score_scenario(params, s, scenarios[i]);
+      for (std::size_t i = next++; i < m; i = next++) scores[i] = score_scenario(params, s, scenarios[i]);
     };
     std::vector<std::thread> pool;
-    for (int t = 1; t < std::min<int>(n, static_cast<int>(scenarios.size())); ++t) pool.emplace_back(worker);
+    for (int t = 1; t < std::min<int>(n, static_cast<int>(m)); ++t) pool.emplace_back(worker);
     worker();
     for (auto& t : pool) t.join();
     return scores;
   };
 }
 
-std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsigned seed) {
+std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsigned seed, int disturbed) {
   std::vector<TuneScenario> out;
   PlannerSettings ps;
   ps.mesh_tolerance = 1e-4;  // plenty for tuning, and ~4x faster to set up than 1e-6
   const auto add = [&](const std::string& name, const Mission& m) {
     const PlanResult r = plan_mission(params, m, ps);
     if (!succeeded(r.info.status)) throw std::runtime_error(fmt::format("tune: planning scenario {} failed: {}", name, r.info.message));
-    out.push_back({name, r.trajectory, r.info.energy, params, std::nullopt});
+    out.push_back({name, r.trajectory, r.info.energy, params, std::nullopt, std::nullopt});
   };
   add("default", Mission{});
   TuneScenario heavy = out.back(), quick = out.back();
@@ -170,6 +172,23 @@ std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsign
     } while (m.goal.norm() < 5.0);
     add(fmt::format("random{}", i + 1), m);
   }
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  const double turn = u01(rng);
+  for (int i = 0; i < disturbed; ++i) {
+    TuneScenario d = out.front();
+    d.name = fmt::format("disturbed{}", i + 1);
+    d.plant.vehicle.mass *= 1.1;
+    const double a = 2.0 * 3.141592653589793 * (turn + static_cast<double>(i) / disturbed);
+    WindSettings dw;
+    dw.steady = 3.0 * Vec3(std::cos(a), std::sin(a), 0.0);
+    dw.turbulence = Turbulence::Moderate;
+    dw.seed = rng();
+    d.wind = dw;
+    SensorSettings ss;
+    ss.seed = rng();
+    d.sensors = ss;
+    out.push_back(d);
+  }
   return out;
 }
 
@@ -177,6 +196,7 @@ namespace {
 struct Context {
   TuneSpace space;
   const ScenarioEvaluator* evaluate = nullptr;
+  std::size_t count = static_cast<std::size_t>(-1);  ///< scenarios scored (the warm-up's few, or all)
   long evaluations = 0;
   double best = 1e300;
   std::vector<double> best_x;
@@ -187,7 +207,7 @@ struct Context {
 struct TuneProblem {
   Context* ctx = nullptr;
   [[nodiscard]] pagmo::vector_double fitness(const pagmo::vector_double& x) const {
-    const auto scores = (*ctx->evaluate)(decode(x, ctx->space));
+    const auto scores = (*ctx->evaluate)(decode(x, ctx->space), ctx->count);
     double J = 0.0;
     for (const auto& s : scores) J += s.score;
     J /= static_cast<double>(std::max<std::size_t>(1, scores.size()));
@@ -217,8 +237,9 @@ void write_checkpoint(const std::string& path, const pagmo::population& pop, con
   j["best_x"] = ctx.best_x;
   j["population_x"] = pop.get_x();
   nlohmann::json conv = nlohmann::json::array();
-  for (const auto& c : r.convergence) conv.push_back({c.generation, c.evaluations, c.wall_time, c.best, c.generation_best});
+  for (const auto& c : r.convergence) conv.push_back({c.generation, c.evaluations, c.wall_time, c.best, c.generation_best, c.phase});
   j["convergence"] = conv;
+  j["phase"] = r.convergence.empty() ? 2 : r.convergence.back().phase;
   write_file_atomic(path, j.dump() + "\n");
 }
 }  // namespace
@@ -235,6 +256,7 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
   TuneResult r;
   std::vector<std::vector<double>> start;
   int generation0 = 0;
+  int phase = settings.warmup_scenarios > 0 ? 1 : 2;
   if (settings.resume) {
     std::ifstream in(settings.checkpoint);
     if (!in) throw InputError(fmt::format("--resume: cannot open checkpoint {}", settings.checkpoint));
@@ -248,7 +270,9 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
       ctx.best = j.at("best").get<double>();
       ctx.best_x = j.at("best_x").get<std::vector<double>>();
       for (const auto& c : j.at("convergence"))
-        r.convergence.push_back({c[0].get<int>(), c[1].get<long>(), c[2].get<double>(), c[3].get<double>(), c[4].get<double>()});
+        r.convergence.push_back({c[0].get<int>(), c[1].get<long>(), c[2].get<double>(), c[3].get<double>(), c[4].get<double>(),
+                                 c.size() > 5 ? c[5].get<int>() : 2});
+      phase = j.value("phase", 2);
     } catch (const std::exception& e) {
       throw InputError(fmt::format("{}: not a tune checkpoint: {}", settings.checkpoint, e.what()));
     }
@@ -267,13 +291,19 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
       start.push_back(x);
     }
   }
+  const auto set_phase = [&](int p) {
+    phase = p;
+    ctx.count = p == 1 ? static_cast<std::size_t>(settings.warmup_scenarios) : static_cast<std::size_t>(-1);
+  };
+  set_phase(phase);
   pagmo::population pop(prob, 0u, settings.seed);
   for (const auto& x : start) {
     if (settings.evaluations > 0 && ctx.evaluations >= settings.evaluations) break;
     pop.push_back(x);
   }
   const unsigned pop_size = static_cast<unsigned>(pop.size());
-  pagmo::cmaes algo(1, -1, -1, -1, -1, settings.sigma0, 1e-12, 1e-12, true, true, settings.seed + static_cast<unsigned>(generation0));
+  const double sigma = phase == 2 && settings.warmup_scenarios > 0 ? 0.5 * settings.sigma0 : settings.sigma0;
+  pagmo::cmaes algo(1, -1, -1, -1, -1, sigma, 1e-12, 1e-12, true, true, settings.seed + static_cast<unsigned>(generation0));
   r.stop_reason = "converged";
   double last_generation_time = 0.0;
   for (int g = generation0 + 1;; ++g) {
@@ -293,12 +323,34 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
       r.stop_reason = "evaluations";
       break;
     }
+    const bool warmup_over = settings.evaluations > 0 ? ctx.evaluations >= settings.warmup_share * settings.evaluations
+                                                      : settings.time_limit > 0.0 ? elapsed() >= settings.warmup_share * settings.time_limit
+                                                                                  : g > 50;
+    if (phase == 1 && warmup_over) {
+      // Every scenario counts from here: the best so far is void, the population is scored again, and a
+      // fresh CMA-ES starts from it with half the step.
+      set_phase(2);
+      ctx.best = 1e300;
+      ctx.best_x.clear();
+      const auto xs = pop.get_x();
+      pop = pagmo::population(prob, 0u, settings.seed + static_cast<unsigned>(g));
+      for (const auto& x : xs) pop.push_back(x);
+      algo = pagmo::cmaes(1, -1, -1, -1, -1, 0.5 * settings.sigma0, 1e-12, 1e-12, true, true, settings.seed + static_cast<unsigned>(g));
+      double rescored = 1e300;
+      for (const auto& f : pop.get_f()) rescored = std::min(rescored, f[0]);
+      const ConvergenceRow row{g, ctx.evaluations, elapsed(), ctx.best, rescored, phase};
+      r.convergence.push_back(row);
+      r.generations = g;
+      if (!settings.checkpoint.empty()) write_checkpoint(settings.checkpoint, pop, ctx, r);
+      if (progress) progress(row, settings);
+      continue;
+    }
     const double g0 = elapsed();
     pop = algo.evolve(pop);
     last_generation_time = elapsed() - g0;
     double gen_best = 1e300;
     for (const auto& f : pop.get_f()) gen_best = std::min(gen_best, f[0]);
-    const ConvergenceRow row{g, ctx.evaluations, elapsed(), ctx.best, gen_best};
+    const ConvergenceRow row{g, ctx.evaluations, elapsed(), ctx.best, gen_best, phase};
     r.convergence.push_back(row);
     r.generations = g;
     if (!settings.checkpoint.empty()) write_checkpoint(settings.checkpoint, pop, ctx, r);
@@ -307,7 +359,8 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
   if (ctx.best_x.empty()) throw std::runtime_error("tune: no evaluation was made (raise --evaluations)");
   r.best = decode(ctx.best_x, space);
   r.best_objective = ctx.best;
-  r.breakdown = ctx.best_breakdown.empty() ? evaluate(r.best) : ctx.best_breakdown;  // resumed: re-score the best
+  // Resumed, or stopped in the warm-up: score the best on every scenario.
+  r.breakdown = ctx.best_breakdown.empty() || phase == 1 ? evaluate(r.best, static_cast<std::size_t>(-1)) : ctx.best_breakdown;
   r.evaluations = ctx.evaluations;
   r.wall_time = elapsed();
   return r;

@@ -24,19 +24,22 @@ namespace quadjoule {
 
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 
-/// Every setting of the cascade, with its unit and what changing it does. The defaults were set by hand
-/// from sweeps (docs/tracker.md); tuner outcomes track tighter on the nominal plant but diverged in steady
-/// wind from some directions, so they are not the default (docs/tuner.md).
+/// Every setting of the cascade, with its unit and what changing it does. The searched defaults (Ts,
+/// outer_every, horizon, Q, S, R, poles, switches) are the outcome of
+///   quadjoule tune --from seed --seed 1 --evaluations 320 --time-limit 0
+/// (43 s on the 2-core reference machine; docs/tuner.md), which scores nominal, mismatched, windy, random and
+/// noisy-windy flights; the test suite checks that the command reproduces them. The hand-tuned settings of
+/// the first version (Ts 0.01, N 10, Q 400/400/100, S 4e4/4e4/1e4, R 300, poles -4/-6) are in docs/tracker.md.
 struct ControllerSettings {
   std::string name = "default";
-  double Ts = 0.01;         ///< inner (attitude) sample time [s], a multiple of the 1 ms plant step
+  double Ts = 0.015;        ///< inner (attitude) sample time [s], a multiple of the 1 ms plant step
   int outer_every = 1;      ///< position loop every k inner steps; 2 costs ~5x in RMS error
-  int horizon = 10;         ///< N, MPC horizon in inner steps; N Ts >= ~0.08 s unless S is large
-  Vec3 Q = Vec3(400.0, 400.0, 100.0);   ///< weights on roll, pitch, yaw errors [1/rad^2]
-  Vec3 S = Vec3(4e4, 4e4, 1e4);         ///< terminal weights; S = Q with N Ts < ~0.08 s diverges
-  Vec3 R = Vec3::Constant(300.0);       ///< weights on moment increments [1/(N m)^2]; 30 and 1e4 diverge in wind
-  Vec3 pole1 = Vec3(-4.0, -4.0, -4.0);  ///< position-loop poles per axis x, y, z [1/s]
-  Vec3 pole2 = Vec3(-6.0, -6.0, -6.0);
+  int horizon = 17;         ///< N, MPC horizon in inner steps; N Ts >= ~0.08 s unless S is large
+  Vec3 Q = Vec3(146.6832781, 146.6832781, 4.450217355);  ///< weights on roll, pitch, yaw errors [1/rad^2]
+  Vec3 S = Vec3(95.81901152, 95.81901152, 558752.1669);  ///< terminal weights; S = Q with N Ts < ~0.08 s diverges
+  Vec3 R = Vec3::Constant(143.2614693);  ///< weights on moment increments [1/(N m)^2]; hand sweeps: 30 and 1e4 diverge in wind
+  Vec3 pole1 = Vec3(-6.379461762, -6.379461762, -6.980712813);  ///< position-loop poles per axis x, y, z [1/s]
+  Vec3 pole2 = Vec3(-4.9094544, -4.9094544, -3.840852488);
   double position_integral_gain = 10.0; ///< Ki [1/s^3]: v += Ki integral(p_ref - p) dt, the outer loop's
                                        ///< disturbance estimate (steady wind, mass error); 0 = off
   bool accel_feedforward = true;   ///< add the plan's acceleration to the virtual input

@@ -10,6 +10,7 @@
 
 #include "quadjoule/control/controller.hpp"
 #include "quadjoule/plan/trajectory.hpp"
+#include "quadjoule/sim/sensors.hpp"
 #include "quadjoule/sim/wind.hpp"
 
 #include <optional>
@@ -39,6 +40,7 @@ struct TuneScenario {
   double energy_plan = 0.0;
   Params plant;
   std::optional<WindSettings> wind;  ///< wind and drag (none when empty)
+  std::optional<SensorSettings> sensors;  ///< sensors and the Kalman filter (the true state when empty)
 };
 
 struct ScenarioScore {
@@ -54,9 +56,16 @@ struct TuneSettings {
   double time_limit = 60.0;     ///< s of wall time for the whole run (setup included); 0: no limit
   unsigned seed = 1;            ///< CMA-ES and random-mission seed
   int random_missions = 2;      ///< seeded random missions besides the default mission
+  int disturbed = 4;            ///< seeded flights of the robustness target case (wind, turbulence, sensors)
   int threads = 0;              ///< 0: one per hardware thread
   int population = 16;          ///< CMA-ES population per generation
   double sigma0 = 0.5;          ///< CMA-ES initial step, relative to the box
+  /// Warm-up: the first `warmup_share` of the budget (evaluations, else time) scores only the leading
+  /// `warmup_scenarios` scenarios (the undisturbed ones); then every scenario counts, CMA-ES restarting from
+  /// the warm-up's population with half the step. From the seed preset everything diverges in wind and
+  /// noise, a landscape of equal penalties; the warm-up finds the region that flies first. 0: no warm-up.
+  int warmup_scenarios = 0;
+  double warmup_share = 0.5;
   std::string checkpoint;       ///< file written after every generation ("" = none)
   bool resume = false;          ///< continue from `checkpoint`
 };
@@ -67,6 +76,7 @@ struct ConvergenceRow {
   double wall_time = 0.0;       ///< s since start
   double best = 0.0;            ///< best objective so far
   double generation_best = 0.0; ///< best of this generation's population
+  int phase = 2;                ///< 1: warm-up (leading scenarios only), 2: every scenario
 };
 
 struct TuneResult {
@@ -90,15 +100,17 @@ ControllerSettings decode(const std::vector<double>& x, const TuneSpace& space);
 std::vector<double> encode(const ControllerSettings& s, const TuneSpace& space);
 int tune_dimension(const TuneSpace& space);
 
-/// Evaluates the scenarios' scores for one point; the default runs them on threads. MPI plugs in its own.
-using ScenarioEvaluator = std::function<std::vector<ScenarioScore>(const ControllerSettings&)>;
+/// Evaluates the scores of the first `count` scenarios (all if count exceeds them) for one point; the
+/// default runs them on threads. MPI plugs in its own.
+using ScenarioEvaluator = std::function<std::vector<ScenarioScore>(const ControllerSettings&, std::size_t count)>;
 ScenarioEvaluator thread_evaluator(const Params& params, const std::vector<TuneScenario>& scenarios, int threads);
 
 /// The default mission on the nominal plant, on two mismatched plants (mass +10 % with a 20 ms rotor lag,
 /// and a 5 ms rotor lag, both unknown to the controller) and in a steady 3 m/s crosswind with light Dryden
-/// turbulence and mass +10 %, plus `count` seeded random missions on the nominal plant, planned (throws if
-/// a plan fails).
-std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsigned seed);
+/// turbulence and mass +10 %; `count` seeded random missions on the nominal plant; then `disturbed` flights of the robustness target case (3 m/s wind from evenly
+/// spread directions, moderate turbulence, mass +10 %, 2 cm fixes and a MEMS IMU through the Kalman filter,
+/// each seeded), last, so that the undisturbed ones lead (4 + count of them). Plans fail with an exception.
+std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsigned seed, int disturbed = 4);
 
 /// Runs the search. `progress` (may be empty) is called after each generation; `stop` ends it cleanly.
 TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const ScenarioEvaluator& evaluate,
