@@ -4,6 +4,7 @@
 
 #include <chrono>
 
+#include "quadjoule/estimate/ekf.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
 
@@ -21,9 +22,9 @@ const PlanResult& plan() {
 }  // namespace
 
 // Steps the controller along a closed-loop flight of the plan; the plant steps are excluded from timing.
-// range(1) = 0: the default preset (hand-tuned; its QPs rarely have an active bound);
-// range(1) = 1: the tuner's nominal outcome (docs/tuner.md), whose aggressive weights keep rotor bounds
-// active at N >= 10.
+// range(0): the horizon N; range(1) = 0: the default preset (the tuner's outcome, N = 17, Ts 15 ms) with N
+// overridden; range(1) = 1: the tuner's early nominal-only outcome (docs/tuner.md), whose aggressive
+// weights keep rotor bounds active at N >= 10.
 static void BM_ControllerStep(benchmark::State& state) {
   ControllerSettings s = default_preset();
   s.horizon = static_cast<int>(state.range(0));
@@ -49,14 +50,14 @@ static void BM_ControllerStep(benchmark::State& state) {
     state.SetIterationTime(std::chrono::duration<double>(t1 - t0).count());
     PlantInput in;
     in.rotor_speed_cmd = out.rotor_speed_cmd;
-    for (int j = 0; j < 10; ++j) plant.step(x, in, 1e-3);
+    for (long j = 0; j < std::lround(s.Ts / 1e-3); ++j) plant.step(x, in, 1e-3);
     if (controller.steps() >= steps_per_flight) {
       controller.reset();
       x = plant.hover_state();
     }
   }
 }
-BENCHMARK(BM_ControllerStep)->ArgsProduct({{4, 10, 20}, {0, 1}})->UseManualTime()->Unit(benchmark::kMicrosecond)->Repetitions(5)->ReportAggregatesOnly(true);
+BENCHMARK(BM_ControllerStep)->ArgsProduct({{4, 10, 17, 20}, {0, 1}})->UseManualTime()->Unit(benchmark::kMicrosecond)->Repetitions(5)->ReportAggregatesOnly(true);
 
 static void BM_ClosedLoopDefaultMission(benchmark::State& state) {
   const PlanResult& p = plan();
@@ -68,3 +69,39 @@ static void BM_ClosedLoopDefaultMission(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_ClosedLoopDefaultMission)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+
+static void BM_ClosedLoopDefaultMissionWithSensors(benchmark::State& state) {
+  // Sensors and the Kalman filter in the loop, 5 s of pad alignment included.
+  const PlanResult& p = plan();
+  SensorSettings ss;
+  TrackOptions opt;
+  opt.record = false;
+  opt.sensors = &ss;
+  for (auto _ : state) {
+    const TrackResult r = track_plan(Params{}, Params{}, default_preset(), p.trajectory, p.info.energy, opt);
+    benchmark::DoNotOptimize(r.metrics.rms_pos_err);
+  }
+}
+BENCHMARK(BM_ClosedLoopDefaultMissionWithSensors)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+
+static void BM_EkfPredict(benchmark::State& state) {
+  Ekf f(EkfSettings{}, NavState{}, 9.81);
+  const Vec3 gyro(0.1, -0.2, 0.3), accel(0.2, 0.1, 9.9);
+  for (auto _ : state) {
+    f.predict(gyro, accel, 0.01);
+    benchmark::DoNotOptimize(f.state().position);
+  }
+}
+BENCHMARK(BM_EkfPredict)->Unit(benchmark::kMicrosecond)->Repetitions(5)->ReportAggregatesOnly(true);
+
+static void BM_EkfFuseFixTwoStepsLate(benchmark::State& state) {
+  // One fix 20 ms old at Ts 10 ms: fused on the state of its time, two steps propagated again.
+  Ekf f(EkfSettings{}, NavState{}, 9.81);
+  const Vec3 gyro(0.0, 0.0, 0.0), accel(0.0, 0.0, 9.81);
+  for (int i = 0; i < 4; ++i) f.predict(gyro, accel, 0.01);
+  for (auto _ : state) {
+    f.predict(gyro, accel, 0.01);
+    benchmark::DoNotOptimize(f.fuse_fix(Vec3(0.001, 0.0, 0.0), 0.0, 2).nis);
+  }
+}
+BENCHMARK(BM_EkfFuseFixTwoStepsLate)->Unit(benchmark::kMicrosecond)->Repetitions(5)->ReportAggregatesOnly(true);
