@@ -20,7 +20,7 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
   static PlannerSettings settings;
   CLI::App* cmd = app.add_subcommand("run", "plan the default mission and fly it with the default and seed presets");
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
-  std::string& out_dir = out_option(cmd, "quadjoule-out/run", "output directory (plan/, track-default/, track-seed/, report/, run.json)");
+  std::string& out_dir = out_option(cmd, "quadjoule-out/run", "output directory (plan/, track-default/, track-seed/, track-sensors/, report/, run.json)");
   cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
   cmd->add_option("--mission", mission_file, "mission YAML file (default: the built-in mission)")->check(CLI::ExistingFile);
   cmd->add_option("--tolerance", settings.mesh_tolerance, "planner mesh tolerance")->capture_default_str()->check(CLI::Range(1e-12, 1.0));
@@ -41,12 +41,15 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
       summary["plan"] = plan_summary(plan.info, m, settings);
       summary["plan"].erase("mesh_history");
       std::vector<std::pair<std::string, TrackMetrics>> rows;
-      for (const std::string name : {"default", "seed"}) {
-        const ControllerSettings s = preset(name);
+      const SensorSettings sensors;  // the default sensors, seed 1
+      for (const std::string name : {"default", "seed", "sensors"}) {
+        const ControllerSettings s = preset(name == "sensors" ? "default" : name);
         const Params plant = flight_plant(p, s);  // the seed preset flies the original study's ideal plant
-        const TrackResult r = track_plan(plant, p, s, plan.trajectory, plan.info.energy);
+        TrackOptions opt;
+        if (name == "sensors") opt.sensors = &sensors;
+        const TrackResult r = track_plan(plant, p, s, plan.trajectory, plan.info.energy, opt);
         summary["track"][name] = write_track_outputs(out / ("track-" + name), r, s, plant);
-        rows.emplace_back(name, r.metrics);
+        rows.emplace_back(name == "sensors" ? "default+KF" : name, r.metrics);
       }
       write_file_atomic(out / "run.json", summary.dump(2) + "\n");
       const ReportResult report = write_report(out, out / "report");
@@ -57,15 +60,15 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
                                  m.start.x(), m.start.y(), m.start.z(), m.goal.x(), m.goal.y(), m.goal.z());
         std::cout << fmt::format("plan: tf* = {:.4f} s, E* = {:.2f} J, {} nodes, mesh error {:.1e}, solved in {:.2f} s\n\n",
                                  plan.info.tf, plan.info.energy, plan.info.nodes, plan.info.mesh_error, plan.info.solve_time);
-        std::cout << fmt::format("{:<9} {:>9} {:>14} {:>13} {:>13} {:>12} {:>10} {:>11}\n", "preset", "result", "completion [s]",
+        std::cout << fmt::format("{:<10} {:>9} {:>14} {:>13} {:>13} {:>12} {:>10} {:>11}\n", "preset", "result", "completion [s]",
                                  "RMS err [cm]", "max err [cm]", "energy [J]", "vs E* [%]", "QP med [us]");
         for (const auto& [name, mt] : rows)
-          std::cout << fmt::format("{:<9} {:>9} {:>14} {:>13.3f} {:>13.3f} {:>12.1f} {:>+10.2f} {:>11.1f}\n", name,
+          std::cout << fmt::format("{:<10} {:>9} {:>14} {:>13.3f} {:>13.3f} {:>12.1f} {:>+10.2f} {:>11.1f}\n", name,
                                    mt.diverged ? "diverged" : (mt.completion_time >= 0 ? "completed" : "late"),
                                    mt.completion_time >= 0 ? fmt::format("{:.3f}", mt.completion_time) : std::string("-"),
                                    100 * mt.rms_pos_err, 100 * mt.max_pos_err, mt.energy, 100 * (mt.energy / mt.energy_plan - 1.0),
                                    mt.qp_median_us);
-        std::cout << fmt::format("\n(errors and energy over [0, tf*]; seed = the original study's settings on ideal actuators)\nwrote {}/; figures: {}\n", out.string(), report.index.string());
+        std::cout << fmt::format("\n(errors and energy over [0, tf*]; seed = the original study's settings on ideal actuators;\n default+KF = the default preset on 2 cm position fixes and a MEMS IMU through the Kalman filter)\nwrote {}/; figures: {}\n", out.string(), report.index.string());
       }
       const TrackMetrics& def = rows.front().second;
       return (def.diverged || def.completion_time < 0) ? static_cast<int>(ExitCode::TrackFailed) : 0;
