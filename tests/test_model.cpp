@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "quadjoule/model/dynamics.hpp"
 #include "quadjoule/model/mixer.hpp"
@@ -135,5 +136,21 @@ TEST(Plant, RotorSpeedsStayInRangeAndRespectAccelLimit) {
   for (int i = 0; i < 4; ++i) {
     EXPECT_GE(x(ps::O1 + i), p.vehicle.rotor_speed_min - 1e-9);
     EXPECT_LE(x(ps::O1 + i), p.vehicle.rotor_speed_max + 1e-9);
+  }
+}
+
+TEST(Plant, NonFiniteRotorCommandIsRefusedAndTheRotorsHoldTheirSpeed) {
+  for (const ActuatorModel model : {ActuatorModel::Lag, ActuatorModel::Ideal}) {
+    Params p;
+    p.actuator.model = model;
+    Plant plant(p);
+    PlantState x = plant.hover_state();
+    x.segment<4>(ps::O1) = Vec4(400.0, 450.0, 500.0, 550.0);
+    PlantInput in;
+    in.rotor_speed_cmd = Vec4(600.0, std::numeric_limits<double>::quiet_NaN(), 600.0, 600.0);
+    const double e = plant.step(x, in, 1e-3);
+    EXPECT_TRUE(x.allFinite());
+    EXPECT_TRUE(std::isfinite(e));
+    EXPECT_LT((x.segment<4>(ps::O1) - Vec4(400.0, 450.0, 500.0, 550.0)).norm(), 1e-9);
   }
 }

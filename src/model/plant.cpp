@@ -85,8 +85,13 @@ PlantRate Plant::rate(const PlantState& x, const EulerTrig& trig, const Vec4& al
   return out;
 }
 
-double Plant::step(PlantState& x, const PlantInput& in, double dt) const {
+double Plant::step(PlantState& x, const PlantInput& input, double dt) const {
   double energy = 0.0;
+  // A non-finite rotor command is refused, as an ESC would: the rotors hold their speed.
+  PlantInput held;
+  const bool refused = !input.rotor_speed_cmd.allFinite();
+  if (refused) held = {x.segment<4>(ps::O1), input.force, input.torque};
+  const PlantInput& in = refused ? held : input;
   if (params_.actuator.model == ActuatorModel::Ideal) {
     const Vec4 target = clip_speeds(in.rotor_speed_cmd);
     const Vec4 jump = target - x.segment<4>(ps::O1);

@@ -59,7 +59,8 @@ class Plant {
 
   /// Advances `x` by one RK4 step of `dt` seconds with the input held; returns the energy drawn [J].
   /// With ideal actuators the rotor speeds first jump to the clipped command, and the jump is metered
-  /// as an acceleration of (jump / command_period) over one command period.
+  /// as an acceleration of (jump / command_period) over one command period. A non-finite rotor command
+  /// is refused: the rotors hold their speed for the step.
   double step(PlantState& x, const PlantInput& in, double dt) const;
 
   /// Control period over which an ideal actuator's speed jump is metered [s] (default 1 ms).
