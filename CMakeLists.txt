@@ -99,8 +99,8 @@ if(QUADJOULE_WITH_MPI)
   endif()
 endif()
 
-# --- capi: the controller for C flight code ------------------------------------------------------------
-add_library(quadjoule_capi src/capi/controller_c.cpp)
+# --- capi: the controller and the Kalman filter for C flight code --------------------------------------
+add_library(quadjoule_capi src/capi/controller_c.cpp src/capi/estimator_c.cpp)
 add_library(quadjoule::capi ALIAS quadjoule_capi)
 target_link_libraries(quadjoule_capi PUBLIC quadjoule::sim)
 target_compile_options(quadjoule_capi PRIVATE ${QJ_WARNINGS})

@@ -1,6 +1,7 @@
-/* quadjoule C API for flight code: the tracking controller (position loop + LPV-MPC attitude loop) behind
- * an opaque handle. create() allocates everything; step() allocates nothing and is safe to call from a
- * real-time loop at the controller's sample time (qj_controller_sample_time). All quantities SI. */
+/* quadjoule C API for flight code: the tracking controller (position loop + LPV-MPC attitude loop) and the
+ * error-state Kalman filter (IMU + position/heading fixes, docs/estimation.md), each behind an opaque
+ * handle. create() allocates everything; step(), predict() and fuse_fix() allocate nothing and are safe to
+ * call from a real-time loop at the controller's sample time (qj_controller_sample_time). All quantities SI. */
 #ifndef QUADJOULE_C_H
 #define QUADJOULE_C_H
 
@@ -48,6 +49,39 @@ double qj_controller_sample_time(const qj_controller* c);
 /* Duration of the plan [s]. */
 double qj_controller_plan_duration(const qj_controller* c);
 void qj_controller_destroy(qj_controller* c);
+
+/* --- the Kalman filter ------------------------------------------------------------------------------ */
+typedef struct qj_estimator qj_estimator;
+
+typedef struct {
+  double position[3];   /* m, inertial */
+  double velocity[3];   /* m/s */
+  double euler[3];      /* phi, theta, psi [rad] */
+  double accel_bias[3]; /* m/s^2 */
+  double gyro_bias[3];  /* rad/s */
+} qj_nav_state;
+
+typedef enum {
+  QJ_FIX_FUSED = 0,
+  QJ_FIX_OUTLIER = 1,    /* NIS above the gate: refused */
+  QJ_FIX_TOO_OLD = 2,    /* older than the kept history: refused */
+  QJ_FIX_RESET = 3,      /* after too many outliers in a row the filter reset to the fix */
+  QJ_FIX_NONFINITE = -1  /* refused */
+} qj_fix_status;
+
+/* A filter at rest, level, at `position` [m] with heading `yaw` [rad], with the default sensor figures:
+ * 2 cm fixes, 1 deg heading, a MEMS IMU (include/quadjoule/estimate/ekf.hpp). NULL on a null pointer. */
+qj_estimator* qj_estimator_create(const double position[3], double yaw);
+/* Advances by dt [s] with the IMU's mean body rate [rad/s] and specific force [m/s^2] over the interval.
+ * QJ_BAD_MEASUREMENT: a non-finite sample was refused and the last good one used. */
+qj_status qj_estimator_predict(qj_estimator* e, const double gyro[3], const double accel[3], double dt);
+/* Fuses a position [m] and heading [rad] fix taken `steps_ago` predictions ago; `nis` may be NULL. */
+qj_fix_status qj_estimator_fuse_fix(qj_estimator* e, const double position[3], double yaw, int steps_ago, double* nis);
+void qj_estimator_state(const qj_estimator* e, qj_nav_state* out);
+/* The controller's measurement from the estimate, a raw gyro sample (its bias removed) and the ESCs'
+ * rotor speeds. */
+qj_status qj_estimator_measurement(const qj_estimator* e, const double gyro[3], const double rotor_speed[4], qj_measurement* out);
+void qj_estimator_destroy(qj_estimator* e);
 
 #ifdef __cplusplus
 }
