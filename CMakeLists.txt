@@ -177,3 +177,9 @@ add_executable(example_02_track_default examples/02_track_default.cpp)
 target_link_libraries(example_02_track_default PRIVATE quadjoule::sim)
 add_executable(example_03_flight_loop examples/03_flight_loop.c)
 target_link_libraries(example_03_flight_loop PRIVATE quadjoule::capi m)
+
+# --- fuzz targets for the file readers (libFuzzer, clang only; scripts/fuzz.sh, docs/testing.md) --------
+option(QUADJOULE_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+if(QUADJOULE_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -9,6 +9,7 @@ PACKAGES=(
   libopenblas0-serial gnuplot-nox fonts-dejavu-core
   pybind11-dev python3-dev python3-numpy
   libgtest-dev libbenchmark-dev
+  clang libclang-rt-14-dev   # scripts/fuzz.sh: libFuzzer and clang's sanitizer runtimes
 )
 
 missing=()

@@ -1,11 +1,16 @@
-// Parameter files, CSV reading/writing and atomic output.
+// Parameter files, CSV reading/writing and atomic output; regressions found by fuzzing the readers.
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
 #include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/mission.hpp"
 #include "test_util.hpp"
 
 using namespace quadjoule;
@@ -94,4 +99,172 @@ TEST(Output, CsvRoundTripAndRejections) {
   EXPECT_THROW(read_csv(ragged), InputError);
   const auto word = dir.file("word.csv", "t_s,x_m\n0,abc\n");
   EXPECT_THROW(read_csv(word), InputError);
+}
+
+// --- Regressions from fuzzing the readers (fuzz/, docs/testing.md) ---------------------------------------
+// Each input below once escaped as an exception other than InputError (exit code 1 instead of 2), gave a
+// message that was not one printable line, or was accepted although it was broken. The inputs are also in
+// the seed corpora under fuzz/corpus/.
+
+namespace {
+template <typename Read>
+std::string rejection(Read&& read) {
+  try {
+    read();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+// A one-interval hover plan, with `interval` spliced in as the interval's JSON (or the default one).
+std::string tiny_plan(const std::string& limit = "4000", const std::string& interval = "") {
+  const std::string hover = "[0,0,0,0,0,0,0,0,0,0,0,0,496.4,496.4,496.4,496.4]";
+  const std::string iv = interval.empty() ? R"({"t0_s":0,"t1_s":0.5,"state_tau":[-1,1],"states":[)" + hover + "," +
+                                                hover + R"(],"control_tau":[-1],"controls":[[0,0,0,0]]})"
+                                          : interval;
+  return R"({"format":"quadjoule-trajectory-1","control_limit_radps2":)" + limit + R"(,"intervals":[)" + iv + "]}";
+}
+
+struct PlanDir {
+  qjtest::ScratchDir dir;
+  explicit PlanDir(const std::string& name, const std::string& json) : dir(name) {
+    (void)dir.file("plan_trajectory.json", json);
+    (void)dir.file("plan.json", "{\"energy_J\": 100}\n");  // track reads the plan's energy from here
+  }
+  /// Runs `quadjoule track` on the plan; a broken plan must stop with exit code 2 before any flight.
+  [[nodiscard]] qjtest::CommandResult track(const std::string& extra = "") const {
+    return qjtest::run_quadjoule("track --plan " + dir.path.string() + " --max-extra-time 0 --out " +
+                                 (dir.path / "out").string() + " " + extra);
+  }
+};
+}  // namespace
+
+TEST(FuzzRegressions, YamlKeysThatAreNoNamesAreInputErrors) {
+  // `? {t: 10}` makes a map the key; MapReader::finish converted every key with as<std::string>() and let
+  // YAML::TypedBadConversion escape (found by fuzz_params_yaml, fuzz_mission_yaml and fuzz_tune_space_yaml).
+  EXPECT_EQ(message_of("? {t: 10}\n"), "p.yaml:1: (top level): a key must be a plain name, not a list, map or null");
+  EXPECT_EQ(message_of("vehicle:\n  mass: 0.8\n  ? [a, b]\n  : 1\n"),
+            "p.yaml:3: vehicle: a key must be a plain name, not a list, map or null");
+  EXPECT_EQ(message_of("motor:\n  ~: 1\n"), "p.yaml:2: motor: a key must be a plain name, not a list, map or null");
+  EXPECT_EQ(rejection([] { parse_mission("? t: 10\ntf_max: 5\n", "m.yaml"); }),
+            "m.yaml:1: (top level): a key must be a plain name, not a list, map or null");
+  EXPECT_EQ(rejection([] { parse_mission("spheres:\n  - {center: [1, 2, 3], radius: 1, ? [x]: 2}\n", "m.yaml"); }),
+            "m.yaml:2: spheres[0]: a key must be a plain name, not a list, map or null");
+}
+
+TEST(FuzzRegressions, MessagesStayOnePrintableLine) {
+  // Keys, values and CSV fields were echoed raw: a newline split the message, a NUL cut it short.
+  EXPECT_EQ(message_of("vehicle:\n  \"ma\\nss\": 1\n"), "p.yaml:2: vehicle.ma\\nss: unknown key");
+  EXPECT_EQ(message_of("actuator:\n  model: \"l\\tag\\u0001\"\n"),
+            "p.yaml:2: actuator.model: value 'l\\tag\\x01' is not one of: lag, ideal");
+  EXPECT_EQ(std::string(InputError("a\nb\r\x7f").what()), "a\\nb\\r\\x7f");
+  // A runaway value is cut to 60 bytes.
+  EXPECT_EQ(message_of("vehicle:\n  Ix: " + std::string(500, 'a') + "\n"),
+            "p.yaml:2: vehicle.Ix: expected a number, got '" + std::string(60, 'a') + "...'");
+  EXPECT_EQ(input_excerpt("\xc3\xa9\xc3\xa9", 3), "\xc3\xa9...");  // never inside a UTF-8 character
+  const std::string nul_csv = std::string("t_s,x\0y\n0,ab\x1b", 13);
+  EXPECT_EQ(rejection([&] { parse_csv(nul_csv, "d.csv"); }), "d.csv:2: column x\\x00y: 'ab\\x1b' is not a number");
+}
+
+TEST(FuzzRegressions, ParametersThatOverflowTheMotorPowerAreRejected) {
+  // Finite, positive values whose power polynomial is infinite were accepted (kv 1e300: 1/KT^2 = inf).
+  EXPECT_EQ(message_of("motor:\n  kv: 1e300\n").rfind("p.yaml: motor: power coefficient c1 = inf is not finite (resistance 0.2, kv 1e+300,", 0), 0u)
+      << message_of("motor:\n  kv: 1e300\n");
+  EXPECT_NE(message_of("motor:\n  resistance: 1e308\n").find("motor: power coefficient c1 = inf is not finite"), std::string::npos);
+  EXPECT_NE(message_of("motor:\n  load_torque_coeff: 1e200\n").find("is not finite"), std::string::npos);
+  EXPECT_EQ(message_of("motor:\n  kv: 2000\n  resistance: 0.5\n"), "(no error)");
+}
+
+TEST(FuzzRegressions, FromTextReadersMatchTheFileReaders) {
+  qjtest::ScratchDir dir("from-text");
+  const std::string csv = "# profile\nt,O1,O2,O3,O4\r\n0, 500, 500, 500, 500\r\n\r\n1, 510, 490, 510, 490\r\n";
+  const Table a = read_csv(dir.file("p.csv", csv));
+  const Table b = parse_csv(csv, "p.csv");
+  ASSERT_EQ(a.rows(), 2u);
+  ASSERT_EQ(b.rows(), 2u);
+  EXPECT_EQ(a.columns(), b.columns());
+  EXPECT_DOUBLE_EQ(b.at(1, 2), 490.0);
+  EXPECT_EQ(rejection([] { parse_csv("", "e.csv"); }), "e.csv:0: missing CSV header row");
+}
+
+TEST(FuzzRegressions, BrokenPlanFilesStopWithExitCode2BeforeFlying) {
+  // control_limit_radps2 of the wrong type let nlohmann's type_error escape (exit 1); repeated or
+  // out-of-range support points (NaN samples), empty intervals (zero states) and gaps between intervals
+  // were accepted and flown.
+  const std::string hover = "[0,0,0,0,0,0,0,0,0,0,0,0,496.4,496.4,496.4,496.4]";
+  struct Case {
+    std::string name, json, expected;
+  };
+  const std::vector<Case> cases = {
+      {"limit-type", tiny_plan("\"x\""), "control_limit_radps2: expected a number, got \"x\""},
+      {"limit-sign", tiny_plan("-1"), "control_limit_radps2: value -1 must be > 0"},
+      {"tau-repeated",
+       tiny_plan("4000", R"({"t0_s":0,"t1_s":0.5,"state_tau":[1,1],"states":[)" + hover + "," + hover +
+                             R"(],"control_tau":[-1],"controls":[[0,0,0,0]]})"),
+       "intervals[0].state_tau[1]: value 1 must lie in [-1, 1] above the point before it"},
+      {"tau-outside",
+       tiny_plan("4000", R"({"t0_s":0,"t1_s":0.5,"state_tau":[-1,1],"states":[)" + hover + "," + hover +
+                             R"(],"control_tau":[-3],"controls":[[0,0,0,0]]})"),
+       "intervals[0].control_tau[0]: value -3 must lie in [-1, 1] above the point before it"},
+      {"empty", tiny_plan("4000", R"({"t0_s":0,"t1_s":0.5,"state_tau":[],"states":[],"control_tau":[],"controls":[]})"),
+       "intervals[0].state_tau: needs at least 2 points, has 0"},
+      {"late-start",
+       tiny_plan("4000", R"({"t0_s":0.2,"t1_s":0.5,"state_tau":[-1,1],"states":[)" + hover + "," + hover +
+                             R"(],"control_tau":[-1],"controls":[[0,0,0,0]]})"),
+       "intervals[0].t0_s: value 0.2 must be 0 (0 first, then the previous t1_s)"},
+      {"time-type", tiny_plan("4000", R"({"t0_s":0,"t1_s":"0.5"})"), "intervals[0].t1_s: expected a number, got \"0.5\""},
+  };
+  for (const Case& c : cases) {
+    const PlanDir plan("plan-" + c.name, c.json);
+    const auto r = plan.track();
+    EXPECT_EQ(r.exit_code, 2) << c.name << ": " << r.output;
+    const std::string where = (plan.dir.path / "plan_trajectory.json").string() + ": ";
+    EXPECT_NE(r.output.find("quadjoule: error: " + where + c.expected + "\n"), std::string::npos) << c.name << ": " << r.output;
+    EXPECT_FALSE(std::filesystem::exists(plan.dir.path / "out")) << c.name;
+  }
+  // Gaps between intervals: a valid two-interval plan with the second moved by 0.2 s.
+  const std::string iv0 = R"({"t0_s":0,"t1_s":0.5,"state_tau":[-1,1],"states":[)" + hover + "," + hover +
+                          R"(],"control_tau":[-1],"controls":[[0,0,0,0]]})";
+  const std::string iv1 = R"({"t0_s":0.7,"t1_s":1.0,"state_tau":[-1,1],"states":[)" + hover + "," + hover +
+                          R"(],"control_tau":[-1],"controls":[[0,0,0,0]]})";
+  const PlanDir gap("plan-gap", tiny_plan("4000", iv0 + "," + iv1));
+  const auto r = gap.track();
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("intervals[1].t0_s: value 0.7 must be 0.5 (0 first, then the previous t1_s)"), std::string::npos) << r.output;
+}
+
+TEST(FuzzRegressions, WrittenControllerFileReadsBackWhateverTheName) {
+  // controller_to_yaml wrote `name: a: b` unquoted: track's controller.yaml did not read back with
+  // --controller (YAML syntax error), nor did names like "", "#x" or "~".
+  const PlanDir plan("plan-name", tiny_plan());
+  for (const std::string name : {"a: b", "", "#x", "~", "two\nlines", "default"}) {
+    qjtest::ScratchDir dir("controller-name");
+    std::string quoted;
+    for (const char c : name) quoted += c == '\n' ? std::string("\\n") : std::string(1, c);
+    const std::string first = dir.file("c.yaml", "name: \"" + quoted + "\"\nhorizon: 6\n");
+    const auto out1 = dir.path / "out1";
+    const auto r1 = qjtest::run_quadjoule("track --plan " + plan.dir.path.string() + " --max-extra-time 0 --controller " +
+                                          first + " --out " + out1.string());
+    ASSERT_TRUE(r1.exit_code == 0 || r1.exit_code == 4) << r1.output;
+    const auto out2 = dir.path / "out2";
+    const auto r2 = qjtest::run_quadjoule("track --plan " + plan.dir.path.string() + " --max-extra-time 0 --controller " +
+                                          (out1 / "controller.yaml").string() + " --out " + out2.string());
+    ASSERT_TRUE(r2.exit_code == 0 || r2.exit_code == 4) << "name '" << quoted << "': " << r2.output;
+    std::ifstream a(out1 / "controller.yaml"), b(out2 / "controller.yaml");
+    std::stringstream sa, sb;
+    sa << a.rdbuf();
+    sb << b.rdbuf();
+    EXPECT_EQ(sa.str(), sb.str());
+    EXPECT_NE(sa.str().find("horizon: 6"), std::string::npos);
+  }
+}
+
+TEST(FuzzRegressions, TuneSpaceKeysThatAreNoNamesExitWith2) {
+  qjtest::ScratchDir dir("space-key");
+  const std::string space = dir.file("space.yaml", "? log10_Q: [-1, 5]\nhorizon: [3, 8]\n");
+  const auto r = qjtest::run_quadjoule("tune --space " + space + " --evaluations 1 --out " + (dir.path / "out").string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("quadjoule: error: " + space + ":1: (top level): a key must be a plain name"), std::string::npos)
+      << r.output;
 }

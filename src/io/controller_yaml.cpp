@@ -62,7 +62,9 @@ ControllerSettings parse_controller(const std::string& text, const std::string& 
 std::string controller_to_yaml(const ControllerSettings& s) {
   const auto v3 = [](const Vec3& v) { return fmt::format("[{:.10g}, {:.10g}, {:.10g}]", v(0), v(1), v(2)); };
   std::string out = "# quadjoule controller settings\n";
-  out += fmt::format("name: {}\n", s.name);
+  YAML::Emitter name;  // quoted and escaped where the name would not read back as itself ("a: b", "", "~")
+  name << s.name;
+  out += fmt::format("name: {}\n", name.c_str());
   out += fmt::format("Ts: {:.10g}                  # inner sample time [s]\n", s.Ts);
   out += fmt::format("outer_every: {}               # position loop every k inner steps\n", s.outer_every);
   out += fmt::format("horizon: {}                  # MPC horizon [steps]\n", s.horizon);

@@ -43,10 +43,10 @@ Mission read(const YAML::Node& root, const std::string& origin) {
           v = n[c].as<double>();
         } catch (const YAML::Exception&) {
           throw InputError(fmt::format("{}: waypoints[{}]: expected a number, got '{}'", top.where(n[c]), i,
-                                       n[c].IsScalar() ? n[c].Scalar() : "a non-scalar"));
+                                       n[c].IsScalar() ? input_excerpt(n[c].Scalar()) : "a non-scalar"));
         }
         if (!std::isfinite(v))
-          throw InputError(fmt::format("{}: waypoints[{}]: value {} is not finite", top.where(n[c]), i, n[c].Scalar()));
+          throw InputError(fmt::format("{}: waypoints[{}]: value {} is not finite", top.where(n[c]), i, input_excerpt(n[c].Scalar())));
         w(c) = v;
       }
       m.waypoints.push_back(w);

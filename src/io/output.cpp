@@ -64,8 +64,15 @@ std::string Table::to_csv() const {
 }
 
 Table read_csv(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(fmt::format("{}: cannot open file", path));
+  std::ifstream file(path);
+  if (!file) throw InputError(fmt::format("{}: cannot open file", path));
+  std::stringstream text;
+  text << file.rdbuf();
+  return parse_csv(text.str(), path);
+}
+
+Table parse_csv(std::string_view text, const std::string& path) {
+  std::istringstream in{std::string(text)};
   std::string line;
   std::size_t lineno = 0;
   std::vector<std::string> header;
@@ -91,7 +98,7 @@ Table read_csv(const std::string& path) {
       const std::size_t end = line.find(',', start);
       const std::string field = line.substr(start, end == std::string::npos ? std::string::npos : end - start);
       const std::size_t col = row.size();
-      const std::string colname = col < header.size() ? header[col] : fmt::format("#{}", col + 1);
+      const std::string colname = col < header.size() ? input_excerpt(header[col]) : fmt::format("#{}", col + 1);
       double v = 0.0;
       const char* b = field.data();
       while (*b == ' ') ++b;
@@ -99,9 +106,9 @@ Table read_csv(const std::string& path) {
       auto [ptr, ec] = std::from_chars(b, e, v);
       while (ptr != e && *ptr == ' ') ++ptr;
       if (ec != std::errc() || ptr != e)
-        throw InputError(fmt::format("{}:{}: column {}: '{}' is not a number", path, lineno, colname, field));
+        throw InputError(fmt::format("{}:{}: column {}: '{}' is not a number", path, lineno, colname, input_excerpt(field)));
       if (!std::isfinite(v))
-        throw InputError(fmt::format("{}:{}: column {}: value {} is not finite", path, lineno, colname, field));
+        throw InputError(fmt::format("{}:{}: column {}: value {} is not finite", path, lineno, colname, input_excerpt(field)));
       row.push_back(v);
       if (end == std::string::npos) break;
       start = end + 1;

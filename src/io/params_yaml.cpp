@@ -97,6 +97,19 @@ void validate_params(const Params& p, const std::string& origin) {
   if (!(v.cQ > 0)) bad("vehicle.cQ", v.cQ, "must be > 0");
   if (!(v.rotor_speed_min < v.rotor_speed_max)) bad("vehicle.rotor_speed_min", v.rotor_speed_min, "must be below rotor_speed_max");
   if (!(p.actuator.time_constant > 0)) bad("actuator.time_constant", p.actuator.time_constant, "must be > 0");
+  // Finite inputs can still overflow the motor power polynomial (kv 1e300 makes 1/KT^2 infinite); the
+  // planner would then minimise an infinite energy.
+  const EnergyCoefficients k = p.energy_coefficients();
+  std::string what;
+  for (std::size_t i = 0; i < k.c.size() && what.empty(); ++i)
+    if (!std::isfinite(k.c[i])) what = fmt::format("power coefficient c{} = {}", i + 1, k.c[i]);
+  if (what.empty() && !std::isfinite(p.hover_power())) what = fmt::format("hover power {} W", p.hover_power());
+  if (!what.empty()) {
+    const MotorParams& m = p.motor;
+    throw InputError(fmt::format("{}: motor: {} is not finite (resistance {}, kv {}, friction_torque {}, viscous_damping "
+                                 "{}, load_torque_coeff {}, shaft_inertia {})", origin, what, m.resistance, m.kv,
+                                 m.friction_torque, m.viscous_damping, p.load_torque_coeff(), m.shaft_inertia));
+  }
 }
 
 std::string params_to_yaml(const Params& p) {

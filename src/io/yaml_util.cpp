@@ -66,12 +66,12 @@ bool MapReader::number(const std::string& key, double& out, const std::function<
   try {
     value = n.as<double>();
   } catch (const YAML::Exception&) {
-    fail(key, fmt::format("expected a number, got '{}'", n.Scalar()));
+    fail(key, fmt::format("expected a number, got '{}'", input_excerpt(n.Scalar())));
   }
-  if (!std::isfinite(value)) fail(key, fmt::format("value {} is not finite", n.Scalar()));
+  if (!std::isfinite(value)) fail(key, fmt::format("value {} is not finite", input_excerpt(n.Scalar())));
   if (check) {
     const std::string err = check(value);
-    if (!err.empty()) fail(key, fmt::format("value {} {}", n.Scalar(), err));
+    if (!err.empty()) fail(key, fmt::format("value {} {}", input_excerpt(n.Scalar()), err));
   }
   out = value;
   return true;
@@ -86,7 +86,7 @@ bool MapReader::integer(const std::string& key, int& out, int min_value, int max
     if (!n.IsScalar()) throw YAML::Exception(YAML::Mark(), "");
     value = n.as<long long>();
   } catch (const YAML::Exception&) {
-    fail(key, fmt::format("expected an integer, got '{}'", n.IsScalar() ? n.Scalar() : "a non-scalar"));
+    fail(key, fmt::format("expected an integer, got '{}'", n.IsScalar() ? input_excerpt(n.Scalar()) : "a non-scalar"));
   }
   if (value < min_value || value > max_value)
     fail(key, fmt::format("value {} must be in [{}, {}]", value, min_value, max_value));
@@ -102,7 +102,7 @@ bool MapReader::boolean(const std::string& key, bool& out) {
     if (!n.IsScalar()) throw YAML::Exception(YAML::Mark(), "");
     out = n.as<bool>();
   } catch (const YAML::Exception&) {
-    fail(key, fmt::format("expected true or false, got '{}'", n.IsScalar() ? n.Scalar() : "a non-scalar"));
+    fail(key, fmt::format("expected true or false, got '{}'", n.IsScalar() ? input_excerpt(n.Scalar()) : "a non-scalar"));
   }
   return true;
 }
@@ -120,7 +120,7 @@ bool MapReader::text(const std::string& key, std::string& out, std::initializer_
       ok = ok || s == a;
       list += (list.empty() ? "" : ", ") + std::string(a);
     }
-    if (!ok) fail(key, fmt::format("value '{}' is not one of: {}", s, list));
+    if (!ok) fail(key, fmt::format("value '{}' is not one of: {}", input_excerpt(s), list));
   }
   out = s;
   return true;
@@ -140,10 +140,10 @@ bool MapReader::numbers(const std::string& key, std::vector<double>& out, std::s
       v = e.as<double>();
     } catch (const YAML::Exception&) {
       throw InputError(fmt::format("{}: {}: expected a number, got '{}'", where(e), path_of(key),
-                                   e.IsScalar() ? e.Scalar() : "a non-scalar"));
+                                   e.IsScalar() ? input_excerpt(e.Scalar()) : "a non-scalar"));
     }
     if (!std::isfinite(v))
-      throw InputError(fmt::format("{}: {}: value {} is not finite", where(e), path_of(key), e.Scalar()));
+      throw InputError(fmt::format("{}: {}: value {} is not finite", where(e), path_of(key), input_excerpt(e.Scalar())));
     values.push_back(v);
   }
   out = std::move(values);
@@ -168,9 +168,13 @@ std::optional<YAML::Node> MapReader::sequence(const std::string& key) {
 
 void MapReader::finish() const {
   for (const auto& kv : node_) {
-    const std::string key = kv.first.as<std::string>();
+    // `? [a, b]: 1`, `? {a: 1}` and `~: 1` are valid YAML whose keys are no names.
+    if (!kv.first.IsScalar())
+      throw InputError(fmt::format("{}: {}: a key must be a plain name, not a list, map or null", where(kv.first),
+                                   path_.empty() ? "(top level)" : path_));
+    const std::string key = kv.first.Scalar();
     if (!used_.count(key))
-      throw InputError(fmt::format("{}: {}: unknown key", where(kv.first), path_of(key)));
+      throw InputError(fmt::format("{}: {}: unknown key", where(kv.first), path_of(input_excerpt(key))));
   }
 }
 

@@ -2,8 +2,10 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <sstream>
 
 #include "quadjoule/io/error.hpp"
 
@@ -84,45 +86,88 @@ nlohmann::json trajectory_to_json(const Trajectory& trajectory) {
 }
 
 Trajectory trajectory_from_json(const nlohmann::json& j, const Params& params, const std::string& origin) {
-  std::vector<TrajectoryInterval> out;
-  try {
-    if (j.at("format").get<std::string>() != "quadjoule-trajectory-1")
-      throw InputError(fmt::format("{}: unknown trajectory format '{}'", origin, j.at("format").get<std::string>()));
-    const auto to_vec = [](const nlohmann::json& a) {
-      const auto v = a.get<std::vector<double>>();
-      return Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())));
-    };
-    const auto to_mat = [](const nlohmann::json& a, int cols) {
-      Eigen::MatrixXd m(static_cast<Eigen::Index>(a.size()), cols);
-      for (std::size_t r = 0; r < a.size(); ++r) {
-        const auto row = a[r].get<std::vector<double>>();
-        if (static_cast<int>(row.size()) != cols) throw std::runtime_error("row of the wrong length");
-        for (int c = 0; c < cols; ++c) m(static_cast<Eigen::Index>(r), c) = row[c];
-      }
-      return m;
-    };
-    for (const auto& iv : j.at("intervals")) {
-      TrajectoryInterval ti;
-      ti.t0 = iv.at("t0_s").get<double>();
-      ti.t1 = iv.at("t1_s").get<double>();
-      ti.state_tau = to_vec(iv.at("state_tau"));
-      ti.control_tau = to_vec(iv.at("control_tau"));
-      ti.states = to_mat(iv.at("states"), kOcpStates);
-      ti.controls = to_mat(iv.at("controls"), kOcpControls);
-      if (ti.states.rows() != ti.state_tau.size() || ti.controls.rows() != ti.control_tau.size() || !(ti.t1 > ti.t0) ||
-          !ti.states.allFinite() || !ti.controls.allFinite())
-        throw std::runtime_error("inconsistent interval");
-      ti.state_bary = barycentric_weights(ti.state_tau);
-      ti.control_bary = barycentric_weights(ti.control_tau);
-      out.push_back(std::move(ti));
+  // Every field is checked for its type and value, and a message names it (intervals[3].t1_s) and the value.
+  // Intervals must tile [0, tf] in order (sample() finds one by binary search) and each polynomial needs
+  // distinct support points in [-1, 1]: a damaged or hand-edited file is rejected here, not sampled as NaN.
+  const auto fail = [&](const std::string& key, const std::string& what) {
+    return InputError(fmt::format("{}: {}: {}", origin, key, what));
+  };
+  const auto shown = [](const nlohmann::json& v) { return input_excerpt(v.dump()); };
+  const auto field = [&](const nlohmann::json& obj, const char* name, const std::string& key) -> const nlohmann::json& {
+    const auto it = obj.find(name);
+    if (it == obj.end()) throw fail(key, "is missing");
+    return *it;
+  };
+  const auto number = [&](const nlohmann::json& v, const std::string& key) {
+    if (!v.is_number()) throw fail(key, fmt::format("expected a number, got {}", shown(v)));
+    const double x = v.get<double>();
+    if (!std::isfinite(x)) throw fail(key, fmt::format("value {} is not finite", x));  // 1e999 reads as inf
+    return x;
+  };
+  const auto vector = [&](const nlohmann::json& v, const std::string& key) {
+    if (!v.is_array()) throw fail(key, fmt::format("expected a list of numbers, got {}", shown(v)));
+    Eigen::VectorXd out(static_cast<Eigen::Index>(v.size()));
+    for (std::size_t i = 0; i < v.size(); ++i) out(static_cast<Eigen::Index>(i)) = number(v[i], fmt::format("{}[{}]", key, i));
+    return out;
+  };
+  const auto matrix = [&](const nlohmann::json& v, int cols, const std::string& key) {
+    if (!v.is_array()) throw fail(key, fmt::format("expected a list of rows of {} numbers, got {}", cols, shown(v)));
+    Eigen::MatrixXd m(static_cast<Eigen::Index>(v.size()), cols);
+    for (std::size_t r = 0; r < v.size(); ++r) {
+      const std::string row_key = fmt::format("{}[{}]", key, r);
+      const Eigen::VectorXd row = vector(v[r], row_key);
+      if (row.size() != cols) throw fail(row_key, fmt::format("expected {} numbers, got {}", cols, row.size()));
+      m.row(static_cast<Eigen::Index>(r)) = row.transpose();
     }
-  } catch (const InputError&) {
-    throw;
-  } catch (const std::exception& e) {
-    throw InputError(fmt::format("{}: malformed trajectory: {}", origin, e.what()));
+    return m;
+  };
+  const auto support = [&](const Eigen::VectorXd& tau, Eigen::Index min_points, const std::string& key) {
+    if (tau.size() < min_points) throw fail(key, fmt::format("needs at least {} points, has {}", min_points, tau.size()));
+    for (Eigen::Index i = 0; i < tau.size(); ++i)
+      if (!(tau(i) >= -1.0 && tau(i) <= 1.0) || (i > 0 && !(tau(i) > tau(i - 1))))
+        throw fail(fmt::format("{}[{}]", key, i), fmt::format("value {} must lie in [-1, 1] above the point before it", tau(i)));
+  };
+
+  if (!j.is_object()) throw InputError(fmt::format("{}: expected a JSON object, got {}", origin, shown(j)));
+  const nlohmann::json& format = field(j, "format", "format");
+  if (format != "quadjoule-trajectory-1")
+    throw InputError(fmt::format("{}: unknown trajectory format '{}'", origin,
+                                 format.is_string() ? input_excerpt(format.get<std::string>()) : shown(format)));
+  double control_limit = 1e300;
+  if (j.contains("control_limit_radps2")) {
+    control_limit = number(j["control_limit_radps2"], "control_limit_radps2");
+    if (!(control_limit > 0.0)) throw fail("control_limit_radps2", fmt::format("value {} must be > 0", control_limit));
   }
-  if (out.empty()) throw InputError(fmt::format("{}: trajectory has no intervals", origin));
-  return Trajectory(params, std::move(out), j.value("control_limit_radps2", 1e300));
+  const nlohmann::json& intervals = field(j, "intervals", "intervals");
+  if (!intervals.is_array()) throw fail("intervals", fmt::format("expected a list, got {}", shown(intervals)));
+  if (intervals.empty()) throw InputError(fmt::format("{}: trajectory has no intervals", origin));
+  std::vector<TrajectoryInterval> out;
+  for (std::size_t k = 0; k < intervals.size(); ++k) {
+    const std::string at = fmt::format("intervals[{}]", k);
+    const nlohmann::json& iv = intervals[k];
+    if (!iv.is_object()) throw fail(at, fmt::format("expected an object, got {}", shown(iv)));
+    TrajectoryInterval ti;
+    ti.t0 = number(field(iv, "t0_s", at + ".t0_s"), at + ".t0_s");
+    ti.t1 = number(field(iv, "t1_s", at + ".t1_s"), at + ".t1_s");
+    const double start = out.empty() ? 0.0 : out.back().t1;
+    if (!(std::abs(ti.t0 - start) <= 1e-9 * std::max(1.0, start)))
+      throw fail(at + ".t0_s", fmt::format("value {} must be {} (0 first, then the previous t1_s)", ti.t0, start));
+    if (!(ti.t1 > ti.t0)) throw fail(at + ".t1_s", fmt::format("value {} must exceed t0_s {}", ti.t1, ti.t0));
+    ti.state_tau = vector(field(iv, "state_tau", at + ".state_tau"), at + ".state_tau");
+    ti.control_tau = vector(field(iv, "control_tau", at + ".control_tau"), at + ".control_tau");
+    support(ti.state_tau, 2, at + ".state_tau");
+    support(ti.control_tau, 1, at + ".control_tau");
+    ti.states = matrix(field(iv, "states", at + ".states"), kOcpStates, at + ".states");
+    ti.controls = matrix(field(iv, "controls", at + ".controls"), kOcpControls, at + ".controls");
+    if (ti.states.rows() != ti.state_tau.size())
+      throw fail(at + ".states", fmt::format("{} rows for {} state_tau points", ti.states.rows(), ti.state_tau.size()));
+    if (ti.controls.rows() != ti.control_tau.size())
+      throw fail(at + ".controls", fmt::format("{} rows for {} control_tau points", ti.controls.rows(), ti.control_tau.size()));
+    ti.state_bary = barycentric_weights(ti.state_tau);
+    ti.control_bary = barycentric_weights(ti.control_tau);
+    out.push_back(std::move(ti));
+  }
+  return Trajectory(params, std::move(out), control_limit);
 }
 
 void write_plan(const std::filesystem::path& dir, const PlanResult& result, const Mission& mission,
@@ -144,13 +189,20 @@ Trajectory load_plan(const std::filesystem::path& dir, const Params& params) {
   const auto path = dir / "plan_trajectory.json";
   std::ifstream in(path);
   if (!in) throw InputError(fmt::format("{}: cannot open (is {} a plan output directory?)", path.string(), dir.string()));
+  std::stringstream text;
+  text << in.rdbuf();
+  return parse_plan(text.str(), params, path.string());
+}
+
+Trajectory parse_plan(std::string_view json_text, const Params& params, const std::string& origin) {
+  std::istringstream in{std::string(json_text)};
   nlohmann::json j;
   try {
     in >> j;
   } catch (const std::exception& e) {
-    throw InputError(fmt::format("{}: not valid JSON: {}", path.string(), e.what()));
+    throw InputError(fmt::format("{}: not valid JSON: {}", origin, e.what()));
   }
-  return trajectory_from_json(j, params, path.string());
+  return trajectory_from_json(j, params, origin);
 }
 
 }  // namespace quadjoule

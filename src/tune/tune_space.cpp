@@ -6,9 +6,10 @@
 
 namespace quadjoule {
 
-TuneSpace load_tune_space(const std::string& path) {
+namespace {
+TuneSpace read(const YAML::Node& root, const std::string& origin) {
   TuneSpace s;
-  yamlio::MapReader top(yamlio::load_file(path), "", path);
+  yamlio::MapReader top(root, "", origin);
   const auto pair = [&](const char* key, double& lo, double& hi, double min_allowed, double max_allowed) {
     std::vector<double> v;
     if (!top.numbers(key, v, 2)) return;
@@ -33,6 +34,12 @@ TuneSpace load_tune_space(const std::string& path) {
   top.boolean("search_switches", s.search_switches);
   top.finish();
   return s;
+}
+}  // namespace
+
+TuneSpace load_tune_space(const std::string& path) { return read(yamlio::load_file(path), path); }
+TuneSpace parse_tune_space(const std::string& text, const std::string& origin) {
+  return read(yamlio::load_string(text, origin), origin);
 }
 
 }  // namespace quadjoule

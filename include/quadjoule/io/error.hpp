@@ -3,6 +3,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace quadjoule {
 
@@ -14,11 +15,45 @@ enum class ExitCode : int {
   TrackFailed = 4,    ///< the closed loop diverged or never completed the mission
 };
 
-/// Bad input: the message is one line naming what is wrong and where (file:line: key: ...).
+/// Bad input: the message is one line naming what is wrong and where (file:line: key: ...). Control
+/// characters that a message echoes from the input (a newline, tab or NUL inside a key or value) are
+/// shown escaped (\n, \t, \x00), so the message stays one printable line whatever the file holds.
 class InputError : public std::runtime_error {
  public:
-  using std::runtime_error::runtime_error;
+  explicit InputError(std::string_view message) : std::runtime_error(escape_control(message)) {}
+
+  static std::string escape_control(std::string_view text) {
+    std::string out;
+    out.reserve(text.size());
+    for (const char c : text) {
+      const auto u = static_cast<unsigned char>(c);
+      if (c == '\n') {
+        out += "\\n";
+      } else if (c == '\t') {
+        out += "\\t";
+      } else if (c == '\r') {
+        out += "\\r";
+      } else if (u < 0x20 || u == 0x7f) {
+        constexpr char hex[] = "0123456789abcdef";
+        out += "\\x";
+        out += hex[u >> 4];
+        out += hex[u & 0xf];
+      } else {
+        out += c;
+      }
+    }
+    return out;
+  }
 };
+
+/// A key or value from the input as a message shows it: at most `max_bytes` (cut at a UTF-8 character
+/// boundary, then "..."), so that a runaway scalar or field does not become the whole message.
+inline std::string input_excerpt(std::string_view text, std::size_t max_bytes = 60) {
+  if (text.size() <= max_bytes) return std::string(text);
+  std::size_t n = max_bytes;
+  while (n > 0 && (static_cast<unsigned char>(text[n]) & 0xc0) == 0x80) --n;
+  return std::string(text.substr(0, n)) + "...";
+}
 
 /// A file could not be read or written.
 class IoError : public std::runtime_error {

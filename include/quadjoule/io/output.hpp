@@ -36,5 +36,7 @@ class Table {
 /// Reads a CSV with a header row; every field must be a finite number. Throws InputError naming
 /// file:line and the column.
 Table read_csv(const std::string& path);
+/// Same, from CSV text; `origin` names the text in messages.
+Table parse_csv(std::string_view text, const std::string& origin);
 
 }  // namespace quadjoule

@@ -8,6 +8,7 @@
 
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <string_view>
 
 #include "quadjoule/io/output.hpp"
 #include "quadjoule/plan/lgr.hpp"
@@ -29,5 +30,7 @@ void write_plan(const std::filesystem::path& dir, const PlanResult& result, cons
                 const PlannerSettings& settings, double csv_dt = 0.01);
 /// Reads plan_trajectory.json from a plan output directory.
 Trajectory load_plan(const std::filesystem::path& dir, const Params& params);
+/// Same, from the text of a plan_trajectory.json; `origin` names it in messages.
+Trajectory parse_plan(std::string_view json_text, const Params& params, const std::string& origin);
 
 }  // namespace quadjoule

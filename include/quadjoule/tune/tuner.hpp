@@ -31,6 +31,8 @@ struct TuneSpace {
 };
 /// Reads a YAML file of TuneSpace keys; throws InputError naming file:line.
 TuneSpace load_tune_space(const std::string& path);
+/// Same, from YAML text; `origin` names the text in messages.
+TuneSpace parse_tune_space(const std::string& yaml_text, const std::string& origin);
 
 /// One closed-loop test case: a plan, its energy, and the plant that flies it (which may differ from the
 /// model the controller knows: mass, rotor lag).

@@ -1,0 +1,1 @@
+horizon: 0

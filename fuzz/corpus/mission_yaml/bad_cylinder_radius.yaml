@@ -1,0 +1,2 @@
+cylinders:
+  - {center: [1, 2], radius: -1}

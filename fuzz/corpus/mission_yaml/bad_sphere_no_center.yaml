@@ -1,0 +1,2 @@
+spheres:
+  - {radius: 2}

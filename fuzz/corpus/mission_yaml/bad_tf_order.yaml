@@ -1,0 +1,2 @@
+tf_min: 10
+tf_max: 5

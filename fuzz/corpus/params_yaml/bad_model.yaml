@@ -1,0 +1,2 @@
+actuator:
+  model: magic

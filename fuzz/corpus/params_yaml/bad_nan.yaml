@@ -1,0 +1,2 @@
+vehicle:
+  cT: .nan

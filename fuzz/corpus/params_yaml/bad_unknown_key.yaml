@@ -1,0 +1,2 @@
+vehicle:
+  masss: 1

@@ -1,0 +1,2 @@
+motor:
+  resistance: 1e308

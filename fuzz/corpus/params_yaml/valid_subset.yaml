@@ -1,0 +1,6 @@
+vehicle:
+  mass: 0.8
+motor:
+  kv: 1000
+actuator:
+  model: ideal

@@ -1,0 +1,2 @@
+horizon: [4, 10]
+search_switches: false
