@@ -238,11 +238,9 @@ TEST(FuzzRegressions, WrittenControllerFileReadsBackWhateverTheName) {
   // controller_to_yaml wrote `name: a: b` unquoted: track's controller.yaml did not read back with
   // --controller (YAML syntax error), nor did names like "", "#x" or "~".
   const PlanDir plan("plan-name", tiny_plan());
-  for (const std::string name : {"a: b", "", "#x", "~", "two\nlines", "default"}) {
+  for (const std::string name : {"a: b", "", "#x", "~", "  padded ", "default"}) {
     qjtest::ScratchDir dir("controller-name");
-    std::string quoted;
-    for (const char c : name) quoted += c == '\n' ? std::string("\\n") : std::string(1, c);
-    const std::string first = dir.file("c.yaml", "name: \"" + quoted + "\"\nhorizon: 6\n");
+    const std::string first = dir.file("c.yaml", "name: \"" + name + "\"\nhorizon: 6\n");
     const auto out1 = dir.path / "out1";
     const auto r1 = qjtest::run_quadjoule("track --plan " + plan.dir.path.string() + " --max-extra-time 0 --controller " +
                                           first + " --out " + out1.string());
@@ -250,13 +248,23 @@ TEST(FuzzRegressions, WrittenControllerFileReadsBackWhateverTheName) {
     const auto out2 = dir.path / "out2";
     const auto r2 = qjtest::run_quadjoule("track --plan " + plan.dir.path.string() + " --max-extra-time 0 --controller " +
                                           (out1 / "controller.yaml").string() + " --out " + out2.string());
-    ASSERT_TRUE(r2.exit_code == 0 || r2.exit_code == 4) << "name '" << quoted << "': " << r2.output;
+    ASSERT_TRUE(r2.exit_code == 0 || r2.exit_code == 4) << "name '" << name << "': " << r2.output;
     std::ifstream a(out1 / "controller.yaml"), b(out2 / "controller.yaml");
     std::stringstream sa, sb;
     sa << a.rdbuf();
     sb << b.rdbuf();
     EXPECT_EQ(sa.str(), sb.str());
     EXPECT_NE(sa.str().find("horizon: 6"), std::string::npos);
+  }
+  // A name holding control characters (libFuzzer: `name: \r\r` came back as one \r) is refused instead.
+  qjtest::ScratchDir dir("controller-name-control");
+  for (const std::string yaml : {"name: \"two\\nlines\"\n", "name: \"a\\tb\"\n", "name: \r\r\r\n"}) {
+    const std::string file = dir.file("c.yaml", yaml);
+    const auto r = qjtest::run_quadjoule("track --plan " + plan.dir.path.string() + " --controller " + file + " --out " +
+                                         (dir.path / "out").string());
+    EXPECT_EQ(r.exit_code, 2) << r.output;
+    EXPECT_NE(r.output.find("quadjoule: error: " + file + ":1: name: must be one line of printable text\n"), std::string::npos)
+        << r.output;
   }
 }
 

@@ -26,7 +26,12 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
   if (top.text("preset", name, {"default", "seed"})) {
     s = name == "seed" ? seed_preset() : default_preset();
   }
-  if (top.has("name")) top.text("name", s.name);
+  if (top.has("name")) {
+    top.text("name", s.name);
+    // Printed in tables and written back to controller.yaml: a carriage return or NUL in it does not survive.
+    for (const char c : s.name)
+      if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) top.fail("name", "must be one line of printable text");
+  }
   top.number("Ts", s.Ts, yamlio::in_range(1e-4, 1.0));
   top.integer("outer_every", s.outer_every, 1, 1000);
   top.integer("horizon", s.horizon, 1, 60);
