@@ -18,7 +18,7 @@ eigen="-DEIGEN_MALLOC_ALREADY_ALIGNED=1"
 # must link the sanitizer runtimes that the installed (instrumented) libraries need.
 export CFLAGS="$san" CXXFLAGS="$san $eigen" LDFLAGS="-fsanitize=address,undefined"
 # -O2 -g1 without -DNDEBUG: line tables for the reports, Eigen's index and size assertions stay on. (-O1
-# made the Eigen-heavy tests 20-30 times slower than Release instead of about 5.)
+# made the Eigen-heavy tests 20-30 times slower than Release instead of 5-10 times.)
 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_C_FLAGS="$CFLAGS" -DCMAKE_CXX_FLAGS="$CXXFLAGS" \
   -DCMAKE_EXE_LINKER_FLAGS="$LDFLAGS" -DCMAKE_SHARED_LINKER_FLAGS="$LDFLAGS" -DCMAKE_MODULE_LINKER_FLAGS="$LDFLAGS" \
@@ -34,11 +34,10 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:exitcode=86"
 # 200 random QPs against IPOPT instead of 1000 (tests/test_qp.cpp): the same code paths, a fifth of the time.
 export QUADJOULE_QP_CASES="${QUADJOULE_QP_CASES:-200}"
 
-# Left out, because they repeat code the other tests run once, only more often, for a statistical or
-# search outcome, and take 10 to 20 times longer under the sanitizers (docs/testing.md has the times):
-#   TuneCli.FromTheSeedPreset...  the tuner's outcome over 320 evaluations (55 s; over 600 s here)
-#   MonteCarlo.IssueTarget...     the robustness target over 200 noisy windy flights (12 s; 230 s here)
-slow='^(TuneCli\.FromTheSeedPreset|MonteCarlo\.IssueTarget)'
+# Left out: the tuner's outcome over 320 evaluations (TuneCli.FromTheSeedPreset...). It repeats the
+# tuner code that the other TuneCli tests run, only longer, for a search outcome: 50 s in Release, over its
+# 600 s timeout here (docs/testing.md).
+slow='^TuneCli\.FromTheSeedPreset'
 # `quadjoule tune` initialises OpenMPI, which leaves ~120 kB in ~3000 allocations at exit from inside
 # MPI_Init and its progress thread, in components it has already dlclose()d: LeakSanitizer reports them
 # without stacks that a suppression could name. These tests run with ASan and UBSan but without leak
