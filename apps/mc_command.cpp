@@ -38,6 +38,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--inertia-scale", ms.inertia_scale, "plant inertia / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
   cmd->add_option("--cT-scale", ms.cT_scale, "plant thrust coefficient / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
   cmd->add_option("--cQ-scale", ms.cQ_scale, "plant drag-torque coefficient / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
+  cmd->add_option("--drag-scale", ms.drag_scale, "plant drag coefficients (aero.*) / the controller's and the plan's")->capture_default_str()->check(CLI::Range(0.0, 10.0));
   cmd->add_option("--motor-lag", ms.motor_lag, "plant rotor time constant [s] (default: the nominal)")->check(CLI::Range(1e-4, 0.2));
   cmd->add_option("--seed", ms.seed, "seed; run i uses seed and i")->capture_default_str();
   cmd->add_option("--threads", ms.threads, "threads, 0 = all hardware threads")->capture_default_str()->check(CLI::Range(0, 256));

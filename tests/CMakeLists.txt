@@ -6,7 +6,6 @@ function(quadjoule_test name)
   target_link_libraries(${name} PRIVATE quadjoule::core GTest::gtest GTest::gtest_main ${QJ_TEST_LIBS})
   target_compile_definitions(${name} PRIVATE
     QUADJOULE_EXE="$<TARGET_FILE:quadjoule>"
-    QUADJOULE_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
     QUADJOULE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(${name} quadjoule)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -8,10 +8,13 @@
 #include <fstream>
 #include <numbers>
 #include <random>
+#include <nlohmann/json.hpp>
 
 #include "collocation_nlp.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/model/aero.hpp"
 #include "quadjoule/model/plant.hpp"
 #include "quadjoule/plan/lgr.hpp"
 #include "quadjoule/plan/plan_io.hpp"
@@ -63,8 +66,9 @@ TEST(Lgr, QuadratureAndDifferentiationAreExactOnPolynomials) {
 
 namespace {
 struct SmallProblem {
-  Params params;
-  OcpModel model{params};
+  Params params;  // the default model: linear and quadratic drag
+  Vec3 wind{2.0, -1.0, 0.5};
+  OcpModel model{params, wind};
   Mission mission;
   detail::Mesh mesh;
   detail::RuleCache rules;
@@ -81,14 +85,20 @@ struct SmallProblem {
       bounds.upper[c] = 1e19;
       bounds.scale[c] = 1.0;
     }
+    bounds.path = detail::path_constraints(mission, 4.0, 1.0);  // spheres, cylinders and |v| <= 4 m/s
   }
 };
 }  // namespace
 
 TEST(PlannerNlp, DerivativesMatchFiniteDifferences) {
   SmallProblem sp;
-  // The Hessian takes its fast path (nested AD over the 14 nonlinear variables) on this model.
-  EXPECT_EQ(detail::ModelPattern(sp.model).nonlinear.size(), 14u);
+  // The Hessian takes its fast path (nested AD over the 17 nonlinear variables: quadratic drag makes the
+  // velocities nonlinear too) on this model, and over 14 on the seed model.
+  EXPECT_EQ(detail::ModelPattern(sp.model).nonlinear.size(), 17u);
+  Params seed = sp.params;
+  seed.aero.quadratic_drag = 0.0;
+  EXPECT_EQ(detail::ModelPattern(OcpModel(seed)).nonlinear.size(), 14u);
+  ASSERT_EQ(sp.bounds.path.size(), 3u);
   const detail::Layout& L = *sp.layout;
   const int n = L.variables();
   std::mt19937 rng(7);
@@ -101,7 +111,7 @@ TEST(PlannerNlp, DerivativesMatchFiniteDifferences) {
     if (i < kOcpVars * L.collocation_points && c >= kOcpStates) z[i] = 1000.0 * u(rng);
   }
   for (int p = 0; p < L.phases; ++p) z[L.duration_col(p)] = 2.0 + u(rng);
-  Ipopt::SmartPtr<detail::CollocationNlp> nlp = new detail::CollocationNlp(sp.model, sp.mission, sp.bounds, L, z, true);
+  Ipopt::SmartPtr<detail::CollocationNlp> nlp = new detail::CollocationNlp(sp.model, sp.bounds, L, z, true);
   Ipopt::Index nn, m, nnz_j, nnz_h;
   Ipopt::TNLP::IndexStyleEnum style;
   ASSERT_TRUE(nlp->get_nlp_info(nn, m, nnz_j, nnz_h, style));
@@ -181,14 +191,18 @@ TEST(PlannerNlp, DerivativesMatchFiniteDifferences) {
 // The default mission, solved once for several tests
 
 namespace {
+/// The SPEC's original model (presets/seed_model.yaml): no drag, no speed bound; the references were
+/// computed on it.
+Params seed_model() { return load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/seed_model.yaml"); }
+
 const PlanResult& default_plan() {
-  static const PlanResult r = plan_mission(Params{}, Mission{}, PlannerSettings{});
+  static const PlanResult r = plan_mission(seed_model(), Mission{}, PlannerSettings{});
   return r;
 }
 
 struct Reference {
   Table table{{}};
-  Reference() : table(read_csv(std::string(QUADJOULE_SHARED_DIR) + "/data/default_mission_reference.csv")) {}
+  Reference() : table(read_csv(std::string(QUADJOULE_SOURCE_DIR) + "/tests/data/default_mission_reference.csv")) {}
   std::size_t col(const std::string& name) const {
     for (std::size_t c = 0; c < table.columns().size(); ++c)
       if (table.columns()[c] == name) return c;
@@ -247,7 +261,7 @@ TEST(Planner, RefinementLowersTheErrorEstimate) {
 
 TEST(Planner, EveryBoundHoldsOnTheDenseTrajectory) {
   const PlanResult& r = default_plan();
-  const Params p;
+  const Params p = seed_model();
   const Mission m;
   const double lo = 1.1 * p.vehicle.rotor_speed_min, hi = 0.9 * p.vehicle.rotor_speed_max;
   const double amax = 0.8 * p.actuator.accel_max;
@@ -272,33 +286,57 @@ TEST(Planner, EveryBoundHoldsOnTheDenseTrajectory) {
   EXPECT_LT(end.segment<3>(os::vx).norm(), 1e-9);
 }
 
-TEST(Planner, PlannedRotorSpeedsReplayedThroughThePlantReproduceThePlan) {
-  const PlanResult& r = default_plan();
-  const Params p;
+namespace {
+/// Integrates the plant of SPEC section 2 (RK4, 0.1 ms) with the plan's rotor speeds and accelerations
+/// imposed as functions of time and the plant's drag in `wind`; returns the worst position difference to
+/// the plan over [0, horizon] [m] and the energy metered over the whole plan [J].
+std::pair<double, double> replay_through_plant(const Params& p, const PlanResult& r, const Vec3& wind, double horizon) {
   Plant plant(p);
   PlantState x = to_plant_state(r.trajectory.state(0.0));
   const double dt = 1e-4;
   double energy = 0.0, worst = 0.0;
   const int steps = static_cast<int>(std::floor(r.info.tf / dt));
-  // RK4 on the rigid body of SPEC section 2 with the plan's rotor speeds (and accelerations, for the
-  // energy meter) imposed as functions of time.
   for (int k = 0; k < steps; ++k) {
     const double t = k * dt;
     const auto f = [&](PlantState xs, double ts) {
       const TrajectorySample s = r.trajectory.sample(ts);
       xs.segment<4>(ps::O1) = s.state.segment<4>(os::O1);
-      return plant.rate(xs, Vec4(s.control), Vec3::Zero(), Vec3::Zero());
+      return plant.rate(xs, Vec4(s.control), aero_force(p.aero, inertial_velocity(xs), wind), Vec3::Zero());
     };
     const PlantRate k1 = f(x, t), k2 = f(x + 0.5 * dt * k1.dx, t + 0.5 * dt), k3 = f(x + 0.5 * dt * k2.dx, t + 0.5 * dt),
                     k4 = f(x + dt * k3.dx, t + dt);
     x += dt / 6.0 * (k1.dx + 2 * k2.dx + 2 * k3.dx + k4.dx);
     energy += dt / 6.0 * (k1.power + 2 * k2.power + 2 * k3.power + k4.power);
-    if (t + dt <= 2.0) worst = std::max(worst, (x.segment<3>(ps::x) - r.trajectory.state(t + dt).segment<3>(os::x)).norm());
+    if (t + dt <= horizon) worst = std::max(worst, (x.segment<3>(ps::x) - r.trajectory.state(t + dt).segment<3>(os::x)).norm());
   }
-  EXPECT_LT(worst, 0.01) << "m over the first 2 s";
   // The rest of the final step at the plan's own power.
   energy += (r.info.tf - steps * dt) * r.trajectory.sample(r.info.tf).power;
+  return {worst, energy};
+}
+}  // namespace
+
+TEST(Planner, PlannedRotorSpeedsReplayedThroughThePlantReproduceThePlan) {
+  const PlanResult& r = default_plan();
+  const auto [worst, energy] = replay_through_plant(seed_model(), r, Vec3::Zero(), 2.0);
+  EXPECT_LT(worst, 0.01) << "m over the first 2 s";
   EXPECT_NEAR(energy, r.info.energy, 1e-3 * r.info.energy);
+}
+
+TEST(Planner, PlanWithDragInWindReplayedThroughThePlantReproducesThePlan) {
+  // The default model (linear and quadratic drag) in a 5 m/s crosswind: the plan's drag is the plant's.
+  Mission m;
+  m.wind = Vec3(0.0, -5.0, 0.0);
+  const Params p;
+  const PlanResult r = plan_mission(p, m, PlannerSettings{});
+  ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
+  EXPECT_LT((r.trajectory.wind() - m.wind).norm(), 1e-15);
+  const auto [worst, energy] = replay_through_plant(p, r, m.wind, 2.0);
+  EXPECT_LT(worst, 0.01) << "m over the first 2 s";
+  EXPECT_NEAR(energy, r.info.energy, 1e-3 * r.info.energy);
+  // The same plan without the wind would be flown off its path: the wind is in the model, not decoration.
+  const auto [worst_calm, energy_calm] = replay_through_plant(p, r, Vec3::Zero(), 2.0);
+  (void)energy_calm;
+  EXPECT_GT(worst_calm, 0.1);
 }
 
 TEST(Planner, PlanFilesRoundTrip) {
@@ -326,7 +364,7 @@ PlannerSettings quick() {
 TEST(Planner, FixedFinalTimeCostsMoreThanTheFreeOptimum) {
   Mission m;
   m.final_time = 5.0;
-  const PlanResult r = plan_mission(Params{}, m, quick());
+  const PlanResult r = plan_mission(seed_model(), m, quick());
   ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
   EXPECT_NEAR(r.info.tf, 5.0, 1e-9);
   EXPECT_GT(r.info.energy, default_plan().info.energy);
@@ -451,7 +489,7 @@ TEST(PlannerAnalytic, FreeTimeStationKeepingEndsAtTheShortestTime) {
 TEST(Planner, EnergyAgainstFinalTimeHasItsMinimumAtTheFreeOptimum) {
   PlannerSettings s;
   s.mesh_tolerance = 1e-4;
-  const auto sweep = sweep_final_time(Params{}, Mission{}, s, 3.0, 4.2, 3);
+  const auto sweep = sweep_final_time(seed_model(), Mission{}, s, 3.0, 4.2, 3);
   ASSERT_EQ(sweep.size(), 3u);
   for (const auto& p : sweep) ASSERT_TRUE(succeeded(p.status));
   const double Estar = default_plan().info.energy;
@@ -459,3 +497,67 @@ TEST(Planner, EnergyAgainstFinalTimeHasItsMinimumAtTheFreeOptimum) {
   EXPECT_GT(sweep[2].energy, sweep[1].energy);  // 4.2 s
   for (const auto& p : sweep) EXPECT_GE(p.energy, Estar * (1.0 - 1e-6));
 }
+
+// ---------------------------------------------------------------------------------------------------
+// The mission benchmark set (bench/missions): every mission solves on the default model, to the energy of
+// a converged reference (tests/data/mission_references.csv), and its plan is what the plant flies.
+
+namespace {
+/// tests/data/mission_references.json: each mission planned once at mesh tolerance 1e-8 (how: its "made_by").
+nlohmann::json mission_references() {
+  std::ifstream in(std::string(QUADJOULE_SOURCE_DIR) + "/tests/data/mission_references.json");
+  return nlohmann::json::parse(in);
+}
+
+class BenchmarkMission : public ::testing::TestWithParam<std::string> {};
+}  // namespace
+
+TEST_P(BenchmarkMission, SolvesToTheReferenceEnergyAndThePlantFliesItsDynamics) {
+  const std::string name = GetParam();
+  const Mission m = load_mission(std::string(QUADJOULE_SOURCE_DIR) + "/bench/missions/" + name + ".yaml");
+  const Params p;
+  PlannerSettings s;
+  s.time_limit = 0.0;  // the outcome must not depend on the machine's speed
+  const PlanResult r = plan_mission(p, m, s);
+  ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
+  const nlohmann::json refs = mission_references();
+  ASSERT_TRUE(refs["missions"].contains(name)) << "no reference for " << name << " in tests/data/mission_references.json";
+  const double e_ref = refs["missions"][name]["energy_J"].get<double>(), tf_ref = refs["missions"][name]["tf_s"].get<double>();
+  EXPECT_NEAR(r.info.energy, e_ref, 1e-3 * e_ref) << "J against the converged reference";
+  EXPECT_NEAR(r.info.tf, tf_ref, 1e-2 * tf_ref) << "s against the converged reference";
+  // Between samples 0.25 s apart, the plant (with its drag in the mission's wind) started from the plan's
+  // state and driven by the plan's rotor speeds lands on the plan's next state.
+  Plant plant(p);
+  const double dt = 1e-3, span = 0.25;
+  double worst = 0.0, worst_speed = 0.0;
+  for (double t0 = 0.0; t0 + span <= r.info.tf; t0 += span) {
+    PlantState x = to_plant_state(r.trajectory.state(t0));
+    for (int k = 0; k < static_cast<int>(std::lround(span / dt)); ++k) {
+      const double t = t0 + k * dt;
+      const auto f = [&](PlantState xs, double ts) {
+        const TrajectorySample smp = r.trajectory.sample(ts);
+        xs.segment<4>(ps::O1) = smp.state.segment<4>(os::O1);
+        return plant.rate(xs, Vec4(smp.control), aero_force(p.aero, inertial_velocity(xs), m.wind), Vec3::Zero());
+      };
+      const PlantRate k1 = f(x, t), k2 = f(x + 0.5 * dt * k1.dx, t + 0.5 * dt), k3 = f(x + 0.5 * dt * k2.dx, t + 0.5 * dt),
+                      k4 = f(x + dt * k3.dx, t + dt);
+      x += dt / 6.0 * (k1.dx + 2 * k2.dx + 2 * k3.dx + k4.dx);
+    }
+    const OcpState end = r.trajectory.state(t0 + span);
+    worst = std::max(worst, (x.segment<3>(ps::x) - end.segment<3>(os::x)).norm());
+    worst_speed = std::max(worst_speed, (inertial_velocity(x) - end.segment<3>(os::vx)).norm());
+  }
+  EXPECT_LT(worst, 2e-3) << "m after 0.25 s";
+  EXPECT_LT(worst_speed, 1e-2) << "m/s after 0.25 s";
+  // The speed bound holds on the dense trajectory (to what the polynomials overshoot between points).
+  const double vmax = std::min(p.vehicle.speed_max, m.bounds.speed_max.value_or(1e9));
+  double fastest = 0.0;
+  for (double t = 0.0; t <= r.info.tf; t += 1e-2) fastest = std::max(fastest, r.trajectory.state(t).segment<3>(os::vx).norm());
+  EXPECT_LT(fastest, vmax * (1.0 + 1e-3)) << "m/s";
+}
+
+INSTANTIATE_TEST_SUITE_P(Missions, BenchmarkMission,
+                         ::testing::Values("climb_40m", "default", "default_tf8", "forest", "headwind_200m",
+                                           "inspection_loop_8", "long_1km", "long_300m", "long_300m_vmax8",
+                                           "survey_20", "zigzag_4"),
+                         [](const auto& info) { return info.param; });

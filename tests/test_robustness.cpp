@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/model/aero.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/sim/monte_carlo.hpp"
 #include "test_util.hpp"
@@ -50,7 +51,13 @@ TEST(Wind, OneMinusCosineGustAndDrag) {
   EXPECT_NEAR(w.step(1.5, 1e-3, 5, 0).y(), 4.0, 1e-9);   // peak at start + length
   EXPECT_NEAR(w.step(1.25, 1e-3, 5, 0).y(), 2.0, 1e-9);  // half way up
   EXPECT_NEAR(w.step(2.01, 1e-3, 5, 0).norm(), 0.0, 1e-12);
-  EXPECT_LT((w.drag_force(Vec3(1.0, 0.0, 0.0), Vec3(0.0, 3.0, 0.0)) - Vec3(-0.1, 0.3, 0.0)).norm(), 1e-12);
+  // Linear drag alone, then with the quadratic term: air velocity (1, -3, 0), |v - w| = sqrt(10).
+  AeroParams linear;
+  linear.quadratic_drag = 0.0;
+  EXPECT_LT((aero_force(linear, Vec3(1.0, 0.0, 0.0), Vec3(0.0, 3.0, 0.0)) - Vec3(-0.1, 0.3, 0.0)).norm(), 1e-12);
+  AeroParams both;
+  const double k = 0.1 + 0.03 * std::sqrt(10.0);
+  EXPECT_LT((aero_force(both, Vec3(1.0, 0.0, 0.0), Vec3(0.0, 3.0, 0.0)) - Vec3(-k, 3.0 * k, 0.0)).norm(), 1e-9);
   EXPECT_THROW(parse_turbulence("strong"), InputError);
 }
 

@@ -55,7 +55,9 @@ Mission read(const YAML::Node& root, const std::string& origin) {
   double tf = 0.0;
   if (top.number("final_time", tf, yamlio::in_range(1e-3, 3600.0))) m.final_time = tf;
   top.number("tf_min", m.tf_min, yamlio::in_range(1e-3, 3600.0));
-  top.number("tf_max", m.tf_max, yamlio::in_range(1e-3, 3600.0));
+  if (top.number("tf_max", m.tf_max, yamlio::in_range(1e-3, 3600.0))) m.tf_max_from_route = false;
+  read_vec3(top, "wind", m.wind);
+  if (m.wind.norm() > 30.0) top.fail("wind", fmt::format("|wind| = {:g} m/s; at most 30 m/s", m.wind.norm()));
   if (m.tf_min >= m.tf_max) top.fail(top.has("tf_min") ? "tf_min" : "tf_max", fmt::format("tf_min {} must be below tf_max {}", m.tf_min, m.tf_max));
   top.number("z_min", m.z_min);
   if (auto g = top.map("geofence")) {
@@ -93,6 +95,8 @@ Mission read(const YAML::Node& root, const std::string& origin) {
     b->number("rotor_margin", m.bounds.rotor_margin, yamlio::in_range(0.0, 0.49));
     b->number("accel_fraction", m.bounds.accel_fraction, yamlio::in_range(0.01, 1.0));
     b->number("angle_max_deg", m.bounds.angle_max_deg, yamlio::in_range(1.0, 89.0));
+    double vmax = 0.0;
+    if (b->number("speed_max", vmax, yamlio::in_range(0.1, 100.0))) m.bounds.speed_max = vmax;
     b->finish();
   }
   top.finish();

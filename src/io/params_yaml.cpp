@@ -31,6 +31,7 @@ Params read(const YAML::Node& root, const std::string& origin, const Params& bas
     m->number("rotor_speed_min", v.rotor_speed_min, non_negative());
     m->number("rotor_speed_max", v.rotor_speed_max, positive());
     m->number("gravity", v.gravity, positive());
+    m->number("speed_max", v.speed_max, non_negative());
     if (v.rotor_speed_min >= v.rotor_speed_max) {
       const std::string key = m->has("rotor_speed_min") ? "rotor_speed_min" : "rotor_speed_max";
       m->fail(key, fmt::format("rotor_speed_min {} must be below rotor_speed_max {}", v.rotor_speed_min,
@@ -63,6 +64,16 @@ Params read(const YAML::Node& root, const std::string& origin, const Params& bas
     m->number("accel_max", p.actuator.accel_max, positive());
     m->finish();
   }
+  if (auto m = top.map("aero")) {
+    std::vector<double> d;
+    if (m->numbers("linear_drag", d, 3)) {
+      for (int i = 0; i < 3; ++i)
+        if (d[i] < 0.0) m->fail("linear_drag", fmt::format("component {} is {}; drag coefficients must be >= 0", i + 1, d[i]));
+      p.aero.linear_drag = {d[0], d[1], d[2]};
+    }
+    m->number("quadratic_drag", p.aero.quadratic_drag, non_negative());
+    m->finish();
+  }
   top.finish();
   validate_params(p, origin);
   return p;
@@ -86,7 +97,8 @@ void validate_params(const Params& p, const std::string& origin) {
   const double fields[] = {v.mass, v.Ix, v.Iy, v.Iz, v.Jtp, v.cT, v.cQ, v.arm_length, v.rotor_speed_min,
                            v.rotor_speed_max, v.gravity, p.motor.resistance, p.motor.kv, p.motor.friction_torque,
                            p.motor.viscous_damping, p.load_torque_coeff(), p.motor.shaft_inertia,
-                           p.actuator.time_constant, p.actuator.accel_max};
+                           p.actuator.time_constant, p.actuator.accel_max, v.speed_max, p.aero.linear_drag[0],
+                           p.aero.linear_drag[1], p.aero.linear_drag[2], p.aero.quadratic_drag};
   for (double f : fields)
     if (!std::isfinite(f)) bad("(parameter)", f, "is not finite");
   if (!(v.mass > 0)) bad("vehicle.mass", v.mass, "must be > 0");
@@ -96,6 +108,10 @@ void validate_params(const Params& p, const std::string& origin) {
   if (!(v.cT > 0)) bad("vehicle.cT", v.cT, "must be > 0");
   if (!(v.cQ > 0)) bad("vehicle.cQ", v.cQ, "must be > 0");
   if (!(v.rotor_speed_min < v.rotor_speed_max)) bad("vehicle.rotor_speed_min", v.rotor_speed_min, "must be below rotor_speed_max");
+  if (!(v.speed_max >= 0)) bad("vehicle.speed_max", v.speed_max, "must be >= 0 (0: no bound)");
+  for (int i = 0; i < 3; ++i)
+    if (!(p.aero.linear_drag[i] >= 0)) bad("aero.linear_drag", p.aero.linear_drag[i], "must be >= 0");
+  if (!(p.aero.quadratic_drag >= 0)) bad("aero.quadratic_drag", p.aero.quadratic_drag, "must be >= 0");
   if (!(p.actuator.time_constant > 0)) bad("actuator.time_constant", p.actuator.time_constant, "must be > 0");
   // Finite inputs can still overflow the motor power polynomial (kv 1e300 makes 1/KT^2 infinite); the
   // planner would then minimise an infinite energy.
@@ -130,6 +146,7 @@ std::string params_to_yaml(const Params& p) {
   s += fmt::format("  rotor_speed_min: {:.10g}  # rad/s\n", v.rotor_speed_min);
   s += fmt::format("  rotor_speed_max: {:.10g}  # rad/s\n", v.rotor_speed_max);
   s += fmt::format("  gravity: {:.10g}          # m/s^2\n", v.gravity);
+  s += fmt::format("  speed_max: {:.10g}        # m/s, inertial speed bound of the planner (0: none)\n", v.speed_max);
   s += "motor:\n";
   s += fmt::format("  resistance: {:.10g}       # ohm\n", m.resistance);
   s += fmt::format("  kv: {:.10g}               # rpm/V (KT = KE = {:.6g} V s/rad)\n", m.kv, m.torque_constant());
@@ -142,6 +159,10 @@ std::string params_to_yaml(const Params& p) {
   s += fmt::format("  model: {}\n", p.actuator.model == ActuatorModel::Lag ? "lag" : "ideal");
   s += fmt::format("  time_constant: {:.10g}    # s\n", p.actuator.time_constant);
   s += fmt::format("  accel_max: {:.10g}        # rad/s^2\n", p.actuator.accel_max);
+  s += "aero:\n";
+  s += fmt::format("  linear_drag: [{:.10g}, {:.10g}, {:.10g}]   # N s/m, F = -D (v - w) - c |v - w| (v - w)\n",
+                   p.aero.linear_drag[0], p.aero.linear_drag[1], p.aero.linear_drag[2]);
+  s += fmt::format("  quadratic_drag: {:.10g}   # N s^2/m^2\n", p.aero.quadratic_drag);
   s += "# derived (not read back):\n";
   s += fmt::format("#   c1..c6 = {:.4e} W, {:.4e} W s, {:.4e} W s^2, {:.4e} W s^3, {:.4e} W s^4, {:.4e} W s^4\n",
                    k.c[0], k.c[1], k.c[2], k.c[3], k.c[4], k.c[5]);

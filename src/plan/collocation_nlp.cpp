@@ -72,9 +72,33 @@ void hessian_subset(const OcpModel& model, const double* z, double w_cost, const
     if (mu[r] != 0.0) psi = psi - mu[r] * f[r];
   for (int a = 0; a < K; ++a) H.row(a) = psi.derivatives()(a).derivatives().transpose();
 }
-constexpr int kNonlinearVars = 14;  ///< angles, rates, rotor speeds and rotor accelerations of OcpModel
+/// Nested-AD Hessian over the model's nonlinear variables with K fixed at compile time: 14 (angles, rates,
+/// rotor speeds and accelerations) without drag or with linear drag only, 17 with quadratic drag (the
+/// velocities too). Returns false for another count (the caller falls back to all 20 directions).
+template <int K>
+bool fixed_subset(const OcpModel& model, const double* z, double w_cost, const double* mu, const std::vector<int>& idx,
+                  Eigen::Matrix<double, kOcpVars, kOcpVars>& hess) {
+  if (static_cast<int>(idx.size()) != K) return false;
+  Eigen::Matrix<double, K, K> Hs;
+  hessian_subset<K>(model, z, w_cost, mu, idx, Hs);
+  for (int a = 0; a < K; ++a)
+    for (int b = 0; b < K; ++b) hess(idx[a], idx[b]) = Hs(a, b);
+  return true;
+}
 
 }  // namespace
+
+std::vector<PathConstraint> path_constraints(const Mission& mission, double speed_max, double position_scale) {
+  std::vector<PathConstraint> out;
+  const double big = 2e19;
+  for (const auto& s : mission.spheres)
+    out.push_back({os::x, s.center, Vec3::Ones(), s.radius * s.radius, big, position_scale * position_scale});
+  for (const auto& c : mission.cylinders)
+    out.push_back({os::x, Vec3(c.x, c.y, 0.0), Vec3(1.0, 1.0, 0.0), c.radius * c.radius, big, position_scale * position_scale});
+  if (speed_max > 0.0 && std::isfinite(speed_max))
+    out.push_back({os::vx, Vec3::Zero(), Vec3::Ones(), 0.0, speed_max * speed_max, speed_max * speed_max});
+  return out;
+}
 
 ModelPattern::ModelPattern(const OcpModel& model) {
   std::mt19937 rng(12345);
@@ -106,18 +130,19 @@ ModelPattern::ModelPattern(const OcpModel& model) {
   }
 }
 
-CollocationNlp::CollocationNlp(const OcpModel& model, const Mission& mission, const ProblemBounds& bounds,
-                               const Layout& layout, std::vector<double> start_point, bool exact_hessian)
+CollocationNlp::CollocationNlp(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,
+                               std::vector<double> start_point, bool exact_hessian, Multipliers start_multipliers)
     : model_(model),
-      mission_(mission),
       bounds_(bounds),
       layout_(layout),
       pattern_(model),
       start_(std::move(start_point)),
-      exact_hessian_(exact_hessian) {
+      exact_hessian_(exact_hessian),
+      start_multipliers_(std::move(start_multipliers)) {
   const int N = layout_.collocation_points;
-  obstacle_rows_ = static_cast<int>(mission_.spheres.size() + mission_.cylinders.size()) * std::max(0, N - 1);
-  constraints_ = kOcpStates * N + obstacle_rows_ + (layout_.phases > 1 ? 1 : 0);
+  constraints_ = total_time_row() + (layout_.phases > 1 ? 1 : 0);
+  for (const PathConstraint& pc : bounds_.path)
+    for (int c = 0; c < 3; ++c) path_diag_[pc.col + c] = path_diag_[pc.col + c] || pc.mask(c) != 0.0;
   f_.resize(N);
   df_.resize(N);
   cost_.resize(N);
@@ -167,15 +192,10 @@ bool CollocationNlp::get_bounds_info(Ipopt::Index n, Ipopt::Number* x_l, Ipopt::
   (void)n;
   int row = 0;
   for (; row < kOcpStates * N; ++row) g_l[row] = g_u[row] = 0.0;
-  for (const auto& s : mission_.spheres)
+  for (const PathConstraint& pc : bounds_.path)
     for (int i = 1; i < N; ++i, ++row) {
-      g_l[row] = s.radius * s.radius;
-      g_u[row] = kInf;
-    }
-  for (const auto& c : mission_.cylinders)
-    for (int i = 1; i < N; ++i, ++row) {
-      g_l[row] = c.radius * c.radius;
-      g_u[row] = kInf;
+      g_l[row] = pc.lower;
+      g_u[row] = pc.upper;
     }
   if (layout_.phases > 1) {
     g_l[row] = bounds_.total_lower;
@@ -185,10 +205,21 @@ bool CollocationNlp::get_bounds_info(Ipopt::Index n, Ipopt::Number* x_l, Ipopt::
   return row == m;
 }
 
-bool CollocationNlp::get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool init_z, Ipopt::Number*,
-                                        Ipopt::Number*, Ipopt::Index, bool init_lambda, Ipopt::Number*) {
-  if (!init_x || init_z || init_lambda || static_cast<int>(start_.size()) != n) return false;
+bool CollocationNlp::get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool init_z, Ipopt::Number* z_L,
+                                        Ipopt::Number* z_U, Ipopt::Index m, bool init_lambda, Ipopt::Number* lambda) {
+  if (!init_x || static_cast<int>(start_.size()) != n) return false;
   std::copy(start_.begin(), start_.end(), x);
+  const Multipliers& w = start_multipliers_;
+  if (init_z || init_lambda) {
+    if (static_cast<int>(w.z_lower.size()) != n || static_cast<int>(w.z_upper.size()) != n ||
+        static_cast<int>(w.lambda.size()) != m)
+      return false;
+    if (init_z) {
+      std::copy(w.z_lower.begin(), w.z_lower.end(), z_L);
+      std::copy(w.z_upper.begin(), w.z_upper.end(), z_U);
+    }
+    if (init_lambda) std::copy(w.lambda.begin(), w.lambda.end(), lambda);
+  }
   return true;
 }
 
@@ -207,8 +238,9 @@ bool CollocationNlp::get_scaling_parameters(Ipopt::Number& obj_scaling, bool& us
   int row = 0;
   for (int i = 0; i < N; ++i)
     for (int r = 0; r < kOcpStates; ++r) g_scaling[row++] = 1.0 / bounds_.scale[r];
-  for (; row < constraints_; ++row) g_scaling[row] = 1.0 / (bounds_.scale[0] * bounds_.scale[0]);
-  if (layout_.phases > 1) g_scaling[constraints_ - 1] = 1.0 / bounds_.duration_scale;
+  for (const PathConstraint& pc : bounds_.path)
+    for (int i = 1; i < N; ++i) g_scaling[row++] = 1.0 / pc.scale;
+  if (layout_.phases > 1) g_scaling[row++] = 1.0 / bounds_.duration_scale;
   return true;
 }
 
@@ -273,15 +305,12 @@ bool CollocationNlp::eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::I
     }
   }
   int row = kOcpStates * N;
-  for (const auto& s : mission_.spheres)
+  for (const PathConstraint& pc : bounds_.path)
     for (int i = 1; i < N; ++i) {
-      const double* p = x + layout_.state_col(i);
-      g[row++] = (Vec3(p[0], p[1], p[2]) - s.center).squaredNorm();
-    }
-  for (const auto& c : mission_.cylinders)
-    for (int i = 1; i < N; ++i) {
-      const double* p = x + layout_.state_col(i);
-      g[row++] = (p[0] - c.x) * (p[0] - c.x) + (p[1] - c.y) * (p[1] - c.y);
+      const double* p = x + layout_.state_col(i) + pc.col;
+      double v = 0.0;
+      for (int c = 0; c < 3; ++c) v += pc.mask(c) * (p[c] - pc.center(c)) * (p[c] - pc.center(c));
+      g[row++] = v;
     }
   if (layout_.phases > 1) {
     double total = 0.0;
@@ -320,14 +349,13 @@ void CollocationNlp::jacobian(Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Num
     }
   }
   int row = kOcpStates * N;
-  for (const auto& s : mission_.spheres)
+  for (const PathConstraint& pc : bounds_.path)
     for (int i = 1; i < N; ++i, ++row)
-      for (int c = 0; c < 3; ++c) emit(row, layout_.state_col(i) + c, want ? 2.0 * (z[layout_.state_col(i) + c] - s.center(c)) : 0.0);
-  for (const auto& cy : mission_.cylinders)
-    for (int i = 1; i < N; ++i, ++row) {
-      emit(row, layout_.state_col(i) + 0, want ? 2.0 * (z[layout_.state_col(i) + 0] - cy.x) : 0.0);
-      emit(row, layout_.state_col(i) + 1, want ? 2.0 * (z[layout_.state_col(i) + 1] - cy.y) : 0.0);
-    }
+      for (int c = 0; c < 3; ++c) {
+        if (pc.mask(c) == 0.0) continue;
+        const int col = layout_.state_col(i) + pc.col + c;
+        emit(row, col, want ? 2.0 * pc.mask(c) * (z[col] - pc.center(c)) : 0.0);
+      }
   if (layout_.phases > 1)
     for (int p = 0; p < layout_.phases; ++p) emit(row, layout_.duration_col(p), 1.0);
   if (!iRow && !values) const_cast<CollocationNlp*>(this)->nnz_jac_ = emit.count;
@@ -348,8 +376,7 @@ void CollocationNlp::hessian(const double* z, double obj_factor, const double* l
                              Ipopt::Index* jCol, Ipopt::Number* values) const {
   Triplets emit{iRow, jCol, values};
   const bool want = values != nullptr;
-  const bool obstacles = !mission_.spheres.empty() || !mission_.cylinders.empty();
-  const int N = layout_.collocation_points;
+  const bool path = !bounds_.path.empty();
   std::array<bool, kOcpVars> grad_pattern{};
   for (int c = 0; c < kOcpVars; ++c) {
     grad_pattern[c] = pattern_.cost[c];
@@ -362,34 +389,31 @@ void CollocationNlp::hessian(const double* z, double obj_factor, const double* l
     const double T = want ? phase_duration(z, iv.phase) : 0.0;
     for (int l = 0; l < iv.points; ++l) {
       const int i = iv.first + l;
-      Vec3 obstacle_diag = Vec3::Zero();
+      std::array<double, kOcpVars> path_diag{};
       if (want) {
         for (int r = 0; r < kOcpStates; ++r) mu[r] = 0.5 * iv.h * lambda[kOcpStates * i + r];
         const double w_cost = obj_factor * quadrature_weight(iv, l);
-        if (static_cast<int>(pattern_.nonlinear.size()) == kNonlinearVars) {
-          // Gradient from the cached first derivatives, Hessian by nested AD over the nonlinear variables.
+        // Gradient from the cached first derivatives, Hessian by nested AD over the nonlinear variables.
+        const double* zi = z + layout_.state_col(i);
+        const auto& nl = pattern_.nonlinear;
+        if (fixed_subset<14>(model_, zi, w_cost, mu.data(), nl, hess) || fixed_subset<17>(model_, zi, w_cost, mu.data(), nl, hess)) {
           Eigen::Map<const Eigen::Matrix<double, kOcpStates, 1>> m(mu.data());
           grad = w_cost * dcost_[i] - df_[i].transpose() * m;
-          Eigen::Matrix<double, kNonlinearVars, kNonlinearVars> Hs;
-          hessian_subset<kNonlinearVars>(model_, z + layout_.state_col(i), w_cost, mu.data(), pattern_.nonlinear, Hs);
-          for (int a = 0; a < kNonlinearVars; ++a)
-            for (int b = 0; b < kNonlinearVars; ++b) hess(pattern_.nonlinear[a], pattern_.nonlinear[b]) = Hs(a, b);
         } else {
-          second_order(model_, z + layout_.state_col(i), w_cost, mu.data(), grad, hess);
+          second_order(model_, zi, w_cost, mu.data(), grad, hess);
         }
-        if (obstacles && i > 0) {
-          int row = kOcpStates * N + (i - 1);
-          for (std::size_t s = 0; s < mission_.spheres.size(); ++s, row += N - 1) obstacle_diag += Vec3::Constant(2.0 * lambda[row]);
-          for (std::size_t c = 0; c < mission_.cylinders.size(); ++c, row += N - 1)
-            obstacle_diag += Vec3(2.0 * lambda[row], 2.0 * lambda[row], 0.0);
-        }
+        if (path && i > 0)
+          for (std::size_t k = 0; k < bounds_.path.size(); ++k) {
+            const PathConstraint& pc = bounds_.path[k];
+            for (int c = 0; c < 3; ++c) path_diag[pc.col + c] += 2.0 * pc.mask(c) * lambda[path_row(k, i)];
+          }
       }
       const int base = layout_.state_col(i);
       for (int a = 0; a < kOcpVars; ++a)
         for (int b = 0; b <= a; ++b) {
-          const bool obstacle_entry = obstacles && a == b && a < 3;
-          if (!pattern_.hess[a][b] && !obstacle_entry) continue;
-          emit(base + a, base + b, want ? T * hess(a, b) + (obstacle_entry ? obstacle_diag(a) : 0.0) : 0.0);
+          const bool path_entry = path && a == b && path_diag_[a];
+          if (!pattern_.hess[a][b] && !path_entry) continue;
+          emit(base + a, base + b, want ? T * hess(a, b) + (path_entry ? path_diag[a] : 0.0) : 0.0);
         }
       for (int a = 0; a < kOcpVars; ++a)
         if (grad_pattern[a]) emit(layout_.duration_col(iv.phase), base + a, want ? grad(a) : 0.0);
@@ -412,11 +436,14 @@ bool CollocationNlp::eval_h(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::N
 }
 
 void CollocationNlp::finalize_solution(Ipopt::SolverReturn status, Ipopt::Index n, const Ipopt::Number* x,
-                                       const Ipopt::Number*, const Ipopt::Number*, Ipopt::Index, const Ipopt::Number*,
-                                       const Ipopt::Number*, Ipopt::Number obj_value, const Ipopt::IpoptData*,
-                                       Ipopt::IpoptCalculatedQuantities*) {
+                                       const Ipopt::Number* z_L, const Ipopt::Number* z_U, Ipopt::Index m,
+                                       const Ipopt::Number*, const Ipopt::Number* lambda, Ipopt::Number obj_value,
+                                       const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) {
   status_ = status;
   solution_.assign(x, x + n);
+  multipliers_.z_lower.assign(z_L, z_L + n);
+  multipliers_.z_upper.assign(z_U, z_U + n);
+  multipliers_.lambda.assign(lambda, lambda + m);
   objective_ = obj_value;
 }
 

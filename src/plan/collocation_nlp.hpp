@@ -6,18 +6,42 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <chrono>
 #include <vector>
 
 #include "quadjoule/plan/mission.hpp"
+#include <vector>
 #include "transcription.hpp"
 
 namespace quadjoule::detail {
+
+/// One family of path constraints, imposed at every interior state point i = 1..N-1:
+///   lower <= sum_c mask_c (X_i[col + c] - center_c)^2 <= upper
+/// Spheres (position, |p - c|^2 >= r^2), vertical cylinders (x, y only) and the speed bound (velocity,
+/// |v|^2 <= v_max^2) are all of this form; its Hessian is the constant diagonal 2 lambda mask.
+struct PathConstraint {
+  int col = 0;                       ///< first of the three state components (os::x or os::vx)
+  Vec3 center = Vec3::Zero();
+  Vec3 mask = Vec3::Ones();          ///< 1 for the components that enter, 0 otherwise
+  double lower = 0.0, upper = 2e19;
+  double scale = 1.0;                ///< typical magnitude of the row (for IPOPT's scaling)
+};
+
+/// The mission's obstacles and the speed bound (speed_max <= 0 or infinite: none) as path constraints.
+std::vector<PathConstraint> path_constraints(const Mission& mission, double speed_max, double position_scale);
+
+/// Multipliers of a solved NLP, or the starting multipliers of the next (IPOPT's warm start).
+struct Multipliers {
+  std::vector<double> z_lower, z_upper, lambda;
+  [[nodiscard]] bool empty() const { return lambda.empty(); }
+};
 
 /// Bounds on states and controls, the boundary conditions and scales for one problem.
 struct ProblemBounds {
   std::array<double, kOcpVars> lower{}, upper{}, scale{};
   std::array<double, kOcpStates> start{}, goal{};
   std::vector<Vec3> waypoints;
+  std::vector<PathConstraint> path;
   double duration_lower = 0.0, duration_upper = 60.0;   ///< per phase
   double total_lower = 0.5, total_upper = 60.0;         ///< sum of durations
   double duration_scale = 5.0, objective_scale = 1e-3;
@@ -34,8 +58,17 @@ struct ModelPattern {
 
 class CollocationNlp : public Ipopt::TNLP {
  public:
-  CollocationNlp(const OcpModel& model, const Mission& mission, const ProblemBounds& bounds, const Layout& layout,
-                 std::vector<double> start_point, bool exact_hessian);
+  /// `start_multipliers`, when not empty, sized for this layout, are handed to IPOPT with the primal start
+  /// (with warm_start_init_point set by the caller).
+  CollocationNlp(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,
+                 std::vector<double> start_point, bool exact_hessian, Multipliers start_multipliers = {});
+
+  /// Row offsets of the constraint blocks: defects, then one block per path constraint, then (P > 1)
+  /// the total time.
+  [[nodiscard]] int path_row(std::size_t family, int point) const {
+    return kOcpStates * layout_.collocation_points + static_cast<int>(family) * (layout_.collocation_points - 1) + (point - 1);
+  }
+  [[nodiscard]] int total_time_row() const { return path_row(bounds_.path.size(), 1); }
 
   bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac_g, Ipopt::Index& nnz_h_lag,
                     IndexStyleEnum& index_style) override;
@@ -63,6 +96,15 @@ class CollocationNlp : public Ipopt::TNLP {
   [[nodiscard]] double objective() const { return objective_; }
   [[nodiscard]] Ipopt::SolverReturn status() const { return status_; }
   [[nodiscard]] int constraints() const { return constraints_; }
+  /// IPOPT stops (User_Requested_Stop) at the first iteration past this wall-clock time.
+  void set_deadline(std::chrono::steady_clock::time_point t) { deadline_ = t; }
+  bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index, Ipopt::Number, Ipopt::Number, Ipopt::Number,
+                             Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
+                             const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    return std::chrono::steady_clock::now() < deadline_;
+  }
+  /// The multipliers at the solution (finalize_solution), for the next mesh's warm start.
+  [[nodiscard]] const Multipliers& multipliers() const { return multipliers_; }
 
   /// Fills the Jacobian's structure (values == nullptr) or its values at the cached point.
   void jacobian(Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Number* values) const;
@@ -75,14 +117,15 @@ class CollocationNlp : public Ipopt::TNLP {
   [[nodiscard]] double quadrature_weight(const IntervalLayout& iv, int l) const { return 0.5 * iv.h * iv.rule->weights(l); }
 
   const OcpModel& model_;
-  const Mission& mission_;
   ProblemBounds bounds_;
   const Layout& layout_;
   ModelPattern pattern_;
   std::vector<double> start_;
   bool exact_hessian_;
   int constraints_ = 0, nnz_jac_ = 0, nnz_hess_ = 0;
-  int obstacle_rows_ = 0;
+  std::array<bool, kOcpVars> path_diag_{};  ///< Hessian diagonal entries the path constraints touch
+  Multipliers start_multipliers_, multipliers_;
+  std::chrono::steady_clock::time_point deadline_ = std::chrono::steady_clock::time_point::max();
 
   // Per collocation point: f, df/dz (16 x 20), L, dL/dz at the last x.
   std::vector<Eigen::Matrix<double, kOcpStates, 1>> f_;

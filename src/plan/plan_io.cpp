@@ -27,7 +27,8 @@ nlohmann::json plan_summary(const PlanInfo& info, const Mission& mission, const 
   j["free_final_time"] = !mission.final_time.has_value();
   j["mission"] = {{"start_m", {mission.start.x(), mission.start.y(), mission.start.z()}},
                   {"goal_m", {mission.goal.x(), mission.goal.y(), mission.goal.z()}},
-                  {"waypoints", mission.waypoints.size()}};
+                  {"waypoints", mission.waypoints.size()},
+                  {"wind_mps", {mission.wind.x(), mission.wind.y(), mission.wind.z()}}};
   nlohmann::json hist = nlohmann::json::array();
   for (const auto& h : info.history)
     hist.push_back({{"intervals", h.intervals}, {"nodes", h.points}, {"nlp_iterations", h.nlp_iterations},
@@ -80,6 +81,7 @@ nlohmann::json trajectory_to_json(const Trajectory& trajectory) {
                    {"control_tau", vec(iv.control_tau)}, {"controls", mat(iv.controls)}});
   return {{"format", "quadjoule-trajectory-1"},
           {"control_limit_radps2", trajectory.control_limit()},
+          {"wind_mps", {trajectory.wind().x(), trajectory.wind().y(), trajectory.wind().z()}},
           {"state_order", "x y z xdot ydot zdot phi theta psi p q r O1 O2 O3 O4 [SI]"},
           {"control_order", "alpha1..alpha4 [rad/s^2]"},
           {"intervals", ivs}};
@@ -167,7 +169,13 @@ Trajectory trajectory_from_json(const nlohmann::json& j, const Params& params, c
     ti.control_bary = barycentric_weights(ti.control_tau);
     out.push_back(std::move(ti));
   }
-  return Trajectory(params, std::move(out), control_limit);
+  Vec3 wind = Vec3::Zero();
+  if (j.contains("wind_mps")) {
+    const Eigen::VectorXd w = vector(j["wind_mps"], "wind_mps");
+    if (w.size() != 3) throw fail("wind_mps", fmt::format("expected 3 numbers, got {}", w.size()));
+    wind = w;
+  }
+  return Trajectory(params, std::move(out), control_limit, wind);
 }
 
 void write_plan(const std::filesystem::path& dir, const PlanResult& result, const Mission& mission,

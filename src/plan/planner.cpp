@@ -11,10 +11,14 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <numbers>
+#include <optional>
+#include <tuple>
 
 #include "collocation_nlp.hpp"
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/model/aero.hpp"
 
 namespace quadjoule {
 
@@ -85,7 +89,38 @@ std::string precheck(const Params& params, const Mission& m) {
   return {};
 }
 
-ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_guess) {
+/// The speed bound in force: the smaller of the vehicle's and the mission's; infinity for none.
+double effective_speed_max(const Params& params, const Mission& m) {
+  double v = params.vehicle.speed_max > 0.0 ? params.vehicle.speed_max : std::numeric_limits<double>::infinity();
+  if (m.bounds.speed_max) v = std::min(v, *m.bounds.speed_max);
+  return v;
+}
+
+/// Total inertial force [N] the rotors must produce in level flight at velocity `v` in the mission's wind.
+double level_thrust(const Params& params, const Vec3& v, const Vec3& wind) {
+  const Vec3 drag = aero_force(params.aero, v, wind);
+  return (Vec3(0.0, 0.0, params.vehicle.mass * params.vehicle.gravity) - drag).norm();
+}
+
+/// Least energy per metre of steady level flight (SPEC section 2b), searched over speed up to the bound:
+/// the cruise speed the initial guess flies. Without drag it is the bound (or 15 m/s with none).
+double cruise_speed(const Params& params, double speed_max) {
+  const double vmax = std::isfinite(speed_max) ? speed_max : 40.0;
+  if (params.aero.none()) return std::isfinite(speed_max) ? speed_max : 15.0;
+  const EnergyCoefficients k = params.energy_coefficients();
+  double best_v = vmax, best = std::numeric_limits<double>::infinity();
+  for (double v = 0.5; v <= vmax + 1e-9; v += 0.25) {
+    const double omega = std::sqrt(level_thrust(params, Vec3(v, 0.0, 0.0), Vec3::Zero()) / (4.0 * params.vehicle.cT));
+    const double per_metre = 4.0 * motor_power(k, omega, 0.0) / v;
+    if (per_metre < best) {
+      best = per_metre;
+      best_v = v;
+    }
+  }
+  return best_v;
+}
+
+ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_guess, double speed_max) {
   ProblemBounds b;
   const PlanBounds& pb = m.bounds;
   const double angle = pb.angle_max_deg * std::numbers::pi / 180.0;
@@ -99,6 +134,11 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
       b.lower[os::x + i] = std::max(b.lower[os::x + i], m.geofence->min(i));
       b.upper[os::x + i] = m.geofence->max(i);
     }
+  if (std::isfinite(speed_max))
+    for (int i = 0; i < 3; ++i) {  // implied by the speed bound; as simple bounds they help IPOPT
+      b.lower[os::vx + i] = -speed_max;
+      b.upper[os::vx + i] = speed_max;
+    }
   b.lower[os::phi] = b.lower[os::theta] = -angle;
   b.upper[os::phi] = b.upper[os::theta] = angle;
   for (int i = 0; i < 4; ++i) {
@@ -111,14 +151,22 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
   b.start = hover_state(m.start, m.start_yaw, h);
   b.goal = hover_state(m.goal, m.goal_yaw, h);
   b.waypoints = m.waypoints;
-  const double extent = std::max(1.0, (m.goal - m.start).cwiseAbs().maxCoeff());
-  const double speed = std::max(1.0, 2.0 * (m.goal - m.start).norm() / tf_guess);
+  // Scales: positions by the largest leg component (a 1 km route is not scaled like a 30 m hop), speeds
+  // by the mean speed of the guess.
+  std::vector<Vec3> pts = {m.start};
+  for (const auto& w : m.waypoints) pts.push_back(w);
+  pts.push_back(m.goal);
+  double extent = 1.0, path = 0.0;
+  for (std::size_t i = 0; i + 1 < pts.size(); ++i) {
+    extent = std::max(extent, (pts[i + 1] - pts[i]).cwiseAbs().maxCoeff());
+    path += (pts[i + 1] - pts[i]).norm();
+  }
+  const double speed = std::max(1.0, 2.0 * path / tf_guess);
+  const double accel = pb.accel_fraction * params.actuator.accel_max;
   const double scales[kOcpVars] = {extent, extent, extent, speed, speed, speed, 1, 1, 1, 5, 5, 5,
-                                   h, h, h, h, pb.accel_fraction * params.actuator.accel_max,
-                                   pb.accel_fraction * params.actuator.accel_max,
-                                   pb.accel_fraction * params.actuator.accel_max,
-                                   pb.accel_fraction * params.actuator.accel_max};
+                                   h, h, h, h, accel, accel, accel, accel};
   std::copy(std::begin(scales), std::end(scales), b.scale.begin());
+  b.path = detail::path_constraints(m, speed_max, extent);
   const int phases = m.phases();
   if (m.final_time) {
     b.total_lower = b.total_upper = *m.final_time;
@@ -133,29 +181,104 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
   return b;
 }
 
-// Straight legs between the points with a minimum-jerk profile each, level attitude, hover rotors.
-Guess straight_line_guess(const Params& params, const Mission& m, const std::vector<double>& durations) {
-  std::vector<Vec3> points = {m.start};
-  for (const auto& w : m.waypoints) points.push_back(w);
-  points.push_back(m.goal);
-  double total = 0.0;
-  for (double d : durations) total += d;
+/// The route's initial guess: the polyline through start, waypoints and goal, flown along its arc length
+/// with a speed profile that cruises at `cruise`, slows into turns (to cruise (1 + cos turn) / 2 at each
+/// waypoint) and accelerates and brakes at `accel`; attitude and rotor speeds are those that produce the
+/// profile's acceleration against gravity and drag (differential flatness of the point mass), so the guess
+/// already flies the route. `arrival` receives the time each point is reached.
+struct RouteGuess {
+  std::vector<Vec3> points;
+  std::vector<double> arrival;                 ///< s, per point
+  std::vector<double> s_grid, t_grid, v_grid;  ///< arc length [m], time [s], speed [m/s] samples
+  std::vector<double> leg_start;               ///< arc length at each point
+  double duration = 0.0;
+};
+
+RouteGuess route_guess(const Mission& m, double cruise, double accel) {
+  RouteGuess g;
+  g.points = {m.start};
+  for (const auto& w : m.waypoints) g.points.push_back(w);
+  g.points.push_back(m.goal);
+  const std::size_t P = g.points.size();
+  g.leg_start.assign(P, 0.0);
+  for (std::size_t i = 1; i < P; ++i) g.leg_start[i] = g.leg_start[i - 1] + (g.points[i] - g.points[i - 1]).norm();
+  const double L = g.leg_start.back();
+  // Speed limit at each point: 0 at the ends, reduced by the turn angle at waypoints.
+  std::vector<double> v_point(P, 0.0);
+  for (std::size_t i = 1; i + 1 < P; ++i) {
+    const Vec3 a = g.points[i] - g.points[i - 1], b = g.points[i + 1] - g.points[i];
+    const double na = a.norm(), nb = b.norm();
+    const double cos_turn = na > 1e-9 && nb > 1e-9 ? a.dot(b) / (na * nb) : -1.0;
+    v_point[i] = cruise * 0.5 * (1.0 + cos_turn);
+  }
+  const int n = std::max(50, std::min(20000, static_cast<int>(L / 0.25)));
+  g.s_grid.resize(n + 1);
+  g.v_grid.assign(n + 1, cruise);
+  for (int k = 0; k <= n; ++k) g.s_grid[k] = L * k / n;
+  for (std::size_t i = 0; i < P; ++i) {
+    const int k = static_cast<int>(std::lround(g.leg_start[i] / std::max(L, 1e-12) * n));
+    g.v_grid[std::clamp(k, 0, n)] = std::min(g.v_grid[std::clamp(k, 0, n)], v_point[i]);
+  }
+  for (int k = 1; k <= n; ++k)  // forward: accelerate at most at `accel`
+    g.v_grid[k] = std::min(g.v_grid[k], std::sqrt(g.v_grid[k - 1] * g.v_grid[k - 1] + 2.0 * accel * (g.s_grid[k] - g.s_grid[k - 1])));
+  for (int k = n - 1; k >= 0; --k)  // backward: brake at most at `accel`
+    g.v_grid[k] = std::min(g.v_grid[k], std::sqrt(g.v_grid[k + 1] * g.v_grid[k + 1] + 2.0 * accel * (g.s_grid[k + 1] - g.s_grid[k])));
+  g.t_grid.assign(n + 1, 0.0);
+  for (int k = 1; k <= n; ++k) {
+    const double v_mean = 0.5 * (g.v_grid[k] + g.v_grid[k - 1]);
+    g.t_grid[k] = g.t_grid[k - 1] + (g.s_grid[k] - g.s_grid[k - 1]) / std::max(v_mean, 1e-3);
+  }
+  g.duration = g.t_grid[n];
+  g.arrival.resize(P);
+  for (std::size_t i = 0; i < P; ++i) {
+    const auto it = std::lower_bound(g.s_grid.begin(), g.s_grid.end(), g.leg_start[i] - 1e-9);
+    g.arrival[i] = g.t_grid[std::min<std::size_t>(it - g.s_grid.begin(), n)];
+  }
+  return g;
+}
+
+Guess flat_route_guess(const Params& params, const Mission& m, RouteGuess route, const std::vector<double>& durations) {
+  // Rescale the route's clock so each leg takes its phase duration.
   const double h = params.hover_speed();
   return [=](int phase, double t, double* z) {
-    const double T = durations[phase];
-    const double s = std::clamp(t / T, 0.0, 1.0);
-    const Vec3 A = points[phase], B = points[phase + 1];
-    const double pos = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
-    const double vel = 30.0 * s * s * (1.0 - s) * (1.0 - s) / T;
+    const double leg_t0 = route.arrival[phase], leg_t1 = route.arrival[phase + 1];
+    const double stretch = std::max(leg_t1 - leg_t0, 1e-9) / std::max(durations[phase], 1e-9);
+    const double tr = leg_t0 + std::clamp(t, 0.0, durations[phase]) * stretch;
+    const auto it = std::upper_bound(route.t_grid.begin(), route.t_grid.end(), tr);
+    const std::size_t k = std::clamp<std::size_t>(it - route.t_grid.begin(), 1, route.t_grid.size() - 1);
+    const double dt = route.t_grid[k] - route.t_grid[k - 1];
+    const double f = dt > 0.0 ? std::clamp((tr - route.t_grid[k - 1]) / dt, 0.0, 1.0) : 0.0;
+    const double s = route.s_grid[k - 1] + f * (route.s_grid[k] - route.s_grid[k - 1]);
+    const double speed = (route.v_grid[k - 1] + f * (route.v_grid[k] - route.v_grid[k - 1])) / stretch;
+    const double along_accel = dt > 0.0 ? (route.v_grid[k] - route.v_grid[k - 1]) / dt / (stretch * stretch) : 0.0;
+    const double s_leg = std::clamp(s, route.leg_start[phase], route.leg_start[phase + 1]);
+    const Vec3 A = route.points[phase], B = route.points[phase + 1];
+    const double len = route.leg_start[phase + 1] - route.leg_start[phase];
+    const Vec3 dir = len > 1e-9 ? Vec3((B - A) / len) : Vec3::Zero();
+    const Vec3 pos = len > 1e-9 ? Vec3(A + dir * (s_leg - route.leg_start[phase])) : A;
+    const Vec3 vel = dir * speed, acc = dir * along_accel;
     std::fill(z, z + kOcpVars, 0.0);
-    for (int i = 0; i < 3; ++i) {
-      z[os::x + i] = A(i) + (B(i) - A(i)) * pos;
-      z[os::vx + i] = (B(i) - A(i)) * vel;
+    double t_before = 0.0, total = 0.0;
+    for (std::size_t p = 0; p < durations.size(); ++p) {
+      if (static_cast<int>(p) < phase) t_before += durations[p];
+      total += durations[p];
     }
-    double t_before = 0.0;
-    for (int p = 0; p < phase; ++p) t_before += durations[p];
-    z[os::psi] = m.start_yaw + (m.goal_yaw - m.start_yaw) * (t_before + t) / total;
-    for (int i = 0; i < 4; ++i) z[os::O1 + i] = h;
+    const double yaw = m.start_yaw + (m.goal_yaw - m.start_yaw) * (t_before + t) / total;
+    // Thrust vector that gives the acceleration against gravity and drag; attitude and rotor speeds from it.
+    const Vec3 thrust = params.vehicle.mass * (acc + Vec3(0.0, 0.0, params.vehicle.gravity)) - aero_force(params.aero, vel, m.wind);
+    const Vec3 n = thrust.normalized();
+    const double c = std::cos(yaw), sn = std::sin(yaw);
+    const double bx = c * n.x() + sn * n.y(), by = -sn * n.x() + c * n.y();
+    const double angle = m.bounds.angle_max_deg * std::numbers::pi / 180.0;
+    for (int i = 0; i < 3; ++i) {
+      z[os::x + i] = pos(i);
+      z[os::vx + i] = vel(i);
+    }
+    z[os::phi] = std::clamp(std::asin(std::clamp(-by, -1.0, 1.0)), -angle, angle);
+    z[os::theta] = std::clamp(std::atan2(bx, n.z()), -angle, angle);
+    z[os::psi] = yaw;
+    const double omega = std::sqrt(thrust.norm() / (4.0 * params.vehicle.cT));
+    for (int i = 0; i < 4; ++i) z[os::O1 + i] = std::isfinite(omega) ? omega : h;
   };
 }
 
@@ -176,7 +299,8 @@ std::vector<double> sample_guess(const Layout& layout, const Guess& guess, const
   return z;
 }
 
-Trajectory make_trajectory(const Params& params, const Layout& layout, const std::vector<double>& z, double control_limit) {
+Trajectory make_trajectory(const Params& params, const Layout& layout, const std::vector<double>& z, double control_limit,
+                           const Vec3& wind) {
   std::vector<TrajectoryInterval> out;
   std::vector<double> phase_t0(layout.phases, 0.0);
   for (int p = 1; p < layout.phases; ++p) phase_t0[p] = phase_t0[p - 1] + z[layout.duration_col(p - 1)];
@@ -197,7 +321,7 @@ Trajectory make_trajectory(const Params& params, const Layout& layout, const std
       for (int c = 0; c < kOcpControls; ++c) ti.controls(j, c) = z[layout.control_col(iv.first + j) + c];
     out.push_back(std::move(ti));
   }
-  return Trajectory(params, std::move(out), control_limit);
+  return Trajectory(params, std::move(out), control_limit, wind);
 }
 
 // Relative error of interval `iv` (GPOPS-II's estimate): the state polynomial against the integral of the
@@ -257,42 +381,153 @@ Mesh refine(const Mesh& mesh, const std::vector<double>& errors, const PlannerSe
   return out;
 }
 
+/// The solved NLP's multipliers as densities in time, to start the next mesh's NLP (warm start). A
+/// collocation point's defect and bound multipliers scale with its quadrature weight, (T h / 2) w_l, so
+/// divided by it they are samples of continuous functions (the costate, the bound and path multipliers'
+/// densities); the next mesh multiplies the interpolated density by its own weights.
+class MultiplierDensity {
+ public:
+  MultiplierDensity(const Layout& layout, const std::vector<double>& z, const detail::Multipliers& mult, int path_families)
+      : families_(path_families) {
+    const int N = layout.collocation_points;
+    std::vector<double> phase_t0(layout.phases, 0.0);
+    for (int p = 1; p < layout.phases; ++p) phase_t0[p] = phase_t0[p - 1] + z[layout.duration_col(p - 1)];
+    for (const IntervalLayout& iv : layout.intervals) {
+      const double T = z[layout.duration_col(iv.phase)];
+      for (int l = 0; l < iv.points; ++l) {
+        const int i = iv.first + l;
+        const double w = 0.5 * iv.h * T * iv.rule->weights(l);
+        Sample smp;
+        smp.t = phase_t0[iv.phase] + T * (iv.s0 + 0.5 * (iv.rule->points(l) + 1.0) * iv.h);
+        smp.phase = iv.phase;
+        for (int c = 0; c < kOcpVars; ++c) {
+          smp.zl[c] = mult.z_lower[layout.state_col(i) + c] / w;
+          smp.zu[c] = mult.z_upper[layout.state_col(i) + c] / w;
+        }
+        for (int r = 0; r < kOcpStates; ++r) smp.costate[r] = mult.lambda[kOcpStates * i + r] / (w / (0.5 * T * iv.h));
+        smp.path.resize(families_);
+        for (int k = 0; k < families_; ++k) smp.path[k] = i > 0 ? mult.lambda[kOcpStates * N + k * (N - 1) + (i - 1)] / w : 0.0;
+        samples_.push_back(std::move(smp));
+      }
+    }
+    std::stable_sort(samples_.begin(), samples_.end(), [](const Sample& x, const Sample& y) { return x.t < y.t; });
+    for (int p = 0; p < layout.phases; ++p) {
+      durations_zl_.push_back(mult.z_lower[layout.duration_col(p)]);
+      durations_zu_.push_back(mult.z_upper[layout.duration_col(p)]);
+    }
+    if (layout.phases > 1) total_time_lambda_ = mult.lambda.back();
+  }
+
+  /// Starting multipliers for `layout` whose phase durations are `durations`.
+  [[nodiscard]] detail::Multipliers on(const Layout& layout, const std::vector<double>& durations, int constraints) const {
+    const int N = layout.collocation_points;
+    detail::Multipliers out;
+    out.z_lower.assign(layout.variables(), 0.0);
+    out.z_upper.assign(layout.variables(), 0.0);
+    out.lambda.assign(constraints, 0.0);
+    std::vector<double> phase_t0(layout.phases, 0.0);
+    for (int p = 1; p < layout.phases; ++p) phase_t0[p] = phase_t0[p - 1] + durations[p - 1];
+    for (const IntervalLayout& iv : layout.intervals) {
+      const double T = durations[iv.phase];
+      for (int l = 0; l < iv.points; ++l) {
+        const int i = iv.first + l;
+        const double w = 0.5 * iv.h * T * iv.rule->weights(l);
+        const double t = phase_t0[iv.phase] + T * (iv.s0 + 0.5 * (iv.rule->points(l) + 1.0) * iv.h);
+        const Sample smp = at(t, iv.phase);
+        for (int c = 0; c < kOcpVars; ++c) {
+          out.z_lower[layout.state_col(i) + c] = smp.zl[c] * w;
+          out.z_upper[layout.state_col(i) + c] = smp.zu[c] * w;
+        }
+        for (int r = 0; r < kOcpStates; ++r) out.lambda[kOcpStates * i + r] = smp.costate[r] * (w / (0.5 * T * iv.h));
+        for (int k = 0; k < families_ && i > 0; ++k) out.lambda[kOcpStates * N + k * (N - 1) + (i - 1)] = smp.path[k] * w;
+      }
+    }
+    for (int p = 0; p < layout.phases; ++p) {
+      out.z_lower[layout.duration_col(p)] = durations_zl_[p];
+      out.z_upper[layout.duration_col(p)] = durations_zu_[p];
+    }
+    if (layout.phases > 1) out.lambda.back() = total_time_lambda_;
+    return out;
+  }
+
+ private:
+  struct Sample {
+    double t = 0.0;
+    int phase = 0;
+    std::array<double, kOcpVars> zl{}, zu{};
+    std::array<double, kOcpStates> costate{};
+    std::vector<double> path;
+  };
+  /// Linear interpolation in time between the samples of the same phase around t.
+  [[nodiscard]] Sample at(double t, int phase) const {
+    const auto it = std::lower_bound(samples_.begin(), samples_.end(), t, [](const Sample& x, double v) { return x.t < v; });
+    const Sample* hi = it == samples_.end() ? &samples_.back() : &*it;
+    const Sample* lo = it == samples_.begin() ? &samples_.front() : &*(it - 1);
+    if (lo->phase != phase) lo = hi;
+    if (hi->phase != phase) hi = lo;
+    const double f = hi->t > lo->t ? std::clamp((t - lo->t) / (hi->t - lo->t), 0.0, 1.0) : 0.0;
+    Sample out = *lo;
+    for (int c = 0; c < kOcpVars; ++c) {
+      out.zl[c] += f * (hi->zl[c] - lo->zl[c]);
+      out.zu[c] += f * (hi->zu[c] - lo->zu[c]);
+    }
+    for (int r = 0; r < kOcpStates; ++r) out.costate[r] += f * (hi->costate[r] - lo->costate[r]);
+    for (int k = 0; k < families_; ++k) out.path[k] += f * (hi->path[k] - lo->path[k]);
+    return out;
+  }
+  int families_ = 0;
+  std::vector<Sample> samples_;
+  std::vector<double> durations_zl_, durations_zu_;
+  double total_time_lambda_ = 0.0;
+};
+
 }  // namespace
 
-PlanResult plan_mission(const Params& params, const Mission& mission, const PlannerSettings& settings) {
+
+PlanResult plan_mission(const Params& params, const Mission& mission_in, const PlannerSettings& settings) {
   const auto t_start = std::chrono::steady_clock::now();
+  const auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count(); };
   PlanResult result;
   PlanInfo& info = result.info;
-  info.phases = mission.phases();
+  info.phases = mission_in.phases();
+  Mission mission = mission_in;
+  const double speed_max = effective_speed_max(params, mission);
+  const double accel_guess = 4.0;  // m/s^2 along the route: about 25 deg of tilt
+  const double cruise = cruise_speed(params, speed_max);
+  RouteGuess route = route_guess(mission, std::min(cruise, 0.95 * speed_max), accel_guess);
+  if (mission.tf_max_from_route) {
+    const double route_length = route.leg_start.back();
+    mission.tf_max = std::min(3600.0, std::max({mission.tf_max, route_length / settings.tf_max_speed,
+                                                mission.final_time.value_or(0.0)}));
+  }
   if (const std::string why = precheck(params, mission); !why.empty()) {
     info.status = PlanStatus::Infeasible;
     info.message = why;
     return result;
   }
-  const OcpModel model(params);
+  const OcpModel model(params, mission.wind);
 
-  // Initial durations: total from a bang-bang estimate at ~5 m/s^2 over the path, split by leg length.
-  std::vector<Vec3> points = {mission.start};
-  for (const auto& w : mission.waypoints) points.push_back(w);
-  points.push_back(mission.goal);
-  std::vector<double> legs;
-  double path = 0.0;
-  for (std::size_t i = 0; i + 1 < points.size(); ++i) {
-    legs.push_back(std::max(1e-3, (points[i + 1] - points[i]).norm()));
-    path += legs.back();
-  }
-  double tf_guess = mission.final_time ? *mission.final_time : 2.0 * std::sqrt(path / 5.0) * std::sqrt(static_cast<double>(legs.size()));
+  // Phase durations from the route guess (or scaled to a fixed final time), inside [tf_min, tf_max].
+  double tf_guess = mission.final_time ? *mission.final_time : route.duration;
   tf_guess = std::clamp(tf_guess, mission.tf_min, mission.tf_max);
   std::vector<double> durations;
-  for (double l : legs) durations.push_back(tf_guess * l / path);
+  for (int p = 0; p < info.phases; ++p)
+    durations.push_back(std::max(1e-2, (route.arrival[p + 1] - route.arrival[p]) * tf_guess / std::max(route.duration, 1e-9)));
 
-  const ProblemBounds bounds = make_bounds(params, mission, tf_guess);
+  const ProblemBounds bounds = make_bounds(params, mission, tf_guess, speed_max);
   Mesh mesh;
   for (int p = 0; p < info.phases; ++p) {
     std::vector<MeshInterval> ivs;
-    const int K = std::max(1, settings.initial_intervals);
+    // initial_intervals for the whole route, shared among the phases by their guessed duration, at least
+    // 4 per phase: a 20-leg survey starts from 80-odd intervals, not 20 x 16.
+    const int K = info.phases == 1 ? std::max(1, settings.initial_intervals)
+                                   : std::max(std::min(4, std::max(1, settings.initial_intervals)),
+                                              static_cast<int>(std::lround(settings.initial_intervals * durations[p] / tf_guess)));
     const int pts = std::max(2, settings.initial_points);
-    for (int k = 0; k < K; ++k) ivs.push_back({static_cast<double>(k) / K, k + 1 == K ? 1.0 : static_cast<double>(k + 1) / K, pts});
+    // Chebyshev spacing: intervals shorter near the phase ends, where a leg accelerates and brakes, and
+    // longer in its middle, where a long leg cruises.
+    const auto edge = [K](int k) { return k == 0 ? 0.0 : k == K ? 1.0 : 0.5 * (1.0 - std::cos(std::numbers::pi * k / K)); };
+    for (int k = 0; k < K; ++k) ivs.push_back({edge(k), edge(k + 1), pts});
     mesh.phases.push_back(std::move(ivs));
   }
 
@@ -300,12 +535,8 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
   app->RethrowNonIpoptException(false);
   app->Options()->SetIntegerValue("print_level", settings.print_level);
   app->Options()->SetStringValue("sb", "yes");
-  app->Options()->SetNumericValue("tol", settings.nlp_tolerance);
-  app->Options()->SetNumericValue("acceptable_tol", std::max(1e-6, 100 * settings.nlp_tolerance));
   app->Options()->SetIntegerValue("max_iter", settings.max_nlp_iterations);
-  app->Options()->SetNumericValue("max_cpu_time", settings.max_cpu_seconds);
   app->Options()->SetStringValue("nlp_scaling_method", "user-scaling");
-  app->Options()->SetStringValue("mu_strategy", "adaptive");
   // MUMPS: a tight workspace (IPOPT grows it on demand) and AMD ordering; both measured several times
   // faster than the defaults on this problem's KKT systems (docs/planner.md).
   app->Options()->SetIntegerValue("mumps_mem_percent", 100);
@@ -318,45 +549,104 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
   }
 
   RuleCache rules;
-  Guess guess = straight_line_guess(params, mission, durations);
+  Guess guess = flat_route_guess(params, mission, route, durations);
   Trajectory last;
   std::unique_ptr<Layout> last_layout;
   std::vector<double> last_z;
+  std::optional<MultiplierDensity> density;
+  std::string stop_reason;  // why refinement ended above the tolerance
+  double last_error = 1.0;
   for (int it = 0; it < std::max(1, settings.max_mesh_iterations); ++it) {
     auto layout = std::make_unique<Layout>(mesh, rules);
     std::vector<double> z0 = sample_guess(*layout, guess, durations);
-    Ipopt::SmartPtr<CollocationNlp> nlp = new CollocationNlp(model, mission, bounds, *layout, z0, settings.hessian == HessianMode::Exact);
+    // A solve to about a thousandth of the mesh error reached: tighter is wasted on a mesh that is refined
+    // next, and the final mesh still ends at nlp_tolerance or 1e-3 of its own tolerance.
+    const double tol = std::clamp(1e-3 * std::min(last_error, 1e-3), settings.nlp_tolerance, 1e-6);
+    const bool warm = settings.warm_start && density.has_value();
+    const auto solve = [&](bool use_warm) {
+      detail::Multipliers start;
+      Ipopt::SmartPtr<CollocationNlp> nlp;
+      if (use_warm) {
+        nlp = new CollocationNlp(model, bounds, *layout, z0, settings.hessian == HessianMode::Exact);
+        start = density->on(*layout, durations, nlp->constraints());
+      }
+      nlp = new CollocationNlp(model, bounds, *layout, z0, settings.hessian == HessianMode::Exact, std::move(start));
+      auto* o = app->Options().operator->();
+      o->SetNumericValue("tol", tol);
+      o->SetNumericValue("acceptable_tol", std::max(1e-6, 100 * tol));
+      double budget = 1e20;
+      if (settings.time_limit > 0.0) budget = std::max(0.05, settings.time_limit - elapsed());
+      o->SetNumericValue("max_cpu_time", std::min(settings.max_cpu_seconds, budget));
+      nlp->set_deadline(std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(std::min(budget, 1e9))));
+      o->SetStringValue("warm_start_init_point", use_warm ? "yes" : "no");
+      if (use_warm) {
+        // A small barrier and bound pushes keep IPOPT near the interpolated solution instead of moving it
+        // to the centre of the feasible region first. Measured on the default mission (docs/planner.md):
+        // the monotone barrier from mu 1e-4 took more iterations than a cold start; adaptive from 1e-6 fewer.
+        o->SetStringValue("mu_strategy", "adaptive");
+        o->SetNumericValue("mu_init", 1e-6);
+        o->SetNumericValue("warm_start_bound_push", 1e-6);
+        o->SetNumericValue("warm_start_bound_frac", 1e-6);
+        o->SetNumericValue("warm_start_slack_bound_push", 1e-6);
+        o->SetNumericValue("warm_start_slack_bound_frac", 1e-6);
+        o->SetNumericValue("warm_start_mult_bound_push", 1e-6);
+      } else {
+        o->SetStringValue("mu_strategy", "adaptive");
+        o->SetNumericValue("mu_init", 0.1);
+      }
+      const Ipopt::ApplicationReturnStatus st = app->OptimizeTNLP(Ipopt::GetRawPtr(nlp));
+      const Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = app->Statistics();
+      return std::tuple{st, nlp, Ipopt::IsValid(stats) ? stats->IterationCount() : 0};
+    };
     const auto t0 = std::chrono::steady_clock::now();
-    const Ipopt::ApplicationReturnStatus st = app->OptimizeTNLP(Ipopt::GetRawPtr(nlp));
+    auto [st, nlp, iterations] = solve(warm);
     MeshIterationInfo mi;
+    mi.warm = warm;
+    mi.nlp_iterations = iterations;
+    bool ok = st == Ipopt::Solve_Succeeded || st == Ipopt::Solved_To_Acceptable_Level;
+    if (!ok && warm && st != Ipopt::Maximum_CpuTime_Exceeded && st != Ipopt::User_Requested_Stop) {
+      // A warm start that failed is retried from the primal guess alone.
+      auto [st2, nlp2, it2] = solve(false);
+      st = st2;
+      nlp = nlp2;
+      mi.warm = false;
+      mi.nlp_iterations += it2;
+      ok = st == Ipopt::Solve_Succeeded || st == Ipopt::Solved_To_Acceptable_Level;
+    }
     mi.intervals = mesh.total_intervals();
     mi.points = mesh.total_points();
     mi.solve_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    const Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = app->Statistics();
-    mi.nlp_iterations = Ipopt::IsValid(stats) ? stats->IterationCount() : 0;
     info.nlp_iterations += mi.nlp_iterations;
-    const bool ok = st == Ipopt::Solve_Succeeded || st == Ipopt::Solved_To_Acceptable_Level;
     mi.nlp_status = ok ? (st == Ipopt::Solve_Succeeded ? "optimal" : "acceptable") : fmt::format("ipopt status {}", static_cast<int>(st));
     if (!ok) {
       info.history.push_back(mi);
+      const bool time_out = st == Ipopt::Maximum_CpuTime_Exceeded || st == Ipopt::User_Requested_Stop;
+      if (last_layout) {
+        // Never empty-handed: the best solved mesh stands, above the tolerance.
+        stop_reason = time_out && settings.time_limit > 0.0 && elapsed() >= settings.time_limit - 0.05
+                          ? fmt::format("the time limit of {:g} s ran out on mesh iteration {}", settings.time_limit, it + 1)
+                          : fmt::format("the NLP of mesh iteration {} failed ({})", it + 1, mi.nlp_status);
+        break;
+      }
       if (st == Ipopt::Infeasible_Problem_Detected) {
         info.status = PlanStatus::Infeasible;
         info.message = fmt::format("IPOPT found the problem locally infeasible on mesh iteration {} (goal out of reach within the bounds and tf_max?)", it + 1);
-      } else if (st == Ipopt::Maximum_Iterations_Exceeded || st == Ipopt::Maximum_CpuTime_Exceeded) {
+      } else if (st == Ipopt::Maximum_Iterations_Exceeded || time_out) {
         info.status = PlanStatus::IterationLimit;
         info.message = fmt::format("IPOPT stopped at its {} limit on mesh iteration {}", st == Ipopt::Maximum_Iterations_Exceeded ? "iteration" : "time", it + 1);
       } else {
         info.status = PlanStatus::SolverFailed;
         info.message = fmt::format("IPOPT failed with status {} on mesh iteration {}", static_cast<int>(st), it + 1);
       }
-      info.solve_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+      info.solve_time = elapsed();
       return result;
     }
     last_z = nlp->solution();
-    last = make_trajectory(params, *layout, last_z, bounds.upper[kOcpStates]);
+    last = make_trajectory(params, *layout, last_z, bounds.upper[kOcpStates], mission.wind);
     std::vector<double> errors;
     for (const IntervalLayout& iv : layout->intervals) errors.push_back(interval_error(model, iv, *layout, last_z, rules));
     mi.mesh_error = *std::max_element(errors.begin(), errors.end());
+    last_error = mi.mesh_error;
     mi.tf = 0.0;
     for (int p = 0; p < layout->phases; ++p) {
       durations[p] = last_z[layout->duration_col(p)];
@@ -372,10 +662,22 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
       mi.energy = J;
     }
     info.history.push_back(mi);
+    density.emplace(*layout, last_z, nlp->multipliers(), static_cast<int>(bounds.path.size()));
     last_layout = std::move(layout);
     if (mi.mesh_error <= settings.mesh_tolerance) break;
+    if (it + 1 == std::max(1, settings.max_mesh_iterations)) {
+      stop_reason = fmt::format("{} mesh iterations (max_mesh_iterations)", it + 1);
+      break;
+    }
+    if (settings.time_limit > 0.0 && elapsed() >= settings.time_limit) {
+      stop_reason = fmt::format("the time limit of {:g} s ran out after mesh iteration {}", settings.time_limit, it + 1);
+      break;
+    }
     Mesh next = refine(mesh, errors, settings);
-    if (next.total_points() > settings.max_total_points) break;
+    if (next.total_points() > settings.max_total_points) {
+      stop_reason = fmt::format("the next mesh would exceed {} points (max_total_points)", settings.max_total_points);
+      break;
+    }
     mesh = std::move(next);
     const Trajectory* prev = &last;
     std::vector<double> t0s(durations.size(), 0.0);
@@ -388,17 +690,21 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
       std::copy(u.data(), u.data() + kOcpControls, z + kOcpStates);
     };
   }
-  const MeshIterationInfo& final_it = info.history.back();
-  info.tf = final_it.tf;
-  info.energy = final_it.energy;
-  info.mesh_error = final_it.mesh_error;
-  info.mesh_intervals = final_it.intervals;
-  info.nodes = final_it.points;
-  info.status = final_it.mesh_error <= settings.mesh_tolerance ? PlanStatus::Solved : PlanStatus::MeshToleranceNotMet;
+  // The last solved mesh (the history's last entry with a mesh error).
+  const MeshIterationInfo* final_it = nullptr;
+  for (const auto& h : info.history)
+    if (h.nlp_status == "optimal" || h.nlp_status == "acceptable") final_it = &h;
+  info.tf = final_it->tf;
+  info.energy = final_it->energy;
+  info.mesh_error = final_it->mesh_error;
+  info.mesh_intervals = final_it->intervals;
+  info.nodes = final_it->points;
+  info.status = final_it->mesh_error <= settings.mesh_tolerance ? PlanStatus::Solved : PlanStatus::MeshToleranceNotMet;
   if (info.status == PlanStatus::MeshToleranceNotMet)
-    info.message = fmt::format("mesh error {:.2e} above the tolerance {:.1e} after {} mesh iterations", info.mesh_error, settings.mesh_tolerance, info.history.size());
+    info.message = fmt::format("mesh error {:.2e} above the tolerance {:.1e}: {}; the best solved mesh is returned",
+                               info.mesh_error, settings.mesh_tolerance, stop_reason.empty() ? "refinement stopped" : stop_reason);
   result.trajectory = std::move(last);
-  info.solve_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  info.solve_time = elapsed();
   return result;
 }
 

@@ -9,8 +9,9 @@
 
 namespace quadjoule {
 
-Trajectory::Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals, double control_limit)
-    : model_(params), control_limit_(control_limit), intervals_(std::move(intervals)) {}
+Trajectory::Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals, double control_limit,
+                       const Vec3& wind)
+    : model_(params, wind), control_limit_(control_limit), intervals_(std::move(intervals)) {}
 
 std::size_t Trajectory::find(double t) const {
   const auto it = std::upper_bound(intervals_.begin(), intervals_.end(), t,

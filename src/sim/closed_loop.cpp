@@ -1,5 +1,7 @@
 #include "quadjoule/sim/closed_loop.hpp"
 
+#include "quadjoule/model/aero.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -128,7 +130,11 @@ TrackResult track_plan(const Params& plant_params, const Params& controller_para
   PlantInput in;
   std::optional<Wind> wind;
   if (opt.wind) wind.emplace(*opt.wind);
-  Vec3 wind_now = opt.wind ? opt.wind->steady : Vec3::Zero();
+  // The steady wind the plan was made in blows in every flight of it; the simulator's wind adds to it.
+  const Vec3 plan_wind = plan.wind();
+  Vec3 wind_now = plan_wind + (opt.wind ? opt.wind->steady : Vec3::Zero());
+  // Drag acts at every plant step, held over the step like the rest of the external force.
+  const bool aero = !plant_params.aero.none();
   // Sensors and filter: the filter starts from a draw about the truth with its own initial covariance.
   std::optional<Sensors> sensors;
   std::optional<Ekf> ekf;
@@ -239,10 +245,10 @@ TrackResult track_plan(const Params& plant_params, const Params& controller_para
     in.rotor_speed_cmd = out.rotor_speed_cmd;
     for (long j = 0; j < ratio; ++j) {
       const double tj = t + static_cast<double>(j) * opt.plant_dt;
-      if (wind) {
+      if (wind || aero) {
         const Vec3 v = inertial_velocity(x);
-        wind_now = wind->step(tj, opt.plant_dt, x(ps::z), (v - wind_now).norm());
-        in.force = wind->drag_force(v, wind_now);
+        if (wind) wind_now = plan_wind + wind->step(tj, opt.plant_dt, x(ps::z), (v - wind_now).norm());
+        in.force = aero_force(plant_params.aero, v, wind_now);
       }
       const double e = plant.step(x, in, opt.plant_dt);
       if (sensors) sensors->sample_imu(x, in.force);

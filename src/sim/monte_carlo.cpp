@@ -19,6 +19,8 @@ Params mismatched_plant(const Params& nominal, const McSettings& s) {
   p.vehicle.cT *= s.cT_scale;
   p.vehicle.cQ *= s.cQ_scale;
   if (s.motor_lag > 0.0) p.actuator.time_constant = s.motor_lag;
+  for (double& d : p.aero.linear_drag) d *= s.drag_scale;
+  p.aero.quadratic_drag *= s.drag_scale;
   return p;
 }
 
@@ -33,7 +35,6 @@ std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, 
   WindSettings w;
   w.steady = s.wind_speed * Vec3(std::cos(run.wind_direction), std::sin(run.wind_direction), 0.0);
   w.turbulence = s.turbulence;
-  w.drag = s.drag;
   w.seed = rng();
   if (s.gust != 0.0) {
     const double a = 2.0 * std::numbers::pi * u01(rng);

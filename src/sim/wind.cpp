@@ -73,8 +73,5 @@ Vec3 Wind::step(double t, double dt, double altitude, double airspeed) {
   return wind;
 }
 
-Vec3 Wind::drag_force(const Vec3& velocity, const Vec3& wind) const {
-  return -s_.drag.cwiseProduct(velocity - wind);
-}
 
 }  // namespace quadjoule

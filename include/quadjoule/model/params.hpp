@@ -23,6 +23,20 @@ struct VehicleParams {
   double rotor_speed_min = 110.0 * std::numbers::pi / 3.0; ///< O_min [rad/s] (1100 rpm)
   double rotor_speed_max = 860.0 * std::numbers::pi / 3.0; ///< O_max [rad/s] (8600 rpm)
   double gravity = 9.81;                                  ///< g [m/s^2]
+  /// Inertial speed the planner never exceeds [m/s] (the Hummingbird's rated top speed); infinity: none.
+  double speed_max = 15.0;
+};
+
+/// Aerodynamic force on the airframe, inertial frame, air velocity v - w (docs/model.md):
+///   F_aero = -D (v - w) - c |v - w| (v - w),  D = diag(linear_drag).
+/// One definition for the planner and the simulator (model/aero.hpp). The defaults make the least-energy
+/// cruise of a long level leg about 13 m/s at 45 deg tilt, below the 15 m/s rated top speed.
+struct AeroParams {
+  std::array<double, 3> linear_drag{0.1, 0.1, 0.1};  ///< D [N s/m] per inertial axis (rotor drag)
+  double quadratic_drag = 0.03;                      ///< c [N s^2/m^2] (0.5 rho Cd A of the airframe)
+  [[nodiscard]] bool none() const {
+    return linear_drag[0] == 0.0 && linear_drag[1] == 0.0 && linear_drag[2] == 0.0 && quadratic_drag == 0.0;
+  }
 };
 
 /// Brushless DC motor (SPEC section 3). KT = KE = 60/(2 pi KV) [V s/rad].
@@ -58,6 +72,7 @@ struct Params {
   VehicleParams vehicle;
   MotorParams motor;
   ActuatorParams actuator;
+  AeroParams aero;
 
   /// kt0, defaulting to the vehicle's drag coefficient.
   [[nodiscard]] double load_torque_coeff() const { return motor.load_torque_coeff.value_or(vehicle.cQ); }

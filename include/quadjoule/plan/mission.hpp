@@ -30,6 +30,9 @@ struct PlanBounds {
   double rotor_margin = 0.1;     ///< plan rotor speeds in [(1 + margin) O_min, (1 - margin) O_max]; 0 plans on the limits
   double accel_fraction = 0.8;   ///< |alpha| <= accel_fraction * alpha_max
   double angle_max_deg = 60.0;   ///< |phi|, |theta| <= angle_max
+  /// |v| <= speed_max [m/s] on the inertial speed; it can only tighten the vehicle's `speed_max`
+  /// (the smaller of the two holds). Unset: the vehicle's.
+  std::optional<double> speed_max;
 };
 
 struct Mission {
@@ -46,6 +49,9 @@ struct Mission {
   std::vector<SphereObstacle> spheres;
   std::vector<CylinderObstacle> cylinders;
   PlanBounds bounds;
+  Vec3 wind = Vec3::Zero();              ///< steady wind the plan knows [m/s], inertial (SPEC section 2b)
+  /// True when tf_max was not given: the planner then sets it from the route (PlannerSettings).
+  bool tf_max_from_route = true;
 
   [[nodiscard]] int phases() const { return static_cast<int>(waypoints.size()) + 1; }
 };

@@ -4,14 +4,17 @@
 //
 //   state   X = [x y z, xdot ydot zdot, phi theta psi, p q r, O1 O2 O3 O4]   (inertial velocity, body rates)
 //   control U = [alpha1 .. alpha4] = rotor accelerations [rad/s^2]
-//   X' = f(X, U):  p' = v,  v' = R(phi, theta, psi) [0 0 U1/m] - g e_z,  [phi' theta' psi'] = T [p q r],
+//   X' = f(X, U):  p' = v,  v' = R(phi, theta, psi) [0 0 U1/m] - g e_z + F_aero(v - w)/m,
+//                  [phi' theta' psi'] = T [p q r],
 //                  body-rate equations of SPEC section 2, O_i' = alpha_i
 //   L(X, U) = sum_i c1 + c2 O_i + c3 O_i^2 + c4 O_i^3 + c5 O_i^4 + c6 alpha_i^2     [W]
 // The translational equations in inertial velocity are the plant's body-velocity equations rotated into the
-// inertial frame, so a plan is flyable by the simulated plant exactly (no T = I simplification).
+// inertial frame, so a plan is flyable by the simulated plant exactly (no T = I simplification). F_aero is
+// the drag of model/aero.hpp in the steady wind w the mission states (SPEC section 2b).
 
 #include <cmath>
 
+#include "quadjoule/model/aero.hpp"
 #include "quadjoule/model/dynamics.hpp"
 #include "quadjoule/model/params.hpp"
 
@@ -29,7 +32,12 @@ struct OcpModel {
   VehicleParams vehicle;
   RigidBodyConstants body;
   EnergyCoefficients energy;
-  explicit OcpModel(const Params& p) : vehicle(p.vehicle), body(p.vehicle), energy(p.energy_coefficients()) {}
+  AeroParams aero;
+  Eigen::Vector3d wind = Eigen::Vector3d::Zero();  ///< steady air velocity [m/s], inertial
+  bool has_aero = false;
+  explicit OcpModel(const Params& p, const Eigen::Vector3d& steady_wind = Eigen::Vector3d::Zero())
+      : vehicle(p.vehicle), body(p.vehicle), energy(p.energy_coefficients()), aero(p.aero), wind(steady_wind),
+        has_aero(!p.aero.none()) {}
 
   /// dx[0..15] = f(x[0..15], u[0..3]).
   template <typename S>
@@ -46,6 +54,11 @@ struct OcpModel {
     dx[os::vx] = (cpsi * sth * cphi + spsi * sphi) * thrust_acc;
     dx[os::vy] = (spsi * sth * cphi - cpsi * sphi) * thrust_acc;
     dx[os::vz] = (cth * cphi) * thrust_acc - vehicle.gravity;
+    if (has_aero) {
+      S F[3];
+      aero_force(aero, S(x[os::vx] - wind(0)), S(x[os::vy] - wind(1)), S(x[os::vz] - wind(2)), F);
+      for (int i = 0; i < 3; ++i) dx[os::vx + i] = dx[os::vx + i] + F[i] * body.inv_mass;
+    }
     const auto er = euler_rates(sphi, cphi, sth, cth, x[os::p], x[os::q], x[os::r]);
     const auto br = body_rate_derivative(body, x[os::p], x[os::q], x[os::r], W.U2, W.U3, W.U4, W.Or);
     for (int i = 0; i < 3; ++i) {

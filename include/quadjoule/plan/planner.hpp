@@ -13,7 +13,8 @@ namespace quadjoule {
 
 enum class PlanStatus : int {
   Solved = 0,                ///< NLP solved and the mesh error is below the tolerance
-  MeshToleranceNotMet = 1,   ///< NLP solved on every mesh, but the mesh budget ran out above the tolerance
+  MeshToleranceNotMet = 1,   ///< the best solved mesh, above the tolerance: the mesh budget or the time limit
+                             ///< ran out, or a later mesh's NLP failed (the message says which)
   Infeasible = -1,           ///< no trajectory satisfies the bounds (IPOPT or the mission's own check)
   IterationLimit = -2,       ///< IPOPT stopped at its iteration or time limit
   SolverFailed = -3,         ///< any other IPOPT failure
@@ -35,12 +36,18 @@ struct PlannerSettings {
   double nlp_tolerance = 1e-9;    ///< IPOPT tol (scaled problem)
   int max_nlp_iterations = 1000;  ///< per NLP solve
   double max_cpu_seconds = 120.0; ///< per NLP solve
+  double time_limit = 60.0;       ///< s of wall time for the whole solve; past it the best solved mesh is
+                                  ///< returned (mesh_tolerance_not_met); 0: no limit
+  bool warm_start = true;         ///< start each mesh's NLP from the last one's primal and dual solution
+                                  ///< (interpolated) with a small barrier; a failed warm solve is retried cold
+  double tf_max_speed = 1.0;      ///< m/s: without a mission tf_max, tf_max = max(60 s, route length / this)
   HessianMode hessian = HessianMode::Exact;
   int print_level = 0;            ///< IPOPT output, 0 silent .. 12
 };
 
 struct MeshIterationInfo {
   int intervals = 0, points = 0, nlp_iterations = 0;
+  bool warm = false;              ///< started from the last mesh's primal and dual solution
   double mesh_error = 0.0, energy = 0.0, tf = 0.0, solve_time = 0.0;
   std::string nlp_status;
 };

@@ -39,7 +39,9 @@ class Trajectory {
   Trajectory() = default;
   /// `control_limit` [rad/s^2]: the interpolated control is clipped to +-limit (the plan's bound), since
   /// the polynomial through the collocation values may overshoot a bound it rides between the points.
-  Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals, double control_limit = 1e300);
+  /// `wind` [m/s]: the steady wind the plan was made in (its drag acts in that air).
+  Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals, double control_limit = 1e300,
+             const Vec3& wind = Vec3::Zero());
 
   [[nodiscard]] double duration() const { return intervals_.empty() ? 0.0 : intervals_.back().t1; }
   [[nodiscard]] bool empty() const { return intervals_.empty(); }
@@ -50,6 +52,8 @@ class Trajectory {
   [[nodiscard]] const std::vector<TrajectoryInterval>& intervals() const { return intervals_; }
   [[nodiscard]] const OcpModel& model() const { return model_; }
   [[nodiscard]] double control_limit() const { return control_limit_; }
+  /// The steady wind the plan was made in [m/s] (zero unless the mission stated one).
+  [[nodiscard]] const Vec3& wind() const { return model_.wind; }
 
  private:
   [[nodiscard]] std::size_t find(double t) const;

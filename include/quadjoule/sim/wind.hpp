@@ -1,7 +1,7 @@
 #pragma once
-// Wind acting on the plant through a drag model (docs/robustness.md):
-//   steady wind + Dryden turbulence (MIL-HDBK-1797 low-altitude form, seeded) + a discrete 1-cosine gust,
-//   force F = -D (v - v_wind), D = diag(drag) [N s/m], in the inertial frame.
+// Wind acting on the plant (docs/robustness.md): steady wind + Dryden turbulence (MIL-HDBK-1797
+// low-altitude form, seeded) + a discrete 1-cosine gust. It moves the air; the force on the vehicle is the
+// plant's aerodynamic drag in that air (Params::aero, model/aero.hpp).
 // Dryden, with airspeed V and length scales L (h: altitude in ft, clamped to >= 10 ft):
 //   sigma_w = 0.1 W20, sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4,
 //   L_w = h, L_u = L_v = h / (0.177 + 0.000823 h)^1.2 [ft],
@@ -28,7 +28,6 @@ struct WindSettings {
   Vec3 gust_direction = Vec3::UnitX(); ///< unit vector
   double gust_start = 1.0;             ///< s
   double gust_length = 0.5;            ///< s to the peak (the gust lasts twice this)
-  Vec3 drag = Vec3::Constant(0.1);     ///< linear drag coefficients [N s/m]
   unsigned long seed = 1;
 };
 
@@ -37,8 +36,6 @@ class Wind {
   explicit Wind(const WindSettings& s);
   /// Advances the turbulence filters by dt at altitude z [m] and airspeed V [m/s]; returns the wind [m/s].
   Vec3 step(double t, double dt, double altitude, double airspeed);
-  /// Drag force on a vehicle moving at inertial velocity v in wind w [N].
-  [[nodiscard]] Vec3 drag_force(const Vec3& velocity, const Vec3& wind) const;
   [[nodiscard]] const WindSettings& settings() const { return s_; }
 
  private:

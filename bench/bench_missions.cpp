@@ -1,0 +1,141 @@
+// The mission benchmark set (bench/missions/*.yaml): plans every mission to the mesh tolerance on the
+// built-in model and prints, per mission, the status, tf, energy, mesh size, mesh and IPOPT iterations,
+// wall time and peak memory. Each mission is planned in a child process of its own so that its peak
+// resident set size is its own. Usage: bench_missions [--dir DIR] [--tolerance TOL] [--params FILE]
+// [--json FILE]. Targets (docs/planner.md): median <= 1 s, each <= 5 s, default <= 0.5 s, <= 200 MB.
+#include <fmt/format.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/planner.hpp"
+
+using namespace quadjoule;
+
+namespace {
+
+nlohmann::json plan_one(const std::filesystem::path& file, const Params& params, const PlannerSettings& settings) {
+  const Mission m = load_mission(file.string());
+  const PlanResult r = plan_mission(params, m, settings);
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return {{"mission", file.stem().string()},        {"status", to_string(r.info.status)},
+          {"tf_s", r.info.tf},                       {"energy_J", r.info.energy},
+          {"intervals", r.info.mesh_intervals},      {"nodes", r.info.nodes},
+          {"mesh_iterations", r.info.history.size()}, {"nlp_iterations", r.info.nlp_iterations},
+          {"mesh_error", r.info.mesh_error},          {"wall_s", r.info.solve_time},
+          {"peak_rss_MB", static_cast<double>(u.ru_maxrss) / 1024.0}, {"message", r.info.message}};
+}
+
+// Runs plan_one in a child and reads its JSON line back through a pipe.
+nlohmann::json plan_in_child(const std::filesystem::path& file, const Params& params, const PlannerSettings& settings) {
+  std::cout.flush();  // the child must not inherit buffered output
+  int fd[2];
+  if (pipe(fd) != 0) throw std::runtime_error("pipe failed");
+  const pid_t pid = fork();
+  if (pid == 0) {
+    close(fd[0]);
+    std::string line;
+    try {
+      line = plan_one(file, params, settings).dump() + "\n";
+    } catch (const std::exception& e) {
+      line = nlohmann::json({{"mission", file.stem().string()}, {"status", "error"}, {"message", e.what()}}).dump() + "\n";
+    }
+    const char* p = line.data();
+    std::size_t left = line.size();
+    while (left > 0) {
+      const ssize_t n = write(fd[1], p, left);
+      if (n <= 0) break;
+      p += n;
+      left -= static_cast<std::size_t>(n);
+    }
+    close(fd[1]);
+    _exit(0);
+  }
+  close(fd[1]);
+  std::string text;
+  char buf[4096];
+  ssize_t n;
+  while ((n = read(fd[0], buf, sizeof buf)) > 0) text.append(buf, static_cast<std::size_t>(n));
+  close(fd[0]);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  if (text.empty()) return {{"mission", file.stem().string()}, {"status", "crashed"}, {"message", "child exited without a result"}};
+  return nlohmann::json::parse(text);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::filesystem::path dir = QUADJOULE_MISSIONS_DIR;
+  std::string params_file, json_file;
+  PlannerSettings settings;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    const auto next = [&]() -> std::string {
+      if (i + 1 >= argc) throw InputError(fmt::format("bench_missions: {} needs a value", a));
+      return argv[++i];
+    };
+    if (a == "--help" || a == "-h") {
+      std::cout << "bench_missions [--dir DIR] [--tolerance TOL] [--params FILE] [--json FILE]\n"
+                   "Plans every DIR/*.yaml (default: the repository's bench/missions) and prints a table.\n";
+      return 0;
+    } else if (a == "--dir") {
+      dir = next();
+    } else if (a == "--tolerance") {
+      settings.mesh_tolerance = std::stod(next());
+    } else if (a == "--params") {
+      params_file = next();
+    } else if (a == "--json") {
+      json_file = next();
+    } else {
+      std::cerr << "bench_missions: unknown argument '" << a << "' (see --help)\n";
+      return 2;
+    }
+  }
+  const Params params = params_file.empty() ? Params{} : load_params(params_file);
+  std::vector<std::filesystem::path> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().extension() == ".yaml") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  nlohmann::json all = nlohmann::json::array();
+  std::cout << fmt::format("{:<20} {:<22} {:>9} {:>10} {:>5} {:>6} {:>4} {:>5} {:>9} {:>8} {:>7}\n", "mission", "status", "tf [s]",
+                           "E [J]", "ivals", "nodes", "mesh", "ipopt", "err", "wall [s]", "RSS MB");
+  std::vector<double> walls;
+  for (const auto& f : files) {
+    const nlohmann::json r = plan_in_child(f, params, settings);
+    all.push_back(r);
+    if (!r.contains("tf_s")) {
+      std::cout << fmt::format("{:<20} {:<22} {}\n", r["mission"].get<std::string>(), r["status"].get<std::string>(),
+                               r["message"].get<std::string>());
+      continue;
+    }
+    walls.push_back(r["wall_s"].get<double>());
+    std::cout << fmt::format("{:<20} {:<22} {:>9.3f} {:>10.2f} {:>5} {:>6} {:>4} {:>5} {:>9.1e} {:>8.2f} {:>7.1f}\n",
+                             r["mission"].get<std::string>(), r["status"].get<std::string>(), r["tf_s"].get<double>(),
+                             r["energy_J"].get<double>(), r["intervals"].get<int>(), r["nodes"].get<int>(),
+                             r["mesh_iterations"].get<int>(), r["nlp_iterations"].get<int>(), r["mesh_error"].get<double>(),
+                             r["wall_s"].get<double>(), r["peak_rss_MB"].get<double>());
+    std::cout.flush();
+  }
+  if (!walls.empty()) {
+    std::vector<double> w = walls;
+    std::sort(w.begin(), w.end());
+    const double median = w.size() % 2 ? w[w.size() / 2] : 0.5 * (w[w.size() / 2 - 1] + w[w.size() / 2]);
+    std::cout << fmt::format("median wall {:.2f} s, max {:.2f} s over {} missions\n", median, w.back(), w.size());
+  }
+  if (!json_file.empty()) std::ofstream(json_file) << all.dump(2) << "\n";
+  return 0;
+}

@@ -1,0 +1,8 @@
+# The SPEC's original model (sections 1-4 without 2b): no aerodynamic drag and no speed bound. The
+# independent references (the PSOPT solution of the default mission, 3293.5 J in 3.548 s) were computed on
+# it. Use: quadjoule plan --params presets/seed_model.yaml
+vehicle:
+  speed_max: 0          # m/s; 0: no bound
+aero:
+  linear_drag: [0, 0, 0]   # N s/m
+  quadratic_drag: 0        # N s^2/m^2
