@@ -38,7 +38,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--inertia-scale", ms.inertia_scale, "plant inertia / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
   cmd->add_option("--cT-scale", ms.cT_scale, "plant thrust coefficient / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
   cmd->add_option("--cQ-scale", ms.cQ_scale, "plant drag-torque coefficient / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
-  cmd->add_option("--drag-scale", ms.drag_scale, "plant drag coefficients (aero.*) / the controller's and the plan's")->capture_default_str()->check(CLI::Range(0.0, 10.0));
+  cmd->add_option("--unmodelled-drag", ms.unmodelled_drag(0), "linear drag the plant has beyond the model's aero.linear_drag [N s/m], every axis")->capture_default_str()->check(CLI::Range(0.0, 10.0));
   cmd->add_option("--motor-lag", ms.motor_lag, "plant rotor time constant [s] (default: the nominal)")->check(CLI::Range(1e-4, 0.2));
   cmd->add_option("--seed", ms.seed, "seed; run i uses seed and i")->capture_default_str();
   cmd->add_option("--threads", ms.threads, "threads, 0 = all hardware threads")->capture_default_str()->check(CLI::Range(0, 256));
@@ -51,6 +51,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
     common.out_dir = out;
     run = [&common] {
       if (const SensorSettings* ss = sensors.get()) ms.sensors = *ss;
+      ms.unmodelled_drag = Vec3::Constant(ms.unmodelled_drag(0));
       const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
       ControllerSettings s = preset(preset_name);
       if (!controller_file.empty()) s = load_controller(controller_file, s);

@@ -9,4 +9,5 @@ add_executable(bench_plan bench_plan.cpp)
 target_link_libraries(bench_plan PRIVATE quadjoule::plan benchmark::benchmark benchmark::benchmark_main)
 add_executable(bench_missions bench_missions.cpp)
 target_link_libraries(bench_missions PRIVATE quadjoule::plan fmt::fmt)
-target_compile_definitions(bench_missions PRIVATE QUADJOULE_MISSIONS_DIR="${CMAKE_SOURCE_DIR}/bench/missions")
+target_compile_definitions(bench_missions PRIVATE QUADJOULE_MISSIONS_DIR="${CMAKE_SOURCE_DIR}/bench/missions"
+                           QUADJOULE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

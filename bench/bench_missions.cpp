@@ -90,7 +90,8 @@ int main(int argc, char** argv) {
     };
     if (a == "--help" || a == "-h") {
       std::cout << "bench_missions [--dir DIR] [--tolerance TOL] [--params FILE] [--json FILE]\n"
-                   "Plans every DIR/*.yaml (default: the repository's bench/missions) and prints a table.\n";
+                   "Plans every DIR/*.yaml (default: the repository's bench/missions) on --params (default:\n"
+                   "presets/drag_model.yaml) and prints a table.\n";
       return 0;
     } else if (a == "--dir") {
       dir = next();
@@ -105,7 +106,8 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  const Params params = params_file.empty() ? Params{} : load_params(params_file);
+  // The mission set is planned on the model with drag and the speed bound unless told otherwise.
+  const Params params = load_params(params_file.empty() ? std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml" : params_file);
   std::vector<std::filesystem::path> files;
   for (const auto& e : std::filesystem::directory_iterator(dir))
     if (e.path().extension() == ".yaml") files.push_back(e.path());

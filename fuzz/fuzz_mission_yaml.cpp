@@ -18,7 +18,7 @@ extern "C" int LLVMFuzzerTestOneInput(const unsigned char* data, std::size_t siz
     for (const CylinderObstacle& c : m.cylinders) finite = finite && std::isfinite(c.x) && std::isfinite(c.y) && c.radius > 0;
     if (m.geofence) finite = finite && (m.geofence->min.array() < m.geofence->max.array()).all();
     qjfuzz::require(finite, "finite positions, positive radii, geofence min < max");
-    qjfuzz::require(m.tf_min < m.tf_max && (!m.final_time || *m.final_time > 0), "tf_min < tf_max, final_time > 0");
+    qjfuzz::require((m.tf_max == 0.0 || m.tf_min < m.tf_max) && (!m.final_time || *m.final_time > 0), "tf_min < tf_max, final_time > 0");
     qjfuzz::require(m.phases() == static_cast<int>(m.waypoints.size()) + 1, "one phase per waypoint plus one");
   });
   return 0;

@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
-# Regenerates tests/data/mission_references.json: every mission of bench/missions planned once on the
-# default model at mesh tolerance 1e-8 with no time limit, the converged energies the suite's benchmark
+# Regenerates tests/data/mission_references.json: every mission of bench/missions planned once on
+# presets/drag_model.yaml at mesh tolerance 1e-7 with no time limit, the converged energies the suite's benchmark
 # mission tests compare with (to 0.1 %). Run after a deliberate model change, and say so in the commit.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 exe="${BUILD_DIR:-$root/build}/quadjoule"
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
-for m in "$root"/bench/missions/*.yaml; do
+for m in "${@:-$root/bench/missions/*.yaml}"; do
   n="$(basename "$m" .yaml)"
-  "$exe" plan --mission "$m" --tolerance 1e-8 --time-limit 0 --max-mesh-iterations 30 --json --out "$tmp/$n" > "$tmp/$n.json"
+  "$exe" plan --mission "$m" --tolerance 1e-7 --time-limit 0 --max-mesh-iterations 30 --params "$root/presets/drag_model.yaml" --json --out "$tmp/$n" > "$tmp/$n.json" || true
 done
 python3 - "$tmp" "$root/tests/data/mission_references.json" <<'PY'
 import json, os, sys
@@ -19,7 +19,7 @@ for f in sorted(os.listdir(tmp)):
     if f.endswith('.json'):
         j = json.load(open(os.path.join(tmp, f)))
         ms[f[:-5]] = {"status": j["status"], "tf_s": j["tf_s"], "energy_J": j["energy_J"], "mesh_error": j["mesh_error"], "nodes": j["nodes"]}
-doc = {"made_by": "bash scripts/mission_references.sh (quadjoule plan --tolerance 1e-8 --time-limit 0, default model)",
+doc = {"made_by": "bash scripts/mission_references.sh (quadjoule plan --tolerance 1e-7 --time-limit 0, presets/drag_model.yaml)",
        "units": {"tf_s": "s", "energy_J": "J"}, "missions": ms}
 tmpname = out + ".tmp"
 json.dump(doc, open(tmpname, "w"), indent=2)

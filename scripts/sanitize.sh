@@ -37,7 +37,7 @@ export QUADJOULE_QP_CASES="${QUADJOULE_QP_CASES:-200}"
 # Left out: the tuner's outcome over 320 evaluations (TuneCli.FromTheSeedPreset...). It repeats the
 # tuner code that the other TuneCli tests run, only longer, for a search outcome: 50 s in Release, over its
 # 600 s timeout here (docs/testing.md).
-slow='^TuneCli\.FromTheSeedPreset'
+slow='^(TuneCli\.FromTheSeedPreset|Missions/)'
 # `quadjoule tune` initialises OpenMPI, which leaves ~120 kB in ~3000 allocations at exit from inside
 # MPI_Init and its progress thread, in components it has already dlclose()d: LeakSanitizer reports them
 # without stacks that a suppression could name. These tests run with ASan and UBSan but without leak

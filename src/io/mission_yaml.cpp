@@ -55,10 +55,10 @@ Mission read(const YAML::Node& root, const std::string& origin) {
   double tf = 0.0;
   if (top.number("final_time", tf, yamlio::in_range(1e-3, 3600.0))) m.final_time = tf;
   top.number("tf_min", m.tf_min, yamlio::in_range(1e-3, 3600.0));
-  if (top.number("tf_max", m.tf_max, yamlio::in_range(1e-3, 3600.0))) m.tf_max_from_route = false;
+  top.number("tf_max", m.tf_max, yamlio::in_range(1e-3, 3600.0));
   read_vec3(top, "wind", m.wind);
   if (m.wind.norm() > 30.0) top.fail("wind", fmt::format("|wind| = {:g} m/s; at most 30 m/s", m.wind.norm()));
-  if (m.tf_min >= m.tf_max) top.fail(top.has("tf_min") ? "tf_min" : "tf_max", fmt::format("tf_min {} must be below tf_max {}", m.tf_min, m.tf_max));
+  if (m.tf_max > 0.0 && m.tf_min >= m.tf_max) top.fail(top.has("tf_min") ? "tf_min" : "tf_max", fmt::format("tf_min {} must be below tf_max {}", m.tf_min, m.tf_max));
   top.number("z_min", m.z_min);
   if (auto g = top.map("geofence")) {
     Geofence fence;

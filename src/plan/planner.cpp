@@ -495,10 +495,9 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
   const double accel_guess = 4.0;  // m/s^2 along the route: about 25 deg of tilt
   const double cruise = cruise_speed(params, speed_max);
   RouteGuess route = route_guess(mission, std::min(cruise, 0.95 * speed_max), accel_guess);
-  if (mission.tf_max_from_route) {
+  if (mission.tf_max == 0.0) {
     const double route_length = route.leg_start.back();
-    mission.tf_max = std::min(3600.0, std::max({mission.tf_max, route_length / settings.tf_max_speed,
-                                                mission.final_time.value_or(0.0)}));
+    mission.tf_max = std::min(3600.0, std::max({60.0, route_length / settings.tf_max_speed, mission.final_time.value_or(0.0)}));
   }
   if (const std::string why = precheck(params, mission); !why.empty()) {
     info.status = PlanStatus::Infeasible;
@@ -559,9 +558,10 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
   for (int it = 0; it < std::max(1, settings.max_mesh_iterations); ++it) {
     auto layout = std::make_unique<Layout>(mesh, rules);
     std::vector<double> z0 = sample_guess(*layout, guess, durations);
-    // A solve to about a thousandth of the mesh error reached: tighter is wasted on a mesh that is refined
-    // next, and the final mesh still ends at nlp_tolerance or 1e-3 of its own tolerance.
-    const double tol = std::clamp(1e-3 * std::min(last_error, 1e-3), settings.nlp_tolerance, 1e-6);
+    // After the first mesh, a solve to about a thousandth of the mesh error reached: tighter is wasted on a
+    // mesh that is refined next. The first mesh (which may already meet the tolerance, as a hover does) is
+    // solved to nlp_tolerance.
+    const double tol = it == 0 ? settings.nlp_tolerance : std::clamp(1e-3 * last_error, settings.nlp_tolerance, 1e-6);
     const bool warm = settings.warm_start && density.has_value();
     const auto solve = [&](bool use_warm) {
       detail::Multipliers start;

@@ -19,8 +19,7 @@ Params mismatched_plant(const Params& nominal, const McSettings& s) {
   p.vehicle.cT *= s.cT_scale;
   p.vehicle.cQ *= s.cQ_scale;
   if (s.motor_lag > 0.0) p.actuator.time_constant = s.motor_lag;
-  for (double& d : p.aero.linear_drag) d *= s.drag_scale;
-  p.aero.quadratic_drag *= s.drag_scale;
+  for (int i = 0; i < 3; ++i) p.aero.linear_drag[i] += s.unmodelled_drag(i);
   return p;
 }
 

@@ -155,6 +155,7 @@ std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsign
   TuneScenario windy = out.back();
   windy.name = "windy";  // 3 m/s steady crosswind, light turbulence, mass +10 %
   windy.plant.vehicle.mass *= 1.1;
+  for (double& d : windy.plant.aero.linear_drag) d += 0.1;  // unmodelled drag, as in the robustness case
   WindSettings w;
   w.steady = Vec3(-3.0 * std::sqrt(0.5), 3.0 * std::sqrt(0.5), 0.0);
   w.turbulence = Turbulence::Light;
@@ -178,6 +179,7 @@ std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsign
     TuneScenario d = out.front();
     d.name = fmt::format("disturbed{}", i + 1);
     d.plant.vehicle.mass *= 1.1;
+    for (double& dd : d.plant.aero.linear_drag) dd += 0.1;  // unmodelled drag, as in the robustness case
     const double a = 2.0 * 3.141592653589793 * (turn + static_cast<double>(i) / disturbed);
     WindSettings dw;
     dw.steady = 3.0 * Vec3(std::cos(a), std::sin(a), 0.0);

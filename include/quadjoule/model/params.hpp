@@ -29,11 +29,12 @@ struct VehicleParams {
 
 /// Aerodynamic force on the airframe, inertial frame, air velocity v - w (docs/model.md):
 ///   F_aero = -D (v - w) - c |v - w| (v - w),  D = diag(linear_drag).
-/// One definition for the planner and the simulator (model/aero.hpp). The defaults make the least-energy
-/// cruise of a long level leg about 13 m/s at 45 deg tilt, below the 15 m/s rated top speed.
+/// One definition for the planner and the simulator (model/aero.hpp). Built in: none (the SPEC's seed
+/// model, on which the tuned controller and the references were made); presets/drag_model.yaml has
+/// D = 0.1 N s/m and c = 0.03 N s^2/m^2, a least-energy level cruise of about 13 m/s at 45 deg tilt.
 struct AeroParams {
-  std::array<double, 3> linear_drag{0.1, 0.1, 0.1};  ///< D [N s/m] per inertial axis (rotor drag)
-  double quadratic_drag = 0.03;                      ///< c [N s^2/m^2] (0.5 rho Cd A of the airframe)
+  std::array<double, 3> linear_drag{0.0, 0.0, 0.0};  ///< D [N s/m] per inertial axis (rotor drag)
+  double quadratic_drag = 0.0;                       ///< c [N s^2/m^2] (0.5 rho Cd A of the airframe)
   [[nodiscard]] bool none() const {
     return linear_drag[0] == 0.0 && linear_drag[1] == 0.0 && linear_drag[2] == 0.0 && quadratic_drag == 0.0;
   }

@@ -43,15 +43,13 @@ struct Mission {
   std::vector<Vec3> waypoints;           ///< passed through in order, each ends a phase [m]
   std::optional<double> final_time;      ///< fixed tf [s]; unset: tf is free in [tf_min, tf_max]
   double tf_min = 0.5;                   ///< s
-  double tf_max = 60.0;                  ///< s
+  double tf_max = 0.0;                   ///< s; 0: from the route, max(60 s, length / 1 m/s), at most 3600 s
   double z_min = 0.0;                    ///< altitude floor [m]
   std::optional<Geofence> geofence;
   std::vector<SphereObstacle> spheres;
   std::vector<CylinderObstacle> cylinders;
   PlanBounds bounds;
   Vec3 wind = Vec3::Zero();              ///< steady wind the plan knows [m/s], inertial (SPEC section 2b)
-  /// True when tf_max was not given: the planner then sets it from the route (PlannerSettings).
-  bool tf_max_from_route = true;
 
   [[nodiscard]] int phases() const { return static_cast<int>(waypoints.size()) + 1; }
 };

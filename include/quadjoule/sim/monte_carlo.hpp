@@ -21,7 +21,8 @@ struct McSettings {
   double inertia_scale = 1.0;         ///< plant Ix, Iy, Iz / controller's
   double cT_scale = 1.0, cQ_scale = 1.0;
   double motor_lag = -1.0;            ///< plant rotor time constant [s]; < 0: the nominal one
-  double drag_scale = 1.0;            ///< plant drag coefficients (linear and quadratic) / the controller's
+  /// Linear drag the plant has beyond the model's aero.linear_drag (unmodelled drag) [N s/m]
+  Vec3 unmodelled_drag = Vec3::Constant(0.1);
   unsigned seed = 1;
   int threads = 0;                    ///< 0: hardware threads
   /// Sensors and the Kalman filter (their noise seeded per run); empty: the true state is measured.
