@@ -53,9 +53,10 @@ TEST(Wind, OneMinusCosineGustAndDrag) {
   EXPECT_NEAR(w.step(2.01, 1e-3, 5, 0).norm(), 0.0, 1e-12);
   // Linear drag alone, then with the quadratic term: air velocity (1, -3, 0), |v - w| = sqrt(10).
   AeroParams linear;
-  linear.quadratic_drag = 0.0;
+  linear.linear_drag = {0.1, 0.1, 0.1};
   EXPECT_LT((aero_force(linear, Vec3(1.0, 0.0, 0.0), Vec3(0.0, 3.0, 0.0)) - Vec3(-0.1, 0.3, 0.0)).norm(), 1e-12);
-  AeroParams both;
+  AeroParams both = linear;
+  both.quadratic_drag = 0.03;
   const double k = 0.1 + 0.03 * std::sqrt(10.0);
   EXPECT_LT((aero_force(both, Vec3(1.0, 0.0, 0.0), Vec3(0.0, 3.0, 0.0)) - Vec3(-k, 3.0 * k, 0.0)).norm(), 1e-9);
   EXPECT_THROW(parse_turbulence("strong"), InputError);
