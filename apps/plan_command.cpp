@@ -34,17 +34,30 @@ int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const
   if (!(ss >> a >> c1 >> b >> c2 >> n) || c1 != ':' || c2 != ':' || !(a > 0) || !(b >= a) || n < 1 || n > 1000)
     throw InputError(fmt::format("--sweep-tf: '{}' is not A:B:N with 0 < A <= B and 1 <= N <= 1000", o.sweep));
   const auto points = sweep_final_time(p, m, o.settings, a, b, n);
-  Table t({"tf_s", "energy_J", "status", "mesh_error", "nodes"});
+  // Route length, for the energy per metre and the mean speed of each point.
+  double length = 0.0;
+  Vec3 last = m.start;
+  for (const Vec3& w : m.waypoints) {
+    length += (w - last).norm();
+    last = w;
+  }
+  length += (m.goal - last).norm();
+  Table t({"tf_s", "energy_J", "status", "mesh_error", "nodes", "mean_speed_mps", "energy_per_m_Jpm"});
   nlohmann::json j;
   j["command"] = "plan --sweep-tf";
   j["points"] = nlohmann::json::array();
   int best = -1;
   for (std::size_t i = 0; i < points.size(); ++i) {
     const auto& s = points[i];
-    t.add_row({s.tf, s.energy, static_cast<double>(static_cast<int>(s.status)), s.mesh_error, static_cast<double>(s.nodes)});
+    // sweep.csv keeps the solved points only (readers refuse NaN); sweep.json has every point and status.
+    if (succeeded(s.status))
+      t.add_row({s.tf, s.energy, static_cast<double>(static_cast<int>(s.status)), s.mesh_error, static_cast<double>(s.nodes),
+                 length > 0.0 ? length / s.tf : 0.0, length > 0.0 ? s.energy / length : 0.0});
     j["points"].push_back({{"tf_s", s.tf}, {"status", to_string(s.status)},
                            {"energy_J", std::isfinite(s.energy) ? nlohmann::json(s.energy) : nlohmann::json(nullptr)},
-                           {"mesh_error", s.mesh_error}});
+                           {"mesh_error", s.mesh_error},
+                           {"mean_speed_mps", length > 0.0 ? nlohmann::json(length / s.tf) : nlohmann::json(nullptr)},
+                           {"energy_per_m_Jpm", length > 0.0 && std::isfinite(s.energy) ? nlohmann::json(s.energy / length) : nlohmann::json(nullptr)}});
     if (succeeded(s.status) && (best < 0 || s.energy < points[best].energy)) best = static_cast<int>(i);
   }
   if (best >= 0) j["best"] = {{"tf_s", points[best].tf}, {"energy_J", points[best].energy}};

@@ -570,3 +570,44 @@ INSTANTIATE_TEST_SUITE_P(Missions, BenchmarkMission,
                          ::testing::Values("climb_40m", "default", "default_tf8", "forest", "headwind_200m",
                                            "long_1km", "long_300m", "zigzag_4"),
                          [](const auto& info) { return info.param; });
+
+// ---------------------------------------------------------------------------------------------------
+// Never empty-handed, and the time limit
+
+TEST(Planner, AMeshBudgetThatRunsOutReturnsTheBestSolvedMesh) {
+  PlannerSettings s;
+  s.max_mesh_iterations = 2;
+  const PlanResult r = plan_mission(Params{}, Mission{}, s);
+  ASSERT_EQ(r.info.status, PlanStatus::MeshToleranceNotMet) << r.info.message;
+  EXPECT_TRUE(succeeded(r.info.status));
+  ASSERT_FALSE(r.trajectory.empty());
+  EXPECT_GT(r.info.mesh_error, s.mesh_tolerance);
+  EXPECT_NE(r.info.message.find("max_mesh_iterations"), std::string::npos) << r.info.message;
+  EXPECT_NEAR(r.trajectory.duration(), r.info.tf, 1e-12);
+  EXPECT_LT((r.trajectory.state(r.info.tf).segment<3>(os::x) - Mission{}.goal).norm(), 1e-9);
+}
+
+TEST(Planner, ATimeLimitBeforeTheFirstMeshIsAStatusWithItsReason) {
+  PlannerSettings s;
+  s.time_limit = 1e-6;  // s: IPOPT's first iteration callback already lies past it
+  const PlanResult r = plan_mission(Params{}, Mission{}, s);
+  EXPECT_EQ(r.info.status, PlanStatus::IterationLimit);
+  EXPECT_TRUE(r.trajectory.empty());
+  EXPECT_NE(r.info.message.find("time limit"), std::string::npos) << r.info.message;
+}
+
+TEST(Planner, WithoutTfMaxALongRouteGetsOneThatFitsIt) {
+  // 1 km at the 15 m/s bound needs about 70 s: a fixed 60 s tf_max would make it infeasible.
+  Mission m;
+  m.goal = Vec3(1000.0, 0.0, 20.0);
+  PlannerSettings s;
+  s.mesh_tolerance = 1e-4;
+  s.time_limit = 0.0;
+  const PlanResult r = plan_mission(Params{}, m, s);
+  ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
+  EXPECT_GT(r.info.tf, 60.0);
+  double fastest = 0.0;
+  for (double t = 0.0; t <= r.info.tf; t += 0.05) fastest = std::max(fastest, r.trajectory.state(t).segment<3>(os::vx).norm());
+  EXPECT_LT(fastest, 15.0 * (1.0 + 1e-3)) << "m/s";
+  EXPECT_GT(fastest, 10.0) << "m/s: it cruises, it does not crawl";
+}

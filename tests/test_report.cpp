@@ -55,6 +55,7 @@ TEST(Report, SweepGetsItsFigure) {
   const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
   ASSERT_EQ(rep.exit_code, 0) << rep.output;
   EXPECT_TRUE(std::filesystem::exists(dir.path / "report" / "sweep.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "report" / "energy_per_metre.png"));
 }
 
 TEST(Report, NothingToReportIsBadInput) {

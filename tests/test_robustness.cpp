@@ -54,6 +54,7 @@ TEST(Wind, OneMinusCosineGustAndDrag) {
   // Linear drag alone, then with the quadratic term: air velocity (1, -3, 0), |v - w| = sqrt(10).
   AeroParams linear;
   linear.linear_drag = {0.1, 0.1, 0.1};
+  linear.quadratic_drag = 0.0;
   EXPECT_LT((aero_force(linear, Vec3(1.0, 0.0, 0.0), Vec3(0.0, 3.0, 0.0)) - Vec3(-0.1, 0.3, 0.0)).norm(), 1e-12);
   AeroParams both = linear;
   both.quadratic_drag = 0.03;

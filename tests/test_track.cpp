@@ -14,6 +14,7 @@
 #include "quadjoule/control/controller.hpp"
 #include "quadjoule/io/controller_yaml.hpp"
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/model/mixer.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
@@ -190,6 +191,26 @@ TEST(Track, DefaultPresetMeetsTheTargetsOnTheFreeTimeOptimum) {
   EXPECT_EQ(m.saturation_fraction, 0.0);
   EXPECT_EQ(m.qp_failures, 0);
   expect_rotor_speeds_within_limits(r.series);
+}
+
+TEST(Track, DefaultPresetFliesADragPlanInWindOnThePlantWithTheSameDrag) {
+  // presets/drag_model.yaml (linear and quadratic drag) and a 4 m/s steady crosswind the plan knows: the
+  // position loop's drag feed-forward and the plan's wind make the flight match the plan.
+  const Params p = load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml");
+  Mission m;
+  m.wind = Vec3(-4.0, 0.0, 0.0);
+  PlannerSettings ps;
+  ps.mesh_tolerance = 1e-5;
+  const PlanResult plan = plan_mission(p, m, ps);
+  ASSERT_TRUE(succeeded(plan.info.status)) << plan.info.message;
+  const TrackResult r = track_plan(p, p, default_preset(), plan.trajectory, plan.info.energy);
+  const TrackMetrics& mt = r.metrics;
+  ASSERT_FALSE(mt.diverged);
+  ASSERT_GE(mt.completion_time, 0.0);
+  EXPECT_LE(mt.completion_time, plan.info.tf + 0.3) << "s: no late settling";
+  EXPECT_LE(mt.rms_pos_err, 0.02);
+  EXPECT_NEAR(mt.energy, plan.info.energy, 0.01 * plan.info.energy) << "J: within 1 % of the plan";
+  EXPECT_EQ(mt.saturation_fraction, 0.0);
 }
 
 TEST(Track, SimulationsAreDeterministic) {

@@ -7,6 +7,7 @@
 
 #include "lpv_mpc.hpp"
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/model/aero.hpp"
 #include "quadjoule/model/dynamics.hpp"
 #include "quadjoule/model/mixer.hpp"
 
@@ -66,7 +67,7 @@ bool finite(const Measurement& m) {
 }  // namespace
 
 Controller::Controller(const Params& params, const ControllerSettings& settings, ReferenceTable reference)
-    : params_(params), settings_(settings), reference_(std::move(reference)) {
+    : params_(params), settings_(settings), reference_(std::move(reference)), has_aero_(!params.aero.none()) {
   if (!(settings_.Ts > 0.0) || settings_.horizon < 1 || settings_.outer_every < 1)
     throw InputError(fmt::format("controller: need Ts > 0, horizon >= 1, outer_every >= 1 (got {}, {}, {})",
                                  settings_.Ts, settings_.horizon, settings_.outer_every));
@@ -116,6 +117,11 @@ ControlOutput Controller::step(const Measurement& m) {
       virtual_input_ += s.position_integral_gain * error_integral_;
     }
     if (s.accel_feedforward) virtual_input_ += ref.acceleration;
+    // The plan's drag as feed-forward: the rotors must also cancel F_aero at the reference velocity in the
+    // plan's wind, so the thrust direction and magnitude below follow v - F_aero(v_ref) / m. At the
+    // reference velocity, not the measured one: deviations keep the physical damping the drag gives them
+    // (cancelling it with the measured velocity made 15 of 40 turbulent flights diverge).
+    if (has_aero_) virtual_input_ -= aero_force(params_.aero, ref.velocity, reference_.wind) * (1.0 / v.mass);
     virtual_input_(2) = std::max(virtual_input_(2), -0.9 * g);  // never ask for less than 10% of g
     const double a = virtual_input_(0) / (virtual_input_(2) + g), b = virtual_input_(1) / (virtual_input_(2) + g);
     const double c = std::cos(ref.euler(2)), d = std::sin(ref.euler(2));

@@ -575,7 +575,7 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
       o->SetNumericValue("tol", tol);
       o->SetNumericValue("acceptable_tol", std::max(1e-6, 100 * tol));
       double budget = 1e20;
-      if (settings.time_limit > 0.0) budget = std::max(0.05, settings.time_limit - elapsed());
+      if (settings.time_limit > 0.0) budget = std::max(1e-3, settings.time_limit - elapsed());
       o->SetNumericValue("max_cpu_time", std::min(settings.max_cpu_seconds, budget));
       nlp->set_deadline(std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(std::min(budget, 1e9))));
       o->SetStringValue("warm_start_init_point", use_warm ? "yes" : "no");

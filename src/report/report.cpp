@@ -180,6 +180,26 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
   if (!in.sweep_csv.empty())
     figs.push_back({"sweep", "Least energy against the fixed final time (its minimum is the free-time optimum)",
                     fmt::format("set xlabel 'final time [s]'\nset ylabel 'energy [J]'\nplot {} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'fixed-tf optimum'\n", q(in.sweep_csv))});
+  if (!in.sweep_csv.empty()) {
+    // Energy per metre against the mean speed of each fixed-time plan, the least-energy speed marked.
+    const Table t = read_csv(in.sweep_csv.string());
+    const auto& cols = t.columns();
+    const auto col = [&](const char* n) { return static_cast<std::size_t>(std::find(cols.begin(), cols.end(), n) - cols.begin()); };
+    const std::size_t vc = col("mean_speed_mps"), ec = col("energy_per_m_Jpm");
+    double best_v = 0.0, best_e = 1e300;
+    for (std::size_t r = 0; vc < cols.size() && ec < cols.size() && r < t.rows(); ++r)
+      if (std::isfinite(t.at(r, ec)) && t.at(r, ec) < best_e) {
+        best_e = t.at(r, ec);
+        best_v = t.at(r, vc);
+      }
+    if (best_e < 1e300)
+      figs.push_back({"energy_per_metre", "Energy per metre against the mean speed of the route (one least-energy plan per fixed final time)",
+                      fmt::format("set xlabel 'mean speed [m/s]'\nset ylabel 'energy per metre [J/m]'\n"
+                                  "set arrow 1 from first {0}, graph 0 to first {0}, graph 1 nohead lc rgb '#d62728' dt 2\n"
+                                  "set label 1 sprintf('least energy: %.2f m/s, %.1f J/m', {0}, {1}) at first {0}, graph 0.92 offset 1,0 tc rgb '#d62728'\n"
+                                  "plot {2} using \"mean_speed_mps\":\"energy_per_m_Jpm\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'plans'\n"
+                                  "unset arrow 1\nunset label 1\n", best_v, best_e, q(in.sweep_csv))});
+  }
   if (!in.mc_csv.empty()) {
     // Histograms of the Monte Carlo measures, 20 bins between each column's min and max.
     const Table t = read_csv(in.mc_csv.string());

@@ -18,6 +18,7 @@ namespace quadjoule {
 ReferenceTable make_reference(const Trajectory& plan, double Ts, int extra) {
   ReferenceTable table;
   table.Ts = Ts;
+  table.wind = plan.wind();
   const long n = static_cast<long>(std::ceil(plan.duration() / Ts)) + 1 + extra;
   table.points.reserve(static_cast<std::size_t>(n));
   for (long k = 0; k < n; ++k) {

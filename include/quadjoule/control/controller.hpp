@@ -80,6 +80,7 @@ struct ReferencePoint {
 struct ReferenceTable {
   double Ts = 0.005;
   std::vector<ReferencePoint> points;
+  Vec3 wind = Vec3::Zero();  ///< steady wind the plan was made in [m/s]: the position loop's drag model uses it
   [[nodiscard]] const ReferencePoint& at(long k) const {
     return points[static_cast<std::size_t>(std::clamp<long>(k, 0, static_cast<long>(points.size()) - 1))];
   }
@@ -133,6 +134,7 @@ class Controller {
   Params params_;
   ControllerSettings settings_;
   ReferenceTable reference_;
+  bool has_aero_ = false;  ///< the model has drag: the position loop compensates it
   std::unique_ptr<LpvMpc> mpc_;
   long k_ = 0;
   Vec3 virtual_input_ = Vec3::Zero();

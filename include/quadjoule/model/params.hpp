@@ -32,6 +32,8 @@ struct VehicleParams {
 /// One definition for the planner and the simulator (model/aero.hpp). Built in: none (the SPEC's seed
 /// model, on which the tuned controller and the references were made); presets/drag_model.yaml has
 /// D = 0.1 N s/m and c = 0.03 N s^2/m^2, a least-energy level cruise of about 13 m/s at 45 deg tilt.
+/// (With that drag built in, the robustness case lost 15-17 of 40 flights in moderate turbulence: see
+/// docs/robustness.md.)
 struct AeroParams {
   std::array<double, 3> linear_drag{0.0, 0.0, 0.0};  ///< D [N s/m] per inertial axis (rotor drag)
   double quadratic_drag = 0.0;                       ///< c [N s^2/m^2] (0.5 rho Cd A of the airframe)
