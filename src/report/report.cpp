@@ -186,19 +186,25 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
     const auto& cols = t.columns();
     const auto col = [&](const char* n) { return static_cast<std::size_t>(std::find(cols.begin(), cols.end(), n) - cols.begin()); };
     const std::size_t vc = col("mean_speed_mps"), ec = col("energy_per_m_Jpm");
-    double best_v = 0.0, best_e = 1e300;
-    for (std::size_t r = 0; vc < cols.size() && ec < cols.size() && r < t.rows(); ++r)
+    double best_v = 0.0, best_e = 1e300, lo_v = 1e300, hi_v = -1e300;
+    for (std::size_t r = 0; vc < cols.size() && ec < cols.size() && r < t.rows(); ++r) {
+      lo_v = std::min(lo_v, t.at(r, vc));
+      hi_v = std::max(hi_v, t.at(r, vc));
       if (std::isfinite(t.at(r, ec)) && t.at(r, ec) < best_e) {
         best_e = t.at(r, ec);
         best_v = t.at(r, vc);
       }
+    }
+    // The label on the side of the marker with more room.
+    const bool label_left = best_v > 0.5 * (lo_v + hi_v);
     if (best_e < 1e300)
       figs.push_back({"energy_per_metre", "Energy per metre against the mean speed of the route (one least-energy plan per fixed final time)",
                       fmt::format("set xlabel 'mean speed [m/s]'\nset ylabel 'energy per metre [J/m]'\n"
                                   "set arrow 1 from first {0}, graph 0 to first {0}, graph 1 nohead lc rgb '#d62728' dt 2\n"
-                                  "set label 1 sprintf('least energy: %.2f m/s, %.1f J/m', {0}, {1}) at first {0}, graph 0.92 offset 1,0 tc rgb '#d62728'\n"
+                                  "set label 1 sprintf('least energy: %.2f m/s, %.1f J/m', {0}, {1}) at first {0}, graph 0.92 {3} tc rgb '#d62728'\n"
+                                  "set key top center\n"
                                   "plot {2} using \"mean_speed_mps\":\"energy_per_m_Jpm\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'plans'\n"
-                                  "unset arrow 1\nunset label 1\n", best_v, best_e, q(in.sweep_csv))});
+                                  "unset arrow 1\nunset label 1\n", best_v, best_e, q(in.sweep_csv), label_left ? "right offset -1,0" : "left offset 1,0")});
   }
   if (!in.mc_csv.empty()) {
     // Histograms of the Monte Carlo measures, 20 bins between each column's min and max.
