@@ -554,14 +554,15 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
   std::vector<double> last_z;
   std::optional<MultiplierDensity> density;
   std::string stop_reason;  // why refinement ended above the tolerance
+  bool polish = false;      // solving the last mesh again, from its own solution, to nlp_tolerance
   double last_error = 1.0;
   for (int it = 0; it < std::max(1, settings.max_mesh_iterations); ++it) {
     auto layout = std::make_unique<Layout>(mesh, rules);
-    std::vector<double> z0 = sample_guess(*layout, guess, durations);
-    // After the first mesh, a solve to about a thousandth of the mesh error reached: tighter is wasted on a
-    // mesh that is refined next. The first mesh (which may already meet the tolerance, as a hover does) is
-    // solved to nlp_tolerance.
-    const double tol = it == 0 ? settings.nlp_tolerance : std::clamp(1e-3 * last_error, settings.nlp_tolerance, 1e-6);
+    std::vector<double> z0 = polish ? last_z : sample_guess(*layout, guess, durations);
+    // A solve to about a thousandth of the mesh error reached (1e-6 on the first mesh): tighter is wasted
+    // on a mesh that is refined next. A mesh that meets the tolerance after such a loose solve is solved
+    // again to nlp_tolerance from its own solution (see the polish below).
+    const double tol = polish ? settings.nlp_tolerance : std::clamp(1e-3 * std::min(last_error, 1e-3), settings.nlp_tolerance, 1e-6);
     const bool warm = settings.warm_start && density.has_value();
     const auto solve = [&](bool use_warm) {
       detail::Multipliers start;
@@ -664,7 +665,11 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
     info.history.push_back(mi);
     density.emplace(*layout, last_z, nlp->multipliers(), static_cast<int>(bounds.path.size()));
     last_layout = std::move(layout);
-    if (mi.mesh_error <= settings.mesh_tolerance) break;
+    if (mi.mesh_error <= settings.mesh_tolerance) {
+      if (polish || tol <= settings.nlp_tolerance) break;
+      polish = true;  // the same mesh once more, warm from its own solution, to nlp_tolerance
+      continue;
+    }
     if (it + 1 == std::max(1, settings.max_mesh_iterations)) {
       stop_reason = fmt::format("{} mesh iterations (max_mesh_iterations)", it + 1);
       break;
