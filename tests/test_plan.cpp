@@ -426,6 +426,16 @@ TEST(Planner, UnreachableGoalFailsWithAStatusNotACrash) {
   const PlanResult r = plan_mission(Params{}, m, s);
   EXPECT_FALSE(succeeded(r.info.status));
   EXPECT_FALSE(r.info.message.empty());
+  // The pre-check catches that one (200 m in 2 s is beyond the speed bound); this one only IPOPT can:
+  // 30 m in 2.5 s is 12 m/s on average, but a 10 deg tilt bound cannot accelerate that hard.
+  Mission tilt;
+  tilt.goal = Vec3(30.0, 0.0, 0.0);
+  tilt.tf_max = 2.5;
+  tilt.bounds.angle_max_deg = 10.0;
+  const PlanResult r2 = plan_mission(Params{}, tilt, s);
+  EXPECT_FALSE(succeeded(r2.info.status));
+  EXPECT_FALSE(r2.info.history.empty()) << "IPOPT ran";
+  EXPECT_FALSE(r2.info.message.empty());
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -610,4 +620,14 @@ TEST(Planner, WithoutTfMaxALongRouteGetsOneThatFitsIt) {
   for (double t = 0.0; t <= r.info.tf; t += 0.05) fastest = std::max(fastest, r.trajectory.state(t).segment<3>(os::vx).norm());
   EXPECT_LT(fastest, 15.0 * (1.0 + 1e-3)) << "m/s";
   EXPECT_GT(fastest, 10.0) << "m/s: it cruises, it does not crawl";
+}
+
+TEST(Planner, ARouteTooLongForItsTimeAtTheSpeedBoundIsInfeasibleBeforeAnySolve) {
+  Mission m;
+  m.goal = Vec3(300.0, 0.0, 10.0);
+  m.final_time = 15.0;  // 300 m in 15 s needs 20 m/s; the bound is 15 m/s
+  const PlanResult r = plan_mission(Params{}, m, PlannerSettings{});
+  EXPECT_EQ(r.info.status, PlanStatus::Infeasible);
+  EXPECT_TRUE(r.info.history.empty()) << "no NLP should have been solved";
+  EXPECT_NE(r.info.message.find("speed bound"), std::string::npos) << r.info.message;
 }

@@ -499,7 +499,16 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
     const double route_length = route.leg_start.back();
     mission.tf_max = std::min(3600.0, std::max({60.0, route_length / settings.tf_max_speed, mission.final_time.value_or(0.0)}));
   }
-  if (const std::string why = precheck(params, mission); !why.empty()) {
+  std::string why = precheck(params, mission);
+  if (why.empty() && std::isfinite(speed_max)) {
+    // The route's length at the speed bound is a lower bound on the time it takes.
+    const double shortest = route.leg_start.back() / speed_max;
+    const double allowed = mission.final_time.value_or(mission.tf_max);
+    if (shortest > allowed)
+      why = fmt::format("the route is {:.1f} m long: at the speed bound of {:g} m/s it takes at least {:.2f} s, more than the {} of {:g} s",
+                        route.leg_start.back(), speed_max, shortest, mission.final_time ? "final_time" : "tf_max", allowed);
+  }
+  if (!why.empty()) {
     info.status = PlanStatus::Infeasible;
     info.message = why;
     return result;
