@@ -631,3 +631,15 @@ TEST(Planner, ARouteTooLongForItsTimeAtTheSpeedBoundIsInfeasibleBeforeAnySolve) 
   EXPECT_TRUE(r.info.history.empty()) << "no NLP should have been solved";
   EXPECT_NE(r.info.message.find("speed bound"), std::string::npos) << r.info.message;
 }
+
+TEST(Planner, APolishedMeshWhoseErrorRisesIsRefinedFurther) {
+  // The default mission at 1e-5: mesh 5 meets the tolerance after a loose solve, its polish (the same mesh
+  // to nlp_tolerance) estimates 1.1e-5, and refinement goes on from there to a solved plan. (The polish
+  // flag once stayed set, and the next mesh started from the previous layout's vector: IPOPT status -100.)
+  PlannerSettings s;
+  s.mesh_tolerance = 1e-5;
+  const PlanResult r = plan_mission(Params{}, Mission{}, s);
+  ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
+  for (const auto& h : r.info.history) EXPECT_TRUE(h.nlp_status == "optimal" || h.nlp_status == "acceptable") << h.nlp_status;
+  EXPECT_NEAR(r.info.energy, 3293.516, 3293.516 * 2e-5);
+}

@@ -679,6 +679,7 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
       polish = true;  // the same mesh once more, warm from its own solution, to nlp_tolerance
       continue;
     }
+    polish = false;  // a polished mesh whose error estimate rose above the tolerance is refined further
     if (it + 1 == std::max(1, settings.max_mesh_iterations)) {
       stop_reason = fmt::format("{} mesh iterations (max_mesh_iterations)", it + 1);
       break;
