@@ -410,7 +410,7 @@ class MultiplierDensity {
         samples_.push_back(std::move(smp));
       }
     }
-    std::stable_sort(samples_.begin(), samples_.end(), [](const Sample& x, const Sample& y) { return x.t < y.t; });
+    // The samples are in time order by construction: intervals in order, LGR points ascending in each.
     for (int p = 0; p < layout.phases; ++p) {
       durations_zl_.push_back(mult.z_lower[layout.duration_col(p)]);
       durations_zu_.push_back(mult.z_upper[layout.duration_col(p)]);
