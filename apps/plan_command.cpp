@@ -35,13 +35,7 @@ int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const
     throw InputError(fmt::format("--sweep-tf: '{}' is not A:B:N with 0 < A <= B and 1 <= N <= 1000", o.sweep));
   const auto points = sweep_final_time(p, m, o.settings, a, b, n);
   // Route length, for the energy per metre and the mean speed of each point.
-  double length = 0.0;
-  Vec3 last = m.start;
-  for (const Vec3& w : m.waypoints) {
-    length += (w - last).norm();
-    last = w;
-  }
-  length += (m.goal - last).norm();
+  const double length = m.route_length();
   Table t({"tf_s", "energy_J", "status", "mesh_error", "nodes", "mean_speed_mps", "energy_per_m_Jpm"});
   nlohmann::json j;
   j["command"] = "plan --sweep-tf";

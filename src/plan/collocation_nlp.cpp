@@ -131,14 +131,13 @@ ModelPattern::ModelPattern(const OcpModel& model) {
 }
 
 CollocationNlp::CollocationNlp(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,
-                               std::vector<double> start_point, bool exact_hessian, Multipliers start_multipliers)
+                               std::vector<double> start_point, bool exact_hessian)
     : model_(model),
       bounds_(bounds),
       layout_(layout),
       pattern_(model),
       start_(std::move(start_point)),
-      exact_hessian_(exact_hessian),
-      start_multipliers_(std::move(start_multipliers)) {
+      exact_hessian_(exact_hessian) {
   const int N = layout_.collocation_points;
   constraints_ = total_time_row() + (layout_.phases > 1 ? 1 : 0);
   for (const PathConstraint& pc : bounds_.path)

@@ -58,10 +58,11 @@ struct ModelPattern {
 
 class CollocationNlp : public Ipopt::TNLP {
  public:
-  /// `start_multipliers`, when not empty, sized for this layout, are handed to IPOPT with the primal start
-  /// (with warm_start_init_point set by the caller).
   CollocationNlp(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,
-                 std::vector<double> start_point, bool exact_hessian, Multipliers start_multipliers = {});
+                 std::vector<double> start_point, bool exact_hessian);
+  /// Multipliers sized for this layout, handed to IPOPT with the primal start (with warm_start_init_point
+  /// set by the caller).
+  void set_start_multipliers(Multipliers m) { start_multipliers_ = std::move(m); }
 
   /// Row offsets of the constraint blocks: defects, then one block per path constraint, then (P > 1)
   /// the total time.

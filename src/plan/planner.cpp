@@ -153,9 +153,7 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
   b.waypoints = m.waypoints;
   // Scales: positions by the largest leg component (a 1 km route is not scaled like a 30 m hop), speeds
   // by the mean speed of the guess.
-  std::vector<Vec3> pts = {m.start};
-  for (const auto& w : m.waypoints) pts.push_back(w);
-  pts.push_back(m.goal);
+  const std::vector<Vec3> pts = m.route();
   double extent = 1.0, path = 0.0;
   for (std::size_t i = 0; i + 1 < pts.size(); ++i) {
     extent = std::max(extent, (pts[i + 1] - pts[i]).cwiseAbs().maxCoeff());
@@ -196,9 +194,7 @@ struct RouteGuess {
 
 RouteGuess route_guess(const Mission& m, double cruise, double accel) {
   RouteGuess g;
-  g.points = {m.start};
-  for (const auto& w : m.waypoints) g.points.push_back(w);
-  g.points.push_back(m.goal);
+  g.points = m.route();
   const std::size_t P = g.points.size();
   g.leg_start.assign(P, 0.0);
   for (std::size_t i = 1; i < P; ++i) g.leg_start[i] = g.leg_start[i - 1] + (g.points[i] - g.points[i - 1]).norm();
@@ -574,13 +570,8 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
     const double tol = polish ? settings.nlp_tolerance : std::clamp(1e-3 * std::min(last_error, 1e-3), settings.nlp_tolerance, 1e-6);
     const bool warm = settings.warm_start && density.has_value();
     const auto solve = [&](bool use_warm) {
-      detail::Multipliers start;
-      Ipopt::SmartPtr<CollocationNlp> nlp;
-      if (use_warm) {
-        nlp = new CollocationNlp(model, bounds, *layout, z0, settings.hessian == HessianMode::Exact);
-        start = density->on(*layout, durations, nlp->constraints());
-      }
-      nlp = new CollocationNlp(model, bounds, *layout, z0, settings.hessian == HessianMode::Exact, std::move(start));
+      Ipopt::SmartPtr<CollocationNlp> nlp = new CollocationNlp(model, bounds, *layout, z0, settings.hessian == HessianMode::Exact);
+      if (use_warm) nlp->set_start_multipliers(density->on(*layout, durations, nlp->constraints()));
       auto* o = app->Options().operator->();
       o->SetNumericValue("tol", tol);
       o->SetNumericValue("acceptable_tol", std::max(1e-6, 100 * tol));

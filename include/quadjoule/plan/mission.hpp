@@ -52,6 +52,20 @@ struct Mission {
   Vec3 wind = Vec3::Zero();              ///< steady wind the plan knows [m/s], inertial (SPEC section 2b)
 
   [[nodiscard]] int phases() const { return static_cast<int>(waypoints.size()) + 1; }
+  /// start, the waypoints in order, goal.
+  [[nodiscard]] std::vector<Vec3> route() const {
+    std::vector<Vec3> points = {start};
+    points.insert(points.end(), waypoints.begin(), waypoints.end());
+    points.push_back(goal);
+    return points;
+  }
+  /// Length of the polyline through route() [m].
+  [[nodiscard]] double route_length() const {
+    const std::vector<Vec3> points = route();
+    double length = 0.0;
+    for (std::size_t i = 0; i + 1 < points.size(); ++i) length += (points[i + 1] - points[i]).norm();
+    return length;
+  }
 };
 
 /// Reads a mission YAML file (docs/mission.md); unknown keys, wrong types, NaN/inf and non-physical values
