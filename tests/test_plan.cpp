@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "collocation_nlp.hpp"
+#include "model_hessian.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
@@ -20,6 +21,8 @@
 #include "quadjoule/plan/plan_io.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "test_util.hpp"
+
+#include <unsupported/Eigen/AutoDiff>
 
 using namespace quadjoule;
 
@@ -95,10 +98,60 @@ struct SmallProblem {
 };
 }  // namespace
 
+namespace {
+/// d^2 psi / dz^2 by nested forward AD over all 20 variables: the reference for the closed form.
+detail::PointHessian nested_ad_hessian(const OcpModel& model, const double* z, double w, const double* mu) {
+  using A1 = Eigen::AutoDiffScalar<Eigen::Matrix<double, kOcpVars, 1>>;
+  using A2 = Eigen::AutoDiffScalar<Eigen::Matrix<A1, kOcpVars, 1>>;
+  std::array<A2, kOcpVars> zz;
+  for (int c = 0; c < kOcpVars; ++c) {
+    zz[c].value() = A1(z[c], kOcpVars, c);
+    zz[c].derivatives() = Eigen::Matrix<A1, kOcpVars, 1>::Constant(A1(0.0));
+    zz[c].derivatives()(c) = A1(1.0);
+  }
+  std::array<A2, kOcpStates> f;
+  model.dynamics(zz.data(), zz.data() + kOcpStates, f.data());
+  A2 psi = w * model.running_cost(zz.data(), zz.data() + kOcpStates);
+  for (int r = 0; r < kOcpStates; ++r) psi = psi - mu[r] * f[r];
+  detail::PointHessian H;
+  for (int a = 0; a < kOcpVars; ++a) H.row(a) = psi.derivatives()(a).derivatives().transpose();
+  return H;
+}
+}  // namespace
+
+TEST(PlannerNlp, ClosedFormHessianEqualsNestedAutomaticDifferentiation) {
+  Params seed = drag_model();
+  seed.aero = AeroParams{};
+  Params linear = drag_model();
+  linear.aero.quadratic_drag = 0.0;
+  const std::vector<OcpModel> models = {OcpModel(seed), OcpModel(linear, Vec3(1.0, 2.0, 0.0)),
+                                        OcpModel(drag_model(), Vec3(2.0, -1.0, 0.5))};
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (const OcpModel& model : models)
+    for (int trial = 0; trial < 20; ++trial) {
+      std::array<double, kOcpVars> z;
+      for (int c = 0; c < kOcpVars; ++c) z[c] = 5.0 * u(rng);
+      for (int c = os::phi; c <= os::psi; ++c) z[c] = 1.2 * u(rng);
+      for (int i = 0; i < 4; ++i) {
+        z[os::O1 + i] = 500.0 + 300.0 * u(rng);
+        z[kOcpStates + i] = 2000.0 * u(rng);
+      }
+      std::array<double, kOcpStates> mu;
+      for (double& m : mu) m = 10.0 * u(rng);
+      const double w = 0.1 + std::abs(u(rng));
+      detail::PointHessian H;
+      detail::lagrangian_hessian(model, z.data(), w, mu.data(), H);
+      const detail::PointHessian ref = nested_ad_hessian(model, z.data(), w, mu.data());
+      for (int a = 0; a < kOcpVars; ++a)
+        for (int b = 0; b < kOcpVars; ++b)
+          ASSERT_NEAR(H(a, b), ref(a, b), 1e-11 * std::max(1.0, ref.cwiseAbs().maxCoeff())) << "entry " << a << "," << b;
+    }
+}
+
 TEST(PlannerNlp, DerivativesMatchFiniteDifferences) {
   SmallProblem sp;
-  // The Hessian takes its fast path (nested AD over the 17 nonlinear variables: quadratic drag makes the
-  // velocities nonlinear too) on this model, and over 14 on the seed model.
+  // The model's nonlinear variables: 17 with quadratic drag (the velocities too), 14 on the seed model.
   EXPECT_EQ(detail::ModelPattern(sp.model).nonlinear.size(), 17u);
   Params seed = sp.params;
   seed.aero.quadratic_drag = 0.0;

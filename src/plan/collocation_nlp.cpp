@@ -1,4 +1,5 @@
 #include "collocation_nlp.hpp"
+#include "model_hessian.hpp"
 
 #include <unsupported/Eigen/AutoDiff>
 
@@ -49,43 +50,6 @@ void second_order(const OcpModel& model, const double* z, double w_cost, const d
     hess.row(a) = psi.derivatives()(a).derivatives().transpose();
   }
 }
-/// Hessian of psi restricted to the K variables `idx` that enter the model nonlinearly: nested AD with K
-/// directions instead of 20 (the cost of nested AD grows as the square of the directions).
-template <int K>
-void hessian_subset(const OcpModel& model, const double* z, double w_cost, const double* mu, const std::vector<int>& idx,
-                    Eigen::Matrix<double, K, K>& H) {
-  using A1 = Eigen::AutoDiffScalar<Eigen::Matrix<double, K, 1>>;
-  using A2 = Eigen::AutoDiffScalar<Eigen::Matrix<A1, K, 1>>;
-  std::array<A2, kOcpVars> zz;
-  for (int c = 0; c < kOcpVars; ++c) {
-    zz[c].value() = A1(z[c]);
-    zz[c].derivatives() = Eigen::Matrix<A1, K, 1>::Constant(A1(0.0));
-  }
-  for (int j = 0; j < K; ++j) {
-    zz[idx[j]].value() = A1(z[idx[j]], K, j);
-    zz[idx[j]].derivatives()(j) = A1(1.0);
-  }
-  std::array<A2, kOcpStates> f;
-  model.dynamics(zz.data(), zz.data() + kOcpStates, f.data());
-  A2 psi = w_cost * model.running_cost(zz.data(), zz.data() + kOcpStates);
-  for (int r = 0; r < kOcpStates; ++r)
-    if (mu[r] != 0.0) psi = psi - mu[r] * f[r];
-  for (int a = 0; a < K; ++a) H.row(a) = psi.derivatives()(a).derivatives().transpose();
-}
-/// Nested-AD Hessian over the model's nonlinear variables with K fixed at compile time: 14 (angles, rates,
-/// rotor speeds and accelerations) without drag or with linear drag only, 17 with quadratic drag (the
-/// velocities too). Returns false for another count (the caller falls back to all 20 directions).
-template <int K>
-bool fixed_subset(const OcpModel& model, const double* z, double w_cost, const double* mu, const std::vector<int>& idx,
-                  Eigen::Matrix<double, kOcpVars, kOcpVars>& hess) {
-  if (static_cast<int>(idx.size()) != K) return false;
-  Eigen::Matrix<double, K, K> Hs;
-  hessian_subset<K>(model, z, w_cost, mu, idx, Hs);
-  for (int a = 0; a < K; ++a)
-    for (int b = 0; b < K; ++b) hess(idx[a], idx[b]) = Hs(a, b);
-  return true;
-}
-
 }  // namespace
 
 std::vector<PathConstraint> path_constraints(const Mission& mission, double speed_max, double position_scale) {
@@ -392,15 +356,11 @@ void CollocationNlp::hessian(const double* z, double obj_factor, const double* l
       if (want) {
         for (int r = 0; r < kOcpStates; ++r) mu[r] = 0.5 * iv.h * lambda[kOcpStates * i + r];
         const double w_cost = obj_factor * quadrature_weight(iv, l);
-        // Gradient from the cached first derivatives, Hessian by nested AD over the nonlinear variables.
+        // Gradient from the cached first derivatives, Hessian in closed form (model_hessian.hpp).
         const double* zi = z + layout_.state_col(i);
-        const auto& nl = pattern_.nonlinear;
-        if (fixed_subset<14>(model_, zi, w_cost, mu.data(), nl, hess) || fixed_subset<17>(model_, zi, w_cost, mu.data(), nl, hess)) {
-          Eigen::Map<const Eigen::Matrix<double, kOcpStates, 1>> m(mu.data());
-          grad = w_cost * dcost_[i] - df_[i].transpose() * m;
-        } else {
-          second_order(model_, zi, w_cost, mu.data(), grad, hess);
-        }
+        lagrangian_hessian(model_, zi, w_cost, mu.data(), hess);
+        Eigen::Map<const Eigen::Matrix<double, kOcpStates, 1>> m(mu.data());
+        grad = w_cost * dcost_[i] - df_[i].transpose() * m;
         if (path && i > 0)
           for (std::size_t k = 0; k < bounds_.path.size(); ++k) {
             const PathConstraint& pc = bounds_.path[k];

@@ -567,7 +567,11 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
     // A solve to about a thousandth of the mesh error reached (1e-6 on the first mesh): tighter is wasted
     // on a mesh that is refined next. A mesh that meets the tolerance after such a loose solve is solved
     // again to nlp_tolerance from its own solution (see the polish below).
-    const double tol = polish ? settings.nlp_tolerance : std::clamp(1e-3 * std::min(last_error, 1e-3), settings.nlp_tolerance, 1e-6);
+    // Within a factor 10 of the tolerance the mesh is likely the last, so it is solved to nlp_tolerance
+    // straight away (a polish after a loose solve cost about as many iterations as the solve).
+    const bool near_final = last_error <= 10.0 * settings.mesh_tolerance;
+    const double tol = polish || near_final ? settings.nlp_tolerance
+                                            : std::clamp(1e-3 * std::min(last_error, 1e-3), settings.nlp_tolerance, 1e-6);
     const bool warm = settings.warm_start && density.has_value();
     const auto solve = [&](bool use_warm) {
       Ipopt::SmartPtr<CollocationNlp> nlp = new CollocationNlp(model, bounds, *layout, z0, settings.hessian == HessianMode::Exact);

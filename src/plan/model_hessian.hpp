@@ -1,0 +1,131 @@
+#pragma once
+// Private: the Hessian of one collocation point's Lagrangian term, written out by hand.
+//
+//   psi(z) = w L(x, u) - sum_r mu_r f_r(x, u)        (z = [x u], 20 variables; OcpModel's f and L)
+//
+// Nested forward AD of psi over its 17 nonlinear variables was a quarter of the planner's time
+// (docs/planner.md, "where the time goes"); the terms below are the same derivatives in closed form, and
+// tests/test_plan.cpp checks them against nested AD to round-off at random points on both models.
+//
+// The terms of psi with a nonzero Hessian, with s = cT/m sum O_i^2 and g(phi, theta, psi) = R e_z:
+//   cost        w sum_i (c2 O_i^2 + c3 O_i^3 + c4 O_i^4 + c5 alpha_i^2)
+//   thrust      -s G,  G = mu_v . g                                    (angles, rotor speeds)
+//   drag        (c/m) |a| (mu_v . a),  a = v - w_air                   (velocities; linear drag is linear)
+//   kinematics  -[mu_phi (p + Y tan theta) + mu_theta Z + mu_psi Y sec theta],
+//               Y = sin phi q + cos phi r,  Z = cos phi q - sin phi r
+//   body rates  -[mu_p (kr q r - gr q Or + U2/Ix) + mu_q (kp p r + gp p Or + U3/Iy) + mu_r (ky p q + U4/Iz)]
+
+#include <Eigen/Core>
+#include <cmath>
+
+#include "quadjoule/plan/ocp_model.hpp"
+
+namespace quadjoule::detail {
+
+using PointHessian = Eigen::Matrix<double, kOcpVars, kOcpVars>;
+
+/// H = d^2 psi / dz^2 at z (full symmetric matrix; entries outside the model's pattern are zero).
+inline void lagrangian_hessian(const OcpModel& m, const double* z, double w, const double* mu, PointHessian& H) {
+  H.setZero();
+  const auto add = [&H](int a, int b, double v) {
+    H(a, b) += v;
+    if (a != b) H(b, a) += v;
+  };
+  const VehicleParams& veh = m.vehicle;
+  const RigidBodyConstants& k = m.body;
+  const auto& c = m.energy.c;
+  const double* O = z + os::O1;
+
+  // Cost.
+  for (int i = 0; i < 4; ++i) {
+    add(os::O1 + i, os::O1 + i, w * (2.0 * c[2] + O[i] * (6.0 * c[3] + 12.0 * c[4] * O[i])));
+    add(kOcpStates + i, kOcpStates + i, w * 2.0 * c[5]);
+  }
+
+  // Thrust: -s G(phi, theta, psi).
+  const double sf = std::sin(z[os::phi]), cf = std::cos(z[os::phi]);
+  const double st = std::sin(z[os::theta]), ct = std::cos(z[os::theta]);
+  const double sp = std::sin(z[os::psi]), cp = std::cos(z[os::psi]);
+  const double ks = veh.cT * k.inv_mass;  // s = ks sum O_i^2
+  const double s = ks * (O[0] * O[0] + O[1] * O[1] + O[2] * O[2] + O[3] * O[3]);
+  const double m1 = mu[os::vx], m2 = mu[os::vy], m3 = mu[os::vz];
+  const double g1 = cp * st * cf + sp * sf, g2 = sp * st * cf - cp * sf, g3 = ct * cf;
+  const double G = m1 * g1 + m2 * g2 + m3 * g3;
+  // First derivatives of g by (phi, theta, psi).
+  const double g1f = -cp * st * sf + sp * cf, g1t = cp * ct * cf, g1p = -g2;
+  const double g2f = -sp * st * sf - cp * cf, g2t = sp * ct * cf, g2p = g1;
+  const double g3f = -ct * sf, g3t = -st * cf;
+  const double Gf = m1 * g1f + m2 * g2f + m3 * g3f, Gt = m1 * g1t + m2 * g2t + m3 * g3t, Gp = m1 * g1p + m2 * g2p;
+  // Second derivatives.
+  const double Gff = -m1 * g1 - m2 * g2 - m3 * g3;
+  const double Gtt = -m1 * cp * st * cf - m2 * sp * st * cf - m3 * ct * cf;
+  const double Gpp = -m1 * g1 - m2 * g2;
+  const double Gft = -m1 * cp * ct * sf - m2 * sp * ct * sf + m3 * st * sf;
+  const double Gfp = -m1 * g2f + m2 * g1f;
+  const double Gtp = -m1 * sp * ct * cf + m2 * cp * ct * cf;
+  add(os::phi, os::phi, -s * Gff);
+  add(os::theta, os::theta, -s * Gtt);
+  add(os::psi, os::psi, -s * Gpp);
+  add(os::theta, os::phi, -s * Gft);
+  add(os::psi, os::phi, -s * Gfp);
+  add(os::psi, os::theta, -s * Gtp);
+  for (int i = 0; i < 4; ++i) {
+    const double ds = 2.0 * ks * O[i];
+    add(os::O1 + i, os::phi, -Gf * ds);
+    add(os::O1 + i, os::theta, -Gt * ds);
+    add(os::O1 + i, os::psi, -Gp * ds);
+    add(os::O1 + i, os::O1 + i, -G * 2.0 * ks);
+  }
+
+  // Quadratic drag: (c/m) n (mu_v . a), n = sqrt(a . a + 1e-12) as in aero_force.
+  if (m.has_aero && m.aero.quadratic_drag != 0.0) {
+    const double a[3] = {z[os::vx] - m.wind(0), z[os::vy] - m.wind(1), z[os::vz] - m.wind(2)};
+    const double mv[3] = {m1, m2, m3};
+    const double n = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] + 1e-12);
+    const double kd = m.aero.quadratic_drag * k.inv_mass;
+    const double ma = mv[0] * a[0] + mv[1] * a[1] + mv[2] * a[2];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j <= i; ++j) {
+        const double v = (a[i] * mv[j] + mv[i] * a[j]) / n + ma * ((i == j ? 1.0 / n : 0.0) - a[i] * a[j] / (n * n * n));
+        add(os::vx + i, os::vx + j, kd * v);
+      }
+  }
+
+  // Euler kinematics: -E.
+  {
+    const double p6 = mu[os::phi], p7 = mu[os::theta], p8 = mu[os::psi];
+    const double q = z[os::q], r = z[os::r];
+    const double Y = sf * q + cf * r, Z = cf * q - sf * r;
+    const double sec = 1.0 / ct, tn = st * sec;
+    const double dtan = sec * sec, d2tan = 2.0 * sec * sec * tn;
+    const double dsec = sec * tn, d2sec = sec * tn * tn + sec * sec * sec;
+    add(os::phi, os::phi, -(-p6 * Y * tn - p7 * Z - p8 * Y * sec));
+    add(os::theta, os::phi, -(p6 * Z * dtan + p8 * Z * dsec));
+    add(os::theta, os::theta, -(p6 * Y * d2tan + p8 * Y * d2sec));
+    add(os::q, os::phi, -(p6 * cf * tn - p7 * sf + p8 * cf * sec));
+    add(os::r, os::phi, -(-p6 * sf * tn - p7 * cf - p8 * sf * sec));
+    add(os::q, os::theta, -(p6 * sf * dtan + p8 * sf * dsec));
+    add(os::r, os::theta, -(p6 * cf * dtan + p8 * cf * dsec));
+  }
+
+  // Body rates: -B.
+  {
+    const double p9 = mu[os::p], p10 = mu[os::q], p11 = mu[os::r];
+    add(os::r, os::q, -p9 * k.roll_coupling);
+    add(os::r, os::p, -p10 * k.pitch_coupling);
+    add(os::q, os::p, -p11 * k.yaw_coupling);
+    const double sigma[4] = {1.0, -1.0, 1.0, -1.0};  // dOr/dO_i
+    const double roll[4] = {0.0, -1.0, 0.0, 1.0};    // U2 / (cT l) = O4^2 - O2^2
+    const double pitch[4] = {-1.0, 0.0, 1.0, 0.0};   // U3 / (cT l) = O3^2 - O1^2
+    const double yaw[4] = {-1.0, 1.0, -1.0, 1.0};    // U4 / cQ
+    const double kl = veh.cT * veh.arm_length;
+    for (int i = 0; i < 4; ++i) {
+      add(os::O1 + i, os::q, p9 * k.roll_gyro * sigma[i]);
+      add(os::O1 + i, os::p, -p10 * k.pitch_gyro * sigma[i]);
+      add(os::O1 + i, os::O1 + i,
+          -2.0 * (p9 * k.inv_Ix * kl * roll[i] + p10 * k.inv_Iy * kl * pitch[i] + p11 * k.inv_Iz * veh.cQ * yaw[i]));
+    }
+  }
+}
+
+}  // namespace quadjoule::detail
