@@ -46,13 +46,6 @@ const SensorSettings* SensorOptions::get() {
   n.accel_noise_density = d.accel_noise_density * imu_noise_scale;
   n.accel_bias_walk = d.accel_bias_walk * imu_noise_scale;
   n.accel_bias_sigma = d.accel_bias_sigma * imu_noise_scale;
-  if (const char* e = std::getenv("QJ_EXP")) {
-    std::string x(e);
-    if (x.find("g0") != std::string::npos) n.gyro_noise_density = 0;
-    if (x.find("gb0") != std::string::npos) { n.gyro_bias_sigma = 0; n.gyro_bias_walk = 0; }
-    if (x.find("a0") != std::string::npos) n.accel_noise_density = 0;
-    if (x.find("ab0") != std::string::npos) { n.accel_bias_sigma = 0; n.accel_bias_walk = 0; }
-  }
   return &settings;
 }
 

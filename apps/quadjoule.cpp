@@ -38,6 +38,9 @@ int main(int argc, char** argv) {
   } catch (const InputError& e) {
     std::cerr << "quadjoule: error: " << e.what() << "\n";
     return static_cast<int>(ExitCode::BadInput);
+  } catch (const PlanningError& e) {
+    std::cerr << "quadjoule: error: " << e.what() << "\n";
+    return static_cast<int>(ExitCode::SolverFailed);
   } catch (const IoError& e) {
     std::cerr << "quadjoule: error: " << e.what() << "\n";
     return static_cast<int>(ExitCode::BadInput);

@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "test_util.hpp"
@@ -22,6 +23,30 @@ TEST(Cli, HelpAndVersion) {
   }
   EXPECT_EQ(run_quadjoule("no-such-command").exit_code, 2);
   EXPECT_EQ(run_quadjoule("sim --dt -1").exit_code, 2);
+}
+
+TEST(Cli, DocsCliListsEverySubcommandAndEveryExitCode) {
+  std::ifstream in(std::string(QUADJOULE_SOURCE_DIR) + "/docs/cli.md");
+  ASSERT_TRUE(in) << "docs/cli.md";
+  const std::string doc((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // The subcommands the executable offers, from its own help.
+  const std::string help = run_quadjoule("--help").output;
+  const std::size_t from = help.find("Subcommands:");
+  ASSERT_NE(from, std::string::npos);
+  std::istringstream lines(help.substr(from));
+  std::string line;
+  std::getline(lines, line);
+  int listed = 0;
+  while (std::getline(lines, line)) {
+    std::istringstream words(line);
+    std::string name;
+    if (!(words >> name) || line.rfind("  ", 0) != 0) break;
+    ++listed;
+    EXPECT_NE(doc.find("| `" + name), std::string::npos) << "docs/cli.md has no row for " << name;
+  }
+  EXPECT_EQ(listed, 8);
+  for (const char* code : {"| 0 | `Ok`", "| 1 | `Internal`", "| 2 | `BadInput`", "| 3 | `SolverFailed`", "| 4 | `TrackFailed`"})
+    EXPECT_NE(doc.find(code), std::string::npos) << code;
 }
 
 TEST(Cli, ParamsPrintsDerivedValues) {

@@ -20,21 +20,8 @@
 #include "quadjoule/sim/closed_loop.hpp"
 #include "test_util.hpp"
 
-// Counting global allocator: the controller step must not touch the heap after setup.
-namespace {
-std::atomic<long> g_allocations{0};
-std::atomic<bool> g_counting{false};
-}  // namespace
-void* operator new(std::size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+// Counting allocator (operator new and malloc): the controller step must not touch the heap after setup.
+#include "alloc_counter.hpp"
 
 using namespace quadjoule;
 
@@ -129,22 +116,26 @@ TEST(Controller, StepAllocatesNothingAfterSetup) {
     Plant plant(Params{});
     PlantState x = plant.hover_state();
     c.step(measure(x));  // warm-up
-    g_allocations = 0;
-    g_counting = true;
-    for (int k = 0; k < 200; ++k) {
-      const ControlOutput out = c.step(measure(x));
-      PlantInput in;
-      in.rotor_speed_cmd = out.rotor_speed_cmd;
-      for (int j = 0; j < 10; ++j) plant.step(x, in, 1e-3);
+    long new_calls = 0, malloc_calls = 0;
+    {
+      AllocationCounter counter;
+      for (int k = 0; k < 200; ++k) {
+        const ControlOutput out = c.step(measure(x));
+        PlantInput in;
+        in.rotor_speed_cmd = out.rotor_speed_cmd;
+        for (int j = 0; j < 10; ++j) plant.step(x, in, 1e-3);
+      }
+      new_calls = counter.new_calls();
+      malloc_calls = counter.malloc_calls();
     }
-    g_counting = false;
-    EXPECT_EQ(g_allocations.load(), 0) << "heap allocations in 200 steps at N = " << N;
+    EXPECT_EQ(new_calls, 0) << "operator new calls in 200 steps at N = " << N;
+    EXPECT_EQ(malloc_calls, 0) << "malloc calls in 200 steps at N = " << N << " (an Eigen temporary?)";
   }
 }
 
 TEST(Controller, NonFiniteMeasurementIsRefusedAndTheLastSafeCommandHeld) {
   const PlanResult& plan = free_time_plan();
-  Controller c(Params{}, default_preset(), make_reference(plan.trajectory, 0.01, 12));
+  Controller c(Params{}, default_preset(), make_reference(plan.trajectory, default_preset().Ts, 12));
   Plant plant(Params{});
   const ControlOutput good = c.step(measure(plant.hover_state()));
   ASSERT_EQ(good.status, ControlStatus::Ok);
@@ -156,6 +147,38 @@ TEST(Controller, NonFiniteMeasurementIsRefusedAndTheLastSafeCommandHeld) {
   EXPECT_EQ(out.rotor_speed_cmd, good.rotor_speed_cmd);
   bad.position(0) = std::numeric_limits<double>::infinity();
   EXPECT_EQ(c.step(bad).status, ControlStatus::BadMeasurement);
+}
+
+TEST(Controller, ANonFiniteCommandFromFiniteMeasurementsIsItsOwnStatusAndNeverSent) {
+  const PlanResult& plan = free_time_plan();
+  ControllerSettings s = default_preset();
+  ASSERT_TRUE(s.plan_feedforward && s.lag_compensation);
+  ReferenceTable table = make_reference(plan.trajectory, s.Ts, s.horizon + 2);
+  Controller ok(Params{}, s, table);
+  for (std::size_t k = 5; k < table.points.size(); ++k) table.points[k].rotor_accel(2) = std::nan("");  // corrupt from step 5
+  Controller c(Params{}, s, table);
+  Plant plant(Params{});
+  const Measurement m = measure(plant.hover_state());
+  ControlOutput last;
+  for (int k = 0; k < 5; ++k) {
+    last = c.step(m);
+    ASSERT_EQ(last.status, ok.step(m).status) << "step " << k;
+  }
+  const ControlOutput out = c.step(m);
+  EXPECT_EQ(out.status, ControlStatus::NonFiniteCommand);
+  EXPECT_TRUE(out.rotor_speed_cmd.allFinite());
+  EXPECT_EQ(out.rotor_speed_cmd, last.rotor_speed_cmd);
+}
+
+TEST(Controller, AReferenceSampledAtAnotherTsIsRefused) {
+  const PlanResult& plan = free_time_plan();
+  ControllerSettings s = default_preset();
+  try {
+    Controller c(Params{}, s, make_reference(plan.trajectory, 2.0 * s.Ts, 12));
+    FAIL() << "a reference at 2 Ts was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("sampled every"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Controller, QpLimitFallsBackAndIsCounted) {

@@ -75,6 +75,20 @@ TEST(TuneCli, SameSeedSameResultOnOneOrTwoThreads) {
   EXPECT_EQ(std::string(std::istreambuf_iterator<char>(ya), {}), std::string(std::istreambuf_iterator<char>(yb), {}));
 }
 
+TEST(TuneCli, APlannerFailureExitsWith3AndWritesNothing) {
+  qjtest::ScratchDir dir("tune-infeasible");
+  {
+    std::ofstream p(dir.path / "slow.yaml");
+    p << "vehicle:\n  speed_max: 0.1\n";  // 30.8 m at 0.1 m/s does not fit the default tf_max of 60 s
+  }
+  const auto r = qjtest::run_quadjoule("tune --evaluations 4 --params " + (dir.path / "slow.yaml").string() + " --out " +
+                                       (dir.path / "t").string());
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("infeasible"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "t" / "best.yaml"));
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "t" / "tune.json"));
+}
+
 TEST(TuneCli, ResumeContinuesFromTheCheckpoint) {
   qjtest::ScratchDir dir("tune-resume");
   const std::string out = (dir.path / "t").string();

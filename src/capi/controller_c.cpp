@@ -64,6 +64,7 @@ qj_status qj_controller_step(qj_controller* c, const qj_measurement* m, qj_comma
     case ControlStatus::Ok: return QJ_OK;
     case ControlStatus::QpFallback: return QJ_QP_FALLBACK;
     case ControlStatus::BadMeasurement: return QJ_BAD_MEASUREMENT;
+    case ControlStatus::NonFiniteCommand: return QJ_NONFINITE_COMMAND;
   }
   return QJ_BAD_MEASUREMENT;
 }

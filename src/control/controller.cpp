@@ -72,6 +72,9 @@ Controller::Controller(const Params& params, const ControllerSettings& settings,
     throw InputError(fmt::format("controller: need Ts > 0, horizon >= 1, outer_every >= 1 (got {}, {}, {})",
                                  settings_.Ts, settings_.horizon, settings_.outer_every));
   if (reference_.points.empty()) throw InputError("controller: empty reference");
+  if (std::abs(reference_.Ts - settings_.Ts) > 1e-9 * settings_.Ts)
+    throw InputError(fmt::format("controller: the reference table is sampled every {} s but the controller steps every {} s "
+                                 "(make_reference with the controller's Ts)", reference_.Ts, settings_.Ts));
   mpc_ = std::make_unique<LpvMpc>(params_, settings_);
   lag_decay_ = std::exp(-settings_.Ts / settings_.actuator_time_constant);
   reset();
@@ -94,7 +97,7 @@ void Controller::reset() {
   last_.wrench = r0.wrench;
 }
 
-ControlOutput Controller::step(const Measurement& m) {
+ControlOutput Controller::step(const Measurement& m) noexcept {
   const long k = k_++;
   if (!finite(m)) {
     ControlOutput out = last_;
@@ -189,7 +192,7 @@ ControlOutput Controller::step(const Measurement& m) {
   out.rotor_speed_cmd = speed.cwiseMax(v.rotor_speed_min).cwiseMin(v.rotor_speed_max);
   if (!out.rotor_speed_cmd.allFinite()) {  // never send a NaN to the rotors
     out = last_;
-    out.status = ControlStatus::BadMeasurement;
+    out.status = ControlStatus::NonFiniteCommand;
     return out;
   }
   last_ = out;

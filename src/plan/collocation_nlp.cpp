@@ -394,16 +394,14 @@ bool CollocationNlp::eval_h(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::N
   return nele_hess == nnz_hess_;
 }
 
-void CollocationNlp::finalize_solution(Ipopt::SolverReturn status, Ipopt::Index n, const Ipopt::Number* x,
+void CollocationNlp::finalize_solution(Ipopt::SolverReturn, Ipopt::Index n, const Ipopt::Number* x,
                                        const Ipopt::Number* z_L, const Ipopt::Number* z_U, Ipopt::Index m,
-                                       const Ipopt::Number*, const Ipopt::Number* lambda, Ipopt::Number obj_value,
+                                       const Ipopt::Number*, const Ipopt::Number* lambda, Ipopt::Number,
                                        const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) {
-  status_ = status;
   solution_.assign(x, x + n);
   multipliers_.z_lower.assign(z_L, z_L + n);
   multipliers_.z_upper.assign(z_U, z_U + n);
   multipliers_.lambda.assign(lambda, lambda + m);
-  objective_ = obj_value;
 }
 
 }  // namespace quadjoule::detail

@@ -1,6 +1,7 @@
 #pragma once
 // Private: the LGR transcription as an IPOPT TNLP, with exact sparse first and second derivatives from
-// forward-mode automatic differentiation (Eigen's AutoDiffScalar, nested for the Hessian) node by node.
+// forward-mode automatic differentiation (Eigen's AutoDiffScalar) node by node, and the Hessian of each
+// node's Lagrangian term in closed form (model_hessian.hpp).
 
 #include <IpTNLP.hpp>
 
@@ -94,8 +95,6 @@ class CollocationNlp : public Ipopt::TNLP {
                          Ipopt::IpoptCalculatedQuantities* ip_cq) override;
 
   [[nodiscard]] const std::vector<double>& solution() const { return solution_; }
-  [[nodiscard]] double objective() const { return objective_; }
-  [[nodiscard]] Ipopt::SolverReturn status() const { return status_; }
   [[nodiscard]] int constraints() const { return constraints_; }
   /// IPOPT stops (User_Requested_Stop) at the first iteration past this wall-clock time.
   void set_deadline(std::chrono::steady_clock::time_point t) { deadline_ = t; }
@@ -107,10 +106,9 @@ class CollocationNlp : public Ipopt::TNLP {
   /// The multipliers at the solution (finalize_solution), for the next mesh's warm start.
   [[nodiscard]] const Multipliers& multipliers() const { return multipliers_; }
 
+ private:
   /// Fills the Jacobian's structure (values == nullptr) or its values at the cached point.
   void jacobian(Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Number* values) const;
-
- private:
   void evaluate_nodes(const double* z);
   void hessian(const double* z, double obj_factor, const double* lambda, Ipopt::Index* iRow, Ipopt::Index* jCol,
                Ipopt::Number* values) const;
@@ -136,8 +134,6 @@ class CollocationNlp : public Ipopt::TNLP {
   std::vector<double> z_;  ///< the point the caches belong to
 
   std::vector<double> solution_;
-  double objective_ = 0.0;
-  Ipopt::SolverReturn status_ = Ipopt::INTERNAL_ERROR;
 };
 
 }  // namespace quadjoule::detail

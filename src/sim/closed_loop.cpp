@@ -69,6 +69,7 @@ nlohmann::json TrackMetrics::to_json() const {
   j["diverged"] = diverged;
   j["control_steps"] = steps;
   j["bad_measurements"] = bad_measurements;
+  j["nonfinite_commands"] = nonfinite_commands;
   j["qp"] = {{"solves", qp_solves}, {"failures", qp_failures}, {"median_us", qp_median_us}, {"p99_us", qp_p99_us}, {"max_us", qp_max_us}};
   j["controller_step"] = {{"median_us", step_median_us}, {"p99_us", step_p99_us}, {"max_us", step_max_us}};
   j["estimation"] = estimation.to_json();
@@ -195,6 +196,7 @@ TrackResult track_plan(const Params& plant_params, const Params& controller_para
     ++M.qp_solves;
     if (out.status == ControlStatus::QpFallback) ++M.qp_failures;
     if (out.status == ControlStatus::BadMeasurement) ++M.bad_measurements;
+    if (out.status == ControlStatus::NonFiniteCommand) ++M.nonfinite_commands;
     qp_us.push_back(out.qp_seconds * 1e6);
     const ReferencePoint& ref = controller.reference().at(k);
     const double err = (truth.position - ref.position).norm();

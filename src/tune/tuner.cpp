@@ -85,7 +85,10 @@ ScenarioScore score_scenario(const Params& params, const ControllerSettings& s, 
   TrackMetrics m;
   try {
     m = track_plan(sc.plant, params, s, sc.plan, sc.energy_plan, opt).metrics;
-  } catch (const std::exception&) {
+  } catch (const InputError&) {
+    // Settings the loop refuses (an inner step that is no multiple of the plant step, a horizon below 1)
+    // are a failed candidate; anything else (out of memory, a bug) is not the candidate's fault and
+    // propagates to the command.
     out.failed = true;
     out.score = 1e3;
     return out;
@@ -142,7 +145,7 @@ std::vector<TuneScenario> make_scenarios(const Params& params, int count, unsign
   ps.mesh_tolerance = 1e-4;  // plenty for tuning, and ~4x faster to set up than 1e-6
   const auto add = [&](const std::string& name, const Mission& m) {
     const PlanResult r = plan_mission(params, m, ps);
-    if (!succeeded(r.info.status)) throw std::runtime_error(fmt::format("tune: planning scenario {} failed: {}", name, r.info.message));
+    if (!succeeded(r.info.status)) throw PlanningError(fmt::format("tune: planning scenario {} failed: {}: {}", name, to_string(r.info.status), r.info.message));
     out.push_back({name, r.trajectory, r.info.energy, params, std::nullopt, std::nullopt});
   };
   add("default", Mission{});

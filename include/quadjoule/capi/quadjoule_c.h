@@ -26,7 +26,8 @@ typedef enum {
   QJ_OK = 0,
   QJ_QP_FALLBACK = 1,      /* QP infeasible or at its limit: previous moments, saturated */
   QJ_BAD_MEASUREMENT = -1, /* non-finite measurement refused: the last safe command is held */
-  QJ_INVALID_ARGUMENT = -2 /* null pointer */
+  QJ_INVALID_ARGUMENT = -2, /* null pointer */
+  QJ_NONFINITE_COMMAND = -3 /* finite measurement, but the command came out non-finite: last safe command held */
 } qj_status;
 
 typedef struct {

@@ -100,6 +100,8 @@ enum class ControlStatus : int {
   Ok = 0,
   QpFallback = 1,        ///< QP infeasible or at its limit: the previous moments, saturated, were used
   BadMeasurement = -1,   ///< non-finite measurement refused: the last safe command is held
+  NonFiniteCommand = -2, ///< the measurement was finite but the command came out non-finite (a numerical
+                         ///< failure inside the controller): the last safe command is held
 };
 
 struct ControlOutput {
@@ -122,8 +124,8 @@ class Controller {
   Controller(Controller&&) noexcept;
   Controller& operator=(Controller&&) noexcept;
 
-  /// One inner step at t = k Ts (k counts calls since reset()).
-  ControlOutput step(const Measurement& m);
+  /// One inner step at t = k Ts (k counts calls since reset()). Never throws and never allocates.
+  ControlOutput step(const Measurement& m) noexcept;
   void reset();
 
   [[nodiscard]] const ControllerSettings& settings() const { return settings_; }

@@ -55,6 +55,12 @@ inline std::string input_excerpt(std::string_view text, std::size_t max_bytes = 
   return std::string(text.substr(0, n)) + "...";
 }
 
+/// The planner returned no plan where a command needs one (infeasible, IPOPT failure, limits): exit 3.
+class PlanningError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 /// A file could not be read or written.
 class IoError : public std::runtime_error {
  public:

@@ -53,7 +53,7 @@ struct TrackMetrics {
   double saturation_fraction = 0.0;  ///< share of control steps with a rotor at its bound
   bool diverged = false;
   long steps = 0;
-  long qp_solves = 0, qp_failures = 0, bad_measurements = 0;
+  long qp_solves = 0, qp_failures = 0, bad_measurements = 0, nonfinite_commands = 0;
   double qp_median_us = 0.0, qp_p99_us = 0.0, qp_max_us = 0.0;      ///< QP solve time
   double step_median_us = 0.0, step_p99_us = 0.0, step_max_us = 0.0; ///< whole controller step
   EstimationMetrics estimation;
