@@ -73,7 +73,7 @@ target_link_libraries(quadjoule_estimate PUBLIC Eigen3::Eigen)
 target_compile_options(quadjoule_estimate PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- sim: closed-loop flight, wind, sensors and their measures --------------------------------------
-add_library(quadjoule_sim src/sim/closed_loop.cpp src/sim/wind.cpp src/sim/sensors.cpp src/sim/monte_carlo.cpp)
+add_library(quadjoule_sim src/sim/closed_loop.cpp src/sim/flight_loop.cpp src/sim/wind.cpp src/sim/sensors.cpp src/sim/monte_carlo.cpp)
 add_library(quadjoule::sim ALIAS quadjoule_sim)
 target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::plan quadjoule::estimate PRIVATE fmt::fmt)
 target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})

@@ -46,7 +46,7 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
         const ControllerSettings s = preset(name == "sensors" ? "default" : name);
         const Params plant = flight_plant(p, s);  // the seed preset flies the original study's ideal plant
         TrackOptions opt;
-        if (name == "sensors") opt.sensors = &sensors;
+        if (name == "sensors") opt.sensors = sensors;
         const TrackResult r = track_plan(plant, p, s, plan.trajectory, plan.info.energy, opt);
         summary["track"][name] = write_track_outputs(out / ("track-" + name), r, s, plant);
         rows.emplace_back(name == "sensors" ? "default+KF" : name, r.metrics);

@@ -88,7 +88,7 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
     run = [&common] {
-      o.track.sensors = o.sensors.get();
+      if (const SensorSettings* s = o.sensors.get()) o.track.sensors = *s;
       return run_track(common, o.plan_dir, o.preset, o.controller_file, o.actuator, o.track);
     };
   });

@@ -76,7 +76,7 @@ static void BM_ClosedLoopDefaultMissionWithSensors(benchmark::State& state) {
   SensorSettings ss;
   TrackOptions opt;
   opt.record = false;
-  opt.sensors = &ss;
+  opt.sensors = ss;
   for (auto _ : state) {
     const TrackResult r = track_plan(Params{}, Params{}, default_preset(), p.trajectory, p.info.energy, opt);
     benchmark::DoNotOptimize(r.metrics.rms_pos_err);

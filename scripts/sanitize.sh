@@ -34,10 +34,9 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:exitcode=86"
 # 200 random QPs against IPOPT instead of 1000 (tests/test_qp.cpp): the same code paths, a fifth of the time.
 export QUADJOULE_QP_CASES="${QUADJOULE_QP_CASES:-200}"
 
-# Left out: the tuner's outcome over 320 evaluations (TuneCli.FromTheSeedPreset...). It repeats the
-# tuner code that the other TuneCli tests run, only longer, for a search outcome: 50 s in Release, over its
-# 600 s timeout here (docs/testing.md).
-slow='^(TuneCli\.FromTheSeedPreset|Missions/)'
+# Left out: the tests labelled `slow` (tests/CMakeLists.txt): the tuner's outcome over 320 evaluations
+# and the mission benchmark set. They repeat code that the other tests run, only longer: 50 s and about
+# 3 minutes in Release, far over their timeouts here (docs/testing.md).
 # `quadjoule tune` initialises OpenMPI, which leaves ~120 kB in ~3000 allocations at exit from inside
 # MPI_Init and its progress thread, in components it has already dlclose()d: LeakSanitizer reports them
 # without stacks that a suppression could name. These tests run with ASan and UBSan but without leak
@@ -46,8 +45,8 @@ mpi='^(TuneCli\.|Report\.TunerConvergenceGetsItsFigure$)'
 cd "$build"
 [ $# -gt 0 ] && exec ctest --output-on-failure -j "$(nproc)" "$@"
 rc=0
-ctest --output-on-failure -j "$(nproc)" -E "^Python\.|$slow|$mpi" || rc=1
-ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" ctest --output-on-failure -j "$(nproc)" -R "$mpi" -E "$slow" || rc=1
+ctest --output-on-failure -j "$(nproc)" -LE slow -E "^Python\.|$mpi" || rc=1
+ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" ctest --output-on-failure -j "$(nproc)" -LE slow -R "$mpi" || rc=1
 
 # The Python module is an instrumented extension loaded by an uninstrumented python3: the ASan runtime
 # must be preloaded, and leak checking is off because CPython keeps its objects alive at exit by design.

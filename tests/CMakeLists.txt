@@ -1,22 +1,38 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# quadjoule_test(name sources... [SLOW gtest-filter]): one CTest test per test case; the cases that match
+# the SLOW filter get the label `slow` (`ctest -LE slow` leaves them out).
 function(quadjoule_test name)
+  cmake_parse_arguments(QT "" "SLOW" "" ${ARGN})
+  set(ARGN ${QT_UNPARSED_ARGUMENTS})
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE quadjoule::core GTest::gtest GTest::gtest_main ${QJ_TEST_LIBS})
   target_compile_definitions(${name} PRIVATE
     QUADJOULE_EXE="$<TARGET_FILE:quadjoule>"
     QUADJOULE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(${name} quadjoule)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  set(props TIMEOUT 600 FIXTURES_REQUIRED default_plan ENVIRONMENT QUADJOULE_TEST_FIXTURES=${QJ_FIXTURES})
+  if(QT_SLOW)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${QT_SLOW}" PROPERTIES ${props})
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_FILTER "${QT_SLOW}" PROPERTIES ${props} LABELS slow)
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ${props})
+  endif()
 endfunction()
+
+# Plans that many tests fly, solved once per ctest run (tests/fixture_plan.hpp).
+set(QJ_FIXTURES ${CMAKE_BINARY_DIR}/test-fixtures)
+add_test(NAME Fixture.DefaultPlan COMMAND quadjoule plan --out ${QJ_FIXTURES}/default-plan)
+add_test(NAME Fixture.DefaultPlan1e5 COMMAND quadjoule plan --tolerance 1e-5 --out ${QJ_FIXTURES}/default-plan-1e-5)
+set_tests_properties(Fixture.DefaultPlan Fixture.DefaultPlan1e5 PROPERTIES FIXTURES_SETUP default_plan TIMEOUT 300)
 
 quadjoule_test(test_model test_model.cpp)
 quadjoule_test(test_io test_io.cpp)
 quadjoule_test(test_cli test_cli.cpp)
 quadjoule_test(test_qp test_qp.cpp)
 target_link_libraries(test_qp PRIVATE quadjoule::control PkgConfig::IPOPT)
-quadjoule_test(test_plan test_plan.cpp)
+quadjoule_test(test_plan test_plan.cpp SLOW "Missions/*")
 target_link_libraries(test_plan PRIVATE quadjoule::plan PkgConfig::IPOPT)
 target_include_directories(test_plan PRIVATE ${CMAKE_SOURCE_DIR}/src/plan)
 quadjoule_test(test_track test_track.cpp)
@@ -30,7 +46,7 @@ add_test(NAME Install.ConsumerBuildsAgainstThePackage
 set_tests_properties(Install.ConsumerBuildsAgainstThePackage PROPERTIES TIMEOUT 600)
 quadjoule_test(test_report test_report.cpp)
 target_link_libraries(test_report PRIVATE quadjoule::report)
-quadjoule_test(test_tune test_tune.cpp)
+quadjoule_test(test_tune test_tune.cpp SLOW "TuneCli.FromTheSeedPreset*")
 target_link_libraries(test_tune PRIVATE quadjoule::tune)
 if(QUADJOULE_WITH_MPI AND MPIEXEC_EXECUTABLE)
   target_compile_definitions(test_tune PRIVATE QUADJOULE_MPIEXEC="${MPIEXEC_EXECUTABLE}")

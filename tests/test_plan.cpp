@@ -402,7 +402,16 @@ TEST(Planner, PlanFilesRoundTrip) {
   qjtest::ScratchDir dir("plan-files");
   write_plan(dir.path, r, Mission{}, PlannerSettings{});
   const Trajectory back = load_plan(dir.path, Params{});
-  for (double t : {0.0, 0.37, 1.5, 3.0, r.info.tf}) EXPECT_LT((back.state(t) - r.trajectory.state(t)).norm(), 1e-6) << t;
+  // Exactly: the JSON keeps every double to the last bit, so a plan read back flies the same seeded flight
+  // as the plan in memory (the test suite's default-plan fixture relies on it).
+  for (int i = 0; i <= 400; ++i) {
+    const double t = r.info.tf * i / 400.0;
+    ASSERT_EQ(back.state(t), r.trajectory.state(t)) << t;
+    ASSERT_EQ(back.control(std::min(t, r.info.tf - 1e-12)), r.trajectory.control(std::min(t, r.info.tf - 1e-12))) << t;
+  }
+  EXPECT_EQ(back.duration(), r.trajectory.duration());
+  EXPECT_EQ(back.wind(), r.trajectory.wind());
+  EXPECT_EQ(back.control_limit(), r.trajectory.control_limit());
   const Table csv = read_csv((dir.path / "plan.csv").string());
   EXPECT_EQ(csv.columns(), plan_columns());
   EXPECT_NEAR(csv.at(csv.rows() - 1, 0), r.info.tf, 1e-8);

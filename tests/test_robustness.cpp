@@ -9,6 +9,7 @@
 #include "quadjoule/model/aero.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/sim/monte_carlo.hpp"
+#include "fixture_plan.hpp"
 #include "test_util.hpp"
 
 using namespace quadjoule;
@@ -64,9 +65,7 @@ TEST(Wind, OneMinusCosineGustAndDrag) {
 }
 
 TEST(MonteCarlo, SteadyWindAndMassErrorAreRejectedAndRunsAreReproducible) {
-  PlannerSettings ps;
-  ps.mesh_tolerance = 1e-5;
-  const PlanResult plan = plan_mission(Params{}, Mission{}, ps);
+  const PlanResult& plan = qjtest::default_mission_plan_1e5();
   ASSERT_TRUE(succeeded(plan.info.status));
   McSettings s;
   s.runs = 24;
@@ -109,15 +108,8 @@ TEST(MonteCarloCli, WritesTheTablesAndRejectsBadFlags) {
 }
 
 namespace {
-/// The default mission, planned once per test process.
-const PlanResult& default_plan() {
-  static const PlanResult plan = [] {
-    PlannerSettings ps;
-    ps.mesh_tolerance = 1e-5;
-    return plan_mission(Params{}, Mission{}, ps);
-  }();
-  return plan;
-}
+/// The default mission at 1e-5, planned once per test suite run (tests/fixture_plan.hpp).
+const PlanResult& default_plan() { return qjtest::default_mission_plan_1e5(); }
 }  // namespace
 
 TEST(Sensors, FilterFedFlightTracksTheNominalPlanAndIsReproducible) {
@@ -126,7 +118,7 @@ TEST(Sensors, FilterFedFlightTracksTheNominalPlanAndIsReproducible) {
   SensorSettings ss;
   ss.seed = 5;
   TrackOptions opt;
-  opt.sensors = &ss;
+  opt.sensors = ss;
   const TrackResult a = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy, opt);
   const TrackMetrics& m = a.metrics;
   EXPECT_FALSE(m.diverged);
@@ -143,7 +135,7 @@ TEST(Sensors, FilterFedFlightTracksTheNominalPlanAndIsReproducible) {
   const TrackResult b = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy, opt);
   EXPECT_EQ(a.metrics.rms_pos_err, b.metrics.rms_pos_err);
   EXPECT_EQ(a.metrics.estimation.nis_mean, b.metrics.estimation.nis_mean);
-  ss.seed = 6;
+  opt.sensors->seed = 6;
   const TrackResult c = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy, opt);
   EXPECT_NE(a.metrics.rms_pos_err, c.metrics.rms_pos_err);
   // The recorded estimate differs from the truth, by about the filter's error.
@@ -184,7 +176,7 @@ TEST(Sensors, NonFiniteSamplesAreRefusedAndNeverReachTheRotors) {
   SensorSettings ss;
   ss.fault_probability = 0.05;  // one IMU output and one fix in twenty are NaN
   TrackOptions opt;
-  opt.sensors = &ss;
+  opt.sensors = ss;
   const TrackResult r = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy, opt);
   EXPECT_FALSE(r.metrics.diverged);
   EXPECT_GE(r.metrics.completion_time, 0.0);

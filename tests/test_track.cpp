@@ -18,6 +18,7 @@
 #include "quadjoule/model/mixer.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
+#include "fixture_plan.hpp"
 #include "test_util.hpp"
 
 // Counting allocator (operator new and malloc): the controller step must not touch the heap after setup.
@@ -26,10 +27,7 @@
 using namespace quadjoule;
 
 namespace {
-const PlanResult& free_time_plan() {
-  static const PlanResult r = plan_mission(Params{}, Mission{}, PlannerSettings{});
-  return r;
-}
+const PlanResult& free_time_plan() { return qjtest::default_mission_plan(); }
 const PlanResult& gentle_plan() {
   static const PlanResult r = [] {
     Mission m;
@@ -104,6 +102,18 @@ TEST(LpvMpc, UnconstrainedSolutionEqualsTheClosedForm) {
   const Eigen::VectorXd dw = -H.ldlt().solve(G.transpose() * q.asDiagonal() * y0);
   EXPECT_LT((mpc.increments() - dw).cwiseAbs().maxCoeff(), 1e-9 * std::max(1.0, dw.cwiseAbs().maxCoeff()));
   EXPECT_LT((mpc.w_prev - (w_before + dw.head<3>())).norm(), 1e-9);
+}
+
+TEST(Fixture, TheSharedDefaultPlanIsTheInProcessPlanToTheLastBit) {
+  const PlanResult& shared = free_time_plan();
+  const PlanResult own = plan_mission(Params{}, Mission{}, PlannerSettings{});
+  ASSERT_TRUE(succeeded(shared.info.status) && succeeded(own.info.status));
+  EXPECT_EQ(shared.info.energy, own.info.energy);
+  EXPECT_EQ(shared.info.tf, own.info.tf);
+  for (int i = 0; i <= 200; ++i) {
+    const double t = own.info.tf * i / 200.0;
+    ASSERT_EQ(shared.trajectory.state(t), own.trajectory.state(t)) << t;
+  }
 }
 
 TEST(Controller, StepAllocatesNothingAfterSetup) {

@@ -1,4 +1,5 @@
 #include "quadjoule/sim/closed_loop.hpp"
+#include "quadjoule/sim/flight_loop.hpp"
 
 #include "quadjoule/model/aero.hpp"
 
@@ -90,195 +91,46 @@ nlohmann::json EstimationMetrics::to_json() const {
           {"imu_refused", imu_refused}};
 }
 
-namespace {
-void percentiles(std::vector<double> v, double& median, double& p99, double& max) {
-  if (v.empty()) return;
-  std::sort(v.begin(), v.end());
-  const auto at = [&](double q) { return v[static_cast<std::size_t>(std::min<double>(v.size() - 1, std::floor(q * (v.size() - 1) + 0.5)))]; };
-  median = at(0.5);
-  p99 = at(0.99);
-  max = v.back();
-}
-}  // namespace
-
 TrackResult track_plan(const Params& plant_params, const Params& controller_params, const ControllerSettings& settings,
                        const Trajectory& plan, double energy_plan, const TrackOptions& opt) {
   const long ratio = std::lround(settings.Ts / opt.plant_dt);
   if (ratio < 1 || std::abs(ratio * opt.plant_dt - settings.Ts) > 1e-9)
     throw InputError(fmt::format("track: the inner sample time {} s must be a multiple of the plant step {} s", settings.Ts, opt.plant_dt));
   const double tf = plan.duration();
-  Controller controller(controller_params, settings, make_reference(plan, settings.Ts, settings.horizon + 2));
-  Plant plant(plant_params);
-  plant.set_command_period(settings.Ts);
-  PlantState x = PlantState::Zero();
+  CascadeController controller(controller_params, settings, make_reference(plan, settings.Ts, settings.horizon + 2));
+  FlightVehicle vehicle(plant_params, plan.wind(), opt.wind, opt.plant_dt, settings.Ts, tf);
   {
     const OcpState s0 = plan.state(0.0);
-    x = plant.hover_state(s0.segment<3>(os::x), s0(os::psi));
+    vehicle.start_at_hover(s0.segment<3>(os::x), s0(os::psi));
   }
-  const Vec3 goal = plan.state(tf).segment<3>(os::x);
-  TrackResult res;
-  TrackMetrics& M = res.metrics;
-  M.tf_plan = tf;
-  M.energy_plan = energy_plan;
-  if (opt.record) res.series = Table(track_columns());
+  Navigation navigation(opt.sensors, plant_params, controller_params, settings.Ts, opt.plant_dt, vehicle.state());
   const long max_steps = static_cast<long>(std::ceil((tf + opt.max_extra_time) / settings.Ts));
-  std::vector<double> qp_us, step_us;
-  qp_us.reserve(static_cast<std::size_t>(max_steps));
-  step_us.reserve(static_cast<std::size_t>(max_steps));
-  double energy = 0.0, sum_sq = 0.0, sum_sq_all = 0.0;
-  long n_in = 0, n_all = 0, saturated = 0;
-  double settled_since = -1.0;
-  std::vector<double> row(track_columns().size());
-  PlantInput in;
-  std::optional<Wind> wind;
-  if (opt.wind) wind.emplace(*opt.wind);
-  // The steady wind the plan was made in blows in every flight of it; the simulator's wind adds to it.
-  const Vec3 plan_wind = plan.wind();
-  Vec3 wind_now = plan_wind + (opt.wind ? opt.wind->steady : Vec3::Zero());
-  // Drag acts at every plant step, held over the step like the rest of the external force.
-  const bool aero = !plant_params.aero.none();
-  // Sensors and filter: the filter starts from a draw about the truth with its own initial covariance.
-  std::optional<Sensors> sensors;
-  std::optional<Ekf> ekf;
-  std::vector<PositionFix> fixes;
-  fixes.reserve(8);
-  ImuOutput imu;
-  EstimationMetrics& E = M.estimation;
-  double est_sq = 0.0, vel_sq = 0.0, att_sq = 0.0;
-  if (opt.sensors) {
-    sensors.emplace(*opt.sensors, plant_params, settings.Ts, opt.plant_dt);
-    const EkfSettings es = sensors->matching_filter();
-    const Mat15 P0 = Ekf::initial_covariance(es);
-    ekf.emplace(es, sensors->initial_estimate(x, P0), controller_params.vehicle.gravity, P0);
-    // Alignment on the pad: the vehicle at rest at the start (specific force g up, as in hover).
-    const long pad_steps = std::lround(opt.sensors->alignment_time / settings.Ts);
-    for (long j = -pad_steps; j < 0; ++j) {
-      for (long i = 0; i < ratio; ++i) sensors->sample_imu(x, Vec3::Zero());
-      imu = sensors->imu_output();
-      ekf->predict(imu.gyro_mean, imu.accel_mean, settings.Ts);
-      sensors->position_fixes(j, x, fixes);
-      for (const PositionFix& f : fixes) ekf->fuse_fix(f.position, f.yaw, static_cast<int>(j - f.stamp_step));
-    }
-    sensors->sample_imu(x, Vec3::Zero());
-    imu = sensors->imu_output();
-    E.used = true;
-  }
+  FlightMeasures measures(opt, tf, energy_plan, plan.state(tf).segment<3>(os::x), plant_params.vehicle, max_steps);
+  std::optional<FlightRecorder> recorder;
+  if (opt.record) recorder.emplace();
+
   long k = 0;
   for (; k < max_steps; ++k) {
     const double t = static_cast<double>(k) * settings.Ts;
+    const PlantState& x = vehicle.state();
     const Measurement truth = measure(x);
-    Measurement meas = truth;
-    if (sensors) {
-      if (k > 0) {
-        imu = sensors->imu_output();
-        ekf->predict(imu.gyro_mean, imu.accel_mean, settings.Ts);
-      }
-      sensors->position_fixes(k, x, fixes);
-      for (const PositionFix& f : fixes) ekf->fuse_fix(f.position, f.yaw, static_cast<int>(k - f.stamp_step));
-      const NavState& n = ekf->state();
-      meas.position = n.position;
-      meas.velocity = n.velocity;
-      meas.euler = ekf->euler();
-      meas.body_rate = ekf->body_rate(imu.gyro_latest);
-      meas.rotor_speed = sensors->rotor_speeds(x);
-      est_sq += (n.position - truth.position).squaredNorm();
-      E.max_position_error = std::max(E.max_position_error, (n.position - truth.position).norm());
-      vel_sq += (n.velocity - truth.velocity).squaredNorm();
-      const EulerTrig tr = EulerTrig::of(x);
-      const Eigen::Quaterniond q_true(rotation_matrix(tr.s[0], tr.c[0], tr.s[1], tr.c[1], tr.s[2], tr.c[2]));
-      const double angle = q_true.angularDistance(n.attitude);
-      att_sq += angle * angle;
-    }
+    const Measurement meas = navigation.measure(k, x);
     const auto c0 = std::chrono::steady_clock::now();
     const ControlOutput out = controller.step(meas);
     const auto c1 = std::chrono::steady_clock::now();
-    step_us.push_back(std::chrono::duration<double, std::micro>(c1 - c0).count());
-    ++M.qp_solves;
-    if (out.status == ControlStatus::QpFallback) ++M.qp_failures;
-    if (out.status == ControlStatus::BadMeasurement) ++M.bad_measurements;
-    if (out.status == ControlStatus::NonFiniteCommand) ++M.nonfinite_commands;
-    qp_us.push_back(out.qp_seconds * 1e6);
-    const ReferencePoint& ref = controller.reference().at(k);
-    const double err = (truth.position - ref.position).norm();
-    const bool at_bound = out.saturated || (x.segment<4>(ps::O1).array() <= plant_params.vehicle.rotor_speed_min + 1e-9).any() ||
-                          (x.segment<4>(ps::O1).array() >= plant_params.vehicle.rotor_speed_max - 1e-9).any();
-    saturated += at_bound ? 1 : 0;
-    if (t <= tf + 1e-9) {
-      sum_sq += err * err;
-      ++n_in;
-      M.max_pos_err = std::max(M.max_pos_err, err);
+    const ReferencePoint& ref = controller.reference(k);
+    const double err = measures.control_step(t, truth, x, ref, out, std::chrono::duration<double, std::micro>(c1 - c0).count());
+    if (recorder) {
+      const double power = vehicle.plant().rate(x, PlantInput{out.rotor_speed_cmd, Vec3::Zero(), Vec3::Zero()}).power;
+      recorder->add(t, ref, truth, meas, out, power, vehicle.energy(), err);
     }
-    sum_sq_all += err * err;
-    ++n_all;
-    M.max_pos_err_all = std::max(M.max_pos_err_all, err);
-    // Completion: the first time after which the vehicle stays near the goal, slowly, for settle_time.
-    const bool near = (truth.position - goal).norm() < opt.goal_radius && truth.velocity.norm() < opt.goal_speed;
-    if (near && settled_since < 0.0) settled_since = t;
-    if (!near) settled_since = -1.0;
-    if (opt.record) {
-      std::size_t c = 0;
-      row[c++] = t;
-      for (int i = 0; i < 3; ++i) row[c++] = ref.position(i);
-      for (int i = 0; i < 3; ++i) row[c++] = truth.position(i);
-      for (int i = 0; i < 3; ++i) row[c++] = ref.velocity(i);
-      for (int i = 0; i < 3; ++i) row[c++] = truth.velocity(i);
-      for (int i = 0; i < 3; ++i) row[c++] = out.attitude_ref(i);
-      for (int i = 0; i < 3; ++i) row[c++] = truth.euler(i);
-      for (int i = 0; i < 3; ++i) row[c++] = truth.body_rate(i);
-      for (int i = 0; i < 4; ++i) row[c++] = out.wrench(i);
-      for (int i = 0; i < 4; ++i) row[c++] = truth.rotor_speed(i);
-      for (int i = 0; i < 4; ++i) row[c++] = out.rotor_speed_cmd(i);
-      row[c++] = plant.rate(x, PlantInput{out.rotor_speed_cmd, Vec3::Zero(), Vec3::Zero()}).power;
-      row[c++] = energy;
-      row[c++] = err;
-      row[c++] = static_cast<double>(static_cast<int>(out.qp.status));
-      row[c++] = out.qp.iterations;
-      for (int i = 0; i < 3; ++i) row[c++] = meas.position(i);
-      for (int i = 0; i < 3; ++i) row[c++] = meas.euler(i);
-      res.series.add_row(row);
-    }
-    if (settled_since >= 0.0 && t - settled_since >= opt.settle_time - 1e-9) {
-      M.completion_time = settled_since;
-      break;
-    }
-    if (!x.allFinite() || err > opt.divergence_distance || std::abs(x(ps::phi)) > 1.55 || std::abs(x(ps::theta)) > 1.55) {
-      M.diverged = true;
-      break;
-    }
-    in.rotor_speed_cmd = out.rotor_speed_cmd;
-    for (long j = 0; j < ratio; ++j) {
-      const double tj = t + static_cast<double>(j) * opt.plant_dt;
-      if (wind || aero) {
-        const Vec3 v = inertial_velocity(x);
-        if (wind) wind_now = plan_wind + wind->step(tj, opt.plant_dt, x(ps::z), (v - wind_now).norm());
-        in.force = aero_force(plant_params.aero, v, wind_now);
-      }
-      const double e = plant.step(x, in, opt.plant_dt);
-      if (sensors) sensors->sample_imu(x, in.force);
-      if (tj < tf - 1e-12) M.energy += tj + opt.plant_dt <= tf ? e : e * (tf - tj) / opt.plant_dt;
-      energy += e;
-    }
+    if (measures.settled(t) || measures.diverged(x, err)) break;
+    vehicle.hold(out.rotor_speed_cmd, t, ratio, navigation);
   }
-  M.steps = std::min(k + 1, max_steps);
-  M.flight_time = static_cast<double>(M.steps) * settings.Ts;
-  M.energy_to_completion = energy;
-  M.rms_pos_err = n_in ? std::sqrt(sum_sq / n_in) : 0.0;
-  M.rms_pos_err_all = n_all ? std::sqrt(sum_sq_all / n_all) : 0.0;
-  M.saturation_fraction = n_all ? static_cast<double>(saturated) / n_all : 0.0;
-  if (ekf) {
-    const EkfCounters& c = ekf->counters();
-    const double n = static_cast<double>(M.steps);
-    E.rms_position_error = std::sqrt(est_sq / n);
-    E.rms_velocity_error = std::sqrt(vel_sq / n);
-    E.rms_attitude_error = std::sqrt(att_sq / n);
-    E.fixes_fused = c.fixes_fused;
-    E.fixes_refused = c.fixes_outlier + c.fixes_too_old + c.fixes_nonfinite;
-    E.resets = c.resets;
-    E.imu_refused = c.imu_refused;
-    E.nis_mean = c.fixes_fused ? c.nis_sum / static_cast<double>(c.fixes_fused) : 0.0;
-  }
-  percentiles(qp_us, M.qp_median_us, M.qp_p99_us, M.qp_max_us);
-  percentiles(step_us, M.step_median_us, M.step_p99_us, M.step_max_us);
+  const long steps = std::min(k + 1, max_steps);
+  TrackResult res;
+  res.metrics = measures.finish(steps, settings.Ts, vehicle, navigation.finish(steps));
+  if (recorder) res.series = recorder->take();
   return res;
 }
 

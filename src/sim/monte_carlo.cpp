@@ -44,12 +44,9 @@ std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, 
   }
   TrackOptions opt;
   opt.record = record;
-  opt.wind = &w;
-  std::optional<SensorSettings> sensors = s.sensors;
-  if (sensors) {
-    sensors->seed = rng();
-    opt.sensors = &*sensors;
-  }
+  opt.wind = w;
+  opt.sensors = s.sensors;
+  if (opt.sensors) opt.sensors->seed = rng();
   TrackResult r = track_plan(plant, params, controller, plan, energy_plan, opt);
   run.metrics = r.metrics;
   return {run, std::move(r)};

@@ -80,8 +80,8 @@ ScenarioScore score_scenario(const Params& params, const ControllerSettings& s, 
   TrackOptions opt;
   opt.record = false;
   opt.max_extra_time = 5.0;
-  if (sc.wind) opt.wind = &*sc.wind;
-  if (sc.sensors) opt.sensors = &*sc.sensors;
+  opt.wind = sc.wind;
+  opt.sensors = sc.sensors;
   TrackMetrics m;
   try {
     m = track_plan(sc.plant, params, s, sc.plan, sc.energy_plan, opt).metrics;

@@ -3,6 +3,7 @@
 // SPEC section 6 are taken (docs/tracker.md).
 
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "quadjoule/control/controller.hpp"
 #include "quadjoule/io/output.hpp"
@@ -23,10 +24,10 @@ struct TrackOptions {
   double settle_time = 1.0;          ///< ... for at least this long [s]
   double divergence_distance = 50.0; ///< stop and flag divergence beyond this position error [m]
   bool record = true;                ///< keep the per-step table
-  const WindSettings* wind = nullptr; ///< wind and drag acting on the plant (none when null)
-  /// Sensors and the error-state Kalman filter between plant and controller; null: the controller
+  std::optional<WindSettings> wind;  ///< turbulence, gusts and steady wind on the plant (none when empty)
+  /// Sensors and the error-state Kalman filter between plant and controller; empty: the controller
   /// measures the true state. The measures (errors, completion) always use the true state.
-  const SensorSettings* sensors = nullptr;
+  std::optional<SensorSettings> sensors;
 };
 
 /// How the estimator did over one flight (only with sensors).
