@@ -46,7 +46,20 @@ TEST(Report, RunWritesEveryFigureAsPngAndSvgAndThePageShowsThem) {
     EXPECT_NE(html.find("href='" + f + ".svg'"), std::string::npos) << f;
     EXPECT_FALSE(std::filesystem::exists(out / "report" / (f + ".png.tmp")));
   }
-  EXPECT_NE(html.find("rms_pos_err_m"), std::string::npos);
+  EXPECT_NE(html.find("rms_pos_err_m"), std::string::npos);  // in the details
+  // The summary a person reads first: the plan with units, one row per flight against it in plain names.
+  const std::size_t summary = html.find("<h2>Flights against the plan</h2>"), details = html.find("<h2>Details</h2>");
+  ASSERT_NE(summary, std::string::npos);
+  ASSERT_NE(details, std::string::npos);
+  EXPECT_LT(summary, html.find("<h2>Figures</h2>"));
+  EXPECT_LT(html.find("<h2>Plan</h2>"), summary);
+  EXPECT_NE(html.find("to (10, 25, 15) m"), std::string::npos);
+  for (const char* flight : {"<td>default</td><td><span class='good'>completed</span>", "<td>seed</td><td><span class='bad'>",
+                             "<td>sensors</td><td><span class='good'>completed</span>"})
+    EXPECT_NE(html.find(flight), std::string::npos) << flight;
+  EXPECT_EQ(html.substr(0, details).find("rms_pos_err_m"), std::string::npos) << "a JSON key in the summary";
+  EXPECT_NE(html.find("name='viewport'"), std::string::npos);
+  EXPECT_EQ(html.find(dir.path.string()), std::string::npos) << "the page shows an absolute path";
 }
 
 TEST(Report, SweepGetsItsFigure) {

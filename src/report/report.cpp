@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <tuple>
 #include <fstream>
@@ -261,6 +262,8 @@ std::string html_escape(const std::string& s) {
     if (c == '<') o += "&lt;";
     else if (c == '>') o += "&gt;";
     else if (c == '&') o += "&amp;";
+    else if (c == '\'') o += "&#39;";
+    else if (c == '"') o += "&quot;";
     else o += c;
   }
   return o;
@@ -273,8 +276,9 @@ std::string value_cell(const nlohmann::json& v) {
   return html_escape(v.dump());
 }
 
-std::string summary_table(const std::string& title, const nlohmann::json& j) {
-  std::string s = fmt::format("<h2>{}</h2>\n<table>\n", html_escape(title));
+/// Every key of a JSON summary as a two-column table, inside a collapsed <details> (the "details" part).
+std::string details_table(const std::string& title, const nlohmann::json& j) {
+  std::string s = fmt::format("<details><summary>{}</summary>\n<div class='scroll'><table>\n", html_escape(title));
   for (const auto& [k, v] : j.items()) {
     if (v.is_array() && !v.empty() && v.front().is_object()) continue;  // histories: too long for a table
     if (v.is_object()) {
@@ -283,6 +287,79 @@ std::string summary_table(const std::string& title, const nlohmann::json& j) {
     }
     s += fmt::format("<tr><th>{}</th><td>{}</td></tr>\n", html_escape(k), value_cell(v));
   }
+  return s + "</table></div></details>\n";
+}
+
+double num(const nlohmann::json& j, const char* key, double fallback = std::nan("")) {
+  const auto it = j.find(key);
+  return it != j.end() && it->is_number() ? it->get<double>() : fallback;
+}
+std::string vec3_text(const nlohmann::json& j, const char* key, const char* unit) {
+  const auto it = j.find(key);
+  if (it == j.end() || !it->is_array() || it->size() != 3) return "-";
+  return fmt::format("({:g}, {:g}, {:g}) {}", (*it)[0].get<double>(), (*it)[1].get<double>(), (*it)[2].get<double>(), unit);
+}
+std::string signed_percent(double ratio) { return std::isfinite(ratio) ? fmt::format("{:+.2f} %", 100.0 * (ratio - 1.0)) : "-"; }
+
+/// The plan in one paragraph: mission, status, energy and time.
+std::string plan_summary_html(const nlohmann::json& p) {
+  std::string s = "<h2>Plan</h2>\n<table class='summary'>\n";
+  const nlohmann::json m = p.value("mission", nlohmann::json::object());
+  const auto row = [&s](const std::string& k, const std::string& v) { s += fmt::format("<tr><th>{}</th><td>{}</td></tr>\n", k, v); };
+  row("mission", fmt::format("from {} to {}{}", vec3_text(m, "start_m", "m"), vec3_text(m, "goal_m", "m"),
+                             m.value("waypoints", 0) > 0 ? fmt::format(" through {} waypoints", m.value("waypoints", 0)) : std::string()));
+  if (m.contains("wind_mps")) row("steady wind", vec3_text(m, "wind_mps", "m/s"));
+  const std::string status = p.value("status", std::string("?"));
+  row("status", html_escape(status == "solved" ? "solved to the mesh tolerance" : status + (p.value("message", std::string()).empty() ? "" : ": " + p.value("message", std::string()))));
+  row("energy", fmt::format("{:.2f} J", num(p, "energy_J")));
+  row("flight time", fmt::format("{:.3f} s ({})", num(p, "tf_s"), p.value("free_final_time", true) ? "free final time" : "fixed final time"));
+  row("accuracy", fmt::format("mesh error {:.1e} (tolerance {:.0e}), {} collocation points", num(p, "mesh_error"), num(p, "mesh_tolerance"), p.value("nodes", 0)));
+  row("solve time", fmt::format("{:.2f} s", num(p, "solve_time_s")));
+  return s + "</table>\n";
+}
+
+/// One row per flight: how it went against the plan.
+std::string flights_summary_html(const std::vector<Flight>& flights) {
+  std::string s = "<h2>Flights against the plan</h2>\n<div class='scroll'><table class='summary flights'>\n"
+                  "<tr><th>flight</th><th>result</th><th>finished</th><th>RMS error</th><th>max error</th>"
+                  "<th>energy</th><th>vs plan</th><th>rotors at a bound</th></tr>\n";
+  for (const Flight& f : flights) {
+    const nlohmann::json& j = f.summary;
+    if (j.empty()) continue;
+    const bool diverged = j.value("diverged", false), completed = j.value("completed", false);
+    const std::string result = diverged ? "<span class='bad'>lost (diverged)</span>"
+                               : completed ? "<span class='good'>completed</span>"
+                                           : "<span class='bad'>never settled at the goal</span>";
+    const double excess = num(j, "completion_excess_s");
+    const std::string finished = completed ? fmt::format("{:.3f} s ({:+.3f} s)", num(j, "completion_time_s"), excess) : "-";
+    s += fmt::format("<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.2f} cm</td><td>{:.2f} cm</td><td>{:.1f} J</td><td>{}</td><td>{:.1f} %</td></tr>\n",
+                     html_escape(f.label), result, finished, 100.0 * num(j, "rms_pos_err_m"), 100.0 * num(j, "max_pos_err_m"),
+                     num(j, "energy_J"), signed_percent(num(j, "energy_ratio")), 100.0 * num(j, "saturation_fraction", 0.0));
+  }
+  return s + "</table></div>\n<p class='note'>Errors are the true position against the plan's, over the plan's "
+             "duration; energy is what the motors drew over the same time; \"finished\" is when the vehicle had "
+             "settled at the goal (in brackets: later than the plan's end).</p>\n";
+}
+
+std::string mc_summary_html(const nlohmann::json& j) {
+  const auto pct = [&j](const char* key, double scale, const char* fmtu) {
+    const auto it = j.find(key);
+    if (it == j.end() || !it->is_object()) return std::string("-");
+    return fmt::format(fmt::runtime(fmtu), scale * num(*it, "p50"), scale * num(*it, "p95"), scale * num(*it, "max"));
+  };
+  std::string s = "<h2>Monte Carlo</h2>\n<table class='summary'>\n";
+  s += fmt::format("<tr><th>flights</th><td>{} ({} did not complete, {} lost)</td></tr>\n", j.value("runs", 0), j.value("failures", 0), j.value("divergences", 0));
+  s += fmt::format("<tr><th>RMS error, median / 95 % / worst</th><td>{}</td></tr>\n", pct("rms_pos_err_m", 100.0, "{:.2f} / {:.2f} / {:.2f} cm"));
+  s += fmt::format("<tr><th>finished at, median / 95 % / worst</th><td>{}</td></tr>\n", pct("completion_time_s", 1.0, "{:.3f} / {:.3f} / {:.3f} s"));
+  s += fmt::format("<tr><th>energy, median / 95 % / worst</th><td>{} (plan {:.1f} J)</td></tr>\n", pct("energy_J", 1.0, "{:.1f} / {:.1f} / {:.1f} J"), num(j, "energy_plan_J"));
+  return s + "</table>\n";
+}
+
+std::string tune_summary_html(const nlohmann::json& j) {
+  std::string s = "<h2>Tuner</h2>\n<table class='summary'>\n";
+  s += fmt::format("<tr><th>best objective</th><td>{:.4g} (1 per term at the tracker's targets)</td></tr>\n", num(j, "best_objective"));
+  s += fmt::format("<tr><th>search</th><td>{} evaluations in {} generations, {:.1f} s; stopped by {}</td></tr>\n", j.value("evaluations", 0L),
+                   j.value("generations", 0L), num(j, "wall_time_s"), html_escape(j.value("stop_reason", std::string("?"))));
   return s + "</table>\n";
 }
 
@@ -319,18 +396,39 @@ ReportResult write_report(const fs::path& dir, const fs::path& out) {
   for (const Figure& f : figs)
     for (const char* ext : {"png", "svg"}) fs::rename(out / (f.name + "." + ext + ".tmp"), out / (f.name + "." + ext));
 
-  std::string html = "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>quadjoule report</title>\n"
-                     "<style>body{font-family:sans-serif;max-width:1250px;margin:auto} table{border-collapse:collapse;margin-bottom:1em}"
-                     " th,td{border:1px solid #ccc;padding:2px 8px;text-align:left} th{background:#f4f4f4} img{width:100%}</style></head><body>\n"
-                     "<h1>quadjoule report</h1>\n";
-  html += fmt::format("<p>Source: {}</p>\n", html_escape(fs::absolute(dir).string()));
-  if (!in.plan_summary.empty()) html += summary_table("Plan", in.plan_summary);
-  if (!in.tune_summary.empty()) html += summary_table("Tuner", in.tune_summary);
-  if (!in.mc_summary.empty()) html += summary_table("Monte Carlo", in.mc_summary);
-  for (const auto& f : in.flights)
-    if (!f.summary.empty()) html += summary_table("Flight: " + f.label, f.summary);
+  std::string html =
+      "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>\n"
+      "<meta name='viewport' content='width=device-width, initial-scale=1'>\n<title>quadjoule report</title>\n"
+      "<style>body{font-family:sans-serif;max-width:1250px;margin:auto;padding:0 12px;line-height:1.4}"
+      " table{border-collapse:collapse;margin-bottom:1em} th,td{border:1px solid #ccc;padding:3px 8px;text-align:left}"
+      " th{background:#f4f4f4} table.flights td{white-space:nowrap} .scroll{overflow-x:auto}"
+      " img{width:100%;height:auto} .good{color:#1a7f37;font-weight:bold} .bad{color:#c62828;font-weight:bold}"
+      " .note{color:#555;font-size:90%} details{margin:.5em 0} summary{cursor:pointer;font-weight:bold}"
+      " nav a{margin-right:1em}</style></head><body>\n";
+  html += fmt::format("<h1>quadjoule report: {}</h1>\n", html_escape(fs::absolute(dir).lexically_normal().filename().string()));
+  // Summary first: the plan, each flight against it, then the Monte Carlo and the tuner.
+  if (!in.plan_summary.empty()) html += plan_summary_html(in.plan_summary);
+  if (!in.flights.empty()) html += flights_summary_html(in.flights);
+  if (!in.mc_summary.empty()) html += mc_summary_html(in.mc_summary);
+  if (!in.tune_summary.empty()) html += tune_summary_html(in.tune_summary);
+  if (!figs.empty()) {
+    html += "<h2>Figures</h2>\n<nav>";
+    for (const Figure& f : figs) {
+      std::string label = f.name == "path3d" ? "path" : f.name == "wrench" ? "thrust and moments" : f.name;
+      std::replace(label.begin(), label.end(), '_', ' ');
+      html += fmt::format("<a href='#{}'>{}</a> ", f.name, label);
+    }
+    html += "</nav>\n";
+  }
   for (const Figure& f : figs)
-    html += fmt::format("<h2>{}</h2>\n<a href='{}.svg'><img src='{}.png' alt='{}'></a>\n", html_escape(f.title), f.name, f.name, f.name);
+    html += fmt::format("<h3 id='{0}'>{1}</h3>\n<a href='{0}.svg'><img src='{0}.png' alt='{1}'></a>\n", f.name, html_escape(f.title));
+  // Details: every key of every summary file.
+  html += "<h2>Details</h2>\n";
+  if (!in.plan_summary.empty()) html += details_table("plan.json", in.plan_summary);
+  for (const auto& f : in.flights)
+    if (!f.summary.empty()) html += details_table("track.json: " + f.label, f.summary);
+  if (!in.mc_summary.empty()) html += details_table("mc.json", in.mc_summary);
+  if (!in.tune_summary.empty()) html += details_table("tune.json", in.tune_summary);
   html += "</body></html>\n";
   result.index = out / "index.html";
   write_file_atomic(result.index, html);
