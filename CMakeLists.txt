@@ -40,17 +40,25 @@ target_include_directories(quadjoule_core PUBLIC
 target_link_libraries(quadjoule_core PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json PRIVATE yaml-cpp fmt::fmt)
 target_compile_options(quadjoule_core PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
-# --- plan: LGR collocation, hp mesh refinement, IPOPT ---------------------------------------------
-add_library(quadjoule_plan
+# --- trajectory: what a flight needs of a plan (LGR polynomials, sampling, plan files); no IPOPT -------
+add_library(quadjoule_trajectory
   src/plan/lgr.cpp
+  src/plan/trajectory.cpp
+  src/plan/trajectory_io.cpp
+)
+add_library(quadjoule::trajectory ALIAS quadjoule_trajectory)
+target_link_libraries(quadjoule_trajectory PUBLIC quadjoule::core PRIVATE fmt::fmt)
+target_compile_options(quadjoule_trajectory PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
+
+# --- plan: the least-energy planner, LGR collocation, hp mesh refinement, IPOPT -----------------------
+add_library(quadjoule_plan
   src/plan/transcription.cpp
   src/plan/collocation_nlp.cpp
-  src/plan/trajectory.cpp
   src/plan/planner.cpp
   src/plan/plan_io.cpp
 )
 add_library(quadjoule::plan ALIAS quadjoule_plan)
-target_link_libraries(quadjoule_plan PUBLIC quadjoule::core PRIVATE PkgConfig::IPOPT fmt::fmt)
+target_link_libraries(quadjoule_plan PUBLIC quadjoule::trajectory PRIVATE PkgConfig::IPOPT fmt::fmt)
 target_compile_options(quadjoule_plan PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- control: QP solver, LPV-MPC attitude loop, position loop -------------------------------------
@@ -75,7 +83,7 @@ target_compile_options(quadjoule_estimate PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS
 # --- sim: closed-loop flight, wind, sensors and their measures --------------------------------------
 add_library(quadjoule_sim src/sim/closed_loop.cpp src/sim/flight_loop.cpp src/sim/wind.cpp src/sim/sensors.cpp src/sim/monte_carlo.cpp)
 add_library(quadjoule::sim ALIAS quadjoule_sim)
-target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::plan quadjoule::estimate PRIVATE fmt::fmt)
+target_link_libraries(quadjoule_sim PUBLIC quadjoule::control quadjoule::trajectory quadjoule::estimate PRIVATE fmt::fmt)
 target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- tune: CMA-ES (pagmo2) over the controller settings, threads or MPI ranks -------------------------
@@ -83,7 +91,7 @@ find_package(Pagmo REQUIRED)
 find_package(Threads REQUIRED)
 add_library(quadjoule_tune src/tune/tuner.cpp src/tune/tune_space.cpp)
 add_library(quadjoule::tune ALIAS quadjoule_tune)
-target_link_libraries(quadjoule_tune PUBLIC quadjoule::sim PRIVATE Pagmo::pagmo fmt::fmt yaml-cpp Threads::Threads)
+target_link_libraries(quadjoule_tune PUBLIC quadjoule::sim quadjoule::plan PRIVATE Pagmo::pagmo fmt::fmt yaml-cpp Threads::Threads)
 target_include_directories(quadjoule_tune PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/io)
 target_compile_options(quadjoule_tune PRIVATE ${QJ_WARNINGS})
 option(QUADJOULE_WITH_MPI "Spread tuner evaluations over MPI ranks (OpenMPI)" ON)
@@ -128,16 +136,26 @@ set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINA
 # --- install: headers, libraries, the executable and a CMake package -------------------------------
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-foreach(t quadjoule_core quadjoule_plan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
+foreach(t quadjoule_core quadjoule_trajectory quadjoule_plan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
   string(REPLACE "quadjoule_" "" short ${t})
   set_target_properties(${t} PROPERTIES EXPORT_NAME ${short})
 endforeach()
-install(TARGETS quadjoule_core quadjoule_plan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi EXPORT quadjouleTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+# Three export sets, so that a consumer that only flies a plan needs none of IPOPT, pagmo or MPI:
+# quadjouleTargets (core, trajectory, control, estimate, sim, report, capi), quadjoulePlanTargets (the
+# planner: IPOPT) and quadjouleTuneTargets (the tuner: pagmo, threads, MPI). quadjouleConfig.cmake loads
+# the last two as components (docs/cli.md, "Using the library").
+install(TARGETS quadjoule_core quadjoule_trajectory quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_capi
+        EXPORT quadjouleTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS quadjoule_plan EXPORT quadjoulePlanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS quadjoule_tune EXPORT quadjouleTuneTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS quadjoule RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/quadjoule DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT quadjouleTargets NAMESPACE quadjoule:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)
+install(EXPORT quadjoulePlanTargets NAMESPACE quadjoule:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)
+install(EXPORT quadjouleTuneTargets NAMESPACE quadjoule:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)
 configure_package_config_file(cmake/quadjouleConfig.cmake.in ${CMAKE_BINARY_DIR}/quadjouleConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/quadjouleConfigVersion.cmake COMPATIBILITY SameMajorVersion)
@@ -155,7 +173,7 @@ if(QUADJOULE_BUILD_PYTHON)
   if(Python3_FOUND AND pybind11_FOUND)
     pybind11_add_module(quadjoule_python python/quadjoule_py.cpp)
     set_target_properties(quadjoule_python PROPERTIES OUTPUT_NAME quadjoule LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
-    target_link_libraries(quadjoule_python PRIVATE quadjoule::sim)
+    target_link_libraries(quadjoule_python PRIVATE quadjoule::sim quadjoule::plan)
   else()
     message(STATUS "quadjoule: pybind11 or Python3 development files not found, no Python module")
     set(QUADJOULE_BUILD_PYTHON OFF)
@@ -174,7 +192,7 @@ endif()
 add_executable(example_01_plan_default examples/01_plan_default.cpp)
 target_link_libraries(example_01_plan_default PRIVATE quadjoule::plan)
 add_executable(example_02_track_default examples/02_track_default.cpp)
-target_link_libraries(example_02_track_default PRIVATE quadjoule::sim)
+target_link_libraries(example_02_track_default PRIVATE quadjoule::sim quadjoule::plan)
 add_executable(example_03_flight_loop examples/03_flight_loop.c)
 target_link_libraries(example_03_flight_loop PRIVATE quadjoule::capi m)
 

@@ -4,7 +4,7 @@ target_link_libraries(bench_plant PRIVATE quadjoule::core benchmark::benchmark b
 add_executable(bench_qp bench_qp.cpp)
 target_link_libraries(bench_qp PRIVATE quadjoule::control benchmark::benchmark benchmark::benchmark_main)
 add_executable(bench_control bench_control.cpp)
-target_link_libraries(bench_control PRIVATE quadjoule::sim benchmark::benchmark benchmark::benchmark_main)
+target_link_libraries(bench_control PRIVATE quadjoule::sim quadjoule::plan benchmark::benchmark benchmark::benchmark_main)
 add_executable(bench_plan bench_plan.cpp)
 target_link_libraries(bench_plan PRIVATE quadjoule::plan benchmark::benchmark benchmark::benchmark_main)
 add_executable(bench_missions bench_missions.cpp)

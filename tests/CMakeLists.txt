@@ -36,14 +36,15 @@ quadjoule_test(test_plan test_plan.cpp SLOW "Missions/*")
 target_link_libraries(test_plan PRIVATE quadjoule::plan PkgConfig::IPOPT)
 target_include_directories(test_plan PRIVATE ${CMAKE_SOURCE_DIR}/src/plan)
 quadjoule_test(test_track test_track.cpp)
-target_link_libraries(test_track PRIVATE quadjoule::sim)
+target_link_libraries(test_track PRIVATE quadjoule::sim quadjoule::plan)
 target_include_directories(test_track PRIVATE ${CMAKE_SOURCE_DIR}/src/control)
 
 # Install into a scratch prefix and build a consumer project against it with find_package.
 add_test(NAME Install.ConsumerBuildsAgainstThePackage
          COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
-                 -DSCRATCH=${CMAKE_BINARY_DIR}/install-test -P ${CMAKE_SOURCE_DIR}/tests/consumer/run.cmake)
-set_tests_properties(Install.ConsumerBuildsAgainstThePackage PROPERTIES TIMEOUT 600)
+                 -DSCRATCH=${CMAKE_BINARY_DIR}/install-test -DPLAN_DIR=${QJ_FIXTURES}/default-plan
+                 -P ${CMAKE_SOURCE_DIR}/tests/consumer/run.cmake)
+set_tests_properties(Install.ConsumerBuildsAgainstThePackage PROPERTIES TIMEOUT 600 FIXTURES_REQUIRED default_plan)
 quadjoule_test(test_report test_report.cpp)
 target_link_libraries(test_report PRIVATE quadjoule::report)
 quadjoule_test(test_tune test_tune.cpp SLOW "TuneCli.FromTheSeedPreset*")
@@ -66,6 +67,6 @@ if(QUADJOULE_BUILD_PYTHON)
   set_tests_properties(Python.PlanTrackAndStep PROPERTIES ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python" TIMEOUT 600)
 endif()
 quadjoule_test(test_robustness test_robustness.cpp)
-target_link_libraries(test_robustness PRIVATE quadjoule::sim)
+target_link_libraries(test_robustness PRIVATE quadjoule::sim quadjoule::plan)
 quadjoule_test(test_estimate test_estimate.cpp)
 target_link_libraries(test_estimate PRIVATE quadjoule::estimate)

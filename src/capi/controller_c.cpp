@@ -7,7 +7,7 @@
 
 #include "quadjoule/io/controller_yaml.hpp"
 #include "quadjoule/io/params_yaml.hpp"
-#include "quadjoule/plan/plan_io.hpp"
+#include "quadjoule/plan/trajectory_io.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
 
 struct qj_controller {

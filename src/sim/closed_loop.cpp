@@ -16,7 +16,7 @@
 
 namespace quadjoule {
 
-ReferenceTable make_reference(const Trajectory& plan, double Ts, int extra) {
+ReferenceTable make_reference(const ReferenceTrajectory& plan, double Ts, int extra) {
   ReferenceTable table;
   table.Ts = Ts;
   table.wind = plan.wind();
@@ -92,7 +92,7 @@ nlohmann::json EstimationMetrics::to_json() const {
 }
 
 TrackResult track_plan(const Params& plant_params, const Params& controller_params, const ControllerSettings& settings,
-                       const Trajectory& plan, double energy_plan, const TrackOptions& opt) {
+                       const ReferenceTrajectory& plan, double energy_plan, const TrackOptions& opt) {
   const long ratio = std::lround(settings.Ts / opt.plant_dt);
   if (ratio < 1 || std::abs(ratio * opt.plant_dt - settings.Ts) > 1e-9)
     throw InputError(fmt::format("track: the inner sample time {} s must be a multiple of the plant step {} s", settings.Ts, opt.plant_dt));

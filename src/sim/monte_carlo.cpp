@@ -24,7 +24,7 @@ Params mismatched_plant(const Params& nominal, const McSettings& s) {
 }
 
 std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, const ControllerSettings& controller,
-                                      const Trajectory& plan, double energy_plan, const McSettings& s, int i, bool record) {
+                                      const ReferenceTrajectory& plan, double energy_plan, const McSettings& s, int i, bool record) {
   McRun run;
   run.index = i;
   run.seed = static_cast<unsigned long>(s.seed) * 1000003ul + static_cast<unsigned long>(i);
@@ -52,7 +52,7 @@ std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, 
   return {run, std::move(r)};
 }
 
-McResult monte_carlo(const Params& params, const ControllerSettings& controller, const Trajectory& plan, double energy_plan,
+McResult monte_carlo(const Params& params, const ControllerSettings& controller, const ReferenceTrajectory& plan, double energy_plan,
                      const McSettings& s, const std::function<void(int, int)>& progress, const std::atomic<bool>& stop) {
   const auto t0 = std::chrono::steady_clock::now();
   const Params plant = mismatched_plant(params, s);

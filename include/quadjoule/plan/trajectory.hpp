@@ -34,7 +34,28 @@ struct TrajectoryInterval {
   Eigen::MatrixXd controls;               ///< N x 4
 };
 
-class Trajectory {
+/// What every planner's output offers a flight: its duration, a sample at any time (state, control,
+/// acceleration, wrench, power) and the steady wind it was made in. After the end a reference holds the
+/// final hover. The LGR planner's Trajectory is one; a baseline (minimum snap, a trapezoid) is another.
+class ReferenceTrajectory {
+ public:
+  virtual ~ReferenceTrajectory() = default;
+  [[nodiscard]] virtual double duration() const = 0;
+  [[nodiscard]] virtual TrajectorySample sample(double t) const = 0;
+  [[nodiscard]] virtual OcpState state(double t) const { return sample(t).state; }
+  /// The steady wind the reference was made in [m/s].
+  [[nodiscard]] virtual Vec3 wind() const = 0;
+
+ protected:
+  ReferenceTrajectory() = default;
+  ReferenceTrajectory(const ReferenceTrajectory&) = default;
+  ReferenceTrajectory& operator=(const ReferenceTrajectory&) = default;
+  ReferenceTrajectory(ReferenceTrajectory&&) = default;
+  ReferenceTrajectory& operator=(ReferenceTrajectory&&) = default;
+};
+
+/// The LGR planner's trajectory: the collocation polynomials of every mesh interval.
+class Trajectory : public ReferenceTrajectory {
  public:
   Trajectory() = default;
   /// `control_limit` [rad/s^2]: the interpolated control is clipped to +-limit (the plan's bound), since
@@ -43,17 +64,17 @@ class Trajectory {
   Trajectory(const Params& params, std::vector<TrajectoryInterval> intervals, double control_limit = 1e300,
              const Vec3& wind = Vec3::Zero());
 
-  [[nodiscard]] double duration() const { return intervals_.empty() ? 0.0 : intervals_.back().t1; }
+  [[nodiscard]] double duration() const override { return intervals_.empty() ? 0.0 : intervals_.back().t1; }
   [[nodiscard]] bool empty() const { return intervals_.empty(); }
   /// Samples at time t, clamped to [0, duration]; after the end the vehicle holds the final hover.
-  [[nodiscard]] TrajectorySample sample(double t) const;
-  [[nodiscard]] OcpState state(double t) const;
+  [[nodiscard]] TrajectorySample sample(double t) const override;
+  [[nodiscard]] OcpState state(double t) const override;
   [[nodiscard]] OcpControl control(double t) const;
   [[nodiscard]] const std::vector<TrajectoryInterval>& intervals() const { return intervals_; }
   [[nodiscard]] const OcpModel& model() const { return model_; }
   [[nodiscard]] double control_limit() const { return control_limit_; }
   /// The steady wind the plan was made in [m/s] (zero unless the mission stated one).
-  [[nodiscard]] const Vec3& wind() const { return model_.wind; }
+  [[nodiscard]] Vec3 wind() const override { return model_.wind; }
 
  private:
   [[nodiscard]] std::size_t find(double t) const;

@@ -14,7 +14,7 @@
 namespace quadjoule {
 
 /// The plan sampled every Ts (plus `extra` samples past its end, which hold the final hover).
-ReferenceTable make_reference(const Trajectory& plan, double Ts, int extra = 0);
+ReferenceTable make_reference(const ReferenceTrajectory& plan, double Ts, int extra = 0);
 
 struct TrackOptions {
   double plant_dt = 1e-3;            ///< plant RK4 step [s]; the inner sample time must be a multiple
@@ -71,7 +71,7 @@ std::vector<std::string> track_columns();
 /// Flies `plan` with a controller using `controller_params` on a plant with `plant_params` (pass the same
 /// for the nominal case). `energy_plan` is E* for the report.
 TrackResult track_plan(const Params& plant_params, const Params& controller_params,
-                       const ControllerSettings& settings, const Trajectory& plan, double energy_plan,
+                       const ControllerSettings& settings, const ReferenceTrajectory& plan, double energy_plan,
                        const TrackOptions& options = {});
 
 }  // namespace quadjoule

@@ -51,9 +51,9 @@ Params mismatched_plant(const Params& nominal, const McSettings& s);
 /// Run i of a Monte Carlo on its own (`plant` = mismatched_plant(params, s)); with `record` the result holds
 /// the per-step table, so one run of a table can be flown again and looked at.
 std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, const ControllerSettings& controller,
-                                      const Trajectory& plan, double energy_plan, const McSettings& s, int i, bool record);
+                                      const ReferenceTrajectory& plan, double energy_plan, const McSettings& s, int i, bool record);
 
-McResult monte_carlo(const Params& params, const ControllerSettings& controller, const Trajectory& plan, double energy_plan,
+McResult monte_carlo(const Params& params, const ControllerSettings& controller, const ReferenceTrajectory& plan, double energy_plan,
                      const McSettings& s, const std::function<void(int done, int total)>& progress, const std::atomic<bool>& stop);
 
 }  // namespace quadjoule
