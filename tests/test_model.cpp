@@ -53,6 +53,19 @@ TEST(Mixer, RoundTripAndSpecSigns) {
   EXPECT_NEAR(w.U3, U(2), 1e-12);
   EXPECT_NEAR(w.U4, U(3), 1e-14);
   EXPECT_DOUBLE_EQ(w.Or, 400.0 - 450.0 + 500.0 - 550.0);
+  // The MPC's form of the inverse (thrust gain and moment matrix) is the same map as unmix.
+  const MixerInverse inv = mixer_inverse(v);
+  const Vec4 via_matrix = Vec4::Constant(inv.thrust_gain * U(0)) + inv.moments * U.tail<3>();
+  EXPECT_LT((via_matrix - unmix(v, U)).cwiseAbs().maxCoeff(), 1e-9 * sq.maxCoeff());
+}
+
+TEST(Kinematics, EulerRateMatrixIsTheMapOfEulerRates) {
+  for (const Vec3 angles : {Vec3(0.0, 0.0, 0.0), Vec3(0.4, -0.3, 1.0), Vec3(-1.0, 0.9, -2.0)}) {
+    const Vec3 w(0.7, -1.1, 0.4);
+    const Eigen::Matrix3d T = euler_rate_matrix(angles(0), angles(1));
+    const Vec3 direct = euler_rates(std::sin(angles(0)), std::cos(angles(0)), std::sin(angles(1)), std::cos(angles(1)), w(0), w(1), w(2));
+    EXPECT_LT((T * w - direct).norm(), 1e-13) << angles.transpose();
+  }
 }
 
 TEST(Plant, FreeFallFollowsGravity) {

@@ -52,6 +52,88 @@ Params ideal_plant() {
 }
 }  // namespace
 
+// The LPV attitude model against the plant, by finite differences. With a tiny Ts the discretised model is
+// x' = (Ad x + Bd u - x) / Ts to O(Ts), x = (phi, phi', theta, theta', psi, psi'), u = (U2, U3, U4).
+namespace {
+struct AttitudeCheck {
+  Params params;
+  Plant plant{params};
+  PlantState x;
+  Vec3 u;
+  double Or;
+  AttitudeCheck(const Vec3& euler, const Vec3& body_rate) {
+    x = plant.hover_state();
+    x.segment<3>(ps::phi) = euler;
+    x.segment<3>(ps::p) = body_rate;
+    x.segment<4>(ps::O1) = Vec4(610.0, 560.0, 640.0, 590.0);
+    u = mix(params.vehicle, x.segment<4>(ps::O1).cwiseAbs2()).tail<3>();
+    const Vec4 O = x.segment<4>(ps::O1);
+    Or = O(0) - O(1) + O(2) - O(3);
+  }
+  /// Euler angles' second derivative of the plant: d/dt (T(eta) w) = (dT/d eta . eta') w + T w', the first
+  /// term by central differences along eta'.
+  [[nodiscard]] std::pair<Vec3, Vec3> plant_accel(const Vec3& extra_moment = Vec3::Zero()) const {
+    const Vec3 eta = x.segment<3>(ps::phi), w = x.segment<3>(ps::p);
+    const Vec3 w_dot = plant.rate(x, Vec4::Zero(), Vec3::Zero(), extra_moment).dx.segment<3>(ps::p);
+    const Eigen::Matrix3d T = euler_rate_matrix(eta(0), eta(1));
+    const Vec3 eta_dot = T * w;
+    const double h = 1e-6;
+    const Vec3 kin = (euler_rate_matrix(eta(0) + h * eta_dot(0), eta(1) + h * eta_dot(1)) * w -
+                      euler_rate_matrix(eta(0) - h * eta_dot(0), eta(1) - h * eta_dot(1)) * w) / (2.0 * h);
+    return {T * w_dot, kin};
+  }
+  [[nodiscard]] Vec3 lpv_accel(LpvMpc& mpc, const Vec3& input) const {
+    const Vec3 eta = x.segment<3>(ps::phi);
+    const Vec3 eta_dot = euler_rate_matrix(eta(0), eta(1)) * x.segment<3>(ps::p);
+    mpc.discretise(eta_dot(0), eta_dot(1), Or, eta(0), eta(1));
+    Vec6 s;
+    s << eta(0), eta_dot(0), eta(1), eta_dot(1), eta(2), eta_dot(2);
+    const Vec6 ds = (mpc.Ad() * s + mpc.Bd() * input - s) / 1e-7;
+    return Vec3(ds(1), ds(3), ds(5));
+  }
+};
+ControllerSettings tiny_step() {
+  ControllerSettings s = default_preset();
+  s.Ts = 1e-7;
+  s.horizon = 2;
+  s.schedule_on_attitude = true;
+  return s;
+}
+}  // namespace
+
+TEST(LpvMpc, AtLevelAttitudeTheModelIsThePlantsBodyRateDynamics) {
+  // Level (phi = theta = 0): Euler rates are body rates and the LPV model is the plant's body-rate
+  // equations, gyroscopic and coupling terms included. What it leaves out is the kinematic term
+  // (dT/dt) w of the Euler angles' acceleration, which the test takes from the plant too and reports.
+  AttitudeCheck c(Vec3(0.0, 0.0, 0.7), Vec3(0.8, -0.6, 0.5));
+  LpvMpc mpc(c.params, tiny_step());
+  const auto [T_wdot, kinematic] = c.plant_accel();
+  const Vec3 lpv = c.lpv_accel(mpc, c.u);
+  EXPECT_LT((lpv - T_wdot).norm(), 1e-5 * T_wdot.norm()) << "LPV " << lpv.transpose() << " plant " << T_wdot.transpose();
+  // The neglected term is second order in the rates: here theta' r, -phi' r, phi' q.
+  EXPECT_NEAR(kinematic(0), -0.6 * 0.5, 1e-6);
+  EXPECT_NEAR(kinematic(1), -0.8 * 0.5, 1e-6);
+  EXPECT_NEAR(kinematic(2), 0.8 * -0.6, 1e-6);
+}
+
+TEST(LpvMpc, TheInputMatrixIsThePlantsByFiniteDifferencesAtAnyAttitude) {
+  // B = T(phi, theta) diag(1/I): the Euler angles' acceleration per unit moment, from the plant.
+  AttitudeCheck c(Vec3(0.35, -0.25, 1.2), Vec3(0.2, 0.1, -0.3));
+  LpvMpc mpc(c.params, tiny_step());
+  const Vec3 base = c.lpv_accel(mpc, c.u);
+  for (int j = 0; j < 3; ++j) {
+    // Plant: moment j raised by dU as an external body torque (the rotor speeds, and so the net rotor
+    // speed the LPV model is scheduled on, unchanged), the difference of T w'.
+    const double dU = 1e-4;
+    const Vec3 plant_col = (c.plant_accel(dU * Vec3::Unit(j)).first - c.plant_accel().first) / dU;
+    Vec3 du = c.u;
+    du(j) += dU;
+    const Vec3 lpv_col = (c.lpv_accel(mpc, du) - base) / dU;
+    EXPECT_LT((lpv_col - plant_col).norm(), 1e-4 * plant_col.norm()) << "column " << j << ": LPV " << lpv_col.transpose()
+                                                                     << " plant " << plant_col.transpose();
+  }
+}
+
 TEST(LpvMpc, UnconstrainedSolutionEqualsTheClosedForm) {
   const Params params;
   ControllerSettings s = default_preset();

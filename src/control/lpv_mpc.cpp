@@ -3,6 +3,9 @@
 #include <chrono>
 #include <cmath>
 
+#include "quadjoule/model/dynamics.hpp"
+#include "quadjoule/model/mixer.hpp"
+
 namespace quadjoule {
 
 namespace {
@@ -55,11 +58,7 @@ void LpvMpc::discretise(double phi_rate, double theta_rate, double Or, double ph
   A(4, 5) = 1.0;
   A(5, 1) = 0.5 * theta_rate * (v.Ix - v.Iy) / v.Iz;
   A(5, 3) = 0.5 * phi_rate * (v.Ix - v.Iy) / v.Iz;
-  Eigen::Matrix3d T = Eigen::Matrix3d::Identity();
-  if (s_.schedule_on_attitude) {
-    const double sp = std::sin(phi), cp = std::cos(phi), ct = std::cos(theta), tt = std::tan(theta);
-    T << 1.0, sp * tt, cp * tt, 0.0, cp, -sp, 0.0, sp / ct, cp / ct;
-  }
+  const Eigen::Matrix3d T = s_.schedule_on_attitude ? euler_rate_matrix(phi, theta) : Eigen::Matrix3d::Identity();
   Mat63 B = Mat63::Zero();
   const Eigen::Vector3d inv_I(1.0 / v.Ix, 1.0 / v.Iy, 1.0 / v.Iz);
   for (int r = 0; r < 3; ++r) B.row(2 * r + 1) = (T.row(r).transpose().cwiseProduct(inv_I)).transpose();
@@ -123,8 +122,9 @@ QpInfo LpvMpc::solve() {
 
   // Rotor-speed bounds through the mixer inverse: O_i^2 = U1/(4 cT) + m_i . u.
   const VehicleParams& v = params_.vehicle;
-  const double a = 1.0 / (4.0 * v.cT), b = 1.0 / (2.0 * v.cT * v.arm_length), c = 1.0 / (4.0 * v.cQ);
-  const Eigen::Matrix<double, 4, 3> M = (Eigen::Matrix<double, 4, 3>() << 0, -b, -c, -b, 0, c, 0, b, -c, b, 0, c).finished();
+  const MixerInverse inv = mixer_inverse(v);
+  const double a = inv.thrust_gain;
+  const Eigen::Matrix<double, 4, 3>& M = inv.moments;
   const double lo2 = v.rotor_speed_min * v.rotor_speed_min, hi2 = v.rotor_speed_max * v.rotor_speed_max;
   Aqp_.setZero();
   int row = 0;

@@ -63,6 +63,15 @@ Eigen::Matrix<S, 3, 1> euler_rates(const S& sphi, const S& cphi, const S& stheta
   return d;
 }
 
+/// The matrix T(phi, theta) of [phi' theta' psi'] = T [p q r] (euler_rates applies it without forming it);
+/// the LPV attitude model's input matrix is T diag(1/Ix, 1/Iy, 1/Iz).
+inline Eigen::Matrix3d euler_rate_matrix(double phi, double theta) {
+  const double sp = std::sin(phi), cp = std::cos(phi), ct = std::cos(theta), tt = std::tan(theta);
+  Eigen::Matrix3d T;
+  T << 1.0, sp * tt, cp * tt, 0.0, cp, -sp, 0.0, sp / ct, cp / ct;
+  return T;
+}
+
 /// Body -> inertial rotation R = Rz(psi) Ry(theta) Rx(phi) from the sines and cosines of the angles.
 template <typename S>
 Eigen::Matrix<S, 3, 3> rotation_matrix(const S& sphi, const S& cphi, const S& sth, const S& cth, const S& spsi,
