@@ -15,21 +15,6 @@ using AD1 = Eigen::AutoDiffScalar<Grad>;
 using AD2 = Eigen::AutoDiffScalar<Eigen::Matrix<AD1, kOcpVars, 1>>;
 constexpr double kInf = 2e19;
 
-/// Writes sparse entries in one fixed order: the structure (rows, cols), the values, or just the count.
-struct Triplets {
-  Ipopt::Index* rows;
-  Ipopt::Index* cols;
-  Ipopt::Number* values;
-  int count = 0;
-  void operator()(int row, int col, double value) {
-    if (rows) {
-      rows[count] = row;
-      cols[count] = col;
-    }
-    if (values) values[count] = value;
-    ++count;
-  }
-};
 
 /// psi(z) = w_cost L(z) - sum_r mu_r f_r(z) with its gradient and Hessian by nested forward AD.
 void second_order(const OcpModel& model, const double* z, double w_cost, const double* mu, Grad& grad,
@@ -50,6 +35,135 @@ void second_order(const OcpModel& model, const double* z, double w_cost, const d
     hess.row(a) = psi.derivatives()(a).derivatives().transpose();
   }
 }
+}  // namespace
+
+// --- constraint blocks -------------------------------------------------------------------------------
+// Each family of rows owns its bounds, scaling, values and Jacobian entries (and its part of the
+// Lagrangian's Hessian); the rows it writes come from the RowMap. With values == nullptr a block's
+// jacobian() emits the structure only (z and the caches unused).
+namespace {
+double duration(const Layout& L, const double* z, int phase) { return z[L.duration_col(phase)]; }
+
+/// Defects: sum_j D_lj X_j - (h T / 2) f(X_l, U_l) = 0 at every collocation point l of every interval.
+struct DefectBlock {
+  const Layout& L;
+  const RowMap& rows;
+  const ProblemBounds& b;
+  const ModelPattern& pattern;
+  void bounds(double* lo, double* hi) const {
+    for (int i = 0; i < L.collocation_points; ++i)
+      for (int r = 0; r < kOcpStates; ++r) lo[rows.defect(i, r)] = hi[rows.defect(i, r)] = 0.0;
+  }
+  void scaling(double* g) const {
+    for (int i = 0; i < L.collocation_points; ++i)
+      for (int r = 0; r < kOcpStates; ++r) g[rows.defect(i, r)] = 1.0 / b.scale[r];
+  }
+  void values(const NodeCache& n, const double* z, double* g) const {
+    for (const IntervalLayout& iv : L.intervals) {
+      const double scale = 0.5 * iv.h * duration(L, z, iv.phase);
+      for (int l = 0; l < iv.points; ++l) {
+        const int i = iv.first + l;
+        for (int r = 0; r < kOcpStates; ++r) {
+          double d = 0.0;
+          for (int j = 0; j <= iv.points; ++j) d += iv.rule->D(l, j) * z[L.state_col(iv.first + j) + r];
+          g[rows.defect(i, r)] = d - scale * n.f[i](r);
+        }
+      }
+    }
+  }
+  void jacobian(const NodeCache& n, const double* z, bool want, Triplets& emit) const {
+    for (const IntervalLayout& iv : L.intervals) {
+      const double scale = want ? 0.5 * iv.h * duration(L, z, iv.phase) : 0.0;
+      for (int l = 0; l < iv.points; ++l) {
+        const int i = iv.first + l;
+        for (int r = 0; r < kOcpStates; ++r) {
+          const int row = rows.defect(i, r);
+          for (int j = 0; j <= iv.points; ++j) {
+            double v = 0.0;
+            if (want) {
+              v = iv.rule->D(l, j);
+              if (j == l) v -= scale * n.df[i](r, r);
+            }
+            emit(row, L.state_col(iv.first + j) + r, v);
+          }
+          for (int c = 0; c < kOcpVars; ++c) {
+            if (!pattern.jac[r][c] || c == r) continue;
+            emit(row, L.state_col(i) + c, want ? -scale * n.df[i](r, c) : 0.0);
+          }
+          emit(row, L.duration_col(iv.phase), want ? -0.5 * iv.h * n.f[i](r) : 0.0);
+        }
+      }
+    }
+  }
+  /// Point i's defect multipliers as the model's Hessian takes them: mu_r = (h / 2) lambda_r (the T
+  /// factor is applied by the caller).
+  void multipliers(const IntervalLayout& iv, int i, const double* lambda, double* mu) const {
+    for (int r = 0; r < kOcpStates; ++r) mu[r] = 0.5 * iv.h * lambda[rows.defect(i, r)];
+  }
+};
+
+/// One path-constraint family: lower <= sum_c mask_c (X_i[col + c] - center_c)^2 <= upper, i = 1..N-1.
+struct PathBlock {
+  const Layout& L;
+  const RowMap& rows;
+  const PathConstraint& pc;
+  int family;
+  void bounds(double* lo, double* hi) const {
+    for (int i = 1; i < L.collocation_points; ++i) {
+      lo[rows.path(family, i)] = pc.lower;
+      hi[rows.path(family, i)] = pc.upper;
+    }
+  }
+  void scaling(double* g) const {
+    for (int i = 1; i < L.collocation_points; ++i) g[rows.path(family, i)] = 1.0 / pc.scale;
+  }
+  void values(const double* z, double* g) const {
+    for (int i = 1; i < L.collocation_points; ++i) {
+      const double* p = z + L.state_col(i) + pc.col;
+      double v = 0.0;
+      for (int c = 0; c < 3; ++c) v += pc.mask(c) * (p[c] - pc.center(c)) * (p[c] - pc.center(c));
+      g[rows.path(family, i)] = v;
+    }
+  }
+  void jacobian(const double* z, bool want, Triplets& emit) const {
+    for (int i = 1; i < L.collocation_points; ++i)
+      for (int c = 0; c < 3; ++c) {
+        if (pc.mask(c) == 0.0) continue;
+        const int col = L.state_col(i) + pc.col + c;
+        emit(rows.path(family, i), col, want ? 2.0 * pc.mask(c) * (z[col] - pc.center(c)) : 0.0);
+      }
+  }
+  /// Adds this family's Hessian at point i (the constant diagonal 2 lambda mask) to `diag`.
+  void add_diagonal(int i, const double* lambda, std::array<double, kOcpVars>& diag) const {
+    if (i == 0) return;
+    for (int c = 0; c < 3; ++c) diag[pc.col + c] += 2.0 * pc.mask(c) * lambda[rows.path(family, i)];
+  }
+};
+
+/// The total time of a multi-phase mission: total_lower <= sum_p T_p <= total_upper (linear).
+struct TotalTimeBlock {
+  const Layout& L;
+  const RowMap& rows;
+  const ProblemBounds& b;
+  void bounds(double* lo, double* hi) const {
+    if (!rows.total_time) return;
+    lo[rows.total_time_row()] = b.total_lower;
+    hi[rows.total_time_row()] = b.total_upper;
+  }
+  void scaling(double* g) const {
+    if (rows.total_time) g[rows.total_time_row()] = 1.0 / b.duration_scale;
+  }
+  void values(const double* z, double* g) const {
+    if (!rows.total_time) return;
+    double total = 0.0;
+    for (int p = 0; p < L.phases; ++p) total += duration(L, z, p);
+    g[rows.total_time_row()] = total;
+  }
+  void jacobian(Triplets& emit) const {
+    if (rows.total_time)
+      for (int p = 0; p < L.phases; ++p) emit(rows.total_time_row(), L.duration_col(p), 1.0);
+  }
+};
 }  // namespace
 
 std::vector<PathConstraint> path_constraints(const Mission& mission, double speed_max, double position_scale) {
@@ -99,23 +213,23 @@ CollocationNlp::CollocationNlp(const OcpModel& model, const ProblemBounds& bound
     : model_(model),
       bounds_(bounds),
       layout_(layout),
+      rows_(layout, bounds.path.size()),
       pattern_(model),
       start_(std::move(start_point)),
       exact_hessian_(exact_hessian) {
   const int N = layout_.collocation_points;
-  constraints_ = total_time_row() + (layout_.phases > 1 ? 1 : 0);
   for (const PathConstraint& pc : bounds_.path)
     for (int c = 0; c < 3; ++c) path_diag_[pc.col + c] = path_diag_[pc.col + c] || pc.mask(c) != 0.0;
-  f_.resize(N);
-  df_.resize(N);
-  cost_.resize(N);
-  dcost_.resize(N);
+  nodes_.f.resize(N);
+  nodes_.df.resize(N);
+  nodes_.cost.resize(N);
+  nodes_.dcost.resize(N);
 }
 
 bool CollocationNlp::get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac_g,
                                   Ipopt::Index& nnz_h_lag, IndexStyleEnum& index_style) {
   n = layout_.variables();
-  m = constraints_;
+  m = rows_.count();
   nnz_jac_ = 0;
   jacobian(nullptr, nullptr, nullptr);
   nnz_jac_g = nnz_jac_;
@@ -153,19 +267,10 @@ bool CollocationNlp::get_bounds_info(Ipopt::Index n, Ipopt::Number* x_l, Ipopt::
     x_u[layout_.duration_col(0)] = bounds_.total_upper;
   }
   (void)n;
-  int row = 0;
-  for (; row < kOcpStates * N; ++row) g_l[row] = g_u[row] = 0.0;
-  for (const PathConstraint& pc : bounds_.path)
-    for (int i = 1; i < N; ++i, ++row) {
-      g_l[row] = pc.lower;
-      g_u[row] = pc.upper;
-    }
-  if (layout_.phases > 1) {
-    g_l[row] = bounds_.total_lower;
-    g_u[row] = bounds_.total_upper;
-    ++row;
-  }
-  return row == m;
+  DefectBlock{layout_, rows_, bounds_, pattern_}.bounds(g_l, g_u);
+  for (std::size_t k = 0; k < bounds_.path.size(); ++k) PathBlock{layout_, rows_, bounds_.path[k], static_cast<int>(k)}.bounds(g_l, g_u);
+  TotalTimeBlock{layout_, rows_, bounds_}.bounds(g_l, g_u);
+  return m == rows_.count();
 }
 
 bool CollocationNlp::get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool init_z, Ipopt::Number* z_L,
@@ -198,12 +303,9 @@ bool CollocationNlp::get_scaling_parameters(Ipopt::Number& obj_scaling, bool& us
     for (int c = 0; c < nv; ++c) x_scaling[kOcpVars * i + c] = 1.0 / bounds_.scale[c];
   }
   for (int p = 0; p < layout_.phases; ++p) x_scaling[layout_.duration_col(p)] = 1.0 / bounds_.duration_scale;
-  int row = 0;
-  for (int i = 0; i < N; ++i)
-    for (int r = 0; r < kOcpStates; ++r) g_scaling[row++] = 1.0 / bounds_.scale[r];
-  for (const PathConstraint& pc : bounds_.path)
-    for (int i = 1; i < N; ++i) g_scaling[row++] = 1.0 / pc.scale;
-  if (layout_.phases > 1) g_scaling[row++] = 1.0 / bounds_.duration_scale;
+  DefectBlock{layout_, rows_, bounds_, pattern_}.scaling(g_scaling);
+  for (std::size_t k = 0; k < bounds_.path.size(); ++k) PathBlock{layout_, rows_, bounds_.path[k], static_cast<int>(k)}.scaling(g_scaling);
+  TotalTimeBlock{layout_, rows_, bounds_}.scaling(g_scaling);
   return true;
 }
 
@@ -219,11 +321,11 @@ void CollocationNlp::evaluate_nodes(const double* z) {
     model_.dynamics(za.data(), za.data() + kOcpStates, f.data());
     const AD1 L = model_.running_cost(za.data(), za.data() + kOcpStates);
     for (int r = 0; r < kOcpStates; ++r) {
-      f_[i](r) = f[r].value();
-      df_[i].row(r) = f[r].derivatives().transpose();
+      nodes_.f[i](r) = f[r].value();
+      nodes_.df[i].row(r) = f[r].derivatives().transpose();
     }
-    cost_[i] = L.value();
-    dcost_[i] = L.derivatives();
+    nodes_.cost[i] = L.value();
+    nodes_.dcost[i] = L.derivatives();
   }
 }
 
@@ -232,7 +334,7 @@ bool CollocationNlp::eval_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::N
   double J = 0.0;
   for (const IntervalLayout& iv : layout_.intervals) {
     const double T = phase_duration(x, iv.phase);
-    for (int l = 0; l < iv.points; ++l) J += T * quadrature_weight(iv, l) * cost_[iv.first + l];
+    for (int l = 0; l < iv.points; ++l) J += T * quadrature_weight(iv, l) * nodes_.cost[iv.first + l];
   }
   obj_value = J;
   return std::isfinite(J);
@@ -246,8 +348,8 @@ bool CollocationNlp::eval_grad_f(Ipopt::Index n, const Ipopt::Number* x, bool, I
     for (int l = 0; l < iv.points; ++l) {
       const int i = iv.first + l;
       const double w = quadrature_weight(iv, l);
-      for (int c = 0; c < kOcpVars; ++c) grad_f[layout_.state_col(i) + c] += T * w * dcost_[i](c);
-      grad_f[layout_.duration_col(iv.phase)] += w * cost_[i];
+      for (int c = 0; c < kOcpVars; ++c) grad_f[layout_.state_col(i) + c] += T * w * nodes_.dcost[i](c);
+      grad_f[layout_.duration_col(iv.phase)] += w * nodes_.cost[i];
     }
   }
   return true;
@@ -255,72 +357,19 @@ bool CollocationNlp::eval_grad_f(Ipopt::Index n, const Ipopt::Number* x, bool, I
 
 bool CollocationNlp::eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Number* g) {
   evaluate_nodes(x);
-  const int N = layout_.collocation_points;
-  for (const IntervalLayout& iv : layout_.intervals) {
-    const double scale = 0.5 * iv.h * phase_duration(x, iv.phase);
-    for (int l = 0; l < iv.points; ++l) {
-      const int i = iv.first + l;
-      for (int r = 0; r < kOcpStates; ++r) {
-        double d = 0.0;
-        for (int j = 0; j <= iv.points; ++j) d += iv.rule->D(l, j) * x[layout_.state_col(iv.first + j) + r];
-        g[kOcpStates * i + r] = d - scale * f_[i](r);
-      }
-    }
-  }
-  int row = kOcpStates * N;
-  for (const PathConstraint& pc : bounds_.path)
-    for (int i = 1; i < N; ++i) {
-      const double* p = x + layout_.state_col(i) + pc.col;
-      double v = 0.0;
-      for (int c = 0; c < 3; ++c) v += pc.mask(c) * (p[c] - pc.center(c)) * (p[c] - pc.center(c));
-      g[row++] = v;
-    }
-  if (layout_.phases > 1) {
-    double total = 0.0;
-    for (int p = 0; p < layout_.phases; ++p) total += phase_duration(x, p);
-    g[row++] = total;
-  }
-  return row == m;
+  DefectBlock{layout_, rows_, bounds_, pattern_}.values(nodes_, x, g);
+  for (std::size_t k = 0; k < bounds_.path.size(); ++k) PathBlock{layout_, rows_, bounds_.path[k], static_cast<int>(k)}.values(x, g);
+  TotalTimeBlock{layout_, rows_, bounds_}.values(x, g);
+  return m == rows_.count();
 }
 
 void CollocationNlp::jacobian(Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Number* values) const {
   Triplets emit{iRow, jCol, values};
   const bool want = values != nullptr;
   const double* z = want ? z_.data() : nullptr;
-  const int N = layout_.collocation_points;
-  for (const IntervalLayout& iv : layout_.intervals) {
-    const double T = want ? phase_duration(z, iv.phase) : 0.0;
-    const double scale = 0.5 * iv.h * T;
-    for (int l = 0; l < iv.points; ++l) {
-      const int i = iv.first + l;
-      for (int r = 0; r < kOcpStates; ++r) {
-        const int row = kOcpStates * i + r;
-        for (int j = 0; j <= iv.points; ++j) {
-          double v = 0.0;
-          if (want) {
-            v = iv.rule->D(l, j);
-            if (j == l) v -= scale * df_[i](r, r);
-          }
-          emit(row, layout_.state_col(iv.first + j) + r, v);
-        }
-        for (int c = 0; c < kOcpVars; ++c) {
-          if (!pattern_.jac[r][c] || c == r) continue;
-          emit(row, layout_.state_col(i) + c, want ? -scale * df_[i](r, c) : 0.0);
-        }
-        emit(row, layout_.duration_col(iv.phase), want ? -0.5 * iv.h * f_[i](r) : 0.0);
-      }
-    }
-  }
-  int row = kOcpStates * N;
-  for (const PathConstraint& pc : bounds_.path)
-    for (int i = 1; i < N; ++i, ++row)
-      for (int c = 0; c < 3; ++c) {
-        if (pc.mask(c) == 0.0) continue;
-        const int col = layout_.state_col(i) + pc.col + c;
-        emit(row, col, want ? 2.0 * pc.mask(c) * (z[col] - pc.center(c)) : 0.0);
-      }
-  if (layout_.phases > 1)
-    for (int p = 0; p < layout_.phases; ++p) emit(row, layout_.duration_col(p), 1.0);
+  DefectBlock{layout_, rows_, bounds_, pattern_}.jacobian(nodes_, z, want, emit);
+  for (std::size_t k = 0; k < bounds_.path.size(); ++k) PathBlock{layout_, rows_, bounds_.path[k], static_cast<int>(k)}.jacobian(z, want, emit);
+  TotalTimeBlock{layout_, rows_, bounds_}.jacobian(emit);
   if (!iRow && !values) const_cast<CollocationNlp*>(this)->nnz_jac_ = emit.count;
 }
 
@@ -354,18 +403,15 @@ void CollocationNlp::hessian(const double* z, double obj_factor, const double* l
       const int i = iv.first + l;
       std::array<double, kOcpVars> path_diag{};
       if (want) {
-        for (int r = 0; r < kOcpStates; ++r) mu[r] = 0.5 * iv.h * lambda[kOcpStates * i + r];
+        DefectBlock{layout_, rows_, bounds_, pattern_}.multipliers(iv, i, lambda, mu.data());
         const double w_cost = obj_factor * quadrature_weight(iv, l);
         // Gradient from the cached first derivatives, Hessian in closed form (model_hessian.hpp).
         const double* zi = z + layout_.state_col(i);
         lagrangian_hessian(model_, zi, w_cost, mu.data(), hess);
         Eigen::Map<const Eigen::Matrix<double, kOcpStates, 1>> m(mu.data());
-        grad = w_cost * dcost_[i] - df_[i].transpose() * m;
-        if (path && i > 0)
-          for (std::size_t k = 0; k < bounds_.path.size(); ++k) {
-            const PathConstraint& pc = bounds_.path[k];
-            for (int c = 0; c < 3; ++c) path_diag[pc.col + c] += 2.0 * pc.mask(c) * lambda[path_row(k, i)];
-          }
+        grad = w_cost * nodes_.dcost[i] - nodes_.df[i].transpose() * m;
+        for (std::size_t k = 0; k < bounds_.path.size(); ++k)
+          PathBlock{layout_, rows_, bounds_.path[k], static_cast<int>(k)}.add_diagonal(i, lambda, path_diag);
       }
       const int base = layout_.state_col(i);
       for (int a = 0; a < kOcpVars; ++a)

@@ -48,6 +48,45 @@ struct ProblemBounds {
   double duration_scale = 5.0, objective_scale = 1e-3;
 };
 
+/// Where each constraint row lives: defects (16 per collocation point), then one block of N - 1 rows per
+/// path-constraint family (interior state points 1..N-1), then (P > 1) the total time. The only place row
+/// offsets are computed; the NLP's blocks and the planner's multiplier warm start both use it.
+struct RowMap {
+  int points = 0;             ///< collocation points N
+  int families = 0;           ///< path-constraint families
+  bool total_time = false;    ///< a row for the sum of the phase durations (more than one phase)
+  RowMap(const Layout& layout, std::size_t path_families)
+      : points(layout.collocation_points), families(static_cast<int>(path_families)), total_time(layout.phases > 1) {}
+  [[nodiscard]] int defect(int point, int r) const { return kOcpStates * point + r; }
+  [[nodiscard]] int path(int family, int point) const { return kOcpStates * points + family * (points - 1) + (point - 1); }
+  [[nodiscard]] int total_time_row() const { return path(families, 1); }
+  [[nodiscard]] int count() const { return total_time_row() + (total_time ? 1 : 0); }
+};
+
+/// Writes sparse entries in one fixed order: the structure (rows, cols), the values, or just the count.
+struct Triplets {
+  Ipopt::Index* rows;
+  Ipopt::Index* cols;
+  Ipopt::Number* values;
+  int count = 0;
+  void operator()(int row, int col, double value) {
+    if (rows) {
+      rows[count] = row;
+      cols[count] = col;
+    }
+    if (values) values[count] = value;
+    ++count;
+  }
+};
+
+/// Per collocation point, at the NLP's current point: f, df/dz (16 x 20), L, dL/dz.
+struct NodeCache {
+  std::vector<Eigen::Matrix<double, kOcpStates, 1>> f;
+  std::vector<Eigen::Matrix<double, kOcpStates, kOcpVars>> df;
+  std::vector<double> cost;
+  std::vector<Eigen::Matrix<double, kOcpVars, 1>> dcost;
+};
+
 /// Structural sparsity of the model, found once by AD at random points.
 struct ModelPattern {
   std::array<std::array<bool, kOcpVars>, kOcpStates> jac{};  ///< df_r / dz_c may be nonzero
@@ -65,12 +104,8 @@ class CollocationNlp : public Ipopt::TNLP {
   /// set by the caller).
   void set_start_multipliers(Multipliers m) { start_multipliers_ = std::move(m); }
 
-  /// Row offsets of the constraint blocks: defects, then one block per path constraint, then (P > 1)
-  /// the total time.
-  [[nodiscard]] int path_row(std::size_t family, int point) const {
-    return kOcpStates * layout_.collocation_points + static_cast<int>(family) * (layout_.collocation_points - 1) + (point - 1);
-  }
-  [[nodiscard]] int total_time_row() const { return path_row(bounds_.path.size(), 1); }
+  /// Where the constraint rows are (defects, path families, total time).
+  [[nodiscard]] const RowMap& rows() const { return rows_; }
 
   bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac_g, Ipopt::Index& nnz_h_lag,
                     IndexStyleEnum& index_style) override;
@@ -95,7 +130,7 @@ class CollocationNlp : public Ipopt::TNLP {
                          Ipopt::IpoptCalculatedQuantities* ip_cq) override;
 
   [[nodiscard]] const std::vector<double>& solution() const { return solution_; }
-  [[nodiscard]] int constraints() const { return constraints_; }
+  [[nodiscard]] int constraints() const { return rows_.count(); }
   /// IPOPT stops (User_Requested_Stop) at the first iteration past this wall-clock time.
   void set_deadline(std::chrono::steady_clock::time_point t) { deadline_ = t; }
   bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index, Ipopt::Number, Ipopt::Number, Ipopt::Number,
@@ -118,19 +153,16 @@ class CollocationNlp : public Ipopt::TNLP {
   const OcpModel& model_;
   ProblemBounds bounds_;
   const Layout& layout_;
+  RowMap rows_;
   ModelPattern pattern_;
   std::vector<double> start_;
   bool exact_hessian_;
-  int constraints_ = 0, nnz_jac_ = 0, nnz_hess_ = 0;
+  int nnz_jac_ = 0, nnz_hess_ = 0;
   std::array<bool, kOcpVars> path_diag_{};  ///< Hessian diagonal entries the path constraints touch
   Multipliers start_multipliers_, multipliers_;
   std::chrono::steady_clock::time_point deadline_ = std::chrono::steady_clock::time_point::max();
 
-  // Per collocation point: f, df/dz (16 x 20), L, dL/dz at the last x.
-  std::vector<Eigen::Matrix<double, kOcpStates, 1>> f_;
-  std::vector<Eigen::Matrix<double, kOcpStates, kOcpVars>> df_;
-  std::vector<double> cost_;
-  std::vector<Eigen::Matrix<double, kOcpVars, 1>> dcost_;
+  NodeCache nodes_;        ///< at z_
   std::vector<double> z_;  ///< the point the caches belong to
 
   std::vector<double> solution_;

@@ -385,7 +385,7 @@ class MultiplierDensity {
  public:
   MultiplierDensity(const Layout& layout, const std::vector<double>& z, const detail::Multipliers& mult, int path_families)
       : families_(path_families) {
-    const int N = layout.collocation_points;
+    const detail::RowMap rows(layout, static_cast<std::size_t>(path_families));
     std::vector<double> phase_t0(layout.phases, 0.0);
     for (int p = 1; p < layout.phases; ++p) phase_t0[p] = phase_t0[p - 1] + z[layout.duration_col(p - 1)];
     for (const IntervalLayout& iv : layout.intervals) {
@@ -400,9 +400,9 @@ class MultiplierDensity {
           smp.zl[c] = mult.z_lower[layout.state_col(i) + c] / w;
           smp.zu[c] = mult.z_upper[layout.state_col(i) + c] / w;
         }
-        for (int r = 0; r < kOcpStates; ++r) smp.costate[r] = mult.lambda[kOcpStates * i + r] / (w / (0.5 * T * iv.h));
+        for (int r = 0; r < kOcpStates; ++r) smp.costate[r] = mult.lambda[rows.defect(i, r)] / (w / (0.5 * T * iv.h));
         smp.path.resize(families_);
-        for (int k = 0; k < families_; ++k) smp.path[k] = i > 0 ? mult.lambda[kOcpStates * N + k * (N - 1) + (i - 1)] / w : 0.0;
+        for (int k = 0; k < families_; ++k) smp.path[k] = i > 0 ? mult.lambda[rows.path(k, i)] / w : 0.0;
         samples_.push_back(std::move(smp));
       }
     }
@@ -411,16 +411,16 @@ class MultiplierDensity {
       durations_zl_.push_back(mult.z_lower[layout.duration_col(p)]);
       durations_zu_.push_back(mult.z_upper[layout.duration_col(p)]);
     }
-    if (layout.phases > 1) total_time_lambda_ = mult.lambda.back();
+    if (rows.total_time) total_time_lambda_ = mult.lambda[rows.total_time_row()];
   }
 
   /// Starting multipliers for `layout` whose phase durations are `durations`.
-  [[nodiscard]] detail::Multipliers on(const Layout& layout, const std::vector<double>& durations, int constraints) const {
-    const int N = layout.collocation_points;
+  [[nodiscard]] detail::Multipliers on(const Layout& layout, const std::vector<double>& durations) const {
+    const detail::RowMap rows(layout, static_cast<std::size_t>(families_));
     detail::Multipliers out;
     out.z_lower.assign(layout.variables(), 0.0);
     out.z_upper.assign(layout.variables(), 0.0);
-    out.lambda.assign(constraints, 0.0);
+    out.lambda.assign(rows.count(), 0.0);
     std::vector<double> phase_t0(layout.phases, 0.0);
     for (int p = 1; p < layout.phases; ++p) phase_t0[p] = phase_t0[p - 1] + durations[p - 1];
     for (const IntervalLayout& iv : layout.intervals) {
@@ -434,15 +434,15 @@ class MultiplierDensity {
           out.z_lower[layout.state_col(i) + c] = smp.zl[c] * w;
           out.z_upper[layout.state_col(i) + c] = smp.zu[c] * w;
         }
-        for (int r = 0; r < kOcpStates; ++r) out.lambda[kOcpStates * i + r] = smp.costate[r] * (w / (0.5 * T * iv.h));
-        for (int k = 0; k < families_ && i > 0; ++k) out.lambda[kOcpStates * N + k * (N - 1) + (i - 1)] = smp.path[k] * w;
+        for (int r = 0; r < kOcpStates; ++r) out.lambda[rows.defect(i, r)] = smp.costate[r] * (w / (0.5 * T * iv.h));
+        for (int k = 0; k < families_ && i > 0; ++k) out.lambda[rows.path(k, i)] = smp.path[k] * w;
       }
     }
     for (int p = 0; p < layout.phases; ++p) {
       out.z_lower[layout.duration_col(p)] = durations_zl_[p];
       out.z_upper[layout.duration_col(p)] = durations_zu_[p];
     }
-    if (layout.phases > 1) out.lambda.back() = total_time_lambda_;
+    if (rows.total_time) out.lambda[rows.total_time_row()] = total_time_lambda_;
     return out;
   }
 
@@ -575,7 +575,7 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
     const bool warm = settings.warm_start && density.has_value();
     const auto solve = [&](bool use_warm) {
       Ipopt::SmartPtr<CollocationNlp> nlp = new CollocationNlp(model, bounds, *layout, z0, settings.hessian == HessianMode::Exact);
-      if (use_warm) nlp->set_start_multipliers(density->on(*layout, durations, nlp->constraints()));
+      if (use_warm) nlp->set_start_multipliers(density->on(*layout, durations));
       auto* o = app->Options().operator->();
       o->SetNumericValue("tol", tol);
       o->SetNumericValue("acceptable_tol", std::max(1e-6, 100 * tol));
