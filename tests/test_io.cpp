@@ -153,6 +153,14 @@ TEST(FuzzRegressions, YamlKeysThatAreNoNamesAreInputErrors) {
             "m.yaml:2: spheres[0]: a key must be a plain name, not a list, map or null");
 }
 
+TEST(MissionFile, YawDeviationBoundIsReadAndCheckedWithItsLine) {
+  EXPECT_FALSE(parse_mission("goal: [1, 2, 3]\n", "m.yaml").bounds.yaw_deviation_deg.has_value());
+  EXPECT_EQ(parse_mission("bounds:\n  yaw_deviation_deg: 2.5\n", "m.yaml").bounds.yaw_deviation_deg, 2.5);
+  const std::string msg = rejection([] { parse_mission("goal: [1, 2, 3]\nbounds:\n  yaw_deviation_deg: -1\n", "m.yaml"); });
+  EXPECT_EQ(msg.rfind("m.yaml:3:", 0), 0u) << msg;
+  EXPECT_NE(msg.find("yaw_deviation_deg"), std::string::npos) << msg;
+}
+
 TEST(FuzzRegressions, MessagesStayOnePrintableLine) {
   // Keys, values and CSV fields were echoed raw: a newline split the message, a NUL cut it short.
   EXPECT_EQ(message_of("vehicle:\n  \"ma\\nss\": 1\n"), "p.yaml:2: vehicle.ma\\nss: unknown key");

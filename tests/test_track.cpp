@@ -328,6 +328,36 @@ TEST(Track, DefaultPresetFliesADragPlanInWindOnThePlantWithTheSameDrag) {
   EXPECT_EQ(mt.saturation_fraction, 0.0);
 }
 
+TEST(Track, TheHeadwindLegWithItsYawHeldIsFlownWhereTheFreeYawPlanIsLost) {
+  // bench/missions/headwind_200m.yaml on the drag model: 200 m into a 6 m/s headwind at about 60 degrees
+  // of tilt. Its free-yaw least-energy plan swings the yaw through 150 degrees on the way, and the default
+  // preset loses that flight at 3.2 s; with bounds.yaw_deviation_deg the plan costs 0.002 % more and is
+  // flown at millimetres.
+  const Params p = load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml");
+  Mission m = load_mission(std::string(QUADJOULE_SOURCE_DIR) + "/bench/missions/headwind_200m.yaml");
+  PlannerSettings ps;
+  ps.mesh_tolerance = 1e-4;
+  const PlanResult free_yaw = plan_mission(p, m, ps);
+  m.bounds.yaw_deviation_deg = 1.0;
+  const PlanResult held = plan_mission(p, m, ps);
+  ASSERT_TRUE(succeeded(free_yaw.info.status) && succeeded(held.info.status));
+  double swing = 0.0;
+  for (double t = 0.0; t <= free_yaw.info.tf; t += 0.05) swing = std::max(swing, std::abs(free_yaw.trajectory.state(t)(os::psi)));
+  EXPECT_GT(swing, 1.0) << "rad: the free-yaw plan swings its yaw";
+  // The bound holds at the collocation points; between them the polynomial may pass it slightly.
+  for (double t = 0.0; t <= held.info.tf; t += 0.05) EXPECT_LE(std::abs(held.trajectory.state(t)(os::psi)), 1.1 * 3.14159265 / 180.0) << t;
+  EXPECT_LT(held.info.energy, 1.001 * free_yaw.info.energy);
+  TrackOptions opt;
+  opt.record = false;
+  EXPECT_TRUE(track_plan(p, p, default_preset(), free_yaw.trajectory, free_yaw.info.energy, opt).metrics.diverged)
+      << "the free-yaw plan is flown now: update docs/mission.md and this test";
+  const TrackMetrics mt = track_plan(p, p, default_preset(), held.trajectory, held.info.energy, opt).metrics;
+  ASSERT_FALSE(mt.diverged);
+  ASSERT_GE(mt.completion_time, 0.0);
+  EXPECT_LE(mt.rms_pos_err, 0.01);
+  EXPECT_NEAR(mt.energy, held.info.energy, 0.01 * held.info.energy);
+}
+
 TEST(Track, SimulationsAreDeterministic) {
   const PlanResult& plan = free_time_plan();
   const TrackResult a = track_plan(Params{}, Params{}, default_preset(), plan.trajectory, plan.info.energy);

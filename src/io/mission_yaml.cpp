@@ -97,6 +97,8 @@ Mission read(const YAML::Node& root, const std::string& origin) {
     b->number("angle_max_deg", m.bounds.angle_max_deg, yamlio::in_range(1.0, 89.0));
     double vmax = 0.0;
     if (b->number("speed_max", vmax, yamlio::in_range(0.1, 100.0))) m.bounds.speed_max = vmax;
+    double yaw_dev = 0.0;
+    if (b->number("yaw_deviation_deg", yaw_dev, yamlio::in_range(0.0, 180.0))) m.bounds.yaw_deviation_deg = yaw_dev;
     b->finish();
   }
   top.finish();

@@ -141,6 +141,11 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
     }
   b.lower[os::phi] = b.lower[os::theta] = -angle;
   b.upper[os::phi] = b.upper[os::theta] = angle;
+  if (pb.yaw_deviation_deg) {
+    const double dev = *pb.yaw_deviation_deg * std::numbers::pi / 180.0;
+    b.lower[os::psi] = std::min(m.start_yaw, m.goal_yaw) - dev;
+    b.upper[os::psi] = std::max(m.start_yaw, m.goal_yaw) + dev;
+  }
   for (int i = 0; i < 4; ++i) {
     b.lower[os::O1 + i] = (1.0 + pb.rotor_margin) * params.vehicle.rotor_speed_min;
     b.upper[os::O1 + i] = (1.0 - pb.rotor_margin) * params.vehicle.rotor_speed_max;

@@ -33,6 +33,9 @@ struct PlanBounds {
   /// |v| <= speed_max [m/s] on the inertial speed; it can only tighten the vehicle's `speed_max`
   /// (the smaller of the two holds). Unset: the vehicle's.
   std::optional<double> speed_max;
+  /// Yaw held within this many degrees of [min, max] of the start and goal yaw (unset: yaw free, as the
+  /// SPEC's problem states it; the least-energy yaw then swings widely on long legs, docs/mission.md).
+  std::optional<double> yaw_deviation_deg;
 };
 
 struct Mission {
