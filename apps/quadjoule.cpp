@@ -2,10 +2,33 @@
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdlib>
 #include <iostream>
+#include <string>
 
 #include "commands.hpp"
 #include "quadjoule/io/error.hpp"
+
+namespace {
+/// A numeric flag given as nan or inf: CLI11's range checks let NaN through (every comparison with it is
+/// false), so every FLOAT option of the chosen subcommand is checked here, before anything runs.
+std::string non_finite_flag(const CLI::App& app) {
+  for (const CLI::App* sub : app.get_subcommands()) {
+    for (const CLI::Option* opt : sub->get_options()) {
+      if (opt->count() == 0 || opt->get_type_name().find("FLOAT") == std::string::npos) continue;
+      for (const std::string& token : opt->results()) {
+        char* end = nullptr;
+        const double v = std::strtod(token.c_str(), &end);
+        if (end != token.c_str() && !std::isfinite(v))
+          return fmt::format("{}: {} is not a finite number", opt->get_name(), token);
+      }
+    }
+    if (const std::string inner = non_finite_flag(*sub); !inner.empty()) return inner;
+  }
+  return {};
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace quadjoule;
@@ -32,6 +55,10 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     const int rc = app.exit(e);
     return rc == 0 ? 0 : static_cast<int>(ExitCode::BadInput);
+  }
+  if (const std::string bad = non_finite_flag(app); !bad.empty()) {
+    std::cerr << "quadjoule: error: " << bad << "\n";
+    return static_cast<int>(ExitCode::BadInput);
   }
   try {
     return run ? run() : static_cast<int>(ExitCode::Internal);

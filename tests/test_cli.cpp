@@ -49,6 +49,33 @@ TEST(Cli, DocsCliListsEverySubcommandAndEveryExitCode) {
     EXPECT_NE(doc.find(code), std::string::npos) << code;
 }
 
+TEST(Cli, EveryNumericFlagRefusesNanWithExit2AndWritesNothing) {
+  // Every FLOAT option each subcommand's --help lists, given nan (CLI11's range checks let NaN through).
+  qjtest::ScratchDir dir("nan-flags");
+  int checked = 0;
+  for (const char* cmd : {"params", "sim", "plan", "track", "tune", "mc", "run"}) {
+    std::istringstream help(run_quadjoule(std::string(cmd) + " --help").output);
+    std::string line;
+    while (std::getline(help, line)) {
+      std::istringstream words(line);
+      std::string flag, type;
+      if (!(words >> flag >> type) || flag.rfind("--", 0) != 0 || type.rfind("FLOAT", 0) != 0) continue;
+      int count = 1;
+      std::string x, n;
+      if (words >> x >> n && x == "x") count = std::stoi(n);
+      std::string args = std::string(cmd) + " " + flag;
+      for (int i = 0; i < count; ++i) args += " nan";
+      const auto out = dir.path / (std::string(cmd) + flag);
+      const auto r = run_quadjoule(args + " --out " + out.string());
+      EXPECT_EQ(r.exit_code, 2) << args << ": " << r.output;
+      EXPECT_NE(r.output.find(flag + ": nan is not a finite number"), std::string::npos) << args << ": " << r.output;
+      EXPECT_FALSE(std::filesystem::exists(out)) << args;
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 33) << "FLOAT options found in the help texts";
+}
+
 TEST(Cli, ParamsPrintsDerivedValues) {
   const auto r = run_quadjoule("params");
   ASSERT_EQ(r.exit_code, 0) << r.output;
