@@ -153,6 +153,14 @@ TEST(FuzzRegressions, YamlKeysThatAreNoNamesAreInputErrors) {
             "m.yaml:2: spheres[0]: a key must be a plain name, not a list, map or null");
 }
 
+TEST(YamlFiles, AKeyGivenTwiceIsRefusedWithBothLines) {
+  EXPECT_EQ(message_of("vehicle:\n  mass: 0.8\n  mass: 0.9\n"), "p.yaml:3: vehicle.mass: given twice (first on line 2)");
+  EXPECT_EQ(rejection([] { parse_mission("goal: [1, 2, 3]\ngoal: [4, 5, 6]\n", "m.yaml"); }),
+            "m.yaml:2: goal: given twice (first on line 1)");
+  EXPECT_EQ(rejection([] { parse_mission("bounds:\n  rotor_margin: 0.1\n  rotor_margin: 0.2\n", "m.yaml"); }),
+            "m.yaml:3: bounds.rotor_margin: given twice (first on line 2)");
+}
+
 TEST(MissionFile, YawDeviationBoundIsReadAndCheckedWithItsLine) {
   EXPECT_FALSE(parse_mission("goal: [1, 2, 3]\n", "m.yaml").bounds.yaw_deviation_deg.has_value());
   EXPECT_EQ(parse_mission("bounds:\n  yaw_deviation_deg: 2.5\n", "m.yaml").bounds.yaw_deviation_deg, 2.5);

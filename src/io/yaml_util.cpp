@@ -1,5 +1,7 @@
 #include "yaml_util.hpp"
 
+#include <map>
+
 #include <fmt/format.h>
 
 #include <cmath>
@@ -39,6 +41,14 @@ YAML::Node load_file(const std::string& path) {
 MapReader::MapReader(const YAML::Node& node, std::string key_path, std::string file)
     : node_(node), path_(std::move(key_path)), file_(std::move(file)) {
   if (!node_.IsMap()) fail("", "expected a map");
+  // A key given twice: YAML leaves it undefined which one holds (yaml-cpp reads the first), so refuse it.
+  std::map<std::string, int> first_line;
+  for (const auto& kv : node_) {
+    if (!kv.first.IsScalar()) continue;  // reported by finish()
+    const auto [it, fresh] = first_line.emplace(kv.first.Scalar(), kv.first.Mark().line + 1);
+    if (!fresh)
+      throw InputError(fmt::format("{}: {}: given twice (first on line {})", where(kv.first), path_of(input_excerpt(kv.first.Scalar())), it->second));
+  }
 }
 
 std::string MapReader::where(const YAML::Node& n) const { return line_of(file_, n.Mark()); }
