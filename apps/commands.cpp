@@ -53,10 +53,22 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
   FlightPlan f;
   if (!plan_dir.empty()) {
     f.trajectory = load_plan(plan_dir, params);
-    std::ifstream in(std::filesystem::path(plan_dir) / "plan.json");
-    nlohmann::json pj;
-    if (in) in >> pj;
-    f.energy = pj.value("energy_J", 0.0);
+    // plan.json gives E* for the comparisons; without one the flight is reported without it, but a file
+    // that is there must be a plan summary.
+    const auto summary = std::filesystem::path(plan_dir) / "plan.json";
+    std::ifstream in(summary);
+    if (in) {
+      nlohmann::json pj;
+      try {
+        in >> pj;
+      } catch (const std::exception& e) {
+        throw InputError(fmt::format("{}: not valid JSON: {}", summary.string(), e.what()));
+      }
+      const auto it = pj.is_object() ? pj.find("energy_J") : pj.end();
+      if (it == pj.end() || !it->is_number() || !std::isfinite(it->get<double>()) || it->get<double>() <= 0.0)
+        throw InputError(fmt::format("{}: energy_J: expected the plan's energy, a positive number", summary.string()));
+      f.energy = it->get<double>();
+    }
     f.ok = true;
     return f;
   }

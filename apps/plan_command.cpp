@@ -78,8 +78,8 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--mission", o.mission_file, "mission YAML file (default: the built-in mission (0,0,0) -> (10,25,15) m)")->check(CLI::ExistingFile);
   cmd->add_option("--start", o.start, "start position X,Y,Z [m]")->expected(3)->delimiter(',');
   cmd->add_option("--goal", o.goal, "goal position X,Y,Z [m]")->expected(3)->delimiter(',');
-  cmd->add_option("--tf", o.tf, "fixed final time [s] (default: free final time)")->check(CLI::Range(1e-3, 3600.0));
-  cmd->add_option("--sweep-tf", o.sweep, "A:B:N solve the fixed-tf problem at N times in [A, B] s; writes sweep.csv/json");
+  CLI::Option* tf = cmd->add_option("--tf", o.tf, "fixed final time [s] (default: free final time)")->check(CLI::Range(1e-3, 3600.0));
+  cmd->add_option("--sweep-tf", o.sweep, "A:B:N solve the fixed-tf problem at N times in [A, B] s; writes sweep.csv/json")->excludes(tf);
   cmd->add_option("--tolerance", o.settings.mesh_tolerance, "mesh error tolerance (relative)")->capture_default_str()->check(CLI::Range(1e-12, 1.0));
   cmd->add_option("--max-mesh-iterations", o.settings.max_mesh_iterations, "NLP solves at most")->capture_default_str()->check(CLI::Range(1, 100));
   cmd->add_option("--max-iterations", o.settings.max_nlp_iterations, "IPOPT iterations per solve")->capture_default_str()->check(CLI::Range(1, 100000));

@@ -153,6 +153,23 @@ TEST(FuzzRegressions, YamlKeysThatAreNoNamesAreInputErrors) {
             "m.yaml:2: spheres[0]: a key must be a plain name, not a list, map or null");
 }
 
+TEST(PlanDirectory, AGarbledPlanJsonBesideTheTrajectoryIsBadInputNamingTheFile) {
+  for (const char* summary : {"{garbage", "[1, 2]", "{\"energy_J\": \"x\"}", "{\"energy_J\": -5}"}) {
+    PlanDir plan("plan-summary", tiny_plan());
+    (void)plan.dir.file("plan.json", summary);
+    const auto r = plan.track();
+    EXPECT_EQ(r.exit_code, 2) << summary << ": " << r.output;
+    EXPECT_NE(r.output.find((plan.dir.path / "plan.json").string() + ": "), std::string::npos) << summary << ": " << r.output;
+    EXPECT_FALSE(std::filesystem::exists(plan.dir.path / "out")) << summary;
+  }
+}
+
+TEST(PlanCliFlags, TfAndSweepTogetherAreRefused) {
+  const auto r = qjtest::run_quadjoule("plan --tf 5 --sweep-tf 3:6:2 --out /nonexistent/never");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("--tf excludes --sweep-tf"), std::string::npos) << r.output;
+}
+
 TEST(YamlFiles, AKeyGivenTwiceIsRefusedWithBothLines) {
   EXPECT_EQ(message_of("vehicle:\n  mass: 0.8\n  mass: 0.9\n"), "p.yaml:3: vehicle.mass: given twice (first on line 2)");
   EXPECT_EQ(rejection([] { parse_mission("goal: [1, 2, 3]\ngoal: [4, 5, 6]\n", "m.yaml"); }),
@@ -230,6 +247,11 @@ TEST(FuzzRegressions, BrokenPlanFilesStopWithExitCode2BeforeFlying) {
                              R"(],"control_tau":[-1],"controls":[[0,0,0,0]]})"),
        "intervals[0].t0_s: value 0.2 must be 0 (0 first, then the previous t1_s)"},
       {"time-type", tiny_plan("4000", R"({"t0_s":0,"t1_s":"0.5"})"), "intervals[0].t1_s: expected a number, got \"0.5\""},
+      // A reference of 1e6 s once took 14.6 GB to sample (issue 14): the planner's 3600 s cap holds here too.
+      {"too-long",
+       tiny_plan("4000", R"({"t0_s":0,"t1_s":1e6,"state_tau":[-1,1],"states":[)" + hover + "," + hover +
+                             R"(],"control_tau":[-1],"controls":[[0,0,0,0]]})"),
+       "intervals[0].t1_s: value 1000000 s is beyond the longest plan, 3600 s"},
   };
   for (const Case& c : cases) {
     const PlanDir plan("plan-" + c.name, c.json);

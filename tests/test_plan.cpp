@@ -470,6 +470,17 @@ TEST(Planner, ObstaclesAreAvoided) {
   EXPECT_GT(anywhere, -0.05);
 }
 
+TEST(Planner, AWaypointRepeatedIsInfeasibleBeforeAnySolve) {
+  Mission m;
+  m.goal = Vec3(10.0, 0.0, 5.0);
+  m.waypoints = {Vec3(5.0, 0.0, 5.0), Vec3(5.0, 0.0, 5.0)};
+  const PlanResult r = plan_mission(Params{}, m);
+  EXPECT_EQ(r.info.status, PlanStatus::Infeasible);
+  EXPECT_NE(r.info.message.find("waypoint 2 repeats the point before it"), std::string::npos) << r.info.message;
+  EXPECT_LT(r.info.solve_time, 0.5) << "s: found before any solve";
+  EXPECT_TRUE(r.info.history.empty());
+}
+
 TEST(Planner, GoalInsideAnObstacleIsInfeasible) {
   Mission m;
   m.spheres = {{m.goal, 1.0}};

@@ -86,6 +86,15 @@ std::string precheck(const Params& params, const Mission& m) {
   }
   if (m.final_time && (*m.final_time < m.tf_min || *m.final_time > m.tf_max))
     return fmt::format("final_time {:g} s is outside [tf_min, tf_max] = [{:g}, {:g}] s", *m.final_time, m.tf_min, m.tf_max);
+  // A leg of (almost) no length makes a phase of zero duration, which the collocation cannot solve well
+  // (measured: 112 s, then a failure); the same point twice in a row is a mistake in the mission. (Start
+  // and goal alone may coincide: that is station keeping.)
+  const std::vector<Vec3> route = m.route();
+  for (std::size_t i = 0; route.size() > 2 && i + 1 < route.size(); ++i)
+    if ((route[i + 1] - route[i]).norm() < 1e-2)
+      return fmt::format("{} repeats the point before it ({:.3g} m apart): remove it",
+                         i + 1 == route.size() - 1 ? std::string("the goal") : fmt::format("waypoint {}", i + 1),
+                         (route[i + 1] - route[i]).norm());
   return {};
 }
 

@@ -128,6 +128,9 @@ Trajectory trajectory_from_json(const nlohmann::json& j, const Params& params, c
     if (!(std::abs(ti.t0 - start) <= 1e-9 * std::max(1.0, start)))
       throw fail(at + ".t0_s", fmt::format("value {} must be {} (0 first, then the previous t1_s)", ti.t0, start));
     if (!(ti.t1 > ti.t0)) throw fail(at + ".t1_s", fmt::format("value {} must exceed t0_s {}", ti.t1, ti.t0));
+    // The planner's own cap on the final time: a longer reference is no plan of ours (and its tables,
+    // sampled every control step, would take gigabytes).
+    if (ti.t1 > 3600.0) throw fail(at + ".t1_s", fmt::format("value {} s is beyond the longest plan, 3600 s", ti.t1));
     ti.state_tau = vector(field(iv, "state_tau", at + ".state_tau"), at + ".state_tau");
     ti.control_tau = vector(field(iv, "control_tau", at + ".control_tau"), at + ".control_tau");
     support(ti.state_tau, 2, at + ".state_tau");
