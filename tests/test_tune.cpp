@@ -108,6 +108,29 @@ TEST(TuneCli, ResumeContinuesFromTheCheckpoint) {
   EXPECT_EQ(bad.exit_code, 2) << bad.output;
 }
 
+TEST(TuneCli, ACheckpointCutShortIsRefusedBeforeItIsUsed) {
+  // best_x cut to 3 numbers and a convergence row of 2 were out-of-bounds reads (valgrind), then exit 0
+  // with pole2: [inf, ...] in best.yaml (issue 14). Now each field is checked first: exit 2, nothing written.
+  qjtest::ScratchDir dir("tune-cut");
+  const std::string out = (dir.path / "t").string();
+  ASSERT_EQ(qjtest::run_quadjoule("tune --evaluations 48 --seed 3 --random-missions 0 --time-limit 0 --out " + out).exit_code, 0);
+  ASSERT_TRUE(std::filesystem::exists(dir.path / "t" / "checkpoint.json"));
+  const nlohmann::json good = read_json(dir.path / "t" / "checkpoint.json");
+  for (const char* field : {"best_x", "convergence", "population_x"}) {
+    nlohmann::json cut = good;
+    if (std::string(field) == "best_x") cut["best_x"] = {0.1, 0.2, 0.3};
+    if (std::string(field) == "convergence") cut["convergence"] = {{1, 2}};
+    if (std::string(field) == "population_x") cut["population_x"][0] = {0.5};
+    const auto d = dir.path / (std::string("cut-") + field);
+    std::filesystem::create_directories(d);
+    std::ofstream(d / "checkpoint.json") << cut.dump();
+    const auto r = qjtest::run_quadjoule("tune --resume --evaluations 32 --random-missions 0 --time-limit 0 --out " + d.string());
+    EXPECT_EQ(r.exit_code, 2) << field << ": " << r.output;
+    EXPECT_NE(r.output.find(field), std::string::npos) << field << ": " << r.output;
+    EXPECT_FALSE(std::filesystem::exists(d / "best.yaml")) << field;
+  }
+}
+
 TEST(TuneCli, FromTheSeedPresetItFindsSettingsThatMeetTheTrackerTargets) {
   // The documented reproduction of the built-in default preset (docs/tuner.md).
   qjtest::ScratchDir dir("tune-seed");

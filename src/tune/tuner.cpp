@@ -274,15 +274,31 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
       ctx.evaluations = j.at("evaluations").get<long>();
       ctx.best = j.at("best").get<double>();
       ctx.best_x = j.at("best_x").get<std::vector<double>>();
-      for (const auto& c : j.at("convergence"))
-        r.convergence.push_back({c[0].get<int>(), c[1].get<long>(), c[2].get<double>(), c[3].get<double>(), c[4].get<double>(),
-                                 c.size() > 5 ? c[5].get<int>() : 2});
+      for (const auto& c : j.at("convergence")) {
+        // Each row is checked before it is read (a short row was an out-of-bounds read, issue 14).
+        if (!c.is_array() || c.size() < 5 || c.size() > 6)
+          throw std::runtime_error("convergence: each row needs 5 or 6 numbers");
+        r.convergence.push_back({c.at(0).get<int>(), c.at(1).get<long>(), c.at(2).get<double>(), c.at(3).get<double>(),
+                                 c.at(4).get<double>(), c.size() > 5 ? c.at(5).get<int>() : 2});
+      }
       phase = j.value("phase", 2);
     } catch (const std::exception& e) {
       throw InputError(fmt::format("{}: not a tune checkpoint: {}", settings.checkpoint, e.what()));
     }
-    for (auto& x : start)
-      if (static_cast<int>(x.size()) != kDim) throw InputError(fmt::format("{}: checkpoint has the wrong dimension", settings.checkpoint));
+    const auto where = [&](const std::string& what) { return InputError(fmt::format("{}: {}", settings.checkpoint, what)); };
+    if (static_cast<int>(ctx.best_x.size()) != kDim)
+      throw where(fmt::format("best_x: has {} numbers, the tune space {}", ctx.best_x.size(), kDim));
+    if (start.empty()) throw where("population_x: empty");
+    for (const auto& x : start)
+      if (static_cast<int>(x.size()) != kDim) throw where(fmt::format("population_x: a member has {} numbers, the tune space {}", x.size(), kDim));
+    for (const auto* v : {&ctx.best_x})
+      for (std::size_t d = 0; d < v->size(); ++d)
+        if (!std::isfinite((*v)[d]) || (*v)[d] < lb[d] || (*v)[d] > ub[d]) throw where(fmt::format("best_x[{}]: value {} is outside the tune space [{}, {}]", d, (*v)[d], lb[d], ub[d]));
+    for (const auto& x : start)
+      for (std::size_t d = 0; d < x.size(); ++d)
+        if (!std::isfinite(x[d])) throw where(fmt::format("population_x: value {} is not finite", x[d]));
+    if (!std::isfinite(ctx.best) || generation0 < 0 || ctx.evaluations < 0 || (phase != 1 && phase != 2))
+      throw where("best, generations, evaluations or phase out of range");
   } else {
     // The start preset, and the rest of the first population spread uniformly over the box: the seed
     // preset sits where everything diverges, so a population huddled around it learns nothing.
