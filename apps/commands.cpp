@@ -56,11 +56,12 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
     // plan.json gives E* for the comparisons; without one the flight is reported without it, but a file
     // that is there must be a plan summary.
     const auto summary = std::filesystem::path(plan_dir) / "plan.json";
-    std::ifstream in(summary);
-    if (in) {
+    if (std::ifstream(summary)) {
+      const std::string text = read_text_file(summary.string());
+      check_json_depth(text, summary.string());
       nlohmann::json pj;
       try {
-        in >> pj;
+        pj = nlohmann::json::parse(text);
       } catch (const std::exception& e) {
         throw InputError(fmt::format("{}: not valid JSON: {}", summary.string(), e.what()));
       }

@@ -164,6 +164,23 @@ TEST(PlanDirectory, AGarbledPlanJsonBesideTheTrajectoryIsBadInputNamingTheFile) 
   }
 }
 
+TEST(InputLimits, DeepJsonAndEndlessFilesAreBadInputNotACrash) {
+  // 100,000 nested arrays overflowed the JSON parser's stack (SIGSEGV); /dev/zero was read until out of
+  // memory (15-19 s, exit 1).
+  PlanDir plan("plan-deep", std::string(100000, '[') + std::string(100000, ']'));
+  const auto r = plan.track();
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("plan_trajectory.json: nests deeper than 64 levels"), std::string::npos) << r.output;
+  // Depth counts brackets outside strings only.
+  EXPECT_NO_THROW(check_json_depth("{\"a\": \"" + std::string(1000, '[') + "\"}", "x.json"));
+  EXPECT_THROW(check_json_depth(std::string(65, '[') + std::string(65, ']'), "x.json"), InputError);
+  if (std::filesystem::exists("/dev/zero")) {
+    const auto z = qjtest::run_quadjoule("params --params /dev/zero");
+    EXPECT_EQ(z.exit_code, 2) << z.output;
+    EXPECT_NE(z.output.find("/dev/zero: larger than the 256 MiB an input file may have"), std::string::npos) << z.output;
+  }
+}
+
 TEST(PlanCliFlags, TfAndSweepTogetherAreRefused) {
   const auto r = qjtest::run_quadjoule("plan --tf 5 --sweep-tf 3:6:2 --out /nonexistent/never");
   EXPECT_EQ(r.exit_code, 2) << r.output;

@@ -63,12 +63,38 @@ std::string Table::to_csv() const {
   return s;
 }
 
-Table read_csv(const std::string& path) {
-  std::ifstream file(path);
+Table read_csv(const std::string& path) { return parse_csv(read_text_file(path), path); }
+
+std::string read_text_file(const std::string& path, std::size_t max_bytes) {
+  std::ifstream file(path, std::ios::binary);
   if (!file) throw InputError(fmt::format("{}: cannot open file", path));
-  std::stringstream text;
-  text << file.rdbuf();
-  return parse_csv(text.str(), path);
+  std::string text;
+  char buf[1 << 16];
+  while (file.read(buf, sizeof buf) || file.gcount() > 0) {
+    text.append(buf, static_cast<std::size_t>(file.gcount()));
+    if (text.size() > max_bytes)
+      throw InputError(fmt::format("{}: larger than the {} MiB an input file may have", path, max_bytes >> 20));
+  }
+  return text;
+}
+
+void check_json_depth(std::string_view text, const std::string& origin, int max_depth) {
+  int depth = 0;
+  bool in_string = false, escaped = false;
+  for (const char c : text) {
+    if (in_string) {
+      if (escaped) escaped = false;
+      else if (c == '\\') escaped = true;
+      else if (c == '"') in_string = false;
+      continue;
+    }
+    if (c == '"') in_string = true;
+    else if (c == '[' || c == '{') {
+      if (++depth > max_depth) throw InputError(fmt::format("{}: nests deeper than {} levels", origin, max_depth));
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
 }
 
 Table parse_csv(std::string_view text, const std::string& path) {

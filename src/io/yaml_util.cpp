@@ -10,6 +10,8 @@
 #include <sstream>
 #include <utility>
 
+#include "quadjoule/io/output.hpp"
+
 namespace quadjoule::yamlio {
 
 namespace {
@@ -30,13 +32,7 @@ YAML::Node load_string(const std::string& text, const std::string& origin) {
   }
 }
 
-YAML::Node load_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(fmt::format("{}: cannot open file", path));
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return load_string(ss.str(), path);
-}
+YAML::Node load_file(const std::string& path) { return load_string(read_text_file(path), path); }
 
 MapReader::MapReader(const YAML::Node& node, std::string key_path, std::string file)
     : node_(node), path_(std::move(key_path)), file_(std::move(file)) {

@@ -156,14 +156,12 @@ Trajectory trajectory_from_json(const nlohmann::json& j, const Params& params, c
 
 Trajectory load_plan(const std::filesystem::path& dir, const Params& params) {
   const auto path = dir / "plan_trajectory.json";
-  std::ifstream in(path);
-  if (!in) throw InputError(fmt::format("{}: cannot open (is {} a plan output directory?)", path.string(), dir.string()));
-  std::stringstream text;
-  text << in.rdbuf();
-  return parse_plan(text.str(), params, path.string());
+  if (!std::ifstream(path)) throw InputError(fmt::format("{}: cannot open (is {} a plan output directory?)", path.string(), dir.string()));
+  return parse_plan(read_text_file(path.string()), params, path.string());
 }
 
 Trajectory parse_plan(std::string_view json_text, const Params& params, const std::string& origin) {
+  check_json_depth(json_text, origin);
   std::istringstream in{std::string(json_text)};
   nlohmann::json j;
   try {

@@ -33,12 +33,11 @@ struct Inputs {
 };
 
 nlohmann::json read_json(const fs::path& p) {
-  std::ifstream in(p);
-  if (!in) return nlohmann::json::object();
+  if (!std::ifstream(p)) return nlohmann::json::object();
+  const std::string text = read_text_file(p.string());
+  check_json_depth(text, p.string());
   try {
-    nlohmann::json j;
-    in >> j;
-    return j;
+    return nlohmann::json::parse(text);
   } catch (const std::exception& e) {
     throw InputError(fmt::format("{}: not valid JSON: {}", p.string(), e.what()));
   }

@@ -265,9 +265,11 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
   if (settings.resume) {
     std::ifstream in(settings.checkpoint);
     if (!in) throw InputError(fmt::format("--resume: cannot open checkpoint {}", settings.checkpoint));
+    const std::string text = read_text_file(settings.checkpoint);
+    check_json_depth(text, settings.checkpoint);
     nlohmann::json j;
     try {
-      in >> j;
+      j = nlohmann::json::parse(text);
       if (j.at("format") != "quadjoule-tune-checkpoint-1") throw std::runtime_error("unknown format");
       start = j.at("population_x").get<std::vector<std::vector<double>>>();
       generation0 = j.at("generations").get<int>();

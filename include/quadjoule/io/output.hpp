@@ -36,6 +36,15 @@ class Table {
 /// Reads a CSV with a header row; every field must be a finite number. Throws InputError naming
 /// file:line and the column.
 Table read_csv(const std::string& path);
+
+/// Every input file is read whole, but at most this many bytes: a larger file, or a device that never
+/// ends (/dev/zero), is an InputError naming the file and the limit (it read until out of memory before).
+inline constexpr std::size_t kMaxInputBytes = std::size_t{256} << 20;
+std::string read_text_file(const std::string& path, std::size_t max_bytes = kMaxInputBytes);
+/// JSON input nests at most this deep (a plan file nested 100,000 deep overflowed the parser's stack).
+inline constexpr int kMaxJsonDepth = 64;
+/// Throws InputError naming `origin` when `text` nests deeper than `max_depth` (strings are skipped).
+void check_json_depth(std::string_view text, const std::string& origin, int max_depth = kMaxJsonDepth);
 /// Same, from CSV text; `origin` names the text in messages.
 Table parse_csv(std::string_view text, const std::string& origin);
 
