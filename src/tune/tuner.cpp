@@ -293,9 +293,11 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
     if (start.empty()) throw where("population_x: empty");
     for (const auto& x : start)
       if (static_cast<int>(x.size()) != kDim) throw where(fmt::format("population_x: a member has {} numbers, the tune space {}", x.size(), kDim));
-    for (const auto* v : {&ctx.best_x})
-      for (std::size_t d = 0; d < v->size(); ++d)
-        if (!std::isfinite((*v)[d]) || (*v)[d] < lb[d] || (*v)[d] > ub[d]) throw where(fmt::format("best_x[{}]: value {} is outside the tune space [{}, {}]", d, (*v)[d], lb[d], ub[d]));
+    for (std::size_t d = 0; d < ctx.best_x.size(); ++d) {
+      const double v = ctx.best_x[d];
+      if (!std::isfinite(v) || v < lb[d] || v > ub[d])
+        throw where(fmt::format("best_x[{}]: value {} is outside the tune space [{}, {}]", d, v, lb[d], ub[d]));
+    }
     for (const auto& x : start)
       for (std::size_t d = 0; d < x.size(); ++d)
         if (!std::isfinite(x[d])) throw where(fmt::format("population_x: value {} is not finite", x[d]));
