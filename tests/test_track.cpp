@@ -18,6 +18,7 @@
 #include "quadjoule/model/mixer.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
+#include "quadjoule/sim/flight_loop.hpp"
 #include "fixture_plan.hpp"
 #include "test_util.hpp"
 
@@ -356,6 +357,44 @@ TEST(Track, TheHeadwindLegWithItsYawHeldIsFlownWhereTheFreeYawPlanIsLost) {
   ASSERT_GE(mt.completion_time, 0.0);
   EXPECT_LE(mt.rms_pos_err, 0.01);
   EXPECT_NEAR(mt.energy, held.info.energy, 0.01 * held.info.energy);
+}
+
+TEST(FlightLoop, AnyFlightControllerFliesInTheSameLoop) {
+  // A controller that is not the cascade: it holds every rotor at hover speed and tracks a hover point.
+  // The loop's other parts (vehicle, navigation, measures, recorder) are the ones track_plan uses.
+  struct HoldHover final : FlightController {
+    ReferencePoint hover;
+    Vec4 speed;
+    long calls = 0;
+    ControlOutput step(const Measurement&) noexcept override {
+      ++calls;
+      ControlOutput o;
+      o.rotor_speed_cmd = speed;
+      return o;
+    }
+    [[nodiscard]] const ReferencePoint& reference(long) const override { return hover; }
+  };
+  const Params p;
+  HoldHover c;
+  c.hover.position = Vec3(1.0, 2.0, 3.0);
+  c.speed = Vec4::Constant(p.hover_speed());
+  const double Ts = 0.01, tf = 0.5;
+  TrackOptions opt;
+  FlightVehicle vehicle(p, Vec3::Zero(), std::nullopt, opt.plant_dt, Ts, tf);
+  vehicle.start_at_hover(c.hover.position, 0.0);
+  Navigation nav(std::nullopt, p, p, Ts, opt.plant_dt, vehicle.state());
+  FlightMeasures measures(opt, tf, 0.0, c.hover.position, p.vehicle, 1000);
+  FlightRecorder recorder;
+  const long steps = fly(vehicle, nav, c, measures, &recorder, Ts, 10, 1000);
+  // Settled from the first step: completion at 0, the flight ends after the 1 s settle time.
+  EXPECT_EQ(steps, 101);
+  EXPECT_EQ(c.calls, 101);
+  const TrackMetrics m = measures.finish(steps, Ts, vehicle, nav.finish(steps));
+  EXPECT_EQ(m.completion_time, 0.0);
+  EXPECT_FALSE(m.diverged);
+  EXPECT_LT(m.max_pos_err_all, 1e-6);
+  EXPECT_NEAR(m.energy, p.hover_power() * tf, 1e-6 * p.hover_power() * tf) << "J: hover power over the plan's 0.5 s";
+  EXPECT_EQ(recorder.take().rows(), 101u);
 }
 
 TEST(Track, SimulationsAreDeterministic) {

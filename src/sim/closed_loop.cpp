@@ -109,25 +109,7 @@ TrackResult track_plan(const Params& plant_params, const Params& controller_para
   std::optional<FlightRecorder> recorder;
   if (opt.record) recorder.emplace();
 
-  long k = 0;
-  for (; k < max_steps; ++k) {
-    const double t = static_cast<double>(k) * settings.Ts;
-    const PlantState& x = vehicle.state();
-    const Measurement truth = measure(x);
-    const Measurement meas = navigation.measure(k, x);
-    const auto c0 = std::chrono::steady_clock::now();
-    const ControlOutput out = controller.step(meas);
-    const auto c1 = std::chrono::steady_clock::now();
-    const ReferencePoint& ref = controller.reference(k);
-    const double err = measures.control_step(t, truth, x, ref, out, std::chrono::duration<double, std::micro>(c1 - c0).count());
-    if (recorder) {
-      const double power = vehicle.plant().rate(x, PlantInput{out.rotor_speed_cmd, Vec3::Zero(), Vec3::Zero()}).power;
-      recorder->add(t, ref, truth, meas, out, power, vehicle.energy(), err);
-    }
-    if (measures.settled(t) || measures.diverged(x, err)) break;
-    vehicle.hold(out.rotor_speed_cmd, t, ratio, navigation);
-  }
-  const long steps = std::min(k + 1, max_steps);
+  const long steps = fly(vehicle, navigation, controller, measures, recorder ? &*recorder : nullptr, settings.Ts, ratio, max_steps);
   TrackResult res;
   res.metrics = measures.finish(steps, settings.Ts, vehicle, navigation.finish(steps));
   if (recorder) res.series = recorder->take();

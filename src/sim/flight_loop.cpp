@@ -174,6 +174,31 @@ TrackMetrics FlightMeasures::finish(long steps, double Ts, const FlightVehicle& 
   return M;
 }
 
+// --- the loop ----------------------------------------------------------------------------------------------
+
+long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& controller, FlightMeasures& measures,
+         FlightRecorder* recorder, double Ts, long substeps, long max_steps) {
+  long k = 0;
+  for (; k < max_steps; ++k) {
+    const double t = static_cast<double>(k) * Ts;
+    const PlantState& x = vehicle.state();
+    const Measurement truth = measure(x);
+    const Measurement meas = navigation.measure(k, x);
+    const auto c0 = std::chrono::steady_clock::now();
+    const ControlOutput out = controller.step(meas);
+    const auto c1 = std::chrono::steady_clock::now();
+    const ReferencePoint& ref = controller.reference(k);
+    const double err = measures.control_step(t, truth, x, ref, out, std::chrono::duration<double, std::micro>(c1 - c0).count());
+    if (recorder) {
+      const double power = vehicle.plant().rate(x, PlantInput{out.rotor_speed_cmd, Vec3::Zero(), Vec3::Zero()}).power;
+      recorder->add(t, ref, truth, meas, out, power, vehicle.energy(), err);
+    }
+    if (measures.settled(t) || measures.diverged(x, err)) break;
+    vehicle.hold(out.rotor_speed_cmd, t, substeps, navigation);
+  }
+  return std::min(k + 1, max_steps);
+}
+
 // --- FlightRecorder --------------------------------------------------------------------------------------
 
 void FlightRecorder::add(double t, const ReferencePoint& ref, const Measurement& truth, const Measurement& meas,

@@ -144,6 +144,13 @@ class FlightRecorder {
   std::vector<double> row_;
 };
 
+/// The loop itself: one control step of Ts every iteration (navigation, controller, measures, recorder,
+/// then the vehicle for `substeps` plant steps), until the vehicle has settled at the goal, diverged, or
+/// `max_steps` steps have passed. Returns the control steps flown. `recorder` may be null. Any
+/// FlightController flies here: the MPC cascade, a re-planner's, a baseline trajectory's.
+long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& controller, FlightMeasures& measures,
+         FlightRecorder* recorder, double Ts, long substeps, long max_steps);
+
 template <typename ImuSink>
 void FlightVehicle::hold(const Vec4& rotor_speed_cmd, double t, long substeps, ImuSink&& imu) {
   in_.rotor_speed_cmd = rotor_speed_cmd;
