@@ -1,5 +1,6 @@
 // Parameter files, CSV reading/writing and atomic output; regressions found by fuzzing the readers.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -75,6 +76,23 @@ TEST(Output, AtomicWriteLeavesNoTemporary) {
   for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir.path)) ++n;
   EXPECT_EQ(n, 1u);
   EXPECT_THROW(write_file_atomic(dir.path / "missing" / "a.csv", "x"), IoError);
+}
+
+TEST(Output, AFullDiskIsReportedWithItsErrnoAndLeavesNothing) {
+  // The temporary name made a link to /dev/full: every write fails with ENOSPC, as on a full disk.
+  if (!std::filesystem::exists("/dev/full")) GTEST_SKIP() << "no /dev/full";
+  qjtest::ScratchDir dir("full-disk");
+  const auto target = dir.path / "plan.csv";
+  const auto tmp = std::filesystem::path(target.string() + ".tmp." + std::to_string(::getpid()));
+  std::filesystem::create_symlink("/dev/full", tmp);
+  try {
+    write_file_atomic(target, std::string(100000, 'x'));
+    FAIL() << "a write to a full disk succeeded";
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("write failed: No space left on device"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(std::filesystem::exists(target));
+  EXPECT_FALSE(std::filesystem::is_symlink(tmp)) << "the temporary is removed";
 }
 
 TEST(Output, CsvRoundTripAndRejections) {

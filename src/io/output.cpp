@@ -1,6 +1,7 @@
 #include "quadjoule/io/output.hpp"
 
 #include <fmt/format.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -22,17 +23,26 @@ void ensure_directory(const std::filesystem::path& dir) {
 
 void write_file_atomic(const std::filesystem::path& path, std::string_view contents) {
   const std::filesystem::path tmp = path.string() + fmt::format(".tmp.{}", static_cast<long>(::getpid()));
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw IoError(fmt::format("{}: cannot write: {}", tmp.string(), std::strerror(errno)));
-    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
-    out.flush();
-    if (!out) {
-      std::error_code ignore;
-      std::filesystem::remove(tmp, ignore);
-      throw IoError(fmt::format("{}: write failed", tmp.string()));
+  // POSIX calls rather than a stream, so that a failure reports its errno (no space left, read-only).
+  const auto fail = [&tmp](const std::string& what, int err) {
+    std::error_code ignore;
+    std::filesystem::remove(tmp, ignore);
+    return IoError(fmt::format("{}: {}: {}", tmp.string(), what, std::strerror(err)));
+  };
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw IoError(fmt::format("{}: cannot write: {}", tmp.string(), std::strerror(errno)));
+  std::size_t done = 0;
+  while (done < contents.size()) {
+    const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int err = n < 0 ? errno : EIO;
+      ::close(fd);
+      throw fail("write failed", err);
     }
+    done += static_cast<std::size_t>(n);
   }
+  if (::close(fd) != 0) throw fail("write failed", errno);
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
   if (ec) {
