@@ -65,7 +65,12 @@ int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const
     for (const auto& s : points) std::cout << fmt::format("{:9.3f}  {:12.2f}  {}\n", s.tf, s.energy, to_string(s.status));
     std::cout << fmt::format("wrote {}/sweep.csv, {}/sweep.json\n", common.out_dir, common.out_dir);
   }
-  return best >= 0 ? 0 : static_cast<int>(ExitCode::SolverFailed);
+  if (best < 0) {
+    std::cerr << fmt::format("quadjoule plan --sweep-tf: no final time in {}:{} gave a plan; at {:g} s: {}: {}\n", a, b, points.front().tf,
+                             to_string(points.front().status), points.front().message);
+    return static_cast<int>(ExitCode::SolverFailed);
+  }
+  return 0;
 }
 }  // namespace
 

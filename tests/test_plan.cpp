@@ -525,6 +525,21 @@ TEST(PlanCli, FailureExitsWith3AndLeavesNoCsv) {
   EXPECT_TRUE(std::filesystem::exists(out / "plan.json"));
 }
 
+TEST(PlanCli, ASweepWithNoSolvablePointSaysWhyAndExits3) {
+  // 0.01 s and 0.02 s for a 30.8 m route: once a bad-mission error about tf_min and tf_max, and before
+  // that exit 3 with nothing on stderr (issue 14).
+  qjtest::ScratchDir dir("sweep-none");
+  const auto r = qjtest::run_quadjoule("plan --sweep-tf 0.01:0.02:2 --out " + dir.path.string());
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("no final time in 0.01:0.02 gave a plan; at 0.01 s: infeasible: the route is 30.8 m long"), std::string::npos) << r.output;
+  std::ifstream in(dir.path / "sweep.json");
+  ASSERT_TRUE(in);
+  const auto j = nlohmann::json::parse(in);
+  ASSERT_EQ(j["points"].size(), 2u);
+  EXPECT_EQ(j["points"][0]["status"], "infeasible");
+  EXPECT_FALSE(j.contains("best"));
+}
+
 TEST(PlanCli, BadMissionFilesExitWith2) {
   qjtest::ScratchDir dir("plan-bad");
   const std::vector<std::pair<std::string, std::string>> cases = {

@@ -741,10 +741,13 @@ std::vector<SweepPoint> sweep_final_time(const Params& params, const Mission& mi
     Mission m = mission;
     const double tf = count == 1 ? tf_from : tf_from + (tf_to - tf_from) * i / (count - 1);
     m.final_time = tf;
-    m.tf_min = std::min(m.tf_min, tf);
-    m.tf_max = std::max(m.tf_max, tf);
+    // The bounds on the final time widened to hold tf, so that a very short or long tf is a planner
+    // status, not a bad mission (a tf_max of 0, "from the route", already makes room for final_time).
+    m.tf_min = std::min(m.tf_min, 0.5 * tf);
+    if (m.tf_max > 0.0) m.tf_max = std::max(m.tf_max, tf);
     const PlanResult r = plan_mission(params, m, settings);
-    out.push_back({tf, r.info.status, succeeded(r.info.status) ? r.info.energy : std::nan(""), r.info.mesh_error, r.info.nodes});
+    out.push_back({tf, r.info.status, succeeded(r.info.status) ? r.info.energy : std::nan(""), r.info.mesh_error, r.info.nodes,
+                   r.info.message});
   }
   return out;
 }

@@ -78,6 +78,7 @@ struct SweepPoint {
   double energy = 0.0;  ///< J (NaN when the solve failed)
   double mesh_error = 0.0;
   int nodes = 0;
+  std::string message;  ///< the planner's reason when the point failed
 };
 
 /// Solves the fixed-final-time problem at `count` final times evenly spaced in [tf_from, tf_to]; the
