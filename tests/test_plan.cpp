@@ -22,7 +22,6 @@
 #include "quadjoule/plan/planner.hpp"
 #include "test_util.hpp"
 
-#include <unsupported/Eigen/AutoDiff>
 
 using namespace quadjoule;
 
@@ -98,27 +97,6 @@ struct SmallProblem {
 };
 }  // namespace
 
-namespace {
-/// d^2 psi / dz^2 by nested forward AD over all 20 variables: the reference for the closed form.
-detail::PointHessian nested_ad_hessian(const OcpModel& model, const double* z, double w, const double* mu) {
-  using A1 = Eigen::AutoDiffScalar<Eigen::Matrix<double, kOcpVars, 1>>;
-  using A2 = Eigen::AutoDiffScalar<Eigen::Matrix<A1, kOcpVars, 1>>;
-  std::array<A2, kOcpVars> zz;
-  for (int c = 0; c < kOcpVars; ++c) {
-    zz[c].value() = A1(z[c], kOcpVars, c);
-    zz[c].derivatives() = Eigen::Matrix<A1, kOcpVars, 1>::Constant(A1(0.0));
-    zz[c].derivatives()(c) = A1(1.0);
-  }
-  std::array<A2, kOcpStates> f;
-  model.dynamics(zz.data(), zz.data() + kOcpStates, f.data());
-  A2 psi = w * model.running_cost(zz.data(), zz.data() + kOcpStates);
-  for (int r = 0; r < kOcpStates; ++r) psi = psi - mu[r] * f[r];
-  detail::PointHessian H;
-  for (int a = 0; a < kOcpVars; ++a) H.row(a) = psi.derivatives()(a).derivatives().transpose();
-  return H;
-}
-}  // namespace
-
 TEST(PlannerNlp, ClosedFormHessianEqualsNestedAutomaticDifferentiation) {
   Params seed = drag_model();
   seed.aero = AeroParams{};
@@ -142,7 +120,9 @@ TEST(PlannerNlp, ClosedFormHessianEqualsNestedAutomaticDifferentiation) {
       const double w = 0.1 + std::abs(u(rng));
       detail::PointHessian H;
       detail::lagrangian_hessian(model, z.data(), w, mu.data(), H);
-      const detail::PointHessian ref = nested_ad_hessian(model, z.data(), w, mu.data());
+      detail::PointGradient grad;
+      detail::PointHessian ref;
+      detail::nested_ad_second_order(model, z.data(), w, mu.data(), grad, ref);
       for (int a = 0; a < kOcpVars; ++a)
         for (int b = 0; b < kOcpVars; ++b)
           ASSERT_NEAR(H(a, b), ref(a, b), 1e-11 * std::max(1.0, ref.cwiseAbs().maxCoeff())) << "entry " << a << "," << b;

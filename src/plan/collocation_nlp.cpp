@@ -10,15 +10,13 @@
 namespace quadjoule::detail {
 
 namespace {
-using Grad = Eigen::Matrix<double, kOcpVars, 1>;
-using AD1 = Eigen::AutoDiffScalar<Grad>;
+using AD1 = Eigen::AutoDiffScalar<PointGradient>;
 using AD2 = Eigen::AutoDiffScalar<Eigen::Matrix<AD1, kOcpVars, 1>>;
 constexpr double kInf = 2e19;
+}  // namespace
 
-
-/// psi(z) = w_cost L(z) - sum_r mu_r f_r(z) with its gradient and Hessian by nested forward AD.
-void second_order(const OcpModel& model, const double* z, double w_cost, const double* mu, Grad& grad,
-                  Eigen::Matrix<double, kOcpVars, kOcpVars>& hess) {
+void nested_ad_second_order(const OcpModel& model, const double* z, double w_cost, const double* mu, PointGradient& grad,
+                            PointHessian& hess) {
   std::array<AD2, kOcpVars> zz;
   for (int c = 0; c < kOcpVars; ++c) {
     zz[c].value() = AD1(z[c], kOcpVars, c);
@@ -35,7 +33,6 @@ void second_order(const OcpModel& model, const double* z, double w_cost, const d
     hess.row(a) = psi.derivatives()(a).derivatives().transpose();
   }
 }
-}  // namespace
 
 // --- constraint blocks -------------------------------------------------------------------------------
 // Each family of rows owns its bounds, scaling, values and Jacobian entries (and its part of the
@@ -187,9 +184,9 @@ ModelPattern::ModelPattern(const OcpModel& model) {
     for (int i = 0; i < 4; ++i) z[os::O1 + i] = 500.0 + 100.0 * u(rng);
     std::array<double, kOcpStates> mu;
     for (double& m : mu) m = u(rng);
-    Grad grad;
-    Eigen::Matrix<double, kOcpVars, kOcpVars> H;
-    second_order(model, z.data(), 1.0 + u(rng), mu.data(), grad, H);
+    PointGradient grad;
+    PointHessian H;
+    nested_ad_second_order(model, z.data(), 1.0 + u(rng), mu.data(), grad, H);
     for (int a = 0; a < kOcpVars; ++a)
       for (int b = 0; b <= a; ++b) hess[a][b] = hess[a][b] || H(a, b) != 0.0;
     std::array<AD1, kOcpVars> za;
@@ -394,8 +391,8 @@ void CollocationNlp::hessian(const double* z, double obj_factor, const double* l
     grad_pattern[c] = pattern_.cost[c];
     for (int r = 0; r < kOcpStates; ++r) grad_pattern[c] = grad_pattern[c] || pattern_.jac[r][c];
   }
-  Grad grad = Grad::Zero();
-  Eigen::Matrix<double, kOcpVars, kOcpVars> hess = Eigen::Matrix<double, kOcpVars, kOcpVars>::Zero();
+  PointGradient grad = PointGradient::Zero();
+  PointHessian hess = PointHessian::Zero();
   std::array<double, kOcpStates> mu{};
   for (const IntervalLayout& iv : layout_.intervals) {
     const double T = want ? phase_duration(z, iv.phase) : 0.0;

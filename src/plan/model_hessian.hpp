@@ -22,7 +22,14 @@
 
 namespace quadjoule::detail {
 
+using PointGradient = Eigen::Matrix<double, kOcpVars, 1>;
 using PointHessian = Eigen::Matrix<double, kOcpVars, kOcpVars>;
+
+/// The gradient and Hessian of psi by nested forward AD over all 20 variables (collocation_nlp.cpp): how
+/// the model's sparsity pattern is found, and the reference the closed form below is tested against. Terms
+/// with mu_r = 0 are left out.
+void nested_ad_second_order(const OcpModel& model, const double* z, double w, const double* mu, PointGradient& grad,
+                            PointHessian& hess);
 
 /// H = d^2 psi / dz^2 at z (full symmetric matrix; entries outside the model's pattern are zero).
 inline void lagrangian_hessian(const OcpModel& m, const double* z, double w, const double* mu, PointHessian& H) {

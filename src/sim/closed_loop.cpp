@@ -1,18 +1,13 @@
 #include "quadjoule/sim/closed_loop.hpp"
-#include "quadjoule/sim/flight_loop.hpp"
-
-#include "quadjoule/model/aero.hpp"
 
 #include <fmt/format.h>
 
-#include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <optional>
 
 #include "quadjoule/io/error.hpp"
-#include "quadjoule/estimate/ekf.hpp"
 #include "quadjoule/model/dynamics.hpp"
+#include "quadjoule/sim/flight_loop.hpp"
 
 namespace quadjoule {
 
