@@ -57,14 +57,7 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
     // that is there must be a plan summary.
     const auto summary = std::filesystem::path(plan_dir) / "plan.json";
     if (std::ifstream(summary)) {
-      const std::string text = read_text_file(summary.string());
-      check_json_depth(text, summary.string());
-      nlohmann::json pj;
-      try {
-        pj = nlohmann::json::parse(text);
-      } catch (const std::exception& e) {
-        throw InputError(fmt::format("{}: not valid JSON: {}", summary.string(), e.what()));
-      }
+      const nlohmann::json pj = read_json_file(summary.string());
       const auto it = pj.is_object() ? pj.find("energy_J") : pj.end();
       if (it == pj.end() || !it->is_number() || !std::isfinite(it->get<double>()) || it->get<double>() <= 0.0)
         throw InputError(fmt::format("{}: energy_J: expected the plan's energy, a positive number", summary.string()));

@@ -88,6 +88,17 @@ std::string read_text_file(const std::string& path, std::size_t max_bytes) {
   return text;
 }
 
+nlohmann::json parse_json(std::string_view text, const std::string& origin) {
+  check_json_depth(text, origin);
+  try {
+    return nlohmann::json::parse(text);
+  } catch (const std::exception& e) {
+    throw InputError(fmt::format("{}: not valid JSON: {}", origin, e.what()));
+  }
+}
+
+nlohmann::json read_json_file(const std::string& path) { return parse_json(read_text_file(path), path); }
+
 void check_json_depth(std::string_view text, const std::string& origin, int max_depth) {
   int depth = 0;
   bool in_string = false, escaped = false;

@@ -161,15 +161,7 @@ Trajectory load_plan(const std::filesystem::path& dir, const Params& params) {
 }
 
 Trajectory parse_plan(std::string_view json_text, const Params& params, const std::string& origin) {
-  check_json_depth(json_text, origin);
-  std::istringstream in{std::string(json_text)};
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const std::exception& e) {
-    throw InputError(fmt::format("{}: not valid JSON: {}", origin, e.what()));
-  }
-  return trajectory_from_json(j, params, origin);
+  return trajectory_from_json(parse_json(json_text, origin), params, origin);
 }
 
 }  // namespace quadjoule

@@ -34,13 +34,7 @@ struct Inputs {
 
 nlohmann::json read_json(const fs::path& p) {
   if (!std::ifstream(p)) return nlohmann::json::object();
-  const std::string text = read_text_file(p.string());
-  check_json_depth(text, p.string());
-  try {
-    return nlohmann::json::parse(text);
-  } catch (const std::exception& e) {
-    throw InputError(fmt::format("{}: not valid JSON: {}", p.string(), e.what()));
-  }
+  return read_json_file(p.string());
 }
 
 Inputs discover(const fs::path& dir) {

@@ -265,11 +265,8 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
   if (settings.resume) {
     std::ifstream in(settings.checkpoint);
     if (!in) throw InputError(fmt::format("--resume: cannot open checkpoint {}", settings.checkpoint));
-    const std::string text = read_text_file(settings.checkpoint);
-    check_json_depth(text, settings.checkpoint);
-    nlohmann::json j;
+    const nlohmann::json j = read_json_file(settings.checkpoint);
     try {
-      j = nlohmann::json::parse(text);
       if (j.at("format") != "quadjoule-tune-checkpoint-1") throw std::runtime_error("unknown format");
       start = j.at("population_x").get<std::vector<std::vector<double>>>();
       generation0 = j.at("generations").get<int>();
@@ -291,16 +288,16 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
     if (static_cast<int>(ctx.best_x.size()) != kDim)
       throw where(fmt::format("best_x: has {} numbers, the tune space {}", ctx.best_x.size(), kDim));
     if (start.empty()) throw where("population_x: empty");
-    for (const auto& x : start)
+    for (const auto& x : start) {
       if (static_cast<int>(x.size()) != kDim) throw where(fmt::format("population_x: a member has {} numbers, the tune space {}", x.size(), kDim));
+      for (const double v : x)
+        if (!std::isfinite(v)) throw where(fmt::format("population_x: value {} is not finite", v));
+    }
     for (std::size_t d = 0; d < ctx.best_x.size(); ++d) {
       const double v = ctx.best_x[d];
       if (!std::isfinite(v) || v < lb[d] || v > ub[d])
         throw where(fmt::format("best_x[{}]: value {} is outside the tune space [{}, {}]", d, v, lb[d], ub[d]));
     }
-    for (const auto& x : start)
-      for (std::size_t d = 0; d < x.size(); ++d)
-        if (!std::isfinite(x[d])) throw where(fmt::format("population_x: value {} is not finite", x[d]));
     if (!std::isfinite(ctx.best) || generation0 < 0 || ctx.evaluations < 0 || (phase != 1 && phase != 2))
       throw where("best, generations, evaluations or phase out of range");
   } else {

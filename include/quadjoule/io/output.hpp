@@ -3,6 +3,7 @@
 // failed run never leaves a half-written file. CSV files start with a header row of `name_unit` columns.
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -45,6 +46,10 @@ std::string read_text_file(const std::string& path, std::size_t max_bytes = kMax
 inline constexpr int kMaxJsonDepth = 64;
 /// Throws InputError naming `origin` when `text` nests deeper than `max_depth` (strings are skipped).
 void check_json_depth(std::string_view text, const std::string& origin, int max_depth = kMaxJsonDepth);
+/// JSON input, depth-checked, parsed; malformed text is an InputError "ORIGIN: not valid JSON: ...".
+nlohmann::json parse_json(std::string_view text, const std::string& origin);
+/// The same for a whole file, read with read_text_file's cap.
+nlohmann::json read_json_file(const std::string& path);
 /// Same, from CSV text; `origin` names the text in messages.
 Table parse_csv(std::string_view text, const std::string& origin);
 
