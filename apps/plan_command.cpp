@@ -88,7 +88,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--tolerance", o.settings.mesh_tolerance, "mesh error tolerance (relative)")->capture_default_str()->check(CLI::Range(1e-12, 1.0));
   cmd->add_option("--max-mesh-iterations", o.settings.max_mesh_iterations, "NLP solves at most")->capture_default_str()->check(CLI::Range(1, 100));
   cmd->add_option("--max-iterations", o.settings.max_nlp_iterations, "IPOPT iterations per solve")->capture_default_str()->check(CLI::Range(1, 100000));
-  cmd->add_option("--hessian", o.hessian, "exact (nested AD) or lbfgs (limited memory)")->capture_default_str()->check(CLI::IsMember({"exact", "lbfgs"}));
+  cmd->add_option("--hessian", o.hessian, "exact (closed-form Hessian) or lbfgs (limited memory)")->capture_default_str()->check(CLI::IsMember({"exact", "lbfgs"}));
   cmd->add_option("--time-limit", o.settings.time_limit, "wall-time limit of the whole solve [s]; past it the best solved mesh is returned (0: none)")->capture_default_str()->check(CLI::Range(0.0, 86400.0));
   cmd->add_flag("!--no-warm-start", o.settings.warm_start, "start every mesh's NLP cold (primal guess only) instead of from the last mesh's primal and dual solution");
   cmd->add_option("--csv-dt", o.csv_dt, "time between plan.csv rows [s]")->capture_default_str()->check(CLI::Range(1e-4, 1.0));

@@ -314,10 +314,12 @@ TEST(Planner, EveryBoundHoldsOnTheDenseTrajectory) {
     worst_tilt = std::max({worst_tilt, std::abs(s.state(os::phi)) - tilt, std::abs(s.state(os::theta)) - tilt});
     lowest = std::min(lowest, s.state(os::z));
   }
-  // Between collocation points the polynomials may overshoot a bound they ride by a hair.
+  // Between collocation points the polynomials may overshoot a bound they ride by a hair. The tilt's
+  // overshoot depends on the mesh: 0.9e-4 rad with subintervals of 3 points, 1.05e-4 rad (0.006 deg) with
+  // the 5-point subintervals of session 5 (docs/planner.md), whose intervals are longer.
   EXPECT_LT(worst_rotor, 0.05) << "rad/s beyond the planner's rotor-speed bounds";
   EXPECT_LT(worst_accel, 5.0) << "rad/s^2 beyond the planner's acceleration bound";
-  EXPECT_LT(worst_tilt, 1e-4) << "rad beyond the tilt bound";
+  EXPECT_LT(worst_tilt, 2e-4) << "rad beyond the tilt bound";
   EXPECT_GT(lowest, m.z_min - 1e-4);
   const OcpState end = r.trajectory.state(r.info.tf);
   EXPECT_LT((end.segment<3>(os::x) - m.goal).norm(), 1e-9);

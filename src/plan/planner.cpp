@@ -5,6 +5,9 @@
 
 #include <IpIpoptApplication.hpp>
 #include <IpSolveStatistics.hpp>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 #include <Eigen/LU>
 #include <fmt/format.h>
 
@@ -12,6 +15,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <mutex>
 #include <numbers>
 #include <optional>
 #include <tuple>
@@ -491,10 +495,27 @@ class MultiplierDensity {
   double total_time_lambda_ = 0.0;
 };
 
+/// The KKT factorizations allocate and free workspaces of several MB on every IPOPT iteration. glibc serves
+/// such blocks by mmap and unmaps them on free once they pass its (adaptive) threshold, and trims the heap
+/// top, so each factorization page-faults its workspace into existence again: 25 % of the wall time on
+/// zigzag_4's 600-node meshes (perf: memset in MUMPS's front assembly under page faults). A fixed 32 MB
+/// threshold (glibc's largest) and no trimming let the next iteration reuse the blocks. Process-wide, set
+/// once; peak memory is unchanged (measured).
+void keep_workspaces_in_heap() {
+#if defined(__GLIBC__)
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
+    mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
+  });
+#endif
+}
+
 }  // namespace
 
 
 PlanResult plan_mission(const Params& params, const Mission& mission_in, const PlannerSettings& settings) {
+  keep_workspaces_in_heap();
   const auto t_start = std::chrono::steady_clock::now();
   const auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count(); };
   PlanResult result;

@@ -29,8 +29,8 @@ struct PlannerSettings {
   int max_mesh_iterations = 12;   ///< NLP solves at most; raise for tighter tolerances
   int initial_intervals = 16;     ///< per phase, equal width
   int initial_points = 4;         ///< collocation points per interval of the initial mesh
-  int min_points = 3;             ///< N_min: points per new subinterval when an interval is split
-  int max_points = 8;             ///< N_max: above this an interval is split instead of raised in degree
+  int min_points = 5;             ///< N_min: points per new subinterval when an interval is split
+  int max_points = 7;             ///< N_max: above this an interval is split instead of raised in degree
                                   ///< (KKT fronts grow as N^3 per interval: 8 measured fastest here)
   int max_total_points = 3000;    ///< refinement stops before the mesh exceeds this many collocation points
   double nlp_tolerance = 1e-9;    ///< IPOPT tol (scaled problem)
