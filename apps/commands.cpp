@@ -58,6 +58,7 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
     const auto summary = std::filesystem::path(plan_dir) / "plan.json";
     if (std::ifstream(summary)) {
       const nlohmann::json pj = read_json_file(summary.string());
+      check_plan_set(pj, read_text_file((std::filesystem::path(plan_dir) / "plan_trajectory.json").string()), summary.string());
       const auto it = pj.is_object() ? pj.find("energy_J") : pj.end();
       if (it == pj.end() || !it->is_number() || !std::isfinite(it->get<double>()) || it->get<double>() <= 0.0)
         throw InputError(fmt::format("{}: energy_J: expected the plan's energy, a positive number", summary.string()));
@@ -142,9 +143,10 @@ void add_sim_command(CLI::App& app, Common& common, Runner& run) {
       j["mean_power_W"] = r.duration > 0 ? r.energy / r.duration : 0.0;
       j["final_position_m"] = {r.final_state(ps::x), r.final_state(ps::y), r.final_state(ps::z)};
       j["actuator"] = p.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
-      ensure_directory(common.out_dir);
-      write_file_atomic(std::filesystem::path(common.out_dir) / "sim.csv", r.series.to_csv());
-      write_file_atomic(std::filesystem::path(common.out_dir) / "sim.json", j.dump(2) + "\n");
+      OutputSet files(common.out_dir);
+      files.add("sim.csv", r.series.to_csv());
+      files.add("sim.json", j.dump(2) + "\n");
+      files.commit();
       if (common.json) {
         std::cout << j.dump(2) << "\n";
       } else {

@@ -103,8 +103,10 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       } else {
         j["settings"]["sensors"] = nullptr;
       }
-      write_file_atomic(dir / "mc.csv", r.table().to_csv());
-      write_file_atomic(dir / "mc.json", j.dump(2) + "\n");
+      OutputSet files(dir);
+      files.add("mc.csv", r.table().to_csv());
+      files.add("mc.json", j.dump(2) + "\n");
+      files.commit();
       if (common.json) {
         std::cout << j.dump(2) << "\n";
       } else {

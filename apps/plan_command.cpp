@@ -1,7 +1,9 @@
 // `quadjoule plan`: the least-energy planner on the default mission, a mission file or flags.
 #include <fmt/format.h>
 
+#include <atomic>
 #include <cmath>
+#include <csignal>
 #include <iostream>
 #include <sstream>
 #include <nlohmann/json.hpp>
@@ -26,6 +28,22 @@ struct PlanOptions {
 
 Vec3 as_vec3(const std::vector<double>& v) { return Vec3(v[0], v[1], v[2]); }
 
+std::atomic<bool> g_plan_stop{false};
+extern "C" void on_plan_sigint(int) { g_plan_stop.store(true); }
+
+/// Ctrl-C stops the planner at its next IPOPT iteration (PlannerSettings::stop) for as long as this lives.
+struct StopOnSigint {
+  StopOnSigint() { std::signal(SIGINT, on_plan_sigint); }
+  ~StopOnSigint() { std::signal(SIGINT, SIG_DFL); }
+  StopOnSigint(const StopOnSigint&) = delete;
+  StopOnSigint& operator=(const StopOnSigint&) = delete;
+};
+
+int interrupted_exit(const std::string& what) {
+  std::cerr << fmt::format("quadjoule plan: interrupted {}; nothing written\n", what);
+  return static_cast<int>(ExitCode::Interrupted);
+}
+
 int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const Mission& m) {
   double a = 0, b = 0;
   int n = 0;
@@ -33,7 +51,10 @@ int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const
   std::istringstream ss(o.sweep);
   if (!(ss >> a >> c1 >> b >> c2 >> n) || c1 != ':' || c2 != ':' || !(a > 0) || !(b >= a) || n < 1 || n > 1000)
     throw InputError(fmt::format("--sweep-tf: '{}' is not A:B:N with 0 < A <= B and 1 <= N <= 1000", o.sweep));
+  OutputSet files(common.out_dir);
+  const StopOnSigint on_sigint;
   const auto points = sweep_final_time(p, m, o.settings, a, b, n);
+  if (g_plan_stop.load()) return interrupted_exit("during the sweep");
   // Route length, for the energy per metre and the mean speed of each point.
   const double length = m.route_length();
   Table t({"tf_s", "energy_J", "status", "mesh_error", "nodes", "mean_speed_mps", "energy_per_m_Jpm"});
@@ -55,9 +76,9 @@ int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const
     if (succeeded(s.status) && (best < 0 || s.energy < points[best].energy)) best = static_cast<int>(i);
   }
   if (best >= 0) j["best"] = {{"tf_s", points[best].tf}, {"energy_J", points[best].energy}};
-  ensure_directory(common.out_dir);
-  write_file_atomic(std::filesystem::path(common.out_dir) / "sweep.csv", t.to_csv());
-  write_file_atomic(std::filesystem::path(common.out_dir) / "sweep.json", j.dump(2) + "\n");
+  files.add("sweep.csv", t.to_csv());
+  files.add("sweep.json", j.dump(2) + "\n");
+  files.commit();
   if (common.json) {
     std::cout << j.dump(2) << "\n";
   } else {
@@ -102,9 +123,16 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
       if (!o.goal.empty()) m.goal = as_vec3(o.goal);
       if (o.tf > 0.0) m.final_time = o.tf;
       o.settings.hessian = o.hessian == "exact" ? HessianMode::Exact : HessianMode::LimitedMemory;
+      o.settings.stop = &g_plan_stop;
       if (!o.sweep.empty()) return run_sweep(common, o, p, m);
-      const PlanResult r = plan_mission(p, m, o.settings);
-      write_plan(common.out_dir, r, m, o.settings, o.csv_dt);
+      OutputSet files(common.out_dir);  // locked from here: a second plan on this --out is refused at once
+      const PlanResult r = [&] {
+        const StopOnSigint on_sigint;
+        return plan_mission(p, m, o.settings);
+      }();
+      if (r.info.status == PlanStatus::Interrupted) return interrupted_exit("before the first mesh was solved");
+      write_plan(files, r, m, o.settings, o.csv_dt);
+      files.commit();
       const nlohmann::json j = plan_summary(r.info, m, o.settings);
       if (common.json) std::cout << j.dump(2) << "\n";
       if (!succeeded(r.info.status)) {

@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.footer(
       "Exit codes: 0 ok, 1 internal error, 2 bad input (nothing written), 3 planner failed,\n"
-      "            4 tracking failed (diverged or never settled).");
+      "            4 tracking failed (diverged or never settled), 130 interrupted before anything was written.");
 
   cli::Common common;
   cli::Runner run;

@@ -65,10 +65,11 @@ nlohmann::json write_track_outputs(const std::filesystem::path& dir, const Track
   if (!command.empty()) j["command"] = command;
   j["preset"] = settings.name;
   j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
-  ensure_directory(dir);
-  write_file_atomic(dir / "track.csv", result.series.to_csv());
-  write_file_atomic(dir / "track.json", j.dump(2) + "\n");
-  write_file_atomic(dir / "controller.yaml", controller_to_yaml(settings));
+  OutputSet files(dir);
+  files.add("track.csv", result.series.to_csv());
+  files.add("track.json", j.dump(2) + "\n");
+  files.add("controller.yaml", controller_to_yaml(settings));
+  files.commit();
   return j;
 }
 

@@ -106,9 +106,11 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
         j["scenarios"].push_back({{"name", s.name}, {"score", s.score}, {"rms_pos_err_m", s.rms}, {"max_pos_err_m", s.max},
                                   {"completion_excess_s", s.completion_excess}, {"energy_ratio", s.energy_ratio},
                                   {"saturation_fraction", s.saturation}, {"failed", s.failed}});
-      write_file_atomic(dir / "best.yaml", "# quadjoule tune: best settings (use with track --controller)\npreset: default\n" + controller_to_yaml(r.best));
-      write_file_atomic(dir / "convergence.csv", conv.to_csv());
-      write_file_atomic(dir / "tune.json", j.dump(2) + "\n");
+      OutputSet files(dir);
+      files.add("best.yaml", "# quadjoule tune: best settings (use with track --controller)\npreset: default\n" + controller_to_yaml(r.best));
+      files.add("convergence.csv", conv.to_csv());
+      files.add("tune.json", j.dump(2) + "\n");
+      files.commit();
       if (common.json) {
         std::cout << j.dump(2) << "\n";
       } else {

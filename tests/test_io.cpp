@@ -95,6 +95,70 @@ TEST(Output, AFullDiskIsReportedWithItsErrnoAndLeavesNothing) {
   EXPECT_FALSE(std::filesystem::is_symlink(tmp)) << "the temporary is removed";
 }
 
+TEST(Output, AnOutputSetIsPublishedWholeOrNotAtAll) {
+  qjtest::ScratchDir dir("output-set");
+  const auto d = dir.path / "out";
+  const auto read = [](const std::filesystem::path& p) { return read_text_file(p.string()); };
+  {
+    OutputSet first(d);
+    first.add("a.txt", "a1");
+    first.add("b.txt", "b1");
+    first.commit();
+  }
+  EXPECT_EQ(read(d / "a.txt"), "a1");
+  {
+    // Staged but not committed (the command failed or stopped after its first file): the old set stays,
+    // and no temporary is left.
+    OutputSet second(d);
+    second.add("a.txt", "a2");
+  }
+  EXPECT_EQ(read(d / "a.txt"), "a1");
+  EXPECT_EQ(read(d / "b.txt"), "b1");
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d), std::filesystem::directory_iterator()), 2);
+  {
+    OutputSet third(d);
+    third.add("a.txt", "a3");
+    third.remove("b.txt");
+    third.commit();
+  }
+  EXPECT_EQ(read(d / "a.txt"), "a3");
+  EXPECT_FALSE(std::filesystem::exists(d / "b.txt"));
+  // A set that wrote nothing into a directory it created leaves no empty directory behind.
+  { OutputSet abandoned(dir.path / "never"); }
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "never"));
+}
+
+TEST(Output, ASecondRunOnTheSameDirectoryIsRefusedWhileTheFirstHoldsIt) {
+  qjtest::ScratchDir dir("output-lock");
+  OutputSet first(dir.path / "out");
+  try {
+    OutputSet second(dir.path / "out");
+    FAIL() << "two output sets on one directory";
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("another quadjoule run is writing to this directory"), std::string::npos) << e.what();
+  }
+  first.add("x.txt", "x");
+  first.commit();
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "out" / "x.txt"));
+}
+
+TEST(Output, AWriteThatFailsInASetLeavesTheEarlierFilesAsTheyWere) {
+  if (!std::filesystem::exists("/dev/full")) GTEST_SKIP() << "no /dev/full";
+  qjtest::ScratchDir dir("output-set-full");
+  write_file_atomic(dir.path / "plan.json", "old");
+  const auto tmp = std::filesystem::path((dir.path / "plan.csv").string() + ".tmp." + std::to_string(::getpid()));
+  {
+    OutputSet set(dir.path);
+    set.add("plan.json", "new");
+    std::filesystem::create_symlink("/dev/full", tmp);
+    EXPECT_THROW(set.add("plan.csv", std::string(100000, 'x')), IoError);
+  }
+  EXPECT_EQ(read_text_file((dir.path / "plan.json").string()), "old");
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "plan.csv"));
+  EXPECT_FALSE(std::filesystem::is_symlink(tmp));
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path), std::filesystem::directory_iterator()), 1);
+}
+
 TEST(Output, CsvRoundTripAndRejections) {
   qjtest::ScratchDir dir("csv");
   Table t({"t_s", "x_m"});

@@ -507,6 +507,73 @@ TEST(PlanCli, FailureExitsWith3AndLeavesNoCsv) {
   EXPECT_TRUE(std::filesystem::exists(out / "plan.json"));
 }
 
+TEST(Planner, ARaisedStopFlagEndsTheSolveAtOnceWithStatusInterrupted) {
+  std::atomic<bool> stop{true};
+  PlannerSettings s;
+  s.stop = &stop;
+  const PlanResult r = plan_mission(Params{}, Mission{}, s);
+  EXPECT_EQ(r.info.status, PlanStatus::Interrupted);
+  EXPECT_TRUE(r.info.interrupted);
+  EXPECT_STREQ(to_string(r.info.status), "interrupted");
+  EXPECT_FALSE(succeeded(r.info.status));
+  EXPECT_LE(r.info.nlp_iterations, 1);
+}
+
+TEST(PlanCli, CtrlCStopsThePlannerAndPublishesTheBestSolvedMeshMarkedInterrupted) {
+  // The 8-waypoint loop takes a minute; Ctrl-C after 4 s lands on a later mesh (its first is solved in
+  // about a second). Before, plan ignored SIGINT until its time limit.
+  qjtest::ScratchDir dir("plan-sigint");
+  const auto out = dir.path / "p";
+  const std::string cmd = "(" + std::string(QUADJOULE_EXE) + " plan --params " + QUADJOULE_SOURCE_DIR + "/presets/drag_model.yaml --mission " +
+                          QUADJOULE_SOURCE_DIR + "/bench/missions/inspection_loop_8.yaml --out " + out.string() +
+                          " > /dev/null 2>&1 & pid=$!; sleep 4; kill -INT $pid; wait $pid)";
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  const int code = WEXITSTATUS(status);
+  if (code == 130) {  // a machine so slow that no mesh was solved yet: nothing published
+    EXPECT_FALSE(std::filesystem::exists(out));
+    return;
+  }
+  ASSERT_EQ(code, 0);
+  std::ifstream in(out / "plan.json");
+  ASSERT_TRUE(in);
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["status"], "mesh_tolerance_not_met");
+  EXPECT_TRUE(j["interrupted"].get<bool>());
+  EXPECT_NE(j["message"].get<std::string>().find("interrupted on mesh iteration"), std::string::npos) << j["message"];
+  EXPECT_NO_THROW(load_plan(out, drag_model()));
+  for (const auto& e : std::filesystem::directory_iterator(out))
+    EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << e.path();
+}
+
+TEST(PlanCli, ASecondPlanOnTheSameOutIsRefusedAndAMixedPlanSetIsNotFlown) {
+  qjtest::ScratchDir dir("plan-sets");
+  const auto a = dir.path / "a", b = dir.path / "b";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + a.string()).exit_code, 0);
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --goal 5,5,5 --out " + b.string()).exit_code, 0);
+  // plan.json of one solve beside the trajectory of another (what a kill -9 between two renames, or a
+  // hand-made copy, leaves): refused, where it used to fly and report "+178 % vs plan".
+  std::filesystem::copy_file(b / "plan.json", a / "plan.json", std::filesystem::copy_options::overwrite_existing);
+  const auto r = qjtest::run_quadjoule("track --plan " + a.string() + " --out " + (dir.path / "t").string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("plan.json: trajectory_fnv1a64"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("come from different solves"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "t"));
+  // While one plan holds a directory, a second one on it stops at once (exit 2) and writes nothing.
+  const std::string cmd = "(" + std::string(QUADJOULE_EXE) + " plan --params " + QUADJOULE_SOURCE_DIR + "/presets/drag_model.yaml --mission " +
+                          QUADJOULE_SOURCE_DIR + "/bench/missions/zigzag_4.yaml --out " + b.string() + " > /dev/null 2>&1 & pid=$!; sleep 1; " +
+                          QUADJOULE_EXE + " plan --out " + b.string() + " > " + (dir.path / "second.txt").string() + " 2>&1; echo $? > " +
+                          (dir.path / "second.rc").string() + "; kill -INT $pid; wait $pid)";
+  std::system(cmd.c_str());
+  std::ifstream rc(dir.path / "second.rc");
+  int second = -1;
+  rc >> second;
+  EXPECT_EQ(second, 2);
+  std::ifstream msg(dir.path / "second.txt");
+  const std::string text((std::istreambuf_iterator<char>(msg)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("another quadjoule run is writing to this directory"), std::string::npos) << text;
+}
+
 TEST(PlanCli, ASweepWithNoSolvablePointSaysWhyAndExits3) {
   // 0.01 s and 0.02 s for a 30.8 m route: once a bad-mission error about tf_min and tf_max, and before
   // that exit 3 with nothing on stderr (issue 14).
@@ -531,6 +598,12 @@ TEST(PlanCli, BadMissionFilesExitWith2) {
       {"tf_min: 5\ntf_max: 2\n", ":1: tf_min: tf_min 5 must be below tf_max 2"},
       {"spheres:\n  - {center: [1, 2, 3], radius: -1}\n", ":2: spheres[0].radius: value -1 must be > 0"},
       {"goal: [1, 2, 3]\nspeed: 4\n", ":2: speed: unknown key"},
+      {[] {  // 1000 waypoints took 3 GB and minutes before the first mesh (issue 14)
+         std::string t = "waypoints:\n";
+         for (int i = 0; i < 101; ++i) t += "  - [" + std::to_string(i) + ", 0, 5]\n";
+         return t;
+       }(),
+       ":2: waypoints: 101 given; at most 100 (each waypoint is a phase"},
       {"bounds:\n  angle_max_deg: 95\n", ":2: bounds.angle_max_deg: value 95 must be in [1, 89]"},
   };
   int i = 0;

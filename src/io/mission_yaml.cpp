@@ -32,6 +32,8 @@ Mission read(const YAML::Node& root, const std::string& origin) {
   if (top.number("start_yaw_deg", deg, yamlio::in_range(-360.0, 360.0))) m.start_yaw = deg * std::numbers::pi / 180.0;
   if (top.number("goal_yaw_deg", deg, yamlio::in_range(-360.0, 360.0))) m.goal_yaw = deg * std::numbers::pi / 180.0;
   if (auto seq = top.sequence("waypoints")) {
+    if (seq->size() > kMaxWaypoints)
+      top.fail("waypoints", fmt::format("{} given; at most {} (each waypoint is a phase of the optimal-control problem)", seq->size(), kMaxWaypoints));
     for (std::size_t i = 0; i < seq->size(); ++i) {
       const YAML::Node n = (*seq)[i];
       if (!n.IsSequence() || n.size() != 3)
@@ -69,12 +71,14 @@ Mission read(const YAML::Node& root, const std::string& origin) {
     m.geofence = fence;
   }
   const auto read_list = [&](const char* key, auto&& each) {
-    if (auto seq = top.sequence(key))
+    if (auto seq = top.sequence(key)) {
+      if (seq->size() > kMaxObstacles) top.fail(key, fmt::format("{} given; at most {}", seq->size(), kMaxObstacles));
       for (std::size_t i = 0; i < seq->size(); ++i) {
         MapReader item((*seq)[i], fmt::format("{}[{}]", key, i), origin);
         each(item);
         item.finish();
       }
+    }
   };
   read_list("spheres", [&](MapReader& item) {
     SphereObstacle s;

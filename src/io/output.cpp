@@ -2,9 +2,12 @@
 
 #include <fmt/format.h>
 #include <fcntl.h>
+#include <signal.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -21,8 +24,10 @@ void ensure_directory(const std::filesystem::path& dir) {
   if (ec) throw IoError(fmt::format("{}: cannot create directory: {}", dir.string(), ec.message()));
 }
 
-void write_file_atomic(const std::filesystem::path& path, std::string_view contents) {
-  const std::filesystem::path tmp = path.string() + fmt::format(".tmp.{}", static_cast<long>(::getpid()));
+namespace {
+
+/// Writes `contents` to `tmp` with POSIX calls, so that a failure names its errno; removes `tmp` on failure.
+void write_temporary(const std::filesystem::path& tmp, std::string_view contents) {
   // POSIX calls rather than a stream, so that a failure reports its errno (no space left, read-only).
   const auto fail = [&tmp](const std::string& what, int err) {
     std::error_code ignore;
@@ -43,6 +48,17 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
     done += static_cast<std::size_t>(n);
   }
   if (::close(fd) != 0) throw fail("write failed", errno);
+}
+
+std::filesystem::path temporary_for(const std::filesystem::path& path) {
+  return path.string() + fmt::format(".tmp.{}", static_cast<long>(::getpid()));
+}
+
+}  // namespace
+
+void write_file_atomic(const std::filesystem::path& path, std::string_view contents) {
+  const std::filesystem::path tmp = temporary_for(path);
+  write_temporary(tmp, contents);
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
   if (ec) {
@@ -50,6 +66,76 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
     std::filesystem::remove(tmp, ignore);
     throw IoError(fmt::format("{}: cannot rename into place: {}", path.string(), ec.message()));
   }
+}
+
+OutputSet::OutputSet(std::filesystem::path dir) : dir_(std::move(dir)) {
+  std::error_code ec;
+  created_ = !std::filesystem::exists(dir_, ec);
+  ensure_directory(dir_);
+  lock_fd_ = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (lock_fd_ < 0) throw IoError(fmt::format("{}: cannot open the output directory: {}", dir_.string(), std::strerror(errno)));
+  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+    throw IoError(err == EWOULDBLOCK
+                      ? fmt::format("{}: another quadjoule run is writing to this directory (choose another --out, or wait)", dir_.string())
+                      : fmt::format("{}: cannot lock the output directory: {}", dir_.string(), std::strerror(err)));
+  }
+}
+
+OutputSet::~OutputSet() {
+  if (!committed_)
+    for (const auto& [tmp, target] : staged_) {
+      std::error_code ignore;
+      std::filesystem::remove(tmp, ignore);
+    }
+  if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the lock
+  if (!committed_ && created_) ::rmdir(dir_.c_str());  // only if empty; failure is harmless
+}
+
+void OutputSet::add(const std::string& name, std::string_view contents) {
+  const std::filesystem::path target = dir_ / name;
+  const std::filesystem::path tmp = temporary_for(target);
+  write_temporary(tmp, contents);
+  staged_.emplace_back(tmp, target);
+}
+
+void OutputSet::remove(const std::string& name) { removals_.push_back(dir_ / name); }
+
+void OutputSet::commit() {
+  // Held back, not ignored: a Ctrl-C during the renames takes effect once they are done.
+  sigset_t block, old;
+  sigemptyset(&block);
+  sigaddset(&block, SIGINT);
+  sigaddset(&block, SIGTERM);
+  ::sigprocmask(SIG_BLOCK, &block, &old);
+  std::string error;
+  for (const auto& [tmp, target] : staged_) {
+    std::error_code ec;
+    std::filesystem::rename(tmp, target, ec);
+    if (ec && error.empty()) error = fmt::format("{}: cannot rename into place: {}", target.string(), ec.message());
+  }
+  for (const auto& path : removals_) {
+    std::error_code ignore;
+    std::filesystem::remove(path, ignore);
+  }
+  committed_ = true;
+  for (const auto& [tmp, target] : staged_) {  // what a failed rename left
+    std::error_code ignore;
+    std::filesystem::remove(tmp, ignore);
+  }
+  ::sigprocmask(SIG_SETMASK, &old, nullptr);
+  if (!error.empty()) throw IoError(error);
+}
+
+std::string fnv1a64_hex(std::string_view bytes) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (const char c : bytes) {
+    h ^= static_cast<unsigned char>(c);
+    h *= 0x100000001b3ULL;
+  }
+  return fmt::format("{:016x}", h);
 }
 
 void Table::add_row(const std::vector<double>& row) {

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <vector>
 
@@ -133,10 +134,12 @@ class CollocationNlp : public Ipopt::TNLP {
   [[nodiscard]] int constraints() const { return rows_.count(); }
   /// IPOPT stops (User_Requested_Stop) at the first iteration past this wall-clock time.
   void set_deadline(std::chrono::steady_clock::time_point t) { deadline_ = t; }
+  /// ... and at the first iteration after `*stop` is raised (may be null).
+  void set_stop(const std::atomic<bool>* stop) { stop_ = stop; }
   bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index, Ipopt::Number, Ipopt::Number, Ipopt::Number,
                              Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
                              const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
-    return std::chrono::steady_clock::now() < deadline_;
+    return std::chrono::steady_clock::now() < deadline_ && !(stop_ != nullptr && stop_->load());
   }
   /// The multipliers at the solution (finalize_solution), for the next mesh's warm start.
   [[nodiscard]] const Multipliers& multipliers() const { return multipliers_; }
@@ -161,6 +164,7 @@ class CollocationNlp : public Ipopt::TNLP {
   std::array<bool, kOcpVars> path_diag_{};  ///< Hessian diagonal entries the path constraints touch
   Multipliers start_multipliers_, multipliers_;
   std::chrono::steady_clock::time_point deadline_ = std::chrono::steady_clock::time_point::max();
+  const std::atomic<bool>* stop_ = nullptr;
 
   NodeCache nodes_;        ///< at z_
   std::vector<double> z_;  ///< the point the caches belong to

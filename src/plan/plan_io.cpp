@@ -15,6 +15,7 @@ nlohmann::json plan_summary(const PlanInfo& info, const Mission& mission, const 
   nlohmann::json j;
   j["status"] = to_string(info.status);
   j["message"] = info.message;
+  j["interrupted"] = info.interrupted;
   j["tf_s"] = info.tf;
   j["energy_J"] = info.energy;
   j["phases"] = info.phases;
@@ -38,19 +39,35 @@ nlohmann::json plan_summary(const PlanInfo& info, const Mission& mission, const 
   return j;
 }
 
+void write_plan(OutputSet& out, const PlanResult& result, const Mission& mission, const PlannerSettings& settings,
+                double csv_dt) {
+  nlohmann::json summary = plan_summary(result.info, mission, settings);
+  if (succeeded(result.info.status)) {
+    const std::string trajectory = trajectory_to_json(result.trajectory).dump() + "\n";
+    summary["trajectory_fnv1a64"] = fnv1a64_hex(trajectory);
+    out.add("plan.csv", plan_table(result.trajectory, csv_dt).to_csv());
+    out.add("plan_trajectory.json", trajectory);
+  } else {
+    out.remove("plan.csv");
+    out.remove("plan_trajectory.json");
+  }
+  out.add("plan.json", summary.dump(2) + "\n");
+}
+
 void write_plan(const std::filesystem::path& dir, const PlanResult& result, const Mission& mission,
                 const PlannerSettings& settings, double csv_dt) {
-  ensure_directory(dir);
-  const bool ok = succeeded(result.info.status);
-  if (ok) {
-    write_file_atomic(dir / "plan.csv", plan_table(result.trajectory, csv_dt).to_csv());
-    write_file_atomic(dir / "plan_trajectory.json", trajectory_to_json(result.trajectory).dump() + "\n");
-  } else {
-    std::error_code ec;
-    std::filesystem::remove(dir / "plan.csv", ec);
-    std::filesystem::remove(dir / "plan_trajectory.json", ec);
-  }
-  write_file_atomic(dir / "plan.json", plan_summary(result.info, mission, settings).dump(2) + "\n");
+  OutputSet out(dir);
+  write_plan(out, result, mission, settings, csv_dt);
+  out.commit();
+}
+
+void check_plan_set(const nlohmann::json& summary, std::string_view trajectory_text, const std::string& summary_path) {
+  const auto it = summary.is_object() ? summary.find("trajectory_fnv1a64") : summary.end();
+  if (it == summary.end()) return;  // written before session 5: nothing to compare
+  const std::string actual = fnv1a64_hex(trajectory_text);
+  if (!it->is_string() || it->get<std::string>() != actual)
+    throw InputError(fmt::format("{}: trajectory_fnv1a64: {} does not match the plan_trajectory.json beside it ({}): the two files come from different solves; plan again",
+                                 summary_path, it->dump(), actual));
 }
 
 }  // namespace quadjoule

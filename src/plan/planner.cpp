@@ -33,6 +33,7 @@ const char* to_string(PlanStatus s) {
     case PlanStatus::Infeasible: return "infeasible";
     case PlanStatus::IterationLimit: return "iteration_limit";
     case PlanStatus::SolverFailed: return "solver_failed";
+    case PlanStatus::Interrupted: return "interrupted";
   }
   return "unknown";
 }
@@ -617,6 +618,7 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
       double budget = 1e20;
       if (settings.time_limit > 0.0) budget = std::max(1e-3, settings.time_limit - elapsed());
       o->SetNumericValue("max_cpu_time", std::min(settings.max_cpu_seconds, budget));
+      nlp->set_stop(settings.stop);
       nlp->set_deadline(std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(std::min(budget, 1e9))));
       o->SetStringValue("warm_start_init_point", use_warm ? "yes" : "no");
       if (use_warm) {
@@ -661,12 +663,21 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
     if (!ok) {
       info.history.push_back(mi);
       const bool time_out = st == Ipopt::Maximum_CpuTime_Exceeded || st == Ipopt::User_Requested_Stop;
+      const bool stopped = settings.stop != nullptr && settings.stop->load();
+      info.interrupted = stopped;
       if (last_layout) {
         // Never empty-handed: the best solved mesh stands, above the tolerance.
-        stop_reason = time_out && settings.time_limit > 0.0 && elapsed() >= settings.time_limit - 0.05
+        stop_reason = stopped ? fmt::format("interrupted on mesh iteration {}", it + 1)
+                      : time_out && settings.time_limit > 0.0 && elapsed() >= settings.time_limit - 0.05
                           ? fmt::format("the time limit of {:g} s ran out on mesh iteration {}", settings.time_limit, it + 1)
                           : fmt::format("the NLP of mesh iteration {} failed ({})", it + 1, mi.nlp_status);
         break;
+      }
+      if (stopped) {
+        info.status = PlanStatus::Interrupted;
+        info.message = fmt::format("interrupted on mesh iteration {}, before any mesh was solved", it + 1);
+        info.solve_time = elapsed();
+        return result;
       }
       if (st == Ipopt::Infeasible_Problem_Detected) {
         info.status = PlanStatus::Infeasible;

@@ -15,6 +15,37 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
 /// Creates `dir` and its parents if needed. Throws IoError.
 void ensure_directory(const std::filesystem::path& dir);
 
+/// A command's output files, published together. The constructor creates `dir` and takes an exclusive
+/// lock on it (flock on the directory itself), so a second run on the same `--out` fails at once with an
+/// IoError instead of interleaving its files with this one's. `add` writes a file to a temporary name beside
+/// its target; `commit` renames every staged file into place and deletes the files marked `remove` (those an
+/// earlier run left that this one does not write), with SIGINT and SIGTERM held back meanwhile. A set that
+/// is not committed, because a write failed or the command stopped, removes its temporaries: the directory
+/// keeps the files it had (a directory the set created is removed again if it stayed empty). (Only a kill -9 in the middle of `commit` can mix two runs' files; the plan
+/// files carry a checksum that the loader compares for that.)
+class OutputSet {
+ public:
+  explicit OutputSet(std::filesystem::path dir);
+  ~OutputSet();
+  OutputSet(const OutputSet&) = delete;
+  OutputSet& operator=(const OutputSet&) = delete;
+  void add(const std::string& name, std::string_view contents);
+  void remove(const std::string& name);
+  void commit();
+  [[nodiscard]] const std::filesystem::path& dir() const { return dir_; }
+
+ private:
+  std::filesystem::path dir_;
+  int lock_fd_ = -1;
+  bool created_ = false;  // the directory did not exist before: an abandoned set removes it if empty
+  std::vector<std::pair<std::filesystem::path, std::filesystem::path>> staged_;  // temporary, target
+  std::vector<std::filesystem::path> removals_;
+  bool committed_ = false;
+};
+
+/// FNV-1a (64 bit) of `bytes` as 16 hex digits: the checksum that ties plan.json to its trajectory file.
+std::string fnv1a64_hex(std::string_view bytes);
+
 /// A column-major-by-row table of doubles with named columns ("t_s", "x_m", ...).
 class Table {
  public:

@@ -38,6 +38,11 @@ struct PlanBounds {
   std::optional<double> yaw_deviation_deg;
 };
 
+/// A mission file may list at most this many waypoints (each is a phase of the NLP: 1000 took 3 GB and
+/// minutes before the first mesh; 20 take a minute to 1e-6) and this many obstacles of each kind.
+inline constexpr std::size_t kMaxWaypoints = 100;
+inline constexpr std::size_t kMaxObstacles = 200;
+
 struct Mission {
   Vec3 start = Vec3::Zero();             ///< m
   Vec3 goal = Vec3(10.0, 25.0, 15.0);    ///< m

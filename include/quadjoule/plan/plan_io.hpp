@@ -5,6 +5,9 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include <string_view>
+
+#include "quadjoule/io/output.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/plan/trajectory_io.hpp"
 
@@ -12,9 +15,16 @@ namespace quadjoule {
 
 nlohmann::json plan_summary(const PlanInfo& info, const Mission& mission, const PlannerSettings& settings);
 
-/// Writes plan.json (always) and, for a successful plan, plan.csv and plan_trajectory.json; after a
-/// failed plan any stale plan.csv / plan_trajectory.json in `dir` are removed.
+/// Stages plan.json (always) and, for a successful plan, plan.csv and plan_trajectory.json in `out`; after
+/// a failed plan any stale plan.csv / plan_trajectory.json are removed on commit. plan.json carries
+/// `trajectory_fnv1a64`, the checksum of the plan_trajectory.json beside it (check_plan_set).
+void write_plan(OutputSet& out, const PlanResult& result, const Mission& mission, const PlannerSettings& settings,
+                double csv_dt = 0.01);
+/// The same into `dir`, committed at once.
 void write_plan(const std::filesystem::path& dir, const PlanResult& result, const Mission& mission,
                 const PlannerSettings& settings, double csv_dt = 0.01);
+/// Throws InputError when `summary` (plan.json, read from `summary_path`) names a trajectory checksum that
+/// `trajectory_text` (plan_trajectory.json) does not have: the two files come from different solves.
+void check_plan_set(const nlohmann::json& summary, std::string_view trajectory_text, const std::string& summary_path);
 
 }  // namespace quadjoule

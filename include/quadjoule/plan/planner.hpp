@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include <atomic>
+
 #include "quadjoule/model/params.hpp"
 #include "quadjoule/plan/mission.hpp"
 #include "quadjoule/plan/trajectory.hpp"
@@ -18,6 +20,7 @@ enum class PlanStatus : int {
   Infeasible = -1,           ///< no trajectory satisfies the bounds (IPOPT or the mission's own check)
   IterationLimit = -2,       ///< IPOPT stopped at its iteration or time limit
   SolverFailed = -3,         ///< any other IPOPT failure
+  Interrupted = -4,          ///< PlannerSettings::stop was raised before any mesh was solved
 };
 const char* to_string(PlanStatus s);
 inline bool succeeded(PlanStatus s) { return static_cast<int>(s) >= 0; }
@@ -31,7 +34,7 @@ struct PlannerSettings {
   int initial_points = 4;         ///< collocation points per interval of the initial mesh
   int min_points = 5;             ///< N_min: points per new subinterval when an interval is split
   int max_points = 7;             ///< N_max: above this an interval is split instead of raised in degree
-                                  ///< (KKT fronts grow as N^3 per interval: 8 measured fastest here)
+                                  ///< (work per node grows as N^2; 5 / 7 measured fastest, docs/planner.md)
   int max_total_points = 3000;    ///< refinement stops before the mesh exceeds this many collocation points
   double nlp_tolerance = 1e-9;    ///< IPOPT tol (scaled problem)
   int max_nlp_iterations = 1000;  ///< per NLP solve
@@ -43,6 +46,9 @@ struct PlannerSettings {
   double tf_max_speed = 1.0;      ///< m/s: without a mission tf_max, tf_max = max(60 s, route length / this)
   HessianMode hessian = HessianMode::Exact;
   int print_level = 0;            ///< IPOPT output, 0 silent .. 12
+  /// Raised (by a signal handler, another thread) to stop at the next IPOPT iteration: the best solved
+  /// mesh is returned (mesh_tolerance_not_met, PlanInfo::interrupted), or Interrupted if there is none.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 struct MeshIterationInfo {
@@ -63,6 +69,7 @@ struct PlanInfo {
   double mesh_error = 0.0;
   int nlp_iterations = 0;         ///< summed over mesh iterations
   double solve_time = 0.0;        ///< s, wall
+  bool interrupted = false;       ///< PlannerSettings::stop ended the solve
   std::vector<MeshIterationInfo> history;
 };
 
