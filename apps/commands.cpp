@@ -57,12 +57,9 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
     // that is there must be a plan summary.
     const auto summary = std::filesystem::path(plan_dir) / "plan.json";
     if (std::ifstream(summary)) {
-      const nlohmann::json pj = read_json_file(summary.string());
-      check_plan_set(pj, read_text_file((std::filesystem::path(plan_dir) / "plan_trajectory.json").string()), summary.string());
-      const auto it = pj.is_object() ? pj.find("energy_J") : pj.end();
-      if (it == pj.end() || !it->is_number() || !std::isfinite(it->get<double>()) || it->get<double>() <= 0.0)
-        throw InputError(fmt::format("{}: energy_J: expected the plan's energy, a positive number", summary.string()));
-      f.energy = it->get<double>();
+      const PlanSummary s = parse_plan_summary(read_text_file(summary.string()), summary.string());
+      check_plan_set(s, read_text_file((std::filesystem::path(plan_dir) / "plan_trajectory.json").string()), summary.string());
+      f.energy = s.energy;
     }
     f.ok = true;
     return f;

@@ -10,6 +10,12 @@ namespace quadjoule::cli {
 
 /// `fraction` in [0, 1] of the work done after `elapsed` seconds; `what` describes the state.
 inline void show_progress(double fraction, double elapsed, const std::string& what) {
+  if (fraction < 0.0) {  // no budget: no bar and no ETA (it used to show "0 %, ETA 0 s" for ever)
+    std::cerr << fmt::format("{}{}  ({:.1f} s, no limit: Ctrl-C stops and writes the best so far){}", ::isatty(STDERR_FILENO) ? "\r" : "", what,
+                             elapsed, ::isatty(STDERR_FILENO) ? " " : "\n")
+              << std::flush;
+    return;
+  }
   fraction = std::min(1.0, std::max(0.0, fraction));
   const double eta = fraction > 0 ? elapsed * (1.0 - fraction) / fraction : 0.0;
   if (::isatty(STDERR_FILENO)) {

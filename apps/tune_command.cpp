@@ -29,6 +29,7 @@ void print_progress(const ConvergenceRow& row, const TuneSettings& s) {
   double frac = 0.0;
   if (s.evaluations > 0) frac = static_cast<double>(row.evaluations) / s.evaluations;
   if (s.time_limit > 0) frac = std::max(frac, row.wall_time / s.time_limit);
+  if (s.evaluations <= 0 && s.time_limit <= 0) frac = -1.0;  // unbounded (warm-up ends after 50 generations)
   show_progress(frac, row.wall_time,
                 fmt::format("tune: generation {} evaluations {} best {:.6g} generation best {:.6g}", row.generation,
                             row.evaluations, row.best, row.generation_best));

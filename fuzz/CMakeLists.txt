@@ -28,6 +28,8 @@ quadjoule_fuzzer(fuzz_mission_yaml fuzz_mission_yaml.cpp)
 quadjoule_fuzzer(fuzz_csv fuzz_csv.cpp)
 quadjoule_fuzzer(fuzz_plan_json fuzz_plan_json.cpp)
 target_link_libraries(fuzz_plan_json PRIVATE quadjoule::plan)
+quadjoule_fuzzer(fuzz_plan_summary fuzz_plan_summary.cpp)
+target_link_libraries(fuzz_plan_summary PRIVATE quadjoule::plan)
 # The tune-space reader alone, without the tuner (pagmo, MPI) that shares its library.
 quadjoule_fuzzer(fuzz_tune_space_yaml fuzz_tune_space_yaml.cpp ${PROJECT_SOURCE_DIR}/src/tune/tune_space.cpp)
 target_compile_options(fuzz_tune_space_yaml PRIVATE -fsanitize=fuzzer-no-link)

@@ -61,13 +61,28 @@ void write_plan(const std::filesystem::path& dir, const PlanResult& result, cons
   out.commit();
 }
 
-void check_plan_set(const nlohmann::json& summary, std::string_view trajectory_text, const std::string& summary_path) {
-  const auto it = summary.is_object() ? summary.find("trajectory_fnv1a64") : summary.end();
-  if (it == summary.end()) return;  // written before session 5: nothing to compare
+PlanSummary parse_plan_summary(std::string_view text, const std::string& origin) {
+  const nlohmann::json j = parse_json(text, origin);
+  if (!j.is_object()) throw InputError(fmt::format("{}: expected a plan summary (a JSON object)", origin));
+  PlanSummary s;
+  const auto e = j.find("energy_J");
+  if (e == j.end() || !e->is_number() || !std::isfinite(e->get<double>()) || e->get<double>() <= 0.0)
+    throw InputError(fmt::format("{}: energy_J: expected the plan's energy, a positive number", origin));
+  s.energy = e->get<double>();
+  if (const auto h = j.find("trajectory_fnv1a64"); h != j.end()) {
+    if (!h->is_string() || h->get<std::string>().size() != 16)
+      throw InputError(fmt::format("{}: trajectory_fnv1a64: expected 16 hex digits", origin));
+    s.trajectory_fnv1a64 = h->get<std::string>();
+  }
+  return s;
+}
+
+void check_plan_set(const PlanSummary& summary, std::string_view trajectory_text, const std::string& origin) {
+  if (summary.trajectory_fnv1a64.empty()) return;  // written before session 5: nothing to compare
   const std::string actual = fnv1a64_hex(trajectory_text);
-  if (!it->is_string() || it->get<std::string>() != actual)
-    throw InputError(fmt::format("{}: trajectory_fnv1a64: {} does not match the plan_trajectory.json beside it ({}): the two files come from different solves; plan again",
-                                 summary_path, it->dump(), actual));
+  if (summary.trajectory_fnv1a64 != actual)
+    throw InputError(fmt::format("{}: trajectory_fnv1a64: \"{}\" does not match the plan_trajectory.json beside it ({}): the two files come from different solves; plan again",
+                                 origin, input_excerpt(summary.trajectory_fnv1a64), actual));
 }
 
 }  // namespace quadjoule

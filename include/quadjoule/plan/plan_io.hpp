@@ -23,8 +23,16 @@ void write_plan(OutputSet& out, const PlanResult& result, const Mission& mission
 /// The same into `dir`, committed at once.
 void write_plan(const std::filesystem::path& dir, const PlanResult& result, const Mission& mission,
                 const PlannerSettings& settings, double csv_dt = 0.01);
-/// Throws InputError when `summary` (plan.json, read from `summary_path`) names a trajectory checksum that
+/// What a flight reads from the plan.json beside a plan: the plan's energy and its trajectory's checksum.
+struct PlanSummary {
+  double energy = 0.0;              ///< J, positive and finite
+  std::string trajectory_fnv1a64;   ///< empty in files written before session 5
+};
+/// plan.json text; anything but an object with a positive finite `energy_J` (and, if present, a string
+/// `trajectory_fnv1a64`) is an InputError naming `origin`.
+PlanSummary parse_plan_summary(std::string_view text, const std::string& origin);
+/// Throws InputError naming `origin` (plan.json) when `summary` names a trajectory checksum that
 /// `trajectory_text` (plan_trajectory.json) does not have: the two files come from different solves.
-void check_plan_set(const nlohmann::json& summary, std::string_view trajectory_text, const std::string& summary_path);
+void check_plan_set(const PlanSummary& summary, std::string_view trajectory_text, const std::string& origin);
 
 }  // namespace quadjoule
