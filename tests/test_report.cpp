@@ -71,6 +71,17 @@ TEST(Report, SweepGetsItsFigure) {
   EXPECT_TRUE(std::filesystem::exists(dir.path / "report" / "energy_per_metre.png"));
 }
 
+TEST(Report, ACsvWithoutTheColumnsAFigurePlotsIsBadInputNamingFileAndColumn) {
+  // Before: a gnuplot error about line 13 of the generated figures.gp, which was left behind (issue 14).
+  qjtest::ScratchDir dir("report-columns");
+  (void)dir.file("track.csv", "t_s,speed\n0,1\n0.1,2\n");
+  (void)dir.file("track.json", "{}\n");
+  const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(rep.exit_code, 2) << rep.output;
+  EXPECT_NE(rep.output.find("track.csv: no column "), std::string::npos) << rep.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "report")) << "nothing written";
+}
+
 TEST(Report, NothingToReportIsBadInput) {
   qjtest::ScratchDir dir("report-empty");
   const auto rep = qjtest::run_quadjoule("report " + dir.path.string());

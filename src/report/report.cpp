@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <cstdlib>
 #include <tuple>
 #include <fstream>
@@ -356,13 +358,68 @@ std::string tune_summary_html(const nlohmann::json& j) {
   return s + "</table>\n";
 }
 
+/// Every column a figure plots must be in the header of the CSV it plots from: a CSV without them (another
+/// tool's file, an old format) is an InputError naming the file and the column, before gnuplot runs (it
+/// used to be gnuplot's error about line 13 of the generated figures.gp, which was left behind).
+void check_plotted_columns(const std::vector<Figure>& figs) {
+  std::map<std::string, std::vector<std::string>> headers;
+  for (const Figure& f : figs) {
+    const std::string& b = f.body;
+    for (std::size_t at = b.find(" using "); at != std::string::npos; at = b.find(" using ", at + 1)) {
+      // The file is the quoted string just before " using ", the columns the quoted names after it.
+      if (at == 0 || b[at - 1] != '\'') continue;
+      std::size_t open = b.rfind('\'', at - 2);
+      while (open != std::string::npos && open > 0 && b[open - 1] == '\'') open = b.rfind('\'', open - 2);  // doubled quotes
+      if (open == std::string::npos) continue;
+      std::string file;
+      for (std::size_t i = open + 1; i + 1 < at; ++i) {
+        file += b[i];
+        if (b[i] == '\'') ++i;
+      }
+      if (file.size() < 4 || file.compare(file.size() - 4, 4, ".csv") != 0) continue;
+      std::size_t end = std::min({b.find(" with ", at), b.find(" smooth ", at), b.find('\n', at)});
+      if (end == std::string::npos) end = b.size();
+      if (!headers.count(file)) {
+        std::ifstream in(file);
+        std::string line;
+        while (std::getline(in, line) && !line.empty() && line[0] == '#') {
+        }
+        std::vector<std::string> cols;
+        std::stringstream ss(line);
+        for (std::string c; std::getline(ss, c, ',');) cols.push_back(c);
+        headers[file] = cols;
+      }
+      const auto& cols = headers[file];
+      for (std::size_t s = b.find('"', at); s != std::string::npos && s < end; s = b.find('"', s + 1)) {
+        const std::size_t e = b.find('"', s + 1);
+        if (e == std::string::npos || e > end) break;
+        const std::string name = b.substr(s + 1, e - s - 1);
+        if (std::find(cols.begin(), cols.end(), name) == cols.end())
+          throw InputError(fmt::format("{}: no column {} (figure '{}' plots it): not a quadjoule output of the expected kind", file,
+                                       input_excerpt(name), f.name));
+        s = e;
+      }
+    }
+  }
+}
+
 }  // namespace
 
 ReportResult write_report(const fs::path& dir, const fs::path& out) {
   const Inputs in = discover(dir);
+  std::error_code exists_ec;
+  const bool created = !fs::exists(out, exists_ec);
   ensure_directory(out);
   ReportResult result;
   const auto figs = figures(in, out);
+  try {
+    check_plotted_columns(figs);
+  } catch (const InputError&) {  // bad input writes nothing: the energy table figures() wrote goes again
+    std::error_code ec;
+    fs::remove(out / "plan_energy.csv", ec);
+    if (created) fs::remove(out, ec);
+    throw;
+  }
   std::string script = "set datafile separator ','\nset key autotitle columnhead\nset grid\nset key box opaque\n";
   for (const Figure& f : figs) {
     for (const char* ext : {"png", "svg"}) {
