@@ -367,9 +367,10 @@ void check_plotted_columns(const std::vector<Figure>& figs) {
     const std::string& b = f.body;
     for (std::size_t at = b.find(" using "); at != std::string::npos; at = b.find(" using ", at + 1)) {
       // The file is the quoted string just before " using ", the columns the quoted names after it.
-      if (at == 0 || b[at - 1] != '\'') continue;
+      if (at < 2 || b[at - 1] != '\'') continue;
       std::size_t open = b.rfind('\'', at - 2);
-      while (open != std::string::npos && open > 0 && b[open - 1] == '\'') open = b.rfind('\'', open - 2);  // doubled quotes
+      while (open != std::string::npos && open >= 2 && b[open - 1] == '\'') open = b.rfind('\'', open - 2);  // doubled quotes
+      if (open != std::string::npos && open < 2 && open > 0 && b[open - 1] == '\'') open = std::string::npos;
       if (open == std::string::npos) continue;
       std::string file;
       for (std::size_t i = open + 1; i + 1 < at; ++i) {
