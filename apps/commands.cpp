@@ -52,15 +52,9 @@ const SensorSettings* SensorOptions::get() {
 FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command) {
   FlightPlan f;
   if (!plan_dir.empty()) {
-    f.trajectory = load_plan(plan_dir, params);
-    // plan.json gives E* for the comparisons; without one the flight is reported without it, but a file
-    // that is there must be a plan summary.
-    const auto summary = std::filesystem::path(plan_dir) / "plan.json";
-    if (std::ifstream(summary)) {
-      const PlanSummary s = parse_plan_summary(read_text_file(summary.string()), summary.string());
-      check_plan_set(s, read_text_file((std::filesystem::path(plan_dir) / "plan_trajectory.json").string()), summary.string());
-      f.energy = s.energy;
-    }
+    PlanSet set = load_plan_set(plan_dir, params);
+    f.trajectory = std::move(set.trajectory);
+    f.energy = set.energy.value_or(f.energy);
     f.ok = true;
     return f;
   }

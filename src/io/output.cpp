@@ -84,12 +84,15 @@ OutputSet::OutputSet(std::filesystem::path dir) : dir_(std::move(dir)) {
   }
 }
 
+void OutputSet::remove_temporaries() const {
+  for (const auto& [tmp, target] : staged_) {
+    std::error_code ignore;
+    std::filesystem::remove(tmp, ignore);
+  }
+}
+
 OutputSet::~OutputSet() {
-  if (!committed_)
-    for (const auto& [tmp, target] : staged_) {
-      std::error_code ignore;
-      std::filesystem::remove(tmp, ignore);
-    }
+  if (!committed_) remove_temporaries();
   if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the lock
   if (!committed_ && created_) ::rmdir(dir_.c_str());  // only if empty; failure is harmless
 }
@@ -121,10 +124,7 @@ void OutputSet::commit() {
     std::filesystem::remove(path, ignore);
   }
   committed_ = true;
-  for (const auto& [tmp, target] : staged_) {  // what a failed rename left
-    std::error_code ignore;
-    std::filesystem::remove(tmp, ignore);
-  }
+  remove_temporaries();  // what a failed rename left
   ::sigprocmask(SIG_SETMASK, &old, nullptr);
   if (!error.empty()) throw IoError(error);
 }

@@ -77,6 +77,20 @@ PlanSummary parse_plan_summary(std::string_view text, const std::string& origin)
   return s;
 }
 
+PlanSet load_plan_set(const std::filesystem::path& dir, const Params& params) {
+  const std::string text = read_plan_text(dir);
+  PlanSet set{parse_plan(text, params, (dir / "plan_trajectory.json").string()), std::nullopt};
+  // plan.json gives E* for the comparisons; without one the flight is reported without it, but a file that
+  // is there must be this trajectory's summary.
+  const auto summary = dir / "plan.json";
+  if (std::ifstream(summary)) {
+    const PlanSummary s = parse_plan_summary(read_text_file(summary.string()), summary.string());
+    check_plan_set(s, text, summary.string());
+    set.energy = s.energy;
+  }
+  return set;
+}
+
 void check_plan_set(const PlanSummary& summary, std::string_view trajectory_text, const std::string& origin) {
   if (summary.trajectory_fnv1a64.empty()) return;  // written before session 5: nothing to compare
   const std::string actual = fnv1a64_hex(trajectory_text);

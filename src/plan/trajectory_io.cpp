@@ -154,10 +154,14 @@ Trajectory trajectory_from_json(const nlohmann::json& j, const Params& params, c
   return Trajectory(params, std::move(out), control_limit, wind);
 }
 
-Trajectory load_plan(const std::filesystem::path& dir, const Params& params) {
+std::string read_plan_text(const std::filesystem::path& dir) {
   const auto path = dir / "plan_trajectory.json";
   if (!std::ifstream(path)) throw InputError(fmt::format("{}: cannot open (is {} a plan output directory?)", path.string(), dir.string()));
-  return parse_plan(read_text_file(path.string()), params, path.string());
+  return read_text_file(path.string());
+}
+
+Trajectory load_plan(const std::filesystem::path& dir, const Params& params) {
+  return parse_plan(read_plan_text(dir), params, (dir / "plan_trajectory.json").string());
 }
 
 Trajectory parse_plan(std::string_view json_text, const Params& params, const std::string& origin) {

@@ -35,6 +35,8 @@ class OutputSet {
   [[nodiscard]] const std::filesystem::path& dir() const { return dir_; }
 
  private:
+  void remove_temporaries() const;
+
   std::filesystem::path dir_;
   int lock_fd_ = -1;
   bool created_ = false;  // the directory did not exist before: an abandoned set removes it if empty

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include <optional>
 #include <string_view>
 
 #include "quadjoule/io/output.hpp"
@@ -31,6 +32,13 @@ struct PlanSummary {
 /// plan.json text; anything but an object with a positive finite `energy_J` (and, if present, a string
 /// `trajectory_fnv1a64`) is an InputError naming `origin`.
 PlanSummary parse_plan_summary(std::string_view text, const std::string& origin);
+/// A plan output directory as a flight reads it: the trajectory, and the energy of the plan.json beside it
+/// when there is one (checked against the trajectory with check_plan_set). Each file is read once.
+struct PlanSet {
+  Trajectory trajectory;
+  std::optional<double> energy;  ///< J; none without a plan.json
+};
+PlanSet load_plan_set(const std::filesystem::path& dir, const Params& params);
 /// Throws InputError naming `origin` (plan.json) when `summary` names a trajectory checksum that
 /// `trajectory_text` (plan_trajectory.json) does not have: the two files come from different solves.
 void check_plan_set(const PlanSummary& summary, std::string_view trajectory_text, const std::string& origin);

@@ -23,6 +23,9 @@ nlohmann::json trajectory_to_json(const Trajectory& trajectory);
 Trajectory trajectory_from_json(const nlohmann::json& j, const Params& params, const std::string& origin);
 /// Reads plan_trajectory.json from a plan output directory.
 Trajectory load_plan(const std::filesystem::path& dir, const Params& params);
+/// The text of DIR/plan_trajectory.json (read_text_file's cap), or an InputError saying DIR is no plan
+/// output directory.
+std::string read_plan_text(const std::filesystem::path& dir);
 /// Same, from the text of a plan_trajectory.json; `origin` names it in messages.
 Trajectory parse_plan(std::string_view json_text, const Params& params, const std::string& origin);
 
