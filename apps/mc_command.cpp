@@ -71,6 +71,9 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
                                  m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
                                  m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"),
                                  100 * m.rms_pos_err, 100 * m.max_pos_err);
+        if (m.recovery_entries > 0)
+          std::cout << fmt::format("recovery: {} entr{}, {:.2f} s in the recovery mode{}\n", m.recovery_entries, m.recovery_entries == 1 ? "y" : "ies",
+                                   m.recovery_time, m.recovering_at_end ? ", still recovering at the end" : "");
         std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv\n", dir.string());
         return 0;
       }
@@ -110,7 +113,8 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       if (common.json) {
         std::cout << j.dump(2) << "\n";
       } else {
-        std::cout << fmt::format("mc: {} runs, {} failures, {} divergences ({:.1f} s)\n", r.runs.size(), r.failures, r.divergences, r.wall_time);
+        std::cout << fmt::format("mc: {} runs, {} failures, {} divergences, {} with a recovery ({:.1f} s)\n", r.runs.size(), r.failures,
+                                 r.divergences, r.recovered, r.wall_time);
         for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "completion_time_s", "energy_J", "estimation_rms_position_error_m", "estimation_nis_mean"})
           if (j.contains(key))
           std::cout << fmt::format("  {:<18} p50 {:10.4f}  p95 {:10.4f}  max {:10.4f}\n", key, j[key]["p50"].get<double>(),

@@ -40,6 +40,9 @@ int run_track(const Common& common, const std::string& plan_dir, const std::stri
                              m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"), m.tf_plan,
                              100 * m.rms_pos_err, 100 * m.max_pos_err, m.energy, 100 * (m.energy / m.energy_plan - 1.0),
                              100 * m.saturation_fraction, m.qp_median_us, m.qp_failures);
+    if (m.recovery_entries > 0)
+      std::cout << fmt::format("recovery: {} entr{}, {:.2f} s in the recovery mode (the plan's clock held){}\n", m.recovery_entries,
+                               m.recovery_entries == 1 ? "y" : "ies", m.recovery_time, m.recovering_at_end ? ", still recovering at the end" : "");
     if (m.estimation.used)
       std::cout << fmt::format("estimation: RMS position {:.2f} cm, velocity {:.2f} cm/s, attitude {:.3f} deg; mean NIS {:.2f} (4 if consistent); {} fixes fused, {} refused, {} IMU samples refused\n",
                                100 * m.estimation.rms_position_error, 100 * m.estimation.rms_velocity_error,

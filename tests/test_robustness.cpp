@@ -209,3 +209,119 @@ TEST(MonteCarlo, IssueTargetWithSensorsWindTurbulenceAndMassError) {
   EXPECT_LE(j["rms_pos_err_m"]["p95"].get<double>(), 0.10);
   EXPECT_LE(j["completion_time_s"]["p95"].get<double>(), plan.info.tf + 1.0);
 }
+
+// --- Recovery mode (docs/tracker.md, "Recovery") -----------------------------------------------------------
+
+namespace {
+/// Issue 13's robustness case: 3 m/s wind, moderate turbulence, mass +10 %, sensors and the Kalman filter.
+McSettings robustness_case(unsigned seed) {
+  McSettings s;
+  s.wind_speed = 3.0;
+  s.turbulence = Turbulence::Moderate;
+  s.mass_scale = 1.1;
+  s.sensors = SensorSettings{};
+  s.seed = seed;
+  return s;
+}
+}  // namespace
+
+TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
+  // Runs of `mc --wind 3 --turbulence moderate --mass-scale 1.1 --sensors` on the default plan (1e-6)
+  // that the default preset without its recovery mode loses in the braking to hover after the final
+  // flip (roll oscillating with the rotors between their bounds): seed 5151 run 919 (of 1000), seed 6262
+  // runs 551 and 1299 (of 3000).
+  const PlanResult& plan = qjtest::default_mission_plan();
+  ASSERT_TRUE(succeeded(plan.info.status));
+  ControllerSettings off = default_preset();
+  off.recovery.enabled = false;
+  for (const auto& [seed, run] : {std::pair{5151u, 919}, std::pair{6262u, 551}, std::pair{6262u, 1299}}) {
+    const McSettings s = robustness_case(seed);
+    const Params plant = mismatched_plant(Params{}, s);
+    const McRun lost = mc_run(plant, Params{}, off, plan.trajectory, plan.info.energy, s, run, false).first;
+    EXPECT_TRUE(lost.metrics.diverged) << seed << "/" << run << ": no longer lost without the recovery mode";
+    const McRun kept = mc_run(plant, Params{}, default_preset(), plan.trajectory, plan.info.energy, s, run, false).first;
+    EXPECT_FALSE(kept.metrics.diverged) << seed << "/" << run;
+    EXPECT_GE(kept.metrics.completion_time, 0.0) << seed << "/" << run;
+    EXPECT_GE(kept.metrics.recovery_entries, 1) << seed << "/" << run;
+    EXPECT_FALSE(kept.metrics.recovering_at_end) << seed << "/" << run;
+    EXPECT_LE(kept.metrics.rms_pos_err, 0.10) << seed << "/" << run;
+  }
+}
+
+TEST(Recovery, NoDivergenceInSeededDisturbedFlights) {
+  // 300 flights of the robustness case on the default plan; seed 6262 also holds run 526, which enters the
+  // recovery mode. No flight is lost, none fails to complete, and the recovery mode stays out of nearly all.
+  const PlanResult& plan = qjtest::default_mission_plan();
+  McSettings s = robustness_case(6262);
+  s.runs = 300;
+  std::atomic<bool> stop{false};
+  const McResult r = monte_carlo(Params{}, default_preset(), plan.trajectory, plan.info.energy, s, {}, stop);
+  EXPECT_EQ(r.divergences, 0);
+  EXPECT_EQ(r.failures, 0);
+  EXPECT_LE(r.recovered, 3);
+  EXPECT_EQ(r.summary()["runs_with_recovery"].get<int>(), r.recovered);
+}
+
+TEST(Recovery, EntersFarOffHoldsThePlansClockAndRejoinsWithoutAJump) {
+  const PlanResult& plan = qjtest::default_mission_plan();
+  for (const bool resume : {true, false}) {
+    ControllerSettings s = default_preset();
+    s.recovery.resume = resume;
+    Controller c(Params{}, s, make_reference(plan.trajectory, s.Ts, s.horizon + 2));
+    Plant plant(Params{});
+    plant.set_command_period(s.Ts);
+    PlantState x = plant.hover_state();
+    x(ps::phi) = 0.9;  // knocked over at the start
+    x(ps::p) = 8.0;
+    PlantInput in;
+    bool was_recovering = false, rejoined = false;
+    double last_clock = 0.0;
+    Vec3 last_ref = Vec3::Zero();
+    for (int k = 0; k < 1000 && !rejoined; ++k) {
+      const Measurement m = measure(x);
+      const ControlOutput out = c.step(m);
+      if (k == 0) {
+        EXPECT_TRUE(out.recovering);
+        EXPECT_EQ(c.recovery_entries(), 1);
+      }
+      if (out.recovering) {
+        EXPECT_EQ(c.plan_clock(), 0.0) << "the plan's clock stands while recovering";
+        EXPECT_EQ(c.tracked().velocity.norm(), 0.0);
+        EXPECT_DOUBLE_EQ(c.tracked().euler(0), 0.0);
+      } else if (was_recovering) {
+        // The first step after the recovery tracks where the vehicle is, at its velocity.
+        EXPECT_LT((c.tracked().position - m.position).norm(), 1e-12);
+        EXPECT_LT((c.tracked().velocity - m.velocity).norm(), 1e-12);
+        last_ref = c.tracked().position;
+        rejoined = true;
+      }
+      was_recovering = out.recovering;
+      in.rotor_speed_cmd = out.rotor_speed_cmd;
+      for (int j = 0; j < 15; ++j) plant.step(x, in, 1e-3);
+      last_clock = c.plan_clock();
+    }
+    if (resume) {
+      ASSERT_TRUE(rejoined) << "never left the recovery mode";
+      EXPECT_FALSE(c.holding());
+      // The clock comes back to speed, and the reference moves on without a jump.
+      double speed_max = 0.0;
+      for (int k = 0; k < 400; ++k) {
+        const ControlOutput out = c.step(measure(x));
+        EXPECT_FALSE(out.recovering) << k;
+        EXPECT_LE((c.tracked().position - last_ref).norm(), 0.25) << "m per step at " << k;
+        speed_max = std::max(speed_max, (c.tracked().position - last_ref).norm() / s.Ts);
+        last_ref = c.tracked().position;
+        in.rotor_speed_cmd = out.rotor_speed_cmd;
+        for (int j = 0; j < 15; ++j) plant.step(x, in, 1e-3);
+      }
+      EXPECT_GT(c.plan_clock(), last_clock + 100.0) << "the clock runs again";
+      EXPECT_GT(speed_max, 1.0) << "m/s: the reference flies the plan again";
+      EXPECT_LT(std::abs(x(ps::phi)), 1.2);
+    } else {
+      EXPECT_FALSE(rejoined);
+      EXPECT_TRUE(c.holding()) << "resume: false holds the hover once calm";
+      EXPECT_EQ(c.plan_clock(), 0.0);
+      EXPECT_LT(std::abs(x(ps::phi)), 0.05);
+    }
+  }
+}

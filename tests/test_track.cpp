@@ -278,6 +278,7 @@ TEST(Controller, QpLimitFallsBackAndIsCounted) {
   const PlanResult& plan = free_time_plan();
   ControllerSettings s = default_preset();
   s.qp_max_iterations = 1;
+  s.recovery.enabled = false;  // this far off the recovery mode would take over (Recovery tests below)
   Controller c(Params{}, s, make_reference(plan.trajectory, s.Ts, 12));
   Plant plant(Params{});
   PlantState x = plant.hover_state();
@@ -350,11 +351,21 @@ TEST(Track, TheHeadwindLegWithItsYawHeldIsFlownWhereTheFreeYawPlanIsLost) {
   EXPECT_LT(held.info.energy, 1.001 * free_yaw.info.energy);
   TrackOptions opt;
   opt.record = false;
-  EXPECT_TRUE(track_plan(p, p, default_preset(), free_yaw.trajectory, free_yaw.info.energy, opt).metrics.diverged)
+  // Without the recovery mode the free-yaw flight is lost; with it (the default preset) the controller
+  // levels the vehicle mid-leg, resumes the plan and completes, late.
+  ControllerSettings no_recovery = default_preset();
+  no_recovery.recovery.enabled = false;
+  EXPECT_TRUE(track_plan(p, p, no_recovery, free_yaw.trajectory, free_yaw.info.energy, opt).metrics.diverged)
       << "the free-yaw plan is flown now: update docs/mission.md and this test";
+  const TrackMetrics recovered = track_plan(p, p, default_preset(), free_yaw.trajectory, free_yaw.info.energy, opt).metrics;
+  EXPECT_FALSE(recovered.diverged);
+  EXPECT_GE(recovered.recovery_entries, 1);
+  EXPECT_FALSE(recovered.recovering_at_end);
+  EXPECT_GT(recovered.completion_time, free_yaw.info.tf + 1.0) << "s: the recovery costs time";
   const TrackMetrics mt = track_plan(p, p, default_preset(), held.trajectory, held.info.energy, opt).metrics;
   ASSERT_FALSE(mt.diverged);
   ASSERT_GE(mt.completion_time, 0.0);
+  EXPECT_EQ(mt.recovery_entries, 0);
   EXPECT_LE(mt.rms_pos_err, 0.01);
   EXPECT_NEAR(mt.energy, held.info.energy, 0.01 * held.info.energy);
 }
@@ -372,7 +383,7 @@ TEST(FlightLoop, AnyFlightControllerFliesInTheSameLoop) {
       o.rotor_speed_cmd = speed;
       return o;
     }
-    [[nodiscard]] const ReferencePoint& reference(long) const override { return hover; }
+    [[nodiscard]] const ReferencePoint& reference() const override { return hover; }
   };
   const Params p;
   HoldHover c;

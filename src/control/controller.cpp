@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <Eigen/Geometry>
+
 #include <cmath>
 #include <numbers>
 
@@ -31,6 +33,7 @@ ControllerSettings seed_preset() {
   s.realized_moments = false;
   s.rotor_accel_limit = false;
   s.warm_start = true;
+  s.recovery.enabled = false;
   return s;
 }
 
@@ -92,6 +95,15 @@ void Controller::reset() {
   mpc_->w_prev.setZero();
   const ReferencePoint& r0 = reference_.at(0);
   attitude_ref_ = r0.euler;
+  clock_ = 0.0;
+  clock_rate_ = 1.0;
+  tracked_ = r0;
+  recovering_ = holding_ = false;
+  entries_ = 0;
+  calm_time_ = unhealthy_time_ = 0.0;
+  blend_p_.setZero();
+  blend_v_.setZero();
+  blend_w_ = 0.0;
   last_ = ControlOutput{};
   last_.rotor_speed_cmd = Vec4::Constant(params_.hover_speed());
   last_.wrench = r0.wrench;
@@ -100,23 +112,70 @@ void Controller::reset() {
 ControlOutput Controller::step(const Measurement& m) noexcept {
   const long k = k_++;
   if (!finite(m)) {
+    if (!recovering_) clock_ += clock_rate_;  // the plan's time goes on
     ControlOutput out = last_;
     out.status = ControlStatus::BadMeasurement;
+    out.recovering = recovering_;
     return out;
   }
   const VehicleParams& v = params_.vehicle;
   const double g = v.gravity;
   const ControllerSettings& s = settings_;
-  const ReferencePoint& ref = reference_.at(k);
+  const Vec3 rate = euler_rate_of(m.euler, m.body_rate);
 
-  // Position loop.
-  if (k % s.outer_every == 0) {
-    const Vec3 kp = s.pole1.cwiseProduct(s.pole2);
-    const Vec3 kd = -(s.pole1 + s.pole2);
+  // Recovery mode: the envelope, and what this step tracks.
+  if (s.recovery.enabled) {
+    unhealthy_time_ = m.navigation_healthy ? 0.0 : unhealthy_time_ + s.Ts;
+    if (recovering_) {
+      update_recovery(m);
+    } else if (outside_envelope(m)) {
+      enter_recovery(m);
+    }
+  }
+  const double clk = clock_;  // the plan's clock this step
+  const bool recovering = recovering_;
+  const bool rejoining = !recovering && clock_rate_ < 1.0;
+  if (!recovering) {
+    tracked_ = sample(clk);
+    if (rejoining) {
+      // Rejoin after a recovery: the plan's clock speeds up from standstill, so the reference moves off
+      // at sigma v and accelerates at sigma^2 a + sigma' v; sigma' keeps sigma' |v| within the budget.
+      const double speed = tracked_.velocity.norm();
+      const double d_rate = std::min(s.Ts / 0.5, s.recovery.rejoin_accel * s.Ts / std::max(speed, 1e-6));
+      tracked_.acceleration = clock_rate_ * clock_rate_ * tracked_.acceleration + (d_rate / s.Ts) * tracked_.velocity;
+      tracked_.velocity *= clock_rate_;
+      tracked_.euler_rate *= clock_rate_;
+      clock_ += clock_rate_;
+      clock_rate_ = std::min(1.0, clock_rate_ + d_rate);
+    } else {
+      clock_ += 1.0;
+    }
+    if (blend_w_ > 0.0) {
+      // ... and the vehicle's offset from where the plan's clock stopped decays, critically damped.
+      const Vec3 a = -blend_w_ * blend_w_ * blend_p_ - 2.0 * blend_w_ * blend_v_;
+      tracked_.position += blend_p_;
+      tracked_.velocity += blend_v_;
+      tracked_.acceleration += a;
+      blend_v_ += a * s.Ts;
+      blend_p_ += blend_v_ * s.Ts;
+      if (blend_p_.norm() < 1e-4 && blend_v_.norm() < 1e-4) blend_w_ = 0.0;
+    }
+  }
+  const ReferencePoint& ref = tracked_;
+  // The plan's attitude preview and feed-forward are for the plan flown at its own speed.
+  const bool preview = s.preview && !recovering && !rejoining, feedforward = s.plan_feedforward && !recovering && !rejoining;
+
+  // Position loop (every step while recovering).
+  if (k % s.outer_every == 0 || recovering) {
+    Vec3 kp = s.pole1.cwiseProduct(s.pole2), kd = -(s.pole1 + s.pole2);
+    if (recovering) {
+      kp = s.recovery.pole.cwiseProduct(s.recovery.pole);
+      kd = -2.0 * s.recovery.pole;
+    }
     const Vec3 e = ref.position - m.position;
     virtual_input_ = kd.cwiseProduct(ref.velocity - m.velocity) + kp.cwiseProduct(e);
     if (s.position_integral_gain > 0.0) {
-      error_integral_ += e * (s.Ts * s.outer_every);
+      if (!recovering) error_integral_ += e * (s.Ts * s.outer_every);  // held while recovering
       virtual_input_ += s.position_integral_gain * error_integral_;
     }
     if (s.accel_feedforward) virtual_input_ += ref.acceleration;
@@ -126,6 +185,10 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     // (cancelling it with the measured velocity made 15 of 40 turbulent flights diverge).
     if (has_aero_) virtual_input_ -= aero_force(params_.aero, ref.velocity, reference_.wind) * (1.0 / v.mass);
     virtual_input_(2) = std::max(virtual_input_(2), -0.9 * g);  // never ask for less than 10% of g
+    if (recovering) {  // a gentle tilt: scale the horizontal demand down to the recovery's bound
+      const double h = virtual_input_.head<2>().norm(), h_max = std::tan(s.recovery.tilt_limit) * (virtual_input_(2) + g);
+      if (h > h_max) virtual_input_.head<2>() *= h_max / h;
+    }
     const double a = virtual_input_(0) / (virtual_input_(2) + g), b = virtual_input_(1) / (virtual_input_(2) + g);
     const double c = std::cos(ref.euler(2)), d = std::sin(ref.euler(2));
     const double ac_bd = a * c + b * d;
@@ -134,23 +197,28 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     outer_offset_(2) = 0.0;
   }
   const double U1 = std::min(v.mass * (virtual_input_(2) + g) / (std::cos(m.euler(0)) * std::cos(m.euler(1))),
-                             4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max);
+                       4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max);
 
+  ControlOutput out;
+  out.attitude_ref = attitude_ref_;
+  out.recovering = recovering;
+  if (recovering) {
+    out.wrench = recovery_wrench(m);
+  } else {
   // Attitude loop.
   LpvMpc& mpc = *mpc_;
-  const Vec3 rate = euler_rate_of(m.euler, m.body_rate);
   const double Or = m.rotor_speed(0) - m.rotor_speed(1) + m.rotor_speed(2) - m.rotor_speed(3);
   mpc.x0 << m.euler(0), rate(0), m.euler(1), rate(1), m.euler(2), rate(2);
   mpc.discretise(rate(0), rate(1), Or, m.euler(0), m.euler(1));
   mpc.thrust = U1;
   const int N = s.horizon;
   for (int j = 0; j < N; ++j) {
-    const ReferencePoint& rj = reference_.at(k + j + 1);
-    Vec3 r = s.preview ? Vec3(rj.euler + outer_offset_) : attitude_ref_;
+    const ReferencePoint rj = sample(clk + j + 1);
+    Vec3 r = preview ? Vec3(rj.euler + outer_offset_) : attitude_ref_;
     r(2) = wrap_near(r(2), m.euler(2));
     mpc.ref.col(j) = r;
-    if (s.plan_feedforward) {
-      const ReferencePoint& pj = reference_.at(k + j);
+    if (feedforward) {
+      const ReferencePoint pj = sample(clk + j);
       mpc.u_ff.col(j) = pj.wrench.tail<3>();
       // Offset that makes the model exact along the plan: c_j = x_{j+1} - Ad x_j - Bd u_j.
       Vec6 xj, xn;
@@ -164,19 +232,18 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   }
   if (!s.plan_feedforward && k == 0) mpc.w_prev = ref.wrench.tail<3>();  // start from the hover moments (zero)
   mpc.rotor_speed = m.rotor_speed;
-  mpc.rotor_offset = s.plan_feedforward ? Vec4(s.Ts * ref.rotor_accel) : Vec4::Zero();
+  mpc.rotor_offset = feedforward ? Vec4(s.Ts * ref.rotor_accel) : Vec4::Zero();
   if (s.realized_moments && s.lag_compensation && k > 0) {
     // With the lag inverted the rotors reach each step's target, so their moments are the last correction
     // plus this step's feed-forward; where they fell short (acceleration or speed limit) this is the truth.
     mpc.w_prev = mix(v, m.rotor_speed.cwiseAbs2()).tail<3>() - mpc.u_ff.col(0);
   }
-  ControlOutput out;
   out.qp = mpc.solve();
   out.qp_seconds = mpc.last_qp_seconds();
   out.status = out.qp.status == QpStatus::Optimal ? ControlStatus::Ok : ControlStatus::QpFallback;
   const Vec3 moments = mpc.moments();
   out.wrench << U1, moments;
-  out.attitude_ref = attitude_ref_;
+  }
 
   // Mixer inverse, rotor bounds, and the rotor-lag inversion.
   const Vec4 sq = unmix(v, out.wrench);
@@ -186,17 +253,136 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   if (s.lag_compensation) {
     // Hold the command over one step so the lagged rotor speed lands on the target at its end:
     // O(t + Ts) = cmd + (O - cmd) e^{-Ts/tau}  =>  cmd = (target - O e^{-Ts/tau}) / (1 - e^{-Ts/tau}).
-    const Vec4 target = speed + (s.plan_feedforward ? Vec4(s.Ts * ref.rotor_accel) : Vec4::Zero());
+    const Vec4 target = speed + (feedforward ? Vec4(s.Ts * ref.rotor_accel) : Vec4::Zero());
     speed = (target - lag_decay_ * m.rotor_speed) / (1.0 - lag_decay_);
   }
   out.rotor_speed_cmd = speed.cwiseMax(v.rotor_speed_min).cwiseMin(v.rotor_speed_max);
   if (!out.rotor_speed_cmd.allFinite()) {  // never send a NaN to the rotors
     out = last_;
     out.status = ControlStatus::NonFiniteCommand;
+    out.recovering = recovering;
     return out;
   }
   last_ = out;
   return out;
+}
+
+bool Controller::outside_envelope(const Measurement& m) const {
+  const RecoverySettings& r = settings_.recovery;
+  const double attitude_error = std::max(std::abs(m.euler(0) - attitude_ref_(0)), std::abs(m.euler(1) - attitude_ref_(1)));
+  const double tilt = std::max(std::abs(m.euler(0)), std::abs(m.euler(1)));
+  const double roll_pitch_rate = m.body_rate.head<2>().cwiseAbs().maxCoeff();
+  return attitude_error > r.attitude_error_max || tilt > r.tilt_max || roll_pitch_rate > r.rate_max ||
+         unhealthy_time_ >= r.unhealthy_time - 1e-12;
+}
+
+void Controller::enter_recovery(const Measurement& m) {
+  recovering_ = true;
+  ++entries_;
+  calm_time_ = 0.0;
+  blend_w_ = 0.0;
+  // Hover where the vehicle is, at the heading it has; level attitude, the hover wrench.
+  const double g = params_.vehicle.gravity;
+  ReferencePoint h;
+  h.position = m.position;
+  h.euler = Vec3(0.0, 0.0, m.euler(2));
+  h.wrench = Vec4(params_.vehicle.mass * g, 0.0, 0.0, 0.0);
+  h.rotor_speed = Vec4::Constant(params_.hover_speed());
+  tracked_ = h;
+}
+
+void Controller::update_recovery(const Measurement& m) {
+  if (holding_) return;
+  const RecoverySettings& r = settings_.recovery;
+  const double attitude_error = std::max(std::abs(m.euler(0) - attitude_ref_(0)), std::abs(m.euler(1) - attitude_ref_(1)));
+  const bool calm = attitude_error < r.exit_attitude_error && m.body_rate.cwiseAbs().maxCoeff() < r.exit_rate &&
+                    m.velocity.norm() < r.exit_speed && m.navigation_healthy;
+  calm_time_ = calm ? calm_time_ + settings_.Ts : 0.0;
+  if (calm_time_ < r.exit_dwell - 1e-12) return;
+  if (!r.resume || entries_ >= r.max_entries) {
+    holding_ = true;
+    return;
+  }
+  // Resume the plan from its held clock, and let the offset of the hovering vehicle from the plan's point
+  // decay at the frequency whose initial acceleration fits
+  // the budget.
+  recovering_ = false;
+  const ReferencePoint p = sample(clock_);
+  // Where the plan was nearly at rest (its start, its end) it resumes at once with its feed-forward;
+  // elsewhere its clock restarts from standstill, without the feed-forward until it is back to speed.
+  clock_rate_ = p.velocity.norm() < 1.0 ? 1.0 : 0.0;
+  mpc_->w_prev = last_.wrench.tail<3>() - (clock_rate_ == 1.0 && settings_.plan_feedforward ? Vec3(p.wrench.tail<3>()) : Vec3::Zero());
+  blend_p_ = m.position - p.position;
+  blend_v_ = m.velocity;
+  const double dp = blend_p_.norm(), dv = blend_v_.norm(), a = r.rejoin_accel;
+  double w = 3.0;
+  if (dp > 1e-9) w = std::min(w, (-dv + std::sqrt(dv * dv + a * dp)) / dp);
+  else if (dv > 1e-9) w = std::min(w, a / (2.0 * dv));
+  blend_w_ = w;
+}
+
+Vec4 Controller::recovery_wrench(const Measurement& m) const {
+  // A geometric attitude law on the rotation itself (Lee, Leok and McClamroch 2010), not the Euler-angle
+  // model: it levels the vehicle from any tilt. The thrust axis is that of the position loop's virtual
+  // input (its tilt already bounded), the heading the one held.
+  const VehicleParams& v = params_.vehicle;
+  const RecoverySettings& r = settings_.recovery;
+  const double g = v.gravity;
+  const Eigen::Matrix3d R = rotation_matrix(std::sin(m.euler(0)), std::cos(m.euler(0)), std::sin(m.euler(1)), std::cos(m.euler(1)),
+                                            std::sin(m.euler(2)), std::cos(m.euler(2)));
+  const Vec3 force_dir = Vec3(virtual_input_(0), virtual_input_(1), virtual_input_(2) + g).normalized();
+  const Vec3 heading(std::cos(tracked_.euler(2)), std::sin(tracked_.euler(2)), 0.0);
+  const Vec3 b2 = force_dir.cross(heading).normalized();
+  Eigen::Matrix3d Rd;
+  Rd << b2.cross(force_dir), b2, force_dir;
+  const Eigen::Matrix3d E = 0.5 * (Rd.transpose() * R - R.transpose() * Rd);
+  const Vec3 eR(E(2, 1), E(0, 2), E(1, 0));
+  const Vec3 J(v.Ix, v.Iy, v.Iz);
+  const Vec3 w = m.body_rate;
+  const Vec3 wn(r.attitude_frequency, r.attitude_frequency, r.yaw_frequency);
+  const Vec3 kR = J.cwiseProduct(wn.cwiseAbs2()), kW = 2.0 * r.damping * J.cwiseProduct(wn);
+  const Vec3 moments = -kR.cwiseProduct(eR) - kW.cwiseProduct(w) + w.cross(J.cwiseProduct(w));
+  // Thrust along the body axis: the virtual input's component on it, at most the middle of the squared
+  // rotor range so the moments keep their room.
+  const double mid2 = 0.5 * (v.rotor_speed_min * v.rotor_speed_min + v.rotor_speed_max * v.rotor_speed_max);
+  const double thrust = std::clamp(v.mass * Vec3(virtual_input_(0), virtual_input_(1), virtual_input_(2) + g).dot(R.col(2)),
+                                   0.1 * v.mass * g, 4.0 * v.cT * mid2);
+  // Priorities within the rotor range: roll and pitch, then the collective, then yaw.
+  Vec4 U(thrust, moments(0), moments(1), moments(2));
+  const double lo2 = v.rotor_speed_min * v.rotor_speed_min, hi2 = v.rotor_speed_max * v.rotor_speed_max;
+  const auto fits = [&](const Vec4& u) {
+    const Vec4 sq = unmix(v, u);
+    return sq.minCoeff() >= lo2 && sq.maxCoeff() <= hi2;
+  };
+  if (!fits(U)) U(3) = 0.0;
+  Vec4 sq = unmix(v, U);
+  const double spread = sq.maxCoeff() - sq.minCoeff();
+  if (spread > hi2 - lo2) {  // even the roll and pitch moments do not fit: scale them down
+    U.segment<2>(1) *= (hi2 - lo2) / spread;
+    sq = unmix(v, U);
+  }
+  // Shift the collective into the range that the moments leave.
+  const double shift = std::max(lo2 - sq.minCoeff(), 0.0) - std::max(sq.maxCoeff() - hi2, 0.0);
+  U(0) += 4.0 * v.cT * shift;
+  return U;
+}
+
+ReferencePoint Controller::sample(double index) const {
+  const double i0 = std::floor(index), w = index - i0;
+  const long k = static_cast<long>(i0);
+  if (w == 0.0) return reference_.at(k);
+  const ReferencePoint& a = reference_.at(k);
+  const ReferencePoint& b = reference_.at(k + 1);
+  ReferencePoint p;
+  p.position = a.position + w * (b.position - a.position);
+  p.velocity = a.velocity + w * (b.velocity - a.velocity);
+  p.acceleration = a.acceleration + w * (b.acceleration - a.acceleration);
+  p.euler = a.euler + w * (b.euler - a.euler);
+  p.euler_rate = a.euler_rate + w * (b.euler_rate - a.euler_rate);
+  p.wrench = a.wrench + w * (b.wrench - a.wrench);
+  p.rotor_speed = a.rotor_speed + w * (b.rotor_speed - a.rotor_speed);
+  p.rotor_accel = a.rotor_accel + w * (b.rotor_accel - a.rotor_accel);
+  return p;
 }
 
 }  // namespace quadjoule

@@ -52,6 +52,29 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
   top.number("du_max", s.du_max, yamlio::non_negative());
   top.integer("qp_max_iterations", s.qp_max_iterations, 0, 100000);
   top.boolean("warm_start", s.warm_start);
+  if (auto rm = top.map("recovery")) {
+    RecoverySettings& r = s.recovery;
+    rm->boolean("enabled", r.enabled);
+    rm->number("attitude_error_max", r.attitude_error_max, yamlio::positive());
+    rm->number("tilt_max", r.tilt_max, yamlio::in_range(0.01, 1.56));
+    rm->number("rate_max", r.rate_max, yamlio::positive());
+    rm->number("unhealthy_time", r.unhealthy_time, yamlio::positive());
+    rm->number("tilt_limit", r.tilt_limit, yamlio::in_range(0.01, 1.2));
+    Vec3 pole = r.pole;
+    read_vec3(*rm, "pole", pole, false, true);
+    r.pole = pole;
+    rm->number("attitude_frequency", r.attitude_frequency, yamlio::in_range(0.1, 100.0));
+    rm->number("yaw_frequency", r.yaw_frequency, yamlio::in_range(0.1, 100.0));
+    rm->number("damping", r.damping, yamlio::in_range(0.05, 5.0));
+    rm->number("exit_attitude_error", r.exit_attitude_error, yamlio::positive());
+    rm->number("exit_rate", r.exit_rate, yamlio::positive());
+    rm->number("exit_speed", r.exit_speed, yamlio::positive());
+    rm->number("exit_dwell", r.exit_dwell, yamlio::in_range(0.0, 60.0));
+    rm->number("rejoin_accel", r.rejoin_accel, yamlio::positive());
+    rm->integer("max_entries", r.max_entries, 1, 1000);
+    rm->boolean("resume", r.resume);
+    rm->finish();
+  }
   top.finish();
   return s;
 }
@@ -90,6 +113,25 @@ std::string controller_to_yaml(const ControllerSettings& s) {
   out += fmt::format("du_max: {:.10g}                # [N m] per step, 0 = none\n", s.du_max);
   out += fmt::format("qp_max_iterations: {}\n", s.qp_max_iterations);
   out += fmt::format("warm_start: {}\n", s.warm_start);
+  const RecoverySettings& r = s.recovery;
+  out += "recovery:                      # docs/tracker.md, \"Recovery\"\n";
+  out += fmt::format("  enabled: {}\n", r.enabled);
+  out += fmt::format("  attitude_error_max: {:.10g}   # enter beyond this roll / pitch error [rad]\n", r.attitude_error_max);
+  out += fmt::format("  tilt_max: {:.10g}             # ... this tilt [rad]\n", r.tilt_max);
+  out += fmt::format("  rate_max: {:.10g}             # ... this roll / pitch body rate [rad/s]\n", r.rate_max);
+  out += fmt::format("  unhealthy_time: {:.10g}       # ... navigation unhealthy this long [s]\n", r.unhealthy_time);
+  out += fmt::format("  tilt_limit: {:.10g}           # tilt reference bound while recovering [rad]\n", r.tilt_limit);
+  out += fmt::format("  pole: {}   # position-loop double pole while recovering [1/s]\n", v3(r.pole));
+  out += fmt::format("  attitude_frequency: {:.10g}   # geometric attitude law: roll / pitch [rad/s]\n", r.attitude_frequency);
+  out += fmt::format("  yaw_frequency: {:.10g}        # ... yaw [rad/s]\n", r.yaw_frequency);
+  out += fmt::format("  damping: {:.10g}              # ... damping ratio\n", r.damping);
+  out += fmt::format("  exit_attitude_error: {:.10g}  # leave below this attitude error [rad], ...\n", r.exit_attitude_error);
+  out += fmt::format("  exit_rate: {:.10g}            # ... body rates [rad/s], ...\n", r.exit_rate);
+  out += fmt::format("  exit_speed: {:.10g}           # ... speed [m/s] ...\n", r.exit_speed);
+  out += fmt::format("  exit_dwell: {:.10g}           # ... held this long [s]\n", r.exit_dwell);
+  out += fmt::format("  rejoin_accel: {:.10g}         # acceleration budget of the blend back into the plan [m/s^2]\n", r.rejoin_accel);
+  out += fmt::format("  max_entries: {}\n", r.max_entries);
+  out += fmt::format("  resume: {}                 # false: hold the hover after a recovery\n", r.resume);
   return out;
 }
 

@@ -42,7 +42,8 @@ std::vector<std::string> track_columns() {
           "r_radps",    "U1_N",       "U2_Nm",      "U3_Nm",      "U4_Nm",      "O1_radps",  "O2_radps",
           "O3_radps",   "O4_radps",   "O1_cmd_radps", "O2_cmd_radps", "O3_cmd_radps", "O4_cmd_radps",
           "power_W",    "energy_J",   "pos_err_m",  "qp_status",  "qp_iterations", "x_est_m", "y_est_m",
-          "z_est_m",    "phi_est_rad", "theta_est_rad", "psi_est_rad"};
+          "z_est_m",    "phi_est_rad", "theta_est_rad", "psi_est_rad",
+          "recovering"};
 }
 
 nlohmann::json TrackMetrics::to_json() const {
@@ -63,6 +64,7 @@ nlohmann::json TrackMetrics::to_json() const {
   j["energy_ratio"] = energy_plan > 0 ? energy / energy_plan : 0.0;
   j["saturation_fraction"] = saturation_fraction;
   j["diverged"] = diverged;
+  j["recovery"] = {{"entries", recovery_entries}, {"time_s", recovery_time}, {"at_end", recovering_at_end}};
   j["control_steps"] = steps;
   j["bad_measurements"] = bad_measurements;
   j["nonfinite_commands"] = nonfinite_commands;

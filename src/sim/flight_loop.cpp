@@ -49,6 +49,8 @@ Navigation::Navigation(const std::optional<SensorSettings>& sensors, const Param
   }
   sensors_->sample_imu(x0, Vec3::Zero());
   imu_ = sensors_->imu_output();
+  last_fused_ = ekf_->counters().fixes_fused;
+  last_resets_ = ekf_->counters().resets;
   E_.used = true;
 }
 
@@ -63,6 +65,12 @@ Measurement Navigation::measure(long k, const PlantState& x) {
   for (const PositionFix& f : fixes_) ekf_->fuse_fix(f.position, f.yaw, static_cast<int>(k - f.stamp_step));
   const NavState& n = ekf_->state();
   Measurement meas = truth;
+  // Health: unhealthy after a filter reset, or when no fix has been fused for four fix periods.
+  const EkfCounters& c = ekf_->counters();
+  since_fused_ = c.fixes_fused > last_fused_ ? 0.0 : since_fused_ + Ts_;
+  meas.navigation_healthy = c.resets == last_resets_ && since_fused_ <= 4.0 / sensors_->settings().position_rate + 1e-9;
+  last_fused_ = c.fixes_fused;
+  last_resets_ = c.resets;
   meas.position = n.position;
   meas.velocity = n.velocity;
   meas.euler = ekf_->euler();
@@ -124,6 +132,11 @@ double FlightMeasures::control_step(double t, const Measurement& truth, const Pl
   }
   sum_sq_all_ += err * err;
   ++n_all_;
+  if (out.recovering) {
+    if (!recovering_) ++M_.recovery_entries;
+    ++recovery_steps_;
+  }
+  recovering_ = out.recovering;
   M_.max_pos_err_all = std::max(M_.max_pos_err_all, err);
   // Completion: the first time after which the vehicle stays near the goal, slowly, for settle_time.
   const bool near = (truth.position - goal_).norm() < opt_.goal_radius && truth.velocity.norm() < opt_.goal_speed;
@@ -168,6 +181,8 @@ TrackMetrics FlightMeasures::finish(long steps, double Ts, const FlightVehicle& 
   M.rms_pos_err = n_in_ ? std::sqrt(sum_sq_ / n_in_) : 0.0;
   M.rms_pos_err_all = n_all_ ? std::sqrt(sum_sq_all_ / n_all_) : 0.0;
   M.saturation_fraction = n_all_ ? static_cast<double>(saturated_) / n_all_ : 0.0;
+  M.recovery_time = static_cast<double>(recovery_steps_) * Ts;
+  M.recovering_at_end = recovering_;
   M.estimation = std::move(estimation);
   percentiles(qp_us_, M.qp_median_us, M.qp_p99_us, M.qp_max_us);
   percentiles(step_us_, M.step_median_us, M.step_p99_us, M.step_max_us);
@@ -187,7 +202,7 @@ long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& contr
     const auto c0 = std::chrono::steady_clock::now();
     const ControlOutput out = controller.step(meas);
     const auto c1 = std::chrono::steady_clock::now();
-    const ReferencePoint& ref = controller.reference(k);
+    const ReferencePoint& ref = controller.reference();
     const double err = measures.control_step(t, truth, x, ref, out, std::chrono::duration<double, std::micro>(c1 - c0).count());
     if (recorder) {
       const double power = vehicle.plant().rate(x, PlantInput{out.rotor_speed_cmd, Vec3::Zero(), Vec3::Zero()}).power;
@@ -223,6 +238,7 @@ void FlightRecorder::add(double t, const ReferencePoint& ref, const Measurement&
   row[c++] = out.qp.iterations;
   for (int i = 0; i < 3; ++i) row[c++] = meas.position(i);
   for (int i = 0; i < 3; ++i) row[c++] = meas.euler(i);
+  row[c++] = out.recovering ? 1.0 : 0.0;
   table_.add_row(row);
 }
 

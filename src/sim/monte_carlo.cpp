@@ -86,6 +86,7 @@ McResult monte_carlo(const Params& params, const ControllerSettings& controller,
   for (const McRun& r : res.runs) {
     if (r.metrics.diverged) ++res.divergences;
     if (r.metrics.diverged || r.metrics.completion_time < 0.0) ++res.failures;
+    if (r.metrics.recovery_entries > 0) ++res.recovered;
   }
   res.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
@@ -118,6 +119,7 @@ nlohmann::json McResult::summary() const {
   j["runs"] = runs.size();
   j["failures"] = failures;
   j["divergences"] = divergences;
+  j["runs_with_recovery"] = recovered;
   j["rms_pos_err_m"] = percentiles(rms);
   j["max_pos_err_m"] = percentiles(maxerr);
   j["completion_time_s"] = percentiles(completion);
@@ -132,12 +134,14 @@ nlohmann::json McResult::summary() const {
 
 Table McResult::table() const {
   Table t({"run", "seed", "wind_direction_rad", "completed", "diverged", "completion_time_s", "rms_pos_err_m", "max_pos_err_m",
-           "energy_J", "saturation_fraction", "qp_failures", "est_rms_pos_err_m", "nis_mean"});
+           "energy_J", "saturation_fraction", "qp_failures", "est_rms_pos_err_m", "nis_mean", "recovery_entries",
+           "recovery_time_s"});
   for (const McRun& r : runs)
     t.add_row({double(r.index), double(r.seed % 1000000007ul), r.wind_direction, r.metrics.completion_time >= 0 ? 1.0 : 0.0,
                r.metrics.diverged ? 1.0 : 0.0, r.metrics.completion_time, r.metrics.rms_pos_err, r.metrics.max_pos_err,
                r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
-               r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean});
+               r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean, double(r.metrics.recovery_entries),
+               r.metrics.recovery_time});
   return t;
 }
 

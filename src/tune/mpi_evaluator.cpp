@@ -23,6 +23,7 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.actuator_time_constant;
   a[i++] = s.du_max;
   a[i++] = s.qp_max_iterations;
+  a[i++] = s.recovery.enabled ? 1.0 : 0.0;  // the other recovery settings are the defaults on every rank
   return a;  // the last slot carries the scenario count
 }
 
@@ -40,6 +41,7 @@ ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
   s.actuator_time_constant = a[i++];
   s.du_max = a[i++];
   s.qp_max_iterations = static_cast<int>(a[i++]);
+  s.recovery.enabled = a[i++] != 0.0;
   return s;
 }
 

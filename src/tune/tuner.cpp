@@ -36,6 +36,7 @@ int tune_dimension(const TuneSpace&) { return kDim; }
 ControllerSettings decode(const std::vector<double>& x, const TuneSpace& sp) {
   ControllerSettings s = default_preset();
   s.name = "tuned";
+  s.recovery = sp.recovery;
   const auto p10 = [](double v) { return std::pow(10.0, v); };
   s.Q = Vec3(p10(x[0]), p10(x[0]), p10(x[1]));
   s.S = Vec3(p10(x[2]), p10(x[2]), p10(x[3]));
@@ -255,6 +256,7 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
   const auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   Context ctx;
   ctx.space = space;
+  ctx.space.recovery = preset(settings.from).recovery;
   ctx.evaluate = &evaluate;
   pagmo::problem prob{TuneProblem{&ctx}};
   const auto [lb, ub] = prob.get_bounds();
@@ -379,7 +381,7 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
     if (progress) progress(row, settings);
   }
   if (ctx.best_x.empty()) throw std::runtime_error("tune: no evaluation was made (raise --evaluations)");
-  r.best = decode(ctx.best_x, space);
+  r.best = decode(ctx.best_x, ctx.space);
   r.best_objective = ctx.best;
   // Resumed, or stopped in the warm-up: score the best on every scenario.
   r.breakdown = ctx.best_breakdown.empty() || phase == 1 ? evaluate(r.best, static_cast<std::size_t>(-1)) : ctx.best_breakdown;

@@ -24,6 +24,30 @@ namespace quadjoule {
 
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 
+/// Recovery mode (docs/tracker.md, "Recovery"), as flight stacks have it: when the flight leaves the
+/// envelope below, the controller stops tracking the plan and brings the vehicle level to hover where it
+/// is, the plan's clock held. Once calm it resumes the plan from where its clock stopped, the reference
+/// blended from the hover into the plan within an acceleration budget, or it holds the hover.
+struct RecoverySettings {
+  bool enabled = false;
+  double attitude_error_max = 0.6;  ///< enter when |phi - phi_ref| or |theta - theta_ref| exceeds this [rad]
+  double tilt_max = 1.31;           ///< ... or |phi| or |theta| exceeds this [rad] (75 deg) ...
+  double rate_max = 15.0;           ///< ... or the roll or pitch body rate exceeds this [rad/s] (twice the default plan's peak) ...
+  double unhealthy_time = 0.5;      ///< ... or navigation has reported unhealthy for this long [s]
+  double tilt_limit = 0.35;         ///< bound on the tilt reference while recovering [rad]
+  Vec3 pole = Vec3(-2.0, -2.0, -2.5);  ///< position-loop double pole per axis while recovering [1/s]
+  /// The attitude law while recovering (geometric, on the rotation; not the MPC): natural frequencies
+  /// of roll / pitch and of yaw [rad/s], and the damping ratio.
+  double attitude_frequency = 12.0, yaw_frequency = 3.0, damping = 0.8;
+  double exit_attitude_error = 0.05;  ///< leave when the attitude error [rad], ...
+  double exit_rate = 0.5;           ///< ... the body rates [rad/s] ...
+  double exit_speed = 0.3;          ///< ... and the speed [m/s] have stayed below these, navigation healthy, ...
+  double exit_dwell = 0.5;          ///< ... for this long [s]
+  double rejoin_accel = 2.0;        ///< acceleration budget of the blend back into the plan [m/s^2]
+  int max_entries = 3;              ///< after this many entries the hover is held, not left
+  bool resume = true;               ///< false: hold the hover after the first recovery
+};
+
 /// Every setting of the cascade, with its unit and what changing it does. The searched defaults (Ts,
 /// outer_every, horizon, Q, S, R, poles, switches) are the outcome of
 ///   quadjoule tune --from seed --seed 1 --evaluations 320 --time-limit 0
@@ -57,6 +81,7 @@ struct ControllerSettings {
   double du_max = 0.0;             ///< bound on each moment increment per step [N m]; 0 = none
   int qp_max_iterations = 0;       ///< 0: solver default
   bool warm_start = true;          ///< warm-start the QP from the last active set
+  RecoverySettings recovery{.enabled = true};  ///< on in the default preset, off in the seed preset
 };
 
 /// The original study's settings (SPEC section 5, "seed baseline").
@@ -93,6 +118,9 @@ struct Measurement {
   Vec3 euler = Vec3::Zero();        ///< phi, theta, psi [rad]
   Vec3 body_rate = Vec3::Zero();    ///< p, q, r [rad/s]
   Vec4 rotor_speed = Vec4::Zero();  ///< [rad/s]
+  /// False while the navigation source reports itself unhealthy (the Kalman filter reset, or no position
+  /// fix fused for a while); the recovery mode counts how long.
+  bool navigation_healthy = true;
 };
 Measurement measure(const PlantState& x);
 
@@ -112,6 +140,7 @@ struct ControlOutput {
   ControlStatus status = ControlStatus::Ok;
   QpInfo qp;
   double qp_seconds = 0.0;              ///< wall time of the QP solve
+  bool recovering = false;              ///< the recovery mode flew this step (the plan's clock held)
 };
 
 class LpvMpc;  // src/control/lpv_mpc.hpp
@@ -131,6 +160,16 @@ class Controller {
   [[nodiscard]] const ControllerSettings& settings() const { return settings_; }
   [[nodiscard]] const ReferenceTable& reference() const { return reference_; }
   [[nodiscard]] long steps() const { return k_; }
+  /// The reference the last step tracked: the plan at its clock (blended back into after a recovery),
+  /// or the hover point while recovering.
+  [[nodiscard]] const ReferencePoint& tracked() const { return tracked_; }
+  /// The plan's clock in reference-table steps (it stands still while recovering and runs slower while
+  /// rejoining; a whole number unless a recovery happened).
+  [[nodiscard]] double plan_clock() const { return clock_; }
+  /// The reference table at a fractional index (linear between samples; exact at whole ones).
+  [[nodiscard]] ReferencePoint sample(double index) const;
+  [[nodiscard]] int recovery_entries() const { return entries_; }
+  [[nodiscard]] bool holding() const { return holding_; }
 
  private:
   Params params_;
@@ -145,6 +184,20 @@ class Controller {
   Vec3 error_integral_ = Vec3::Zero(); ///< integral of the position error [m s]
   ControlOutput last_;
   double lag_decay_ = 0.0;  ///< exp(-Ts / tau)
+
+  // Recovery mode.
+  double clock_ = 0.0;        ///< plan index this step tracks (fractional after a rejoin)
+  double clock_rate_ = 1.0;   ///< plan steps per control step: ramps from 0 to 1 on a rejoin
+  ReferencePoint tracked_;
+  bool recovering_ = false, holding_ = false;
+  int entries_ = 0;
+  double calm_time_ = 0.0, unhealthy_time_ = 0.0;
+  Vec3 blend_p_ = Vec3::Zero(), blend_v_ = Vec3::Zero();  ///< position offset of the rejoin from the plan, its rate
+  double blend_w_ = 0.0;      ///< the offset's natural frequency [rad/s]; 0: no offset
+  [[nodiscard]] bool outside_envelope(const Measurement& m) const;
+  void enter_recovery(const Measurement& m);
+  void update_recovery(const Measurement& m);
+  [[nodiscard]] Vec4 recovery_wrench(const Measurement& m) const;
 };
 
 }  // namespace quadjoule

@@ -53,6 +53,9 @@ struct TrackMetrics {
   double energy_plan = 0.0;          ///< E* [J]
   double saturation_fraction = 0.0;  ///< share of control steps with a rotor at its bound
   bool diverged = false;
+  int recovery_entries = 0;          ///< times the controller's recovery mode took over
+  double recovery_time = 0.0;        ///< s spent in it
+  bool recovering_at_end = false;    ///< still recovering (or holding) when the flight ended
   long steps = 0;
   long qp_solves = 0, qp_failures = 0, bad_measurements = 0, nonfinite_commands = 0;
   double qp_median_us = 0.0, qp_p99_us = 0.0, qp_max_us = 0.0;      ///< QP solve time

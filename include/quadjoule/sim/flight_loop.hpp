@@ -82,6 +82,8 @@ class Navigation {
   std::vector<PositionFix> fixes_;
   ImuOutput imu_;
   double Ts_;
+  long last_fused_ = 0, last_resets_ = 0;  ///< health: fixes fused and filter resets seen so far
+  double since_fused_ = 0.0;               ///< time since a fix was last fused [s]
   EstimationMetrics E_;
   double est_sq_ = 0.0, vel_sq_ = 0.0, att_sq_ = 0.0;
 };
@@ -91,7 +93,8 @@ class FlightController {
  public:
   virtual ~FlightController() = default;
   virtual ControlOutput step(const Measurement& m) noexcept = 0;
-  [[nodiscard]] virtual const ReferencePoint& reference(long k) const = 0;
+  /// The reference the last step tracked (the errors are measured against it).
+  [[nodiscard]] virtual const ReferencePoint& reference() const = 0;
 };
 
 /// The MPC cascade (Controller) on a reference table.
@@ -100,7 +103,8 @@ class CascadeController final : public FlightController {
   CascadeController(const Params& params, const ControllerSettings& settings, ReferenceTable reference)
       : c_(params, settings, std::move(reference)) {}
   ControlOutput step(const Measurement& m) noexcept override { return c_.step(m); }
-  [[nodiscard]] const ReferencePoint& reference(long k) const override { return c_.reference().at(k); }
+  [[nodiscard]] const ReferencePoint& reference() const override { return c_.tracked(); }
+  [[nodiscard]] const Controller& controller() const { return c_; }
 
  private:
   Controller c_;
@@ -128,7 +132,8 @@ class FlightMeasures {
   TrackMetrics M_;
   std::vector<double> qp_us_, step_us_;
   double sum_sq_ = 0.0, sum_sq_all_ = 0.0, settled_since_ = -1.0;
-  long n_in_ = 0, n_all_ = 0, saturated_ = 0;
+  long n_in_ = 0, n_all_ = 0, saturated_ = 0, recovery_steps_ = 0;
+  bool recovering_ = false;
 };
 
 /// The per-step table of track.csv (track_columns()).

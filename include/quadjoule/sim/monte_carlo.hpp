@@ -40,6 +40,7 @@ struct McResult {
   std::vector<McRun> runs;
   int failures = 0;     ///< never completed (includes divergences)
   int divergences = 0;
+  int recovered = 0;    ///< runs whose controller entered its recovery mode at least once
   double wall_time = 0.0;
   [[nodiscard]] nlohmann::json summary() const;  ///< runs, failures, divergences, p50/p95/max tables
   [[nodiscard]] Table table() const;             ///< one row per run

@@ -70,6 +70,7 @@ class Sensors {
   [[nodiscard]] const Vec3& gyro_bias() const { return gyro_bias_; }
   [[nodiscard]] const Vec3& accel_bias() const { return accel_bias_; }
   [[nodiscard]] long delay_steps() const { return delay_steps_; }
+  [[nodiscard]] const SensorSettings& settings() const { return s_; }
 
  private:
   double gauss() { return n01_(rng_); }

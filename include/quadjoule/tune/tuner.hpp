@@ -28,6 +28,9 @@ struct TuneSpace {
   double pole_min = -12.0, pole_max = -0.5;   ///< faster position pole p1 [1/s] per axis group (xy, z)
   double ratio_min = 1.0, ratio_max = 3.0;    ///< p2 = p1 / ratio (the slower pole)
   bool search_switches = true;                ///< search feed-forward and preview on/off
+  /// Not searched: the recovery mode of the preset the search starts from (tune() sets it), so
+  /// `--from seed` tunes a controller without one, as the seed preset is, and `--from default` one with it.
+  RecoverySettings recovery{.enabled = true};
 };
 /// Reads a YAML file of TuneSpace keys; throws InputError naming file:line.
 TuneSpace load_tune_space(const std::string& path);
