@@ -246,6 +246,22 @@ TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
     EXPECT_FALSE(kept.metrics.recovering_at_end) << seed << "/" << run;
     EXPECT_LE(kept.metrics.rms_pos_err, 0.10) << seed << "/" << run;
   }
+  // 10 m/s wind, moderate turbulence, sensors (`mc --wind 10 --turbulence moderate --sensors --seed 4711`):
+  // runs 757 and 990 of 1000 pitch into an oscillation at 14 rad/s; with `rate_max` 15 rad/s the recovery
+  // mode came in too late for them, at 10 rad/s it saves them.
+  McSettings w;
+  w.wind_speed = 10.0;
+  w.turbulence = Turbulence::Moderate;
+  w.sensors = SensorSettings{};
+  w.seed = 4711;
+  const Params plant = mismatched_plant(Params{}, w);
+  for (const int run : {757, 990}) {
+    EXPECT_TRUE(mc_run(plant, Params{}, off, plan.trajectory, plan.info.energy, w, run, false).first.metrics.diverged) << run;
+    const McRun kept = mc_run(plant, Params{}, default_preset(), plan.trajectory, plan.info.energy, w, run, false).first;
+    EXPECT_FALSE(kept.metrics.diverged) << run;
+    EXPECT_GE(kept.metrics.completion_time, 0.0) << run;
+    EXPECT_GE(kept.metrics.recovery_entries, 1) << run;
+  }
 }
 
 TEST(Recovery, NoDivergenceInSeededDisturbedFlights) {
