@@ -26,6 +26,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   static std::string turbulence = "none", plan_dir, preset_name = "default", controller_file;
   static SensorOptions sensors;
   static int replay = -1;
+  static std::string sweep;
   CLI::App* cmd = app.add_subcommand("mc", "Monte Carlo over wind, turbulence, gusts and model mismatch");
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
   std::string& out = out_option(cmd, "quadjoule-out/mc");
@@ -46,6 +47,8 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--preset", preset_name, "controller preset")->capture_default_str()->check(CLI::IsMember({"default", "seed"}));
   cmd->add_option("--controller", controller_file, "controller YAML overriding the preset")->check(CLI::ExistingFile);
   add_sensor_options(cmd, sensors, false);
+  cmd->add_option("--sweep", sweep, "the robustness envelope: AXIS=LO:HI:N (wind, gust [m/s], position-noise [m], mass-scale), "
+                  "-n runs at each of N values; writes mc_sweep.csv / mc_sweep.json");
   cmd->add_option("--replay", replay, "fly run I of the table alone and write its track.csv / track.json into --out")->check(CLI::Range(0, 999999));
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
@@ -56,6 +59,11 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       ControllerSettings s = preset(preset_name);
       if (!controller_file.empty()) s = load_controller(controller_file, s);
       ms.turbulence = parse_turbulence(turbulence);
+      std::optional<SweepSpec> spec;
+      if (!sweep.empty()) {
+        if (replay >= 0) throw InputError("mc: --sweep and --replay do not go together (replay one run of one value instead)");
+        spec = parse_sweep(sweep);
+      }
       const FlightPlan fp = plan_for_flight(p, plan_dir, "mc");
       if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
       const Trajectory& plan = fp.trajectory;
@@ -80,6 +88,47 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       ensure_directory(dir);
       std::signal(SIGINT, on_mc_sigint);
       const auto t0 = std::chrono::steady_clock::now();
+      if (spec) {
+        const std::vector<EnvelopePoint> pts = mc_sweep(p, s, plan, energy_plan, ms, *spec, [&](int done, int total) {
+          show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                        fmt::format("mc --sweep: {}/{} runs", done, total));
+        }, g_mc_stop);
+        std::signal(SIGINT, SIG_DFL);
+        end_progress();
+        const Table t = sweep_table(pts, spec->axis);
+        nlohmann::json j;
+        j["command"] = "mc --sweep";
+        j["preset"] = s.name;
+        j["axis"] = to_string(spec->axis);
+        j["unit"] = unit_of(spec->axis);
+        j["runs_per_value"] = ms.runs;
+        j["seed"] = ms.seed;
+        j["interrupted"] = g_mc_stop.load();
+        j["tf_plan_s"] = plan.duration();
+        j["energy_plan_J"] = energy_plan;
+        j["points"] = nlohmann::json::array();
+        for (std::size_t r = 0; r < t.rows(); ++r) {
+          nlohmann::json row;
+          for (std::size_t c = 0; c < t.columns().size(); ++c) row[t.columns()[c]] = t.at(r, c);
+          j["points"].push_back(row);
+        }
+        OutputSet files(dir);
+        files.add("mc_sweep.csv", t.to_csv());
+        files.add("mc_sweep.json", j.dump(2) + "\n");
+        files.commit();
+        if (common.json) {
+          std::cout << j.dump(2) << "\n";
+        } else {
+          std::cout << fmt::format("mc --sweep {}: {} runs per value{}\n", sweep, ms.runs, g_mc_stop.load() ? " (interrupted)" : "");
+          std::cout << fmt::format("  {:>10}  {:>11}  {:>17}  {:>9}  {:>14}  {:>14}  {:>14}\n", fmt::format("{} [{}]", to_string(spec->axis), unit_of(spec->axis)),
+                                   "divergences", "rate (95 % CI)", "recovered", "RMS p50 [cm]", "RMS p95 [cm]", "compl. p95 [s]");
+          for (std::size_t r = 0; r < t.rows(); ++r)
+            std::cout << fmt::format("  {:>10.4g}  {:>11}  {:>5.2f} % ({:.2f}-{:.2f})  {:>9}  {:>14.2f}  {:>14.2f}  {:>14.3f}\n", t.at(r, 0), int(t.at(r, 2)),
+                                     100 * t.at(r, 3), 100 * t.at(r, 4), 100 * t.at(r, 5), int(t.at(r, 7)), 100 * t.at(r, 8), 100 * t.at(r, 9), t.at(r, 10));
+          std::cout << fmt::format("wrote {0}/mc_sweep.json, {0}/mc_sweep.csv\n", dir.string());
+        }
+        return 0;
+      }
       const McResult r = monte_carlo(p, s, plan, energy_plan, ms, [&](int done, int total) {
         show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
                       fmt::format("mc: {}/{} runs", done, total));

@@ -5,6 +5,7 @@
 #include <iterator>
 #include <nlohmann/json.hpp>
 
+#include "quadjoule/io/output.hpp"
 #include "quadjoule/report/report.hpp"
 #include "test_util.hpp"
 
@@ -86,7 +87,7 @@ TEST(Report, NothingToReportIsBadInput) {
   qjtest::ScratchDir dir("report-empty");
   const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
   EXPECT_EQ(rep.exit_code, 2);
-  EXPECT_NE(rep.output.find("no plan.csv, track.csv, sweep.csv, convergence.csv or mc.csv"), std::string::npos) << rep.output;
+  EXPECT_NE(rep.output.find("no plan.csv, track.csv, sweep.csv, convergence.csv, mc.csv or mc_sweep.csv"), std::string::npos) << rep.output;
 }
 
 TEST(Report, TunerConvergenceGetsItsFigure) {
@@ -110,4 +111,32 @@ TEST(Report, MonteCarloGetsItsHistograms) {
   ASSERT_GT(png.size(), 1000u);
   EXPECT_EQ(be32(png, 16), static_cast<unsigned>(quadjoule::kFigureWidth));
   EXPECT_NE(slurp(mc / "report" / "index.html").find("src='mc_histograms.png'"), std::string::npos);
+}
+
+TEST(Report, TheRobustnessEnvelopeGetsItsFigure) {
+  qjtest::ScratchDir dir("report-envelope");
+  const auto plan = dir.path / "plan";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan.string()).exit_code, 0);
+  const auto env = dir.path / "env";
+  const auto mc = qjtest::run_quadjoule("mc -n 4 --sweep wind=0:6:2 --turbulence light --plan " + plan.string() + " --out " + env.string());
+  ASSERT_EQ(mc.exit_code, 0) << mc.output;
+  EXPECT_NE(mc.output.find("rate (95 % CI)"), std::string::npos) << mc.output;
+  const quadjoule::Table t = quadjoule::read_csv((env / "mc_sweep.csv").string());
+  ASSERT_EQ(t.rows(), 2u);
+  EXPECT_EQ(t.columns()[0], "wind_mps");
+  EXPECT_EQ(t.at(0, 0), 0.0);
+  EXPECT_EQ(t.at(1, 0), 6.0);
+  EXPECT_EQ(t.at(1, 1), 4.0) << "runs per value";
+  const auto rep = qjtest::run_quadjoule("report " + env.string());
+  ASSERT_EQ(rep.exit_code, 0) << rep.output;
+  const std::string png = slurp(env / "report" / "robustness_envelope.png");
+  ASSERT_GT(png.size(), 1000u);
+  EXPECT_NE(slurp(env / "report" / "index.html").find("mc_sweep.json"), std::string::npos);
+  // A bad sweep is refused before anything flies, and nothing is written.
+  for (const char* bad : {"wind=0:12", "speed=0:1:2", "wind=0:40:3", "wind=5:1:3", "wind=0:1:0", "wind=0:nan:3", "mass-scale=0.1:1:2"}) {
+    const auto r = qjtest::run_quadjoule(std::string("mc -n 2 --sweep ") + bad + " --plan " + plan.string() + " --out " + (dir.path / "bad").string());
+    EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.output;
+    EXPECT_NE(r.output.find("--sweep"), std::string::npos) << r.output;
+    EXPECT_FALSE(std::filesystem::exists(dir.path / "bad")) << bad;
+  }
 }

@@ -341,3 +341,24 @@ TEST(Recovery, EntersFarOffHoldsThePlansClockAndRejoinsWithoutAJump) {
     }
   }
 }
+
+TEST(Envelope, WilsonIntervalAndSweepParsing) {
+  // Wilson 95 % intervals: 0 of 40 (upper 3.84 / 43.84), 5 of 100 (0.0215, 0.1118).
+  EXPECT_EQ(wilson_interval(0, 40).first, 0.0);
+  EXPECT_NEAR(wilson_interval(0, 40).second, 3.8415 / 43.8415, 1e-4);
+  EXPECT_NEAR(wilson_interval(5, 100).first, 0.02154, 1e-4);
+  EXPECT_NEAR(wilson_interval(5, 100).second, 0.11175, 1e-4);
+  EXPECT_NEAR(wilson_interval(40, 40).first, 40.0 / 43.8415, 1e-4);
+  const SweepSpec s = parse_sweep("position-noise=0.01:0.05:5");
+  EXPECT_EQ(s.axis, SweepAxis::PositionNoise);
+  EXPECT_EQ(s.points, 5);
+  EXPECT_DOUBLE_EQ(s.value(0), 0.01);
+  EXPECT_DOUBLE_EQ(s.value(4), 0.05);
+  const McSettings m = at_sweep_value(McSettings{}, s.axis, 0.03);
+  ASSERT_TRUE(m.sensors.has_value()) << "a position-noise sweep flies on sensors";
+  EXPECT_EQ(m.sensors->position_sigma, 0.03);
+  EXPECT_EQ(at_sweep_value(McSettings{}, SweepAxis::MassScale, 1.2).mass_scale, 1.2);
+  EXPECT_EQ(parse_sweep("mass-scale=1:1:1").value(0), 1.0);
+  for (const char* bad : {"", "wind", "wind=1:2", "wind=a:2:3", "wind=1:2:3.5", "wind=1:2:101", "gust=-1:2:3", "position-noise=0:6:2"})
+    EXPECT_THROW(parse_sweep(bad), InputError) << bad;
+}

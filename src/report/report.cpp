@@ -28,8 +28,8 @@ struct Flight {
 };
 
 struct Inputs {
-  fs::path plan_csv, sweep_csv, convergence_csv, mc_csv;
-  nlohmann::json tune_summary, mc_summary;
+  fs::path plan_csv, sweep_csv, convergence_csv, mc_csv, envelope_csv;
+  nlohmann::json tune_summary, mc_summary, envelope_summary;
   nlohmann::json plan_summary;
   std::vector<Flight> flights;
 };
@@ -52,6 +52,10 @@ Inputs discover(const fs::path& dir) {
     in.mc_csv = fs::absolute(dir / "mc.csv");
     in.mc_summary = read_json(dir / "mc.json");
   }
+  if (fs::exists(dir / "mc_sweep.csv")) {
+    in.envelope_csv = fs::absolute(dir / "mc_sweep.csv");
+    in.envelope_summary = read_json(dir / "mc_sweep.json");
+  }
   if (fs::exists(dir / "convergence.csv")) {
     in.convergence_csv = fs::absolute(dir / "convergence.csv");
     in.tune_summary = read_json(dir / "tune.json");
@@ -69,8 +73,9 @@ Inputs discover(const fs::path& dir) {
       in.flights.push_back({label, fs::absolute(s / "track.csv"), read_json(s / "track.json")});
     }
   }
-  if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty() && in.convergence_csv.empty() && in.mc_csv.empty())
-    throw InputError(fmt::format("{}: no plan.csv, track.csv, sweep.csv, convergence.csv or mc.csv here or in plan/, track-*/", dir.string()));
+  if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty() && in.convergence_csv.empty() && in.mc_csv.empty() &&
+      in.envelope_csv.empty())
+    throw InputError(fmt::format("{}: no plan.csv, track.csv, sweep.csv, convergence.csv, mc.csv or mc_sweep.csv here or in plan/, track-*/", dir.string()));
   return in;
 }
 
@@ -222,6 +227,26 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
                           label, 0.9 * width, q(in.mc_csv), col, col, scale, lo, width, width, lo, width);
     }
     figs.push_back({"mc_histograms", "Monte Carlo: RMS position error, completion time (runs that never completed left out) and energy", body + "unset multiplot\n"});
+  }
+  if (!in.envelope_csv.empty()) {
+    // The robustness envelope: divergence rate with its 95 % interval, and the tracking error, against
+    // the swept disturbance (its column is the first).
+    const Table t = read_csv(in.envelope_csv.string());
+    const std::string axis = t.columns().empty() ? std::string("value") : t.columns()[0];
+    const std::string unit = in.envelope_summary.value("unit", std::string(""));
+    const std::string xlabel = fmt::format("{}{}", in.envelope_summary.value("axis", axis), unit.empty() || unit == "1" ? "" : " [" + unit + "]");
+    figs.push_back({"robustness_envelope", "Robustness envelope: divergence rate (95 % Wilson interval) and RMS position error against the swept disturbance",
+                    fmt::format("set multiplot layout 2,1 title TITLE\nunset title\nset xlabel '{1}'\nset ylabel 'divergences [%]'\nset yrange [0:*]\n"
+                                "set offsets graph 0.03, graph 0.03, 0, 0\n"
+                                "set key top left\n"
+                                "plot {0} using \"{2}\":(100*column(\"divergence_rate\")):(100*column(\"divergence_rate_lo95\")):(100*column(\"divergence_rate_hi95\")) "
+                                "with yerrorlines lw 2 pt 7 lc rgb '#d62728' title 'divergence rate', \\\n"
+                                "     {0} using \"{2}\":(100*column(\"runs_with_recovery\")/column(\"runs\")) with linespoints lw 1.5 pt 6 dt 2 lc rgb '#ff7f0e' title 'flights with a recovery'\n"
+                                "set ylabel 'RMS position error [cm]'\n"
+                                "plot {0} using \"{2}\":(100*column(\"rms_pos_err_p50_m\")) with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'p50', \\\n"
+                                "     {0} using \"{2}\":(100*column(\"rms_pos_err_p95_m\")) with linespoints lw 2 pt 5 lc rgb '#2ca02c' title 'p95'\n"
+                                "unset multiplot\nset yrange [*:*]\nset offsets 0, 0, 0, 0\n",
+                                q(in.envelope_csv), xlabel, axis)});
   }
   if (!in.convergence_csv.empty() && read_csv(in.convergence_csv.string()).rows() > 0)  // a run stopped before its first generation has none
     figs.push_back({"tune_convergence", "Tuner convergence: best objective against evaluations",
@@ -479,6 +504,7 @@ ReportResult write_report(const fs::path& dir, const fs::path& out) {
   for (const auto& f : in.flights)
     if (!f.summary.empty()) html += details_table("track.json: " + f.label, f.summary);
   if (!in.mc_summary.empty()) html += details_table("mc.json", in.mc_summary);
+  if (!in.envelope_summary.empty()) html += details_table("mc_sweep.json", in.envelope_summary);
   if (!in.tune_summary.empty()) html += details_table("tune.json", in.tune_summary);
   html += "</body></html>\n";
   result.index = out / "index.html";

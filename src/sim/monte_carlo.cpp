@@ -8,6 +8,10 @@
 #include <random>
 #include <thread>
 
+#include <fmt/format.h>
+
+#include "quadjoule/io/error.hpp"
+
 namespace quadjoule {
 
 Params mismatched_plant(const Params& nominal, const McSettings& s) {
@@ -142,6 +146,124 @@ Table McResult::table() const {
                r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
                r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean, double(r.metrics.recovery_entries),
                r.metrics.recovery_time});
+  return t;
+}
+
+// --- the robustness envelope --------------------------------------------------------------------------
+
+const char* to_string(SweepAxis a) {
+  switch (a) {
+    case SweepAxis::Wind: return "wind";
+    case SweepAxis::Gust: return "gust";
+    case SweepAxis::PositionNoise: return "position-noise";
+    case SweepAxis::MassScale: return "mass-scale";
+  }
+  return "?";
+}
+
+const char* unit_of(SweepAxis a) {
+  switch (a) {
+    case SweepAxis::Wind: case SweepAxis::Gust: return "m/s";
+    case SweepAxis::PositionNoise: return "m";
+    case SweepAxis::MassScale: return "1";
+  }
+  return "";
+}
+
+SweepSpec parse_sweep(const std::string& text) {
+  const auto fail = [&](const std::string& why) {
+    throw InputError(fmt::format("--sweep {}: {} (expected AXIS=LO:HI:N, AXIS one of wind, gust, position-noise, mass-scale)", text, why));
+  };
+  const auto eq = text.find('=');
+  if (eq == std::string::npos) fail("no '='");
+  const std::string name = text.substr(0, eq), range = text.substr(eq + 1);
+  SweepSpec s;
+  if (name == "wind") s.axis = SweepAxis::Wind;
+  else if (name == "gust") s.axis = SweepAxis::Gust;
+  else if (name == "position-noise") s.axis = SweepAxis::PositionNoise;
+  else if (name == "mass-scale") s.axis = SweepAxis::MassScale;
+  else fail(fmt::format("unknown axis '{}'", name));
+  const auto c1 = range.find(':'), c2 = range.find(':', c1 == std::string::npos ? c1 : c1 + 1);
+  if (c1 == std::string::npos || c2 == std::string::npos) fail("the range needs LO:HI:N");
+  const auto number = [&](const std::string& t, const char* what) {
+    std::size_t used = 0;
+    double v = 0.0;
+    try {
+      v = std::stod(t, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != t.size() || !std::isfinite(v)) fail(fmt::format("{} '{}' is not a finite number", what, t));
+    return v;
+  };
+  s.lo = number(range.substr(0, c1), "LO");
+  s.hi = number(range.substr(c1 + 1, c2 - c1 - 1), "HI");
+  const double n = number(range.substr(c2 + 1), "N");
+  if (n != std::floor(n) || n < 1 || n > 100) fail("N must be a whole number from 1 to 100");
+  s.points = static_cast<int>(n);
+  if (s.hi < s.lo) fail("HI is below LO");
+  const auto within = [&](double lo, double hi) {
+    if (s.lo < lo || s.hi > hi) fail(fmt::format("{} takes values in [{}, {}]", name, lo, hi));
+  };
+  switch (s.axis) {
+    case SweepAxis::Wind: case SweepAxis::Gust: within(0.0, 30.0); break;
+    case SweepAxis::PositionNoise: within(0.0, 5.0); break;
+    case SweepAxis::MassScale: within(0.5, 2.0); break;
+  }
+  return s;
+}
+
+McSettings at_sweep_value(const McSettings& base, SweepAxis axis, double value) {
+  McSettings s = base;
+  switch (axis) {
+    case SweepAxis::Wind: s.wind_speed = value; break;
+    case SweepAxis::Gust: s.gust = value; break;
+    case SweepAxis::PositionNoise:
+      if (!s.sensors) s.sensors = SensorSettings{};
+      s.sensors->position_sigma = value;
+      break;
+    case SweepAxis::MassScale: s.mass_scale = value; break;
+  }
+  return s;
+}
+
+std::pair<double, double> wilson_interval(int k, int n) {
+  if (n <= 0) return {0.0, 1.0};
+  const double z = 1.959963984540054, p = static_cast<double>(k) / n, nn = static_cast<double>(n);
+  const double centre = (p + z * z / (2 * nn)) / (1 + z * z / nn);
+  const double half = z / (1 + z * z / nn) * std::sqrt(p * (1 - p) / nn + z * z / (4 * nn * nn));
+  return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
+}
+
+std::vector<EnvelopePoint> mc_sweep(const Params& params, const ControllerSettings& controller, const ReferenceTrajectory& plan,
+                                 double energy_plan, const McSettings& base, const SweepSpec& spec,
+                                 const std::function<void(int, int)>& progress, const std::atomic<bool>& stop) {
+  std::vector<EnvelopePoint> out;
+  const int total = spec.points * base.runs;
+  for (int i = 0; i < spec.points && !stop.load(); ++i) {
+    const double v = spec.value(i);
+    const McSettings s = at_sweep_value(base, spec.axis, v);
+    McResult r = monte_carlo(params, controller, plan, energy_plan, s, [&](int done, int) {
+      if (progress) progress(i * base.runs + done, total);
+    }, stop);
+    if (static_cast<int>(r.runs.size()) < base.runs) break;  // interrupted inside this point: not counted
+    out.push_back({v, std::move(r)});
+  }
+  return out;
+}
+
+Table sweep_table(const std::vector<EnvelopePoint>& points, SweepAxis axis) {
+  Table t({fmt::format("{}_{}", to_string(axis), axis == SweepAxis::MassScale ? "ratio" : (axis == SweepAxis::PositionNoise ? "m" : "mps")),
+           "runs", "divergences", "divergence_rate", "divergence_rate_lo95", "divergence_rate_hi95", "failures", "runs_with_recovery",
+           "rms_pos_err_p50_m", "rms_pos_err_p95_m", "completion_time_p95_s", "energy_p95_J"});
+  for (const EnvelopePoint& p : points) {
+    const nlohmann::json j = p.result.summary();
+    const int n = static_cast<int>(p.result.runs.size());
+    const auto [lo, hi] = wilson_interval(p.result.divergences, n);
+    t.add_row({p.value, double(n), double(p.result.divergences), n ? double(p.result.divergences) / n : 0.0, lo, hi,
+               double(p.result.failures), double(p.result.recovered), j["rms_pos_err_m"]["p50"].get<double>(),
+               j["rms_pos_err_m"]["p95"].get<double>(), j["completion_time_s"]["p95"].get<double>(), j["energy_J"]["p95"].get<double>()});
+  }
   return t;
 }
 

@@ -57,4 +57,35 @@ std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, 
 McResult monte_carlo(const Params& params, const ControllerSettings& controller, const ReferenceTrajectory& plan, double energy_plan,
                      const McSettings& s, const std::function<void(int done, int total)>& progress, const std::atomic<bool>& stop);
 
+/// The robustness envelope (docs/robustness.md): one disturbance axis swept, a Monte Carlo of the same
+/// runs and seed at each value.
+enum class SweepAxis { Wind, Gust, PositionNoise, MassScale };
+struct SweepSpec {
+  SweepAxis axis = SweepAxis::Wind;
+  double lo = 0.0, hi = 12.0;
+  int points = 7;
+  [[nodiscard]] double value(int i) const { return points == 1 ? lo : lo + (hi - lo) * i / (points - 1); }
+};
+/// "AXIS=LO:HI:N", AXIS one of wind [m/s], gust [m/s], position-noise [m], mass-scale; throws InputError.
+SweepSpec parse_sweep(const std::string& text);
+const char* to_string(SweepAxis a);
+const char* unit_of(SweepAxis a);
+/// `base` with the axis set to `value` (position noise turns the sensors on).
+McSettings at_sweep_value(const McSettings& base, SweepAxis axis, double value);
+
+/// Wilson score interval of k successes in n trials at 95 % (lower, upper).
+std::pair<double, double> wilson_interval(int k, int n);
+
+struct EnvelopePoint {
+  double value = 0.0;
+  McResult result;
+};
+/// One Monte Carlo per value; stops early (the points done so far) when `stop` is raised.
+std::vector<EnvelopePoint> mc_sweep(const Params& params, const ControllerSettings& controller, const ReferenceTrajectory& plan,
+                                 double energy_plan, const McSettings& base, const SweepSpec& spec,
+                                 const std::function<void(int done, int total)>& progress, const std::atomic<bool>& stop);
+/// One row per swept value: the divergence rate with its 95 % interval, recoveries, p50/p95 RMS error,
+/// p95 completion and energy.
+Table sweep_table(const std::vector<EnvelopePoint>& points, SweepAxis axis);
+
 }  // namespace quadjoule
