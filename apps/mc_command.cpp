@@ -13,10 +13,20 @@
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/plan/plan_io.hpp"
 #include "quadjoule/sim/monte_carlo.hpp"
+#ifdef QUADJOULE_WITH_MPI
+#include "quadjoule/tune/mpi_evaluator.hpp"
+#endif
 
 namespace quadjoule::cli {
 
 namespace {
+/// Started by mpirun / mpiexec with more than one rank (OpenMPI's or PMI's environment): MPI is only
+/// initialised then, so a plain `mc` never pays for it.
+bool launched_on_ranks() {
+  for (const char* key : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE"})
+    if (const char* v = std::getenv(key); v && std::atoi(v) > 1) return true;
+  return false;
+}
 std::atomic<bool> g_mc_stop{false};
 extern "C" void on_mc_sigint(int) { g_mc_stop.store(true); }
 }  // namespace
@@ -70,6 +80,9 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       const double energy_plan = fp.energy;
       const std::filesystem::path dir = common.out_dir;
       if (replay >= 0) {
+        if (launched_on_ranks())  // one flight: rank 0 flies it
+          for (const char* key : {"OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"})
+            if (const char* v = std::getenv(key); v && std::atoi(v) != 0) return 0;
         const Params plant = mismatched_plant(p, ms);
         const auto [mr, tr] = mc_run(plant, p, s, plan, energy_plan, ms, replay, true);
         nlohmann::json j = write_track_outputs(dir, tr, s, plant, "mc --replay");
@@ -85,7 +98,17 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
         std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv\n", dir.string());
         return 0;
       }
-      ensure_directory(dir);
+#ifdef QUADJOULE_WITH_MPI
+      std::optional<MpiSession> mpi;
+      if (launched_on_ranks()) mpi.emplace();
+      const bool root = !mpi || mpi->is_root();
+      if (spec && !root) return 0;  // a sweep runs on rank 0 alone
+#else
+      if (launched_on_ranks())
+        throw InputError("mc: started on several MPI ranks, but this build has no MPI (QUADJOULE_WITH_MPI off)");
+      const bool root = true;
+#endif
+      if (root) ensure_directory(dir);
       std::signal(SIGINT, on_mc_sigint);
       const auto t0 = std::chrono::steady_clock::now();
       if (spec) {
@@ -129,11 +152,19 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
         }
         return 0;
       }
-      const McResult r = monte_carlo(p, s, plan, energy_plan, ms, [&](int done, int total) {
+      const auto progress = [&](int done, int total) {
+        if (!root) return;
         show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
                       fmt::format("mc: {}/{} runs", done, total));
-      }, g_mc_stop);
+      };
+#ifdef QUADJOULE_WITH_MPI
+      const McResult r = mpi ? mpi->monte_carlo(p, s, plan, energy_plan, ms, progress, g_mc_stop)
+                             : monte_carlo(p, s, plan, energy_plan, ms, progress, g_mc_stop);
+#else
+      const McResult r = monte_carlo(p, s, plan, energy_plan, ms, progress, g_mc_stop);
+#endif
       std::signal(SIGINT, SIG_DFL);
+      if (!root) return 0;  // rank 0 writes
       end_progress();
       nlohmann::json j = r.summary();
       j["command"] = "mc";
@@ -144,6 +175,11 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
                        {"mass_scale", ms.mass_scale}, {"inertia_scale", ms.inertia_scale}, {"cT_scale", ms.cT_scale},
                        {"cQ_scale", ms.cQ_scale}, {"motor_lag_s", ms.motor_lag > 0 ? ms.motor_lag : p.actuator.time_constant},
                        {"seed", ms.seed}, {"interrupted", g_mc_stop.load()}};
+#ifdef QUADJOULE_WITH_MPI
+      j["settings"]["mpi_ranks"] = mpi ? mpi->size() : 1;
+#else
+      j["settings"]["mpi_ranks"] = 1;
+#endif
       if (ms.sensors) {
         const SensorSettings& ss = *ms.sensors;
         j["settings"]["sensors"] = {{"position_sigma_m", ss.position_sigma}, {"position_rate_hz", ss.position_rate},

@@ -37,11 +37,11 @@ export QUADJOULE_QP_CASES="${QUADJOULE_QP_CASES:-200}"
 # Left out: the tests labelled `slow` (tests/CMakeLists.txt): the tuner's outcome over 320 evaluations
 # and the mission benchmark set. They repeat code that the other tests run, only longer: 50 s and about
 # 3 minutes in Release, far over their timeouts here (docs/testing.md).
-# `quadjoule tune` initialises OpenMPI, which leaves ~120 kB in ~3000 allocations at exit from inside
+# `quadjoule tune` (and `mc` under mpirun) initialises OpenMPI, which leaves ~120 kB in ~3000 allocations at exit from inside
 # MPI_Init and its progress thread, in components it has already dlclose()d: LeakSanitizer reports them
 # without stacks that a suppression could name. These tests run with ASan and UBSan but without leak
 # checking; every other test, including the in-process tuner tests, checks leaks.
-mpi='^(TuneCli\.|Report\.TunerConvergenceGetsItsFigure$)'
+mpi='^(TuneCli\.|Report\.TunerConvergenceGetsItsFigure$|MonteCarloCli\.TwoMpiRanksGiveTheOneProcessTable$)'
 cd "$build"
 [ $# -gt 0 ] && exec ctest --output-on-failure -j "$(nproc)" "$@"
 rc=0

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <fstream>
+#include <iterator>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -362,3 +364,32 @@ TEST(Envelope, WilsonIntervalAndSweepParsing) {
   for (const char* bad : {"", "wind", "wind=1:2", "wind=a:2:3", "wind=1:2:3.5", "wind=1:2:101", "gust=-1:2:3", "position-noise=0:6:2"})
     EXPECT_THROW(parse_sweep(bad), InputError) << bad;
 }
+
+#ifdef QUADJOULE_MPIEXEC
+TEST(MonteCarloCli, TwoMpiRanksGiveTheOneProcessTable) {
+  // `mpirun -n 2 quadjoule mc`: each rank flies the runs i with i mod 2 == rank, rank 0 gathers them; the
+  // table and the summary are those of one process (but for the wall time and the rank count).
+  qjtest::ScratchDir dir("mc-mpi");
+  const auto plan = dir.path / "plan";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan.string()).exit_code, 0);
+  const std::string common = " mc -n 9 --wind 3 --turbulence moderate --sensors --seed 5 --plan " + plan.string() + " --out ";
+  ASSERT_EQ(qjtest::run_quadjoule(common + (dir.path / "one").string()).exit_code, 0);
+  const std::string mpi = std::string(QUADJOULE_MPIEXEC) + " --allow-run-as-root --oversubscribe -n 2 " + QUADJOULE_EXE + common +
+                          (dir.path / "two").string() + " --threads 1 > " + (dir.path / "mpi.log").string() + " 2>&1";
+  ASSERT_EQ(std::system(mpi.c_str()), 0);
+  const auto slurp = [](const std::filesystem::path& p) {
+    std::ifstream in(p);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string a = slurp(dir.path / "one" / "mc.csv"), b = slurp(dir.path / "two" / "mc.csv");
+  ASSERT_FALSE(a.empty());
+  EXPECT_EQ(a, b);
+  auto ja = nlohmann::json::parse(slurp(dir.path / "one" / "mc.json")), jb = nlohmann::json::parse(slurp(dir.path / "two" / "mc.json"));
+  EXPECT_EQ(jb["settings"]["mpi_ranks"].get<int>(), 2);
+  for (auto* j : {&ja, &jb}) {
+    j->erase("wall_time_s");
+    (*j)["settings"].erase("mpi_ranks");
+  }
+  EXPECT_EQ(ja, jb);
+}
+#endif

@@ -61,19 +61,21 @@ McResult monte_carlo(const Params& params, const ControllerSettings& controller,
   const auto t0 = std::chrono::steady_clock::now();
   const Params plant = mismatched_plant(params, s);
   McResult res;
-  res.runs.resize(static_cast<std::size_t>(std::max(0, s.runs)));
+  const int ranks = std::max(1, s.ranks), rank = std::clamp(s.rank, 0, ranks - 1);
+  const int mine = std::max(0, (s.runs - rank + ranks - 1) / ranks);  // runs rank, rank + ranks, ...
+  res.runs.resize(static_cast<std::size_t>(mine));
   std::vector<char> done(res.runs.size(), 0);
   std::atomic<int> next{0}, finished{0};
   std::mutex progress_mutex;
   const auto worker = [&] {
-    for (int i = next++; i < s.runs && !stop.load(); i = next++) {
-      McRun& run = res.runs[static_cast<std::size_t>(i)];
-      run = mc_run(plant, params, controller, plan, energy_plan, s, i, false).first;
-      done[static_cast<std::size_t>(i)] = 1;
+    for (int j = next++; j < mine && !stop.load(); j = next++) {
+      McRun& run = res.runs[static_cast<std::size_t>(j)];
+      run = mc_run(plant, params, controller, plan, energy_plan, s, rank + j * ranks, false).first;
+      done[static_cast<std::size_t>(j)] = 1;
       const int f = ++finished;
       if (progress) {
         std::lock_guard<std::mutex> lock(progress_mutex);
-        progress(f, s.runs);
+        progress(f, mine);
       }
     }
   };
@@ -87,11 +89,7 @@ McResult monte_carlo(const Params& params, const ControllerSettings& controller,
   for (std::size_t i = 0; i < res.runs.size(); ++i)
     if (done[i]) kept.push_back(res.runs[i]);
   res.runs = std::move(kept);
-  for (const McRun& r : res.runs) {
-    if (r.metrics.diverged) ++res.divergences;
-    if (r.metrics.diverged || r.metrics.completion_time < 0.0) ++res.failures;
-    if (r.metrics.recovery_entries > 0) ++res.recovered;
-  }
+  res.count();
   res.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }
@@ -105,6 +103,15 @@ nlohmann::json percentiles(std::vector<double> v) {
   return {{"p50", at(0.5)}, {"p95", at(0.95)}, {"max", v.back()}};
 }
 }  // namespace
+
+void McResult::count() {
+  failures = divergences = recovered = 0;
+  for (const McRun& r : runs) {
+    if (r.metrics.diverged) ++divergences;
+    if (r.metrics.diverged || r.metrics.completion_time < 0.0) ++failures;
+    if (r.metrics.recovery_entries > 0) ++recovered;
+  }
+}
 
 nlohmann::json McResult::summary() const {
   std::vector<double> rms, completion, energy, maxerr, est, nis;

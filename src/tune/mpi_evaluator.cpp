@@ -2,7 +2,9 @@
 
 #include <mpi.h>
 
+#include <algorithm>
 #include <thread>
+#include <vector>
 
 namespace quadjoule {
 
@@ -113,6 +115,73 @@ void MpiSession::serve(const Params& params, const std::vector<TuneScenario>& sc
     MPI_Bcast(a.data(), kSettingsLength, MPI_DOUBLE, 0, MPI_COMM_WORLD);
     evaluate_share(params, scenarios, threads, unpack(a), static_cast<std::size_t>(a[kSettingsLength - 1]), rank_, size_);
   }
+}
+
+McResult MpiSession::monte_carlo(const Params& params, const ControllerSettings& controller, const ReferenceTrajectory& plan,
+                                 double energy_plan, McSettings settings, const std::function<void(int, int)>& progress,
+                                 const std::atomic<bool>& stop) {
+  stopped_ = true;  // no serve() loop to end
+  settings.rank = rank_;
+  settings.ranks = size_;
+  McResult mine = quadjoule::monte_carlo(params, controller, plan, energy_plan, settings,
+                                         progress ? std::function<void(int, int)>([&](int done, int total) {
+                                           progress(done * size_, total * size_);  // this rank's share, scaled
+                                         }) : std::function<void(int, int)>(), stop);
+  // Each run as 16 doubles: what the table and the summary read.
+  constexpr int kRunLength = 16;
+  std::vector<double> local;
+  local.reserve(mine.runs.size() * kRunLength);
+  for (const McRun& r : mine.runs) {
+    const TrackMetrics& m = r.metrics;
+    for (const double v : {double(r.index), double(r.seed), r.wind_direction, m.completion_time, m.flight_time, m.rms_pos_err,
+                           m.max_pos_err, m.energy, m.saturation_fraction, double(m.qp_failures), m.diverged ? 1.0 : 0.0,
+                           m.estimation.used ? 1.0 : 0.0, m.estimation.rms_position_error, m.estimation.nis_mean,
+                           double(m.recovery_entries), m.recovery_time})
+      local.push_back(v);
+  }
+  int n = static_cast<int>(local.size());
+  std::vector<int> counts(static_cast<std::size_t>(size_)), offsets(static_cast<std::size_t>(size_));
+  MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
+  std::vector<double> all;
+  if (is_root()) {
+    int total = 0;
+    for (int r = 0; r < size_; ++r) {
+      offsets[static_cast<std::size_t>(r)] = total;
+      total += counts[static_cast<std::size_t>(r)];
+    }
+    all.resize(static_cast<std::size_t>(total));
+  }
+  MPI_Gatherv(local.data(), n, MPI_DOUBLE, all.data(), counts.data(), offsets.data(), MPI_DOUBLE, 0, MPI_COMM_WORLD);
+  double wall = mine.wall_time, wall_max = wall;
+  MPI_Reduce(&wall, &wall_max, 1, MPI_DOUBLE, MPI_MAX, 0, MPI_COMM_WORLD);
+  if (!is_root()) return mine;
+  McResult res;
+  res.wall_time = wall_max;
+  for (std::size_t k = 0; k + kRunLength <= all.size(); k += kRunLength) {
+    const double* a = &all[k];
+    McRun r;
+    r.index = static_cast<int>(a[0]);
+    r.seed = static_cast<unsigned long>(a[1]);
+    r.wind_direction = a[2];
+    TrackMetrics& m = r.metrics;
+    m.completion_time = a[3];
+    m.flight_time = a[4];
+    m.rms_pos_err = a[5];
+    m.max_pos_err = a[6];
+    m.energy = a[7];
+    m.saturation_fraction = a[8];
+    m.qp_failures = static_cast<long>(a[9]);
+    m.diverged = a[10] != 0.0;
+    m.estimation.used = a[11] != 0.0;
+    m.estimation.rms_position_error = a[12];
+    m.estimation.nis_mean = a[13];
+    m.recovery_entries = static_cast<int>(a[14]);
+    m.recovery_time = a[15];
+    res.runs.push_back(r);
+  }
+  std::sort(res.runs.begin(), res.runs.end(), [](const McRun& x, const McRun& y) { return x.index < y.index; });
+  res.count();
+  return res;
 }
 
 void MpiSession::stop_workers() {

@@ -25,6 +25,7 @@ struct McSettings {
   Vec3 unmodelled_drag = Vec3::Constant(0.1);
   unsigned seed = 1;
   int threads = 0;                    ///< 0: hardware threads
+  int rank = 0, ranks = 1;            ///< fly only the runs i with i mod ranks == rank (MPI; the table keeps run order)
   /// Sensors and the Kalman filter (their noise seeded per run); empty: the true state is measured.
   std::optional<SensorSettings> sensors;
 };
@@ -42,6 +43,7 @@ struct McResult {
   int divergences = 0;
   int recovered = 0;    ///< runs whose controller entered its recovery mode at least once
   double wall_time = 0.0;
+  void count();  ///< failures, divergences and recovered from the runs
   [[nodiscard]] nlohmann::json summary() const;  ///< runs, failures, divergences, p50/p95/max tables
   [[nodiscard]] Table table() const;             ///< one row per run
 };
