@@ -88,9 +88,11 @@ TEST(MonteCarlo, SteadyWindAndMassErrorAreRejectedAndRunsAreReproducible) {
   EXPECT_LE(j["completion_time_s"]["p95"].get<double>(), plan.info.tf + 1.0);
   for (const char* key : {"rms_pos_err_m", "completion_time_s", "energy_J"})
     for (const char* q : {"p50", "p95", "max"}) EXPECT_TRUE(j[key].contains(q)) << key << q;
-  // Without the integral action the vehicle settles off the goal and misses the completion window.
+  // Without the integral action (and the disturbance observer) the vehicle settles off the goal and misses
+  // the completion window.
   ControllerSettings no_ki = default_preset();
   no_ki.position_integral_gain = 0.0;
+  no_ki.disturbance_observer_time = 0.0;
   const McResult c = monte_carlo(Params{}, no_ki, plan.trajectory, plan.info.energy, s, {}, stop);
   EXPECT_GT(c.summary()["rms_pos_err_m"]["p50"].get<double>(), j["rms_pos_err_m"]["p50"].get<double>());
 }
@@ -234,14 +236,18 @@ TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
   // runs 551 and 1299 (of 3000).
   const PlanResult& plan = qjtest::default_mission_plan();
   ASSERT_TRUE(succeeded(plan.info.status));
-  ControllerSettings off = default_preset();
+  // The default preset without its disturbance observer (session 5's preset): the observer itself keeps
+  // these flights from the limit cycle, so the recovery mode is shown on the cascade that had it.
+  ControllerSettings on = default_preset();
+  on.disturbance_observer_time = 0.0;
+  ControllerSettings off = on;
   off.recovery.enabled = false;
   for (const auto& [seed, run] : {std::pair{5151u, 919}, std::pair{6262u, 551}, std::pair{6262u, 1299}}) {
     const McSettings s = robustness_case(seed);
     const Params plant = mismatched_plant(Params{}, s);
     const McRun lost = mc_run(plant, Params{}, off, plan.trajectory, plan.info.energy, s, run, false).first;
     EXPECT_TRUE(lost.metrics.diverged) << seed << "/" << run << ": no longer lost without the recovery mode";
-    const McRun kept = mc_run(plant, Params{}, default_preset(), plan.trajectory, plan.info.energy, s, run, false).first;
+    const McRun kept = mc_run(plant, Params{}, on, plan.trajectory, plan.info.energy, s, run, false).first;
     EXPECT_FALSE(kept.metrics.diverged) << seed << "/" << run;
     EXPECT_GE(kept.metrics.completion_time, 0.0) << seed << "/" << run;
     EXPECT_GE(kept.metrics.recovery_entries, 1) << seed << "/" << run;
@@ -259,7 +265,7 @@ TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
   const Params plant = mismatched_plant(Params{}, w);
   for (const int run : {757, 990}) {
     EXPECT_TRUE(mc_run(plant, Params{}, off, plan.trajectory, plan.info.energy, w, run, false).first.metrics.diverged) << run;
-    const McRun kept = mc_run(plant, Params{}, default_preset(), plan.trajectory, plan.info.energy, w, run, false).first;
+    const McRun kept = mc_run(plant, Params{}, on, plan.trajectory, plan.info.energy, w, run, false).first;
     EXPECT_FALSE(kept.metrics.diverged) << run;
     EXPECT_GE(kept.metrics.completion_time, 0.0) << run;
     EXPECT_GE(kept.metrics.recovery_entries, 1) << run;

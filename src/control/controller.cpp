@@ -30,6 +30,7 @@ ControllerSettings seed_preset() {
   s.schedule_on_attitude = false;
   s.lag_compensation = false;
   s.position_integral_gain = 0.0;
+  s.disturbance_observer_time = 0.0;
   s.realized_moments = false;
   s.rotor_accel_limit = false;
   s.warm_start = true;
@@ -92,6 +93,10 @@ void Controller::reset() {
   virtual_input_.setZero();
   outer_offset_.setZero();
   error_integral_.setZero();
+  disturbance_.setZero();
+  last_velocity_.setZero();
+  last_model_accel_.setZero();
+  observer_primed_ = false;
   mpc_->w_prev.setZero();
   const ReferencePoint& r0 = reference_.at(0);
   attitude_ref_ = r0.euler;
@@ -113,6 +118,7 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   const long k = k_++;
   if (!finite(m)) {
     if (!recovering_) clock_ += clock_rate_;  // the plan's time goes on
+    observer_primed_ = false;  // the observer's last velocity is a step older now
     ControlOutput out = last_;
     out.status = ControlStatus::BadMeasurement;
     out.recovering = recovering_;
@@ -184,6 +190,14 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     // reference velocity, not the measured one: deviations keep the physical damping the drag gives them
     // (cancelling it with the measured velocity made 15 of 40 turbulent flights diverge).
     if (has_aero_) virtual_input_ -= aero_force(params_.aero, ref.velocity, reference_.wind) * (1.0 / v.mass);
+    if (s.disturbance_observer_time > 0.0) {
+      if (observer_primed_) {
+        const double dt = s.Ts * s.outer_every, w = dt / (s.disturbance_observer_time + dt);
+        const Vec3 measured = (m.velocity - last_velocity_) / dt;
+        disturbance_ += w * (measured - last_model_accel_ - disturbance_);
+      }
+      virtual_input_ -= disturbance_;
+    }
     virtual_input_(2) = std::max(virtual_input_(2), -0.9 * g);  // never ask for less than 10% of g
     if (recovering) {  // a gentle tilt: scale the horizontal demand down to the recovery's bound
       const double h = virtual_input_.head<2>().norm(), h_max = std::tan(s.recovery.tilt_limit) * (virtual_input_(2) + g);
@@ -244,6 +258,15 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   const Vec3 moments = mpc.moments();
   out.wrench << U1, moments;
   }
+  if (s.disturbance_observer_time > 0.0) {
+    // What this step's thrust and the measured attitude give, with the model's drag: the observer's model.
+    const Eigen::Matrix3d R = rotation_matrix(std::sin(m.euler(0)), std::cos(m.euler(0)), std::sin(m.euler(1)), std::cos(m.euler(1)),
+                                              std::sin(m.euler(2)), std::cos(m.euler(2)));
+    last_model_accel_ = R.col(2) * (out.wrench(0) / v.mass) - Vec3(0.0, 0.0, g);
+    if (has_aero_) last_model_accel_ += aero_force(params_.aero, m.velocity, reference_.wind) * (1.0 / v.mass);
+    last_velocity_ = m.velocity;
+    observer_primed_ = true;
+  }
 
   // Mixer inverse, rotor bounds, and the rotor-lag inversion.
   const Vec4 sq = unmix(v, out.wrench);
@@ -260,6 +283,7 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   if (!out.rotor_speed_cmd.allFinite()) {  // never send a NaN to the rotors
     out = last_;
     out.status = ControlStatus::NonFiniteCommand;
+    observer_primed_ = false;
     out.recovering = recovering;
     return out;
   }
@@ -270,7 +294,12 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
 bool Controller::outside_envelope(const Measurement& m) const {
   const RecoverySettings& r = settings_.recovery;
   const double attitude_error = std::max(std::abs(m.euler(0) - attitude_ref_(0)), std::abs(m.euler(1) - attitude_ref_(1)));
-  const double tilt = std::max(std::abs(m.euler(0)), std::abs(m.euler(1)));
+  // The tilt now and where the body rates take it in tilt_lookahead: the angle of the body z axis from
+  // the vertical, its rate d(R e3)/dt = R (w x e3).
+  const Eigen::Matrix3d R = rotation_matrix(std::sin(m.euler(0)), std::cos(m.euler(0)), std::sin(m.euler(1)), std::cos(m.euler(1)),
+                                            std::sin(m.euler(2)), std::cos(m.euler(2)));
+  const Vec3 b3 = R.col(2), ahead = b3 + r.tilt_lookahead * (R * m.body_rate.cross(Vec3::UnitZ()));
+  const double tilt = std::max(std::acos(std::clamp(b3(2), -1.0, 1.0)), std::acos(std::clamp(ahead(2) / ahead.norm(), -1.0, 1.0)));
   const double roll_pitch_rate = m.body_rate.head<2>().cwiseAbs().maxCoeff();
   return attitude_error > r.attitude_error_max || tilt > r.tilt_max || roll_pitch_rate > r.rate_max ||
          unhealthy_time_ >= r.unhealthy_time - 1e-12;

@@ -41,6 +41,7 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
   read_vec3(top, "pole1", s.pole1, false, true);
   read_vec3(top, "pole2", s.pole2, false, true);
   top.number("position_integral_gain", s.position_integral_gain, yamlio::non_negative());
+  top.number("disturbance_observer_time", s.disturbance_observer_time, yamlio::in_range(0.0, 100.0));
   top.boolean("accel_feedforward", s.accel_feedforward);
   top.boolean("preview", s.preview);
   top.boolean("plan_feedforward", s.plan_feedforward);
@@ -58,6 +59,7 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
     rm->number("attitude_error_max", r.attitude_error_max, yamlio::positive());
     rm->number("tilt_max", r.tilt_max, yamlio::in_range(0.01, 1.56));
     rm->number("rate_max", r.rate_max, yamlio::positive());
+    rm->number("tilt_lookahead", r.tilt_lookahead, yamlio::in_range(0.0, 1.0));
     rm->number("unhealthy_time", r.unhealthy_time, yamlio::positive());
     rm->number("tilt_limit", r.tilt_limit, yamlio::in_range(0.01, 1.2));
     Vec3 pole = r.pole;
@@ -102,6 +104,7 @@ std::string controller_to_yaml(const ControllerSettings& s) {
   out += fmt::format("pole1: {}   # position-loop poles x, y, z [1/s]\n", v3(s.pole1));
   out += fmt::format("pole2: {}\n", v3(s.pole2));
   out += fmt::format("position_integral_gain: {:.10g}   # [1/s^3], 0 = off\n", s.position_integral_gain);
+  out += fmt::format("disturbance_observer_time: {:.10g}   # [s], 0 = off\n", s.disturbance_observer_time);
   out += fmt::format("accel_feedforward: {}\n", s.accel_feedforward);
   out += fmt::format("preview: {}\n", s.preview);
   out += fmt::format("plan_feedforward: {}\n", s.plan_feedforward);
@@ -118,6 +121,7 @@ std::string controller_to_yaml(const ControllerSettings& s) {
   out += fmt::format("  enabled: {}\n", r.enabled);
   out += fmt::format("  attitude_error_max: {:.10g}   # enter beyond this roll / pitch error [rad]\n", r.attitude_error_max);
   out += fmt::format("  tilt_max: {:.10g}             # ... this tilt [rad]\n", r.tilt_max);
+  out += fmt::format("  tilt_lookahead: {:.10g}       # ... now or this far ahead at the body rates [s]\n", r.tilt_lookahead);
   out += fmt::format("  rate_max: {:.10g}             # ... this roll / pitch body rate [rad/s]\n", r.rate_max);
   out += fmt::format("  unhealthy_time: {:.10g}       # ... navigation unhealthy this long [s]\n", r.unhealthy_time);
   out += fmt::format("  tilt_limit: {:.10g}           # tilt reference bound while recovering [rad]\n", r.tilt_limit);

@@ -9,7 +9,7 @@
 namespace quadjoule {
 
 namespace {
-constexpr int kSettingsLength = 29;  // the settings, then the scenario count
+constexpr int kSettingsLength = 30;  // 29 settings, then the scenario count
 constexpr int kScoreLength = 7;
 
 std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
@@ -26,6 +26,8 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.du_max;
   a[i++] = s.qp_max_iterations;
   a[i++] = s.recovery.enabled ? 1.0 : 0.0;  // the other recovery settings are the defaults on every rank
+  a[i++] = s.disturbance_observer_time;
+  static_assert(29 < kSettingsLength);
   return a;  // the last slot carries the scenario count
 }
 
@@ -44,6 +46,7 @@ ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
   s.du_max = a[i++];
   s.qp_max_iterations = static_cast<int>(a[i++]);
   s.recovery.enabled = a[i++] != 0.0;
+  s.disturbance_observer_time = a[i++];
   return s;
 }
 

@@ -37,6 +37,7 @@ ControllerSettings decode(const std::vector<double>& x, const TuneSpace& sp) {
   ControllerSettings s = default_preset();
   s.name = "tuned";
   s.recovery = sp.recovery;
+  s.disturbance_observer_time = sp.disturbance_observer_time;
   const auto p10 = [](double v) { return std::pow(10.0, v); };
   s.Q = Vec3(p10(x[0]), p10(x[0]), p10(x[1]));
   s.S = Vec3(p10(x[2]), p10(x[2]), p10(x[3]));
@@ -257,6 +258,7 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
   Context ctx;
   ctx.space = space;
   ctx.space.recovery = preset(settings.from).recovery;
+  ctx.space.disturbance_observer_time = preset(settings.from).disturbance_observer_time;
   ctx.evaluate = &evaluate;
   pagmo::problem prob{TuneProblem{&ctx}};
   const auto [lb, ub] = prob.get_bounds();

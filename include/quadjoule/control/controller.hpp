@@ -31,10 +31,12 @@ using Vec6 = Eigen::Matrix<double, 6, 1>;
 struct RecoverySettings {
   bool enabled = false;
   double attitude_error_max = 0.6;  ///< enter when |phi - phi_ref| or |theta - theta_ref| exceeds this [rad]
-  double tilt_max = 1.31;           ///< ... or |phi| or |theta| exceeds this [rad] (75 deg) ...
+  double tilt_max = 1.40;           ///< ... or the tilt (body z from the vertical), now or where the body
+                                    ///< rates take it in tilt_lookahead, exceeds this [rad] (80 deg) ...
+  double tilt_lookahead = 0.1;      ///< [s]
   double rate_max = 10.0;           ///< ... or the roll or pitch body rate exceeds this [rad/s] (the default plan peaks at 7.5) ...
   double unhealthy_time = 0.5;      ///< ... or navigation has reported unhealthy for this long [s]
-  double tilt_limit = 0.35;         ///< bound on the tilt reference while recovering [rad]
+  double tilt_limit = 0.6;          ///< bound on the tilt reference while recovering [rad] (hovering in 10 m/s of wind takes 0.33)
   Vec3 pole = Vec3(-2.0, -2.0, -2.5);  ///< position-loop double pole per axis while recovering [1/s]
   /// The attitude law while recovering (geometric, on the rotation; not the MPC): natural frequencies
   /// of roll / pitch and of yaw [rad/s], and the damping ratio.
@@ -66,6 +68,9 @@ struct ControllerSettings {
   Vec3 pole2 = Vec3(-4.9094544, -4.9094544, -3.840852488);
   double position_integral_gain = 10.0; ///< Ki [1/s^3]: v += Ki integral(p_ref - p) dt, the outer loop's
                                        ///< disturbance estimate (steady wind, mass error); 0 = off
+  /// Disturbance observer [s]: the outer loop subtracts a low-pass (this time constant) of the measured
+  /// acceleration minus the one the last thrust and attitude give; 0 = off (the integral action alone)
+  double disturbance_observer_time = 0.2;
   bool accel_feedforward = true;   ///< add the plan's acceleration to the virtual input
   bool preview = true;             ///< attitude reference over the horizon from the plan (else held)
   bool plan_feedforward = true;    ///< plan's moments as the nominal input, MPC on deviations + model offset
@@ -182,6 +187,9 @@ class Controller {
   Vec3 attitude_ref_ = Vec3::Zero();
   Vec3 outer_offset_ = Vec3::Zero();  ///< attitude_ref - plan attitude at the last outer step
   Vec3 error_integral_ = Vec3::Zero(); ///< integral of the position error [m s]
+  Vec3 disturbance_ = Vec3::Zero();    ///< observer's estimate of the unmodelled acceleration [m/s^2]
+  Vec3 last_velocity_ = Vec3::Zero(), last_model_accel_ = Vec3::Zero();
+  bool observer_primed_ = false;
   ControlOutput last_;
   double lag_decay_ = 0.0;  ///< exp(-Ts / tau)
 

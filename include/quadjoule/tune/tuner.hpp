@@ -31,6 +31,7 @@ struct TuneSpace {
   /// Not searched: the recovery mode of the preset the search starts from (tune() sets it), so
   /// `--from seed` tunes a controller without one, as the seed preset is, and `--from default` one with it.
   RecoverySettings recovery{.enabled = true};
+  double disturbance_observer_time = ControllerSettings{}.disturbance_observer_time;  ///< likewise the observer
 };
 /// Reads a YAML file of TuneSpace keys; throws InputError naming file:line.
 TuneSpace load_tune_space(const std::string& path);
