@@ -20,13 +20,15 @@
 namespace quadjoule::cli {
 
 namespace {
-/// Started by mpirun / mpiexec with more than one rank (OpenMPI's or PMI's environment): MPI is only
-/// initialised then, so a plain `mc` never pays for it.
-bool launched_on_ranks() {
-  for (const char* key : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE"})
-    if (const char* v = std::getenv(key); v && std::atoi(v) > 1) return true;
-  return false;
+/// What mpirun / mpiexec put into the environment (OpenMPI's, PMI's or PMIx's name for `what`, SIZE or
+/// RANK); -1 when not started by one.
+int launch_environment(const char* what) {
+  for (const char* prefix : {"OMPI_COMM_WORLD_", "PMI_", "PMIX_"})
+    if (const char* v = std::getenv(fmt::format("{}{}", prefix, what).c_str())) return std::atoi(v);
+  return -1;
 }
+/// Started on more than one rank: MPI is only initialised then, so a plain `mc` never pays for it.
+bool launched_on_ranks() { return launch_environment("SIZE") > 1; }
 std::atomic<bool> g_mc_stop{false};
 extern "C" void on_mc_sigint(int) { g_mc_stop.store(true); }
 }  // namespace
@@ -80,9 +82,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       const double energy_plan = fp.energy;
       const std::filesystem::path dir = common.out_dir;
       if (replay >= 0) {
-        if (launched_on_ranks())  // one flight: rank 0 flies it
-          for (const char* key : {"OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"})
-            if (const char* v = std::getenv(key); v && std::atoi(v) != 0) return 0;
+        if (launched_on_ranks() && launch_environment("RANK") > 0) return 0;  // one flight: rank 0 flies it
         const Params plant = mismatched_plant(p, ms);
         const auto [mr, tr] = mc_run(plant, p, s, plan, energy_plan, ms, replay, true);
         nlohmann::json j = write_track_outputs(dir, tr, s, plant, "mc --replay");

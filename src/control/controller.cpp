@@ -64,6 +64,11 @@ Vec3 euler_rate_of(const Vec3& euler, const Vec3& body_rate) {
 double wrap_near(double angle, double target) {
   return target + std::remainder(angle - target, 2.0 * std::numbers::pi);
 }
+/// Body -> inertial rotation of the measured attitude.
+Eigen::Matrix3d attitude_of(const Measurement& m) {
+  return rotation_matrix(std::sin(m.euler(0)), std::cos(m.euler(0)), std::sin(m.euler(1)), std::cos(m.euler(1)), std::sin(m.euler(2)),
+                         std::cos(m.euler(2)));
+}
 bool finite(const Measurement& m) {
   return m.position.allFinite() && m.velocity.allFinite() && m.euler.allFinite() && m.body_rate.allFinite() &&
          m.rotor_speed.allFinite();
@@ -127,14 +132,14 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   const VehicleParams& v = params_.vehicle;
   const double g = v.gravity;
   const ControllerSettings& s = settings_;
-  const Vec3 rate = euler_rate_of(m.euler, m.body_rate);
+  const Eigen::Matrix3d R = attitude_of(m);  // for the envelope, the recovery law and the observer
 
   // Recovery mode: the envelope, and what this step tracks.
   if (s.recovery.enabled) {
     unhealthy_time_ = m.navigation_healthy ? 0.0 : unhealthy_time_ + s.Ts;
     if (recovering_) {
       update_recovery(m);
-    } else if (outside_envelope(m)) {
+    } else if (outside_envelope(m, R)) {
       enter_recovery(m);
     }
   }
@@ -211,16 +216,17 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     outer_offset_(2) = 0.0;
   }
   const double U1 = std::min(v.mass * (virtual_input_(2) + g) / (std::cos(m.euler(0)) * std::cos(m.euler(1))),
-                       4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max);
+                             4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max);
 
   ControlOutput out;
   out.attitude_ref = attitude_ref_;
   out.recovering = recovering;
   if (recovering) {
-    out.wrench = recovery_wrench(m);
+    out.wrench = recovery_wrench(m, R);
   } else {
   // Attitude loop.
   LpvMpc& mpc = *mpc_;
+  const Vec3 rate = euler_rate_of(m.euler, m.body_rate);
   const double Or = m.rotor_speed(0) - m.rotor_speed(1) + m.rotor_speed(2) - m.rotor_speed(3);
   mpc.x0 << m.euler(0), rate(0), m.euler(1), rate(1), m.euler(2), rate(2);
   mpc.discretise(rate(0), rate(1), Or, m.euler(0), m.euler(1));
@@ -260,8 +266,6 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   }
   if (s.disturbance_observer_time > 0.0) {
     // What this step's thrust and the measured attitude give, with the model's drag: the observer's model.
-    const Eigen::Matrix3d R = rotation_matrix(std::sin(m.euler(0)), std::cos(m.euler(0)), std::sin(m.euler(1)), std::cos(m.euler(1)),
-                                              std::sin(m.euler(2)), std::cos(m.euler(2)));
     last_model_accel_ = R.col(2) * (out.wrench(0) / v.mass) - Vec3(0.0, 0.0, g);
     if (has_aero_) last_model_accel_ += aero_force(params_.aero, m.velocity, reference_.wind) * (1.0 / v.mass);
     last_velocity_ = m.velocity;
@@ -291,17 +295,18 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   return out;
 }
 
-bool Controller::outside_envelope(const Measurement& m) const {
+double Controller::attitude_error(const Measurement& m) const {
+  return std::max(std::abs(m.euler(0) - attitude_ref_(0)), std::abs(m.euler(1) - attitude_ref_(1)));
+}
+
+bool Controller::outside_envelope(const Measurement& m, const Eigen::Matrix3d& R) const {
   const RecoverySettings& r = settings_.recovery;
-  const double attitude_error = std::max(std::abs(m.euler(0) - attitude_ref_(0)), std::abs(m.euler(1) - attitude_ref_(1)));
   // The tilt now and where the body rates take it in tilt_lookahead: the angle of the body z axis from
   // the vertical, its rate d(R e3)/dt = R (w x e3).
-  const Eigen::Matrix3d R = rotation_matrix(std::sin(m.euler(0)), std::cos(m.euler(0)), std::sin(m.euler(1)), std::cos(m.euler(1)),
-                                            std::sin(m.euler(2)), std::cos(m.euler(2)));
   const Vec3 b3 = R.col(2), ahead = b3 + r.tilt_lookahead * (R * m.body_rate.cross(Vec3::UnitZ()));
   const double tilt = std::max(std::acos(std::clamp(b3(2), -1.0, 1.0)), std::acos(std::clamp(ahead(2) / ahead.norm(), -1.0, 1.0)));
   const double roll_pitch_rate = m.body_rate.head<2>().cwiseAbs().maxCoeff();
-  return attitude_error > r.attitude_error_max || tilt > r.tilt_max || roll_pitch_rate > r.rate_max ||
+  return attitude_error(m) > r.attitude_error_max || tilt > r.tilt_max || roll_pitch_rate > r.rate_max ||
          unhealthy_time_ >= r.unhealthy_time - 1e-12;
 }
 
@@ -323,8 +328,7 @@ void Controller::enter_recovery(const Measurement& m) {
 void Controller::update_recovery(const Measurement& m) {
   if (holding_) return;
   const RecoverySettings& r = settings_.recovery;
-  const double attitude_error = std::max(std::abs(m.euler(0) - attitude_ref_(0)), std::abs(m.euler(1) - attitude_ref_(1)));
-  const bool calm = attitude_error < r.exit_attitude_error && m.body_rate.cwiseAbs().maxCoeff() < r.exit_rate &&
+  const bool calm = attitude_error(m) < r.exit_attitude_error && m.body_rate.cwiseAbs().maxCoeff() < r.exit_rate &&
                     m.velocity.norm() < r.exit_speed && m.navigation_healthy;
   calm_time_ = calm ? calm_time_ + settings_.Ts : 0.0;
   if (calm_time_ < r.exit_dwell - 1e-12) return;
@@ -333,8 +337,7 @@ void Controller::update_recovery(const Measurement& m) {
     return;
   }
   // Resume the plan from its held clock, and let the offset of the hovering vehicle from the plan's point
-  // decay at the frequency whose initial acceleration fits
-  // the budget.
+  // decay at the frequency whose initial acceleration fits the budget.
   recovering_ = false;
   const ReferencePoint p = sample(clock_);
   // Where the plan was nearly at rest (its start, its end) it resumes at once with its feed-forward;
@@ -350,15 +353,13 @@ void Controller::update_recovery(const Measurement& m) {
   blend_w_ = w;
 }
 
-Vec4 Controller::recovery_wrench(const Measurement& m) const {
+Vec4 Controller::recovery_wrench(const Measurement& m, const Eigen::Matrix3d& R) const {
   // A geometric attitude law on the rotation itself (Lee, Leok and McClamroch 2010), not the Euler-angle
   // model: it levels the vehicle from any tilt. The thrust axis is that of the position loop's virtual
   // input (its tilt already bounded), the heading the one held.
   const VehicleParams& v = params_.vehicle;
   const RecoverySettings& r = settings_.recovery;
   const double g = v.gravity;
-  const Eigen::Matrix3d R = rotation_matrix(std::sin(m.euler(0)), std::cos(m.euler(0)), std::sin(m.euler(1)), std::cos(m.euler(1)),
-                                            std::sin(m.euler(2)), std::cos(m.euler(2)));
   const Vec3 force_dir = Vec3(virtual_input_(0), virtual_input_(1), virtual_input_(2) + g).normalized();
   const Vec3 heading(std::cos(tracked_.euler(2)), std::sin(tracked_.euler(2)), 0.0);
   const Vec3 b2 = force_dir.cross(heading).normalized();

@@ -202,10 +202,11 @@ class Controller {
   double calm_time_ = 0.0, unhealthy_time_ = 0.0;
   Vec3 blend_p_ = Vec3::Zero(), blend_v_ = Vec3::Zero();  ///< position offset of the rejoin from the plan, its rate
   double blend_w_ = 0.0;      ///< the offset's natural frequency [rad/s]; 0: no offset
-  [[nodiscard]] bool outside_envelope(const Measurement& m) const;
+  [[nodiscard]] double attitude_error(const Measurement& m) const;  ///< roll / pitch against attitude_ref_ [rad]
+  [[nodiscard]] bool outside_envelope(const Measurement& m, const Eigen::Matrix3d& R) const;
   void enter_recovery(const Measurement& m);
   void update_recovery(const Measurement& m);
-  [[nodiscard]] Vec4 recovery_wrench(const Measurement& m) const;
+  [[nodiscard]] Vec4 recovery_wrench(const Measurement& m, const Eigen::Matrix3d& R) const;
 };
 
 }  // namespace quadjoule
