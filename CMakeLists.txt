@@ -45,6 +45,7 @@ add_library(quadjoule_trajectory
   src/plan/lgr.cpp
   src/plan/trajectory.cpp
   src/plan/trajectory_io.cpp
+  src/plan/baselines.cpp
 )
 add_library(quadjoule::trajectory ALIAS quadjoule_trajectory)
 target_link_libraries(quadjoule_trajectory PUBLIC quadjoule::core PRIVATE fmt::fmt)
