@@ -61,5 +61,6 @@ void add_run_command(CLI::App& app, Common& common, Runner& run);
 void add_report_command(CLI::App& app, Common& common, Runner& run);
 void add_tune_command(CLI::App& app, Common& common, Runner& run);
 void add_mc_command(CLI::App& app, Common& common, Runner& run);
+void add_compare_command(CLI::App& app, Common& common, Runner& run);
 
 }  // namespace quadjoule::cli

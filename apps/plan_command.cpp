@@ -23,6 +23,7 @@ struct PlanOptions {
   std::string sweep;
   double csv_dt = 0.01;
   std::string hessian = "exact";
+  std::string objective = "energy";
   PlannerSettings settings;
 };
 
@@ -110,6 +111,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--max-mesh-iterations", o.settings.max_mesh_iterations, "NLP solves at most")->capture_default_str()->check(CLI::Range(1, 100));
   cmd->add_option("--max-iterations", o.settings.max_nlp_iterations, "IPOPT iterations per solve")->capture_default_str()->check(CLI::Range(1, 100000));
   cmd->add_option("--hessian", o.hessian, "exact (closed-form Hessian) or lbfgs (limited memory)")->capture_default_str()->check(CLI::IsMember({"exact", "lbfgs"}));
+  cmd->add_option("--objective", o.objective, "energy (least energy) or time (minimum time, the baseline of docs/compare.md: P_hover tf + 0.01 E)")->capture_default_str()->check(CLI::IsMember({"energy", "time"}))->excludes(tf);
   cmd->add_option("--time-limit", o.settings.time_limit, "wall-time limit of the whole solve [s]; past it the best solved mesh is returned (0: none)")->capture_default_str()->check(CLI::Range(0.0, 86400.0));
   cmd->add_flag("!--no-warm-start", o.settings.warm_start, "start every mesh's NLP cold (primal guess only) instead of from the last mesh's primal and dual solution");
   cmd->add_option("--csv-dt", o.csv_dt, "time between plan.csv rows [s]")->capture_default_str()->check(CLI::Range(1e-4, 1.0));
@@ -123,6 +125,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
       if (!o.goal.empty()) m.goal = as_vec3(o.goal);
       if (o.tf > 0.0) m.final_time = o.tf;
       o.settings.hessian = o.hessian == "exact" ? HessianMode::Exact : HessianMode::LimitedMemory;
+      o.settings.objective = o.objective == "time" ? PlanObjective::Time : PlanObjective::Energy;
       o.settings.stop = &g_plan_stop;
       if (!o.sweep.empty()) return run_sweep(common, o, p, m);
       OutputSet files(common.out_dir);  // locked from here: a second plan on this --out is refused at once

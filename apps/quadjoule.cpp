@@ -47,6 +47,7 @@ int main(int argc, char** argv) {
   cli::add_track_command(app, common, run);
   cli::add_tune_command(app, common, run);
   cli::add_mc_command(app, common, run);
+  cli::add_compare_command(app, common, run);
   cli::add_report_command(app, common, run);
   cli::add_run_command(app, common, run);
 

@@ -254,7 +254,7 @@ TrajectorySample FlatTrajectory::sample(double t) const {
 }
 
 ReferenceStats reference_stats(const ReferenceTrajectory& reference, const Params& params, const Mission& mission,
-                               double dt) {
+                               double dt, double path_tolerance) {
   ReferenceStats st;
   st.duration = reference.duration();
   st.min_rotor_speed = 1e300;
@@ -263,12 +263,13 @@ ReferenceStats reference_stats(const ReferenceTrajectory& reference, const Param
   const double h = st.duration / n;
   double worst = 0.0;  // deepest intrusion into a mission constraint [m]
   auto intrude = [&](double depth, double t, const std::string& what) {
-    if (depth > std::max(worst, 1e-6)) {
+    if (depth > std::max(worst, path_tolerance)) {
       worst = depth;
       st.path_violation = fmt::format("{} by {:.2f} m at t = {:.2f} s", what, depth, t);
     }
   };
   double last_power = 0.0;
+  Vec4 last_speed = Vec4::Zero();
   for (int i = 0; i <= n; ++i) {
     const double t = std::min(i * h, st.duration - 1e-12);
     const TrajectorySample s = reference.sample(t);
@@ -279,13 +280,17 @@ ReferenceStats reference_stats(const ReferenceTrajectory& reference, const Param
     st.peak_speed = std::max(st.peak_speed, x.segment<3>(os::vx).norm());
     bool broken = false;
     for (int r = 0; r < 4; ++r) {
-      const double O = x(os::O1 + r), alpha = std::abs(s.control(r));
+      // A step in the rotor speeds between samples (the trapezoid's attitude steps at its switch points)
+      // counts as the acceleration it asks for over the sample interval.
+      const double O = x(os::O1 + r), jump = i > 0 ? std::abs(O - last_speed(r)) / h : 0.0;
+      const double alpha = std::max(std::abs(s.control(r)), jump > 2.0 * params.actuator.accel_max ? jump : 0.0);
       st.peak_rotor_speed = std::max(st.peak_rotor_speed, O);
       st.min_rotor_speed = std::min(st.min_rotor_speed, O);
       st.peak_rotor_accel = std::max(st.peak_rotor_accel, alpha);
       broken = broken || O < veh.rotor_speed_min - 1e-6 || O > veh.rotor_speed_max + 1e-6 || alpha > params.actuator.accel_max + 1e-6;
     }
     if (broken && i > 0) st.rotor_violation_time += h;
+    last_speed = x.segment<4>(os::O1);
     const Vec3 p = x.segment<3>(os::x);
     intrude(mission.z_min - p(2), t, fmt::format("goes below the floor z = {:g} m", mission.z_min));
     if (mission.geofence) {

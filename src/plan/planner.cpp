@@ -546,6 +546,14 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
     return result;
   }
   const OcpModel model(params, mission.wind);
+  // The NLP's running cost: the motors' power, or for minimum time P_hover + w x power (the same
+  // polynomial with scaled coefficients, so the closed-form Hessian holds). `model` meters the energy.
+  OcpModel nlp_model = model;
+  if (settings.objective == PlanObjective::Time) {
+    if (mission.final_time) throw InputError("objective time: the mission fixes final_time; minimum time needs it free");
+    for (double& c : nlp_model.energy.c) c *= settings.time_energy_weight;
+    nlp_model.energy.c[0] += 0.25 * params.hover_power();
+  }
 
   // Phase durations from the route guess (or scaled to a fixed final time), inside [tf_min, tf_max].
   double tf_guess = mission.final_time ? *mission.final_time : route.duration;
@@ -610,7 +618,7 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
                                             : std::clamp(1e-3 * std::min(last_error, 1e-3), settings.nlp_tolerance, 1e-6);
     const bool warm = settings.warm_start && density.has_value();
     const auto solve = [&](bool use_warm) {
-      Ipopt::SmartPtr<CollocationNlp> nlp = new CollocationNlp(model, bounds, *layout, z0, settings.hessian == HessianMode::Exact);
+      Ipopt::SmartPtr<CollocationNlp> nlp = new CollocationNlp(nlp_model, bounds, *layout, z0, settings.hessian == HessianMode::Exact);
       if (use_warm) nlp->set_start_multipliers(density->on(*layout, durations));
       auto* o = app->Options().operator->();
       o->SetNumericValue("tol", tol);

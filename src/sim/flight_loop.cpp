@@ -114,7 +114,7 @@ FlightMeasures::FlightMeasures(const TrackOptions& opt, double plan_duration, do
 }
 
 double FlightMeasures::control_step(double t, const Measurement& truth, const PlantState& x, const ReferencePoint& ref,
-                                    const ControlOutput& out, double step_us) {
+                                    const ControlOutput& out, double step_us, double energy) {
   step_us_.push_back(step_us);
   ++M_.qp_solves;
   if (out.status == ControlStatus::QpFallback) ++M_.qp_failures;
@@ -140,7 +140,10 @@ double FlightMeasures::control_step(double t, const Measurement& truth, const Pl
   M_.max_pos_err_all = std::max(M_.max_pos_err_all, err);
   // Completion: the first time after which the vehicle stays near the goal, slowly, for settle_time.
   const bool near = (truth.position - goal_).norm() < opt_.goal_radius && truth.velocity.norm() < opt_.goal_speed;
-  if (near && settled_since_ < 0.0) settled_since_ = t;
+  if (near && settled_since_ < 0.0) {
+    settled_since_ = t;
+    energy_at_settle_ = energy;
+  }
   if (!near) settled_since_ = -1.0;
   return err;
 }
@@ -148,6 +151,7 @@ double FlightMeasures::control_step(double t, const Measurement& truth, const Pl
 bool FlightMeasures::settled(double t) {
   if (settled_since_ >= 0.0 && t - settled_since_ >= opt_.settle_time - 1e-9) {
     M_.completion_time = settled_since_;
+    M_.energy_at_completion = energy_at_settle_;
     return true;
   }
   return false;
@@ -178,6 +182,7 @@ TrackMetrics FlightMeasures::finish(long steps, double Ts, const FlightVehicle& 
   M.flight_time = static_cast<double>(steps) * Ts;
   M.energy = vehicle.energy_within_plan();
   M.energy_to_completion = vehicle.energy();
+  if (M.completion_time < 0.0) M.energy_at_completion = M.energy_to_completion;
   M.rms_pos_err = n_in_ ? std::sqrt(sum_sq_ / n_in_) : 0.0;
   M.rms_pos_err_all = n_all_ ? std::sqrt(sum_sq_all_ / n_all_) : 0.0;
   M.saturation_fraction = n_all_ ? static_cast<double>(saturated_) / n_all_ : 0.0;
@@ -203,7 +208,7 @@ long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& contr
     const ControlOutput out = controller.step(meas);
     const auto c1 = std::chrono::steady_clock::now();
     const ReferencePoint& ref = controller.reference();
-    const double err = measures.control_step(t, truth, x, ref, out, std::chrono::duration<double, std::micro>(c1 - c0).count());
+    const double err = measures.control_step(t, truth, x, ref, out, std::chrono::duration<double, std::micro>(c1 - c0).count(), vehicle.energy());
     if (recorder) {
       const double power = vehicle.plant().rate(x, PlantInput{out.rotor_speed_cmd, Vec3::Zero(), Vec3::Zero()}).power;
       recorder->add(t, ref, truth, meas, out, power, vehicle.energy(), err);

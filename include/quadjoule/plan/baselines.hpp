@@ -87,13 +87,16 @@ struct ReferenceStats {
   double peak_speed = 0.0;         ///< m/s, inertial
   double peak_rotor_speed = 0.0;   ///< rad/s
   double min_rotor_speed = 0.0;    ///< rad/s
-  double peak_rotor_accel = 0.0;   ///< |alpha| [rad/s^2]
+  double peak_rotor_accel = 0.0;   ///< |alpha| [rad/s^2]; a step in rotor speed counts as step / dt
   double rotor_violation_time = 0.0;  ///< s with a rotor outside [O_min, O_max] or |alpha| > alpha_max
   /// First broken mission constraint (floor, geofence, obstacle), with where and by how much; empty: none.
   std::string path_violation;
   [[nodiscard]] bool within_rotor_limits() const { return rotor_violation_time == 0.0; }
 };
+/// `path_tolerance` [m]: intrusions up to this deep are not reported (the least-energy plan meets its path
+/// constraints at the collocation points and may cut an obstacle's edge between them by a few centimetres,
+/// docs/mission.md).
 ReferenceStats reference_stats(const ReferenceTrajectory& reference, const Params& params, const Mission& mission,
-                               double dt = 2e-3);
+                               double dt = 2e-3, double path_tolerance = 0.05);
 
 }  // namespace quadjoule

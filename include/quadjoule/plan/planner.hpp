@@ -27,6 +27,11 @@ inline bool succeeded(PlanStatus s) { return static_cast<int>(s) >= 0; }
 
 enum class HessianMode { Exact, LimitedMemory };
 
+/// What the planner minimises. Time is the baseline of docs/compare.md: the same problem and bounds with
+/// cost P_hover tf + time_energy_weight E (the small energy term makes the bang-bang rotor accelerations
+/// of a pure minimum-time problem smooth enough for the mesh to converge).
+enum class PlanObjective { Energy, Time };
+
 struct PlannerSettings {
   double mesh_tolerance = 1e-6;   ///< target max relative state error per interval (GPOPS-II style estimate)
   int max_mesh_iterations = 12;   ///< NLP solves at most; raise for tighter tolerances
@@ -45,6 +50,8 @@ struct PlannerSettings {
                                   ///< (interpolated) with a small barrier; a failed warm solve is retried cold
   double tf_max_speed = 1.0;      ///< m/s: without a mission tf_max, tf_max = max(60 s, route length / this)
   HessianMode hessian = HessianMode::Exact;
+  PlanObjective objective = PlanObjective::Energy;
+  double time_energy_weight = 1e-2;  ///< with PlanObjective::Time, the weight of E beside P_hover tf
   int print_level = 0;            ///< IPOPT output, 0 silent .. 12
   /// Raised (by a signal handler, another thread) to stop at the next IPOPT iteration: the best solved
   /// mesh is returned (mesh_tolerance_not_met, PlanInfo::interrupted), or Interrupted if there is none.

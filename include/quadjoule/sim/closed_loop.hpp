@@ -49,7 +49,8 @@ struct TrackMetrics {
   double rms_pos_err = 0.0, max_pos_err = 0.0;            ///< over [0, tf_plan] [m]
   double rms_pos_err_all = 0.0, max_pos_err_all = 0.0;    ///< over the whole flight [m]
   double energy = 0.0;               ///< drawn over [0, tf_plan] [J]
-  double energy_to_completion = 0.0; ///< drawn until completion (or the end of the flight) [J]
+  double energy_to_completion = 0.0; ///< drawn until the flight stopped: completion plus the settle time, or the end [J]
+  double energy_at_completion = 0.0; ///< drawn until the completion time (the end of the flight if it never completed) [J]
   double energy_plan = 0.0;          ///< E* [J]
   double saturation_fraction = 0.0;  ///< share of control steps with a rotor at its bound
   bool diverged = false;

@@ -115,9 +115,10 @@ class FlightMeasures {
  public:
   FlightMeasures(const TrackOptions& opt, double plan_duration, double energy_plan, const Vec3& goal,
                  const VehicleParams& plant_vehicle, long max_steps);
-  /// After the controller's step at time t; returns the position error against the reference [m].
+  /// After the controller's step at time t, with `energy` [J] drawn so far; returns the position error
+  /// against the reference [m].
   double control_step(double t, const Measurement& truth, const PlantState& x, const ReferencePoint& ref,
-                      const ControlOutput& out, double step_us);
+                      const ControlOutput& out, double step_us, double energy);
   /// True once the vehicle has stayed at the goal for the settle time (sets the completion time).
   bool settled(double t);
   /// Diverged: a non-finite state, too far off or tilted past 89 degrees.
@@ -131,7 +132,7 @@ class FlightMeasures {
   Vec3 goal_;
   TrackMetrics M_;
   std::vector<double> qp_us_, step_us_;
-  double sum_sq_ = 0.0, sum_sq_all_ = 0.0, settled_since_ = -1.0;
+  double sum_sq_ = 0.0, sum_sq_all_ = 0.0, settled_since_ = -1.0, energy_at_settle_ = 0.0;
   long n_in_ = 0, n_all_ = 0, saturated_ = 0, recovery_steps_ = 0;
   bool recovering_ = false;
 };

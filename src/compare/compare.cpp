@@ -1,0 +1,265 @@
+#include "quadjoule/compare/compare.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fmt/format.h>
+
+#include "quadjoule/io/error.hpp"
+
+namespace quadjoule {
+namespace {
+
+double p50(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[(v.size() - 1) / 2];
+}
+double p95(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(0.95 * v.size())) - 1)];
+}
+
+/// Plans the least-energy problem (or minimum time) and wraps the result as a row.
+CompareRow plan_row(const std::string& name, const std::string& planner, const Params& params, Mission mission,
+                    std::optional<double> final_time, const PlannerSettings& settings) {
+  CompareRow row;
+  row.name = name;
+  row.planner = planner;
+  mission.final_time = final_time;
+  if (final_time) {
+    mission.tf_min = std::min(mission.tf_min, 0.5 * *final_time);
+    mission.tf_max = std::max(mission.tf_max, 2.0 * *final_time);
+  }
+  PlanResult r = plan_mission(params, mission, settings);
+  if (!succeeded(r.info.status)) {
+    row.note = fmt::format("{}: {}", to_string(r.info.status), r.info.message);
+    return row;
+  }
+  if (r.info.status == PlanStatus::MeshToleranceNotMet) row.note = r.info.message;
+  row.planned = true;
+  row.reference = std::make_shared<Trajectory>(std::move(r.trajectory));
+  return row;
+}
+
+CompareRow baseline_row(const std::string& name, const std::string& planner, const Params& params, const Mission& mission,
+                        const PolynomialPath& path) {
+  CompareRow row;
+  row.name = name;
+  row.planner = planner;
+  row.planned = true;
+  row.reference = std::make_shared<FlatTrajectory>(params, path, mission.wind);
+  return row;
+}
+
+}  // namespace
+
+McSettings robustness_case(unsigned seed) {
+  McSettings s;
+  s.wind_speed = 3.0;
+  s.turbulence = Turbulence::Moderate;
+  s.mass_scale = 1.1;
+  s.sensors = SensorSettings{};
+  s.seed = seed;
+  return s;
+}
+
+const CompareRow* CompareResult::find(const std::string& name) const {
+  for (const CompareRow& r : rows)
+    if (r.name == name) return &r;
+  return nullptr;
+}
+
+CompareResult compare_planners(const Params& params, const ControllerSettings& controller, const Mission& mission,
+                               const CompareSettings& s, const std::function<void(const std::string&)>& progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto tell = [&](const std::string& what) {
+    if (progress) progress(what);
+  };
+  if (!(s.mean_speed > 0.0) || !(s.cruise_speed > 0.0) || !(s.acceleration > 0.0))
+    throw InputError("compare: mean speed, cruise speed and acceleration must be positive");
+  CompareResult out;
+  const std::vector<Vec3> route = mission.route();
+  const double yaw = mission.start_yaw;
+
+  tell("least energy, free final time");
+  out.rows.push_back(plan_row("least_energy", "least_energy", params, mission, mission.final_time, s.planner));
+  const CompareRow& le = out.rows.back();
+  if (!le.planned)  // nothing to compare against: the mission itself has no least-energy plan
+    throw PlanningError(fmt::format("compare: the least-energy plan failed: {}", le.note));
+  const double T_star = le.reference->duration();
+
+  tell("minimum time");
+  PlannerSettings mt = s.planner;
+  mt.objective = PlanObjective::Time;
+  mt.mesh_tolerance = std::max(s.planner.mesh_tolerance, s.min_time_tolerance);
+  if (mission.final_time) {
+    CompareRow row;
+    row.name = row.planner = "min_time";
+    row.note = "not planned: the mission fixes final_time";
+    out.rows.push_back(row);
+  } else {
+    out.rows.push_back(plan_row("min_time", "min_time", params, mission, std::nullopt, mt));
+  }
+
+  const PolynomialPath snap = minimum_snap(route, allocate_leg_times(route, s.mean_speed), yaw);
+  const PolynomialPath trap = trapezoid_path(route, s.cruise_speed, s.acceleration, yaw);
+  out.rows.push_back(baseline_row("min_snap_at_T_star", "min_snap", params, mission, snap.rescaled(T_star)));
+  out.rows.push_back(baseline_row("trapezoid_at_T_star", "trapezoid", params, mission, trap.rescaled(T_star)));
+  out.rows.push_back(baseline_row("min_snap", "min_snap", params, mission, snap));
+  tell(fmt::format("least energy at minimum snap's {:.2f} s", snap.duration()));
+  out.rows.push_back(plan_row("least_energy_at_T_min_snap", "least_energy", params, mission, snap.duration(), s.planner));
+  out.rows.push_back(baseline_row("trapezoid", "trapezoid", params, mission, trap));
+  tell(fmt::format("least energy at the trapezoid's {:.2f} s", trap.duration()));
+  out.rows.push_back(plan_row("least_energy_at_T_trapezoid", "least_energy", params, mission, trap.duration(), s.planner));
+
+  for (CompareRow& row : out.rows) {
+    if (!row.planned) continue;
+    row.stats = reference_stats(*row.reference, params, mission);
+    row.planned_energy = row.stats.energy;
+    if (!row.stats.path_violation.empty()) {
+      row.note = "not flown: the path " + row.stats.path_violation;
+      continue;
+    }
+    tell(fmt::format("flying {}", row.name));
+    row.nominal = track_plan(params, params, controller, *row.reference, row.planned_energy, [&] {
+      TrackOptions o = s.track;
+      o.record = false;
+      return o;
+    }()).metrics;
+    row.flown = true;
+    if (s.mc_runs > 0) {
+      McSettings mc = s.robustness;
+      mc.runs = s.mc_runs;
+      const std::atomic<bool> never{false};
+      row.mc = monte_carlo(params, controller, *row.reference, row.planned_energy, mc, {}, never);
+    }
+  }
+
+  if (s.front_points > 0 && !mission.final_time) {
+    const CompareRow* fastest = out.find("min_time");
+    double lo = fastest && fastest->planned ? 1.02 * fastest->reference->duration() : 0.8 * T_star;
+    double hi = std::max({1.5 * T_star, snap.duration(), trap.duration()});
+    tell(fmt::format("energy front, {} final times in [{:.2f}, {:.2f}] s", s.front_points, lo, hi));
+    PlannerSettings fs = s.planner;
+    fs.mesh_tolerance = std::max(s.planner.mesh_tolerance, s.min_time_tolerance);
+    out.front = sweep_final_time(params, mission, fs, lo, hi, s.front_points);
+  }
+  out.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+nlohmann::json CompareResult::savings() const {
+  nlohmann::json j = nlohmann::json::object();
+  const auto pct = [](double base, double ours) { return 100.0 * (base - ours) / base; };
+  for (const auto& [key, ours, base] : std::vector<std::tuple<std::string, std::string, std::string>>{
+           {"min_snap_at_T_star", "least_energy", "min_snap_at_T_star"},
+           {"trapezoid_at_T_star", "least_energy", "trapezoid_at_T_star"},
+           {"min_snap", "least_energy_at_T_min_snap", "min_snap"},
+           {"trapezoid", "least_energy_at_T_trapezoid", "trapezoid"},
+           {"min_snap_free_time", "least_energy", "min_snap"},
+           {"trapezoid_free_time", "least_energy", "trapezoid"}}) {
+    const CompareRow *a = find(ours), *b = find(base);
+    if (!a || !b || !a->planned || !b->planned) continue;
+    nlohmann::json e = {{"least_energy_row", ours}, {"baseline_row", base},
+                        {"planned_saving_pct", pct(b->planned_energy, a->planned_energy)}};
+    if (a->flown && b->flown && a->nominal.completion_time >= 0.0 && b->nominal.completion_time >= 0.0)
+      e["flown_saving_pct"] = pct(b->flown_energy(), a->flown_energy());
+    else
+      e["flown_saving_pct"] = nullptr;  // one of them was not flown or never settled
+    j[key] = e;
+  }
+  return j;
+}
+
+nlohmann::json CompareResult::to_json() const {
+  nlohmann::json j;
+  j["rows"] = nlohmann::json::array();
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const CompareRow& r = rows[i];
+    nlohmann::json e = {{"index", i}, {"name", r.name}, {"planner", r.planner}, {"planned", r.planned}, {"flown", r.flown},
+                        {"note", r.note}};
+    if (r.planned) {
+      const ReferenceStats& st = r.stats;
+      e["plan"] = {{"duration_s", st.duration}, {"energy_J", st.energy}, {"peak_tilt_deg", st.peak_tilt_deg},
+                   {"peak_speed_mps", st.peak_speed}, {"peak_rotor_speed_radps", st.peak_rotor_speed},
+                   {"min_rotor_speed_radps", st.min_rotor_speed}, {"peak_rotor_accel_radps2", st.peak_rotor_accel},
+                   {"rotor_limit_violation_s", st.rotor_violation_time}, {"within_rotor_limits", st.within_rotor_limits()},
+                   {"path_violation", st.path_violation}};
+    }
+    if (r.flown) {
+      const TrackMetrics& m = r.nominal;
+      e["nominal"] = {{"completed", m.completion_time >= 0.0}, {"diverged", m.diverged},
+                      {"completion_time_s", m.completion_time}, {"energy_at_completion_J", m.energy_at_completion},
+                      {"energy_over_plan_J", m.energy}, {"rms_pos_err_m", m.rms_pos_err}, {"max_pos_err_m", m.max_pos_err},
+                      {"saturation_fraction", m.saturation_fraction}, {"recovery_entries", m.recovery_entries}};
+      if (!r.mc.runs.empty()) {
+        std::vector<double> energy, rms, completion;
+        for (const McRun& run : r.mc.runs) {
+          energy.push_back(run.metrics.energy_at_completion);
+          rms.push_back(run.metrics.rms_pos_err);
+          completion.push_back(run.metrics.completion_time >= 0.0 ? run.metrics.completion_time : run.metrics.flight_time);
+        }
+        e["monte_carlo"] = {{"runs", r.mc.runs.size()}, {"failures", r.mc.failures}, {"divergences", r.mc.divergences},
+                            {"runs_with_recovery", r.mc.recovered}, {"energy_at_completion_p50_J", p50(energy)},
+                            {"rms_pos_err_p95_m", p95(rms)}, {"completion_time_p95_s", p95(completion)}};
+      }
+    }
+    j["rows"].push_back(e);
+  }
+  j["front"] = nlohmann::json::array();
+  for (const SweepPoint& p : front)
+    j["front"].push_back({{"tf_s", p.tf}, {"status", to_string(p.status)},
+                          {"energy_J", std::isfinite(p.energy) ? nlohmann::json(p.energy) : nlohmann::json(nullptr)}});
+  j["savings"] = savings();
+  j["wall_time_s"] = wall_time;
+  return j;
+}
+
+Table CompareResult::table() const {
+  Table t({"index", "planned", "flown", "duration_s", "planned_energy_J", "peak_tilt_deg", "peak_speed_mps", "peak_rotor_speed_radps",
+           "peak_rotor_accel_radps2", "rotor_limit_violation_s", "completed", "completion_time_s", "flown_energy_J", "rms_pos_err_m",
+           "mc_runs", "mc_failures", "mc_energy_p50_J", "mc_rms_pos_err_p95_m"});
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const CompareRow& r = rows[i];
+    std::vector<double> energy, rms;
+    for (const McRun& run : r.mc.runs) {
+      energy.push_back(run.metrics.energy_at_completion);
+      rms.push_back(run.metrics.rms_pos_err);
+    }
+    t.add_row({static_cast<double>(i), r.planned ? 1.0 : 0.0, r.flown ? 1.0 : 0.0, r.stats.duration, r.planned_energy,
+               r.stats.peak_tilt_deg, r.stats.peak_speed, r.stats.peak_rotor_speed, r.stats.peak_rotor_accel,
+               r.stats.rotor_violation_time, r.flown && r.nominal.completion_time >= 0.0 ? 1.0 : 0.0,
+               r.flown ? r.nominal.completion_time : -1.0, r.flown ? r.flown_energy() : 0.0, r.flown ? r.nominal.rms_pos_err : 0.0,
+               static_cast<double>(r.mc.runs.size()), static_cast<double>(r.mc.failures), p50(energy), p95(rms)});
+  }
+  return t;
+}
+
+void add_compare_outputs(OutputSet& files, const CompareResult& result) {
+  files.add("compare.json", result.to_json().dump(2) + "\n");
+  files.add("compare.csv", result.table().to_csv());
+  Table front({"tf_s", "energy_J"});
+  for (const SweepPoint& p : result.front)
+    if (succeeded(p.status)) front.add_row({p.tf, p.energy});
+  if (front.rows() > 0) files.add("compare_front.csv", front.to_csv());
+  for (const CompareRow& r : result.rows)
+    if (r.planned) files.add("compare_" + r.name + ".csv", reference_series(*r.reference).to_csv());
+}
+
+Table reference_series(const ReferenceTrajectory& reference, double dt) {
+  Table t({"t_s", "x_m", "y_m", "z_m", "speed_mps", "tilt_deg", "power_W"});
+  const double T = reference.duration();
+  const int n = std::max(1, static_cast<int>(std::ceil(T / dt)));
+  for (int i = 0; i <= n; ++i) {
+    const double time = std::min(i * T / n, T - 1e-12);
+    const TrajectorySample s = reference.sample(time);
+    const OcpState& x = s.state;
+    const double tilt = std::acos(std::clamp(std::cos(x(os::phi)) * std::cos(x(os::theta)), -1.0, 1.0)) * 180.0 / M_PI;
+    t.add_row({i * T / n, x(os::x), x(os::y), x(os::z), x.segment<3>(os::vx).norm(), tilt, s.power});
+  }
+  return t;
+}
+
+}  // namespace quadjoule
