@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "quadjoule/compare/compare.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/controller_yaml.hpp"
 #include "quadjoule/io/params_yaml.hpp"
@@ -18,12 +19,14 @@ namespace quadjoule::cli {
 void add_run_command(CLI::App& app, Common& common, Runner& run) {
   static std::string mission_file;
   static PlannerSettings settings;
+  static bool compare = true;
   CLI::App* cmd = app.add_subcommand("run", "plan the default mission and fly it with the default and seed presets");
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
-  std::string& out_dir = out_option(cmd, "quadjoule-out/run", "output directory (plan/, track-default/, track-seed/, track-sensors/, report/, run.json)");
+  std::string& out_dir = out_option(cmd, "quadjoule-out/run", "output directory (plan/, track-default/, track-seed/, track-sensors/, compare/, report/, run.json)");
   cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
   cmd->add_option("--mission", mission_file, "mission YAML file (default: the built-in mission)")->check(CLI::ExistingFile);
   cmd->add_option("--tolerance", settings.mesh_tolerance, "planner mesh tolerance")->capture_default_str()->check(CLI::Range(1e-12, 1.0));
+  cmd->add_flag("!--no-compare", compare, "leave out compare/: the plan beside minimum time, minimum snap and a trapezoid, flown (docs/compare.md)");
   cmd->callback([&common, &run, &out_dir] {
     common.out_dir = out_dir;
     run = [&common] {
@@ -51,6 +54,20 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
         summary["track"][name] = write_track_outputs(out / ("track-" + name), r, s, plant);
         rows.emplace_back(name == "sensors" ? "default+KF" : name, r.metrics);
       }
+      if (compare) {
+        // The baselines beside the plan (docs/compare.md), smaller than `quadjoule compare`'s defaults:
+        // least-energy rows to 1e-5, 5 points on the front, 10 disturbed flights per row.
+        CompareSettings cs;
+        cs.planner.mesh_tolerance = std::max(1e-5, settings.mesh_tolerance);
+        cs.front_points = 5;
+        cs.mc_runs = 10;
+        cs.robustness = robustness_case(1);
+        const CompareResult cr = compare_planners(p, preset("default"), m, cs);
+        OutputSet files(out / "compare");
+        add_compare_outputs(files, cr);
+        files.commit();
+        summary["compare"] = {{"savings", cr.savings()}, {"wall_time_s", cr.wall_time}};
+      }
       write_file_atomic(out / "run.json", summary.dump(2) + "\n");
       const ReportResult report = write_report(out, out / "report");
       if (common.json) {
@@ -68,6 +85,20 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
                                    mt.completion_time >= 0 ? fmt::format("{:.3f}", mt.completion_time) : std::string("-"),
                                    100 * mt.rms_pos_err, 100 * mt.max_pos_err, mt.energy, 100 * (mt.energy / mt.energy_plan - 1.0),
                                    mt.qp_median_us);
+        if (summary.contains("compare")) {
+          const nlohmann::json& sv = summary["compare"]["savings"];
+          const auto line = [&](const char* key, const char* what) {
+            if (!sv.contains(key)) return;
+            const nlohmann::json& e = sv[key];
+            std::cout << fmt::format("least energy saves {:.1f} % planned, {} flown, over {}\n", e["planned_saving_pct"].get<double>(),
+                                     e["flown_saving_pct"].is_number() ? fmt::format("{:.1f} %", e["flown_saving_pct"].get<double>()) : std::string("-"), what);
+          };
+          std::cout << "\n";
+          line("min_snap_free_time", "minimum snap at a 5 m/s mean speed");
+          line("trapezoid_free_time", "a 5 m/s trapezoid (2 m/s^2)");
+          line("min_snap", "minimum snap of the same duration");
+          std::cout << fmt::format("(compare/: {} s; all rows in compare.json, docs/compare.md)\n", fmt::format("{:.1f}", summary["compare"]["wall_time_s"].get<double>()));
+        }
         std::cout << fmt::format("\n(errors and energy over [0, tf*]; seed = the original study's settings on ideal actuators;\n default+KF = the default preset on 2 cm position fixes and a MEMS IMU through the Kalman filter)\nwrote {}/; figures: {}\n", out.string(), report.index.string());
       }
       const TrackMetrics& def = rows.front().second;

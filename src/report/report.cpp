@@ -29,7 +29,8 @@ struct Flight {
 
 struct Inputs {
   fs::path plan_csv, sweep_csv, convergence_csv, mc_csv, envelope_csv;
-  nlohmann::json tune_summary, mc_summary, envelope_summary;
+  fs::path compare_dir;  ///< where compare.json and its CSVs are (`compare` output, or run's compare/)
+  nlohmann::json tune_summary, mc_summary, envelope_summary, compare_summary;
   nlohmann::json plan_summary;
   std::vector<Flight> flights;
 };
@@ -56,6 +57,11 @@ Inputs discover(const fs::path& dir) {
     in.envelope_csv = fs::absolute(dir / "mc_sweep.csv");
     in.envelope_summary = read_json(dir / "mc_sweep.json");
   }
+  for (const fs::path& d : {dir, dir / "compare"})
+    if (in.compare_dir.empty() && fs::exists(d / "compare.json") && fs::exists(d / "compare.csv")) {
+      in.compare_dir = fs::absolute(d);
+      in.compare_summary = read_json(d / "compare.json");
+    }
   if (fs::exists(dir / "convergence.csv")) {
     in.convergence_csv = fs::absolute(dir / "convergence.csv");
     in.tune_summary = read_json(dir / "tune.json");
@@ -74,8 +80,8 @@ Inputs discover(const fs::path& dir) {
     }
   }
   if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty() && in.convergence_csv.empty() && in.mc_csv.empty() &&
-      in.envelope_csv.empty())
-    throw InputError(fmt::format("{}: no plan.csv, track.csv, sweep.csv, convergence.csv, mc.csv or mc_sweep.csv here or in plan/, track-*/", dir.string()));
+      in.envelope_csv.empty() && in.compare_dir.empty())
+    throw InputError(fmt::format("{}: no plan.csv, track.csv, sweep.csv, convergence.csv, mc.csv, mc_sweep.csv or compare.json here or in plan/, track-*/, compare/", dir.string()));
   return in;
 }
 
@@ -131,6 +137,8 @@ std::string panels(const Inputs& in, const std::vector<std::tuple<std::string, s
   }
   return s + "unset multiplot\n";
 }
+
+double num(const nlohmann::json& j, const char* key, double fallback);
 
 std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
   std::vector<Figure> figs;
@@ -247,6 +255,53 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
                                 "     {0} using \"{2}\":(100*column(\"rms_pos_err_p95_m\")) with linespoints lw 2 pt 5 lc rgb '#2ca02c' title 'p95'\n"
                                 "unset multiplot\nset yrange [*:*]\nset offsets 0, 0, 0, 0\n",
                                 q(in.envelope_csv), xlabel, axis)});
+  }
+  if (!in.compare_dir.empty()) {
+    // The least-energy front with every compared trajectory as a point (planned filled, flown hollow), then
+    // each one's planned power and path. Row names come from compare.json, in the order of compare.csv.
+    static const char* palette[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
+    const fs::path table = in.compare_dir / "compare.csv", front = in.compare_dir / "compare_front.csv";
+    std::vector<std::pair<std::string, nlohmann::json>> rows;
+    if (in.compare_summary.contains("rows") && in.compare_summary["rows"].is_array())
+      for (const auto& r : in.compare_summary["rows"])
+        if (r.is_object() && r.value("planned", false) && r.contains("plan") && r["plan"].is_object())
+          rows.emplace_back(r.value("name", std::string("?")), r["plan"]);
+    // Axes on the planned points (a flight that settled far later, or used far more, is off the chart and in
+    // the table); least-energy labels below left, the baselines' above right, so rows of one duration part.
+    double t_max = 0.0, e_max = 0.0, e_min = 1e300;
+    for (const auto& [name, plan] : rows) {
+      t_max = std::max(t_max, num(plan, "duration_s", 0.0));
+      e_max = std::max(e_max, num(plan, "energy_J", 0.0));
+      e_min = std::min(e_min, num(plan, "energy_J", 0.0));
+    }
+    std::string body = fmt::format("set xlabel 'duration; flown: time to completion [s]'\nset ylabel 'energy [J]'\nset key top left\n"
+                                   "set xrange [0:{:.3f}]\nset yrange [{:.3f}:{:.3f}]\n", 1.25 * t_max, rows.empty() ? 0.0 : 0.8 * e_min, 1.3 * e_max);
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      const bool ours = rows[i].first.rfind("least_energy", 0) == 0;
+      body += fmt::format("set label {} {} at first {}, first {} {} font ',8' noenhanced\n", i + 1, q(rows[i].first),
+                          num(rows[i].second, "duration_s", 0.0), num(rows[i].second, "energy_J", 0.0),
+                          ours ? "right offset -0.8,-0.9" : "left offset 0.8,0.9");
+    }
+    std::vector<std::string> items;
+    if (fs::exists(front))
+      items.push_back(fmt::format("{} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 ps 0.6 lc rgb '#888888' title 'least energy at a fixed final time'", q(front)));
+    items.push_back(fmt::format("{} using \"duration_s\":(column(\"planned\") > 0 ? column(\"planned_energy_J\") : NaN) with points pt 5 ps 1.4 lc rgb '#1f77b4' title 'planned'", q(table)));
+    items.push_back(fmt::format("{} using \"completion_time_s\":(column(\"completed\") > 0 ? column(\"flown_energy_J\") : NaN) with points pt 6 ps 1.8 lw 2 lc rgb '#d62728' title 'flown, to completion'", q(table)));
+    body += "plot ";
+    for (std::size_t i = 0; i < items.size(); ++i) body += (i ? ", \\\n     " : "") + items[i];
+    figs.push_back({"compare_front", "Energy against duration: the least-energy front and each compared trajectory, planned and flown", body + "\n"});
+    std::string power = "set xlabel 't [s]'\nset ylabel 'power [W]'\nset key outside right top noenhanced\nplot ";
+    std::string paths = "set xlabel 'x [m]'\nset ylabel 'y [m]'\nset zlabel 'z [m]'\nset view 60, 30\nset ticslevel 0\nset key outside right top noenhanced\nsplot ";
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      const fs::path series = in.compare_dir / ("compare_" + rows[i].first + ".csv");
+      const std::string style = fmt::format("lw {} lc rgb '{}' dt {}", rows[i].first.rfind("least_energy", 0) == 0 ? 2.5 : 1.5, palette[i % 8], 1 + static_cast<int>(i / 8));
+      power += fmt::format("{}{} using \"t_s\":\"power_W\" with lines {} title {}", i ? ", \\\n     " : "", q(series), style, q(rows[i].first));
+      paths += fmt::format("{}{} using \"x_m\":\"y_m\":\"z_m\" with lines {} title {}", i ? ", \\\n      " : "", q(series), style, q(rows[i].first));
+    }
+    if (!rows.empty()) {
+      figs.push_back({"compare_power", "Planned motor power of each compared trajectory", power + "\n"});
+      figs.push_back({"compare_paths", "Paths of the compared trajectories", paths + "\n"});
+    }
   }
   if (!in.convergence_csv.empty() && read_csv(in.convergence_csv.string()).rows() > 0)  // a run stopped before its first generation has none
     figs.push_back({"tune_convergence", "Tuner convergence: best objective against evaluations",
@@ -383,6 +438,27 @@ std::string tune_summary_html(const nlohmann::json& j) {
   return s + "</table>\n";
 }
 
+std::string compare_summary_html(const nlohmann::json& j) {
+  std::string s = "<h2>Least energy against the baselines</h2>\n<table class='summary'>\n";
+  s += "<tr><th>trajectory</th><td>duration, planned energy; flown by the controller to completion</td></tr>\n";
+  if (j.contains("rows") && j["rows"].is_array())
+    for (const auto& r : j["rows"]) {
+      if (!r.is_object()) continue;
+      std::string text = r.value("planned", false) && r.contains("plan") ? fmt::format("{:.2f} s, {:.1f} J", num(r["plan"], "duration_s"), num(r["plan"], "energy_J")) : "not planned";
+      if (r.contains("nominal") && r["nominal"].is_object())
+        text += r["nominal"].value("completed", false) ? fmt::format("; flown {:.1f} J, done at {:.2f} s", num(r["nominal"], "energy_at_completion_J"), num(r["nominal"], "completion_time_s"))
+                                                       : std::string("; flown, never settled at the goal");
+      if (!r.value("note", std::string()).empty()) text += "; " + r.value("note", std::string());
+      s += fmt::format("<tr><th>{}</th><td>{}</td></tr>\n", html_escape(r.value("name", std::string("?"))), html_escape(text));
+    }
+  if (j.contains("savings") && j["savings"].is_object())
+    for (const auto& [key, e] : j["savings"].items())
+      if (e.is_object())
+        s += fmt::format("<tr><th>saving vs {}</th><td>{:.2f} % planned, {}</td></tr>\n", html_escape(key), num(e, "planned_saving_pct"),
+                         e.contains("flown_saving_pct") && e["flown_saving_pct"].is_number() ? fmt::format("{:.2f} % flown", e["flown_saving_pct"].get<double>()) : std::string("not compared flown"));
+  return s + "</table>\n";
+}
+
 /// Every column a figure plots must be in the header of the CSV it plots from: a CSV without them (another
 /// tool's file, an old format) is an InputError naming the file and the column, before gnuplot runs (it
 /// used to be gnuplot's error about line 13 of the generated figures.gp, which was left behind).
@@ -487,6 +563,7 @@ ReportResult write_report(const fs::path& dir, const fs::path& out) {
   if (!in.flights.empty()) html += flights_summary_html(in.flights);
   if (!in.mc_summary.empty()) html += mc_summary_html(in.mc_summary);
   if (!in.tune_summary.empty()) html += tune_summary_html(in.tune_summary);
+  if (!in.compare_summary.empty()) html += compare_summary_html(in.compare_summary);
   if (!figs.empty()) {
     html += "<h2>Figures</h2>\n<nav>";
     for (const Figure& f : figs) {
@@ -506,6 +583,7 @@ ReportResult write_report(const fs::path& dir, const fs::path& out) {
   if (!in.mc_summary.empty()) html += details_table("mc.json", in.mc_summary);
   if (!in.envelope_summary.empty()) html += details_table("mc_sweep.json", in.envelope_summary);
   if (!in.tune_summary.empty()) html += details_table("tune.json", in.tune_summary);
+  if (!in.compare_summary.empty()) html += details_table("compare.json", in.compare_summary);
   html += "</body></html>\n";
   result.index = out / "index.html";
   write_file_atomic(result.index, html);
