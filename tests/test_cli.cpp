@@ -44,7 +44,7 @@ TEST(Cli, DocsCliListsEverySubcommandAndEveryExitCode) {
     ++listed;
     EXPECT_NE(doc.find("| `" + name), std::string::npos) << "docs/cli.md has no row for " << name;
   }
-  EXPECT_EQ(listed, 8);
+  EXPECT_EQ(listed, 9);
   for (const char* code : {"| 0 | `Ok`", "| 1 | `Internal`", "| 2 | `BadInput`", "| 3 | `SolverFailed`", "| 4 | `TrackFailed`", "| 130 | `Interrupted`"})
     EXPECT_NE(doc.find(code), std::string::npos) << code;
 }
@@ -53,7 +53,7 @@ TEST(Cli, EveryNumericFlagRefusesNanWithExit2AndWritesNothing) {
   // Every FLOAT option each subcommand's --help lists, given nan (CLI11's range checks let NaN through).
   qjtest::ScratchDir dir("nan-flags");
   int checked = 0;
-  for (const char* cmd : {"params", "sim", "plan", "track", "tune", "mc", "run"}) {
+  for (const char* cmd : {"params", "sim", "plan", "track", "tune", "mc", "run", "compare"}) {
     std::istringstream help(run_quadjoule(std::string(cmd) + " --help").output);
     std::string line;
     while (std::getline(help, line)) {
