@@ -139,3 +139,14 @@ TEST(Compare, BadFlagsAreRefusedWithNothingWritten) {
     EXPECT_FALSE(std::filesystem::exists(dir.path / "out" / "compare.json")) << flag;
   }
 }
+
+TEST(Compare, PlanObjectiveTimeIsRefusedWithAFixedFinalTime) {
+  qjtest::ScratchDir dir("objective-time");
+  const auto r = qjtest::run_quadjoule("plan --objective time --tf 5 --out " + (dir.path / "out").string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "out" / "plan.json"));
+  const std::string mission = dir.file("m.yaml", "goal: [10, 25, 15]\nfinal_time: 6\n");
+  const auto m = qjtest::run_quadjoule("plan --objective time --mission " + mission + " --out " + (dir.path / "out2").string());
+  EXPECT_EQ(m.exit_code, 2) << m.output;
+  EXPECT_NE(m.output.find("minimum time needs it free"), std::string::npos) << m.output;
+}

@@ -87,7 +87,21 @@ TEST(Report, NothingToReportIsBadInput) {
   qjtest::ScratchDir dir("report-empty");
   const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
   EXPECT_EQ(rep.exit_code, 2);
-  EXPECT_NE(rep.output.find("no plan.csv, track.csv, sweep.csv, convergence.csv, mc.csv or mc_sweep.csv"), std::string::npos) << rep.output;
+  EXPECT_NE(rep.output.find("no plan.csv, track.csv, sweep.csv, convergence.csv, mc.csv, mc_sweep.csv or compare.json"), std::string::npos) << rep.output;
+}
+
+TEST(Report, TheComparisonGetsItsFigures) {
+  qjtest::ScratchDir dir("report-compare");
+  const auto cmp = qjtest::run_quadjoule("compare --runs 0 --front 2 --tolerance 1e-4 --min-time-tolerance 1e-3 --quiet --out " + dir.path.string());
+  ASSERT_EQ(cmp.exit_code, 0) << cmp.output;
+  const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
+  ASSERT_EQ(rep.exit_code, 0) << rep.output;
+  for (const char* fig : {"compare_front", "compare_power", "compare_paths"})
+    EXPECT_TRUE(std::filesystem::exists(dir.path / "report" / (std::string(fig) + ".png"))) << fig;
+  std::ifstream in(dir.path / "report" / "index.html");
+  const std::string html((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(html.find("Least energy against the baselines"), std::string::npos);
+  EXPECT_NE(html.find("saving vs min_snap_free_time"), std::string::npos);
 }
 
 TEST(Report, TunerConvergenceGetsItsFigure) {

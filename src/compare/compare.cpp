@@ -27,11 +27,7 @@ CompareRow plan_row(const std::string& name, const std::string& planner, const P
   CompareRow row;
   row.name = name;
   row.planner = planner;
-  mission.final_time = final_time;
-  if (final_time) {
-    mission.tf_min = std::min(mission.tf_min, 0.5 * *final_time);
-    mission.tf_max = std::max(mission.tf_max, 2.0 * *final_time);
-  }
+  mission.final_time = final_time;  // tf_min and tf_max stay the mission's: a duration outside them is refused
   PlanResult r = plan_mission(params, mission, settings);
   if (!succeeded(r.info.status)) {
     row.note = fmt::format("{}: {}", to_string(r.info.status), r.info.message);
