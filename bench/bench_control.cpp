@@ -7,6 +7,7 @@
 #include "quadjoule/estimate/ekf.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
+#include "quadjoule/sim/monte_carlo.hpp"
 
 using namespace quadjoule;
 
@@ -83,6 +84,28 @@ static void BM_ClosedLoopDefaultMissionWithSensors(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_ClosedLoopDefaultMissionWithSensors)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
+
+// Monte Carlo throughput (issue 13): 40 flights of the robustness case (3 m/s wind, moderate turbulence,
+// mass +10 %, sensors and the Kalman filter) on range(0) threads; the counter is flights per second.
+// Across machines: `mpirun -n K quadjoule mc` (docs/robustness.md, measured there).
+static void BM_MonteCarloRobustnessCase(benchmark::State& state) {
+  McSettings s;
+  s.runs = 40;
+  s.wind_speed = 3.0;
+  s.turbulence = Turbulence::Moderate;
+  s.mass_scale = 1.1;
+  s.sensors = SensorSettings{};
+  s.threads = static_cast<int>(state.range(0));
+  const std::atomic<bool> never{false};
+  long flights = 0;
+  for (auto _ : state) {
+    const McResult r = monte_carlo(Params{}, default_preset(), plan().trajectory, plan().info.energy, s, {}, never);
+    benchmark::DoNotOptimize(r.divergences);
+    flights += static_cast<long>(r.runs.size());
+  }
+  state.counters["flights_per_s"] = benchmark::Counter(static_cast<double>(flights), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_MonteCarloRobustnessCase)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Repetitions(3)->ReportAggregatesOnly(true);
 
 static void BM_EkfPredict(benchmark::State& state) {
   Ekf f(EkfSettings{}, NavState{}, 9.81);
