@@ -786,3 +786,22 @@ TEST(Planner, APolishedMeshWhoseErrorRisesIsRefinedFurther) {
   for (const auto& h : r.info.history) EXPECT_TRUE(h.nlp_status == "optimal" || h.nlp_status == "acceptable") << h.nlp_status;
   EXPECT_NEAR(r.info.energy, 3293.516, 3293.516 * 2e-5);
 }
+
+// A first mesh whose NLP fails on a mission that has a plan is solved again on halved intervals (found by
+// `quadjoule compare`: forest at minimum snap's 7.2553 s failed with IPOPT status -2, at 7.255 s it solved).
+TEST(Planner, AFailedFirstMeshIsSolvedAgainOnHalvedIntervals) {
+  Mission m = load_mission(std::string(QUADJOULE_SOURCE_DIR) + "/bench/missions/forest.yaml");
+  m.final_time = 7.255342858886822;
+  PlannerSettings s;
+  s.mesh_tolerance = 1e-5;
+  const PlanResult r = plan_mission(drag_model(), m, s);
+  ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
+  EXPECT_NEAR(r.info.energy, 5450.8, 1.0);
+  // The first solve's failure depends on the floating-point path (BLAS kernels differ between CPUs); where
+  // it fails, as on the development machine, the second solve is on twice the intervals.
+  ASSERT_GE(r.info.history.size(), 2u);
+  if (r.info.history.front().nlp_status.find("ipopt status") != std::string::npos)
+    EXPECT_EQ(r.info.history[1].intervals, 2 * r.info.history.front().intervals);
+  else
+    std::printf("note: the first mesh solved on this machine; the retry was not exercised\n");
+}

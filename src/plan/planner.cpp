@@ -604,6 +604,7 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
   std::optional<MultiplierDensity> density;
   std::string stop_reason;  // why refinement ended above the tolerance
   bool polish = false;      // solving the last mesh again, from its own solution, to nlp_tolerance
+  bool retried_first = false;  // the first mesh failed once and is being solved again on halved intervals
   double last_error = 1.0;
   for (int it = 0; it < std::max(1, settings.max_mesh_iterations); ++it) {
     auto layout = std::make_unique<Layout>(mesh, rules);
@@ -672,6 +673,23 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
       info.history.push_back(mi);
       const bool time_out = st == Ipopt::Maximum_CpuTime_Exceeded || st == Ipopt::User_Requested_Stop;
       const bool stopped = settings.stop != nullptr && settings.stop->load();
+      if (!last_layout && !retried_first && !time_out && !stopped && st != Ipopt::Infeasible_Problem_Detected) {
+        // The first mesh's NLP failed (a restoration failure, say) on a mission that passed the checks:
+        // once more on a mesh of halved intervals, from the same route guess. Measured: forest at a fixed
+        // 7.2553 s failed with status -2 and solves this way (7.255 s solved on the first mesh).
+        retried_first = true;
+        for (auto& phase : mesh.phases) {
+          std::vector<MeshInterval> halved;
+          for (const MeshInterval& iv : phase) {
+            const double mid = 0.5 * (iv.s0 + iv.s1);
+            halved.push_back({iv.s0, mid, iv.points});
+            halved.push_back({mid, iv.s1, iv.points});
+          }
+          phase = std::move(halved);
+        }
+        --it;
+        continue;
+      }
       info.interrupted = stopped;
       if (last_layout) {
         // Never empty-handed: the best solved mesh stands, above the tolerance.
