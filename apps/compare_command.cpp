@@ -16,6 +16,7 @@ namespace {
 struct CompareOptions {
   std::string mission_file, preset = "default", controller_file;
   unsigned seed = 1;
+  double yaw_deviation = -1.0;
   bool quiet = false;
   CompareSettings settings = [] {
     CompareSettings s;
@@ -67,12 +68,14 @@ void add_compare_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--runs", o.settings.mc_runs, "Monte Carlo flights per row in the robustness case (0: nominal only)")->capture_default_str()->check(CLI::Range(0, 100000));
   cmd->add_option("--seed", o.seed, "Monte Carlo seed")->capture_default_str();
   cmd->add_option("--time-limit", o.settings.planner.time_limit, "wall-time limit of each plan [s] (0: none)")->capture_default_str()->check(CLI::Range(0.0, 86400.0));
+  cmd->add_option("--yaw-deviation", o.yaw_deviation, "hold the least-energy and minimum-time plans' yaw within this of the start and goal yaw [deg], as the baselines hold theirs (default: the mission's bounds.yaw_deviation_deg)")->check(CLI::Range(0.0, 180.0));
   cmd->add_flag("--quiet", o.quiet, "no progress lines on stderr");
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
     run = [&common] {
       const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
-      const Mission m = o.mission_file.empty() ? Mission{} : load_mission(o.mission_file);
+      Mission m = o.mission_file.empty() ? Mission{} : load_mission(o.mission_file);
+      if (o.yaw_deviation >= 0.0) m.bounds.yaw_deviation_deg = o.yaw_deviation;
       ControllerSettings cs = preset(o.preset);
       if (!o.controller_file.empty()) cs = load_controller(o.controller_file, cs);
       o.settings.robustness = robustness_case(o.seed);

@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
       return argv[++i];
     };
     if (a == "--help" || a == "-h") {
-      std::cout << "bench_missions [--dir DIR] [--tolerance TOL] [--params FILE] [--json FILE]\n"
+      std::cout << "bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance TOL] [--params FILE] [--json FILE]\n"
                    "Plans every DIR/*.yaml (default: the repository's bench/missions) on --params (default:\n"
                    "presets/drag_model.yaml) and prints a table.\n";
       return 0;
@@ -97,6 +97,8 @@ int main(int argc, char** argv) {
       dir = next();
     } else if (a == "--tolerance") {
       settings.mesh_tolerance = std::stod(next());
+    } else if (a == "--nlp-tolerance") {
+      settings.nlp_tolerance = std::stod(next());
     } else if (a == "--params") {
       params_file = next();
     } else if (a == "--json") {
