@@ -1,5 +1,6 @@
 #pragma once
-// Progress display shared by long commands: a bar with ETA on a terminal, one plain line otherwise.
+// Progress display shared by long commands: a bar with ETA on a terminal; otherwise (a pipe, a log file) a
+// plain line at each tenth of the work, not one per step (10,000 Monte Carlo runs wrote 10,000 lines).
 #include <fmt/format.h>
 #include <unistd.h>
 
@@ -24,6 +25,13 @@ inline void show_progress(double fraction, double elapsed, const std::string& wh
                              100 * fraction, what, eta)
               << std::flush;
   } else {
+    static int last_tenth = -1;
+    static double last_fraction = 2.0;
+    if (fraction < last_fraction) last_tenth = -1;  // a new run of the display (the next point of a sweep)
+    last_fraction = fraction;
+    const int tenth = static_cast<int>(fraction * 10.0);
+    if (tenth <= last_tenth) return;
+    last_tenth = tenth;
     std::cerr << fmt::format("{}  ({:.0f}%, {:.1f} s, ETA {:.0f} s)\n", what, 100 * fraction, elapsed, eta);
   }
 }
