@@ -2,6 +2,8 @@
 // by the same controller (docs/compare.md). Parses, calls compare_planners, writes, prints.
 #include <fmt/format.h>
 
+#include <atomic>
+#include <csignal>
 #include <iostream>
 
 #include "commands.hpp"
@@ -13,6 +15,9 @@
 namespace quadjoule::cli {
 
 namespace {
+std::atomic<bool> g_compare_stop{false};
+extern "C" void on_compare_sigint(int) { g_compare_stop.store(true); }
+
 struct CompareOptions {
   std::string mission_file, preset = "default", controller_file;
   unsigned seed = 1;
@@ -80,9 +85,16 @@ void add_compare_command(CLI::App& app, Common& common, Runner& run) {
       if (!o.controller_file.empty()) cs = load_controller(o.controller_file, cs);
       o.settings.robustness = robustness_case(o.seed);
       OutputSet files(common.out_dir);
+      o.settings.stop = &g_compare_stop;
+      std::signal(SIGINT, on_compare_sigint);  // Ctrl-C: the solves and flights stop, nothing is written
       const CompareResult res = compare_planners(p, cs, m, o.settings, [](const std::string& what) {
         if (!o.quiet) std::cerr << "compare: " << what << "\n";
       });
+      std::signal(SIGINT, SIG_DFL);
+      if (res.interrupted) {
+        std::cerr << "quadjoule compare: interrupted; nothing written\n";
+        return static_cast<int>(ExitCode::Interrupted);
+      }
       add_compare_outputs(files, res);
       files.commit();
       if (common.json) {

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "quadjoule/compare/compare.hpp"
@@ -149,4 +150,22 @@ TEST(Compare, PlanObjectiveTimeIsRefusedWithAFixedFinalTime) {
   const auto m = qjtest::run_quadjoule("plan --objective time --mission " + mission + " --out " + (dir.path / "out2").string());
   EXPECT_EQ(m.exit_code, 2) << m.output;
   EXPECT_NE(m.output.find("minimum time needs it free"), std::string::npos) << m.output;
+}
+
+// Ctrl-C stops the solves and flights in progress: exit 130, nothing written (not even the directory).
+TEST(Compare, CtrlCStopsAndWritesNothing) {
+  qjtest::ScratchDir dir("compare-sigint");
+  const auto out = dir.path / "out";
+  const std::string cmd = "(" + std::string(QUADJOULE_EXE) + " compare --runs 0 --front 0 --quiet --out " + out.string() + " > " +
+                          (dir.path / "log.txt").string() + " 2>&1 & pid=$!; sleep 2; kill -INT $pid; wait $pid; echo $? > " +
+                          (dir.path / "rc").string() + ")";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream rc(dir.path / "rc");
+  int code = -1;
+  rc >> code;
+  std::ifstream log(dir.path / "log.txt");
+  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(code, 130) << text;
+  EXPECT_NE(text.find("interrupted; nothing written"), std::string::npos) << text;
+  EXPECT_FALSE(std::filesystem::exists(out));
 }

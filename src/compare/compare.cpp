@@ -76,18 +76,27 @@ CompareResult compare_planners(const Params& params, const ControllerSettings& c
   if (!(s.mean_speed > 0.0) || !(s.cruise_speed > 0.0) || !(s.acceleration > 0.0))
     throw InputError("compare: mean speed, cruise speed and acceleration must be positive");
   CompareResult out;
+  const std::atomic<bool> never{false};
+  const std::atomic<bool>& stop = s.stop ? *s.stop : never;
+  const auto stopped = [&] {
+    out.interrupted = out.interrupted || stop.load();
+    return out.interrupted;
+  };
+  PlannerSettings planner = s.planner;
+  planner.stop = &stop;
   const std::vector<Vec3> route = mission.route();
   const double yaw = mission.start_yaw;
 
   tell("least energy, free final time");
-  out.rows.push_back(plan_row("least_energy", "least_energy", params, mission, mission.final_time, s.planner));
+  out.rows.push_back(plan_row("least_energy", "least_energy", params, mission, mission.final_time, planner));
   const CompareRow& le = out.rows.back();
+  if (stopped()) return out;
   if (!le.planned)  // nothing to compare against: the mission itself has no least-energy plan
     throw PlanningError(fmt::format("compare: the least-energy plan failed: {}", le.note));
   const double T_star = le.reference->duration();
 
   tell("minimum time");
-  PlannerSettings mt = s.planner;
+  PlannerSettings mt = planner;
   mt.objective = PlanObjective::Time;
   mt.mesh_tolerance = std::max(s.planner.mesh_tolerance, s.min_time_tolerance);
   if (mission.final_time) {
@@ -105,12 +114,13 @@ CompareResult compare_planners(const Params& params, const ControllerSettings& c
   out.rows.push_back(baseline_row("trapezoid_at_T_star", "trapezoid", params, mission, trap.rescaled(T_star)));
   out.rows.push_back(baseline_row("min_snap", "min_snap", params, mission, snap));
   tell(fmt::format("least energy at minimum snap's {:.2f} s", snap.duration()));
-  out.rows.push_back(plan_row("least_energy_at_T_min_snap", "least_energy", params, mission, snap.duration(), s.planner));
+  out.rows.push_back(plan_row("least_energy_at_T_min_snap", "least_energy", params, mission, snap.duration(), planner));
   out.rows.push_back(baseline_row("trapezoid", "trapezoid", params, mission, trap));
   tell(fmt::format("least energy at the trapezoid's {:.2f} s", trap.duration()));
-  out.rows.push_back(plan_row("least_energy_at_T_trapezoid", "least_energy", params, mission, trap.duration(), s.planner));
+  out.rows.push_back(plan_row("least_energy_at_T_trapezoid", "least_energy", params, mission, trap.duration(), planner));
 
   for (CompareRow& row : out.rows) {
+    if (stopped()) return out;
     if (!row.planned) continue;
     row.stats = reference_stats(*row.reference, params, mission);
     row.planned_energy = row.stats.energy;
@@ -128,19 +138,19 @@ CompareResult compare_planners(const Params& params, const ControllerSettings& c
     if (s.mc_runs > 0) {
       McSettings mc = s.robustness;
       mc.runs = s.mc_runs;
-      const std::atomic<bool> never{false};
-      row.mc = monte_carlo(params, controller, *row.reference, row.planned_energy, mc, {}, never);
+      row.mc = monte_carlo(params, controller, *row.reference, row.planned_energy, mc, {}, stop);
     }
   }
 
-  if (s.front_points > 0 && !mission.final_time) {
+  if (s.front_points > 0 && !mission.final_time && !stopped()) {
     const CompareRow* fastest = out.find("min_time");
     double lo = fastest && fastest->planned ? 1.02 * fastest->reference->duration() : 0.8 * T_star;
     double hi = std::max({1.5 * T_star, snap.duration(), trap.duration()});
     tell(fmt::format("energy front, {} final times in [{:.2f}, {:.2f}] s", s.front_points, lo, hi));
-    PlannerSettings fs = s.planner;
+    PlannerSettings fs = planner;
     fs.mesh_tolerance = std::max(s.planner.mesh_tolerance, s.min_time_tolerance);
     out.front = sweep_final_time(params, mission, fs, lo, hi, s.front_points);
+    stopped();
   }
   out.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return out;

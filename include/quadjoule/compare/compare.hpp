@@ -32,6 +32,9 @@ struct CompareSettings {
   int mc_runs = 20;                   ///< Monte Carlo flights per row (0: nominal flight only)
   McSettings robustness;              ///< the Monte Carlo case (its runs are mc_runs)
   TrackOptions track;                 ///< the nominal flight
+  /// Raised (Ctrl-C) to stop: the plans and Monte Carlo in progress stop at their next step and the result
+  /// comes back with `interrupted` set (compare writes nothing then).
+  const std::atomic<bool>* stop = nullptr;
 };
 
 /// The robustness case of docs/robustness.md: 3 m/s wind, moderate turbulence, mass +10 %, sensors.
@@ -56,6 +59,7 @@ struct CompareResult {
   std::vector<CompareRow> rows;
   std::vector<SweepPoint> front;
   double wall_time = 0.0;  ///< s
+  bool interrupted = false;  ///< CompareSettings::stop was raised; the rows are incomplete
   [[nodiscard]] const CompareRow* find(const std::string& name) const;
   [[nodiscard]] nlohmann::json to_json() const;
   /// One row per compared trajectory (index in `rows`, numeric columns; names are in compare.json).
