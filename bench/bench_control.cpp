@@ -89,12 +89,8 @@ BENCHMARK(BM_ClosedLoopDefaultMissionWithSensors)->Unit(benchmark::kMillisecond)
 // mass +10 %, sensors and the Kalman filter) on range(0) threads; the counter is flights per second.
 // Across machines: `mpirun -n K quadjoule mc` (docs/robustness.md, measured there).
 static void BM_MonteCarloRobustnessCase(benchmark::State& state) {
-  McSettings s;
+  McSettings s = robustness_case();
   s.runs = 40;
-  s.wind_speed = 3.0;
-  s.turbulence = Turbulence::Moderate;
-  s.mass_scale = 1.1;
-  s.sensors = SensorSettings{};
   s.threads = static_cast<int>(state.range(0));
   const std::atomic<bool> never{false};
   long flights = 0;

@@ -199,12 +199,8 @@ TEST(MonteCarlo, IssueTargetWithSensorsWindTurbulenceAndMassError) {
   // divergence.
   const PlanResult& plan = default_plan();
   ASSERT_TRUE(succeeded(plan.info.status));
-  McSettings s;
+  McSettings s = robustness_case(1);
   s.runs = 200;
-  s.wind_speed = 3.0;
-  s.turbulence = Turbulence::Moderate;
-  s.mass_scale = 1.1;
-  s.sensors = SensorSettings{};
   std::atomic<bool> stop{false};
   const McResult r = monte_carlo(Params{}, default_preset(), plan.trajectory, plan.info.energy, s, {}, stop);
   const auto j = r.summary();
@@ -215,19 +211,6 @@ TEST(MonteCarlo, IssueTargetWithSensorsWindTurbulenceAndMassError) {
 }
 
 // --- Recovery mode (docs/tracker.md, "Recovery") -----------------------------------------------------------
-
-namespace {
-/// Issue 13's robustness case: 3 m/s wind, moderate turbulence, mass +10 %, sensors and the Kalman filter.
-McSettings robustness_case(unsigned seed) {
-  McSettings s;
-  s.wind_speed = 3.0;
-  s.turbulence = Turbulence::Moderate;
-  s.mass_scale = 1.1;
-  s.sensors = SensorSettings{};
-  s.seed = seed;
-  return s;
-}
-}  // namespace
 
 TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
   // Runs of `mc --wind 3 --turbulence moderate --mass-scale 1.1 --sensors` on the default plan (1e-6)

@@ -51,16 +51,6 @@ CompareRow baseline_row(const std::string& name, const std::string& planner, con
 
 }  // namespace
 
-McSettings robustness_case(unsigned seed) {
-  McSettings s;
-  s.wind_speed = 3.0;
-  s.turbulence = Turbulence::Moderate;
-  s.mass_scale = 1.1;
-  s.sensors = SensorSettings{};
-  s.seed = seed;
-  return s;
-}
-
 const CompareRow* CompareResult::find(const std::string& name) const {
   for (const CompareRow& r : rows)
     if (r.name == name) return &r;

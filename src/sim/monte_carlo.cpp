@@ -14,6 +14,16 @@
 
 namespace quadjoule {
 
+McSettings robustness_case(unsigned seed) {
+  McSettings s;
+  s.wind_speed = 3.0;
+  s.turbulence = Turbulence::Moderate;
+  s.mass_scale = 1.1;
+  s.sensors = SensorSettings{};
+  s.seed = seed;
+  return s;
+}
+
 Params mismatched_plant(const Params& nominal, const McSettings& s) {
   Params p = nominal;
   p.vehicle.mass *= s.mass_scale;

@@ -37,9 +37,6 @@ struct CompareSettings {
   const std::atomic<bool>* stop = nullptr;
 };
 
-/// The robustness case of docs/robustness.md: 3 m/s wind, moderate turbulence, mass +10 %, sensors.
-McSettings robustness_case(unsigned seed = 1);
-
 struct CompareRow {
   std::string name;     ///< e.g. least_energy, min_snap_at_T_star
   std::string planner;  ///< least_energy, min_time, min_snap, trapezoid

@@ -48,6 +48,10 @@ struct McResult {
   [[nodiscard]] Table table() const;             ///< one row per run
 };
 
+/// The robustness case of docs/robustness.md: 3 m/s wind from a random direction, moderate turbulence,
+/// mass +10 %, sensors and the Kalman filter (runs: the McSettings default).
+McSettings robustness_case(unsigned seed = 1);
+
 /// The plant of one run: the controller's parameters with the mismatch of `s` applied.
 Params mismatched_plant(const Params& nominal, const McSettings& s);
 
