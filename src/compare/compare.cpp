@@ -10,15 +10,22 @@
 namespace quadjoule {
 namespace {
 
-double p50(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  return v[(v.size() - 1) / 2];
-}
-double p95(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(0.95 * v.size())) - 1)];
+/// A row's Monte Carlo in three figures (zeros without flights), for compare.json and compare.csv.
+struct McDigest {
+  double energy_p50 = 0.0;      ///< energy at completion [J]
+  double rms_p95 = 0.0;         ///< RMS position error [m]
+  double completion_p95 = 0.0;  ///< completion time, the whole flight for a run that never completed [s]
+};
+McDigest digest(const McResult& mc) {
+  if (mc.runs.empty()) return {};
+  std::vector<double> energy, rms, completion;
+  for (const McRun& run : mc.runs) {
+    energy.push_back(run.metrics.energy_at_completion);
+    rms.push_back(run.metrics.rms_pos_err);
+    completion.push_back(run.metrics.completion_time >= 0.0 ? run.metrics.completion_time : run.metrics.flight_time);
+  }
+  for (auto* v : {&energy, &rms, &completion}) std::sort(v->begin(), v->end());
+  return {nearest_rank(energy, 0.5), nearest_rank(rms, 0.95), nearest_rank(completion, 0.95)};
 }
 
 /// Plans the least-energy problem (or minimum time) and wraps the result as a row.
@@ -191,15 +198,10 @@ nlohmann::json CompareResult::to_json() const {
                       {"energy_over_plan_J", m.energy}, {"rms_pos_err_m", m.rms_pos_err}, {"max_pos_err_m", m.max_pos_err},
                       {"saturation_fraction", m.saturation_fraction}, {"recovery_entries", m.recovery_entries}};
       if (!r.mc.runs.empty()) {
-        std::vector<double> energy, rms, completion;
-        for (const McRun& run : r.mc.runs) {
-          energy.push_back(run.metrics.energy_at_completion);
-          rms.push_back(run.metrics.rms_pos_err);
-          completion.push_back(run.metrics.completion_time >= 0.0 ? run.metrics.completion_time : run.metrics.flight_time);
-        }
+        const McDigest d = digest(r.mc);
         e["monte_carlo"] = {{"runs", r.mc.runs.size()}, {"failures", r.mc.failures}, {"divergences", r.mc.divergences},
-                            {"runs_with_recovery", r.mc.recovered}, {"energy_at_completion_p50_J", p50(energy)},
-                            {"rms_pos_err_p95_m", p95(rms)}, {"completion_time_p95_s", p95(completion)}};
+                            {"runs_with_recovery", r.mc.recovered}, {"energy_at_completion_p50_J", d.energy_p50},
+                            {"rms_pos_err_p95_m", d.rms_p95}, {"completion_time_p95_s", d.completion_p95}};
       }
     }
     j["rows"].push_back(e);
@@ -219,16 +221,12 @@ Table CompareResult::table() const {
            "mc_runs", "mc_failures", "mc_energy_p50_J", "mc_rms_pos_err_p95_m"});
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const CompareRow& r = rows[i];
-    std::vector<double> energy, rms;
-    for (const McRun& run : r.mc.runs) {
-      energy.push_back(run.metrics.energy_at_completion);
-      rms.push_back(run.metrics.rms_pos_err);
-    }
+    const McDigest d = digest(r.mc);
     t.add_row({static_cast<double>(i), r.planned ? 1.0 : 0.0, r.flown ? 1.0 : 0.0, r.stats.duration, r.planned_energy,
                r.stats.peak_tilt_deg, r.stats.peak_speed, r.stats.peak_rotor_speed, r.stats.peak_rotor_accel,
                r.stats.rotor_violation_time, r.flown && r.nominal.completion_time >= 0.0 ? 1.0 : 0.0,
                r.flown ? r.nominal.completion_time : -1.0, r.flown ? r.flown_energy() : 0.0, r.flown ? r.nominal.rms_pos_err : 0.0,
-               static_cast<double>(r.mc.runs.size()), static_cast<double>(r.mc.failures), p50(energy), p95(rms)});
+               static_cast<double>(r.mc.runs.size()), static_cast<double>(r.mc.failures), d.energy_p50, d.rms_p95});
   }
   return t;
 }

@@ -104,13 +104,15 @@ McResult monte_carlo(const Params& params, const ControllerSettings& controller,
   return res;
 }
 
+double nearest_rank(const std::vector<double>& sorted, double q) {
+  return sorted[std::min(sorted.size() - 1, static_cast<std::size_t>(std::ceil(q * sorted.size())) - 1)];
+}
+
 namespace {
 nlohmann::json percentiles(std::vector<double> v) {
   if (v.empty()) return {{"p50", nullptr}, {"p95", nullptr}, {"max", nullptr}};
   std::sort(v.begin(), v.end());
-  // Nearest-rank percentiles.
-  const auto at = [&](double q) { return v[std::min(v.size() - 1, static_cast<std::size_t>(std::ceil(q * v.size())) - 1)]; };
-  return {{"p50", at(0.5)}, {"p95", at(0.95)}, {"max", v.back()}};
+  return {{"p50", nearest_rank(v, 0.5)}, {"p95", nearest_rank(v, 0.95)}, {"max", v.back()}};
 }
 }  // namespace
 

@@ -48,6 +48,9 @@ struct McResult {
   [[nodiscard]] Table table() const;             ///< one row per run
 };
 
+/// Nearest-rank percentile q in (0, 1] of `sorted` (ascending, not empty): the table's p50 and p95.
+double nearest_rank(const std::vector<double>& sorted, double q);
+
 /// The robustness case of docs/robustness.md: 3 m/s wind from a random direction, moderate turbulence,
 /// mass +10 %, sensors and the Kalman filter (runs: the McSettings default).
 McSettings robustness_case(unsigned seed = 1);
