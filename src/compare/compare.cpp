@@ -250,8 +250,7 @@ Table reference_series(const ReferenceTrajectory& reference, double dt) {
     const double time = std::min(i * T / n, T - 1e-12);
     const TrajectorySample s = reference.sample(time);
     const OcpState& x = s.state;
-    const double tilt = std::acos(std::clamp(std::cos(x(os::phi)) * std::cos(x(os::theta)), -1.0, 1.0)) * 180.0 / M_PI;
-    t.add_row({i * T / n, x(os::x), x(os::y), x(os::z), x.segment<3>(os::vx).norm(), tilt, s.power});
+    t.add_row({i * T / n, x(os::x), x(os::y), x(os::z), x.segment<3>(os::vx).norm(), tilt_deg(x), s.power});
   }
   return t;
 }

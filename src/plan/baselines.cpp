@@ -163,14 +163,18 @@ PolynomialPath trapezoid_path(const std::vector<Vec3>& route, double cruise_spee
 }
 
 FlatTrajectory::FlatTrajectory(const Params& params, PolynomialPath path, const Vec3& wind)
-    : params_(params), path_(std::move(path)), wind_(wind), step_(1e-3) {
+    : params_(params), body_(params.vehicle), energy_(params.energy_coefficients()), path_(std::move(path)), wind_(wind),
+      step_(1e-3) {
   if (path_.legs() == 0 || !(path_.duration() > 0.0)) throw InputError("flat trajectory: an empty path");
   // A step well inside the shortest leg keeps the stencil on one polynomial's smooth continuation.
   for (int k = 0; k < path_.legs(); ++k) step_ = std::min(step_, 0.05 * (path_.knots[k + 1] - path_.knots[k]));
 }
 
 FlatTrajectory::Attitude FlatTrajectory::attitude(int leg, double t) const {
-  const Vec3 v = path_.derivative(leg, t, 1), a = path_.derivative(leg, t, 2);
+  return thrust_attitude(path_.derivative(leg, t, 1), path_.derivative(leg, t, 2));
+}
+
+FlatTrajectory::Attitude FlatTrajectory::thrust_attitude(const Vec3& v, const Vec3& a) const {
   const VehicleParams& veh = params_.vehicle;
   Vec3 thrust = veh.mass * (a + Vec3(0.0, 0.0, veh.gravity));
   if (!params_.aero.none()) thrust -= aero_force(params_.aero, v, wind_);
@@ -192,7 +196,7 @@ Vec3 FlatTrajectory::body_rates(int leg, double t) const {
 
 OcpState FlatTrajectory::flat_state(int leg, double t, Vec4* wrench) const {
   const VehicleParams& veh = params_.vehicle;
-  const RigidBodyConstants k(veh);
+  const RigidBodyConstants& k = body_;
   const Attitude att = attitude(leg, t);
   const Vec3 w = body_rates(leg, t);
   const Vec3 dw = central_derivative([&](double s) { return Vec3(body_rates(leg, s)); }, t, step_);
@@ -220,21 +224,14 @@ OcpState FlatTrajectory::flat_state(int leg, double t, Vec4* wrench) const {
 TrajectorySample FlatTrajectory::sample(double t) const {
   TrajectorySample s;
   s.t = t;
-  const EnergyCoefficients energy = params_.energy_coefficients();
   if (t >= duration()) {
     // The final hover: at rest at the end point, level (or leaning into the steady wind).
-    const VehicleParams& veh = params_.vehicle;
-    Vec3 thrust(0.0, 0.0, veh.mass * veh.gravity);
-    if (!params_.aero.none()) thrust -= aero_force(params_.aero, Vec3::Zero(), wind_);
-    const Vec3 zb = thrust.normalized();
-    const double cy = std::cos(path_.yaw), sy = std::sin(path_.yaw);
+    const Attitude hover = thrust_attitude(Vec3::Zero(), Vec3::Zero());
     s.state.setZero();
     s.state.segment<3>(os::x) = path_.derivative(path_.legs() - 1, duration(), 0);
-    s.state(os::phi) = std::asin(std::clamp(sy * zb(0) - cy * zb(1), -1.0, 1.0));
-    s.state(os::theta) = std::atan2(cy * zb(0) + sy * zb(1), zb(2));
-    s.state(os::psi) = path_.yaw;
-    s.wrench = Vec4(thrust.norm(), 0.0, 0.0, 0.0);
-    s.state.segment<4>(os::O1) = unmix(veh, s.wrench).cwiseMax(0.0).cwiseSqrt();
+    s.state.segment<3>(os::phi) = hover.euler;
+    s.wrench = Vec4(hover.thrust, 0.0, 0.0, 0.0);
+    s.state.segment<4>(os::O1) = unmix(params_.vehicle, s.wrench).cwiseMax(0.0).cwiseSqrt();
     s.control.setZero();
     s.acceleration.setZero();
     s.jerk.setZero();
@@ -249,8 +246,12 @@ TrajectorySample FlatTrajectory::sample(double t) const {
     s.jerk = path_.derivative(leg, tc, 3);
   }
   s.power = 0.0;
-  for (int i = 0; i < 4; ++i) s.power += motor_power(energy, s.state(os::O1 + i), s.control(i));
+  for (int i = 0; i < 4; ++i) s.power += motor_power(energy_, s.state(os::O1 + i), s.control(i));
   return s;
+}
+
+double tilt_deg(const OcpState& x) {
+  return std::acos(std::clamp(std::cos(x(os::phi)) * std::cos(x(os::theta)), -1.0, 1.0)) * 180.0 / M_PI;
 }
 
 ReferenceStats reference_stats(const ReferenceTrajectory& reference, const Params& params, const Mission& mission,
@@ -276,7 +277,7 @@ ReferenceStats reference_stats(const ReferenceTrajectory& reference, const Param
     const OcpState& x = s.state;
     st.energy += (i == 0 ? 0.0 : 0.5 * h * (s.power + last_power));
     last_power = s.power;
-    st.peak_tilt_deg = std::max(st.peak_tilt_deg, std::acos(std::clamp(std::cos(x(os::phi)) * std::cos(x(os::theta)), -1.0, 1.0)) * 180.0 / M_PI);
+    st.peak_tilt_deg = std::max(st.peak_tilt_deg, tilt_deg(x));
     st.peak_speed = std::max(st.peak_speed, x.segment<3>(os::vx).norm());
     bool broken = false;
     for (int r = 0; r < 4; ++r) {

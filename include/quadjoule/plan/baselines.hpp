@@ -68,16 +68,23 @@ class FlatTrajectory : public ReferenceTrajectory {
     Vec3 euler;     ///< phi, theta, psi [rad]
     double thrust;  ///< U1 [N]
   };
+  /// Attitude and thrust that give acceleration `a` at velocity `v` (in the steady wind) with the held yaw.
+  [[nodiscard]] Attitude thrust_attitude(const Vec3& v, const Vec3& a) const;
   [[nodiscard]] Attitude attitude(int leg, double t) const;
   [[nodiscard]] Vec3 body_rates(int leg, double t) const;
   /// States without the rotor accelerations (rotor speeds from the wrench).
   [[nodiscard]] OcpState flat_state(int leg, double t, Vec4* wrench) const;
 
   Params params_;
+  RigidBodyConstants body_;
+  EnergyCoefficients energy_;
   PolynomialPath path_;
   Vec3 wind_;
   double step_;  ///< s, the central-difference step
 };
+
+/// Angle of the body z axis from the vertical [deg] for the state's roll and pitch.
+double tilt_deg(const OcpState& x);
 
 /// What a reference asks of the vehicle, sampled every `dt` over [0, duration] (docs/compare.md).
 struct ReferenceStats {
