@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <csignal>
 #include <fstream>
 #include <iostream>
 #include <list>
@@ -15,6 +16,15 @@
 #include <nlohmann/json.hpp>
 
 namespace quadjoule::cli {
+
+namespace {
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_sigint(int) { g_interrupted.store(true); }
+}  // namespace
+
+const std::atomic<bool>& interrupted() { return g_interrupted; }
+void catch_sigint() { std::signal(SIGINT, on_sigint); }
+void release_sigint() { std::signal(SIGINT, SIG_DFL); }
 
 std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std::string& help) {
   static std::list<std::string> storage;  // one per command, alive as long as the app

@@ -2,6 +2,7 @@
 // The CLI's commands: each parses nothing itself (main does), calls the library, writes, prints.
 
 #include <CLI/CLI.hpp>
+#include <atomic>
 #include <string>
 
 #include <filesystem>
@@ -50,6 +51,20 @@ struct SensorOptions {
   [[nodiscard]] const SensorSettings* get();
 };
 void add_sensor_options(CLI::App* cmd, SensorOptions& o, bool with_seed);
+
+/// Ctrl-C for the long commands (plan, mc, tune, compare): between catch_sigint() and release_sigint(), SIGINT
+/// raises interrupted() instead of ending the process, and the command stops at its next step. One flag for
+/// the process (one command runs per process).
+const std::atomic<bool>& interrupted();
+void catch_sigint();
+void release_sigint();
+/// catch_sigint() for as long as it lives.
+struct StopOnSigint {
+  StopOnSigint() { catch_sigint(); }
+  ~StopOnSigint() { release_sigint(); }
+  StopOnSigint(const StopOnSigint&) = delete;
+  StopOnSigint& operator=(const StopOnSigint&) = delete;
+};
 
 /// Adds a subcommand to `app`; the returned callback runs it and returns its exit code.
 using Runner = std::function<int()>;

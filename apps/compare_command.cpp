@@ -2,8 +2,6 @@
 // by the same controller (docs/compare.md). Parses, calls compare_planners, writes, prints.
 #include <fmt/format.h>
 
-#include <atomic>
-#include <csignal>
 #include <iostream>
 
 #include "commands.hpp"
@@ -15,8 +13,6 @@
 namespace quadjoule::cli {
 
 namespace {
-std::atomic<bool> g_compare_stop{false};
-extern "C" void on_compare_sigint(int) { g_compare_stop.store(true); }
 
 struct CompareOptions {
   std::string mission_file, preset = "default", controller_file;
@@ -85,12 +81,13 @@ void add_compare_command(CLI::App& app, Common& common, Runner& run) {
       if (!o.controller_file.empty()) cs = load_controller(o.controller_file, cs);
       o.settings.robustness = robustness_case(o.seed);
       OutputSet files(common.out_dir);
-      o.settings.stop = &g_compare_stop;
-      std::signal(SIGINT, on_compare_sigint);  // Ctrl-C: the solves and flights stop, nothing is written
-      const CompareResult res = compare_planners(p, cs, m, o.settings, [](const std::string& what) {
-        if (!o.quiet) std::cerr << "compare: " << what << "\n";
-      });
-      std::signal(SIGINT, SIG_DFL);
+      o.settings.stop = &interrupted();
+      const CompareResult res = [&] {
+        const StopOnSigint on_sigint;  // Ctrl-C: the solves and flights stop, nothing is written
+        return compare_planners(p, cs, m, o.settings, [](const std::string& what) {
+          if (!o.quiet) std::cerr << "compare: " << what << "\n";
+        });
+      }();
       if (res.interrupted) {
         std::cerr << "quadjoule compare: interrupted; nothing written\n";
         return static_cast<int>(ExitCode::Interrupted);

@@ -2,7 +2,6 @@
 #include <fmt/format.h>
 
 #include <chrono>
-#include <csignal>
 #include <fstream>
 #include <iostream>
 
@@ -29,8 +28,6 @@ int launch_environment(const char* what) {
 }
 /// Started on more than one rank: MPI is only initialised then, so a plain `mc` never pays for it.
 bool launched_on_ranks() { return launch_environment("SIZE") > 1; }
-std::atomic<bool> g_mc_stop{false};
-extern "C" void on_mc_sigint(int) { g_mc_stop.store(true); }
 }  // namespace
 
 void add_mc_command(CLI::App& app, Common& common, Runner& run) {
@@ -109,14 +106,14 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       const bool root = true;
 #endif
       if (root) ensure_directory(dir);
-      std::signal(SIGINT, on_mc_sigint);
+      catch_sigint();
       const auto t0 = std::chrono::steady_clock::now();
       if (spec) {
         const std::vector<EnvelopePoint> pts = mc_sweep(p, s, plan, energy_plan, ms, *spec, [&](int done, int total) {
           show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
                         fmt::format("mc --sweep: {}/{} runs", done, total));
-        }, g_mc_stop);
-        std::signal(SIGINT, SIG_DFL);
+        }, interrupted());
+        release_sigint();
         end_progress();
         const Table t = sweep_table(pts, spec->axis);
         nlohmann::json j;
@@ -126,7 +123,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
         j["unit"] = unit_of(spec->axis);
         j["runs_per_value"] = ms.runs;
         j["seed"] = ms.seed;
-        j["interrupted"] = g_mc_stop.load();
+        j["interrupted"] = interrupted().load();
         j["tf_plan_s"] = plan.duration();
         j["energy_plan_J"] = energy_plan;
         j["points"] = nlohmann::json::array();
@@ -142,7 +139,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
         if (common.json) {
           std::cout << j.dump(2) << "\n";
         } else {
-          std::cout << fmt::format("mc --sweep {}: {} runs per value{}\n", sweep, ms.runs, g_mc_stop.load() ? " (interrupted)" : "");
+          std::cout << fmt::format("mc --sweep {}: {} runs per value{}\n", sweep, ms.runs, interrupted().load() ? " (interrupted)" : "");
           std::cout << fmt::format("  {:>10}  {:>11}  {:>17}  {:>9}  {:>14}  {:>14}  {:>14}\n", fmt::format("{} [{}]", to_string(spec->axis), unit_of(spec->axis)),
                                    "divergences", "rate (95 % CI)", "recovered", "RMS p50 [cm]", "RMS p95 [cm]", "compl. p95 [s]");
           for (std::size_t r = 0; r < t.rows(); ++r)
@@ -158,12 +155,12 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
                       fmt::format("mc: {}/{} runs", done, total));
       };
 #ifdef QUADJOULE_WITH_MPI
-      const McResult r = mpi ? mpi->monte_carlo(p, s, plan, energy_plan, ms, progress, g_mc_stop)
-                             : monte_carlo(p, s, plan, energy_plan, ms, progress, g_mc_stop);
+      const McResult r = mpi ? mpi->monte_carlo(p, s, plan, energy_plan, ms, progress, interrupted())
+                             : monte_carlo(p, s, plan, energy_plan, ms, progress, interrupted());
 #else
-      const McResult r = monte_carlo(p, s, plan, energy_plan, ms, progress, g_mc_stop);
+      const McResult r = monte_carlo(p, s, plan, energy_plan, ms, progress, interrupted());
 #endif
-      std::signal(SIGINT, SIG_DFL);
+      release_sigint();
       if (!root) return 0;  // rank 0 writes
       end_progress();
       nlohmann::json j = r.summary();
@@ -174,7 +171,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       j["settings"] = {{"wind_mps", ms.wind_speed}, {"turbulence", to_string(ms.turbulence)}, {"gust_mps", ms.gust},
                        {"mass_scale", ms.mass_scale}, {"inertia_scale", ms.inertia_scale}, {"cT_scale", ms.cT_scale},
                        {"cQ_scale", ms.cQ_scale}, {"motor_lag_s", ms.motor_lag > 0 ? ms.motor_lag : p.actuator.time_constant},
-                       {"seed", ms.seed}, {"interrupted", g_mc_stop.load()}};
+                       {"seed", ms.seed}, {"interrupted", interrupted().load()}};
 #ifdef QUADJOULE_WITH_MPI
       j["settings"]["mpi_ranks"] = mpi ? mpi->size() : 1;
 #else

@@ -3,7 +3,6 @@
 
 #include <atomic>
 #include <cmath>
-#include <csignal>
 #include <iostream>
 #include <sstream>
 #include <nlohmann/json.hpp>
@@ -29,17 +28,6 @@ struct PlanOptions {
 
 Vec3 as_vec3(const std::vector<double>& v) { return Vec3(v[0], v[1], v[2]); }
 
-std::atomic<bool> g_plan_stop{false};
-extern "C" void on_plan_sigint(int) { g_plan_stop.store(true); }
-
-/// Ctrl-C stops the planner at its next IPOPT iteration (PlannerSettings::stop) for as long as this lives.
-struct StopOnSigint {
-  StopOnSigint() { std::signal(SIGINT, on_plan_sigint); }
-  ~StopOnSigint() { std::signal(SIGINT, SIG_DFL); }
-  StopOnSigint(const StopOnSigint&) = delete;
-  StopOnSigint& operator=(const StopOnSigint&) = delete;
-};
-
 int interrupted_exit(const std::string& what) {
   std::cerr << fmt::format("quadjoule plan: interrupted {}; nothing written\n", what);
   return static_cast<int>(ExitCode::Interrupted);
@@ -55,7 +43,7 @@ int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const
   OutputSet files(common.out_dir);
   const StopOnSigint on_sigint;
   const auto points = sweep_final_time(p, m, o.settings, a, b, n);
-  if (g_plan_stop.load()) return interrupted_exit("during the sweep");
+  if (interrupted().load()) return interrupted_exit("during the sweep");
   // Route length, for the energy per metre and the mean speed of each point.
   const double length = m.route_length();
   Table t({"tf_s", "energy_J", "status", "mesh_error", "nodes", "mean_speed_mps", "energy_per_m_Jpm"});
@@ -126,7 +114,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
       if (o.tf > 0.0) m.final_time = o.tf;
       o.settings.hessian = o.hessian == "exact" ? HessianMode::Exact : HessianMode::LimitedMemory;
       o.settings.objective = o.objective == "time" ? PlanObjective::Time : PlanObjective::Energy;
-      o.settings.stop = &g_plan_stop;
+      o.settings.stop = &interrupted();  // Ctrl-C stops the planner at its next IPOPT iteration
       if (!o.sweep.empty()) return run_sweep(common, o, p, m);
       OutputSet files(common.out_dir);  // locked from here: a second plan on this --out is refused at once
       const PlanResult r = [&] {

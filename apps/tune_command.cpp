@@ -4,7 +4,6 @@
 #include <unistd.h>
 
 #include <chrono>
-#include <csignal>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
@@ -22,8 +21,6 @@
 namespace quadjoule::cli {
 
 namespace {
-std::atomic<bool> g_stop{false};
-extern "C" void on_sigint(int) { g_stop.store(true); }
 
 void print_progress(const ConvergenceRow& row, const TuneSettings& s) {
   double frac = 0.0;
@@ -71,7 +68,7 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
       }
 #endif
       ensure_directory(dir);
-      std::signal(SIGINT, on_sigint);  // from here on Ctrl-C stops cleanly (after the first population at the earliest)
+      catch_sigint();  // from here on Ctrl-C stops cleanly (after the first population at the earliest)
       const auto setup_start = std::chrono::steady_clock::now();
       const auto scenarios = make_scenarios(p, ts.random_missions, ts.seed, ts.disturbed);
       ts.warmup_scenarios = ts.disturbed > 0 ? 4 + ts.random_missions : 0;  // the undisturbed ones lead
@@ -82,8 +79,8 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run) {
 #else
       const ScenarioEvaluator evaluate = thread_evaluator(p, scenarios, ts.threads);
 #endif
-      const TuneResult r = tune(space, ts, evaluate, print_progress, g_stop);
-      std::signal(SIGINT, SIG_DFL);
+      const TuneResult r = tune(space, ts, evaluate, print_progress, interrupted());
+      release_sigint();
 #ifdef QUADJOULE_WITH_MPI
       mpi.stop_workers();
 #endif
