@@ -120,6 +120,12 @@ add_library(quadjoule::report ALIAS quadjoule_report)
 target_link_libraries(quadjoule_report PUBLIC quadjoule::core PRIVATE fmt::fmt)
 target_compile_options(quadjoule_report PRIVATE ${QJ_WARNINGS})
 
+# --- replan: the planner on a worker thread beside the control loop, re-planning in flight ------------
+add_library(quadjoule_replan src/replan/replan.cpp)
+add_library(quadjoule::replan ALIAS quadjoule_replan)
+target_link_libraries(quadjoule_replan PUBLIC quadjoule::sim quadjoule::plan Threads::Threads PRIVATE fmt::fmt)
+target_compile_options(quadjoule_replan PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
+
 # --- compare: the least-energy plan beside minimum snap, minimum time and a trapezoid, flown -------------
 add_library(quadjoule_compare src/compare/compare.cpp)
 add_library(quadjoule::compare ALIAS quadjoule_compare)
@@ -134,7 +140,7 @@ set(QJ_MPI_FIRST "")
 if(QUADJOULE_WITH_MPI)
   set(QJ_MPI_FIRST MPI::MPI_CXX)
 endif()
-target_link_libraries(quadjoule PRIVATE ${QJ_MPI_FIRST} quadjoule::core quadjoule::plan quadjoule::sim quadjoule::report quadjoule::tune quadjoule::compare CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(quadjoule PRIVATE ${QJ_MPI_FIRST} quadjoule::core quadjoule::plan quadjoule::sim quadjoule::report quadjoule::tune quadjoule::compare quadjoule::replan CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
 target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
 set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
@@ -143,18 +149,18 @@ set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINA
 # --- install: headers, libraries, the executable and a CMake package -------------------------------
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-foreach(t quadjoule_core quadjoule_trajectory quadjoule_plan quadjoule_compare quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
+foreach(t quadjoule_core quadjoule_trajectory quadjoule_plan quadjoule_compare quadjoule_replan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
   string(REPLACE "quadjoule_" "" short ${t})
   set_target_properties(${t} PROPERTIES EXPORT_NAME ${short})
 endforeach()
 # Three export sets, so that a consumer that only flies a plan needs none of IPOPT, pagmo or MPI:
 # quadjouleTargets (core, trajectory, control, estimate, sim, report, capi), quadjoulePlanTargets (the
-# planner: IPOPT; and compare, which plans and flies) and quadjouleTuneTargets (the tuner: pagmo, threads, MPI). quadjouleConfig.cmake loads
+# planner: IPOPT; compare and replan, which plan and fly) and quadjouleTuneTargets (the tuner: pagmo, threads, MPI). quadjouleConfig.cmake loads
 # the last two as components (docs/cli.md, "Using the library").
 install(TARGETS quadjoule_core quadjoule_trajectory quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_capi
         EXPORT quadjouleTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS quadjoule_plan quadjoule_compare EXPORT quadjoulePlanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+install(TARGETS quadjoule_plan quadjoule_compare quadjoule_replan EXPORT quadjoulePlanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS quadjoule_tune EXPORT quadjouleTuneTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

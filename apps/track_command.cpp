@@ -10,25 +10,124 @@
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/plan/plan_io.hpp"
+#include "quadjoule/plan/planner.hpp"
+#include "quadjoule/replan/replan.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
 
 namespace quadjoule::cli {
 
 namespace {
 struct TrackCliOptions {
-  std::string plan_dir, preset = "default", controller_file, actuator;
+  std::string plan_dir, preset = "default", controller_file, actuator, mission_file, turbulence = "none";
+  std::vector<double> wind;
+  unsigned long wind_seed = 1;
   TrackOptions track;
   SensorOptions sensors;
+  bool replan = false;
+  ReplanSettings replan_settings;
+  double replan_tolerance = ReplanSettings::default_planner().mesh_tolerance;
 };
 
-int run_track(const Common& common, const std::string& plan_dir, const std::string& preset_name,
-              const std::string& controller_file, const std::string& actuator, const TrackOptions& topt) {
+/// The plans of a re-planning flight sampled every 20 ms: replan_plans.csv.
+std::string plans_csv(const std::vector<std::pair<double, std::shared_ptr<const Trajectory>>>& plans) {
+  std::string out = "# quadjoule track --replan: every plan flown, sampled every 20 ms on the flight's clock\n";
+  out += "plan,t_start_s,t_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps\n";
+  for (std::size_t i = 0; i < plans.size(); ++i) {
+    const auto& [t0, plan] = plans[i];
+    const int n = static_cast<int>(std::ceil(plan->duration() / 0.02));
+    for (int k = 0; k <= n; ++k) {
+      const double t = std::min(plan->duration(), 0.02 * k);
+      const OcpState x = plan->state(t);
+      out += fmt::format("{},{:.4f},{:.4f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f}\n", i, t0, t0 + t, x(os::x), x(os::y), x(os::z),
+                         x(os::vx), x(os::vy), x(os::vz));
+    }
+  }
+  return out;
+}
+
+int run_track(const Common& common, TrackCliOptions& o) {
   const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
-  ControllerSettings s = preset(preset_name);
-  if (!controller_file.empty()) s = load_controller(controller_file, s);
-  const Params plant = flight_plant(p, s, actuator);
-  const FlightPlan fp = plan_for_flight(p, plan_dir, "track");
+  ControllerSettings s = preset(o.preset);
+  if (!o.controller_file.empty()) s = load_controller(o.controller_file, s);
+  const Params plant = flight_plant(p, s, o.actuator);
+  TrackOptions topt = o.track;
+  if (const SensorSettings* ss = o.sensors.get()) topt.sensors = *ss;
+  if (!o.wind.empty() || o.turbulence != "none") {
+    WindSettings w;
+    if (!o.wind.empty()) w.steady = Vec3(o.wind[0], o.wind[1], o.wind[2]);
+    w.turbulence = parse_turbulence(o.turbulence);
+    w.seed = o.wind_seed;
+    topt.wind = w;
+  }
+  const Mission mission = o.mission_file.empty() ? Mission{} : load_mission(o.mission_file);
+  FlightPlan fp;
+  if (o.plan_dir.empty() && !o.mission_file.empty()) {
+    const PlanResult r = plan_mission(p, mission, PlannerSettings{});
+    if (!succeeded(r.info.status)) {
+      std::cerr << fmt::format("quadjoule track: planning {} failed: {}: {}\n", o.mission_file, to_string(r.info.status), r.info.message);
+      return static_cast<int>(ExitCode::SolverFailed);
+    }
+    fp.trajectory = r.trajectory;
+    fp.energy = r.info.energy;
+    fp.ok = true;
+  } else {
+    fp = plan_for_flight(p, o.plan_dir, "track");
+  }
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
+  if (!o.mission_file.empty()) {
+    // The plan must be this mission's: its ends on the mission's start and goal.
+    const Vec3 a = fp.trajectory.state(0.0).segment<3>(os::x), b = fp.trajectory.state(fp.trajectory.duration()).segment<3>(os::x);
+    if ((a - mission.start).norm() > 0.01 || (b - mission.goal).norm() > 0.01)
+      throw InputError(fmt::format("--plan {}: the plan flies ({:.2f}, {:.2f}, {:.2f}) -> ({:.2f}, {:.2f}, {:.2f}) m, not the start and goal of --mission {}",
+                                   o.plan_dir, a(0), a(1), a(2), b(0), b(1), b(2), o.mission_file));
+  }
+  if (o.replan) {
+    ReplanSettings rs = o.replan_settings;
+    rs.planner.mesh_tolerance = o.replan_tolerance;
+    // The plan made once, flown the same way: what re-planning is measured against.
+    const TrackResult once = track_plan(plant, p, s, fp.trajectory, fp.energy, [&] { TrackOptions t = topt; t.record = false; return t; }());
+    const auto plan = std::make_shared<const Trajectory>(fp.trajectory);
+    const ReplanFlight f = track_replan(plant, p, s, plan, mission, fp.energy, topt, rs);
+    nlohmann::json j = f.track.metrics.to_json();
+    j["command"] = "track";
+    j["preset"] = s.name;
+    j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
+    j["replan"] = f.replan.to_json();
+    j["replan"]["once"] = {{"completion_time_s", once.metrics.completion_time},
+                           {"energy_at_completion_J", once.metrics.energy_at_completion},
+                           {"energy_to_completion_J", once.metrics.energy_to_completion},
+                           {"rms_pos_err_m", once.metrics.rms_pos_err},
+                           {"diverged", once.metrics.diverged}};
+    OutputSet files(common.out_dir);
+    files.add("track.csv", f.track.series.to_csv());
+    files.add("track.json", j.dump(2) + "\n");
+    files.add("replan_plans.csv", plans_csv(f.plans));
+    files.add("controller.yaml", controller_to_yaml(s));
+    files.commit();
+    const TrackMetrics& m = f.track.metrics;
+    const ReplanMetrics& r = f.replan;
+    if (common.json) {
+      std::cout << j.dump(2) << "\n";
+    } else {
+      std::cout << fmt::format("track --replan ({}): {}  completion {}  RMS {:.3f} cm over [0, tf]  energy to completion {:.1f} J\n", s.name,
+                               m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
+                               m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"), 100 * m.rms_pos_err,
+                               m.energy_at_completion);
+      std::cout << fmt::format("re-plans: {} requested, {} switched, {} failed, {} late, {} dropped; latency p50 {:.0f} ms, p95 {:.0f} ms, max {:.0f} ms\n",
+                               r.requested, r.switched, r.failed, r.late, r.dropped, 1e3 * r.latency_p50, 1e3 * r.latency_p95, 1e3 * r.latency_max);
+      for (const ReplanRecord& rec : r.records)
+        std::cout << fmt::format("  {:>14} at {:.3f} s -> switch {:.3f} s: {} ({:.0f} ms{})\n", to_string(rec.trigger), rec.t_request, rec.t_switch,
+                                 rec.outcome, 1e3 * rec.latency,
+                                 rec.outcome == "switched" ? fmt::format(", tf {:.3f} s, {:.1f} J", rec.tf, rec.energy) : std::string());
+      std::cout << fmt::format("the plan made once, flown the same way: {}  completion {}  energy to completion {:.1f} J ({:+.2f}% with re-planning)\n",
+                               once.metrics.diverged ? "DIVERGED" : (once.metrics.completion_time >= 0 ? "completed" : "not completed"),
+                               once.metrics.completion_time >= 0 ? fmt::format("{:.3f} s", once.metrics.completion_time) : std::string("-"),
+                               once.metrics.energy_at_completion, 100 * (m.energy_at_completion / once.metrics.energy_at_completion - 1.0));
+      std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv, {0}/replan_plans.csv, {0}/controller.yaml\n", common.out_dir);
+    }
+    if (m.diverged || m.completion_time < 0) return static_cast<int>(ExitCode::TrackFailed);
+    return 0;
+  }
   const TrackResult r = track_plan(plant, p, s, fp.trajectory, fp.energy, topt);
   const nlohmann::json j = write_track_outputs(common.out_dir, r, s, plant, "track");
   if (common.json) {
@@ -88,13 +187,24 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--actuator", o.actuator, "plant actuators: lag or ideal (default: lag; ideal for --preset seed)")->check(CLI::IsMember({"lag", "ideal"}));
   cmd->add_option("--plant-dt", o.track.plant_dt, "plant RK4 step [s]")->capture_default_str()->check(CLI::Range(1e-5, 0.1));
   cmd->add_option("--max-extra-time", o.track.max_extra_time, "fly at most tf + this long waiting for completion [s]")->capture_default_str()->check(CLI::Range(0.0, 600.0));
+  cmd->add_option("--mission", o.mission_file, "mission YAML file: planned first unless --plan is given (then the plan must be its); "
+                  "its events happen in flight with --replan")->check(CLI::ExistingFile);
+  cmd->add_option("--wind", o.wind, "steady wind on the plant that the plan does not know, VX VY VZ [m/s]")->expected(3)->check(CLI::Range(-30.0, 30.0));
+  cmd->add_option("--turbulence", o.turbulence, "Dryden turbulence: none, light, moderate, severe")->capture_default_str()->check(CLI::IsMember({"none", "light", "moderate", "severe"}));
+  cmd->add_option("--wind-seed", o.wind_seed, "seed of the turbulence")->capture_default_str();
   add_sensor_options(cmd, o.sensors, true);
+  ReplanSettings& rs = o.replan_settings;
+  cmd->add_flag("--replan", o.replan, "re-plan in flight (docs/replan.md); also flies the plan made once, for comparison");
+  cmd->add_option("--replan-lead", rs.lead, "a re-plan starts this long after its request [s]")->capture_default_str()->check(CLI::Range(0.015, 5.0));
+  cmd->add_option("--replan-period", rs.period, "re-plan every this many seconds [s]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 600.0));
+  cmd->add_option("--replan-wind", rs.wind_threshold, "re-plan when the estimated wind departs this far from the plan's [m/s]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 30.0));
+  cmd->add_option("--replan-error", rs.error_threshold, "re-plan when the position error exceeds this [m]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--replan-tolerance", o.replan_tolerance, "mesh tolerance of a re-plan")->capture_default_str()->check(CLI::Range(1e-9, 1e-1));
+  cmd->add_flag("--replan-wall-clock", rs.wall_clock, "drop a re-plan whose solve takes longer than the lead in wall time (machine-dependent); "
+                "default: the flight waits for it, so seeded flights are the same everywhere");
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
-    run = [&common] {
-      if (const SensorSettings* s = o.sensors.get()) o.track.sensors = *s;
-      return run_track(common, o.plan_dir, o.preset, o.controller_file, o.actuator, o.track);
-    };
+    run = [&common] { return run_track(common, o); };
   });
 }
 

@@ -11,3 +11,5 @@ add_executable(bench_missions bench_missions.cpp)
 target_link_libraries(bench_missions PRIVATE quadjoule::plan fmt::fmt)
 target_compile_definitions(bench_missions PRIVATE QUADJOULE_MISSIONS_DIR="${CMAKE_SOURCE_DIR}/bench/missions"
                            QUADJOULE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+add_executable(bench_replan bench_replan.cpp)
+target_link_libraries(bench_replan PRIVATE quadjoule::replan fmt::fmt)

@@ -1,6 +1,7 @@
 // The executable: help, version, parameter validation exit codes, and the open-loop sim outputs.
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -60,9 +61,12 @@ TEST(Cli, EveryNumericFlagRefusesNanWithExit2AndWritesNothing) {
       std::istringstream words(line);
       std::string flag, type;
       if (!(words >> flag >> type) || flag.rfind("--", 0) != 0 || type.rfind("FLOAT", 0) != 0) continue;
-      int count = 1;
-      std::string x, n;
-      if (words >> x >> n && x == "x") count = std::stoi(n);
+      int count = 1;  // "x N" anywhere after the type (after a range check's text, say): N values
+      std::string w, last;
+      while (words >> w) {
+        if (last == "x" && !w.empty() && std::isdigit(static_cast<unsigned char>(w[0]))) count = std::stoi(w);
+        last = w;
+      }
       std::string args = std::string(cmd) + " " + flag;
       for (int i = 0; i < count; ++i) args += " nan";
       const auto out = dir.path / (std::string(cmd) + flag);

@@ -23,6 +23,34 @@ bool read_vec3(MapReader& m, const std::string& key, Vec3& out) {
   return true;
 }
 
+// A list of points [[x, y, z], ...] under `key` (at most kMaxWaypoints).
+void read_points(MapReader& r, const std::string& key, std::vector<Vec3>& out) {
+  auto seq = r.sequence(key);
+  if (!seq) return;
+  if (seq->size() > kMaxWaypoints)
+    r.fail(key, fmt::format("{} given; at most {} (each waypoint is a phase of the optimal-control problem)", seq->size(), kMaxWaypoints));
+  out.clear();
+  for (std::size_t i = 0; i < seq->size(); ++i) {
+    const YAML::Node n = (*seq)[i];
+    if (!n.IsSequence() || n.size() != 3)
+      throw InputError(fmt::format("{}: {}[{}]: expected a list of 3 numbers", r.where(n), r.path_of(key), i));
+    Vec3 w;
+    for (int c = 0; c < 3; ++c) {
+      double v = 0.0;
+      try {
+        v = n[c].as<double>();
+      } catch (const YAML::Exception&) {
+        throw InputError(fmt::format("{}: {}[{}]: expected a number, got '{}'", r.where(n[c]), r.path_of(key), i,
+                                     n[c].IsScalar() ? input_excerpt(n[c].Scalar()) : "a non-scalar"));
+      }
+      if (!std::isfinite(v))
+        throw InputError(fmt::format("{}: {}[{}]: value {} is not finite", r.where(n[c]), r.path_of(key), i, input_excerpt(n[c].Scalar())));
+      w(c) = v;
+    }
+    out.push_back(w);
+  }
+}
+
 Mission read(const YAML::Node& root, const std::string& origin) {
   Mission m;
   MapReader top(root, "", origin);
@@ -31,29 +59,7 @@ Mission read(const YAML::Node& root, const std::string& origin) {
   double deg = 0.0;
   if (top.number("start_yaw_deg", deg, yamlio::in_range(-360.0, 360.0))) m.start_yaw = deg * std::numbers::pi / 180.0;
   if (top.number("goal_yaw_deg", deg, yamlio::in_range(-360.0, 360.0))) m.goal_yaw = deg * std::numbers::pi / 180.0;
-  if (auto seq = top.sequence("waypoints")) {
-    if (seq->size() > kMaxWaypoints)
-      top.fail("waypoints", fmt::format("{} given; at most {} (each waypoint is a phase of the optimal-control problem)", seq->size(), kMaxWaypoints));
-    for (std::size_t i = 0; i < seq->size(); ++i) {
-      const YAML::Node n = (*seq)[i];
-      if (!n.IsSequence() || n.size() != 3)
-        throw InputError(fmt::format("{}: waypoints[{}]: expected a list of 3 numbers", top.where(n), i));
-      Vec3 w;
-      for (int c = 0; c < 3; ++c) {
-        double v = 0.0;
-        try {
-          v = n[c].as<double>();
-        } catch (const YAML::Exception&) {
-          throw InputError(fmt::format("{}: waypoints[{}]: expected a number, got '{}'", top.where(n[c]), i,
-                                       n[c].IsScalar() ? input_excerpt(n[c].Scalar()) : "a non-scalar"));
-        }
-        if (!std::isfinite(v))
-          throw InputError(fmt::format("{}: waypoints[{}]: value {} is not finite", top.where(n[c]), i, input_excerpt(n[c].Scalar())));
-        w(c) = v;
-      }
-      m.waypoints.push_back(w);
-    }
-  }
+  read_points(top, "waypoints", m.waypoints);
   double tf = 0.0;
   if (top.number("final_time", tf, yamlio::in_range(1e-3, 3600.0))) m.final_time = tf;
   top.number("tf_min", m.tf_min, yamlio::in_range(1e-3, 3600.0));
@@ -95,6 +101,26 @@ Mission read(const YAML::Node& root, const std::string& origin) {
     if (!item.number("radius", c.radius, yamlio::positive())) item.fail("radius", "is required");
     m.cylinders.push_back(c);
   });
+  if (auto seq = top.sequence("events")) {
+    if (seq->size() > kMaxEvents) top.fail("events", fmt::format("{} given; at most {}", seq->size(), kMaxEvents));
+    for (std::size_t i = 0; i < seq->size(); ++i) {
+      MapReader item((*seq)[i], fmt::format("events[{}]", i), origin);
+      MissionEvent e;
+      if (!item.number("t", e.t, yamlio::in_range(1e-3, 3600.0))) item.fail("t", "is required (s after take-off)");
+      if (!m.events.empty() && !(e.t > m.events.back().t))
+        item.fail("t", fmt::format("{:g} s: events must come in increasing time (the last was at {:g} s)", e.t, m.events.back().t));
+      Vec3 goal;
+      if (read_vec3(item, "goal", goal)) e.goal = goal;
+      if (item.has("waypoints")) {
+        std::vector<Vec3> w;
+        read_points(item, "waypoints", w);
+        e.waypoints = std::move(w);
+      }
+      item.finish();
+      if (!e.goal && !e.waypoints) item.fail("goal", "an event needs a goal, waypoints or both");
+      m.events.push_back(std::move(e));
+    }
+  }
   if (auto b = top.map("bounds")) {
     b->number("rotor_margin", m.bounds.rotor_margin, yamlio::in_range(0.0, 0.49));
     b->number("accel_fraction", m.bounds.accel_fraction, yamlio::in_range(0.01, 1.0));

@@ -512,10 +512,48 @@ void keep_workspaces_in_heap() {
 #endif
 }
 
+PlanResult plan_mission_from(const Params& params, const Mission& mission_in, const PlannerSettings& settings,
+                             const PlanStart* from);
+
 }  // namespace
 
 
-PlanResult plan_mission(const Params& params, const Mission& mission_in, const PlannerSettings& settings) {
+PlanResult plan_mission(const Params& params, const Mission& mission, const PlannerSettings& settings) {
+  return plan_mission_from(params, mission, settings, nullptr);
+}
+
+PlanResult plan_mission(const Params& params, const Mission& mission, const PlannerSettings& settings,
+                        const PlanStart& start) {
+  if (!start.state.allFinite()) throw InputError("plan: the start state is not finite");
+  if (!start.phase_durations.empty() && static_cast<int>(start.phase_durations.size()) != mission.phases())
+    throw InputError(fmt::format("plan: {} phase durations for a mission of {} phases", start.phase_durations.size(), mission.phases()));
+  for (double d : start.phase_durations)
+    if (!(d > 0.0 && std::isfinite(d))) throw InputError(fmt::format("plan: phase duration {} s is not positive", d));
+  if (!start.interval_edges.empty() && static_cast<int>(start.interval_edges.size()) != mission.phases())
+    throw InputError(fmt::format("plan: interval edges for {} phases, the mission has {}", start.interval_edges.size(), mission.phases()));
+  for (const auto& e : start.interval_edges) {
+    if (e.size() < 2 || e.front() != 0.0 || e.back() != 1.0)
+      throw InputError("plan: each phase's interval edges must run from 0 to 1");
+    for (std::size_t i = 1; i < e.size(); ++i)
+      if (!(e[i] > e[i - 1])) throw InputError("plan: interval edges must increase");
+  }
+  if (!start.interval_points.empty()) {
+    if (start.interval_points.size() != start.interval_edges.size())
+      throw InputError("plan: interval points for another number of phases than the interval edges");
+    for (std::size_t p = 0; p < start.interval_points.size(); ++p) {
+      if (start.interval_points[p].size() + 1 != start.interval_edges[p].size())
+        throw InputError(fmt::format("plan: phase {}: {} interval point counts for {} intervals", p, start.interval_points[p].size(), start.interval_edges[p].size() - 1));
+      for (int n : start.interval_points[p])
+        if (n < 2 || n > 20) throw InputError(fmt::format("plan: {} points in an interval (2 to 20)", n));
+    }
+  }
+  return plan_mission_from(params, mission, settings, &start);
+}
+
+namespace {
+
+PlanResult plan_mission_from(const Params& params, const Mission& mission_in, const PlannerSettings& settings,
+                             const PlanStart* from) {
   keep_workspaces_in_heap();
   const auto t_start = std::chrono::steady_clock::now();
   const auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count(); };
@@ -523,6 +561,10 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
   PlanInfo& info = result.info;
   info.phases = mission_in.phases();
   Mission mission = mission_in;
+  if (from) {
+    mission.start = from->state.segment<3>(os::x);
+    mission.start_yaw = from->state(os::psi);
+  }
   const double speed_max = effective_speed_max(params, mission);
   const double accel_guess = 4.0;  // m/s^2 along the route: about 25 deg of tilt
   const double cruise = cruise_speed(params, speed_max);
@@ -561,10 +603,27 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
   std::vector<double> durations;
   for (int p = 0; p < info.phases; ++p)
     durations.push_back(std::max(1e-2, (route.arrival[p + 1] - route.arrival[p]) * tf_guess / std::max(route.duration, 1e-9)));
+  if (from && !from->phase_durations.empty()) {
+    durations = from->phase_durations;
+    double total = 0.0;
+    for (double d : durations) total += d;
+    const double target = std::clamp(mission.final_time ? *mission.final_time : total, mission.tf_min, mission.tf_max);
+    for (double& d : durations) d *= target / total;
+    tf_guess = target;
+  }
 
-  const ProblemBounds bounds = make_bounds(params, mission, tf_guess, speed_max);
+  ProblemBounds bounds = make_bounds(params, mission, tf_guess, speed_max);
+  if (from) std::copy(from->state.data(), from->state.data() + kOcpStates, bounds.start.begin());
   Mesh mesh;
   for (int p = 0; p < info.phases; ++p) {
+    if (from && !from->interval_edges.empty()) {
+      std::vector<MeshInterval> ivs;
+      const std::vector<double>& e = from->interval_edges[p];
+      for (std::size_t k = 0; k + 1 < e.size(); ++k)
+        ivs.push_back({e[k], e[k + 1], from->interval_points.empty() ? 5 : from->interval_points[p][k]});
+      mesh.phases.push_back(std::move(ivs));
+      continue;
+    }
     std::vector<MeshInterval> ivs;
     // initial_intervals for the whole route, shared among the phases by their guessed duration, at least
     // 4 per phase: a 20-leg survey starts from 80-odd intervals, not 20 x 16.
@@ -598,6 +657,29 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
 
   RuleCache rules;
   Guess guess = flat_route_guess(params, mission, route, durations);
+  if (from && from->previous) {
+    // A re-plan: the previous plan's remainder, its positions shifted smoothly toward a moved goal.
+    const ReferenceTrajectory* prev = from->previous;
+    const auto* prev_lgr = dynamic_cast<const Trajectory*>(prev);
+    std::vector<double> t0s(durations.size(), 0.0);
+    for (std::size_t p = 1; p < durations.size(); ++p) t0s[p] = t0s[p - 1] + durations[p - 1];
+    const double total = t0s.back() + durations.back(), t_prev = from->previous_t0;
+    const Vec3 shift = from->goal_shift;
+    guess = [prev, prev_lgr, t0s, total, t_prev, shift](int phase, double t, double* z) {
+      const double since = t0s[phase] + t, time = t_prev + since;
+      const OcpState x = prev->state(time);
+      const OcpControl u = prev_lgr ? prev_lgr->control(std::min(time, prev->duration() - 1e-12))
+                                    : OcpControl(prev->sample(time).control);
+      std::copy(x.data(), x.data() + kOcpStates, z);
+      std::copy(u.data(), u.data() + kOcpControls, z + kOcpStates);
+      const double s = std::clamp(since / total, 0.0, 1.0);
+      const double w = s * s * (3.0 - 2.0 * s), dw = 6.0 * s * (1.0 - s) / total;
+      for (int i = 0; i < 3; ++i) {
+        z[os::x + i] += w * shift(i);
+        z[os::vx + i] += dw * shift(i);
+      }
+    };
+  }
   Trajectory last;
   std::unique_ptr<Layout> last_layout;
   std::vector<double> last_z;
@@ -642,8 +724,12 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
         o->SetNumericValue("warm_start_slack_bound_frac", 1e-6);
         o->SetNumericValue("warm_start_mult_bound_push", 1e-6);
       } else {
-        o->SetStringValue("mu_strategy", "adaptive");
-        o->SetNumericValue("mu_init", 0.1);
+        // A re-plan whose guess is nearly its answer (the same goal and wind, the previous plan's
+        // remainder): the monotone barrier from a tiny mu keeps IPOPT there (docs/replan.md: 8-12
+        // iterations against 8-84 adaptive on the default mission). Otherwise the adaptive barrier.
+        const bool near = from && from->previous && from->near && !last_layout;
+        o->SetStringValue("mu_strategy", near ? "monotone" : "adaptive");
+        o->SetNumericValue("mu_init", near ? from->mu_init : 0.1);
       }
       const Ipopt::ApplicationReturnStatus st = app->OptimizeTNLP(Ipopt::GetRawPtr(nlp));
       const Ipopt::SmartPtr<Ipopt::SolveStatistics> stats = app->Statistics();
@@ -789,6 +875,8 @@ PlanResult plan_mission(const Params& params, const Mission& mission_in, const P
   info.solve_time = elapsed();
   return result;
 }
+
+}  // namespace
 
 std::vector<SweepPoint> sweep_final_time(const Params& params, const Mission& mission, const PlannerSettings& settings,
                                          double tf_from, double tf_to, int count) {

@@ -208,6 +208,7 @@ long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& contr
     const ControlOutput out = controller.step(meas);
     const auto c1 = std::chrono::steady_clock::now();
     const ReferencePoint& ref = controller.reference();
+    if (const std::optional<Vec3> goal = controller.goal()) measures.set_goal(*goal);
     const double err = measures.control_step(t, truth, x, ref, out, std::chrono::duration<double, std::micro>(c1 - c0).count(), vehicle.energy());
     if (recorder) {
       const double power = vehicle.plant().rate(x, PlantInput{out.rotor_speed_cmd, Vec3::Zero(), Vec3::Zero()}).power;

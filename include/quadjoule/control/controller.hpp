@@ -174,6 +174,17 @@ class Controller {
   /// The reference table at a fractional index (linear between samples; exact at whole ones).
   [[nodiscard]] ReferencePoint sample(double index) const;
   [[nodiscard]] int recovery_entries() const { return entries_; }
+  [[nodiscard]] bool recovering() const { return recovering_; }
+  /// Tracking the plan at its own pace: not recovering, holding or rejoining after a recovery.
+  [[nodiscard]] bool on_plan() const { return !recovering_ && !holding_ && clock_rate_ >= 1.0 && blend_w_ == 0.0; }
+  /// The disturbance observer's estimate of the unmodelled acceleration [m/s^2] (measured minus what the
+  /// thrust, attitude and the reference's drag model give).
+  [[nodiscard]] const Vec3& disturbance() const { return disturbance_; }
+  /// Switches to a new reference (a re-plan, docs/replan.md) between steps: its point 0 is tracked at the
+  /// next step. The loop's integral, observer and MPC state carry over; the observer's estimate drops what
+  /// the new reference's wind now models. Allocates (the table is moved in). Refused (false) while
+  /// recovering or rejoining, or for a table sampled at another Ts.
+  bool replace_reference(ReferenceTable reference);
   [[nodiscard]] bool holding() const { return holding_; }
 
  private:

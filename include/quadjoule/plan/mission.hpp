@@ -38,10 +38,19 @@ struct PlanBounds {
   std::optional<double> yaw_deviation_deg;
 };
 
+/// Something that changes in flight (docs/replan.md): at flight time t the operator moves the goal, gives
+/// new waypoints for the rest of the route, or both. `plan` ignores events; `track --replan` re-plans on them.
+struct MissionEvent {
+  double t = 0.0;                              ///< s after take-off
+  std::optional<Vec3> goal;                    ///< the new goal [m]
+  std::optional<std::vector<Vec3>> waypoints;  ///< the waypoints still to pass, in order [m] (may be empty)
+};
+
 /// A mission file may list at most this many waypoints (each is a phase of the NLP: 1000 took 3 GB and
 /// minutes before the first mesh; 20 take a minute to 1e-6) and this many obstacles of each kind.
 inline constexpr std::size_t kMaxWaypoints = 100;
 inline constexpr std::size_t kMaxObstacles = 200;
+inline constexpr std::size_t kMaxEvents = 100;
 
 struct Mission {
   Vec3 start = Vec3::Zero();             ///< m
@@ -58,6 +67,7 @@ struct Mission {
   std::vector<CylinderObstacle> cylinders;
   PlanBounds bounds;
   Vec3 wind = Vec3::Zero();              ///< steady wind the plan knows [m/s], inertial (SPEC section 2b)
+  std::vector<MissionEvent> events;      ///< in flight, by increasing t (docs/replan.md)
 
   [[nodiscard]] int phases() const { return static_cast<int>(waypoints.size()) + 1; }
   /// start, the waypoints in order, goal.

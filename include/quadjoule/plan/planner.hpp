@@ -104,4 +104,29 @@ std::vector<SweepPoint> sweep_final_time(const Params& params, const Mission& mi
 /// Throws InputError for a malformed mission (bad bounds).
 PlanResult plan_mission(const Params& params, const Mission& mission, const PlannerSettings& settings = {});
 
+/// Where a re-plan starts (docs/replan.md): a state in flight instead of the hover at mission.start, and a
+/// previous plan's remainder as the initial guess and mesh.
+struct PlanStart {
+  OcpState state = OcpState::Zero();  ///< the start state; the mission's start and start_yaw are taken from it
+  /// The initial guess: `previous` sampled from `previous_t0` on, phase p lasting phase_durations[p] [s];
+  /// its positions shifted smoothly (zero at the start, all of it at the end) by `goal_shift` [m], for a
+  /// moved goal. Null: the route guess.
+  const ReferenceTrajectory* previous = nullptr;
+  double previous_t0 = 0.0;            ///< s
+  std::vector<double> phase_durations; ///< one per phase of the mission; empty: from the route guess
+  Vec3 goal_shift = Vec3::Zero();
+  /// Initial mesh per phase: interval edges as fractions of the phase, 0 = e_0 < ... < e_K = 1 (empty: the
+  /// default initial mesh), and each interval's collocation points (K per phase; empty: 5 each).
+  std::vector<std::vector<double>> interval_edges;
+  std::vector<std::vector<int>> interval_points;
+  /// The guess is nearly the answer (the previous plan, same goal and wind): the first mesh is solved with
+  /// IPOPT's monotone barrier from `mu_init`, which stays near it; false: the adaptive barrier.
+  bool near = false;
+  double mu_init = 1e-8;
+};
+
+/// The least-energy problem from `start` (a re-plan in flight) to the mission's waypoints and goal.
+PlanResult plan_mission(const Params& params, const Mission& mission, const PlannerSettings& settings,
+                        const PlanStart& start);
+
 }  // namespace quadjoule

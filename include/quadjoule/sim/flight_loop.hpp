@@ -95,6 +95,9 @@ class FlightController {
   virtual ControlOutput step(const Measurement& m) noexcept = 0;
   /// The reference the last step tracked (the errors are measured against it).
   [[nodiscard]] virtual const ReferencePoint& reference() const = 0;
+  /// Where the flight must end now, when the controller knows better than the first plan (a goal moved
+  /// in flight); the measures' completion follows it.
+  [[nodiscard]] virtual std::optional<Vec3> goal() const { return std::nullopt; }
 };
 
 /// The MPC cascade (Controller) on a reference table.
@@ -121,6 +124,8 @@ class FlightMeasures {
                       const ControlOutput& out, double step_us, double energy);
   /// True once the vehicle has stayed at the goal for the settle time (sets the completion time).
   bool settled(double t);
+  /// The goal moved (a mission event in flight): completion is measured against the new one from now.
+  void set_goal(const Vec3& goal) { goal_ = goal; }
   /// Diverged: a non-finite state, too far off or tilted past 89 degrees.
   bool diverged(const PlantState& x, double err);
   /// The metrics after `steps` control steps of Ts.

@@ -1,0 +1,215 @@
+#pragma once
+// Re-planning in flight (docs/replan.md): the least-energy problem solved again from where the vehicle
+// will be, to the waypoints and goal still ahead, on a thread of its own beside the control loop, when
+// the wind, the goal or the tracking changes.
+//
+//   make_replan_request   what to solve: the remaining mission from the state at the switch time, warm
+//                         from the current plan's remainder (its guess and its mesh)
+//   InFlightPlanner       solves one request at a time on its worker thread; poll or wait for it
+//   ReplanningController  the MPC cascade plus the triggers and the switch: a FlightController
+//   track_replan          one flight with it (track_plan's loop, the same measures)
+
+#include <atomic>
+#include <chrono>
+#include <future>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "quadjoule/plan/mission.hpp"
+#include "quadjoule/plan/planner.hpp"
+#include "quadjoule/sim/closed_loop.hpp"
+#include "quadjoule/sim/flight_loop.hpp"
+
+namespace quadjoule {
+
+/// What made a re-plan.
+enum class ReplanTrigger { Event, Wind, TrackingError, Period };
+const char* to_string(ReplanTrigger t);
+
+/// When to re-plan and how hard to try.
+struct ReplanSettings {
+  /// s: a re-plan requested at t starts at t + lead (the switch); the solve must be done by then. The
+  /// new plan starts from the state predicted for the switch.
+  double lead = 0.3;
+  /// false (default, deterministic): the flight waits at the switch for the solve, however long it took
+  /// on this machine, so seeded flights give the same result everywhere; the measured latency is reported.
+  /// true: a solve not finished `lead` seconds of wall time after its request is dropped as late.
+  bool wall_clock = false;
+  double period = 0.0;           ///< s between periodic re-plans; 0: none
+  /// m/s: re-plan when the wind estimated from the observer departs this far (horizontally) from the wind
+  /// the plan assumed; 0: never. The plan is then made in the estimated wind.
+  double wind_threshold = 1.5;
+  double wind_time = 0.3;        ///< s: time constant of the wind estimate's low-pass (the value planned for)
+  double wind_settle_time = 0.6; ///< s: time constant of a slower low-pass beside it ...
+  double wind_settled = 0.4;     ///< m/s: ... which the fast one must agree with (the estimate has settled)
+  double wind_dwell = 0.5;       ///< s the departure, settled, must last
+  double error_threshold = 0.0;  ///< m: re-plan when the position error exceeds this; 0: never
+  double min_interval = 1.0;     ///< s from take-off or the last request to a wind or tracking-error request
+  double min_remaining = 0.6;    ///< s: no request when the plan has less than this left (the final flip)
+  /// The re-plan's planner: a looser mesh tolerance and a few meshes (the old plan's mesh is already
+  /// refined where it matters), warm from the old plan.
+  PlannerSettings planner = default_planner();
+  static PlannerSettings default_planner() {
+    PlannerSettings p;
+    p.mesh_tolerance = 1e-4;
+    p.max_mesh_iterations = 5;
+    p.nlp_tolerance = 1e-6;
+    p.time_limit = 5.0;
+    return p;
+  }
+};
+
+/// One re-plan problem: the mission still ahead and where it starts.
+struct ReplanRequest {
+  Mission mission;                          ///< start at the predicted state, the remaining waypoints, the goal
+  PlanStart start;                          ///< state, guess and mesh (start.previous points into `previous`)
+  std::shared_ptr<const Trajectory> previous;
+  ReplanTrigger trigger = ReplanTrigger::Period;
+  double t_request = 0.0, t_switch = 0.0;   ///< flight time [s]
+};
+
+/// The times [s, the plan's own clock] at which `plan` passes each of `waypoints` (in order): the first
+/// interval boundary after the last one found that lies on the waypoint (the planner pins them there),
+/// else the closest sample.
+std::vector<double> waypoint_times(const Trajectory& plan, const std::vector<Vec3>& waypoints);
+
+/// The re-plan that starts at `tau` on `current`'s clock [s] (flight time `t_switch`): from `state` (the
+/// predicted state there) to the waypoints `mission` still has after tau and its goal, in `wind`; the guess is `current`'s
+/// remainder (shifted to `mission.goal` if that moved from where `current` ends), the mesh its intervals
+/// cut at the remaining waypoints. `waypoints_changed`: the mission's waypoints are new (an event), so the
+/// guess is the route's, not the old plan's. A fixed final time keeps its end.
+ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const Trajectory> current,
+                                  double tau, double t_switch, const OcpState& state, const Vec3& wind,
+                                  bool waypoints_changed = false);
+
+/// Where the vehicle will be at `tau_switch` on `plan`'s clock, measured `m` at `tau`: the measurement moved
+/// on by the plan's own change over the lead (position, velocity, attitude, body rates, rotor speeds; the
+/// rotor speeds kept within [rotor_min, rotor_max], the plan's band). A re-plan starts here, so the new
+/// plan starts where the vehicle is, not where the old plan is (in a wind the old plan did not know, the
+/// vehicle flies tilted against it).
+OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, double rotor_min,
+                         double rotor_max);
+
+/// The steady wind that explains the observer's disturbance `disturbance` [m/s^2] at velocity `velocity`
+/// [m/s], given the drag model and the wind `assumed` [m/s]: the horizontal wind w with
+/// F(v, w) / m = F(v, assumed) / m + d (Newton; the vertical component stays `assumed`'s, which a mass
+/// error would otherwise swamp). Without drag there is no such wind: returns `assumed`.
+Vec3 estimate_wind(const Params& params, const Vec3& velocity, const Vec3& disturbance, const Vec3& assumed);
+
+/// A finished solve.
+struct ReplanOutcome {
+  PlanResult plan;
+  double latency = 0.0;                  ///< s of wall time from the request to the result
+  std::optional<ReferenceTable> table;   ///< the plan sampled for the controller, when asked for
+};
+
+/// Solves one request at a time on a worker thread of its own; never blocks the caller except in wait().
+class InFlightPlanner {
+ public:
+  explicit InFlightPlanner(Params params);
+  ~InFlightPlanner();  ///< stops a solve in progress and joins
+  InFlightPlanner(const InFlightPlanner&) = delete;
+  InFlightPlanner& operator=(const InFlightPlanner&) = delete;
+
+  /// Starts solving `request` with `settings`; false when a solve is still in progress. With
+  /// reference_Ts > 0 the worker also samples the new plan for the controller (make_reference).
+  bool start(ReplanRequest request, const PlannerSettings& settings, double reference_Ts = 0.0, int reference_extra = 0);
+  [[nodiscard]] bool busy() const { return future_.valid(); }
+  /// s of wall time since the solve in progress started.
+  [[nodiscard]] double elapsed() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  }
+  /// The result once the solve is done (then the planner is free again); nullopt while it runs.
+  std::optional<ReplanOutcome> poll();
+  /// Waits up to `seconds` (negative: for ever) for the result.
+  std::optional<ReplanOutcome> wait(double seconds);
+  /// Stops the solve in progress (within an IPOPT iteration) and discards it.
+  void cancel();
+  [[nodiscard]] const ReplanRequest& request() const { return request_; }
+
+ private:
+  Params params_;
+  ReplanRequest request_;
+  std::atomic<bool> stop_{false};
+  std::future<ReplanOutcome> future_;
+  std::chrono::steady_clock::time_point started_;
+};
+
+/// One re-plan as it happened.
+struct ReplanRecord {
+  ReplanTrigger trigger = ReplanTrigger::Period;
+  double t_request = 0.0, t_switch = 0.0;  ///< flight time [s]
+  std::string outcome;                     ///< "switched", "failed: <reason>", "late", "dropped: recovering"
+  double latency = 0.0;                    ///< s of wall time
+  double tf = 0.0, energy = 0.0;           ///< the new plan's duration [s] and energy [J] from the switch
+  Vec3 wind = Vec3::Zero();                ///< the wind it was made in [m/s]
+  int nodes = 0, nlp_iterations = 0;
+};
+
+struct ReplanMetrics {
+  int requested = 0, switched = 0, failed = 0, late = 0, dropped = 0;
+  double latency_p50 = 0.0, latency_p95 = 0.0, latency_max = 0.0;  ///< s, wall, over the finished solves
+  double planned_energy = 0.0;  ///< J: each plan's energy over the part of it flown, summed (the first
+                                ///< plan's to the first switch, ...): what the plans together promised
+  double plan_end = 0.0;        ///< s: flight time at which the last plan ends
+  std::vector<ReplanRecord> records;
+  [[nodiscard]] nlohmann::json to_json() const;
+};
+
+/// The MPC cascade flying a plan that it re-makes in flight: triggers (mission events, the wind estimate,
+/// the tracking error, a period), requests to an InFlightPlanner, and the switch at the request's lead
+/// time. Never re-plans while the controller recovers or rejoins the plan; after a recovery the plan's
+/// clock lags the flight's, and a re-plan starts from the plan's state at its own clock.
+class ReplanningController final : public FlightController {
+ public:
+  ReplanningController(const Params& params, const ControllerSettings& settings, std::shared_ptr<const Trajectory> plan,
+                       const Mission& mission, const ReplanSettings& replan);
+  ControlOutput step(const Measurement& m) noexcept override;
+  [[nodiscard]] const ReferencePoint& reference() const override { return c_.tracked(); }
+  [[nodiscard]] std::optional<Vec3> goal() const override { return mission_.goal; }
+  /// Ends the flight: a solve in progress is cancelled, and the metrics are final.
+  [[nodiscard]] ReplanMetrics finish();
+  /// The plans flown, each with the flight time at which it started.
+  [[nodiscard]] const std::vector<std::pair<double, std::shared_ptr<const Trajectory>>>& plans() const { return plans_; }
+  [[nodiscard]] const Controller& controller() const { return c_; }
+
+ private:
+  void maybe_request(const Measurement& m, double t);
+  void resolve(double t);
+  Params params_;
+  ControllerSettings settings_;
+  ReplanSettings replan_;
+  Mission mission_;          ///< as it stands now (events applied)
+  Controller c_;
+  InFlightPlanner planner_;
+  std::vector<std::pair<double, std::shared_ptr<const Trajectory>>> plans_;
+  ReplanMetrics metrics_;
+  std::vector<double> latencies_;
+  long k_ = 0;
+  std::size_t next_event_ = 0;
+  bool event_pending_ = false, waypoints_changed_ = false;
+  std::optional<ReplanTrigger> pending_trigger_;
+  long switch_step_ = -1;     ///< control step at which the pending solve's plan starts
+  double clock_at_switch_ = 0.0;  ///< the current plan's clock there [s] (a recovery in between holds it)
+  double last_request_ = 0.0;  ///< flight time of the last request (take-off counts as one)
+  Vec3 wind_estimate_ = Vec3::Zero(), wind_slow_ = Vec3::Zero();
+  double wind_departed_for_ = 0.0;
+  bool ever_recovered_ = false;
+};
+
+struct ReplanFlight {
+  TrackResult track;
+  ReplanMetrics replan;
+  std::vector<std::pair<double, std::shared_ptr<const Trajectory>>> plans;  ///< flight time each started, the plan
+};
+
+/// Flies `plan` on the plant like track_plan, re-planning in flight with `replan`. `mission` is the plan's
+/// mission (its events happen in flight).
+ReplanFlight track_replan(const Params& plant_params, const Params& controller_params, const ControllerSettings& settings,
+                          std::shared_ptr<const Trajectory> plan, const Mission& mission, double energy_plan,
+                          const TrackOptions& options, const ReplanSettings& replan);
+
+}  // namespace quadjoule

@@ -1,0 +1,461 @@
+// Re-planning in flight (docs/replan.md): the request, the worker thread, the triggers and the switch.
+#include "quadjoule/replan/replan.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/model/aero.hpp"
+#include "quadjoule/sim/monte_carlo.hpp"
+
+namespace quadjoule {
+
+const char* to_string(ReplanTrigger t) {
+  switch (t) {
+    case ReplanTrigger::Event: return "event";
+    case ReplanTrigger::Wind: return "wind";
+    case ReplanTrigger::TrackingError: return "tracking_error";
+    case ReplanTrigger::Period: return "period";
+  }
+  return "?";
+}
+
+std::vector<double> waypoint_times(const Trajectory& plan, const std::vector<Vec3>& waypoints) {
+  std::vector<double> times;
+  const auto& ivs = plan.intervals();
+  std::size_t j = 0;
+  double after = 0.0;
+  for (const Vec3& w : waypoints) {
+    const double tol = 1e-6 * std::max(1.0, w.norm());
+    bool found = false;
+    for (; j < ivs.size(); ++j) {
+      const Vec3 end = ivs[j].states.row(ivs[j].states.rows() - 1).segment<3>(os::x).transpose();
+      if ((end - w).norm() <= tol) {
+        times.push_back(ivs[j].t1);
+        after = ivs[j].t1;
+        ++j;
+        found = true;
+        break;
+      }
+    }
+    if (found) continue;
+    // Not pinned on a boundary (not the LGR planner's waypoint): the closest sample after the last one.
+    double best_t = after, best_d = 1e300;
+    for (double t = after; t <= plan.duration(); t += 0.01) {
+      const double d = (plan.state(t).segment<3>(os::x) - w).norm();
+      if (d < best_d) {
+        best_d = d;
+        best_t = t;
+      }
+    }
+    times.push_back(best_t);
+    after = best_t;
+    j = 0;
+    while (j < ivs.size() && ivs[j].t1 <= best_t) ++j;
+  }
+  return times;
+}
+
+ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const Trajectory> current, double tau,
+                                  double t_switch, const OcpState& state, const Vec3& wind, bool waypoints_changed) {
+  if (!current || current->empty()) throw InputError("replan: no current plan");
+  ReplanRequest req;
+  req.t_switch = t_switch;
+  const double tf_old = current->duration();
+  Mission& m = req.mission;
+  m = mission;
+  m.events.clear();
+  m.start = state.segment<3>(os::x);
+  m.start_yaw = state(os::psi);
+  m.wind = wind;
+  m.tf_min = 0.1;
+  if (mission.final_time) m.final_time = std::max(0.2, *mission.final_time - t_switch);
+  if (mission.tf_max > 0.0) m.tf_max = std::max(1.0, mission.tf_max - t_switch);
+  PlanStart& s = req.start;
+  s.state = state;
+
+  // The waypoints still ahead and when the current plan passes them.
+  std::vector<Vec3> ahead;
+  std::vector<double> ahead_t;  // on the current plan's clock
+  if (waypoints_changed) {
+    ahead = mission.waypoints;
+  } else {
+    const std::vector<double> wt = waypoint_times(*current, mission.waypoints);
+    for (std::size_t i = 0; i < mission.waypoints.size(); ++i)
+      if (wt[i] > tau + 1e-3 && (mission.waypoints[i] - m.start).norm() > 0.05) {
+        ahead.push_back(mission.waypoints[i]);
+        ahead_t.push_back(wt[i]);
+      }
+  }
+  // A point the vehicle is already on is no leg.
+  while (!ahead.empty() && (ahead.front() - m.start).norm() <= 0.05) {
+    ahead.erase(ahead.begin());
+    if (!ahead_t.empty()) ahead_t.erase(ahead_t.begin());
+  }
+  m.waypoints = ahead;
+  if (waypoints_changed) return req;  // the route's guess: the old plan does not fly this route
+
+  // Guess: the current plan's remainder, phase by phase; the last phase stretched with its leg's length
+  // when the goal moved, and shifted onto the new goal.
+  const Vec3 old_end = current->state(tf_old).segment<3>(os::x);
+  std::vector<double> bounds = {tau};
+  bounds.insert(bounds.end(), ahead_t.begin(), ahead_t.end());
+  bounds.push_back(std::max(tf_old, tau + 0.2));
+  for (std::size_t p = 0; p + 1 < bounds.size(); ++p) s.phase_durations.push_back(std::max(0.05, bounds[p + 1] - bounds[p]));
+  const Vec3 last_from = ahead.empty() ? m.start : ahead.back();
+  const double old_len = (old_end - last_from).norm(), new_len = (m.goal - last_from).norm();
+  if (old_len > 0.5 || new_len > 0.5) s.phase_durations.back() *= std::clamp(std::sqrt(std::max(new_len, 0.5) / std::max(old_len, 0.5)), 0.5, 2.0);
+  s.previous = current.get();
+  s.previous_t0 = tau;
+  s.goal_shift = m.goal - old_end;
+  s.near = s.goal_shift.norm() < 0.5 && (wind - current->wind()).norm() < 0.5;
+  // Mesh: the current plan's interval boundaries inside each remaining phase (already refined where the
+  // plan needs it); the interval cut by the switch merges into the next when less than 30 % of it is left.
+  for (std::size_t p = 0; p + 1 < bounds.size(); ++p) {
+    const double a = bounds[p], b = bounds[p + 1];
+    std::vector<double> e = {0.0};
+    for (const TrajectoryInterval& iv : current->intervals()) {
+      if (!(iv.t1 > a + 1e-9 && iv.t1 < b - 1e-9)) continue;
+      const bool cut = iv.t0 < a - 1e-9;
+      if (cut && iv.t1 - a < 0.3 * (iv.t1 - iv.t0)) continue;
+      e.push_back((iv.t1 - a) / (b - a));
+    }
+    e.push_back(1.0);
+    if (e.size() < 3) e = {0.0, 0.5, 1.0};
+    // Each new interval keeps the degree of the old interval at its middle (at least 5 points).
+    std::vector<int> pts;
+    for (std::size_t k = 0; k + 1 < e.size(); ++k) {
+      const double mid = a + 0.5 * (e[k] + e[k + 1]) * (b - a);
+      int n = 5;
+      for (const TrajectoryInterval& iv : current->intervals())
+        if (iv.t0 <= mid && mid <= iv.t1) n = std::max(n, static_cast<int>(iv.control_tau.size()));
+      pts.push_back(n);
+    }
+    s.interval_edges.push_back(std::move(e));
+    s.interval_points.push_back(std::move(pts));
+  }
+  req.previous = std::move(current);
+  return req;
+}
+
+Vec3 estimate_wind(const Params& params, const Vec3& velocity, const Vec3& disturbance, const Vec3& assumed) {
+  if (params.aero.none() || !velocity.allFinite() || !disturbance.allFinite()) return assumed;
+  const double m = params.vehicle.mass;
+  const Eigen::Vector2d target = aero_force(params.aero, velocity, assumed).head<2>() + m * disturbance.head<2>();
+  Vec3 w = assumed;
+  for (int it = 0; it < 12; ++it) {
+    const Eigen::Vector2d r = aero_force(params.aero, velocity, w).head<2>() - target;
+    if (r.norm() < 1e-9 * m) break;
+    Eigen::Matrix2d J;
+    for (int c = 0; c < 2; ++c) {
+      Vec3 wp = w;
+      wp(c) += 1e-4;
+      J.col(c) = (aero_force(params.aero, velocity, wp).head<2>() - aero_force(params.aero, velocity, w).head<2>()) / 1e-4;
+    }
+    if (std::abs(J.determinant()) < 1e-12) break;
+    w.head<2>() -= J.inverse() * r;
+  }
+  if (!w.allFinite() || (w - assumed).norm() > 30.0) return assumed;
+  return w;
+}
+
+// --- InFlightPlanner ---------------------------------------------------------------------------------------
+
+InFlightPlanner::InFlightPlanner(Params params) : params_(std::move(params)) {}
+
+InFlightPlanner::~InFlightPlanner() { cancel(); }
+
+bool InFlightPlanner::start(ReplanRequest request, const PlannerSettings& settings, double reference_Ts, int reference_extra) {
+  if (future_.valid()) return false;
+  request_ = std::move(request);
+  request_.start.previous = request_.previous.get();
+  stop_.store(false);
+  PlannerSettings s = settings;
+  s.stop = &stop_;
+  const auto t0 = started_ = std::chrono::steady_clock::now();
+  future_ = std::async(std::launch::async, [this, s, t0, reference_Ts, reference_extra] {
+    ReplanOutcome out;
+    try {
+      out.plan = plan_mission(params_, request_.mission, s, request_.start);
+    } catch (const std::exception& e) {
+      out.plan.info.status = PlanStatus::SolverFailed;
+      out.plan.info.message = e.what();
+    }
+    if (succeeded(out.plan.info.status) && reference_Ts > 0.0)
+      out.table = make_reference(out.plan.trajectory, reference_Ts, reference_extra);
+    out.latency = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+  });
+  return true;
+}
+
+std::optional<ReplanOutcome> InFlightPlanner::poll() { return wait(0.0); }
+
+std::optional<ReplanOutcome> InFlightPlanner::wait(double seconds) {
+  if (!future_.valid()) return std::nullopt;
+  if (seconds >= 0.0 && future_.wait_for(std::chrono::duration<double>(seconds)) != std::future_status::ready) return std::nullopt;
+  return future_.get();
+}
+
+void InFlightPlanner::cancel() {
+  if (!future_.valid()) return;
+  stop_.store(true);
+  future_.wait();
+  future_ = {};
+}
+
+// --- ReplanMetrics -----------------------------------------------------------------------------------------
+
+nlohmann::json ReplanMetrics::to_json() const {
+  nlohmann::json j = {{"requested", requested},
+                      {"switched", switched},
+                      {"failed", failed},
+                      {"late", late},
+                      {"dropped", dropped},
+                      {"latency_p50_s", latency_p50},
+                      {"latency_p95_s", latency_p95},
+                      {"latency_max_s", latency_max},
+                      {"planned_energy_J", planned_energy},
+                      {"plan_end_s", plan_end}};
+  nlohmann::json rs = nlohmann::json::array();
+  for (const ReplanRecord& r : records)
+    rs.push_back({{"trigger", to_string(r.trigger)},
+                  {"t_request_s", r.t_request},
+                  {"t_switch_s", r.t_switch},
+                  {"outcome", r.outcome},
+                  {"latency_s", r.latency},
+                  {"tf_s", r.tf},
+                  {"energy_J", r.energy},
+                  {"wind_mps", {r.wind(0), r.wind(1), r.wind(2)}},
+                  {"nodes", r.nodes},
+                  {"nlp_iterations", r.nlp_iterations}});
+  j["records"] = std::move(rs);
+  return j;
+}
+
+// --- ReplanningController ----------------------------------------------------------------------------------
+
+namespace {
+
+/// A plan's energy over [a, b] of its own clock [J] (trapezoid, 2 ms).
+double energy_between(const Trajectory& plan, double a, double b) {
+  b = std::min(b, plan.duration());
+  if (!(b > a)) return 0.0;
+  const int n = std::max(1, static_cast<int>(std::ceil((b - a) / 2e-3)));
+  const double h = (b - a) / n;
+  double e = 0.0, last = plan.sample(a).power;
+  for (int i = 1; i <= n; ++i) {
+    const double p = plan.sample(a + i * h).power;
+    e += 0.5 * h * (p + last);
+    last = p;
+  }
+  return e;
+}
+
+}  // namespace
+
+OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, double rotor_min, double rotor_max) {
+  const OcpState now = plan.state(tau), then = plan.state(tau_switch);
+  OcpState x;
+  x.segment<3>(os::x) = m.position + (then.segment<3>(os::x) - now.segment<3>(os::x));
+  x.segment<3>(os::vx) = m.velocity + (then.segment<3>(os::vx) - now.segment<3>(os::vx));
+  x.segment<3>(os::phi) = m.euler + (then.segment<3>(os::phi) - now.segment<3>(os::phi));
+  x.segment<3>(os::p) = m.body_rate + (then.segment<3>(os::p) - now.segment<3>(os::p));
+  for (int i = 0; i < 4; ++i)
+    x(os::O1 + i) = std::clamp(m.rotor_speed(i) + (then(os::O1 + i) - now(os::O1 + i)), rotor_min, rotor_max);
+  return x;
+}
+
+ReplanningController::ReplanningController(const Params& params, const ControllerSettings& settings,
+                                           std::shared_ptr<const Trajectory> plan, const Mission& mission,
+                                           const ReplanSettings& replan)
+    : params_(params),
+      settings_(settings),
+      replan_(replan),
+      mission_(mission),
+      c_(params, settings, make_reference(*plan, settings.Ts, settings.horizon + 2)),
+      planner_(params) {
+  if (!(replan_.lead >= settings.Ts)) throw InputError(fmt::format("replan: lead {} s is shorter than a control step", replan_.lead));
+  mission_.goal = plan->state(plan->duration()).segment<3>(os::x);
+  wind_estimate_ = wind_slow_ = plan->wind();
+  plans_.emplace_back(0.0, std::move(plan));
+}
+
+ControlOutput ReplanningController::step(const Measurement& m) noexcept {
+  const double Ts = settings_.Ts, t = static_cast<double>(k_) * Ts;
+  try {
+    if (switch_step_ >= 0 && k_ >= switch_step_) resolve(t);
+    maybe_request(m, t);
+  } catch (const std::exception&) {
+    // A request that could not be made (allocation, a malformed remainder) is no re-plan; the flight goes on.
+    ++metrics_.failed;
+  }
+  const ControlOutput out = c_.step(m);
+  // The wind the observer's disturbance points at, low-passed; how long it has departed from the plan's.
+  if (!out.recovering && m.velocity.allFinite()) {
+    const Vec3 assumed = plans_.back().second->wind();
+    const Vec3 w = estimate_wind(params_, m.velocity, c_.disturbance(), assumed);
+    wind_estimate_ += (Ts / (replan_.wind_time + Ts)) * (w - wind_estimate_);
+    wind_slow_ += (Ts / (replan_.wind_settle_time + Ts)) * (w - wind_slow_);
+    // Departed, and settled: the fast and the slow estimate agree (the observer has converged).
+    const bool departed = replan_.wind_threshold > 0.0 && (wind_estimate_ - assumed).head<2>().norm() > replan_.wind_threshold &&
+                          (wind_estimate_ - wind_slow_).head<2>().norm() < replan_.wind_settled;
+    wind_departed_for_ = departed ? wind_departed_for_ + Ts : 0.0;
+  }
+  ++k_;
+  return out;
+}
+
+void ReplanningController::maybe_request(const Measurement& m, double t) {
+  // Mission events happen at their time, whether or not a re-plan follows.
+  while (next_event_ < mission_.events.size() && t >= mission_.events[next_event_].t - 1e-9) {
+    const MissionEvent& e = mission_.events[next_event_++];
+    if (e.goal) mission_.goal = *e.goal;
+    if (e.waypoints) {
+      mission_.waypoints = *e.waypoints;
+      waypoints_changed_ = true;
+    }
+    event_pending_ = true;
+  }
+  if (planner_.busy() || switch_step_ >= 0 || !c_.on_plan()) return;
+  const double Ts = settings_.Ts;
+  const std::shared_ptr<const Trajectory>& current = plans_.back().second;
+  const double tau = c_.plan_clock() * Ts;  // the current plan's clock at this step (held while recovering)
+  const double err = (m.position - c_.tracked().position).norm();
+  const bool wind = wind_departed_for_ >= replan_.wind_dwell;
+  std::optional<ReplanTrigger> trigger;
+  if (event_pending_) trigger = ReplanTrigger::Event;
+  else if (wind) trigger = ReplanTrigger::Wind;
+  else if (replan_.error_threshold > 0.0 && err > replan_.error_threshold) trigger = ReplanTrigger::TrackingError;
+  else if (replan_.period > 0.0 && t - last_request_ >= replan_.period - 1e-9) trigger = ReplanTrigger::Period;
+  if (!trigger) return;
+  const long lead_steps = std::max(1L, std::lround(replan_.lead / Ts));
+  const double t_switch = t + static_cast<double>(lead_steps) * Ts, tau_switch = tau + static_cast<double>(lead_steps) * Ts;
+  const double min_interval = *trigger == ReplanTrigger::Period ? replan_.period : replan_.min_interval;
+  if (*trigger != ReplanTrigger::Event &&
+      (t - last_request_ < min_interval - 1e-9 || current->duration() - tau_switch < replan_.min_remaining))
+    return;
+  const double margin = mission_.bounds.rotor_margin;
+  const OcpState state = predicted_state(m, *current, tau, tau_switch, (1.0 + margin) * params_.vehicle.rotor_speed_min,
+                                         (1.0 - margin) * params_.vehicle.rotor_speed_max);
+  const Vec3 plan_wind = current->wind();
+  const Vec3 w = wind || (wind_estimate_ - plan_wind).head<2>().norm() > replan_.wind_threshold ? wind_estimate_ : plan_wind;
+  ReplanRequest req = make_replan_request(mission_, current, tau_switch, t_switch, state, w, waypoints_changed_);
+  req.trigger = *trigger;
+  req.t_request = t;
+  last_request_ = t;
+  event_pending_ = false;
+  waypoints_changed_ = false;
+  wind_departed_for_ = 0.0;
+  ++metrics_.requested;
+  ReplanRecord rec;
+  rec.trigger = *trigger;
+  rec.t_request = t;
+  rec.t_switch = t_switch;
+  rec.wind = w;
+  metrics_.records.push_back(rec);
+  if (!planner_.start(std::move(req), replan_.planner, Ts, settings_.horizon + 2)) return;
+  switch_step_ = k_ + lead_steps;
+  clock_at_switch_ = tau_switch;
+}
+
+void ReplanningController::resolve(double t) {
+  switch_step_ = -1;
+  ReplanRecord& rec = metrics_.records.back();
+  std::optional<ReplanOutcome> r;
+  if (replan_.wall_clock) {
+    // What is left of the lead in wall time (the simulation runs faster than real time).
+    r = planner_.wait(std::max(0.0, replan_.lead - planner_.elapsed()));
+  } else {
+    r = planner_.wait(-1.0);
+  }
+  if (!r) {
+    planner_.cancel();
+    ++metrics_.late;
+    rec.outcome = "late";
+    return;
+  }
+  latencies_.push_back(r->latency);
+  rec.latency = r->latency;
+  rec.nodes = r->plan.info.nodes;
+  rec.nlp_iterations = r->plan.info.nlp_iterations;
+  if (replan_.wall_clock && r->latency > replan_.lead) {
+    ++metrics_.late;
+    rec.outcome = "late";
+    return;
+  }
+  if (!succeeded(r->plan.info.status) || !r->table) {
+    ++metrics_.failed;
+    rec.outcome = fmt::format("failed: {}: {}", to_string(r->plan.info.status), r->plan.info.message);
+    return;
+  }
+  rec.tf = r->plan.info.tf;
+  rec.energy = r->plan.info.energy;
+  // A recovery during the lead held the plan's clock: the new plan starts where the vehicle is not.
+  if (std::abs(c_.plan_clock() * settings_.Ts - clock_at_switch_) > 1e-6 || !c_.replace_reference(std::move(*r->table))) {
+    ++metrics_.dropped;
+    rec.outcome = "dropped: recovering";
+    return;
+  }
+  rec.outcome = "switched";
+  ++metrics_.switched;
+  metrics_.planned_energy += energy_between(*plans_.back().second, 0.0, clock_at_switch_);
+  mission_.waypoints = planner_.request().mission.waypoints;
+  plans_.emplace_back(t, std::make_shared<const Trajectory>(std::move(r->plan.trajectory)));
+}
+
+ReplanMetrics ReplanningController::finish() {
+  planner_.cancel();
+  if (switch_step_ >= 0) {
+    switch_step_ = -1;
+    metrics_.records.back().outcome = "dropped: the flight ended";
+    ++metrics_.dropped;
+  }
+  ReplanMetrics out = metrics_;
+  const auto& [plan_t0, current] = plans_.back();
+  out.planned_energy += energy_between(*current, 0.0, current->duration());
+  out.plan_end = plan_t0 + current->duration();
+  if (!latencies_.empty()) {
+    std::vector<double> sorted = latencies_;
+    std::sort(sorted.begin(), sorted.end());
+    out.latency_p50 = nearest_rank(sorted, 0.5);
+    out.latency_p95 = nearest_rank(sorted, 0.95);
+    out.latency_max = sorted.back();
+  }
+  return out;
+}
+
+ReplanFlight track_replan(const Params& plant_params, const Params& controller_params, const ControllerSettings& settings,
+                          std::shared_ptr<const Trajectory> plan, const Mission& mission, double energy_plan,
+                          const TrackOptions& opt, const ReplanSettings& replan) {
+  if (!plan || plan->empty()) throw InputError("track: no plan to fly");
+  const long ratio = std::lround(settings.Ts / opt.plant_dt);
+  if (ratio < 1 || std::abs(ratio * opt.plant_dt - settings.Ts) > 1e-9)
+    throw InputError(fmt::format("track: the inner sample time {} s must be a multiple of the plant step {} s", settings.Ts, opt.plant_dt));
+  const double tf = plan->duration();
+  // A goal moved in flight may lengthen the flight: room for a second plan after the last event.
+  const double events_end = mission.events.empty() ? 0.0 : mission.events.back().t + tf;
+  const long max_steps = static_cast<long>(std::ceil((std::max(tf, events_end) + opt.max_extra_time) / settings.Ts));
+  FlightVehicle vehicle(plant_params, plan->wind(), opt.wind, opt.plant_dt, settings.Ts, tf);
+  {
+    const OcpState s0 = plan->state(0.0);
+    vehicle.start_at_hover(s0.segment<3>(os::x), s0(os::psi));
+  }
+  Navigation navigation(opt.sensors, plant_params, controller_params, settings.Ts, opt.plant_dt, vehicle.state());
+  FlightMeasures measures(opt, tf, energy_plan, plan->state(tf).segment<3>(os::x), plant_params.vehicle, max_steps);
+  ReplanningController controller(controller_params, settings, plan, mission, replan);
+  std::optional<FlightRecorder> recorder;
+  if (opt.record) recorder.emplace();
+  const long steps = fly(vehicle, navigation, controller, measures, recorder ? &*recorder : nullptr, settings.Ts, ratio, max_steps);
+  ReplanFlight out;
+  out.track.metrics = measures.finish(steps, settings.Ts, vehicle, navigation.finish(steps));
+  if (recorder) out.track.series = recorder->take();
+  out.replan = controller.finish();
+  out.plans = controller.plans();
+  return out;
+}
+
+}  // namespace quadjoule

@@ -1,0 +1,323 @@
+// Re-planning in flight (docs/replan.md): mission events, the re-plan problem, the switch, the triggers.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+
+#include "fixture_plan.hpp"
+#include "quadjoule/io/error.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/model/aero.hpp"
+#include "quadjoule/plan/mission.hpp"
+#include "quadjoule/replan/replan.hpp"
+
+using namespace quadjoule;
+
+namespace {
+
+Params drag_model() { return load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml"); }
+
+std::shared_ptr<const Trajectory> default_plan() {
+  static const auto plan = std::make_shared<const Trajectory>(qjtest::default_mission_plan().trajectory);
+  return plan;
+}
+
+/// A plan's energy over [a, b] of its clock [J] (trapezoid, 1 ms).
+double energy_between(const Trajectory& plan, double a, double b) {
+  const int n = static_cast<int>(std::ceil((b - a) / 1e-3));
+  const double h = (b - a) / n;
+  double e = 0.0;
+  for (int i = 0; i < n; ++i) e += 0.5 * h * (plan.sample(a + i * h).power + plan.sample(a + (i + 1) * h).power);
+  return e;
+}
+
+std::string error_of(const std::string& yaml) {
+  try {
+    parse_mission(yaml, "m.yaml");
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+double cell(const Table& t, std::size_t row, const std::string& column) {
+  const auto& c = t.columns();
+  return t.at(row, static_cast<std::size_t>(std::find(c.begin(), c.end(), column) - c.begin()));
+}
+
+TrackOptions quiet() {
+  TrackOptions o;
+  o.record = true;
+  return o;
+}
+
+}  // namespace
+
+TEST(MissionEvents, ParseWithTheirTimesGoalsAndWaypoints) {
+  const Mission m = parse_mission("goal: [10, 25, 15]\nevents:\n  - {t: 1.5, goal: [12, 25, 15]}\n"
+                                  "  - t: 2.5\n    waypoints: [[5, 5, 5], [6, 6, 6]]\n",
+                                  "m.yaml");
+  ASSERT_EQ(m.events.size(), 2u);
+  EXPECT_EQ(m.events[0].t, 1.5);
+  ASSERT_TRUE(m.events[0].goal.has_value());
+  EXPECT_EQ(*m.events[0].goal, Vec3(12, 25, 15));
+  EXPECT_FALSE(m.events[0].waypoints.has_value());
+  ASSERT_TRUE(m.events[1].waypoints.has_value());
+  EXPECT_EQ(m.events[1].waypoints->size(), 2u);
+  EXPECT_EQ((*m.events[1].waypoints)[1], Vec3(6, 6, 6));
+}
+
+TEST(MissionEvents, BadEventsNameTheFileLineAndKey) {
+  EXPECT_NE(error_of("events:\n  - {goal: [1, 2, 3]}\n").find("m.yaml:2"), std::string::npos);
+  EXPECT_NE(error_of("events:\n  - {goal: [1, 2, 3]}\n").find("events[0].t"), std::string::npos);
+  EXPECT_NE(error_of("events:\n  - {t: 2, goal: [1, 2, 3]}\n  - {t: 1, goal: [1, 2, 3]}\n").find("increasing"), std::string::npos);
+  EXPECT_NE(error_of("events:\n  - {t: 2}\n").find("needs a goal"), std::string::npos);
+  EXPECT_NE(error_of("events:\n  - {t: 2, goal: [1, 2]}\n").find("events[0].goal"), std::string::npos);
+  EXPECT_NE(error_of("events:\n  - {t: 2, goal: [1, 2, .nan]}\n").find("m.yaml:2"), std::string::npos);
+  EXPECT_NE(error_of("events:\n  - {t: 2, wind: [1, 2, 3]}\n").find("wind"), std::string::npos);
+  EXPECT_NE(error_of("events:\n  - {t: 2, waypoints: [[1, 2]]}\n").find("events[0].waypoints[0]"), std::string::npos);
+  EXPECT_NE(error_of("events: {t: 2}\n").find("events"), std::string::npos);
+}
+
+TEST(Replan, WaypointTimesFindWhereThePlanPassesEachWaypoint) {
+  Mission m;
+  m.goal = Vec3(10, 0, 5);
+  m.waypoints = {Vec3(5, 3, 3)};
+  PlannerSettings ps;
+  ps.mesh_tolerance = 1e-4;
+  const PlanResult r = plan_mission(Params{}, m, ps);
+  ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
+  const std::vector<double> t = waypoint_times(r.trajectory, m.waypoints);
+  ASSERT_EQ(t.size(), 1u);
+  EXPECT_GT(t[0], 0.2 * r.info.tf);
+  EXPECT_LT(t[0], 0.8 * r.info.tf);
+  EXPECT_LT((r.trajectory.state(t[0]).segment<3>(os::x) - m.waypoints[0]).norm(), 1e-9);
+}
+
+// The principle of optimality: the remainder of the least-energy plan is the least-energy plan from its
+// state. A re-plan from the plan's own state at 1.5 s must find the same remainder: the same duration
+// and energy, and start exactly at that state.
+TEST(Replan, FromThePlansOwnStateItFindsThePlansRemainder) {
+  const auto plan = default_plan();
+  const double tau = 1.5, tf = plan->duration();
+  const OcpState x = plan->state(tau);
+  const ReplanRequest req = make_replan_request(Mission{}, plan, tau, tau, x, Vec3::Zero());
+  EXPECT_EQ(req.mission.start, Vec3(x.segment<3>(os::x)));
+  ASSERT_EQ(req.start.phase_durations.size(), 1u);
+  EXPECT_NEAR(req.start.phase_durations[0], tf - tau, 1e-12);
+  ASSERT_EQ(req.start.interval_edges.size(), 1u);
+  EXPECT_GE(req.start.interval_edges[0].size(), 3u);
+  PlannerSettings ps = ReplanSettings::default_planner();
+  const PlanResult r = plan_mission(Params{}, req.mission, ps, req.start);
+  ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
+  EXPECT_NEAR(r.info.tf, tf - tau, 2e-3);
+  const double remainder = energy_between(*plan, tau, tf);
+  EXPECT_NEAR(r.info.energy, remainder, 1e-3 * remainder) << "remainder of the plan " << remainder << " J";
+  EXPECT_LT((r.trajectory.state(0.0) - x).cwiseAbs().maxCoeff(), 1e-9);  // starts where the old plan is
+}
+
+TEST(Replan, AMovedGoalIsPlannedFromTheStateInFlight) {
+  const auto plan = default_plan();
+  Mission m;
+  m.goal = Vec3(14, 22, 15);
+  const OcpState x = plan->state(1.5);
+  const ReplanRequest req = make_replan_request(m, plan, 1.5, 1.5, x, Vec3::Zero());
+  EXPECT_NEAR((req.start.goal_shift - Vec3(4, -3, 0)).norm(), 0.0, 1e-6);
+  const PlanResult r = plan_mission(Params{}, req.mission, ReplanSettings::default_planner(), req.start);
+  // The old plan's mesh suits the new route less: five meshes may end a little above the re-plan's 1e-4
+  // (measured 2e-4), and the flight uses that best mesh.
+  ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
+  EXPECT_LT(r.info.mesh_error, 1e-3);
+  EXPECT_LT((r.trajectory.state(r.info.tf).segment<3>(os::x) - m.goal).norm(), 1e-6);
+  EXPECT_LT((r.trajectory.state(0.0) - x).cwiseAbs().maxCoeff(), 1e-9);
+  // The same problem solved to the planner's default 1e-6 from the route's own guess: the same answer.
+  PlanStart cold;
+  cold.state = x;
+  const PlanResult ref = plan_mission(Params{}, req.mission, PlannerSettings{}, cold);
+  ASSERT_EQ(ref.info.status, PlanStatus::Solved) << ref.info.message;
+  EXPECT_NEAR(r.info.energy, ref.info.energy, 1e-3 * ref.info.energy);
+  EXPECT_NEAR(r.info.tf, ref.info.tf, 1e-2);
+}
+
+TEST(Replan, TheWindEstimateInvertsTheDragModel) {
+  const Params p = drag_model();
+  const Vec3 v(8, 2, 1), assumed(0, 0, 0), truth(3, -4, 0);
+  const Vec3 d = (aero_force(p.aero, v, truth) - aero_force(p.aero, v, assumed)) / p.vehicle.mass;
+  EXPECT_LT((estimate_wind(p, v, d, assumed) - truth).norm(), 1e-6);
+  EXPECT_EQ(estimate_wind(Params{}, v, d, assumed), assumed);  // no drag, no wind to see
+}
+
+TEST(InFlightPlanner, SolvesOnItsOwnThreadAndCanBeCancelled) {
+  const auto plan = default_plan();
+  InFlightPlanner planner{Params{}};
+  ReplanRequest req = make_replan_request(Mission{}, plan, 1.0, 1.0, plan->state(1.0), Vec3::Zero());
+  ASSERT_TRUE(planner.start(req, ReplanSettings::default_planner()));
+  EXPECT_TRUE(planner.busy());
+  EXPECT_FALSE(planner.start(req, ReplanSettings::default_planner()));  // one at a time
+  EXPECT_FALSE(planner.poll().has_value());  // a solve takes longer than this call
+  const std::optional<ReplanOutcome> out = planner.wait(-1.0);
+  ASSERT_TRUE(out.has_value());
+  EXPECT_FALSE(planner.busy());
+  EXPECT_EQ(out->plan.info.status, PlanStatus::Solved);
+  EXPECT_GT(out->latency, 0.0);
+  ASSERT_TRUE(planner.start(req, ReplanSettings::default_planner()));
+  planner.cancel();
+  EXPECT_FALSE(planner.busy());
+}
+
+// Periodic re-plans on the nominal plant: every one switches, each new plan starts where the vehicle is
+// at the switch (so the reference moves no further than the plan's own motion plus the centimetres the
+// vehicle was off it), and two runs are the same to the last bit.
+TEST(ReplanFlight, PeriodicReplansStartWhereTheVehicleIs) {
+  const auto plan = default_plan();
+  ReplanSettings rs;
+  rs.period = 0.8;
+  const ControllerSettings s = default_preset();
+  const ReplanFlight f = track_replan(Params{}, Params{}, s, plan, Mission{}, 3293.5, quiet(), rs);
+  EXPECT_EQ(f.replan.requested, 3);
+  EXPECT_EQ(f.replan.switched, 3);
+  ASSERT_EQ(f.plans.size(), 4u);
+  const Table& tr = f.track.series;
+  for (std::size_t i = 1; i < f.plans.size(); ++i) {
+    const auto& [t_prev, prev] = f.plans[i - 1];
+    const auto& [t_new, next] = f.plans[i];
+    EXPECT_LT((next->state(0.0).segment<3>(os::x) - prev->state(t_new - t_prev).segment<3>(os::x)).norm(), 0.01) << "switch " << i;
+    const auto k = static_cast<std::size_t>(std::lround(t_new / s.Ts));
+    const Vec3 ref(cell(tr, k, "x_ref_m"), cell(tr, k, "y_ref_m"), cell(tr, k, "z_ref_m"));
+    const Vec3 pos(cell(tr, k, "x_m"), cell(tr, k, "y_m"), cell(tr, k, "z_m"));
+    EXPECT_NEAR(cell(tr, k, "t_s"), t_new, 1e-9);
+    EXPECT_LT((ref - pos).norm(), 0.005) << "switch " << i;  // the new plan starts on the vehicle
+  }
+  double peak = 0.0, step = 0.0;
+  for (std::size_t k = 0; k + 1 < tr.rows(); ++k) {
+    const Vec3 a(cell(tr, k, "x_ref_m"), cell(tr, k, "y_ref_m"), cell(tr, k, "z_ref_m"));
+    const Vec3 b(cell(tr, k + 1, "x_ref_m"), cell(tr, k + 1, "y_ref_m"), cell(tr, k + 1, "z_ref_m"));
+    const Vec3 v(cell(tr, k, "vx_ref_mps"), cell(tr, k, "vy_ref_mps"), cell(tr, k, "vz_ref_mps"));
+    step = std::max(step, (b - a).norm());
+    peak = std::max(peak, v.norm());
+  }
+  EXPECT_LT(step, 1.1 * peak * s.Ts + 0.01);
+  EXPECT_GE(f.track.metrics.completion_time, 0.0);
+  EXPECT_FALSE(f.track.metrics.diverged);
+  // Re-planning the plan from its own state changes nothing worth a joule.
+  const TrackResult once = track_plan(Params{}, Params{}, s, *plan, 3293.5, quiet());
+  EXPECT_NEAR(f.track.metrics.energy_at_completion, once.metrics.energy_at_completion, 2.0);
+  const ReplanFlight again = track_replan(Params{}, Params{}, s, plan, Mission{}, 3293.5, quiet(), rs);
+  EXPECT_EQ(again.track.metrics.energy_at_completion, f.track.metrics.energy_at_completion);
+  EXPECT_EQ(again.track.metrics.rms_pos_err, f.track.metrics.rms_pos_err);
+  EXPECT_EQ(again.replan.planned_energy, f.replan.planned_energy);
+}
+
+// A re-plan that fails keeps the old plan: the flight is the plan-made-once flight to the last bit.
+TEST(ReplanFlight, AFailedReplanKeepsTheOldPlan) {
+  const auto plan = default_plan();
+  ReplanSettings rs;
+  rs.period = 1.0;
+  rs.planner.max_nlp_iterations = 1;  // no NLP solves in one iteration
+  const ControllerSettings s = default_preset();
+  const ReplanFlight f = track_replan(Params{}, Params{}, s, plan, Mission{}, 3293.5, quiet(), rs);
+  EXPECT_GE(f.replan.requested, 2);
+  EXPECT_EQ(f.replan.failed, f.replan.requested);
+  EXPECT_EQ(f.replan.switched, 0);
+  EXPECT_EQ(f.plans.size(), 1u);
+  for (const ReplanRecord& r : f.replan.records) EXPECT_EQ(r.outcome.rfind("failed: iteration_limit", 0), 0u) << r.outcome;
+  const TrackResult once = track_plan(Params{}, Params{}, s, *plan, 3293.5, quiet());
+  EXPECT_EQ(f.track.metrics.energy_at_completion, once.metrics.energy_at_completion);
+  EXPECT_EQ(f.track.metrics.rms_pos_err, once.metrics.rms_pos_err);
+}
+
+// With the wall clock deciding, a solve not done within the lead is dropped as late and the old plan
+// flies on. A lead of one control step (15 ms) is shorter than any re-plan solve (the first IPOPT
+// iteration alone takes about 10 ms on the 2-core machine; a re-plan 150 ms).
+TEST(ReplanFlight, ALateReplanIsDropped) {
+  const auto plan = default_plan();
+  ReplanSettings rs;
+  rs.period = 1.0;
+  rs.lead = 0.015;
+  rs.wall_clock = true;
+  const ReplanFlight f = track_replan(Params{}, Params{}, default_preset(), plan, Mission{}, 3293.5, quiet(), rs);
+  EXPECT_GE(f.replan.requested, 2);
+  EXPECT_EQ(f.replan.late, f.replan.requested);
+  EXPECT_EQ(f.plans.size(), 1u);
+  EXPECT_GE(f.track.metrics.completion_time, 0.0);
+}
+
+// The operator moves the goal at 1.5 s: the vehicle re-plans from where it is and settles at the new goal.
+TEST(ReplanFlight, AGoalMovedInFlightIsReached) {
+  const auto plan = default_plan();
+  const Mission m = parse_mission("events:\n  - {t: 1.5, goal: [14, 22, 15]}\n", "m.yaml");
+  const ReplanFlight f = track_replan(Params{}, Params{}, default_preset(), plan, m, 3293.5, quiet(), ReplanSettings{});
+  ASSERT_EQ(f.replan.records.size(), 1u);
+  EXPECT_EQ(f.replan.records[0].trigger, ReplanTrigger::Event);
+  EXPECT_EQ(f.replan.records[0].outcome, "switched");
+  EXPECT_GE(f.track.metrics.completion_time, 0.0);
+  const Table& tr = f.track.series;
+  const std::size_t last = tr.rows() - 1;
+  EXPECT_LT((Vec3(cell(tr, last, "x_m"), cell(tr, last, "y_m"), cell(tr, last, "z_m")) - Vec3(14, 22, 15)).norm(), 0.05);
+}
+
+/// Energy drawn until flight time t [J] (the series' last row at or before t).
+double energy_until(const Table& series, double t) {
+  double e = 0.0;
+  for (std::size_t k = 0; k < series.rows() && cell(series, k, "t_s") <= t + 1e-9; ++k) e = cell(series, k, "energy_J");
+  return e;
+}
+
+// 5 m/s of wind the first plan does not know, on the drag model: the observer's wind estimate settles, a
+// re-plan is made in it, and the flight finishes. (On this 4 s mission the stale plan costs only about
+// 0.5 % more than one made knowing the wind, so the energies are not compared here; the long leg below.)
+TEST(ReplanFlight, AnUnknownWindIsEstimatedAndPlannedFor) {
+  const Params p = drag_model();
+  PlannerSettings ps;
+  ps.mesh_tolerance = 1e-5;
+  const PlanResult r = plan_mission(p, Mission{}, ps);
+  ASSERT_TRUE(succeeded(r.info.status));
+  const auto plan = std::make_shared<const Trajectory>(r.trajectory);
+  TrackOptions o = quiet();
+  WindSettings w;
+  w.steady = Vec3(-5, 0, 0);
+  o.wind = w;
+  const ReplanFlight f = track_replan(p, p, default_preset(), plan, Mission{}, r.info.energy, o, ReplanSettings{});
+  ASSERT_GE(f.replan.switched, 1);
+  EXPECT_EQ(f.replan.records[0].trigger, ReplanTrigger::Wind);
+  EXPECT_LT((f.replan.records[0].wind - w.steady).head<2>().norm(), 0.5) << f.replan.records[0].wind.transpose();
+  EXPECT_NEAR(f.plans.back().second->wind().x(), -5.0, 0.5);
+  EXPECT_GE(f.track.metrics.completion_time, 0.0);
+  EXPECT_FALSE(f.track.metrics.diverged);
+}
+
+// A 200 m leg into a 6 m/s headwind the plan does not know (drag model): the plan made once is flown too
+// fast into it (measured: three recovery entries, then the hover is held 140 m short of the goal).
+// Re-planning in the estimated wind finishes the leg; had the stale flight finished, with less energy.
+TEST(ReplanFlight, OnALongLegAnUnknownHeadwindIsPlannedFor) {
+  const Params p = drag_model();
+  Mission m;
+  m.goal = Vec3(200, 0, 15);
+  m.tf_max = 300;
+  PlannerSettings ps;
+  ps.mesh_tolerance = 1e-5;
+  const PlanResult r = plan_mission(p, m, ps);
+  ASSERT_TRUE(succeeded(r.info.status));
+  const auto plan = std::make_shared<const Trajectory>(r.trajectory);
+  TrackOptions o = quiet();
+  WindSettings w;
+  w.steady = Vec3(-6, 0, 0);
+  o.wind = w;
+  const ControllerSettings s = default_preset();
+  const ReplanFlight f = track_replan(p, p, s, plan, m, r.info.energy, o, ReplanSettings{});
+  std::string log;
+  for (const ReplanRecord& rec : f.replan.records) log += fmt::format("{} at {:.3f} s: {} ({:.0f} ms)\n", to_string(rec.trigger), rec.t_request, rec.outcome, 1e3 * rec.latency);
+  SCOPED_TRACE(log);
+  ASSERT_GE(f.replan.switched, 1);
+  EXPECT_GE(f.track.metrics.completion_time, 0.0);
+  EXPECT_FALSE(f.track.metrics.diverged);
+  EXPECT_GT(f.replan.planned_energy, 1.3 * r.info.energy);  // what the headwind costs, planned
+  const TrackResult once = track_plan(p, p, s, *plan, r.info.energy, o);
+  if (once.metrics.completion_time >= 0.0) {
+    // Both at the goal by the later completion: compare what each drew until then.
+    const double t = std::max(once.metrics.completion_time, f.track.metrics.completion_time);
+    EXPECT_LT(energy_until(f.track.series, t), energy_until(once.series, t));
+  }
+}
