@@ -33,6 +33,31 @@ std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std
   return out;
 }
 
+void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what_else) {
+  ReplanSettings& rs = o.settings;
+  cmd->add_flag("--replan", o.enabled, "re-plan in flight (docs/replan.md)" + what_else);
+  cmd->add_option("--replan-lead", rs.lead, "a re-plan starts this long after its request [s]")->capture_default_str()->check(CLI::Range(0.015, 5.0));
+  cmd->add_option("--replan-period", rs.period, "re-plan every this many seconds [s]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 600.0));
+  cmd->add_option("--replan-wind", rs.wind_threshold, "re-plan when the estimated wind departs this far from the plan's [m/s]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 30.0));
+  cmd->add_option("--replan-error", rs.error_threshold, "re-plan when the position error exceeds this [m]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--replan-tolerance", o.tolerance, "mesh tolerance of a re-plan")->capture_default_str()->check(CLI::Range(1e-9, 1e-1));
+  cmd->add_flag("--replan-wall-clock", rs.wall_clock, "drop a re-plan whose solve takes longer than the lead in wall time (machine-dependent); "
+                "default: the flight waits for it, so seeded flights are the same everywhere");
+}
+
+Mission flight_mission(const std::string& mission_file, const std::string& plan_dir, const Trajectory& plan, bool replan) {
+  if (replan && !plan_dir.empty() && mission_file.empty())
+    throw InputError("--replan with --plan needs --mission, the mission the plan was made for (the plan files do not hold its waypoints)");
+  const Mission mission = mission_file.empty() ? Mission{} : load_mission(mission_file);
+  if (!mission_file.empty() && !plan_dir.empty()) {
+    const Vec3 a = plan.state(0.0).segment<3>(os::x), b = plan.state(plan.duration()).segment<3>(os::x);
+    if ((a - mission.start).norm() > 0.01 || (b - mission.goal).norm() > 0.01)
+      throw InputError(fmt::format("--plan {}: the plan flies ({:.2f}, {:.2f}, {:.2f}) -> ({:.2f}, {:.2f}, {:.2f}) m, not the start and goal of --mission {}",
+                                   plan_dir, a(0), a(1), a(2), b(0), b(1), b(2), mission_file));
+  }
+  return mission;
+}
+
 void add_sensor_options(CLI::App* cmd, SensorOptions& o, bool with_seed) {
   SensorSettings& s = o.settings;
   const auto on = [&o](const auto&) { o.enabled = true; };
@@ -59,8 +84,19 @@ const SensorSettings* SensorOptions::get() {
   return &settings;
 }
 
-FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command) {
+FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command, const std::string& mission_file) {
   FlightPlan f;
+  if (plan_dir.empty() && !mission_file.empty()) {
+    const PlanResult r = plan_mission(params, load_mission(mission_file), PlannerSettings{});
+    if (!succeeded(r.info.status)) {
+      std::cerr << fmt::format("quadjoule {}: planning {} failed: {}: {}\n", command, mission_file, to_string(r.info.status), r.info.message);
+      return f;
+    }
+    f.trajectory = r.trajectory;
+    f.energy = r.info.energy;
+    f.ok = true;
+    return f;
+  }
   if (!plan_dir.empty()) {
     PlanSet set = load_plan_set(plan_dir, params);
     f.trajectory = std::move(set.trajectory);

@@ -8,7 +8,9 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "quadjoule/plan/mission.hpp"
 #include "quadjoule/plan/trajectory.hpp"
+#include "quadjoule/replan/replan.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
 
 namespace quadjoule::cli {
@@ -31,7 +33,9 @@ struct FlightPlan {
   Trajectory trajectory;
   double energy = 0.0;  ///< E* [J]
 };
-FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command);
+/// The plan a flight command flies: --plan's files, else --mission planned first, else the default mission.
+FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command,
+                           const std::string& mission_file = "");
 
 /// The plant a flight uses: `params` with actuators "lag" or "ideal", or, when `actuator` is empty, ideal for
 /// the seed preset (the original study's plant) and lag otherwise.
@@ -51,6 +55,24 @@ struct SensorOptions {
   [[nodiscard]] const SensorSettings* get();
 };
 void add_sensor_options(CLI::App* cmd, SensorOptions& o, bool with_seed);
+
+/// Re-planning in flight for track and mc (docs/replan.md): `--replan` and its triggers.
+struct ReplanOptions {
+  bool enabled = false;
+  ReplanSettings settings;
+  double tolerance = ReplanSettings::default_planner().mesh_tolerance;
+  /// The settings to fly with (the tolerance applied).
+  [[nodiscard]] ReplanSettings get() const {
+    ReplanSettings s = settings;
+    s.planner.mesh_tolerance = tolerance;
+    return s;
+  }
+};
+void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what_else);
+/// The mission a re-planning flight flies: --mission's, or the built-in one; with --plan the plan must
+/// be the mission's (its ends on its start and goal), and --replan with --plan needs --mission (the plan
+/// files do not hold the waypoints). InputError otherwise.
+Mission flight_mission(const std::string& mission_file, const std::string& plan_dir, const Trajectory& plan, bool replan);
 
 /// Ctrl-C for the long commands (plan, mc, tune, compare): between catch_sigint() and release_sigint(), SIGINT
 /// raises interrupted() instead of ending the process, and the command stops at its next step. One flag for

@@ -35,7 +35,8 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   static std::string turbulence = "none", plan_dir, preset_name = "default", controller_file;
   static SensorOptions sensors;
   static int replay = -1;
-  static std::string sweep;
+  static std::string sweep, mission_file;
+  static ReplanOptions replan;
   CLI::App* cmd = app.add_subcommand("mc", "Monte Carlo over wind, turbulence, gusts and model mismatch");
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
   std::string& out = out_option(cmd, "quadjoule-out/mc");
@@ -58,6 +59,9 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   add_sensor_options(cmd, sensors, false);
   cmd->add_option("--sweep", sweep, "the robustness envelope: AXIS=LO:HI:N (wind, gust [m/s], position-noise [m], mass-scale), "
                   "-n runs at each of N values; writes mc_sweep.csv / mc_sweep.json");
+  cmd->add_option("--mission", mission_file, "mission YAML file: planned first unless --plan is given (then the plan must be its); "
+                  "its events happen in flight with --replan")->check(CLI::ExistingFile);
+  add_replan_options(cmd, replan, "; each run also flies the plan made once on the same disturbances, for comparison");
   cmd->add_option("--replay", replay, "fly run I of the table alone and write its track.csv / track.json into --out")->check(CLI::Range(0, 999999));
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
@@ -73,10 +77,15 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
         if (replay >= 0) throw InputError("mc: --sweep and --replay do not go together (replay one run of one value instead)");
         spec = parse_sweep(sweep);
       }
-      const FlightPlan fp = plan_for_flight(p, plan_dir, "mc");
+      const FlightPlan fp = plan_for_flight(p, plan_dir, "mc", mission_file);
       if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
       const Trajectory& plan = fp.trajectory;
       const double energy_plan = fp.energy;
+      const Mission mission = flight_mission(mission_file, plan_dir, plan, replan.enabled);
+      if (replan.enabled) {
+        if (launched_on_ranks()) throw InputError("mc --replan: not on MPI ranks yet (the re-plan figures are not gathered); run it in one process");
+        ms.flight = replanning_mc_flight(std::make_shared<const Trajectory>(plan), mission, energy_plan, replan.get());
+      }
       const std::filesystem::path dir = common.out_dir;
       if (replay >= 0) {
         if (launched_on_ranks() && launch_environment("RANK") > 0) return 0;  // one flight: rank 0 flies it
@@ -201,6 +210,16 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
           if (j.contains(key))
           std::cout << fmt::format("  {:<18} p50 {:10.4f}  p95 {:10.4f}  max {:10.4f}\n", key, j[key]["p50"].get<double>(),
                                    j[key]["p95"].get<double>(), j[key]["max"].get<double>());
+        if (j.contains("replan")) {
+          const nlohmann::json& rp = j["replan"];
+          const auto ms_of = [&](const char* q) { return rp["latency_s"][q].is_null() ? 0.0 : 1e3 * rp["latency_s"][q].get<double>(); };
+          std::cout << fmt::format("  re-plans: {} requested, {} switched, {} failed, {} late, {} dropped; latency p50 {:.0f} ms, p95 {:.0f} ms, max {:.0f} ms\n",
+                                   rp["requested"].get<int>(), rp["switched"].get<int>(), rp["failed"].get<int>(), rp["late"].get<int>(),
+                                   rp["dropped"].get<int>(), ms_of("p50"), ms_of("p95"), ms_of("max"));
+          std::cout << fmt::format("  the plan made once on the same runs: {} failures, {} divergences; energy at completion {:+.2f}% with re-planning ({} runs where both completed)\n",
+                                   rp["once_failures"].get<int>(), rp["once_divergences"].get<int>(),
+                                   100 * rp["energy_change_vs_once"].get<double>(), rp["runs_compared"].get<std::size_t>());
+        }
         std::cout << fmt::format("wrote {0}/mc.json, {0}/mc.csv\n", dir.string());
       }
       return 0;

@@ -23,9 +23,7 @@ struct TrackCliOptions {
   unsigned long wind_seed = 1;
   TrackOptions track;
   SensorOptions sensors;
-  bool replan = false;
-  ReplanSettings replan_settings;
-  double replan_tolerance = ReplanSettings::default_planner().mesh_tolerance;
+  ReplanOptions replan;
 };
 
 /// The plans of a re-planning flight sampled every 20 ms: replan_plans.csv.
@@ -59,31 +57,11 @@ int run_track(const Common& common, TrackCliOptions& o) {
     w.seed = o.wind_seed;
     topt.wind = w;
   }
-  const Mission mission = o.mission_file.empty() ? Mission{} : load_mission(o.mission_file);
-  FlightPlan fp;
-  if (o.plan_dir.empty() && !o.mission_file.empty()) {
-    const PlanResult r = plan_mission(p, mission, PlannerSettings{});
-    if (!succeeded(r.info.status)) {
-      std::cerr << fmt::format("quadjoule track: planning {} failed: {}: {}\n", o.mission_file, to_string(r.info.status), r.info.message);
-      return static_cast<int>(ExitCode::SolverFailed);
-    }
-    fp.trajectory = r.trajectory;
-    fp.energy = r.info.energy;
-    fp.ok = true;
-  } else {
-    fp = plan_for_flight(p, o.plan_dir, "track");
-  }
+  const FlightPlan fp = plan_for_flight(p, o.plan_dir, "track", o.mission_file);
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
-  if (!o.mission_file.empty()) {
-    // The plan must be this mission's: its ends on the mission's start and goal.
-    const Vec3 a = fp.trajectory.state(0.0).segment<3>(os::x), b = fp.trajectory.state(fp.trajectory.duration()).segment<3>(os::x);
-    if ((a - mission.start).norm() > 0.01 || (b - mission.goal).norm() > 0.01)
-      throw InputError(fmt::format("--plan {}: the plan flies ({:.2f}, {:.2f}, {:.2f}) -> ({:.2f}, {:.2f}, {:.2f}) m, not the start and goal of --mission {}",
-                                   o.plan_dir, a(0), a(1), a(2), b(0), b(1), b(2), o.mission_file));
-  }
-  if (o.replan) {
-    ReplanSettings rs = o.replan_settings;
-    rs.planner.mesh_tolerance = o.replan_tolerance;
+  const Mission mission = flight_mission(o.mission_file, o.plan_dir, fp.trajectory, o.replan.enabled);
+  if (o.replan.enabled) {
+    const ReplanSettings rs = o.replan.get();
     // The plan made once, flown the same way: what re-planning is measured against.
     const TrackResult once = track_plan(plant, p, s, fp.trajectory, fp.energy, [&] { TrackOptions t = topt; t.record = false; return t; }());
     const auto plan = std::make_shared<const Trajectory>(fp.trajectory);
@@ -193,15 +171,7 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--turbulence", o.turbulence, "Dryden turbulence: none, light, moderate, severe")->capture_default_str()->check(CLI::IsMember({"none", "light", "moderate", "severe"}));
   cmd->add_option("--wind-seed", o.wind_seed, "seed of the turbulence")->capture_default_str();
   add_sensor_options(cmd, o.sensors, true);
-  ReplanSettings& rs = o.replan_settings;
-  cmd->add_flag("--replan", o.replan, "re-plan in flight (docs/replan.md); also flies the plan made once, for comparison");
-  cmd->add_option("--replan-lead", rs.lead, "a re-plan starts this long after its request [s]")->capture_default_str()->check(CLI::Range(0.015, 5.0));
-  cmd->add_option("--replan-period", rs.period, "re-plan every this many seconds [s]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 600.0));
-  cmd->add_option("--replan-wind", rs.wind_threshold, "re-plan when the estimated wind departs this far from the plan's [m/s]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 30.0));
-  cmd->add_option("--replan-error", rs.error_threshold, "re-plan when the position error exceeds this [m]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 100.0));
-  cmd->add_option("--replan-tolerance", o.replan_tolerance, "mesh tolerance of a re-plan")->capture_default_str()->check(CLI::Range(1e-9, 1e-1));
-  cmd->add_flag("--replan-wall-clock", rs.wall_clock, "drop a re-plan whose solve takes longer than the lead in wall time (machine-dependent); "
-                "default: the flight waits for it, so seeded flights are the same everywhere");
+  add_replan_options(cmd, o.replan, "; also flies the plan made once, for comparison");
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
     run = [&common] { return run_track(common, o); };

@@ -3,15 +3,20 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <memory>
 
 #include "fixture_plan.hpp"
+#include "test_util.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/model/aero.hpp"
 #include "quadjoule/plan/mission.hpp"
 #include "quadjoule/replan/replan.hpp"
+#include "quadjoule/sim/monte_carlo.hpp"
 
 using namespace quadjoule;
 
@@ -320,4 +325,62 @@ TEST(ReplanFlight, OnALongLegAnUnknownHeadwindIsPlannedFor) {
     const double t = std::max(once.metrics.completion_time, f.track.metrics.completion_time);
     EXPECT_LT(energy_until(f.track.series, t), energy_until(once.series, t));
   }
+}
+
+// mc --replan: each run re-plans and flies the plan made once on the same disturbances; the table is the
+// same on one thread and on two.
+TEST(McReplan, EveryRunCarriesItsReplansAndThePlanMadeOnce) {
+  const auto plan = default_plan();
+  ReplanSettings rs;
+  rs.period = 1.0;
+  McSettings ms;
+  ms.runs = 4;
+  ms.wind_speed = 3.0;
+  ms.turbulence = Turbulence::Moderate;
+  ms.flight = replanning_mc_flight(plan, Mission{}, 3293.5, rs);
+  ms.threads = 1;
+  const std::atomic<bool> stop{false};
+  const McResult one = monte_carlo(Params{}, default_preset(), *plan, 3293.5, ms, {}, stop);
+  ms.threads = 2;
+  const McResult two = monte_carlo(Params{}, default_preset(), *plan, 3293.5, ms, {}, stop);
+  ASSERT_EQ(one.runs.size(), 4u);
+  for (const McRun& r : one.runs) {
+    ASSERT_TRUE(r.replan.has_value());
+    EXPECT_EQ(r.replan->requested, 2);
+    EXPECT_EQ(r.replan->switched, 2);
+    EXPECT_GE(r.replan->completion_once, 0.0);
+    EXPECT_GE(r.metrics.completion_time, 0.0);
+    // Re-planning from the plan's own remainder changes the energy by little.
+    EXPECT_NEAR(r.metrics.energy_at_completion, r.replan->energy_once, 0.02 * r.replan->energy_once);
+  }
+  const nlohmann::json j = one.summary();
+  ASSERT_TRUE(j.contains("replan"));
+  EXPECT_EQ(j["replan"]["switched"].get<int>(), 8);
+  EXPECT_EQ(j["replan"]["runs_compared"].get<int>(), 4);
+  // The same table on two threads, but for the measured solve latencies.
+  const Table a = one.table(), b = two.table();
+  ASSERT_EQ(a.rows(), b.rows());
+  for (std::size_t r = 0; r < a.rows(); ++r)
+    for (std::size_t c = 0; c < a.columns().size(); ++c)
+      if (a.columns()[c] != "replan_latency_max_s") EXPECT_EQ(a.at(r, c), b.at(r, c)) << a.columns()[c] << " row " << r;
+}
+
+TEST(ReplanCli, TrackReplanWritesItsFilesAndRefusesAPlanWithoutItsMission) {
+  qjtest::ScratchDir dir("replan-cli");
+  const auto out = dir.path / "track";
+  const auto r = qjtest::run_quadjoule("track --replan --replan-period 1 --out " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("re-plans: 2 requested, 2 switched"), std::string::npos) << r.output;
+  for (const char* f : {"track.json", "track.csv", "replan_plans.csv", "controller.yaml"}) EXPECT_TRUE(std::filesystem::exists(out / f)) << f;
+  std::ifstream in(out / "track.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["replan"]["switched"].get<int>(), 2);
+  EXPECT_TRUE(j["replan"]["once"].contains("energy_at_completion_J"));
+  // A plan directory does not hold the mission's waypoints: --replan needs --mission beside it.
+  const auto plan_dir = dir.path / "plan";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan_dir.string()).exit_code, 0);
+  const auto bad = qjtest::run_quadjoule("track --replan --plan " + plan_dir.string() + " --out " + (dir.path / "bad").string());
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+  EXPECT_NE(bad.output.find("--replan with --plan needs --mission"), std::string::npos) << bad.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "bad"));
 }

@@ -552,9 +552,18 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
 
 namespace {
 
+/// Debian's sequential MUMPS behind IPOPT keeps global state (its stub MPI): two solves on two threads at
+/// once abort the process ("PB allocation in DMUMPS_LOAD_INIT", seen with mc --replan on 2 threads). One
+/// solve at a time per process; the others wait.
+std::mutex& solver_mutex() {
+  static std::mutex m;
+  return m;
+}
+
 PlanResult plan_mission_from(const Params& params, const Mission& mission_in, const PlannerSettings& settings,
                              const PlanStart* from) {
   keep_workspaces_in_heap();
+  const std::lock_guard<std::mutex> one_solve_at_a_time(solver_mutex());
   const auto t_start = std::chrono::steady_clock::now();
   const auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count(); };
   PlanResult result;

@@ -9,7 +9,6 @@
 
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/model/aero.hpp"
-#include "quadjoule/sim/monte_carlo.hpp"
 
 namespace quadjoule {
 
@@ -257,15 +256,30 @@ double energy_between(const Trajectory& plan, double a, double b) {
 
 }  // namespace
 
-OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, double rotor_min, double rotor_max) {
-  const OcpState now = plan.state(tau), then = plan.state(tau_switch);
-  OcpState x;
-  x.segment<3>(os::x) = m.position + (then.segment<3>(os::x) - now.segment<3>(os::x));
-  x.segment<3>(os::vx) = m.velocity + (then.segment<3>(os::vx) - now.segment<3>(os::vx));
-  x.segment<3>(os::phi) = m.euler + (then.segment<3>(os::phi) - now.segment<3>(os::phi));
-  x.segment<3>(os::p) = m.body_rate + (then.segment<3>(os::p) - now.segment<3>(os::p));
-  for (int i = 0; i < 4; ++i)
-    x(os::O1 + i) = std::clamp(m.rotor_speed(i) + (then(os::O1 + i) - now(os::O1 + i)), rotor_min, rotor_max);
+OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, const Params& params,
+                         const Vec3& wind, double rotor_min, double rotor_max) {
+  const OcpState now = plan.state(tau);
+  const TrajectorySample then = plan.sample(tau_switch);
+  OcpState x = then.state;
+  // Where the vehicle is and how fast it goes, moved on by the plan's own change over the lead.
+  x.segment<3>(os::x) = m.position + (then.state.segment<3>(os::x) - now.segment<3>(os::x));
+  x.segment<3>(os::vx) = m.velocity + (then.state.segment<3>(os::vx) - now.segment<3>(os::vx));
+  // The thrust with which the model, in the new plan's wind, flies the old plan's acceleration there: the
+  // new plan starts on the same acceleration (no jump in the reference the position loop feeds forward),
+  // and the controller's disturbance estimate goes on compensating what no plan models.
+  const VehicleParams& v = params.vehicle;
+  const Vec3 T = v.mass * (then.acceleration + Vec3(0.0, 0.0, v.gravity)) - aero_force(params.aero, Vec3(x.segment<3>(os::vx)), wind);
+  const double thrust = T.norm();
+  if (thrust > 1e-6 && then.acceleration.allFinite()) {
+    const Vec3 n = T / thrust;
+    const double c = std::cos(x(os::psi)), s = std::sin(x(os::psi));
+    const double bx = c * n.x() + s * n.y(), by = -s * n.x() + c * n.y();
+    x(os::phi) = std::asin(std::clamp(-by, -1.0, 1.0));
+    x(os::theta) = std::atan2(bx, n.z());
+    const double planned = v.cT * then.state.segment<4>(os::O1).squaredNorm();
+    const double scale = planned > 0.0 ? std::sqrt(thrust / planned) : 1.0;
+    for (int i = 0; i < 4; ++i) x(os::O1 + i) = std::clamp(scale * then.state(os::O1 + i), rotor_min, rotor_max);
+  }
   return x;
 }
 
@@ -338,11 +352,11 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
   if (*trigger != ReplanTrigger::Event &&
       (t - last_request_ < min_interval - 1e-9 || current->duration() - tau_switch < replan_.min_remaining))
     return;
-  const double margin = mission_.bounds.rotor_margin;
-  const OcpState state = predicted_state(m, *current, tau, tau_switch, (1.0 + margin) * params_.vehicle.rotor_speed_min,
-                                         (1.0 - margin) * params_.vehicle.rotor_speed_max);
   const Vec3 plan_wind = current->wind();
   const Vec3 w = wind || (wind_estimate_ - plan_wind).head<2>().norm() > replan_.wind_threshold ? wind_estimate_ : plan_wind;
+  const double margin = mission_.bounds.rotor_margin;
+  const OcpState state = predicted_state(m, *current, tau, tau_switch, params_, w, (1.0 + margin) * params_.vehicle.rotor_speed_min,
+                                         (1.0 - margin) * params_.vehicle.rotor_speed_max);
   ReplanRequest req = make_replan_request(mission_, current, tau_switch, t_switch, state, w, waypoints_changed_);
   req.trigger = *trigger;
   req.t_request = t;
@@ -456,6 +470,30 @@ ReplanFlight track_replan(const Params& plant_params, const Params& controller_p
   out.replan = controller.finish();
   out.plans = controller.plans();
   return out;
+}
+
+McFlight replanning_mc_flight(std::shared_ptr<const Trajectory> plan, const Mission& mission, double energy_plan,
+                              const ReplanSettings& replan) {
+  return [plan = std::move(plan), mission, energy_plan, replan](const Params& plant, const Params& params, const ControllerSettings& controller,
+                                                             const TrackOptions& options, McRun& run) {
+    TrackOptions once_options = options;
+    once_options.record = false;
+    const TrackResult once = track_plan(plant, params, controller, *plan, energy_plan, once_options);
+    ReplanFlight f = track_replan(plant, params, controller, plan, mission, energy_plan, options, replan);
+    McReplanStats x;
+    x.requested = f.replan.requested;
+    x.switched = f.replan.switched;
+    x.failed = f.replan.failed;
+    x.late = f.replan.late;
+    x.dropped = f.replan.dropped;
+    for (const ReplanRecord& r : f.replan.records)
+      if (r.latency > 0.0) x.latencies.push_back(r.latency);
+    x.energy_once = once.metrics.energy_at_completion;
+    x.completion_once = once.metrics.completion_time;
+    x.diverged_once = once.metrics.diverged;
+    run.replan = std::move(x);
+    return std::move(f.track);
+  };
 }
 
 }  // namespace quadjoule

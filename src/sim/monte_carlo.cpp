@@ -61,7 +61,7 @@ std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, 
   opt.wind = w;
   opt.sensors = s.sensors;
   if (opt.sensors) opt.sensors->seed = rng();
-  TrackResult r = track_plan(plant, params, controller, plan, energy_plan, opt);
+  TrackResult r = s.flight ? s.flight(plant, params, controller, opt, run) : track_plan(plant, params, controller, plan, energy_plan, opt);
   run.metrics = r.metrics;
   return {run, std::move(r)};
 }
@@ -151,6 +151,35 @@ nlohmann::json McResult::summary() const {
     j["estimation_rms_position_error_m"] = percentiles(est);
     j["estimation_nis_mean"] = percentiles(nis);
   }
+  if (!runs.empty() && runs.front().replan) {
+    // Re-planning: what was made and dropped, how long the solves took, and the energy against the plan
+    // made once on the same runs (both to their completion; runs where either never completed left out).
+    int requested = 0, switched = 0, failed = 0, late = 0, dropped = 0, once_failures = 0, once_divergences = 0;
+    std::vector<double> latency, ratio;
+    double sum = 0.0, sum_once = 0.0;
+    for (const McRun& r : runs) {
+      const McReplanStats& x = *r.replan;
+      requested += x.requested;
+      switched += x.switched;
+      failed += x.failed;
+      late += x.late;
+      dropped += x.dropped;
+      latency.insert(latency.end(), x.latencies.begin(), x.latencies.end());
+      if (x.completion_once < 0.0) ++once_failures;
+      if (x.diverged_once) ++once_divergences;
+      if (x.completion_once >= 0.0 && r.metrics.completion_time >= 0.0) {
+        sum += r.metrics.energy_at_completion;
+        sum_once += x.energy_once;
+        ratio.push_back(r.metrics.energy_at_completion / x.energy_once - 1.0);
+      }
+    }
+    j["replan"] = {{"requested", requested}, {"switched", switched}, {"failed", failed}, {"late", late}, {"dropped", dropped},
+                   {"latency_s", percentiles(latency)},
+                   {"energy_at_completion_J", sum}, {"energy_at_completion_once_J", sum_once},
+                   {"energy_change_vs_once", sum_once > 0.0 ? sum / sum_once - 1.0 : 0.0},
+                   {"energy_change_vs_once_per_run", percentiles(ratio)},
+                   {"runs_compared", ratio.size()}, {"once_failures", once_failures}, {"once_divergences", once_divergences}};
+  }
   j["wall_time_s"] = wall_time;
   return j;
 }
@@ -165,7 +194,26 @@ Table McResult::table() const {
                r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
                r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean, double(r.metrics.recovery_entries),
                r.metrics.recovery_time});
-  return t;
+  if (runs.empty() || !runs.front().replan) return t;
+  // Re-planning runs: the same columns and the re-plans.
+  Table rt([&] {
+    std::vector<std::string> c = t.columns();
+    for (const char* name : {"energy_at_completion_J", "replans_requested", "replans_switched", "replans_dropped", "replan_latency_max_s",
+                             "completion_time_once_s", "energy_at_completion_once_J"})
+      c.emplace_back(name);
+    return c;
+  }());
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    const McReplanStats& x = *runs[i].replan;
+    std::vector<double> row;
+    for (std::size_t c = 0; c < t.columns().size(); ++c) row.push_back(t.at(i, c));
+    const double lmax = x.latencies.empty() ? 0.0 : *std::max_element(x.latencies.begin(), x.latencies.end());
+    for (double v : {runs[i].metrics.energy_at_completion, double(x.requested), double(x.switched), double(x.failed + x.late + x.dropped), lmax,
+                     x.completion_once, x.energy_once})
+      row.push_back(v);
+    rt.add_row(row);
+  }
+  return rt;
 }
 
 // --- the robustness envelope --------------------------------------------------------------------------

@@ -22,6 +22,7 @@
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
 #include "quadjoule/sim/flight_loop.hpp"
+#include "quadjoule/sim/monte_carlo.hpp"
 
 namespace quadjoule {
 
@@ -85,13 +86,16 @@ ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const 
                                   double tau, double t_switch, const OcpState& state, const Vec3& wind,
                                   bool waypoints_changed = false);
 
-/// Where the vehicle will be at `tau_switch` on `plan`'s clock, measured `m` at `tau`: the measurement moved
-/// on by the plan's own change over the lead (position, velocity, attitude, body rates, rotor speeds; the
-/// rotor speeds kept within [rotor_min, rotor_max], the plan's band). A re-plan starts here, so the new
-/// plan starts where the vehicle is, not where the old plan is (in a wind the old plan did not know, the
-/// vehicle flies tilted against it).
-OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, double rotor_min,
-                         double rotor_max);
+/// Where the vehicle will be at `tau_switch` on `plan`'s clock, measured `m` at `tau`: the measured
+/// position and velocity moved on by the plan's own change over the lead; the plan's yaw and body rates
+/// there; and the roll, pitch and rotor speeds with which the model in `wind` flies the plan's
+/// acceleration there (the plan's rotor speeds scaled to that thrust, kept within [rotor_min,
+/// rotor_max]). The new plan starts where the vehicle is and on the acceleration it flies, so the
+/// reference the position loop feeds forward does not jump, and the controller's disturbance estimate
+/// goes on compensating what no plan models (a mass error, unmodelled drag). In an unchanged wind the
+/// attitude and rotor speeds are the plan's own.
+OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, const Params& params,
+                         const Vec3& wind, double rotor_min, double rotor_max);
 
 /// The steady wind that explains the observer's disturbance `disturbance` [m/s^2] at velocity `velocity`
 /// [m/s], given the drag model and the wind `assumed` [m/s]: the horizontal wind w with
@@ -205,6 +209,11 @@ struct ReplanFlight {
   ReplanMetrics replan;
   std::vector<std::pair<double, std::shared_ptr<const Trajectory>>> plans;  ///< flight time each started, the plan
 };
+
+/// The Monte Carlo's flight with re-planning (mc --replan): each run flies `plan` with track_replan and,
+/// on the same disturbances, the plan made once with track_plan, and fills the run's McReplanStats.
+McFlight replanning_mc_flight(std::shared_ptr<const Trajectory> plan, const Mission& mission, double energy_plan,
+                              const ReplanSettings& replan);
 
 /// Flies `plan` on the plant like track_plan, re-planning in flight with `replan`. `mission` is the plan's
 /// mission (its events happen in flight).

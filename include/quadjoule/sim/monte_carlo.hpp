@@ -12,6 +12,13 @@
 
 namespace quadjoule {
 
+struct McRun;
+
+/// How one run is flown: the plant, the controller's parameters and settings, the run's options (wind,
+/// sensors, seeds); fills the run's extra figures. Empty: track_plan on the Monte Carlo's plan.
+using McFlight = std::function<TrackResult(const Params& plant, const Params& params, const ControllerSettings& controller,
+                                           const TrackOptions& options, McRun& run)>;
+
 struct McSettings {
   int runs = 200;
   double wind_speed = 0.0;            ///< steady horizontal wind [m/s], direction uniform per run
@@ -28,6 +35,16 @@ struct McSettings {
   int rank = 0, ranks = 1;            ///< fly only the runs i with i mod ranks == rank (MPI; the table keeps run order)
   /// Sensors and the Kalman filter (their noise seeded per run); empty: the true state is measured.
   std::optional<SensorSettings> sensors;
+  McFlight flight;                    ///< how each run is flown (re-planning, docs/replan.md); empty: track_plan
+};
+
+/// A re-planning run's figures (mc --replan).
+struct McReplanStats {
+  int requested = 0, switched = 0, failed = 0, late = 0, dropped = 0;
+  std::vector<double> latencies;      ///< s, wall, of the finished solves
+  double energy_once = 0.0;           ///< J: the plan made once, flown on the same run, to its completion
+  double completion_once = -1.0;      ///< s (-1: it never completed)
+  bool diverged_once = false;
 };
 
 struct McRun {
@@ -35,6 +52,7 @@ struct McRun {
   unsigned long seed = 0;
   double wind_direction = 0.0;        ///< rad from +x
   TrackMetrics metrics;
+  std::optional<McReplanStats> replan;
 };
 
 struct McResult {
