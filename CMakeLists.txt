@@ -126,6 +126,12 @@ add_library(quadjoule::replan ALIAS quadjoule_replan)
 target_link_libraries(quadjoule_replan PUBLIC quadjoule::sim quadjoule::plan Threads::Threads PRIVATE fmt::fmt)
 target_compile_options(quadjoule_replan PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
+# The C API's re-planner (quadjoule_replan_c.h): needs the planner, so a library of its own.
+add_library(quadjoule_capi_replan src/capi/replanner_c.cpp)
+add_library(quadjoule::capi_replan ALIAS quadjoule_capi_replan)
+target_link_libraries(quadjoule_capi_replan PUBLIC quadjoule::capi quadjoule::replan)
+target_compile_options(quadjoule_capi_replan PRIVATE ${QJ_WARNINGS})
+
 # --- compare: the least-energy plan beside minimum snap, minimum time and a trapezoid, flown -------------
 add_library(quadjoule_compare src/compare/compare.cpp)
 add_library(quadjoule::compare ALIAS quadjoule_compare)
@@ -149,7 +155,7 @@ set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINA
 # --- install: headers, libraries, the executable and a CMake package -------------------------------
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-foreach(t quadjoule_core quadjoule_trajectory quadjoule_plan quadjoule_compare quadjoule_replan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
+foreach(t quadjoule_core quadjoule_trajectory quadjoule_plan quadjoule_compare quadjoule_replan quadjoule_capi_replan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
   string(REPLACE "quadjoule_" "" short ${t})
   set_target_properties(${t} PROPERTIES EXPORT_NAME ${short})
 endforeach()
@@ -160,7 +166,7 @@ endforeach()
 install(TARGETS quadjoule_core quadjoule_trajectory quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_capi
         EXPORT quadjouleTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS quadjoule_plan quadjoule_compare quadjoule_replan EXPORT quadjoulePlanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+install(TARGETS quadjoule_plan quadjoule_compare quadjoule_replan quadjoule_capi_replan EXPORT quadjoulePlanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS quadjoule_tune EXPORT quadjouleTuneTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
@@ -186,7 +192,7 @@ if(QUADJOULE_BUILD_PYTHON)
   if(Python3_FOUND AND pybind11_FOUND)
     pybind11_add_module(quadjoule_python python/quadjoule_py.cpp)
     set_target_properties(quadjoule_python PROPERTIES OUTPUT_NAME quadjoule LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
-    target_link_libraries(quadjoule_python PRIVATE quadjoule::sim quadjoule::plan)
+    target_link_libraries(quadjoule_python PRIVATE quadjoule::sim quadjoule::plan quadjoule::replan)
   else()
     message(STATUS "quadjoule: pybind11 or Python3 development files not found, no Python module")
     set(QUADJOULE_BUILD_PYTHON OFF)

@@ -4,10 +4,12 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <thread>
 
 #include "fixture_plan.hpp"
 #include "test_util.hpp"
@@ -15,6 +17,8 @@
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/model/aero.hpp"
 #include "quadjoule/plan/mission.hpp"
+#include "quadjoule/capi/quadjoule_replan_c.h"
+#include "quadjoule/plan/plan_io.hpp"
 #include "quadjoule/replan/replan.hpp"
 #include "quadjoule/sim/monte_carlo.hpp"
 
@@ -383,4 +387,60 @@ TEST(ReplanCli, TrackReplanWritesItsFilesAndRefusesAPlanWithoutItsMission) {
   EXPECT_EQ(bad.exit_code, 2) << bad.output;
   EXPECT_NE(bad.output.find("--replan with --plan needs --mission"), std::string::npos) << bad.output;
   EXPECT_FALSE(std::filesystem::exists(dir.path / "bad"));
+}
+
+// The C API: a flight loop in C terms re-plans mid-flight from its own measurement, polls without
+// blocking, and switches its controller at the switch time; the vehicle then settles at the goal.
+TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
+  qjtest::ScratchDir dir("replan-capi");
+  const auto plan_dir = dir.path / "plan";
+  write_plan(plan_dir, qjtest::default_mission_plan(), Mission{}, PlannerSettings{});
+  char err[256] = "";
+  qj_controller* c = qj_controller_create(plan_dir.c_str(), nullptr, nullptr, err, sizeof err);
+  ASSERT_NE(c, nullptr) << err;
+  qj_replanner* r = qj_replanner_create(plan_dir.c_str(), nullptr, nullptr, err, sizeof err);
+  ASSERT_NE(r, nullptr) << err;
+  EXPECT_EQ(qj_replanner_poll(r, nullptr, err, sizeof err), QJ_REPLAN_IDLE);
+  const Params p;
+  Plant plant(p);
+  PlantState x = plant.hover_state(Vec3::Zero(), 0.0);
+  const double Ts = qj_controller_sample_time(c);
+  const long ratio = std::lround(Ts / 1e-3);
+  const long k_request = std::lround(1.5 / Ts), k_switch = k_request + 20;
+  double plan_clock = 0.0, solve = 0.0;
+  int status = QJ_REPLAN_IDLE;
+  for (long k = 0; k < std::lround(6.0 / Ts); ++k) {
+    const Measurement m = measure(x);
+    qj_measurement qm;
+    for (int i = 0; i < 3; ++i) {
+      qm.position[i] = m.position(i);
+      qm.velocity[i] = m.velocity(i);
+      qm.euler[i] = m.euler(i);
+      qm.body_rate[i] = m.body_rate(i);
+    }
+    for (int i = 0; i < 4; ++i) qm.rotor_speed[i] = m.rotor_speed(i);
+    if (k == k_request) {
+      ASSERT_EQ(qj_replanner_request(r, &qm, plan_clock, plan_clock + (k_switch - k) * Ts, nullptr, err, sizeof err), QJ_REPLAN_STARTED) << err;
+      EXPECT_EQ(qj_replanner_request(r, &qm, plan_clock, plan_clock + 1.0, nullptr, err, sizeof err), QJ_REPLAN_BUSY);
+    }
+    if (k == k_switch) {
+      // A simulation runs faster than the solve: wait for it here (a flight stack would drop it as late).
+      while ((status = qj_replanner_poll(r, &solve, err, sizeof err)) == QJ_REPLAN_SOLVING) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      ASSERT_EQ(status, QJ_REPLAN_READY) << err;
+      ASSERT_EQ(qj_replanner_switch(r, c), 0);
+      plan_clock = 0.0;
+      EXPECT_GT(solve, 0.0);
+    }
+    qj_command cmd;
+    ASSERT_GE(qj_controller_step(c, &qm, &cmd), 0);
+    plan_clock += Ts;
+    PlantInput in;
+    in.rotor_speed_cmd = Vec4(cmd.rotor_speed_cmd[0], cmd.rotor_speed_cmd[1], cmd.rotor_speed_cmd[2], cmd.rotor_speed_cmd[3]);
+    for (long j = 0; j < ratio; ++j) plant.step(x, in, 1e-3);
+  }
+  EXPECT_EQ(qj_replanner_poll(r, nullptr, err, sizeof err), QJ_REPLAN_IDLE);
+  EXPECT_NEAR(qj_replanner_plan_duration(r), qjtest::default_mission_plan().info.tf - 1.8, 0.05);
+  EXPECT_LT((x.segment<3>(ps::x) - Vec3(10, 25, 15)).norm(), 0.05);
+  qj_replanner_destroy(r);
+  qj_controller_destroy(c);
 }

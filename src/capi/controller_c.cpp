@@ -1,27 +1,16 @@
 #include "quadjoule/capi/quadjoule_c.h"
 
-#include <cstring>
 #include <exception>
 #include <memory>
 #include <string>
 
+#include "capi_impl.hpp"
 #include "quadjoule/io/controller_yaml.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/plan/trajectory_io.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
 
-struct qj_controller {
-  quadjoule::Controller controller;
-  double plan_duration;
-};
-
-namespace {
-void set_error(char* error, size_t size, const std::string& what) {
-  if (!error || size == 0) return;
-  std::strncpy(error, what.c_str(), size - 1);
-  error[size - 1] = '\0';
-}
-}  // namespace
+using quadjoule::capi::set_error;
 
 extern "C" {
 
@@ -44,15 +33,7 @@ qj_controller* qj_controller_create(const char* plan_dir, const char* controller
 qj_status qj_controller_step(qj_controller* c, const qj_measurement* m, qj_command* out) {
   using namespace quadjoule;
   if (!c || !m || !out) return QJ_INVALID_ARGUMENT;
-  Measurement meas;
-  for (int i = 0; i < 3; ++i) {
-    meas.position(i) = m->position[i];
-    meas.velocity(i) = m->velocity[i];
-    meas.euler(i) = m->euler[i];
-    meas.body_rate(i) = m->body_rate[i];
-  }
-  for (int i = 0; i < 4; ++i) meas.rotor_speed(i) = m->rotor_speed[i];
-  const ControlOutput o = c->controller.step(meas);
+  const ControlOutput o = c->controller.step(capi::to_measurement(*m));
   for (int i = 0; i < 4; ++i) {
     out->rotor_speed_cmd[i] = o.rotor_speed_cmd(i);
     out->wrench[i] = o.wrench(i);

@@ -1,6 +1,7 @@
 """Imports the bindings, plans and tracks the default mission, steps the controller (run by CTest)."""
 import math
 import sys
+import time
 
 import numpy as np
 
@@ -26,6 +27,20 @@ def main() -> int:
     assert out["status"] == 0 and cmd.shape == (4,) and all(math.isfinite(v) for v in cmd)
     bad = c.step(np.zeros(3), np.zeros(3), np.array([math.nan, 0, 0]), np.zeros(3), np.full(4, p.hover_speed))
     assert bad["status"] == -1 and np.array_equal(bad["rotor_speed_cmd"], cmd)
+    # Re-planning by hand: from the plan's own state at 1.5 s, for a plan that starts at 1.8 s.
+    rp = qj.Replanner(plan)
+    assert rp.poll() == "idle"
+    x = plan.state(1.5)
+    assert rp.request(x[0:3], x[3:6], x[6:9], x[9:12], x[12:16], 1.5, 1.8)
+    assert not rp.request(x[0:3], x[3:6], x[6:9], x[9:12], x[12:16], 1.5, 1.8)  # busy
+    status = rp.poll()
+    while status == "solving":
+        time.sleep(0.001)
+        status = rp.poll()
+    assert status == "ready", status
+    c2 = qj.Controller(plan)
+    assert rp.switch(c2) and rp.poll() == "idle"
+    assert abs(rp.plan_duration - (plan.tf - 1.8)) < 0.01, rp.plan_duration
     print(f"python: tf {plan.tf:.4f} s, E {plan.energy:.2f} J, tracked RMS {m['rms_pos_err_m'] * 100:.4f} cm")
     print("1 passed, 0 failed")
     return 0
