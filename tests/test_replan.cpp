@@ -369,7 +369,7 @@ TEST(McReplan, EveryRunCarriesItsReplansAndThePlanMadeOnce) {
       if (a.columns()[c] != "replan_latency_max_s") EXPECT_EQ(a.at(r, c), b.at(r, c)) << a.columns()[c] << " row " << r;
 }
 
-TEST(ReplanCli, TrackReplanWritesItsFilesAndRefusesAPlanWithoutItsMission) {
+TEST(ReplanCli, TrackReplanWritesItsFilesAndFiguresAndRefusesAPlanWithoutItsMission) {
   qjtest::ScratchDir dir("replan-cli");
   const auto out = dir.path / "track";
   const auto r = qjtest::run_quadjoule("track --replan --replan-period 1 --out " + out.string());
@@ -380,6 +380,11 @@ TEST(ReplanCli, TrackReplanWritesItsFilesAndRefusesAPlanWithoutItsMission) {
   const nlohmann::json j = nlohmann::json::parse(in);
   EXPECT_EQ(j["replan"]["switched"].get<int>(), 2);
   EXPECT_TRUE(j["replan"]["once"].contains("energy_at_completion_J"));
+  // The report draws the plans against the flown path and the latency of each re-plan.
+  const auto rep = qjtest::run_quadjoule("report " + out.string());
+  ASSERT_EQ(rep.exit_code, 0) << rep.output;
+  for (const char* f : {"replan_paths.png", "replan_latency.png", "replan_latency.csv"})
+    EXPECT_TRUE(std::filesystem::exists(out / "report" / f)) << f;
   // A plan directory does not hold the mission's waypoints: --replan needs --mission beside it.
   const auto plan_dir = dir.path / "plan";
   ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan_dir.string()).exit_code, 0);

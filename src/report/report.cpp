@@ -30,6 +30,8 @@ struct Flight {
 struct Inputs {
   fs::path plan_csv, sweep_csv, convergence_csv, mc_csv, envelope_csv;
   fs::path compare_dir;  ///< where compare.json and its CSVs are (`compare` output, or run's compare/)
+  fs::path replan_csv;   ///< replan_plans.csv of a `track --replan` output
+  nlohmann::json replan_summary;  ///< its track.json's `replan`
   nlohmann::json tune_summary, mc_summary, envelope_summary, compare_summary;
   nlohmann::json plan_summary;
   std::vector<Flight> flights;
@@ -67,6 +69,10 @@ Inputs discover(const fs::path& dir) {
     in.tune_summary = read_json(dir / "tune.json");
   }
   if (fs::exists(dir / "track.csv")) in.flights.push_back({"flown", fs::absolute(dir / "track.csv"), read_json(dir / "track.json")});
+  if (!in.flights.empty() && fs::exists(dir / "replan_plans.csv") && in.flights.front().summary.contains("replan")) {
+    in.replan_csv = fs::absolute(dir / "replan_plans.csv");
+    in.replan_summary = in.flights.front().summary["replan"];
+  }
   if (fs::is_directory(dir)) {
     std::vector<fs::path> subs;
     for (const auto& e : fs::directory_iterator(dir))
@@ -139,6 +145,8 @@ std::string panels(const Inputs& in, const std::vector<std::tuple<std::string, s
 }
 
 double num(const nlohmann::json& j, const char* key, double fallback);
+
+const char* const palette[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
 
 std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
   std::vector<Figure> figs;
@@ -259,7 +267,6 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
   if (!in.compare_dir.empty()) {
     // The least-energy front with every compared trajectory as a point (planned filled, flown hollow), then
     // each one's planned power and path. Row names come from compare.json, in the order of compare.csv.
-    static const char* palette[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
     const fs::path table = in.compare_dir / "compare.csv", front = in.compare_dir / "compare_front.csv";
     std::vector<std::pair<std::string, nlohmann::json>> rows;
     if (in.compare_summary.contains("rows") && in.compare_summary["rows"].is_array())
@@ -302,6 +309,33 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
       figs.push_back({"compare_power", "Planned motor power of each compared trajectory", power + "\n"});
       figs.push_back({"compare_paths", "Paths of the compared trajectories", paths + "\n"});
     }
+  }
+  if (!in.replan_csv.empty()) {
+    // Re-planning in flight: every plan flown (the part of it flown solid) and the flown path; the solve
+    // latency of each re-plan against the time it was asked for.
+    const int plans = 1 + static_cast<int>(num(in.replan_summary, "switched", 0.0));
+    std::string paths = "set multiplot layout 3,1 title TITLE\nunset title\nset key outside right top noenhanced\nset xlabel 't [s]'\n";
+    for (const char* axis : {"x", "y", "z"}) {
+      paths += fmt::format("set ylabel '{} [m]'\nplot ", axis);
+      for (int i = 0; i < plans; ++i)
+        paths += fmt::format("{}{} using \"t_s\":(column(\"plan\") == {} ? column(\"{}_m\") : NaN) with lines lw 2 lc rgb '{}' dt {} title '{}'",
+                             i ? ", \\\n     " : "", q(in.replan_csv), i, axis, palette[i % 8], i == 0 ? 1 : 2,
+                             i == 0 ? std::string("first plan") : fmt::format("re-plan {}", i));
+      paths += fmt::format(", \\\n     {} using \"t_s\":\"{}_m\" with lines lw 1.5 lc rgb 'black' title 'flown'\n", q(in.flights.front().csv), axis);
+    }
+    paths += "unset multiplot\n";
+    figs.push_back({"replan_paths", "Re-planning in flight: position against time, the first plan, each re-plan from where the vehicle was, and the flown path", paths});
+    std::string lat = "t_request_s,latency_ms,switched\n";
+    if (in.replan_summary.contains("records"))
+      for (const auto& r : in.replan_summary["records"])
+        lat += fmt::format("{},{},{}\n", num(r, "t_request_s", 0.0), 1e3 * num(r, "latency_s", 0.0),
+                           r.value("outcome", std::string()) == "switched" ? 1 : 0);
+    write_file_atomic(out / "replan_latency.csv", lat);
+    figs.push_back({"replan_latency", "Re-plan solve latency (wall time) against the flight time it was asked at; filled: switched, open: dropped",
+                    fmt::format("set xlabel 'flight time of the request [s]'\nset ylabel 'latency [ms]'\nset yrange [0:*]\nset key top left\n"
+                                "plot {0} using \"t_request_s\":(column(\"switched\") > 0 ? column(\"latency_ms\") : NaN) with points pt 7 ps 1.5 lc rgb '#1f77b4' title 'switched', \\\n"
+                                "     {0} using \"t_request_s\":(column(\"switched\") > 0 ? NaN : column(\"latency_ms\")) with points pt 6 ps 1.5 lw 2 lc rgb '#d62728' title 'failed, late or dropped'\n",
+                                q(out / "replan_latency.csv"))});
   }
   if (!in.convergence_csv.empty() && read_csv(in.convergence_csv.string()).rows() > 0)  // a run stopped before its first generation has none
     figs.push_back({"tune_convergence", "Tuner convergence: best objective against evaluations",
