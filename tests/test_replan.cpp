@@ -274,6 +274,20 @@ double energy_until(const Table& series, double t) {
   return e;
 }
 
+// The goal moved after the vehicle has already settled at the first one: the flight goes on for the
+// event, re-plans from the hover and settles at the new goal (its completion is the new one's).
+TEST(ReplanFlight, AGoalMovedAfterArrivalIsFlownFromTheHover) {
+  const auto plan = default_plan();
+  const Mission m = parse_mission("events:\n  - {t: 5.5, goal: [12, 28, 15]}\n", "m.yaml");
+  const ReplanFlight f = track_replan(Params{}, Params{}, default_preset(), plan, m, 3293.5, quiet(), ReplanSettings{});
+  ASSERT_EQ(f.replan.records.size(), 1u);
+  EXPECT_EQ(f.replan.records[0].outcome, "switched");
+  EXPECT_GT(f.track.metrics.completion_time, 5.5);
+  const Table& tr = f.track.series;
+  const std::size_t last = tr.rows() - 1;
+  EXPECT_LT((Vec3(cell(tr, last, "x_m"), cell(tr, last, "y_m"), cell(tr, last, "z_m")) - Vec3(12, 28, 15)).norm(), 0.05);
+}
+
 // 5 m/s of wind the first plan does not know, on the drag model: the observer's wind estimate settles, a
 // re-plan is made in it, and the flight finishes. (On this 4 s mission the stale plan costs only about
 // 0.5 % more than one made knowing the wind, so the energies are not compared here; the long leg below.)

@@ -95,7 +95,10 @@ ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const 
     if (!ahead_t.empty()) ahead_t.erase(ahead_t.begin());
   }
   m.waypoints = ahead;
-  if (waypoints_changed) return req;  // the route's guess: the old plan does not fly this route
+  // The route's guess when the old plan does not fly this route: new waypoints, or a goal moved after
+  // (or just before) the old plan ended, where its remainder is a hover.
+  const double left = tf_old - tau, moved = (mission.goal - current->state(tf_old).segment<3>(os::x)).norm();
+  if (waypoints_changed || (moved > 0.5 && left < 0.5)) return req;
 
   // Guess: the current plan's remainder, phase by phase; the last phase stretched with its leg's length
   // when the goal moved, and shifted onto the new goal.

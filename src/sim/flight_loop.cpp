@@ -214,7 +214,7 @@ long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& contr
       const double power = vehicle.plant().rate(x, PlantInput{out.rotor_speed_cmd, Vec3::Zero(), Vec3::Zero()}).power;
       recorder->add(t, ref, truth, meas, out, power, vehicle.energy(), err);
     }
-    if (measures.settled(t) || measures.diverged(x, err)) break;
+    if ((measures.settled(t) && !controller.holds_flight()) || measures.diverged(x, err)) break;
     vehicle.hold(out.rotor_speed_cmd, t, substeps, navigation);
   }
   return std::min(k + 1, max_steps);

@@ -174,6 +174,8 @@ class ReplanningController final : public FlightController {
   ControlOutput step(const Measurement& m) noexcept override;
   [[nodiscard]] const ReferencePoint& reference() const override { return c_.tracked(); }
   [[nodiscard]] std::optional<Vec3> goal() const override { return mission_.goal; }
+  /// A mission event still to come, or a re-plan in flight: the flight goes on.
+  [[nodiscard]] bool holds_flight() const override { return next_event_ < mission_.events.size() || switch_step_ >= 0; }
   /// Ends the flight: a solve in progress is cancelled, and the metrics are final.
   [[nodiscard]] ReplanMetrics finish();
   /// The plans flown, each with the flight time at which it started.

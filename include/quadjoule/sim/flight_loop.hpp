@@ -98,6 +98,9 @@ class FlightController {
   /// Where the flight must end now, when the controller knows better than the first plan (a goal moved
   /// in flight); the measures' completion follows it.
   [[nodiscard]] virtual std::optional<Vec3> goal() const { return std::nullopt; }
+  /// True while the flight must go on even if the vehicle has settled at the goal (a mission event, or a
+  /// re-plan, is still to come).
+  [[nodiscard]] virtual bool holds_flight() const { return false; }
 };
 
 /// The MPC cascade (Controller) on a reference table.
@@ -124,8 +127,14 @@ class FlightMeasures {
                       const ControlOutput& out, double step_us, double energy);
   /// True once the vehicle has stayed at the goal for the settle time (sets the completion time).
   bool settled(double t);
-  /// The goal moved (a mission event in flight): completion is measured against the new one from now.
-  void set_goal(const Vec3& goal) { goal_ = goal; }
+  /// The goal moved (a mission event in flight): completion is measured against the new one from now, and
+  /// a completion at the old goal no longer counts.
+  void set_goal(const Vec3& goal) {
+    if (goal == goal_) return;
+    goal_ = goal;
+    settled_since_ = M_.completion_time = -1.0;
+    M_.energy_at_completion = 0.0;
+  }
   /// Diverged: a non-finite state, too far off or tilted past 89 degrees.
   bool diverged(const PlantState& x, double err);
   /// The metrics after `steps` control steps of Ts.
