@@ -5,7 +5,6 @@
 #include <pybind11/stl.h>
 
 #include "quadjoule/io/controller_yaml.hpp"
-#include "quadjoule/io/error.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/plan/plan_io.hpp"
 #include "quadjoule/replan/replan.hpp"
@@ -28,15 +27,6 @@ struct PyPlan {
   Trajectory trajectory;
 };
 
-/// Re-planning in flight (docs/replan.md) for a loop stepped by hand: request, poll, switch.
-struct PyReplanner {
-  Params params;
-  Mission mission;
-  std::shared_ptr<const Trajectory> current;
-  std::unique_ptr<InFlightPlanner> planner;
-  std::optional<ReplanOutcome> ready;
-  ControllerSettings settings = default_preset();
-};
 }  // namespace
 
 PYBIND11_MODULE(quadjoule, m) {
@@ -105,62 +95,40 @@ PYBIND11_MODULE(quadjoule, m) {
       py::arg("plan"), py::arg("preset") = "default", py::arg("controller_file") = std::nullopt, py::arg("params") = Params{},
       py::arg("plant") = std::nullopt, "fly the plan in closed loop; returns metrics and the per-step series");
 
-  py::class_<PyReplanner>(m, "Replanner", "Re-planning in flight on a worker thread: request, poll, switch (docs/replan.md)")
+  py::class_<FlightReplanner>(m, "Replanner", "Re-planning in flight on a worker thread: request, poll, switch (docs/replan.md)")
       .def(py::init([](const PyPlan& plan, const Params& params, std::optional<std::string> mission_file) {
-             PyReplanner r;
-             r.params = params;
-             r.current = std::make_shared<const Trajectory>(plan.trajectory);
-             r.mission = mission_file ? load_mission(*mission_file) : Mission{};
-             if (!mission_file) {
-               r.mission.start = r.current->state(0.0).segment<3>(os::x);
-               r.mission.goal = r.current->state(r.current->duration()).segment<3>(os::x);
-             }
-             r.planner = std::make_unique<InFlightPlanner>(params);
-             return r;
+             auto current = std::make_shared<const Trajectory>(plan.trajectory);
+             Mission mission = mission_file ? load_mission(*mission_file) : FlightReplanner::mission_of(*current);
+             return std::make_unique<FlightReplanner>(params, std::move(current), std::move(mission));
            }),
            py::arg("plan"), py::arg("params") = Params{}, py::arg("mission_file") = std::nullopt)
       .def(
           "request",
-          [](PyReplanner& r, const Eigen::Vector3d& position, const Eigen::Vector3d& velocity, const Eigen::Vector3d& euler,
+          [](FlightReplanner& r, const Eigen::Vector3d& position, const Eigen::Vector3d& velocity, const Eigen::Vector3d& euler,
              const Eigen::Vector3d& body_rate, const Eigen::Vector4d& rotor_speed, double tau, double tau_switch,
              std::optional<Eigen::Vector3d> wind) {
-            if (r.planner->busy() || r.ready) return false;
-            if (!(tau_switch > tau)) throw InputError("Replanner.request: tau_switch must come after tau");
-            const Measurement mm{position, velocity, euler, body_rate, rotor_speed};
-            const Vec3 w = wind ? Vec3(*wind) : r.current->wind();
-            const double margin = r.mission.bounds.rotor_margin;
-            const OcpState x = predicted_state(mm, *r.current, tau, tau_switch, r.params, w, (1.0 + margin) * r.params.vehicle.rotor_speed_min,
-                                               (1.0 - margin) * r.params.vehicle.rotor_speed_max);
-            return r.planner->start(make_replan_request(r.mission, r.current, tau_switch, tau_switch, x, w), ReplanSettings{}.planner,
-                                    r.settings.Ts, r.settings.horizon + 2);
+            const std::optional<Vec3> w = wind ? std::optional<Vec3>(Vec3(*wind)) : std::nullopt;
+            return r.request(Measurement{position, velocity, euler, body_rate, rotor_speed}, tau, tau_switch, w);
           },
           py::arg("position"), py::arg("velocity"), py::arg("euler"), py::arg("body_rate"), py::arg("rotor_speed"), py::arg("tau"),
           py::arg("tau_switch"), py::arg("wind") = std::nullopt,
           "start a re-plan from the measurement at tau (the current plan's clock) for a plan that starts at tau_switch; False when busy")
       .def(
           "poll",
-          [](PyReplanner& r) -> std::string {
-            if (r.ready) return "ready";
-            if (!r.planner->busy()) return "idle";
-            std::optional<ReplanOutcome> out = r.planner->poll();
-            if (!out) return "solving";
-            if (!succeeded(out->plan.info.status) || !out->table)
-              return std::string("failed: ") + to_string(out->plan.info.status) + ": " + out->plan.info.message;
-            r.ready = std::move(out);
-            return "ready";
+          [](FlightReplanner& r) -> std::string {
+            std::string why;
+            switch (r.poll(nullptr, &why)) {
+              case FlightReplanner::Poll::Idle: return "idle";
+              case FlightReplanner::Poll::Solving: return "solving";
+              case FlightReplanner::Poll::Ready: return "ready";
+              case FlightReplanner::Poll::Failed: return "failed: " + why;
+            }
+            return "idle";
           },
           "never blocks: idle, solving, ready or 'failed: REASON'")
-      .def(
-          "switch",
-          [](PyReplanner& r, Controller& c) {
-            if (!r.ready || !c.replace_reference(std::move(*r.ready->table))) return false;
-            r.current = std::make_shared<const Trajectory>(std::move(r.ready->plan.trajectory));
-            r.mission.waypoints = r.planner->request().mission.waypoints;
-            r.ready.reset();
-            return true;
-          },
-          py::arg("controller"), "hand the ready plan to the controller (its next step tracks the plan's start); the plan's clock restarts")
-      .def_property_readonly("plan_duration", [](const PyReplanner& r) { return r.current->duration(); });
+      .def("switch", &FlightReplanner::switch_to, py::arg("controller"),
+           "hand the ready plan to the controller (its next step tracks the plan's start); the plan's clock restarts")
+      .def_property_readonly("plan_duration", [](const FlightReplanner& r) { return r.current().duration(); });
 
   py::class_<Controller>(m, "Controller", "The cascade controller, stepped by hand")
       .def(py::init([](const PyPlan& plan, const std::string& preset_name, const Params& params) {

@@ -209,6 +209,52 @@ void InFlightPlanner::cancel() {
   future_ = {};
 }
 
+// --- FlightReplanner ---------------------------------------------------------------------------------------
+
+FlightReplanner::FlightReplanner(const Params& params, std::shared_ptr<const Trajectory> plan, Mission mission,
+                                 const ControllerSettings& controller, const ReplanSettings& replan)
+    : params_(params), mission_(std::move(mission)), controller_(controller), replan_(replan), current_(std::move(plan)), planner_(params) {
+  if (!current_ || current_->empty()) throw InputError("replan: no plan to re-plan");
+}
+
+Mission FlightReplanner::mission_of(const Trajectory& plan) {
+  Mission m;
+  m.start = plan.state(0.0).segment<3>(os::x);
+  m.goal = plan.state(plan.duration()).segment<3>(os::x);
+  return m;
+}
+
+bool FlightReplanner::request(const Measurement& m, double tau, double tau_switch, const std::optional<Vec3>& wind) {
+  if (!(tau_switch > tau)) throw InputError(fmt::format("replan: tau_switch {} s must come after tau {} s", tau_switch, tau));
+  if (planner_.busy() || ready_) return false;
+  const Vec3 w = wind.value_or(current_->wind());
+  const OcpState x = predicted_state(m, *current_, tau, tau_switch, params_, w, mission_.bounds);
+  return planner_.start(make_replan_request(mission_, current_, tau_switch, tau_switch, x, w), replan_.planner, controller_.Ts,
+                        controller_.horizon + 2);
+}
+
+FlightReplanner::Poll FlightReplanner::poll(double* solve_seconds, std::string* message) {
+  if (ready_) return Poll::Ready;
+  if (!planner_.busy()) return Poll::Idle;
+  std::optional<ReplanOutcome> out = planner_.poll();
+  if (!out) return Poll::Solving;
+  if (solve_seconds) *solve_seconds = out->latency;
+  if (!succeeded(out->plan.info.status) || !out->table) {
+    if (message) *message = fmt::format("{}: {}", to_string(out->plan.info.status), out->plan.info.message);
+    return Poll::Failed;
+  }
+  ready_ = std::move(out);
+  return Poll::Ready;
+}
+
+bool FlightReplanner::switch_to(Controller& controller) {
+  if (!ready_ || !controller.replace_reference(std::move(*ready_->table))) return false;
+  current_ = std::make_shared<const Trajectory>(std::move(ready_->plan.trajectory));
+  mission_.waypoints = planner_.request().mission.waypoints;
+  ready_.reset();
+  return true;
+}
+
 // --- ReplanMetrics -----------------------------------------------------------------------------------------
 
 nlohmann::json ReplanMetrics::to_json() const {
@@ -260,7 +306,9 @@ double energy_between(const Trajectory& plan, double a, double b) {
 }  // namespace
 
 OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, const Params& params,
-                         const Vec3& wind, double rotor_min, double rotor_max) {
+                         const Vec3& wind, const PlanBounds& bounds) {
+  const double rotor_min = (1.0 + bounds.rotor_margin) * params.vehicle.rotor_speed_min;
+  const double rotor_max = (1.0 - bounds.rotor_margin) * params.vehicle.rotor_speed_max;
   const OcpState now = plan.state(tau);
   const TrajectorySample then = plan.sample(tau_switch);
   OcpState x = then.state;
@@ -357,9 +405,7 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
     return;
   const Vec3 plan_wind = current->wind();
   const Vec3 w = wind || (wind_estimate_ - plan_wind).head<2>().norm() > replan_.wind_threshold ? wind_estimate_ : plan_wind;
-  const double margin = mission_.bounds.rotor_margin;
-  const OcpState state = predicted_state(m, *current, tau, tau_switch, params_, w, (1.0 + margin) * params_.vehicle.rotor_speed_min,
-                                         (1.0 - margin) * params_.vehicle.rotor_speed_max);
+  const OcpState state = predicted_state(m, *current, tau, tau_switch, params_, w, mission_.bounds);
   ReplanRequest req = make_replan_request(mission_, current, tau_switch, t_switch, state, w, waypoints_changed_);
   req.trigger = *trigger;
   req.t_request = t;

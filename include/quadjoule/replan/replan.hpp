@@ -89,13 +89,13 @@ ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const 
 /// Where the vehicle will be at `tau_switch` on `plan`'s clock, measured `m` at `tau`: the measured
 /// position and velocity moved on by the plan's own change over the lead; the plan's yaw and body rates
 /// there; and the roll, pitch and rotor speeds with which the model in `wind` flies the plan's
-/// acceleration there (the plan's rotor speeds scaled to that thrust, kept within [rotor_min,
-/// rotor_max]). The new plan starts where the vehicle is and on the acceleration it flies, so the
+/// acceleration there (the plan's rotor speeds scaled to that thrust, kept within the planner's band
+/// [(1 + m) O_min, (1 - m) O_max] of `bounds.rotor_margin` m). The new plan starts where the vehicle is and on the acceleration it flies, so the
 /// reference the position loop feeds forward does not jump, and the controller's disturbance estimate
 /// goes on compensating what no plan models (a mass error, unmodelled drag). In an unchanged wind the
 /// attitude and rotor speeds are the plan's own.
 OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, const Params& params,
-                         const Vec3& wind, double rotor_min, double rotor_max);
+                         const Vec3& wind, const PlanBounds& bounds);
 
 /// The steady wind that explains the observer's disturbance `disturbance` [m/s^2] at velocity `velocity`
 /// [m/s], given the drag model and the wind `assumed` [m/s]: the horizontal wind w with
@@ -140,6 +140,39 @@ class InFlightPlanner {
   std::atomic<bool> stop_{false};
   std::future<ReplanOutcome> future_;
   std::chrono::steady_clock::time_point started_;
+};
+
+/// Re-planning for a flight loop run by hand (a flight stack, the C API, Python): request from a
+/// measurement, poll without blocking, switch the controller. The current plan's clock is the caller's:
+/// 0 at the start of the current plan, and again at each switch.
+class FlightReplanner {
+ public:
+  enum class Poll { Idle, Solving, Ready, Failed };
+  /// For `plan` and its `mission` (its start, goal, waypoints and bounds); the new plans are sampled for a
+  /// controller of `controller` settings.
+  FlightReplanner(const Params& params, std::shared_ptr<const Trajectory> plan, Mission mission,
+                  const ControllerSettings& controller = default_preset(), const ReplanSettings& replan = {});
+  /// `plan`'s own start and goal, no waypoints.
+  static Mission mission_of(const Trajectory& plan);
+  /// Starts a re-plan from `m`, measured at `tau` on the current plan's clock, for a plan that starts at
+  /// `tau_switch` > tau, in `wind` (nullopt: the current plan's). False when a solve runs or a plan waits.
+  /// Throws InputError for tau_switch <= tau.
+  bool request(const Measurement& m, double tau, double tau_switch, const std::optional<Vec3>& wind = std::nullopt);
+  /// Never blocks. Failed once, with the reason in `message`; Ready until switch().
+  Poll poll(double* solve_seconds = nullptr, std::string* message = nullptr);
+  /// Hands the ready plan to `controller` (its next step tracks the plan's start). False when none is
+  /// ready or the controller refuses it (recovering, another Ts).
+  bool switch_to(Controller& controller);
+  [[nodiscard]] const Trajectory& current() const { return *current_; }
+
+ private:
+  Params params_;
+  Mission mission_;
+  ControllerSettings controller_;
+  ReplanSettings replan_;
+  std::shared_ptr<const Trajectory> current_;
+  InFlightPlanner planner_;
+  std::optional<ReplanOutcome> ready_;
 };
 
 /// One re-plan as it happened.
