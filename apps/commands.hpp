@@ -40,10 +40,13 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
 /// The plant a flight uses: `params` with actuators "lag" or "ideal", or, when `actuator` is empty, ideal for
 /// the seed preset (the original study's plant) and lag otherwise.
 Params flight_plant(const Params& params, const ControllerSettings& settings, const std::string& actuator = "");
-/// Writes track.csv, track.json and controller.yaml into `dir`; returns the track.json summary (with a
+/// Writes track.csv, track.json and controller.yaml into `dir`, with `extra` merged into track.json and
+/// `extra_files` (name, contents) beside them, as one output set; returns the track.json summary (with a
 /// "command" key when `command` is not empty).
 nlohmann::json write_track_outputs(const std::filesystem::path& dir, const TrackResult& result,
-                                   const ControllerSettings& settings, const Params& plant, const std::string& command = "");
+                                   const ControllerSettings& settings, const Params& plant, const std::string& command = "",
+                                   const nlohmann::json& extra = nlohmann::json::object(),
+                                   const std::vector<std::pair<std::string, std::string>>& extra_files = {});
 
 /// Simulated sensors and the Kalman filter for a flight command (docs/estimation.md). `--sensors` turns them
 /// on with their defaults; giving any sensor figure turns them on too.

@@ -66,22 +66,14 @@ int run_track(const Common& common, TrackCliOptions& o) {
     const TrackResult once = track_plan(plant, p, s, fp.trajectory, fp.energy, [&] { TrackOptions t = topt; t.record = false; return t; }());
     const auto plan = std::make_shared<const Trajectory>(fp.trajectory);
     const ReplanFlight f = track_replan(plant, p, s, plan, mission, fp.energy, topt, rs);
-    nlohmann::json j = f.track.metrics.to_json();
-    j["command"] = "track";
-    j["preset"] = s.name;
-    j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
-    j["replan"] = f.replan.to_json();
-    j["replan"]["once"] = {{"completion_time_s", once.metrics.completion_time},
-                           {"energy_at_completion_J", once.metrics.energy_at_completion},
-                           {"energy_to_completion_J", once.metrics.energy_to_completion},
-                           {"rms_pos_err_m", once.metrics.rms_pos_err},
-                           {"diverged", once.metrics.diverged}};
-    OutputSet files(common.out_dir);
-    files.add("track.csv", f.track.series.to_csv());
-    files.add("track.json", j.dump(2) + "\n");
-    files.add("replan_plans.csv", plans_csv(f.plans));
-    files.add("controller.yaml", controller_to_yaml(s));
-    files.commit();
+    nlohmann::json replan = f.replan.to_json();
+    replan["once"] = {{"completion_time_s", once.metrics.completion_time},
+                      {"energy_at_completion_J", once.metrics.energy_at_completion},
+                      {"energy_to_completion_J", once.metrics.energy_to_completion},
+                      {"rms_pos_err_m", once.metrics.rms_pos_err},
+                      {"diverged", once.metrics.diverged}};
+    const nlohmann::json j = write_track_outputs(common.out_dir, f.track, s, plant, "track", {{"replan", std::move(replan)}},
+                                                 {{"replan_plans.csv", plans_csv(f.plans)}});
     const TrackMetrics& m = f.track.metrics;
     const ReplanMetrics& r = f.replan;
     if (common.json) {
@@ -140,14 +132,17 @@ Params flight_plant(const Params& params, const ControllerSettings& settings, co
 }
 
 nlohmann::json write_track_outputs(const std::filesystem::path& dir, const TrackResult& result,
-                                   const ControllerSettings& settings, const Params& plant, const std::string& command) {
+                                   const ControllerSettings& settings, const Params& plant, const std::string& command,
+                                   const nlohmann::json& extra, const std::vector<std::pair<std::string, std::string>>& extra_files) {
   nlohmann::json j = result.metrics.to_json();
   if (!command.empty()) j["command"] = command;
   j["preset"] = settings.name;
   j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
+  j.update(extra);
   OutputSet files(dir);
   files.add("track.csv", result.series.to_csv());
   files.add("track.json", j.dump(2) + "\n");
+  for (const auto& [name, contents] : extra_files) files.add(name, contents);
   files.add("controller.yaml", controller_to_yaml(settings));
   files.commit();
   return j;

@@ -267,6 +267,28 @@ TEST(ReplanFlight, AGoalMovedInFlightIsReached) {
   EXPECT_LT((Vec3(cell(tr, last, "x_m"), cell(tr, last, "y_m"), cell(tr, last, "z_m")) - Vec3(14, 22, 15)).norm(), 0.05);
 }
 
+/// `mission` planned on the drag model at 1e-5, and the options of a flight in a steady `wind` [m/s] that
+/// the plan does not know.
+struct WindyCase {
+  Params params;
+  PlanResult first;
+  std::shared_ptr<const Trajectory> plan;
+  TrackOptions options;
+};
+WindyCase windy_case(const Mission& mission, const Vec3& wind) {
+  WindyCase c;
+  c.params = drag_model();
+  PlannerSettings ps;
+  ps.mesh_tolerance = 1e-5;
+  c.first = plan_mission(c.params, mission, ps);
+  c.plan = std::make_shared<const Trajectory>(c.first.trajectory);
+  c.options = quiet();
+  WindSettings w;
+  w.steady = wind;
+  c.options.wind = w;
+  return c;
+}
+
 /// Energy drawn until flight time t [J] (the series' last row at or before t).
 double energy_until(const Table& series, double t) {
   double e = 0.0;
@@ -292,20 +314,12 @@ TEST(ReplanFlight, AGoalMovedAfterArrivalIsFlownFromTheHover) {
 // re-plan is made in it, and the flight finishes. (On this 4 s mission the stale plan costs only about
 // 0.5 % more than one made knowing the wind, so the energies are not compared here; the long leg below.)
 TEST(ReplanFlight, AnUnknownWindIsEstimatedAndPlannedFor) {
-  const Params p = drag_model();
-  PlannerSettings ps;
-  ps.mesh_tolerance = 1e-5;
-  const PlanResult r = plan_mission(p, Mission{}, ps);
-  ASSERT_TRUE(succeeded(r.info.status));
-  const auto plan = std::make_shared<const Trajectory>(r.trajectory);
-  TrackOptions o = quiet();
-  WindSettings w;
-  w.steady = Vec3(-5, 0, 0);
-  o.wind = w;
-  const ReplanFlight f = track_replan(p, p, default_preset(), plan, Mission{}, r.info.energy, o, ReplanSettings{});
+  const WindyCase c = windy_case(Mission{}, Vec3(-5, 0, 0));
+  ASSERT_TRUE(succeeded(c.first.info.status));
+  const ReplanFlight f = track_replan(c.params, c.params, default_preset(), c.plan, Mission{}, c.first.info.energy, c.options, ReplanSettings{});
   ASSERT_GE(f.replan.switched, 1);
   EXPECT_EQ(f.replan.records[0].trigger, ReplanTrigger::Wind);
-  EXPECT_LT((f.replan.records[0].wind - w.steady).head<2>().norm(), 0.5) << f.replan.records[0].wind.transpose();
+  EXPECT_LT((f.replan.records[0].wind - c.options.wind->steady).head<2>().norm(), 0.5) << f.replan.records[0].wind.transpose();
   EXPECT_NEAR(f.plans.back().second->wind().x(), -5.0, 0.5);
   EXPECT_GE(f.track.metrics.completion_time, 0.0);
   EXPECT_FALSE(f.track.metrics.diverged);
@@ -315,29 +329,21 @@ TEST(ReplanFlight, AnUnknownWindIsEstimatedAndPlannedFor) {
 // fast into it (measured: three recovery entries, then the hover is held 140 m short of the goal).
 // Re-planning in the estimated wind finishes the leg; had the stale flight finished, with less energy.
 TEST(ReplanFlight, OnALongLegAnUnknownHeadwindIsPlannedFor) {
-  const Params p = drag_model();
   Mission m;
   m.goal = Vec3(200, 0, 15);
   m.tf_max = 300;
-  PlannerSettings ps;
-  ps.mesh_tolerance = 1e-5;
-  const PlanResult r = plan_mission(p, m, ps);
-  ASSERT_TRUE(succeeded(r.info.status));
-  const auto plan = std::make_shared<const Trajectory>(r.trajectory);
-  TrackOptions o = quiet();
-  WindSettings w;
-  w.steady = Vec3(-6, 0, 0);
-  o.wind = w;
+  const WindyCase c = windy_case(m, Vec3(-6, 0, 0));
+  ASSERT_TRUE(succeeded(c.first.info.status));
   const ControllerSettings s = default_preset();
-  const ReplanFlight f = track_replan(p, p, s, plan, m, r.info.energy, o, ReplanSettings{});
+  const ReplanFlight f = track_replan(c.params, c.params, s, c.plan, m, c.first.info.energy, c.options, ReplanSettings{});
   std::string log;
   for (const ReplanRecord& rec : f.replan.records) log += fmt::format("{} at {:.3f} s: {} ({:.0f} ms)\n", to_string(rec.trigger), rec.t_request, rec.outcome, 1e3 * rec.latency);
   SCOPED_TRACE(log);
   ASSERT_GE(f.replan.switched, 1);
   EXPECT_GE(f.track.metrics.completion_time, 0.0);
   EXPECT_FALSE(f.track.metrics.diverged);
-  EXPECT_GT(f.replan.planned_energy, 1.3 * r.info.energy);  // what the headwind costs, planned
-  const TrackResult once = track_plan(p, p, s, *plan, r.info.energy, o);
+  EXPECT_GT(f.replan.planned_energy, 1.3 * c.first.info.energy);  // what the headwind costs, planned
+  const TrackResult once = track_plan(c.params, c.params, s, *c.plan, c.first.info.energy, c.options);
   if (once.metrics.completion_time >= 0.0) {
     // Both at the goal by the later completion: compare what each drew until then.
     const double t = std::max(once.metrics.completion_time, f.track.metrics.completion_time);

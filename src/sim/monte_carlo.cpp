@@ -185,35 +185,30 @@ nlohmann::json McResult::summary() const {
 }
 
 Table McResult::table() const {
-  Table t({"run", "seed", "wind_direction_rad", "completed", "diverged", "completion_time_s", "rms_pos_err_m", "max_pos_err_m",
-           "energy_J", "saturation_fraction", "qp_failures", "est_rms_pos_err_m", "nis_mean", "recovery_entries",
-           "recovery_time_s"});
-  for (const McRun& r : runs)
-    t.add_row({double(r.index), double(r.seed % 1000000007ul), r.wind_direction, r.metrics.completion_time >= 0 ? 1.0 : 0.0,
-               r.metrics.diverged ? 1.0 : 0.0, r.metrics.completion_time, r.metrics.rms_pos_err, r.metrics.max_pos_err,
-               r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
-               r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean, double(r.metrics.recovery_entries),
-               r.metrics.recovery_time});
-  if (runs.empty() || !runs.front().replan) return t;
-  // Re-planning runs: the same columns and the re-plans.
-  Table rt([&] {
-    std::vector<std::string> c = t.columns();
-    for (const char* name : {"energy_at_completion_J", "replans_requested", "replans_switched", "replans_dropped", "replan_latency_max_s",
-                             "completion_time_once_s", "energy_at_completion_once_J"})
-      c.emplace_back(name);
-    return c;
-  }());
-  for (std::size_t i = 0; i < runs.size(); ++i) {
-    const McReplanStats& x = *runs[i].replan;
-    std::vector<double> row;
-    for (std::size_t c = 0; c < t.columns().size(); ++c) row.push_back(t.at(i, c));
-    const double lmax = x.latencies.empty() ? 0.0 : *std::max_element(x.latencies.begin(), x.latencies.end());
-    for (double v : {runs[i].metrics.energy_at_completion, double(x.requested), double(x.switched), double(x.failed + x.late + x.dropped), lmax,
-                     x.completion_once, x.energy_once})
-      row.push_back(v);
-    rt.add_row(row);
+  // Re-planning runs (mc --replan) carry their re-plans and the plan made once as extra columns.
+  const bool replan = !runs.empty() && runs.front().replan.has_value();
+  std::vector<std::string> columns = {"run", "seed", "wind_direction_rad", "completed", "diverged", "completion_time_s", "rms_pos_err_m",
+                                      "max_pos_err_m", "energy_J", "saturation_fraction", "qp_failures", "est_rms_pos_err_m", "nis_mean",
+                                      "recovery_entries", "recovery_time_s"};
+  if (replan)
+    columns.insert(columns.end(), {"energy_at_completion_J", "replans_requested", "replans_switched", "replans_dropped",
+                                   "replan_latency_max_s", "completion_time_once_s", "energy_at_completion_once_J"});
+  Table t(std::move(columns));
+  for (const McRun& r : runs) {
+    std::vector<double> row = {double(r.index), double(r.seed % 1000000007ul), r.wind_direction, r.metrics.completion_time >= 0 ? 1.0 : 0.0,
+                               r.metrics.diverged ? 1.0 : 0.0, r.metrics.completion_time, r.metrics.rms_pos_err, r.metrics.max_pos_err,
+                               r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
+                               r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean, double(r.metrics.recovery_entries),
+                               r.metrics.recovery_time};
+    if (replan) {
+      const McReplanStats& x = *r.replan;
+      const double lmax = x.latencies.empty() ? 0.0 : *std::max_element(x.latencies.begin(), x.latencies.end());
+      row.insert(row.end(), {r.metrics.energy_at_completion, double(x.requested), double(x.switched), double(x.failed + x.late + x.dropped),
+                             lmax, x.completion_once, x.energy_once});
+    }
+    t.add_row(row);
   }
-  return rt;
+  return t;
 }
 
 // --- the robustness envelope --------------------------------------------------------------------------
