@@ -420,7 +420,11 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
   rec.t_switch = t_switch;
   rec.wind = w;
   metrics_.records.push_back(rec);
-  if (!planner_.start(std::move(req), replan_.planner, Ts, settings_.horizon + 2)) return;
+  // A deterministic flight waits for the solve, so nothing of the wall clock may decide its outcome: the
+  // planner's wall-time limit is lifted (the iteration limits still bound the solve).
+  PlannerSettings ps = replan_.planner;
+  if (!replan_.wall_clock) ps.time_limit = 0.0;
+  if (!planner_.start(std::move(req), ps, Ts, settings_.horizon + 2)) return;
   switch_step_ = k_ + lead_steps;
   clock_at_switch_ = tau_switch;
 }

@@ -51,7 +51,8 @@ struct ReplanSettings {
   double min_interval = 1.0;     ///< s from take-off or the last request to a wind or tracking-error request
   double min_remaining = 0.6;    ///< s: no request when the plan has less than this left (the final flip)
   /// The re-plan's planner: a looser mesh tolerance and a few meshes (the old plan's mesh is already
-  /// refined where it matters), warm from the old plan.
+  /// refined where it matters), warm from the old plan. Its `time_limit` applies only with `wall_clock`:
+  /// a deterministic flight lifts it, so the outcome cannot depend on the machine's speed.
   PlannerSettings planner = default_planner();
   static PlannerSettings default_planner() {
     PlannerSettings p;
