@@ -90,7 +90,7 @@ target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 # --- tune: CMA-ES (pagmo2) over the controller settings, threads or MPI ranks -------------------------
 find_package(Pagmo REQUIRED)
 find_package(Threads REQUIRED)
-add_library(quadjoule_tune src/tune/tuner.cpp src/tune/tune_space.cpp)
+add_library(quadjoule_tune src/tune/tuner.cpp src/tune/tune_space.cpp src/tune/checkpoint.cpp)
 add_library(quadjoule::tune ALIAS quadjoule_tune)
 target_link_libraries(quadjoule_tune PUBLIC quadjoule::sim quadjoule::plan PRIVATE Pagmo::pagmo fmt::fmt yaml-cpp Threads::Threads)
 target_include_directories(quadjoule_tune PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/io)

@@ -84,10 +84,19 @@ const SensorSettings* SensorOptions::get() {
   return &settings;
 }
 
+namespace {
+/// The planner's settings for a flight's plan: the defaults, stopped by Ctrl-C where a command catches it.
+PlannerSettings flight_planner() {
+  PlannerSettings s;
+  s.stop = &interrupted();
+  return s;
+}
+}  // namespace
+
 FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command, const std::string& mission_file) {
   FlightPlan f;
   if (plan_dir.empty() && !mission_file.empty()) {
-    const PlanResult r = plan_mission(params, load_mission(mission_file), PlannerSettings{});
+    const PlanResult r = plan_mission(params, load_mission(mission_file), flight_planner());
     if (!succeeded(r.info.status)) {
       std::cerr << fmt::format("quadjoule {}: planning {} failed: {}: {}\n", command, mission_file, to_string(r.info.status), r.info.message);
       return f;
@@ -104,7 +113,7 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
     f.ok = true;
     return f;
   }
-  const PlanResult r = plan_mission(params, Mission{}, PlannerSettings{});
+  const PlanResult r = plan_mission(params, Mission{}, flight_planner());
   if (!succeeded(r.info.status)) {
     std::cerr << fmt::format("quadjoule {}: planning the default mission failed: {}: {}\n", command, to_string(r.info.status), r.info.message);
     return f;

@@ -9,6 +9,7 @@
 #include "quadjoule/compare/compare.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/controller_yaml.hpp"
+#include "quadjoule/io/output.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/plan/plan_io.hpp"
 #include "quadjoule/report/report.hpp"
@@ -32,10 +33,23 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
     run = [&common] {
       const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
       const Mission m = mission_file.empty() ? Mission{} : load_mission(mission_file);
-      const std::filesystem::path out = common.out_dir;
+      // Made whole in a staging directory below --out and published at the end: a run that fails or is
+      // stopped leaves --out as it was, and a finished one replaces every entry an earlier run wrote.
+      OutputTree tree(common.out_dir);
+      for (const char* entry : {"plan", "track-default", "track-seed", "track-sensors", "compare", "report", "run.json"}) tree.remove(entry);
+      const std::filesystem::path out = std::filesystem::absolute(tree.staging());
+      // Ctrl-C stops the stage in progress at its next step; --out keeps what it had (exit 130).
+      const StopOnSigint on_sigint;
+      const auto stopped = [] {
+        std::cerr << "quadjoule run: interrupted; nothing written\n";
+        return static_cast<int>(ExitCode::Interrupted);
+      };
+      settings.stop = &interrupted();
       const PlanResult plan = plan_mission(p, m, settings);
+      if (interrupted().load()) return stopped();
       write_plan(out / "plan", plan, m, settings);
       if (!succeeded(plan.info.status)) {
+        tree.commit();  // the failed plan, and nothing of an earlier run beside it
         std::cerr << fmt::format("quadjoule run: planning failed: {}: {}\n", to_string(plan.info.status), plan.info.message);
         return static_cast<int>(ExitCode::SolverFailed);
       }
@@ -50,7 +64,9 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
         const Params plant = flight_plant(p, s);  // the seed preset flies the original study's ideal plant
         TrackOptions opt;
         if (name == "sensors") opt.sensors = sensors;
+        opt.stop = &interrupted();
         const TrackResult r = track_plan(plant, p, s, plan.trajectory, plan.info.energy, opt);
+        if (r.metrics.interrupted) return stopped();
         summary["track"][name] = write_track_outputs(out / ("track-" + name), r, s, plant);
         rows.emplace_back(name == "sensors" ? "default+KF" : name, r.metrics);
       }
@@ -62,14 +78,25 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
         cs.front_points = 5;
         cs.mc_runs = 10;
         cs.robustness = robustness_case(1);
+        cs.stop = &interrupted();
         const CompareResult cr = compare_planners(p, preset("default"), m, cs);
+        if (cr.interrupted) return stopped();
         OutputSet files(out / "compare");
         add_compare_outputs(files, cr);
         files.commit();
         summary["compare"] = {{"savings", cr.savings()}, {"wall_time_s", cr.wall_time}};
       }
       write_file_atomic(out / "run.json", summary.dump(2) + "\n");
-      const ReportResult report = write_report(out, out / "report");
+      const ReportResult report = [&] {
+        try {
+          return write_report(out, out / "report", std::filesystem::absolute(tree.dir()));
+        } catch (const IoError&) {
+          if (interrupted().load()) return ReportResult{};  // gnuplot took the Ctrl-C too
+          throw;
+        }
+      }();
+      if (interrupted().load()) return stopped();
+      tree.commit();
       if (common.json) {
         std::cout << summary.dump(2) << "\n";
       } else {
@@ -99,7 +126,7 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
           line("min_snap", "minimum snap of the same duration");
           std::cout << fmt::format("(compare/: {} s; all rows in compare.json, docs/compare.md)\n", fmt::format("{:.1f}", summary["compare"]["wall_time_s"].get<double>()));
         }
-        std::cout << fmt::format("\n(errors and energy over [0, tf*]; seed = the original study's settings on ideal actuators;\n default+KF = the default preset on 2 cm position fixes and a MEMS IMU through the Kalman filter)\nwrote {}/; figures: {}\n", out.string(), report.index.string());
+        std::cout << fmt::format("\n(errors and energy over [0, tf*]; seed = the original study's settings on ideal actuators;\n default+KF = the default preset on 2 cm position fixes and a MEMS IMU through the Kalman filter)\nwrote {}/; figures: {}\n", tree.dir().string(), report.index.string());
       }
       const TrackMetrics& def = rows.front().second;
       return (def.diverged || def.completion_time < 0) ? static_cast<int>(ExitCode::TrackFailed) : 0;

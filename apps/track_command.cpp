@@ -57,15 +57,25 @@ int run_track(const Common& common, TrackCliOptions& o) {
     w.seed = o.wind_seed;
     topt.wind = w;
   }
+  // Ctrl-C stops the planning or the flight at its next step; nothing is written (exit 130).
+  const StopOnSigint on_sigint;
+  topt.stop = &interrupted();
+  const auto stopped = [] {
+    std::cerr << "quadjoule track: interrupted; nothing written\n";
+    return static_cast<int>(ExitCode::Interrupted);
+  };
   const FlightPlan fp = plan_for_flight(p, o.plan_dir, "track", o.mission_file);
+  if (interrupted().load()) return stopped();
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   const Mission mission = flight_mission(o.mission_file, o.plan_dir, fp.trajectory, o.replan.enabled);
   if (o.replan.enabled) {
-    const ReplanSettings rs = o.replan.get();
+    ReplanSettings rs = o.replan.get();
+    rs.planner.stop = &interrupted();
     // The plan made once, flown the same way: what re-planning is measured against.
     const TrackResult once = track_plan(plant, p, s, fp.trajectory, fp.energy, [&] { TrackOptions t = topt; t.record = false; return t; }());
     const auto plan = std::make_shared<const Trajectory>(fp.trajectory);
     const ReplanFlight f = track_replan(plant, p, s, plan, mission, fp.energy, topt, rs);
+    if (interrupted().load()) return stopped();
     nlohmann::json replan = f.replan.to_json();
     replan["once"] = {{"completion_time_s", once.metrics.completion_time},
                       {"energy_at_completion_J", once.metrics.energy_at_completion},
@@ -99,6 +109,7 @@ int run_track(const Common& common, TrackCliOptions& o) {
     return 0;
   }
   const TrackResult r = track_plan(plant, p, s, fp.trajectory, fp.energy, topt);
+  if (r.metrics.interrupted) return stopped();
   const nlohmann::json j = write_track_outputs(common.out_dir, r, s, plant, "track");
   if (common.json) {
     std::cout << j.dump(2) << "\n";

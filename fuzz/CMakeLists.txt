@@ -35,3 +35,11 @@ quadjoule_fuzzer(fuzz_tune_space_yaml fuzz_tune_space_yaml.cpp ${PROJECT_SOURCE_
 target_compile_options(fuzz_tune_space_yaml PRIVATE -fsanitize=fuzzer-no-link)
 target_include_directories(fuzz_tune_space_yaml PRIVATE ${PROJECT_SOURCE_DIR}/src/io)
 target_link_libraries(fuzz_tune_space_yaml PRIVATE yaml-cpp fmt::fmt)
+# The tuner's checkpoint reader alone (no pagmo), like the tune-space reader.
+quadjoule_fuzzer(fuzz_tune_checkpoint fuzz_tune_checkpoint.cpp ${PROJECT_SOURCE_DIR}/src/tune/checkpoint.cpp)
+target_compile_options(fuzz_tune_checkpoint PRIVATE -fsanitize=fuzzer-no-link)
+target_link_libraries(fuzz_tune_checkpoint PRIVATE fmt::fmt)
+# The report's summary readers, built into the target (the report library is not instrumented above).
+quadjoule_fuzzer(fuzz_report_json fuzz_report_json.cpp ${PROJECT_SOURCE_DIR}/src/report/report.cpp)
+target_compile_options(fuzz_report_json PRIVATE -fsanitize=fuzzer-no-link)
+target_link_libraries(fuzz_report_json PRIVATE fmt::fmt)

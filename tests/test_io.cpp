@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -125,6 +126,57 @@ TEST(Output, AnOutputSetIsPublishedWholeOrNotAtAll) {
   EXPECT_FALSE(std::filesystem::exists(d / "b.txt"));
   // A set that wrote nothing into a directory it created leaves no empty directory behind.
   { OutputSet abandoned(dir.path / "never"); }
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "never"));
+}
+
+// run and report publish whole directories (plan/, track-*/, gnuplot's figures): an OutputTree replaces
+// each entry it made, deletes the earlier run's entries it did not make, and an abandoned tree leaves
+// everything as it was (issue 14: report and run were not output sets).
+TEST(Output, AnOutputTreeIsPublishedWholeOrNotAtAll) {
+  qjtest::ScratchDir dir("output-tree");
+  const auto d = dir.path / "out";
+  const auto read = [](const std::filesystem::path& p) { return read_text_file(p.string()); };
+  const auto entries = [](const std::filesystem::path& p) {
+    std::vector<std::string> names;
+    for (const auto& e : std::filesystem::directory_iterator(p)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+  };
+  {
+    OutputTree first(d);
+    OutputSet plan(first.staging() / "plan");
+    plan.add("plan.json", "p1");
+    plan.commit();
+    write_file_atomic(first.staging() / "run.json", "r1");
+    write_file_atomic(first.staging() / "extra.txt", "e1");
+    first.commit();
+  }
+  EXPECT_EQ(entries(d), (std::vector<std::string>{"extra.txt", "plan", "run.json"}));
+  EXPECT_EQ(read(d / "plan" / "plan.json"), "p1");
+  {
+    // Abandoned after writing (the command failed or was stopped): nothing of it shows.
+    OutputTree second(d);
+    write_file_atomic(second.staging() / "run.json", "r2");
+  }
+  EXPECT_EQ(entries(d), (std::vector<std::string>{"extra.txt", "plan", "run.json"}));
+  EXPECT_EQ(read(d / "run.json"), "r1");
+  // What a kill -9 leaves (a staging directory, an entry set aside) goes with the next run that holds the lock.
+  std::filesystem::create_directories(d / ".staging.99999999" / "plan");
+  write_file_atomic(d / ".old.99999999.run.json", "old");
+  {
+    OutputTree third(d);
+    ensure_directory(third.staging() / "plan");
+    write_file_atomic(third.staging() / "plan" / "other.json", "p3");
+    write_file_atomic(third.staging() / "run.json", "r3");
+    third.remove("extra.txt");
+    third.remove("never-there.txt");
+    EXPECT_THROW(OutputTree fourth(d), IoError);  // locked while the third one writes
+    third.commit();
+  }
+  EXPECT_EQ(entries(d), (std::vector<std::string>{"plan", "run.json"}));
+  EXPECT_EQ(entries(d / "plan"), (std::vector<std::string>{"other.json"})) << "an entry is replaced whole";
+  EXPECT_EQ(read(d / "run.json"), "r3");
+  { OutputTree abandoned(dir.path / "never"); }
   EXPECT_FALSE(std::filesystem::exists(dir.path / "never"));
 }
 

@@ -1,6 +1,7 @@
 // Reports: the figures exist, are valid PNG and SVG of the promised size, and the page shows each one.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <fstream>
 #include <iterator>
 #include <nlohmann/json.hpp>
@@ -61,6 +62,40 @@ TEST(Report, RunWritesEveryFigureAsPngAndSvgAndThePageShowsThem) {
   EXPECT_EQ(html.substr(0, details).find("rms_pos_err_m"), std::string::npos) << "a JSON key in the summary";
   EXPECT_NE(html.find("name='viewport'"), std::string::npos);
   EXPECT_EQ(html.find(dir.path.string()), std::string::npos) << "the page shows an absolute path";
+  // run made its own report in a staging directory: what it published names the published files (its
+  // figures.gp runs again where it is), and nothing of the staging is left.
+  const std::string script = slurp(out / "report" / "figures.gp");
+  EXPECT_EQ(script.find(".staging."), std::string::npos);
+  EXPECT_NE(script.find((out / "plan" / "plan.csv").string()), std::string::npos);
+  for (const auto& e : std::filesystem::recursive_directory_iterator(out)) EXPECT_EQ(e.path().string().find(".staging."), std::string::npos) << e.path();
+  // A run stopped by Ctrl-C (here in its comparison) leaves the earlier run's outputs as they were.
+  const std::string before = slurp(out / "run.json");
+  const std::string cmd = "(" + std::string(QUADJOULE_EXE) + " run --tolerance 1e-4 --out " + out.string() + " > " + (dir.path / "log.txt").string() +
+                          " 2>&1 & pid=$!; sleep 3; kill -INT $pid; wait $pid; echo $? > " + (dir.path / "rc").string() + ")";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const std::string log = slurp(dir.path / "log.txt");
+  EXPECT_EQ(std::stoi(slurp(dir.path / "rc")), 130) << log;
+  EXPECT_NE(log.find("quadjoule run: interrupted; nothing written"), std::string::npos) << log;
+  EXPECT_EQ(slurp(out / "run.json"), before);
+  for (const auto& e : std::filesystem::directory_iterator(out)) EXPECT_EQ(e.path().string().find(".staging."), std::string::npos) << e.path();
+}
+
+// A report that fails leaves the earlier report as it was (it used to be written figure by figure).
+TEST(Report, AFailedReportLeavesTheEarlierOneAsItWas) {
+  qjtest::ScratchDir dir("report-failed");
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-3 --out " + dir.path.string()).exit_code, 0);
+  ASSERT_EQ(qjtest::run_quadjoule("report " + dir.path.string()).exit_code, 0);
+  const std::string index = slurp(dir.path / "report" / "index.html");
+  std::size_t files = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir.path / "report")) ++files;
+  (void)dir.file("track.csv", "t_s,speed\n0,1\n0.1,2\n");  // a flight the figures cannot plot
+  (void)dir.file("track.json", "{}\n");
+  const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(rep.exit_code, 2) << rep.output;
+  EXPECT_EQ(slurp(dir.path / "report" / "index.html"), index);
+  std::size_t after = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir.path / "report")) ++after;
+  EXPECT_EQ(after, files) << "no file added or left behind";
 }
 
 TEST(Report, SweepGetsItsFigure) {

@@ -5,6 +5,8 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <new>
 #include <random>
 
@@ -466,6 +468,29 @@ TEST(ControllerYaml, OverridesAndRejections) {
   EXPECT_EQ(back.horizon, 7);
   EXPECT_EQ(back.name, "seed");
   EXPECT_DOUBLE_EQ(back.Q(1), 2.0);
+}
+
+// Ctrl-C stops a long flight at its next control step: exit 130, nothing written. The flight is held
+// in the air by a mission event 590 s away and flown on a fine plant step with sensors (about a minute of
+// wall time); before, track ignored SIGINT until it ended (issue 14).
+TEST(TrackCli, CtrlCStopsALongFlightAndWritesNothing) {
+  qjtest::ScratchDir dir("track-sigint");
+  const auto plan_dir = dir.path / "plan";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan_dir.string()).exit_code, 0);
+  const std::string mission = dir.file("hold.yaml", "events:\n  - {t: 590, goal: [10, 25, 15]}\n");
+  const auto out = dir.path / "t";
+  const std::string cmd = "(" + std::string(QUADJOULE_EXE) + " track --plan " + plan_dir.string() + " --mission " + mission +
+                          " --replan --max-extra-time 600 --plant-dt 1e-5 --sensors --out " + out.string() + " > " +
+                          (dir.path / "log.txt").string() + " 2>&1 & pid=$!; sleep 3; kill -INT $pid; wait $pid; echo $? > " +
+                          (dir.path / "rc").string() + ")";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream rc(dir.path / "rc"), log(dir.path / "log.txt");
+  int code = -1;
+  rc >> code;
+  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(code, 130) << text;
+  EXPECT_NE(text.find("quadjoule track: interrupted; nothing written"), std::string::npos) << text;
+  EXPECT_FALSE(std::filesystem::exists(out));
 }
 
 TEST(TrackCli, WritesOutputsAndRejectsBadControllerFiles) {

@@ -6,6 +6,7 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdint>
 #include <charconv>
@@ -54,6 +55,39 @@ std::filesystem::path temporary_for(const std::filesystem::path& path) {
   return path.string() + fmt::format(".tmp.{}", static_cast<long>(::getpid()));
 }
 
+/// Opens `dir` and takes an exclusive, non-blocking flock on it; throws IoError naming the directory.
+int lock_directory(const std::filesystem::path& dir) {
+  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) throw IoError(fmt::format("{}: cannot open the output directory: {}", dir.string(), std::strerror(errno)));
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    ::close(fd);
+    throw IoError(err == EWOULDBLOCK
+                      ? fmt::format("{}: another quadjoule run is writing to this directory (choose another --out, or wait)", dir.string())
+                      : fmt::format("{}: cannot lock the output directory: {}", dir.string(), std::strerror(err)));
+  }
+  return fd;
+}
+
+/// SIGINT and SIGTERM held back (not ignored) for the object's life: a Ctrl-C during a publication takes
+/// effect once it is done.
+class SignalsHeld {
+ public:
+  SignalsHeld() {
+    sigset_t block;
+    sigemptyset(&block);
+    sigaddset(&block, SIGINT);
+    sigaddset(&block, SIGTERM);
+    ::sigprocmask(SIG_BLOCK, &block, &old_);
+  }
+  ~SignalsHeld() { ::sigprocmask(SIG_SETMASK, &old_, nullptr); }
+  SignalsHeld(const SignalsHeld&) = delete;
+  SignalsHeld& operator=(const SignalsHeld&) = delete;
+
+ private:
+  sigset_t old_{};
+};
+
 }  // namespace
 
 void write_file_atomic(const std::filesystem::path& path, std::string_view contents) {
@@ -72,16 +106,7 @@ OutputSet::OutputSet(std::filesystem::path dir) : dir_(std::move(dir)) {
   std::error_code ec;
   created_ = !std::filesystem::exists(dir_, ec);
   ensure_directory(dir_);
-  lock_fd_ = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (lock_fd_ < 0) throw IoError(fmt::format("{}: cannot open the output directory: {}", dir_.string(), std::strerror(errno)));
-  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
-    const int err = errno;
-    ::close(lock_fd_);
-    lock_fd_ = -1;
-    throw IoError(err == EWOULDBLOCK
-                      ? fmt::format("{}: another quadjoule run is writing to this directory (choose another --out, or wait)", dir_.string())
-                      : fmt::format("{}: cannot lock the output directory: {}", dir_.string(), std::strerror(err)));
-  }
+  lock_fd_ = lock_directory(dir_);
 }
 
 void OutputSet::remove_temporaries() const {
@@ -107,12 +132,7 @@ void OutputSet::add(const std::string& name, std::string_view contents) {
 void OutputSet::remove(const std::string& name) { removals_.push_back(dir_ / name); }
 
 void OutputSet::commit() {
-  // Held back, not ignored: a Ctrl-C during the renames takes effect once they are done.
-  sigset_t block, old;
-  sigemptyset(&block);
-  sigaddset(&block, SIGINT);
-  sigaddset(&block, SIGTERM);
-  ::sigprocmask(SIG_BLOCK, &block, &old);
+  const SignalsHeld held;  // a Ctrl-C during the renames takes effect once they are done
   std::string error;
   for (const auto& [tmp, target] : staged_) {
     std::error_code ec;
@@ -125,7 +145,65 @@ void OutputSet::commit() {
   }
   committed_ = true;
   remove_temporaries();  // what a failed rename left
-  ::sigprocmask(SIG_SETMASK, &old, nullptr);
+  if (!error.empty()) throw IoError(error);
+}
+
+OutputTree::OutputTree(std::filesystem::path dir) : dir_(std::move(dir)) {
+  std::error_code ec;
+  created_ = !std::filesystem::exists(dir_, ec);
+  ensure_directory(dir_);
+  lock_fd_ = lock_directory(dir_);
+  // With the lock held no other run writes here: a staging or set-aside entry is what a killed run left.
+  for (const auto& e : std::filesystem::directory_iterator(dir_, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind(".staging.", 0) == 0 || name.rfind(".old.", 0) == 0) std::filesystem::remove_all(e.path(), ec);
+  }
+  staging_ = dir_ / fmt::format(".staging.{}", static_cast<long>(::getpid()));
+  std::filesystem::create_directory(staging_, ec);
+  if (ec) {
+    ::close(lock_fd_);
+    throw IoError(fmt::format("{}: cannot create the staging directory: {}", staging_.string(), ec.message()));
+  }
+}
+
+OutputTree::~OutputTree() {
+  std::error_code ignore;
+  if (!committed_) std::filesystem::remove_all(staging_, ignore);
+  if (lock_fd_ >= 0) ::close(lock_fd_);
+  if (!committed_ && created_) ::rmdir(dir_.c_str());  // only if empty
+}
+
+void OutputTree::remove(const std::string& name) { removals_.push_back(name); }
+
+void OutputTree::commit() {
+  const SignalsHeld held;
+  const std::string pid = std::to_string(static_cast<long>(::getpid()));
+  std::vector<std::string> names;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(staging_, ec)) names.push_back(e.path().filename().string());
+  if (ec) throw IoError(fmt::format("{}: cannot list the staging directory: {}", staging_.string(), ec.message()));
+  std::sort(names.begin(), names.end());
+  std::string error;
+  std::vector<std::filesystem::path> old;  // what this run replaces, deleted once everything is in place
+  for (const std::string& name : names) {
+    const std::filesystem::path target = dir_ / name, aside = dir_ / (".old." + pid + "." + name);
+    std::error_code e1, e2;
+    if (std::filesystem::exists(std::filesystem::symlink_status(target, e1))) {
+      std::filesystem::rename(target, aside, e1);
+      if (e1) {
+        if (error.empty()) error = fmt::format("{}: cannot move the old output aside: {}", target.string(), e1.message());
+        continue;
+      }
+      old.push_back(aside);
+    }
+    std::filesystem::rename(staging_ / name, target, e2);
+    if (e2 && error.empty()) error = fmt::format("{}: cannot rename into place: {}", target.string(), e2.message());
+  }
+  for (const std::string& name : removals_)
+    if (std::find(names.begin(), names.end(), name) == names.end()) old.push_back(dir_ / name);
+  for (const auto& path : old) std::filesystem::remove_all(path, ec);
+  std::filesystem::remove_all(staging_, ec);
+  committed_ = true;
   if (!error.empty()) throw IoError(error);
 }
 

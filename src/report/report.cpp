@@ -4,9 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <cstdlib>
 #include <tuple>
+#include <type_traits>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -39,7 +41,18 @@ struct Inputs {
 
 nlohmann::json read_json(const fs::path& p) {
   if (!std::ifstream(p)) return nlohmann::json::object();
-  return read_json_file(p.string());
+  nlohmann::json j = read_json_file(p.string());
+  if (!j.is_object()) throw InputError(fmt::format("{}: not a quadjoule summary: expected a JSON object", p.string()));
+  return j;
+}
+
+/// Text from an input (a flight's directory name, a swept axis's name) as it goes into a gnuplot string
+/// and the page: printable ASCII without quotes or backslashes (a quote or a newline would end gnuplot's
+/// string and let the rest run as commands).
+std::string flight_label(std::string name) {
+  for (char& c : name)
+    if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) > 0x7e || c == '\'' || c == '"' || c == '\\') c = '_';
+  return name;
 }
 
 Inputs discover(const fs::path& dir) {
@@ -82,7 +95,7 @@ Inputs discover(const fs::path& dir) {
     for (const auto& s : subs) {
       std::string label = s.filename().string();
       if (label.rfind("track-", 0) == 0) label = label.substr(6);
-      in.flights.push_back({label, fs::absolute(s / "track.csv"), read_json(s / "track.json")});
+      in.flights.push_back({flight_label(label), fs::absolute(s / "track.csv"), read_json(s / "track.json")});
     }
   }
   if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty() && in.convergence_csv.empty() && in.mc_csv.empty() &&
@@ -111,8 +124,30 @@ void write_plan_energy(const fs::path& plan_csv, const fs::path& out) {
 // A gnuplot single-quoted string (a quote inside is doubled).
 std::string q(const fs::path& p) {
   std::string s = "'";
-  for (char c : p.string()) s += c == '\'' ? std::string("''") : std::string(1, c);
+  for (char c : p.string())
+    s += c == '\'' ? std::string("''") : (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) ? std::string(" ") : std::string(1, c);
   return s + "'";
+}
+
+// A key of the type asked for, else `fallback`: the summaries are read as they come (a key of another
+// type, from another tool or a hand edit, is shown as missing instead of ending the report).
+template <typename T>
+T get_or(const nlohmann::json& j, const char* key, T fallback) {
+  if (!j.is_object()) return fallback;
+  const auto it = j.find(key);
+  if (it == j.end()) return fallback;
+  if constexpr (std::is_same_v<T, bool>) {
+    return it->is_boolean() ? it->template get<bool>() : fallback;
+  } else if constexpr (std::is_same_v<T, std::string>) {
+    return it->is_string() ? it->template get<std::string>() : fallback;
+  } else if constexpr (std::is_same_v<T, nlohmann::json>) {
+    return it->is_object() ? *it : fallback;
+  } else {
+    static_assert(std::is_integral_v<T>);
+    if (!it->is_number_integer()) return fallback;
+    const auto v = it->template get<long long>();
+    return v < static_cast<long long>(std::numeric_limits<T>::min()) || v > static_cast<long long>(std::numeric_limits<T>::max()) ? fallback : static_cast<T>(v);
+  }
 }
 
 const char* kColors[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e"};
@@ -183,7 +218,7 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
     if (!in.plan_csv.empty()) {
       write_plan_energy(in.plan_csv, out / "plan_energy.csv");
       pw.push_back(fmt::format("{} using \"t_s\":\"power_W\" with lines lw 3 lc rgb '#888888' title 'plan'", q(in.plan_csv)));
-      en.push_back(fmt::format("{} using \"t_s\":\"energy_J\" with lines lw 3 lc rgb '#888888' title 'plan'", q(fs::absolute(out / "plan_energy.csv"))));
+      en.push_back(fmt::format("{} using \"t_s\":\"energy_J\" with lines lw 3 lc rgb '#888888' title 'plan'", q(out / "plan_energy.csv")));
     }
     for (std::size_t f = 0; f < in.flights.size(); ++f) {
       pw.push_back(fmt::format("{} using \"t_s\":\"power_W\" with lines lw 1.5 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
@@ -249,8 +284,10 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
     // the swept disturbance (its column is the first).
     const Table t = read_csv(in.envelope_csv.string());
     const std::string axis = t.columns().empty() ? std::string("value") : t.columns()[0];
-    const std::string unit = in.envelope_summary.value("unit", std::string(""));
-    const std::string xlabel = fmt::format("{}{}", in.envelope_summary.value("axis", axis), unit.empty() || unit == "1" ? "" : " [" + unit + "]");
+    if (axis.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_") != std::string::npos)
+      throw InputError(fmt::format("{}: first column {}: not a swept value's name (letters, digits, _)", in.envelope_csv.string(), input_excerpt(axis)));
+    const std::string unit = get_or(in.envelope_summary, "unit", std::string(""));
+    const std::string xlabel = flight_label(fmt::format("{}{}", get_or(in.envelope_summary, "axis", axis), unit.empty() || unit == "1" ? "" : " [" + unit + "]"));
     figs.push_back({"robustness_envelope", "Robustness envelope: divergence rate (95 % Wilson interval) and RMS position error against the swept disturbance",
                     fmt::format("set multiplot layout 2,1 title TITLE\nunset title\nset xlabel '{1}'\nset ylabel 'divergences [%]'\nset yrange [0:*]\n"
                                 "set offsets graph 0.03, graph 0.03, 0, 0\n"
@@ -271,8 +308,15 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
     std::vector<std::pair<std::string, nlohmann::json>> rows;
     if (in.compare_summary.contains("rows") && in.compare_summary["rows"].is_array())
       for (const auto& r : in.compare_summary["rows"])
-        if (r.is_object() && r.value("planned", false) && r.contains("plan") && r["plan"].is_object())
-          rows.emplace_back(r.value("name", std::string("?")), r["plan"]);
+        if (r.is_object() && get_or(r, "planned", false) && r.contains("plan") && r["plan"].is_object()) {
+          // The name picks the file compare_NAME.csv beside compare.json: letters, digits, - and _ only.
+          const std::string name = get_or(r, "name", std::string());
+          if (name.empty() || name.size() > 64 ||
+              name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") != std::string::npos)
+            throw InputError(fmt::format("{}: rows[].name: {} is not a compared trajectory's name", (in.compare_dir / "compare.json").string(),
+                                         input_excerpt(name)));
+          rows.emplace_back(name, r["plan"]);
+        }
     // Axes on the planned points (a flight that settled far later, or used far more, is off the chart and in
     // the table); least-energy labels below left, the baselines' above right, so rows of one duration part.
     double t_max = 0.0, e_max = 0.0, e_min = 1e300;
@@ -329,7 +373,7 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
     if (in.replan_summary.contains("records"))
       for (const auto& r : in.replan_summary["records"])
         lat += fmt::format("{},{},{}\n", num(r, "t_request_s", 0.0), 1e3 * num(r, "latency_s", 0.0),
-                           r.value("outcome", std::string()) == "switched" ? 1 : 0);
+                           get_or(r, "outcome", std::string()) == "switched" ? 1 : 0);
     write_file_atomic(out / "replan_latency.csv", lat);
     figs.push_back({"replan_latency", "Re-plan solve latency (wall time) against the flight time it was asked at; filled: switched, open: dropped",
                     fmt::format("set xlabel 'flight time of the request [s]'\nset ylabel 'latency [ms]'\nset yrange [0:*]\nset key top left\n"
@@ -400,12 +444,15 @@ std::string details_table(const std::string& title, const nlohmann::json& j) {
 }
 
 double num(const nlohmann::json& j, const char* key, double fallback = std::nan("")) {
+  if (!j.is_object()) return fallback;
   const auto it = j.find(key);
   return it != j.end() && it->is_number() ? it->get<double>() : fallback;
 }
 std::string vec3_text(const nlohmann::json& j, const char* key, const char* unit) {
   const auto it = j.find(key);
-  if (it == j.end() || !it->is_array() || it->size() != 3) return "-";
+  if (!j.is_object() || it == j.end() || !it->is_array() || it->size() != 3 || !(*it)[0].is_number() || !(*it)[1].is_number() ||
+      !(*it)[2].is_number())
+    return "-";
   return fmt::format("({:g}, {:g}, {:g}) {}", (*it)[0].get<double>(), (*it)[1].get<double>(), (*it)[2].get<double>(), unit);
 }
 std::string signed_percent(double ratio) { return std::isfinite(ratio) ? fmt::format("{:+.2f} %", 100.0 * (ratio - 1.0)) : "-"; }
@@ -413,16 +460,16 @@ std::string signed_percent(double ratio) { return std::isfinite(ratio) ? fmt::fo
 /// The plan in one paragraph: mission, status, energy and time.
 std::string plan_summary_html(const nlohmann::json& p) {
   std::string s = "<h2>Plan</h2>\n<table class='summary'>\n";
-  const nlohmann::json m = p.value("mission", nlohmann::json::object());
+  const nlohmann::json m = get_or(p, "mission", nlohmann::json::object());
   const auto row = [&s](const std::string& k, const std::string& v) { s += fmt::format("<tr><th>{}</th><td>{}</td></tr>\n", k, v); };
   row("mission", fmt::format("from {} to {}{}", vec3_text(m, "start_m", "m"), vec3_text(m, "goal_m", "m"),
-                             m.value("waypoints", 0) > 0 ? fmt::format(" through {} waypoints", m.value("waypoints", 0)) : std::string()));
+                             get_or(m, "waypoints", 0) > 0 ? fmt::format(" through {} waypoints", get_or(m, "waypoints", 0)) : std::string()));
   if (m.contains("wind_mps")) row("steady wind", vec3_text(m, "wind_mps", "m/s"));
-  const std::string status = p.value("status", std::string("?"));
-  row("status", html_escape(status == "solved" ? "solved to the mesh tolerance" : status + (p.value("message", std::string()).empty() ? "" : ": " + p.value("message", std::string()))));
+  const std::string status = get_or(p, "status", std::string("?"));
+  row("status", html_escape(status == "solved" ? "solved to the mesh tolerance" : status + (get_or(p, "message", std::string()).empty() ? "" : ": " + get_or(p, "message", std::string()))));
   row("energy", fmt::format("{:.2f} J", num(p, "energy_J")));
-  row("flight time", fmt::format("{:.3f} s ({})", num(p, "tf_s"), p.value("free_final_time", true) ? "free final time" : "fixed final time"));
-  row("accuracy", fmt::format("mesh error {:.1e} (tolerance {:.0e}), {} collocation points", num(p, "mesh_error"), num(p, "mesh_tolerance"), p.value("nodes", 0)));
+  row("flight time", fmt::format("{:.3f} s ({})", num(p, "tf_s"), get_or(p, "free_final_time", true) ? "free final time" : "fixed final time"));
+  row("accuracy", fmt::format("mesh error {:.1e} (tolerance {:.0e}), {} collocation points", num(p, "mesh_error"), num(p, "mesh_tolerance"), get_or(p, "nodes", 0)));
   row("solve time", fmt::format("{:.2f} s", num(p, "solve_time_s")));
   return s + "</table>\n";
 }
@@ -435,7 +482,7 @@ std::string flights_summary_html(const std::vector<Flight>& flights) {
   for (const Flight& f : flights) {
     const nlohmann::json& j = f.summary;
     if (j.empty()) continue;
-    const bool diverged = j.value("diverged", false), completed = j.value("completed", false);
+    const bool diverged = get_or(j, "diverged", false), completed = get_or(j, "completed", false);
     const std::string result = diverged ? "<span class='bad'>lost (diverged)</span>"
                                : completed ? "<span class='good'>completed</span>"
                                            : "<span class='bad'>never settled at the goal</span>";
@@ -457,7 +504,7 @@ std::string mc_summary_html(const nlohmann::json& j) {
     return fmt::format(fmt::runtime(fmtu), scale * num(*it, "p50"), scale * num(*it, "p95"), scale * num(*it, "max"));
   };
   std::string s = "<h2>Monte Carlo</h2>\n<table class='summary'>\n";
-  s += fmt::format("<tr><th>flights</th><td>{} ({} did not complete, {} lost)</td></tr>\n", j.value("runs", 0), j.value("failures", 0), j.value("divergences", 0));
+  s += fmt::format("<tr><th>flights</th><td>{} ({} did not complete, {} lost)</td></tr>\n", get_or(j, "runs", 0), get_or(j, "failures", 0), get_or(j, "divergences", 0));
   s += fmt::format("<tr><th>RMS error, median / 95 % / worst</th><td>{}</td></tr>\n", pct("rms_pos_err_m", 100.0, "{:.2f} / {:.2f} / {:.2f} cm"));
   s += fmt::format("<tr><th>finished at, median / 95 % / worst</th><td>{}</td></tr>\n", pct("completion_time_s", 1.0, "{:.3f} / {:.3f} / {:.3f} s"));
   s += fmt::format("<tr><th>energy, median / 95 % / worst</th><td>{} (plan {:.1f} J)</td></tr>\n", pct("energy_J", 1.0, "{:.1f} / {:.1f} / {:.1f} J"), num(j, "energy_plan_J"));
@@ -467,8 +514,8 @@ std::string mc_summary_html(const nlohmann::json& j) {
 std::string tune_summary_html(const nlohmann::json& j) {
   std::string s = "<h2>Tuner</h2>\n<table class='summary'>\n";
   s += fmt::format("<tr><th>best objective</th><td>{:.4g} (1 per term at the tracker's targets)</td></tr>\n", num(j, "best_objective"));
-  s += fmt::format("<tr><th>search</th><td>{} evaluations in {} generations, {:.1f} s; stopped by {}</td></tr>\n", j.value("evaluations", 0L),
-                   j.value("generations", 0L), num(j, "wall_time_s"), html_escape(j.value("stop_reason", std::string("?"))));
+  s += fmt::format("<tr><th>search</th><td>{} evaluations in {} generations, {:.1f} s; stopped by {}</td></tr>\n", get_or(j, "evaluations", 0L),
+                   get_or(j, "generations", 0L), num(j, "wall_time_s"), html_escape(get_or(j, "stop_reason", std::string("?"))));
   return s + "</table>\n";
 }
 
@@ -478,12 +525,12 @@ std::string compare_summary_html(const nlohmann::json& j) {
   if (j.contains("rows") && j["rows"].is_array())
     for (const auto& r : j["rows"]) {
       if (!r.is_object()) continue;
-      std::string text = r.value("planned", false) && r.contains("plan") ? fmt::format("{:.2f} s, {:.1f} J", num(r["plan"], "duration_s"), num(r["plan"], "energy_J")) : "not planned";
+      std::string text = get_or(r, "planned", false) && r.contains("plan") ? fmt::format("{:.2f} s, {:.1f} J", num(r["plan"], "duration_s"), num(r["plan"], "energy_J")) : "not planned";
       if (r.contains("nominal") && r["nominal"].is_object())
-        text += r["nominal"].value("completed", false) ? fmt::format("; flown {:.1f} J, done at {:.2f} s", num(r["nominal"], "energy_at_completion_J"), num(r["nominal"], "completion_time_s"))
+        text += get_or(r["nominal"], "completed", false) ? fmt::format("; flown {:.1f} J, done at {:.2f} s", num(r["nominal"], "energy_at_completion_J"), num(r["nominal"], "completion_time_s"))
                                                        : std::string("; flown, never settled at the goal");
-      if (!r.value("note", std::string()).empty()) text += "; " + r.value("note", std::string());
-      s += fmt::format("<tr><th>{}</th><td>{}</td></tr>\n", html_escape(r.value("name", std::string("?"))), html_escape(text));
+      if (!get_or(r, "note", std::string()).empty()) text += "; " + get_or(r, "note", std::string());
+      s += fmt::format("<tr><th>{}</th><td>{}</td></tr>\n", html_escape(get_or(r, "name", std::string("?"))), html_escape(text));
     }
   if (j.contains("savings") && j["savings"].is_object())
     for (const auto& [key, e] : j["savings"].items())
@@ -541,21 +588,45 @@ void check_plotted_columns(const std::vector<Figure>& figs) {
 
 }  // namespace
 
-ReportResult write_report(const fs::path& dir, const fs::path& out) {
+namespace {
+
+/// `p` absolute, without a trailing separator, as the text gnuplot's script holds it (quotes doubled).
+std::string script_prefix(const fs::path& p) {
+  std::string s = q(fs::absolute(p)).substr(1);
+  s.pop_back();
+  while (s.size() > 1 && s.back() == '/') s.pop_back();
+  return s + "/";
+}
+
+void replace_all(std::string& s, const std::string& from, const std::string& to) {
+  for (std::size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
+}
+
+}  // namespace
+
+std::string report_summary_html(const std::string& file_name, std::string_view text, const std::string& origin) {
+  const nlohmann::json j = parse_json(text, origin);
+  if (!j.is_object()) throw InputError(fmt::format("{}: not a quadjoule summary: expected a JSON object", origin));
+  std::string html;
+  if (file_name == "plan.json") html = plan_summary_html(j);
+  else if (file_name == "track.json") html = flights_summary_html({Flight{"flown", fs::path(), j}});
+  else if (file_name == "mc.json") html = mc_summary_html(j);
+  else if (file_name == "tune.json") html = tune_summary_html(j);
+  else if (file_name == "compare.json") html = compare_summary_html(j);
+  else if (file_name != "mc_sweep.json") throw InputError(fmt::format("{}: no summary of a file called {}", origin, input_excerpt(file_name)));
+  return html + details_table(file_name, j);
+}
+
+namespace {
+ReportResult write_report_whole(const fs::path& dir, const fs::path& out, const fs::path& published_dir) {
   const Inputs in = discover(dir);
-  std::error_code exists_ec;
-  const bool created = !fs::exists(out, exists_ec);
-  ensure_directory(out);
+  // Everything is made in the tree's staging directory and published at the end: a failed or stopped
+  // report leaves the output directory as it was, and a second report on it is refused while one runs.
+  OutputTree tree(out);
+  const fs::path work = fs::absolute(tree.staging());
   ReportResult result;
-  const auto figs = figures(in, out);
-  try {
-    check_plotted_columns(figs);
-  } catch (const InputError&) {  // bad input writes nothing: the energy table figures() wrote goes again
-    std::error_code ec;
-    fs::remove(out / "plan_energy.csv", ec);
-    if (created) fs::remove(out, ec);
-    throw;
-  }
+  const auto figs = figures(in, work);
+  check_plotted_columns(figs);
   std::string script = "set datafile separator ','\nset key autotitle columnhead\nset grid\nset key box opaque\n";
   for (const Figure& f : figs) {
     for (const char* ext : {"png", "svg"}) {
@@ -565,22 +636,19 @@ ReportResult write_report(const fs::path& dir, const fs::path& out) {
       std::string body = f.body;
       for (std::size_t at = body.find("TITLE"); at != std::string::npos; at = body.find("TITLE")) body.replace(at, 5, q(f.title));
       script += fmt::format("set output {}\nset title {}\n{}\nset output\nreset\nset datafile separator ','\nset key autotitle columnhead\nset grid\nset key box opaque\n",
-                            q(fs::absolute(out / (f.name + "." + ext + ".tmp"))), q(f.title), body);
+                            q(work / (f.name + "." + ext)), q(f.title), body);
     }
     result.figures.push_back(f.name);
   }
-  const fs::path script_path = out / "figures.gp";
+  const fs::path script_path = work / "figures.gp";
   write_file_atomic(script_path, script);
-  try {
-    run_gnuplot(script_path);
-  } catch (...) {
-    std::error_code ec;
-    for (const Figure& f : figs)
-      for (const char* ext : {"png", "svg"}) fs::remove(out / (f.name + "." + ext + ".tmp"), ec);
-    throw;
-  }
-  for (const Figure& f : figs)
-    for (const char* ext : {"png", "svg"}) fs::rename(out / (f.name + "." + ext + ".tmp"), out / (f.name + "." + ext));
+  run_gnuplot(script_path);
+  // The published figures.gp names the files where they will be, so that it can be run again.
+  const fs::path final_dir = published_dir.empty() ? dir : published_dir;
+  const fs::path final_out = published_dir.empty() ? out : published_dir / out.lexically_relative(dir);
+  replace_all(script, script_prefix(work), script_prefix(final_out));
+  if (!published_dir.empty()) replace_all(script, script_prefix(dir), script_prefix(published_dir));
+  write_file_atomic(script_path, script);
 
   std::string html =
       "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>\n"
@@ -591,7 +659,7 @@ ReportResult write_report(const fs::path& dir, const fs::path& out) {
       " img{width:100%;height:auto} .good{color:#1a7f37;font-weight:bold} .bad{color:#c62828;font-weight:bold}"
       " .note{color:#555;font-size:90%} details{margin:.5em 0} summary{cursor:pointer;font-weight:bold}"
       " nav a{margin-right:1em}</style></head><body>\n";
-  html += fmt::format("<h1>quadjoule report: {}</h1>\n", html_escape(fs::absolute(dir).lexically_normal().filename().string()));
+  html += fmt::format("<h1>quadjoule report: {}</h1>\n", html_escape(fs::absolute(final_dir).lexically_normal().filename().string()));
   // Summary first: the plan, each flight against it, then the Monte Carlo and the tuner.
   if (!in.plan_summary.empty()) html += plan_summary_html(in.plan_summary);
   if (!in.flights.empty()) html += flights_summary_html(in.flights);
@@ -619,9 +687,19 @@ ReportResult write_report(const fs::path& dir, const fs::path& out) {
   if (!in.tune_summary.empty()) html += details_table("tune.json", in.tune_summary);
   if (!in.compare_summary.empty()) html += details_table("compare.json", in.compare_summary);
   html += "</body></html>\n";
-  result.index = out / "index.html";
-  write_file_atomic(result.index, html);
+  write_file_atomic(work / "index.html", html);
+  tree.commit();
+  result.index = final_out / "index.html";
   return result;
+}
+}  // namespace
+
+ReportResult write_report(const fs::path& dir, const fs::path& out, const fs::path& published_dir) {
+  try {
+    return write_report_whole(dir, out, published_dir);
+  } catch (const nlohmann::json::exception& e) {  // a summary value the readers above did not expect
+    throw InputError(fmt::format("{}: a summary file holds a value of an unexpected kind: {}", dir.string(), input_excerpt(e.what(), 160)));
+  }
 }
 
 }  // namespace quadjoule

@@ -66,6 +66,7 @@ nlohmann::json TrackMetrics::to_json() const {
   j["saturation_fraction"] = saturation_fraction;
   j["diverged"] = diverged;
   j["recovery"] = {{"entries", recovery_entries}, {"time_s", recovery_time}, {"at_end", recovering_at_end}};
+  if (interrupted) j["interrupted"] = true;
   j["control_steps"] = steps;
   j["bad_measurements"] = bad_measurements;
   j["nonfinite_commands"] = nonfinite_commands;
@@ -107,9 +108,10 @@ TrackResult track_plan(const Params& plant_params, const Params& controller_para
   std::optional<FlightRecorder> recorder;
   if (opt.record) recorder.emplace();
 
-  const long steps = fly(vehicle, navigation, controller, measures, recorder ? &*recorder : nullptr, settings.Ts, ratio, max_steps);
+  const long steps = fly(vehicle, navigation, controller, measures, recorder ? &*recorder : nullptr, settings.Ts, ratio, max_steps, opt.stop);
   TrackResult res;
   res.metrics = measures.finish(steps, settings.Ts, vehicle, navigation.finish(steps));
+  res.metrics.interrupted = opt.stop && opt.stop->load();
   if (recorder) res.series = recorder->take();
   return res;
 }

@@ -197,9 +197,10 @@ TrackMetrics FlightMeasures::finish(long steps, double Ts, const FlightVehicle& 
 // --- the loop ----------------------------------------------------------------------------------------------
 
 long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& controller, FlightMeasures& measures,
-         FlightRecorder* recorder, double Ts, long substeps, long max_steps) {
+         FlightRecorder* recorder, double Ts, long substeps, long max_steps, const std::atomic<bool>* stop) {
   long k = 0;
   for (; k < max_steps; ++k) {
+    if (stop && stop->load(std::memory_order_relaxed)) return k;
     const double t = static_cast<double>(k) * Ts;
     const PlantState& x = vehicle.state();
     const Measurement truth = measure(x);

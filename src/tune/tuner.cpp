@@ -226,13 +226,7 @@ struct TuneProblem {
     }
     return {J};
   }
-  [[nodiscard]] std::pair<pagmo::vector_double, pagmo::vector_double> get_bounds() const {
-    const TuneSpace& s = ctx->space;
-    return {{s.log_q_min, s.log_q_min, s.log_s_min, s.log_s_min, s.log_r_min, static_cast<double>(s.horizon_min), s.ts_min,
-             static_cast<double>(s.outer_min), s.pole_min, s.ratio_min, s.pole_min, s.ratio_min, 0.0, 0.0},
-            {s.log_q_max, s.log_q_max, s.log_s_max, s.log_s_max, s.log_r_max, static_cast<double>(s.horizon_max), s.ts_max,
-             static_cast<double>(s.outer_max), s.pole_max, s.ratio_max, s.pole_max, s.ratio_max, 1.0, 1.0}};
-  }
+  [[nodiscard]] std::pair<pagmo::vector_double, pagmo::vector_double> get_bounds() const { return tune_bounds(ctx->space); }
 };
 
 void write_checkpoint(const std::string& path, const pagmo::population& pop, const Context& ctx, const TuneResult& r) {
@@ -267,43 +261,14 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
   int generation0 = 0;
   int phase = settings.warmup_scenarios > 0 ? 1 : 2;
   if (settings.resume) {
-    std::ifstream in(settings.checkpoint);
-    if (!in) throw InputError(fmt::format("--resume: cannot open checkpoint {}", settings.checkpoint));
-    const nlohmann::json j = read_json_file(settings.checkpoint);
-    try {
-      if (j.at("format") != "quadjoule-tune-checkpoint-1") throw std::runtime_error("unknown format");
-      start = j.at("population_x").get<std::vector<std::vector<double>>>();
-      generation0 = j.at("generations").get<int>();
-      ctx.evaluations = j.at("evaluations").get<long>();
-      ctx.best = j.at("best").get<double>();
-      ctx.best_x = j.at("best_x").get<std::vector<double>>();
-      for (const auto& c : j.at("convergence")) {
-        // Each row is checked before it is read (a short row was an out-of-bounds read, issue 14).
-        if (!c.is_array() || c.size() < 5 || c.size() > 6)
-          throw std::runtime_error("convergence: each row needs 5 or 6 numbers");
-        r.convergence.push_back({c.at(0).get<int>(), c.at(1).get<long>(), c.at(2).get<double>(), c.at(3).get<double>(),
-                                 c.at(4).get<double>(), c.size() > 5 ? c.at(5).get<int>() : 2});
-      }
-      phase = j.value("phase", 2);
-    } catch (const std::exception& e) {
-      throw InputError(fmt::format("{}: not a tune checkpoint: {}", settings.checkpoint, e.what()));
-    }
-    const auto where = [&](const std::string& what) { return InputError(fmt::format("{}: {}", settings.checkpoint, what)); };
-    if (static_cast<int>(ctx.best_x.size()) != kDim)
-      throw where(fmt::format("best_x: has {} numbers, the tune space {}", ctx.best_x.size(), kDim));
-    if (start.empty()) throw where("population_x: empty");
-    for (const auto& x : start) {
-      if (static_cast<int>(x.size()) != kDim) throw where(fmt::format("population_x: a member has {} numbers, the tune space {}", x.size(), kDim));
-      for (const double v : x)
-        if (!std::isfinite(v)) throw where(fmt::format("population_x: value {} is not finite", v));
-    }
-    for (std::size_t d = 0; d < ctx.best_x.size(); ++d) {
-      const double v = ctx.best_x[d];
-      if (!std::isfinite(v) || v < lb[d] || v > ub[d])
-        throw where(fmt::format("best_x[{}]: value {} is outside the tune space [{}, {}]", d, v, lb[d], ub[d]));
-    }
-    if (!std::isfinite(ctx.best) || generation0 < 0 || ctx.evaluations < 0 || (phase != 1 && phase != 2))
-      throw where("best, generations, evaluations or phase out of range");
+    const TuneCheckpoint c = parse_tune_checkpoint(read_text_file(settings.checkpoint), settings.checkpoint, space);
+    start = c.population;
+    generation0 = c.generations;
+    ctx.evaluations = c.evaluations;
+    ctx.best = c.best;
+    ctx.best_x = c.best_x;
+    r.convergence = c.convergence;
+    phase = c.phase;
   } else {
     // The start preset, and the rest of the first population spread uniformly over the box: the seed
     // preset sits where everything diverges, so a population huddled around it learns nothing.

@@ -45,6 +45,32 @@ class OutputSet {
   bool committed_ = false;
 };
 
+/// A command's output tree, built whole in a staging directory and published into `dir` at once: for
+/// commands whose outputs are directories of their own (`run`: plan/, track-*/, report/, ...) or files
+/// another program writes (`report`: gnuplot's figures). The constructor creates and locks `dir` as
+/// OutputSet does and makes the staging directory `dir/.staging.PID`; the command writes below `staging()`.
+/// `commit` moves every entry of the staging directory to the same name in `dir` (an entry already there
+/// is replaced whole) and deletes the entries marked `remove` that this run did not write, with SIGINT and
+/// SIGTERM held back. A tree that is not committed removes its staging directory: `dir` keeps what it had.
+class OutputTree {
+ public:
+  explicit OutputTree(std::filesystem::path dir);
+  ~OutputTree();
+  OutputTree(const OutputTree&) = delete;
+  OutputTree& operator=(const OutputTree&) = delete;
+  [[nodiscard]] const std::filesystem::path& staging() const { return staging_; }
+  [[nodiscard]] const std::filesystem::path& dir() const { return dir_; }
+  void remove(const std::string& name);
+  void commit();
+
+ private:
+  std::filesystem::path dir_, staging_;
+  int lock_fd_ = -1;
+  bool created_ = false;
+  std::vector<std::string> removals_;
+  bool committed_ = false;
+};
+
 /// FNV-1a (64 bit) of `bytes` as 16 hex digits: the checksum that ties plan.json to its trajectory file.
 std::string fnv1a64_hex(std::string_view bytes);
 

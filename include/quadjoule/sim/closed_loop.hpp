@@ -3,6 +3,7 @@
 // SPEC section 6 are taken (docs/tracker.md).
 
 #include <nlohmann/json.hpp>
+#include <atomic>
 #include <optional>
 
 #include "quadjoule/control/controller.hpp"
@@ -28,6 +29,9 @@ struct TrackOptions {
   /// Sensors and the error-state Kalman filter between plant and controller; empty: the controller
   /// measures the true state. The measures (errors, completion) always use the true state.
   std::optional<SensorSettings> sensors;
+  /// Checked every control step: once set, the flight stops there (TrackMetrics::interrupted). `track`
+  /// points it at its Ctrl-C flag.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 /// How the estimator did over one flight (only with sensors).
@@ -57,6 +61,7 @@ struct TrackMetrics {
   int recovery_entries = 0;          ///< times the controller's recovery mode took over
   double recovery_time = 0.0;        ///< s spent in it
   bool recovering_at_end = false;    ///< still recovering (or holding) when the flight ended
+  bool interrupted = false;          ///< stopped by TrackOptions::stop before it ended
   long steps = 0;
   long qp_solves = 0, qp_failures = 0, bad_measurements = 0, nonfinite_commands = 0;
   double qp_median_us = 0.0, qp_p99_us = 0.0, qp_max_us = 0.0;      ///< QP solve time

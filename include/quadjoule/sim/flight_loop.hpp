@@ -11,6 +11,7 @@
 // track_plan (closed_loop.hpp) composes the parts for one plan; a re-planner or a baseline trajectory
 // swaps the controller (and the reference it tracks) and keeps the rest.
 
+#include <atomic>
 #include <chrono>
 #include <memory>
 #include <optional>
@@ -166,10 +167,11 @@ class FlightRecorder {
 
 /// The loop itself: one control step of Ts every iteration (navigation, controller, measures, recorder,
 /// then the vehicle for `substeps` plant steps), until the vehicle has settled at the goal, diverged, or
-/// `max_steps` steps have passed. Returns the control steps flown. `recorder` may be null. Any
-/// FlightController flies here: the MPC cascade, a re-planner's, a baseline trajectory's.
+/// `max_steps` steps have passed, or `stop` (may be null) is set. Returns the control steps flown.
+/// `recorder` may be null. Any FlightController flies here: the MPC cascade, a re-planner's, a baseline
+/// trajectory's.
 long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& controller, FlightMeasures& measures,
-         FlightRecorder* recorder, double Ts, long substeps, long max_steps);
+         FlightRecorder* recorder, double Ts, long substeps, long max_steps, const std::atomic<bool>* stop = nullptr);
 
 template <typename ImuSink>
 void FlightVehicle::hold(const Vec4& rotor_speed_cmd, double t, long substeps, ImuSink&& imu) {

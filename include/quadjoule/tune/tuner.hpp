@@ -105,6 +105,23 @@ ControllerSettings decode(const std::vector<double>& x, const TuneSpace& space);
 /// Encodes settings into the search space, clamped to its bounds.
 std::vector<double> encode(const ControllerSettings& s, const TuneSpace& space);
 int tune_dimension(const TuneSpace& space);
+/// The search box of `space` in encoded coordinates: lower and upper bound of each (tune_dimension of them).
+std::pair<std::vector<double>, std::vector<double>> tune_bounds(const TuneSpace& space);
+
+/// What `tune --resume` continues from: the file `tune` writes after every generation.
+struct TuneCheckpoint {
+  std::vector<std::vector<double>> population;  ///< encoded points, each inside `tune_bounds`
+  int generations = 0;
+  long evaluations = 0;
+  double best = 0.0;                            ///< best objective so far
+  std::vector<double> best_x;                   ///< its point
+  std::vector<ConvergenceRow> convergence;
+  int phase = 2;
+};
+/// Reads a checkpoint's text (`origin` names it in messages) and checks every field against `space`
+/// before anything uses it: InputError "ORIGIN: ..." naming the field (a short `best_x` was an
+/// out-of-bounds read, issue 14).
+TuneCheckpoint parse_tune_checkpoint(const std::string& text, const std::string& origin, const TuneSpace& space);
 
 /// Evaluates the scores of the first `count` scenarios (all if count exceeds them) for one point; the
 /// default runs them on threads. MPI plugs in its own.
