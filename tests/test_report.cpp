@@ -6,6 +6,7 @@
 #include <iterator>
 #include <nlohmann/json.hpp>
 
+#include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
 #include "quadjoule/report/report.hpp"
 #include "test_util.hpp"
@@ -188,4 +189,70 @@ TEST(Report, TheRobustnessEnvelopeGetsItsFigure) {
     EXPECT_NE(r.output.find("--sweep"), std::string::npos) << r.output;
     EXPECT_FALSE(std::filesystem::exists(dir.path / "bad")) << bad;
   }
+}
+
+// The report reads summaries other tools (or hand edits) may have written. A key of another type is
+// shown as missing; text that is not an object, or a compared row whose name is no name, is bad input
+// naming the file; a flight directory's name cannot reach gnuplot as commands (issue 14: its JSON
+// inputs had no fuzz target; found with fuzz_report_json's seeds).
+TEST(Report, HostileSummariesAreShownOrRefusedNeverRun) {
+  using quadjoule::report_summary_html;
+  const std::string html = report_summary_html("track.json", R"({"diverged": "yes", "completed": 1, "energy_J": "x", "replan": 3})", "t.json");
+  EXPECT_NE(html.find("never settled at the goal"), std::string::npos) << html;
+  EXPECT_NO_THROW(report_summary_html("plan.json", R"({"mission": {"start_m": ["a", 1, 2], "waypoints": "many"}, "nodes": 1e300})", "p.json"));
+  EXPECT_NO_THROW(report_summary_html("compare.json", R"({"rows": [{"name": 5, "planned": "true", "plan": []}, 7], "savings": {"a": 1}})", "c.json"));
+  EXPECT_EQ(report_summary_html("mc.json", R"({"runs": "<script>", "x<script>": 1})", "m.json").find("<script"), std::string::npos);
+  try {
+    report_summary_html("plan.json", "[1, 2]", "p.json");
+    FAIL() << "an array accepted as plan.json";
+  } catch (const quadjoule::InputError& e) {
+    EXPECT_STREQ(e.what(), "p.json: not a quadjoule summary: expected a JSON object");
+  }
+
+  qjtest::ScratchDir dir("report-hostile");
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-3 --out " + (dir.path / "plan").string()).exit_code, 0);
+  ASSERT_EQ(qjtest::run_quadjoule("track --plan " + (dir.path / "plan").string() + " --out " + (dir.path / "t").string()).exit_code, 0);
+  const std::string hostile = "track-a';system('touch PWNED');'";
+  std::filesystem::rename(dir.path / "t", dir.path / hostile);
+  const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(rep.exit_code, 0) << rep.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "report" / "PWNED"));
+  EXPECT_FALSE(std::filesystem::exists("PWNED"));
+  EXPECT_NE(slurp(dir.path / "report" / "index.html").find("<td>a_;system(_touch PWNED_);_</td>"), std::string::npos);
+  // A newline in a name cannot be quoted for gnuplot at all: refused, naming it.
+  std::filesystem::rename(dir.path / hostile, dir.path / "track-a\nsystem('touch PWNED')");
+  const auto nl = qjtest::run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(nl.exit_code, 2) << nl.output;
+  EXPECT_NE(nl.output.find("a name with a control character cannot go into a figure"), std::string::npos) << nl.output;
+  std::filesystem::remove_all(dir.path / "track-a\nsystem('touch PWNED')");
+
+  std::filesystem::create_directories(dir.path / "compare");
+  (void)dir.file("compare/compare.csv", "name,duration_s\n");
+  (void)dir.file("compare/compare.json", R"({"rows": [{"name": "../../plan/plan", "planned": true, "plan": {"duration_s": 1}}]})");
+  const auto bad = qjtest::run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+  EXPECT_NE(bad.output.find("compare.json: rows[].name: ../../plan/plan is not a compared trajectory's name"), std::string::npos) << bad.output;
+}
+
+// The seed corpora of the JSON fuzz targets (fuzz/corpus/report_json, tune_checkpoint; the crash_* inputs
+// broke the readers before) keep the readers' contract in every build: accepted, or one InputError line
+// naming the file.
+TEST(FuzzRegressions, TheJsonSeedCorporaKeepTheReadersContract) {
+  static const char* kinds[] = {"plan.json", "track.json", "mc.json", "mc_sweep.json", "tune.json", "compare.json"};
+  int files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(std::filesystem::path(QUADJOULE_SOURCE_DIR) / "fuzz" / "corpus" / "report_json")) {
+    const std::string text = slurp(e.path());
+    ASSERT_FALSE(text.empty()) << e.path();
+    const char* kind = kinds[static_cast<unsigned char>(text[0]) % 6];
+    try {
+      (void)quadjoule::report_summary_html(kind, std::string_view(text).substr(1), kind);
+      EXPECT_EQ(e.path().filename().string().rfind("bad_", 0) == 0 || e.path().filename().string().rfind("valid_", 0) == 0, true) << e.path();
+    } catch (const quadjoule::InputError& err) {
+      EXPECT_EQ(std::string(err.what()).rfind(kind, 0), 0u) << err.what();
+      EXPECT_EQ(std::string(err.what()).find('\n'), std::string::npos) << err.what();
+      EXPECT_NE(e.path().filename().string().rfind("valid_", 0), 0u) << e.path() << ": " << err.what();
+    }
+    ++files;
+  }
+  EXPECT_GE(files, 10);
 }

@@ -3,10 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "quadjoule/io/controller_yaml.hpp"
+#include "quadjoule/io/error.hpp"
 #include "quadjoule/tune/tuner.hpp"
 #include "test_util.hpp"
 
@@ -106,6 +110,40 @@ TEST(TuneCli, ResumeContinuesFromTheCheckpoint) {
   EXPECT_EQ(header, "generation,evaluations,wall_time_s,best_objective,generation_best_objective,phase");
   const auto bad = qjtest::run_quadjoule("tune --resume --out " + (dir.path / "none").string());
   EXPECT_EQ(bad.exit_code, 2) << bad.output;
+}
+
+// The checkpoint reader on its seed corpus (fuzz/corpus/tune_checkpoint; the crash_* inputs were an
+// out-of-bounds read before): the file tune wrote is accepted, every broken one refused naming the field.
+TEST(TuneCheckpoint, TheSeedCorpusIsAcceptedOrRefusedNamingTheField) {
+  const auto dir = std::filesystem::path(QUADJOULE_SOURCE_DIR) / "fuzz" / "corpus" / "tune_checkpoint";
+  const std::map<std::string, std::string> expected = {
+      {"crash_best_x_cut_to_3.json", "c.json: best_x: has 3 numbers, the tune space 14"},
+      {"crash_convergence_row_of_2.json", "c.json: not a tune checkpoint: convergence: each row needs 5 or 6 numbers"},
+      {"bad_member_of_1.json", "c.json: population_x: a member has 1 numbers, the tune space 14"},
+      {"bad_best_x_outside.json", "c.json: best_x[0]: value 1e+308 is outside the tune space"},
+      {"crash_nested_deep.json", "c.json: nests deeper than"},
+      {"bad_not_an_object.json", "c.json: not a tune checkpoint: unknown format"}};
+  int seen = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    std::ifstream in(e.path());
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string name = e.path().filename().string();
+    if (name.rfind("valid_", 0) == 0) {
+      const quadjoule::TuneCheckpoint c = quadjoule::parse_tune_checkpoint(text, "c.json", quadjoule::TuneSpace{});
+      EXPECT_EQ(c.best_x.size(), 14u);
+      EXPECT_FALSE(c.population.empty());
+      continue;
+    }
+    ++seen;
+    try {
+      (void)quadjoule::parse_tune_checkpoint(text, "c.json", quadjoule::TuneSpace{});
+      ADD_FAILURE() << name << " accepted";
+    } catch (const quadjoule::InputError& err) {
+      ASSERT_TRUE(expected.count(name)) << name << ": " << err.what();
+      EXPECT_EQ(std::string(err.what()).rfind(expected.at(name), 0), 0u) << name << ": " << err.what();
+    }
+  }
+  EXPECT_EQ(seen, static_cast<int>(expected.size()));
 }
 
 TEST(TuneCli, ACheckpointCutShortIsRefusedBeforeItIsUsed) {

@@ -121,11 +121,15 @@ void write_plan_energy(const fs::path& plan_csv, const fs::path& out) {
   write_file_atomic(out, e.to_csv());
 }
 
-// A gnuplot single-quoted string (a quote inside is doubled).
+// A gnuplot single-quoted string (a quote inside is doubled; a control character is an InputError).
 std::string q(const fs::path& p) {
   std::string s = "'";
-  for (char c : p.string())
-    s += c == '\'' ? std::string("''") : (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) ? std::string(" ") : std::string(1, c);
+  for (char c : p.string()) {
+    // A newline would end gnuplot's string and run the rest as commands: such a name is not plotted.
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
+      throw InputError(fmt::format("{}: a name with a control character cannot go into a figure; rename it", input_excerpt(p.string(), 200)));
+    s += c == '\'' ? std::string("''") : std::string(1, c);
+  }
   return s + "'";
 }
 
