@@ -213,45 +213,43 @@ TEST(MonteCarlo, IssueTargetWithSensorsWindTurbulenceAndMassError) {
 // --- Recovery mode (docs/tracker.md, "Recovery") -----------------------------------------------------------
 
 TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
-  // Runs of `mc --wind 3 --turbulence moderate --mass-scale 1.1 --sensors` on the default plan (1e-6)
-  // that the default preset without its recovery mode loses in the braking to hover after the final
-  // flip (roll oscillating with the rotors between their bounds): seed 5151 run 919 (of 1000), seed 6262
-  // runs 551 and 1299 (of 3000).
+  // The default preset without its disturbance observer (session 5's preset; the observer itself keeps
+  // many of these flights from the limit cycle), with and without its recovery mode, on the default plan.
   const PlanResult& plan = qjtest::default_mission_plan();
   ASSERT_TRUE(succeeded(plan.info.status));
-  // The default preset without its disturbance observer (session 5's preset): the observer itself keeps
-  // these flights from the limit cycle, so the recovery mode is shown on the cascade that had it.
   ControllerSettings on = default_preset();
   on.disturbance_observer_time = 0.0;
   ControllerSettings off = on;
   off.recovery.enabled = false;
+  // Runs of the robustness case (`mc --wind 3 --turbulence moderate --mass-scale 1.1 --sensors`) that the
+  // cascade without recovery lost in the braking to hover after the final flip: seed 5151 run 919, seed
+  // 6262 runs 551 and 1299. Their gusts were the Dryden filters' artefact (states whose variance followed
+  // the airspeed, docs/robustness.md): with the variance kept, none of 6000 runs of those seeds is lost
+  // even without the recovery mode and the observer.
   for (const auto& [seed, run] : {std::pair{5151u, 919}, std::pair{6262u, 551}, std::pair{6262u, 1299}}) {
     const McSettings s = robustness_case(seed);
     const Params plant = mismatched_plant(Params{}, s);
-    const McRun lost = mc_run(plant, Params{}, off, plan.trajectory, plan.info.energy, s, run, false).first;
-    EXPECT_TRUE(lost.metrics.diverged) << seed << "/" << run << ": no longer lost without the recovery mode";
-    const McRun kept = mc_run(plant, Params{}, on, plan.trajectory, plan.info.energy, s, run, false).first;
-    EXPECT_FALSE(kept.metrics.diverged) << seed << "/" << run;
-    EXPECT_GE(kept.metrics.completion_time, 0.0) << seed << "/" << run;
-    EXPECT_GE(kept.metrics.recovery_entries, 1) << seed << "/" << run;
-    EXPECT_FALSE(kept.metrics.recovering_at_end) << seed << "/" << run;
-    EXPECT_LE(kept.metrics.rms_pos_err, 0.10) << seed << "/" << run;
+    const McRun flown = mc_run(plant, Params{}, off, plan.trajectory, plan.info.energy, s, run, false).first;
+    EXPECT_FALSE(flown.metrics.diverged) << seed << "/" << run;
+    EXPECT_GE(flown.metrics.completion_time, 0.0) << seed << "/" << run;
   }
-  // 10 m/s wind, moderate turbulence, sensors (`mc --wind 10 --turbulence moderate --sensors --seed 4711`):
-  // runs 757 and 990 of 1000 pitch into an oscillation at 14 rad/s; with `rate_max` 15 rad/s the recovery
-  // mode came in too late for them, at 10 rad/s it saves them.
+  // 10 m/s wind, moderate turbulence, sensors (`mc --wind 10 --turbulence moderate --sensors --seed 4711`,
+  // with `disturbance_observer_time: 0`): without the recovery mode 37 of 1000 runs pitch into an
+  // oscillation and are lost; with it all 37 complete, each after one entry. Three of them:
   McSettings w;
   w.wind_speed = 10.0;
   w.turbulence = Turbulence::Moderate;
   w.sensors = SensorSettings{};
   w.seed = 4711;
   const Params plant = mismatched_plant(Params{}, w);
-  for (const int run : {757, 990}) {
+  for (const int run : {10, 306, 990}) {
     EXPECT_TRUE(mc_run(plant, Params{}, off, plan.trajectory, plan.info.energy, w, run, false).first.metrics.diverged) << run;
     const McRun kept = mc_run(plant, Params{}, on, plan.trajectory, plan.info.energy, w, run, false).first;
     EXPECT_FALSE(kept.metrics.diverged) << run;
     EXPECT_GE(kept.metrics.completion_time, 0.0) << run;
     EXPECT_GE(kept.metrics.recovery_entries, 1) << run;
+    EXPECT_FALSE(kept.metrics.recovering_at_end) << run;
+    EXPECT_LE(kept.metrics.rms_pos_err, 0.10) << run;
   }
 }
 

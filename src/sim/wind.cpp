@@ -51,19 +51,22 @@ Vec3 Wind::step(double t, double dt, double altitude, double airspeed) {
     // dt it is N(0, pi/dt). Euler is exact enough with T >> dt.
     const double scale = std::sqrt(std::numbers::pi) / sq_dt;
     const double nu = n01_(rng_) * scale, nv = n01_(rng_) * scale, nw = n01_(rng_) * scale;
-    u_ += dt * (nu - u_) / Tu;
-    v1_ += dt * (nv - v1_) / Tu;
+    // The filter states are kept as sqrt(T) times those of H(s) (x' = (sqrt(T) n - x)/T), so that their
+    // variance does not depend on V: the output is sigma sqrt(2/pi) x (u) or sigma / sqrt(pi) (x2 + sqrt3
+    // (x1 - x2)) (v, w), the same as H(s) at a constant V. With the states of H(s) itself, a drop in V
+    // (a vehicle carried along by a gust) multiplied the gust by sqrt(V_before / V) at once and then held it
+    // for L/V: gusts of 3-4 sigma that pushed a recovering vehicle downwind for tens of seconds (issue 13).
+    const double ru = std::sqrt(Tu), rw = std::sqrt(Tw);
+    u_ += dt * (ru * nu - u_) / Tu;
+    v1_ += dt * (ru * nv - v1_) / Tu;
     v2_ += dt * (v1_ - v2_) / Tu;
-    w1_ += dt * (nw - w1_) / Tw;
+    w1_ += dt * (rw * nw - w1_) / Tw;
     w2_ += dt * (w1_ - w2_) / Tw;
     // Filter outputs: first order 1/(1 + T s) scaled; second order (1 + sqrt3 T s)/(1 + T s)^2 scaled, whose
     // derivative term is T y2' = y1 - y2.
-    const double gu = sigma_uv * std::sqrt(2.0 * Luv / (std::numbers::pi * V));
-    const double gv = sigma_uv * std::sqrt(Luv / (std::numbers::pi * V));
-    const double gw = sigma_w * std::sqrt(Lw / (std::numbers::pi * V));
-    const double su = gu * u_;
-    const double sv = gv * (v2_ + std::sqrt(3.0) * (v1_ - v2_));
-    const double sw = gw * (w2_ + std::sqrt(3.0) * (w1_ - w2_));
+    const double su = sigma_uv * std::sqrt(2.0 / std::numbers::pi) * u_;
+    const double sv = sigma_uv / std::sqrt(std::numbers::pi) * (v2_ + std::sqrt(3.0) * (v1_ - v2_));
+    const double sw = sigma_w / std::sqrt(std::numbers::pi) * (w2_ + std::sqrt(3.0) * (w1_ - w2_));
     wind += su * along_ + sv * across_ + sw * Vec3::UnitZ();
   }
   if (s_.gust_amplitude != 0.0 && t >= s_.gust_start && t <= s_.gust_start + 2.0 * s_.gust_length) {
