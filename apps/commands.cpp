@@ -41,6 +41,10 @@ void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what
   cmd->add_option("--replan-wind", rs.wind_threshold, "re-plan when the estimated wind departs this far from the plan's [m/s]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 30.0));
   cmd->add_option("--replan-error", rs.error_threshold, "re-plan when the position error exceeds this [m]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 100.0));
   cmd->add_option("--replan-tolerance", o.tolerance, "mesh tolerance of a re-plan")->capture_default_str()->check(CLI::Range(1e-9, 1e-1));
+  cmd->add_flag("--replan-after-recovery", rs.after_recovery, "after a recovery, hold the hover and re-plan the rest of the flight from there, "
+                "roll and pitch within --replan-recovery-angle (default: blend back into the old plan)");
+  cmd->add_option("--replan-recovery-angle", rs.recovery_angle_max_deg, "roll and pitch bound of the plans after a recovery [deg]")
+      ->capture_default_str()->check(CLI::Range(5.0, 60.0));
   cmd->add_flag("--replan-wall-clock", rs.wall_clock, "drop a re-plan whose solve takes longer than the lead in wall time (machine-dependent); "
                 "default: the flight waits for it, so seeded flights are the same everywhere");
 }

@@ -91,7 +91,13 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
         if (launched_on_ranks() && launch_environment("RANK") > 0) return 0;  // one flight: rank 0 flies it
         const Params plant = mismatched_plant(p, ms);
         const auto [mr, tr] = mc_run(plant, p, s, plan, energy_plan, ms, replay, true);
-        nlohmann::json j = write_track_outputs(dir, tr, s, plant, "mc --replay");
+        nlohmann::json extra = nlohmann::json::object();
+        if (mr.replan)
+          extra["replan"] = {{"requested", mr.replan->requested}, {"switched", mr.replan->switched}, {"failed", mr.replan->failed},
+                             {"late", mr.replan->late}, {"dropped", mr.replan->dropped},
+                             {"once", {{"completion_time_s", mr.replan->completion_once >= 0 ? nlohmann::json(mr.replan->completion_once) : nlohmann::json()},
+                                       {"diverged", mr.replan->diverged_once}, {"energy_at_completion_J", mr.replan->energy_once}}}};
+        nlohmann::json j = write_track_outputs(dir, tr, s, plant, "mc --replay", extra);
         const TrackMetrics& m = mr.metrics;
         std::cout << fmt::format("mc run {} (seed {}, wind from {:.1f} deg): {}  completion {}  RMS {:.2f} cm  max {:.2f} cm\n", replay, mr.seed,
                                  mr.wind_direction * 180.0 / 3.141592653589793,
@@ -101,6 +107,10 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
         if (m.recovery_entries > 0)
           std::cout << fmt::format("recovery: {} entr{}, {:.2f} s in the recovery mode{}\n", m.recovery_entries, m.recovery_entries == 1 ? "y" : "ies",
                                    m.recovery_time, m.recovering_at_end ? ", still recovering at the end" : "");
+        if (const auto& rp = mr.replan)
+          std::cout << fmt::format("re-plans: {} requested, {} switched, {} failed, {} late, {} dropped; the plan made once: {}\n", rp->requested,
+                                   rp->switched, rp->failed, rp->late, rp->dropped,
+                                   rp->diverged_once ? "DIVERGED" : rp->completion_once >= 0 ? fmt::format("completed {:.3f} s", rp->completion_once) : std::string("not completed"));
         std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv\n", dir.string());
         return 0;
       }

@@ -469,3 +469,25 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
   qj_replanner_destroy(r);
   qj_controller_destroy(c);
 }
+
+// --replan-after-recovery: a recovery ends in a re-plan from the hover where the vehicle settled, planned
+// gentler (roll and pitch within 30 deg). Run 6 of the Monte Carlo case (drag model, 5 m/s wind
+// unknown to the plan, moderate turbulence, sensors): blending back into the old plan (the default), it
+// enters the recovery mode again in the plan's final flip and never completes; nor does the plan made once.
+TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
+  qjtest::ScratchDir dir("replan-recovery");
+  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replan --replay 6 --out ";
+  const auto on = qjtest::run_quadjoule(run + (dir.path / "on").string() + " --replan-after-recovery");
+  ASSERT_EQ(on.exit_code, 0) << on.output;
+  EXPECT_NE(on.output.find("wind from 199.3 deg): completed"), std::string::npos) << on.output;
+  EXPECT_NE(on.output.find("recovery: 1 entry"), std::string::npos) << on.output;
+  EXPECT_NE(on.output.find("1 switched"), std::string::npos) << on.output;
+  EXPECT_NE(on.output.find("the plan made once: not completed"), std::string::npos) << on.output;
+  std::ifstream in(dir.path / "on" / "track.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["replan"]["switched"].get<int>(), 1);
+  const auto off = qjtest::run_quadjoule(run + (dir.path / "off").string());
+  ASSERT_EQ(off.exit_code, 0) << off.output;
+  EXPECT_NE(off.output.find("): not completed"), std::string::npos) << off.output;
+}

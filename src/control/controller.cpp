@@ -397,6 +397,26 @@ Vec4 Controller::recovery_wrench(const Measurement& m, const Eigen::Matrix3d& R)
   return U;
 }
 
+bool Controller::resume_with(ReferenceTable reference) {
+  if (!holding_ || reference.points.empty() || std::abs(reference.Ts - settings_.Ts) > 1e-9 * settings_.Ts) return false;
+  if (has_aero_ && observer_primed_) {
+    const double m = params_.vehicle.mass;
+    disturbance_ -= (aero_force(params_.aero, last_velocity_, reference.wind) - aero_force(params_.aero, last_velocity_, reference_.wind)) * (1.0 / m);
+  }
+  reference_ = std::move(reference);
+  clock_ = 0.0;
+  clock_rate_ = 1.0;
+  recovering_ = holding_ = false;
+  calm_time_ = 0.0;
+  blend_p_.setZero();
+  blend_v_.setZero();
+  blend_w_ = 0.0;
+  const ReferencePoint& p = reference_.at(0);
+  tracked_ = p;
+  mpc_->w_prev = last_.wrench.tail<3>() - (settings_.plan_feedforward ? Vec3(p.wrench.tail<3>()) : Vec3::Zero());
+  return true;
+}
+
 bool Controller::replace_reference(ReferenceTable reference) {
   if (!on_plan() || reference.points.empty() ||
       std::abs(reference.Ts - settings_.Ts) > 1e-9 * settings_.Ts)

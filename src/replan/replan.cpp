@@ -18,6 +18,7 @@ const char* to_string(ReplanTrigger t) {
     case ReplanTrigger::Wind: return "wind";
     case ReplanTrigger::TrackingError: return "tracking_error";
     case ReplanTrigger::Period: return "period";
+    case ReplanTrigger::Recovery: return "recovery";
   }
   return "?";
 }
@@ -334,6 +335,34 @@ OcpState predicted_state(const Measurement& m, const Trajectory& plan, double ta
   return x;
 }
 
+OcpState hover_state(const Measurement& m, const Params& params, const Vec3& wind, const PlanBounds& bounds) {
+  const double rotor_min = (1.0 + bounds.rotor_margin) * params.vehicle.rotor_speed_min;
+  const double rotor_max = (1.0 - bounds.rotor_margin) * params.vehicle.rotor_speed_max;
+  OcpState x = OcpState::Zero();
+  x.segment<3>(os::x) = m.position;
+  x.segment<3>(os::vx) = m.velocity;
+  x(os::psi) = m.euler(2);
+  const VehicleParams& v = params.vehicle;
+  const Vec3 T = v.mass * Vec3(0.0, 0.0, v.gravity) - aero_force(params.aero, m.velocity, wind);
+  const double thrust = T.norm();
+  const Vec3 n = T / thrust;
+  const double c = std::cos(x(os::psi)), s = std::sin(x(os::psi));
+  const double bx = c * n.x() + s * n.y(), by = -s * n.x() + c * n.y();
+  x(os::phi) = std::asin(std::clamp(-by, -1.0, 1.0));
+  x(os::theta) = std::atan2(bx, n.z());
+  x.segment<4>(os::O1).setConstant(std::clamp(std::sqrt(thrust / (4.0 * v.cT)), rotor_min, rotor_max));
+  return x;
+}
+
+namespace {
+/// The cascade's settings under a re-planner: with `after_recovery` a recovery ends in the hover, for the
+/// re-plan from there.
+ControllerSettings inner_settings(ControllerSettings s, const ReplanSettings& r) {
+  if (r.after_recovery) s.recovery.resume = false;
+  return s;
+}
+}  // namespace
+
 ReplanningController::ReplanningController(const Params& params, const ControllerSettings& settings,
                                            std::shared_ptr<const Trajectory> plan, const Mission& mission,
                                            const ReplanSettings& replan)
@@ -341,7 +370,7 @@ ReplanningController::ReplanningController(const Params& params, const Controlle
       settings_(settings),
       replan_(replan),
       mission_(mission),
-      c_(params, settings, make_reference(*plan, settings.Ts, settings.horizon + 2)),
+      c_(params, inner_settings(settings, replan), make_reference(*plan, settings.Ts, settings.horizon + 2)),
       planner_(params) {
   if (!(replan_.lead >= settings.Ts)) throw InputError(fmt::format("replan: lead {} s is shorter than a control step", replan_.lead));
   mission_.goal = plan->state(plan->duration()).segment<3>(os::x);
@@ -385,10 +414,28 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
     }
     event_pending_ = true;
   }
-  if (planner_.busy() || switch_step_ >= 0 || !c_.on_plan()) return;
+  if (planner_.busy() || switch_step_ >= 0) return;
+  // A recovery has ended and the vehicle holds the hover: re-plan from there (at most once a
+  // min_interval, so a failed solve is tried again).
+  const bool held = replan_.after_recovery && settings_.recovery.enabled && c_.holding();
+  if (!c_.on_plan() && !held) return;
   const double Ts = settings_.Ts;
   const std::shared_ptr<const Trajectory>& current = plans_.back().second;
   const double tau = c_.plan_clock() * Ts;  // the current plan's clock at this step (held while recovering)
+  if (held) {
+    if (t - last_request_ < replan_.min_interval - 1e-9 && last_trigger_ == ReplanTrigger::Recovery) return;
+    mission_.bounds.angle_max_deg = std::min(mission_.bounds.angle_max_deg, replan_.recovery_angle_max_deg);
+    const long lead_steps = std::max(1L, std::lround(replan_.lead / Ts));
+    const Vec3 w = (wind_estimate_ - current->wind()).head<2>().norm() > replan_.wind_threshold ? wind_estimate_ : current->wind();
+    const double t_switch = t + static_cast<double>(lead_steps) * Ts;
+    const OcpState x = hover_state(m, params_, w, mission_.bounds);
+    // From the hover the old plan's remainder is no guess (it flies on at speed, at the old bounds): the
+    // route's guess to the waypoints still ahead.
+    Mission ahead = mission_;
+    ahead.waypoints = make_replan_request(mission_, current, tau, t_switch, x, w, waypoints_changed_).mission.waypoints;
+    start_request(make_replan_request(ahead, current, tau, t_switch, x, w, true), ReplanTrigger::Recovery, t, lead_steps, tau, w);
+    return;
+  }
   const double err = (m.position - c_.tracked().position).norm();
   const bool wind = wind_departed_for_ >= replan_.wind_dwell;
   std::optional<ReplanTrigger> trigger;
@@ -406,16 +453,23 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
   const Vec3 plan_wind = current->wind();
   const Vec3 w = wind || (wind_estimate_ - plan_wind).head<2>().norm() > replan_.wind_threshold ? wind_estimate_ : plan_wind;
   const OcpState state = predicted_state(m, *current, tau, tau_switch, params_, w, mission_.bounds);
-  ReplanRequest req = make_replan_request(mission_, current, tau_switch, t_switch, state, w, waypoints_changed_);
-  req.trigger = *trigger;
+  start_request(make_replan_request(mission_, current, tau_switch, t_switch, state, w, waypoints_changed_), *trigger, t, lead_steps,
+                tau_switch, w);
+}
+
+void ReplanningController::start_request(ReplanRequest req, ReplanTrigger trigger, double t, long lead_steps, double tau_switch,
+                                         const Vec3& w) {
+  const double Ts = settings_.Ts, t_switch = req.t_switch;
+  req.trigger = trigger;
   req.t_request = t;
   last_request_ = t;
+  last_trigger_ = trigger;
   event_pending_ = false;
   waypoints_changed_ = false;
   wind_departed_for_ = 0.0;
   ++metrics_.requested;
   ReplanRecord rec;
-  rec.trigger = *trigger;
+  rec.trigger = trigger;
   rec.t_request = t;
   rec.t_switch = t_switch;
   rec.wind = w;
@@ -461,8 +515,12 @@ void ReplanningController::resolve(double t) {
   }
   rec.tf = r->plan.info.tf;
   rec.energy = r->plan.info.energy;
-  // A recovery during the lead held the plan's clock: the new plan starts where the vehicle is not.
-  if (std::abs(c_.plan_clock() * settings_.Ts - clock_at_switch_) > 1e-6 || !c_.replace_reference(std::move(*r->table))) {
+  // A recovery during the lead held the plan's clock: the new plan starts where the vehicle is not. A
+  // re-plan after a recovery takes over the hover the vehicle holds.
+  const bool switched = rec.trigger == ReplanTrigger::Recovery
+                            ? c_.resume_with(std::move(*r->table))
+                            : std::abs(c_.plan_clock() * settings_.Ts - clock_at_switch_) <= 1e-6 && c_.replace_reference(std::move(*r->table));
+  if (!switched) {
     ++metrics_.dropped;
     rec.outcome = "dropped: recovering";
     return;

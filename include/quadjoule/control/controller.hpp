@@ -185,6 +185,10 @@ class Controller {
   /// the new reference's wind now models. Allocates (the table is moved in). Refused (false) while
   /// recovering or rejoining, or for a table sampled at another Ts.
   bool replace_reference(ReferenceTable reference);
+  /// Leaves the hover that a recovery holds (RecoverySettings::resume false, or its entries used up) for
+  /// `reference`, a plan that starts there: the plan's clock restarts at 0 and the recovery mode ends.
+  /// Returns false (nothing changes) when not holding or the table is empty or at another Ts.
+  bool resume_with(ReferenceTable reference);
   [[nodiscard]] bool holding() const { return holding_; }
 
  private:

@@ -27,7 +27,7 @@
 namespace quadjoule {
 
 /// What made a re-plan.
-enum class ReplanTrigger { Event, Wind, TrackingError, Period };
+enum class ReplanTrigger { Event, Wind, TrackingError, Period, Recovery };
 const char* to_string(ReplanTrigger t);
 
 /// When to re-plan and how hard to try.
@@ -50,6 +50,15 @@ struct ReplanSettings {
   double error_threshold = 0.0;  ///< m: re-plan when the position error exceeds this; 0: never
   double min_interval = 1.0;     ///< s from take-off or the last request to a wind or tracking-error request
   double min_remaining = 0.6;    ///< s: no request when the plan has less than this left (the final flip)
+  /// After a recovery the vehicle holds the hover where it settled and a re-plan from there to the
+  /// remaining waypoints and the goal (in the estimated wind) takes over: the "resume" of a flight stack.
+  /// false (the default): the controller blends back into the old plan at its held clock
+  /// (RecoverySettings::resume). Off by default: on the Monte Carlo case it saved some flights and
+  /// lost others, and its re-plans from the hover made the Monte Carlo several times slower (docs/replan.md).
+  bool after_recovery = false;
+  /// deg: after a recovery the rest of the flight is planned with roll and pitch within this (or the
+  /// mission's bound, if tighter): the plan that led out of the envelope was too hard to fly here.
+  double recovery_angle_max_deg = 30.0;
   /// The re-plan's planner: a looser mesh tolerance and a few meshes (the old plan's mesh is already
   /// refined where it matters), warm from the old plan. Its `time_limit` applies only with `wall_clock`:
   /// a deterministic flight lifts it, so the outcome cannot depend on the machine's speed.
@@ -60,6 +69,7 @@ struct ReplanSettings {
     p.max_mesh_iterations = 5;
     p.nlp_tolerance = 1e-6;
     p.time_limit = 5.0;
+    p.max_nlp_iterations = 300;  // the bound of a deterministic flight's solve, which has no time limit
     return p;
   }
 };
@@ -97,6 +107,11 @@ ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const 
 /// attitude and rotor speeds are the plan's own.
 OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, const Params& params,
                          const Vec3& wind, const PlanBounds& bounds);
+
+/// The state of a vehicle hovering (or drifting slowly) as `m` measures it, in `wind`: its position,
+/// velocity and heading, no body rates, and the roll, pitch and equal rotor speeds (within the planner's
+/// band, as predicted_state) that hold it there at zero acceleration. Where a re-plan after a recovery starts.
+OcpState hover_state(const Measurement& m, const Params& params, const Vec3& wind, const PlanBounds& bounds);
 
 /// The steady wind that explains the observer's disturbance `disturbance` [m/s^2] at velocity `velocity`
 /// [m/s], given the drag model and the wind `assumed` [m/s]: the horizontal wind w with
@@ -218,6 +233,9 @@ class ReplanningController final : public FlightController {
 
  private:
   void maybe_request(const Measurement& m, double t);
+  /// Starts the solve of `req` (made at flight time t, switching lead_steps later at the current plan's
+  /// clock tau_switch, in wind w) and records it.
+  void start_request(ReplanRequest req, ReplanTrigger trigger, double t, long lead_steps, double tau_switch, const Vec3& w);
   void resolve(double t);
   Params params_;
   ControllerSettings settings_;
@@ -235,6 +253,7 @@ class ReplanningController final : public FlightController {
   long switch_step_ = -1;     ///< control step at which the pending solve's plan starts
   double clock_at_switch_ = 0.0;  ///< the current plan's clock there [s] (a recovery in between holds it)
   double last_request_ = 0.0;  ///< flight time of the last request (take-off counts as one)
+  ReplanTrigger last_trigger_ = ReplanTrigger::Period;
   Vec3 wind_estimate_ = Vec3::Zero(), wind_slow_ = Vec3::Zero();
   double wind_departed_for_ = 0.0;
   bool ever_recovered_ = false;
