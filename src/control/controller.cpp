@@ -397,14 +397,19 @@ Vec4 Controller::recovery_wrench(const Measurement& m, const Eigen::Matrix3d& R)
   return U;
 }
 
-bool Controller::resume_with(ReferenceTable reference) {
-  if (!holding_ || reference.points.empty() || std::abs(reference.Ts - settings_.Ts) > 1e-9 * settings_.Ts) return false;
+void Controller::adopt_reference(ReferenceTable reference) {
   if (has_aero_ && observer_primed_) {
+    // The drag the observer saw as a disturbance is, in the new reference's wind, part of the model.
     const double m = params_.vehicle.mass;
     disturbance_ -= (aero_force(params_.aero, last_velocity_, reference.wind) - aero_force(params_.aero, last_velocity_, reference_.wind)) * (1.0 / m);
   }
   reference_ = std::move(reference);
   clock_ = 0.0;
+}
+
+bool Controller::resume_with(ReferenceTable reference) {
+  if (!holding_ || reference.points.empty() || std::abs(reference.Ts - settings_.Ts) > 1e-9 * settings_.Ts) return false;
+  adopt_reference(std::move(reference));
   clock_rate_ = 1.0;
   recovering_ = holding_ = false;
   calm_time_ = 0.0;
@@ -421,13 +426,7 @@ bool Controller::replace_reference(ReferenceTable reference) {
   if (!on_plan() || reference.points.empty() ||
       std::abs(reference.Ts - settings_.Ts) > 1e-9 * settings_.Ts)
     return false;
-  if (has_aero_ && observer_primed_) {
-    // The drag the observer saw as a disturbance is, in the new reference's wind, part of the model.
-    const double m = params_.vehicle.mass;
-    disturbance_ -= (aero_force(params_.aero, last_velocity_, reference.wind) - aero_force(params_.aero, last_velocity_, reference_.wind)) * (1.0 / m);
-  }
-  reference_ = std::move(reference);
-  clock_ = 0.0;
+  adopt_reference(std::move(reference));
   return true;
 }
 

@@ -69,6 +69,14 @@ int lock_directory(const std::filesystem::path& dir) {
   return fd;
 }
 
+/// Creates `dir` if needed (`created`: it did not exist) and locks it (lock_directory).
+int create_and_lock(const std::filesystem::path& dir, bool& created) {
+  std::error_code ec;
+  created = !std::filesystem::exists(dir, ec);
+  ensure_directory(dir);
+  return lock_directory(dir);
+}
+
 /// SIGINT and SIGTERM held back (not ignored) for the object's life: a Ctrl-C during a publication takes
 /// effect once it is done.
 class SignalsHeld {
@@ -102,12 +110,7 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
   }
 }
 
-OutputSet::OutputSet(std::filesystem::path dir) : dir_(std::move(dir)) {
-  std::error_code ec;
-  created_ = !std::filesystem::exists(dir_, ec);
-  ensure_directory(dir_);
-  lock_fd_ = lock_directory(dir_);
-}
+OutputSet::OutputSet(std::filesystem::path dir) : dir_(std::move(dir)) { lock_fd_ = create_and_lock(dir_, created_); }
 
 void OutputSet::remove_temporaries() const {
   for (const auto& [tmp, target] : staged_) {
@@ -149,10 +152,8 @@ void OutputSet::commit() {
 }
 
 OutputTree::OutputTree(std::filesystem::path dir) : dir_(std::move(dir)) {
+  lock_fd_ = create_and_lock(dir_, created_);
   std::error_code ec;
-  created_ = !std::filesystem::exists(dir_, ec);
-  ensure_directory(dir_);
-  lock_fd_ = lock_directory(dir_);
   // With the lock held no other run writes here: a staging or set-aside entry is what a killed run left.
   for (const auto& e : std::filesystem::directory_iterator(dir_, ec)) {
     const std::string name = e.path().filename().string();

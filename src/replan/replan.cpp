@@ -306,10 +306,28 @@ double energy_between(const Trajectory& plan, double a, double b) {
 
 }  // namespace
 
-OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, const Params& params,
-                         const Vec3& wind, const PlanBounds& bounds) {
+namespace {
+/// Sets the roll and pitch of `x` (at its yaw) that point the thrust along `T` [N], and its rotor speeds to
+/// `rotors` scaled to |T|, within the planner's band [(1 + m) O_min, (1 - m) O_max]. Does nothing for a
+/// vanishing thrust.
+void fly_thrust(OcpState& x, const Vec3& T, const Vec4& rotors, const Params& params, const PlanBounds& bounds) {
+  const double thrust = T.norm();
+  if (!(thrust > 1e-6)) return;
   const double rotor_min = (1.0 + bounds.rotor_margin) * params.vehicle.rotor_speed_min;
   const double rotor_max = (1.0 - bounds.rotor_margin) * params.vehicle.rotor_speed_max;
+  const Vec3 n = T / thrust;
+  const double c = std::cos(x(os::psi)), s = std::sin(x(os::psi));
+  const double bx = c * n.x() + s * n.y(), by = -s * n.x() + c * n.y();
+  x(os::phi) = std::asin(std::clamp(-by, -1.0, 1.0));
+  x(os::theta) = std::atan2(bx, n.z());
+  const double given = params.vehicle.cT * rotors.squaredNorm();
+  const double scale = given > 0.0 ? std::sqrt(thrust / given) : 1.0;
+  for (int i = 0; i < 4; ++i) x(os::O1 + i) = std::clamp(scale * rotors(i), rotor_min, rotor_max);
+}
+}  // namespace
+
+OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, const Params& params,
+                         const Vec3& wind, const PlanBounds& bounds) {
   const OcpState now = plan.state(tau);
   const TrajectorySample then = plan.sample(tau_switch);
   OcpState x = then.state;
@@ -321,36 +339,18 @@ OcpState predicted_state(const Measurement& m, const Trajectory& plan, double ta
   // and the controller's disturbance estimate goes on compensating what no plan models.
   const VehicleParams& v = params.vehicle;
   const Vec3 T = v.mass * (then.acceleration + Vec3(0.0, 0.0, v.gravity)) - aero_force(params.aero, Vec3(x.segment<3>(os::vx)), wind);
-  const double thrust = T.norm();
-  if (thrust > 1e-6 && then.acceleration.allFinite()) {
-    const Vec3 n = T / thrust;
-    const double c = std::cos(x(os::psi)), s = std::sin(x(os::psi));
-    const double bx = c * n.x() + s * n.y(), by = -s * n.x() + c * n.y();
-    x(os::phi) = std::asin(std::clamp(-by, -1.0, 1.0));
-    x(os::theta) = std::atan2(bx, n.z());
-    const double planned = v.cT * then.state.segment<4>(os::O1).squaredNorm();
-    const double scale = planned > 0.0 ? std::sqrt(thrust / planned) : 1.0;
-    for (int i = 0; i < 4; ++i) x(os::O1 + i) = std::clamp(scale * then.state(os::O1 + i), rotor_min, rotor_max);
-  }
+  if (then.acceleration.allFinite()) fly_thrust(x, T, then.state.segment<4>(os::O1), params, bounds);
   return x;
 }
 
 OcpState hover_state(const Measurement& m, const Params& params, const Vec3& wind, const PlanBounds& bounds) {
-  const double rotor_min = (1.0 + bounds.rotor_margin) * params.vehicle.rotor_speed_min;
-  const double rotor_max = (1.0 - bounds.rotor_margin) * params.vehicle.rotor_speed_max;
   OcpState x = OcpState::Zero();
   x.segment<3>(os::x) = m.position;
   x.segment<3>(os::vx) = m.velocity;
   x(os::psi) = m.euler(2);
   const VehicleParams& v = params.vehicle;
-  const Vec3 T = v.mass * Vec3(0.0, 0.0, v.gravity) - aero_force(params.aero, m.velocity, wind);
-  const double thrust = T.norm();
-  const Vec3 n = T / thrust;
-  const double c = std::cos(x(os::psi)), s = std::sin(x(os::psi));
-  const double bx = c * n.x() + s * n.y(), by = -s * n.x() + c * n.y();
-  x(os::phi) = std::asin(std::clamp(-by, -1.0, 1.0));
-  x(os::theta) = std::atan2(bx, n.z());
-  x.segment<4>(os::O1).setConstant(std::clamp(std::sqrt(thrust / (4.0 * v.cT)), rotor_min, rotor_max));
+  x.segment<4>(os::O1).setConstant(params.hover_speed());  // equal rotors, scaled to the thrust below
+  fly_thrust(x, v.mass * Vec3(0.0, 0.0, v.gravity) - aero_force(params.aero, m.velocity, wind), x.segment<4>(os::O1), params, bounds);
   return x;
 }
 

@@ -219,6 +219,9 @@ class Controller {
   double blend_w_ = 0.0;      ///< the offset's natural frequency [rad/s]; 0: no offset
   [[nodiscard]] double attitude_error(const Measurement& m) const;  ///< roll / pitch against attitude_ref_ [rad]
   [[nodiscard]] bool outside_envelope(const Measurement& m, const Eigen::Matrix3d& R) const;
+  /// Takes `reference` in place of the current one from its clock 0, correcting the observer's estimate
+  /// for its wind (what replace_reference and resume_with share).
+  void adopt_reference(ReferenceTable reference);
   void enter_recovery(const Measurement& m);
   void update_recovery(const Measurement& m);
   [[nodiscard]] Vec4 recovery_wrench(const Measurement& m, const Eigen::Matrix3d& R) const;
