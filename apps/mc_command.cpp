@@ -173,6 +173,24 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
         show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
                       fmt::format("mc: {}/{} runs", done, total));
       };
+      // mc.csv is streamed row by row as the runs finish (in run order), and the runs themselves are not
+      // kept: 100,000 runs hold their tally (about 50 bytes a run), not a table. Rank 0 writes.
+      std::optional<OutputSet> files;
+      std::size_t csv = 0;
+      if (root) {
+        files.emplace(dir);
+        csv = files->open("mc.csv");
+        files->append(csv, csv_header(mc_columns(replan.enabled)));
+      }
+      std::string row_text;
+      ms.keep_runs = false;
+      ms.on_run = [&](const McRun& run) {
+        if (!files) return;
+        const std::vector<double> row = mc_row(run);
+        row_text.clear();
+        append_csv_row(row_text, row.data(), row.size());
+        files->append(csv, row_text);
+      };
 #ifdef QUADJOULE_WITH_MPI
       const McResult r = mpi ? mpi->monte_carlo(p, s, plan, energy_plan, ms, progress, interrupted())
                              : monte_carlo(p, s, plan, energy_plan, ms, progress, interrupted());
@@ -207,14 +225,12 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       } else {
         j["settings"]["sensors"] = nullptr;
       }
-      OutputSet files(dir);
-      files.add("mc.csv", r.table().to_csv());
-      files.add("mc.json", j.dump(2) + "\n");
-      files.commit();
+      files->add("mc.json", j.dump(2) + "\n");
+      files->commit();
       if (common.json) {
         std::cout << j.dump(2) << "\n";
       } else {
-        std::cout << fmt::format("mc: {} runs, {} failures, {} divergences, {} with a recovery ({:.1f} s)\n", r.runs.size(), r.failures,
+        std::cout << fmt::format("mc: {} runs, {} failures, {} divergences, {} with a recovery ({:.1f} s)\n", r.run_count(), r.failures,
                                  r.divergences, r.recovered, r.wall_time);
         for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "completion_time_s", "energy_J", "estimation_rms_position_error_m", "estimation_nis_mean"})
           if (j.contains(key))

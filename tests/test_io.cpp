@@ -96,6 +96,51 @@ TEST(Output, AFullDiskIsReportedWithItsErrnoAndLeavesNothing) {
   EXPECT_FALSE(std::filesystem::is_symlink(tmp)) << "the temporary is removed";
 }
 
+TEST(Output, AStreamedFileIsPublishedWithTheSetOrNotAtAll) {
+  qjtest::ScratchDir dir("output-stream");
+  const auto d = dir.path / "out";
+  const std::string row(1000, 'r');
+  {
+    OutputSet set(d);
+    const std::size_t f = set.open("rows.csv");
+    set.append(f, "header\n");
+    for (int i = 0; i < 200; ++i) set.append(f, row + "\n");  // past the 64 kB buffer, so part is on disk
+    EXPECT_FALSE(std::filesystem::exists(d / "rows.csv")) << "not before the commit";
+    set.add("summary.json", "{}");
+    set.commit();
+  }
+  const std::string text = read_text_file((d / "rows.csv").string());
+  EXPECT_EQ(text.size(), 7u + 200u * 1001u);
+  EXPECT_EQ(text.substr(0, 7), "header\n");
+  {
+    // Abandoned half way (the command failed): the published file stays as it was, no temporary left.
+    OutputSet set(d);
+    const std::size_t f = set.open("rows.csv");
+    for (int i = 0; i < 100; ++i) set.append(f, "other\n" + row);
+  }
+  EXPECT_EQ(read_text_file((d / "rows.csv").string()), text);
+  for (const auto& e : std::filesystem::directory_iterator(d))
+    EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << e.path();
+  // A full disk under a streamed file: the error names it and errno, and nothing is published.
+  if (std::filesystem::exists("/dev/full")) {
+    // The temporary name made a link to /dev/full first: every write fails with ENOSPC.
+    const auto tmp = std::filesystem::path((d / "full.csv").string() + ".tmp." + std::to_string(::getpid()));
+    std::filesystem::create_symlink("/dev/full", tmp);
+    OutputSet set(d);
+    const std::size_t f = set.open("full.csv");
+    try {
+      for (int i = 0; i < 100; ++i) set.append(f, row);
+      set.commit();
+      FAIL() << "a streamed write to a full disk succeeded";
+    } catch (const IoError& e) {
+      EXPECT_NE(std::string(e.what()).find("No space left on device"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_FALSE(std::filesystem::exists(d / "full.csv"));
+  for (const auto& e : std::filesystem::directory_iterator(d))
+    EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << "the temporary is removed: " << e.path();
+}
+
 TEST(Output, AnOutputSetIsPublishedWholeOrNotAtAll) {
   qjtest::ScratchDir dir("output-set");
   const auto d = dir.path / "out";

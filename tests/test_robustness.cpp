@@ -97,6 +97,50 @@ TEST(MonteCarlo, SteadyWindAndMassErrorAreRejectedAndRunsAreReproducible) {
   EXPECT_GT(c.summary()["rms_pos_err_m"]["p50"].get<double>(), j["rms_pos_err_m"]["p50"].get<double>());
 }
 
+TEST(MonteCarlo, AStreamedTableIsTheKeptOneAndHoldsNoRuns) {
+  // mc streams mc.csv through on_run and keeps no runs (100,000 runs hold their tally, not a table): the
+  // streamed rows, in run order on two threads, and the summary must be those of the kept runs.
+  const PlanResult& plan = qjtest::default_mission_plan_1e5();
+  ASSERT_TRUE(succeeded(plan.info.status));
+  McSettings s;
+  s.runs = 16;
+  s.wind_speed = 4.0;
+  s.turbulence = Turbulence::Light;
+  s.seed = 77;
+  s.threads = 2;
+  std::atomic<bool> stop{false};
+  const McResult kept = monte_carlo(Params{}, default_preset(), plan.trajectory, plan.info.energy, s, {}, stop);
+  std::vector<std::vector<double>> rows;
+  s.keep_runs = false;
+  s.on_run = [&rows](const McRun& r) { rows.push_back(mc_row(r)); };
+  const McResult streamed = monte_carlo(Params{}, default_preset(), plan.trajectory, plan.info.energy, s, {}, stop);
+  EXPECT_TRUE(streamed.runs.empty());
+  EXPECT_EQ(streamed.run_count(), 16);
+  const Table t = kept.table();
+  ASSERT_EQ(rows.size(), t.rows());
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    ASSERT_EQ(rows[r].size(), t.columns().size());
+    for (std::size_t c = 0; c < rows[r].size(); ++c) EXPECT_EQ(rows[r][c], t.at(r, c)) << "row " << r << " " << t.columns()[c];
+  }
+  nlohmann::json a = kept.summary(), b = streamed.summary();
+  a.erase("wall_time_s");
+  b.erase("wall_time_s");
+  EXPECT_EQ(a, b);
+  EXPECT_EQ(streamed.failures, kept.failures);
+  // A stop: the runs that finished come out in order and the tally counts exactly those.
+  std::atomic<bool> stop_now{false};
+  rows.clear();
+  s.on_run = [&](const McRun& r) {
+    rows.push_back(mc_row(r));
+    if (rows.size() == 5) stop_now = true;
+  };
+  const McResult part = monte_carlo(Params{}, default_preset(), plan.trajectory, plan.info.energy, s, {}, stop_now);
+  EXPECT_GE(rows.size(), 5u);
+  EXPECT_LT(rows.size(), 16u);
+  EXPECT_EQ(part.run_count(), static_cast<int>(rows.size()));
+  for (std::size_t r = 1; r < rows.size(); ++r) EXPECT_LT(rows[r - 1][0], rows[r][0]) << "in run order";
+}
+
 TEST(MonteCarloCli, WritesTheTablesAndRejectsBadFlags) {
   qjtest::ScratchDir dir("mc-cli");
   const auto plan = dir.path / "plan";

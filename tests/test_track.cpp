@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 #include <new>
+#include <numbers>
 #include <random>
 
 #include <Eigen/Cholesky>
@@ -408,6 +409,29 @@ TEST(FlightLoop, AnyFlightControllerFliesInTheSameLoop) {
   EXPECT_LT(m.max_pos_err_all, 1e-6);
   EXPECT_NEAR(m.energy, p.hover_power() * tf, 1e-6 * p.hover_power() * tf) << "J: hover power over the plan's 0.5 s";
   EXPECT_EQ(recorder.take().rows(), 101u);
+}
+
+TEST(Track, DivergenceIsATiltPast89DegreesNotAnEulerAngle) {
+  // The rule is on the body z axis's tilt, cos(tilt) = cos(phi) cos(theta): roll and pitch of 83 deg each
+  // are a tilt of 89.1 deg (diverged) although neither Euler angle passes 89 deg; 80 deg each (88.3 deg)
+  // is not. Near 90 deg of pitch the Euler roll swings, which the old per-angle rule counted on its own.
+  const Params p;
+  TrackOptions opt;
+  const auto diverged = [&](double phi, double theta) {
+    FlightMeasures m(opt, 1.0, 0.0, Vec3::Zero(), p.vehicle, 10);
+    PlantState x = PlantState::Zero();
+    x(ps::phi) = phi;
+    x(ps::theta) = theta;
+    return m.diverged(x, 0.0);
+  };
+  const double deg = std::numbers::pi / 180.0;
+  EXPECT_FALSE(diverged(0.0, 0.0));
+  EXPECT_FALSE(diverged(80 * deg, 80 * deg));
+  EXPECT_TRUE(diverged(83 * deg, 83 * deg));
+  EXPECT_FALSE(diverged(88 * deg, 0.0));
+  EXPECT_TRUE(diverged(0.0, -89.5 * deg));
+  EXPECT_TRUE(diverged(100 * deg, 0.0));
+  EXPECT_TRUE(diverged(-2.0, 0.3));
 }
 
 TEST(Track, SimulationsAreDeterministic) {

@@ -28,15 +28,22 @@ void ensure_directory(const std::filesystem::path& dir) {
 namespace {
 
 /// Writes `contents` to `tmp` with POSIX calls, so that a failure names its errno; removes `tmp` on failure.
-void write_temporary(const std::filesystem::path& tmp, std::string_view contents) {
-  // POSIX calls rather than a stream, so that a failure reports its errno (no space left, read-only).
-  const auto fail = [&tmp](const std::string& what, int err) {
-    std::error_code ignore;
-    std::filesystem::remove(tmp, ignore);
-    return IoError(fmt::format("{}: {}: {}", tmp.string(), what, std::strerror(err)));
-  };
+// POSIX calls rather than a stream, so that a failure reports its errno (no space left, read-only). Each
+// failure removes the temporary and throws IoError naming it.
+IoError temporary_failed(const std::filesystem::path& tmp, const std::string& what, int err) {
+  std::error_code ignore;
+  std::filesystem::remove(tmp, ignore);
+  return IoError(fmt::format("{}: {}: {}", tmp.string(), what, std::strerror(err)));
+}
+
+int open_temporary(const std::filesystem::path& tmp) {
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw IoError(fmt::format("{}: cannot write: {}", tmp.string(), std::strerror(errno)));
+  return fd;
+}
+
+/// Writes all of `contents` to `fd`; on failure closes it and throws.
+void write_all(int fd, const std::filesystem::path& tmp, std::string_view contents) {
   std::size_t done = 0;
   while (done < contents.size()) {
     const ssize_t n = ::write(fd, contents.data() + done, contents.size() - done);
@@ -44,11 +51,20 @@ void write_temporary(const std::filesystem::path& tmp, std::string_view contents
     if (n <= 0) {
       const int err = n < 0 ? errno : EIO;
       ::close(fd);
-      throw fail("write failed", err);
+      throw temporary_failed(tmp, "write failed", err);
     }
     done += static_cast<std::size_t>(n);
   }
-  if (::close(fd) != 0) throw fail("write failed", errno);
+}
+
+void close_temporary(int fd, const std::filesystem::path& tmp) {
+  if (::close(fd) != 0) throw temporary_failed(tmp, "write failed", errno);
+}
+
+void write_temporary(const std::filesystem::path& tmp, std::string_view contents) {
+  const int fd = open_temporary(tmp);
+  write_all(fd, tmp, contents);
+  close_temporary(fd, tmp);
 }
 
 std::filesystem::path temporary_for(const std::filesystem::path& path) {
@@ -120,6 +136,8 @@ void OutputSet::remove_temporaries() const {
 }
 
 OutputSet::~OutputSet() {
+  for (Stream& f : streams_)
+    if (f.fd >= 0) ::close(f.fd);
   if (!committed_) remove_temporaries();
   if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the lock
   if (!committed_ && created_) ::rmdir(dir_.c_str());  // only if empty; failure is harmless
@@ -134,7 +152,38 @@ void OutputSet::add(const std::string& name, std::string_view contents) {
 
 void OutputSet::remove(const std::string& name) { removals_.push_back(dir_ / name); }
 
+std::size_t OutputSet::open(const std::string& name) {
+  const std::filesystem::path target = dir_ / name;
+  Stream f;
+  f.tmp = temporary_for(target);
+  f.fd = open_temporary(f.tmp);
+  staged_.emplace_back(f.tmp, target);
+  streams_.push_back(std::move(f));
+  return streams_.size() - 1;
+}
+
+void OutputSet::append(std::size_t stream, std::string_view data) {
+  Stream& f = streams_.at(stream);
+  f.buffer += data;
+  if (f.buffer.size() >= (std::size_t{1} << 16)) flush(f);
+}
+
+void OutputSet::flush(Stream& f) {
+  if (f.fd < 0) throw IoError(fmt::format("{}: written after it was closed", f.tmp.string()));
+  const int fd = f.fd;
+  f.fd = -1;  // write_all closes it on failure
+  write_all(fd, f.tmp, f.buffer);
+  f.fd = fd;
+  f.buffer.clear();
+}
+
 void OutputSet::commit() {
+  for (Stream& f : streams_) {
+    flush(f);
+    const int fd = f.fd;
+    f.fd = -1;
+    close_temporary(fd, f.tmp);
+  }
   const SignalsHeld held;  // a Ctrl-C during the renames takes effect once they are done
   std::string error;
   for (const auto& [tmp, target] : staged_) {
@@ -223,18 +272,23 @@ void Table::add_row(const std::vector<double>& row) {
   data_.insert(data_.end(), row.begin(), row.end());
 }
 
-std::string Table::to_csv() const {
+std::string csv_header(const std::vector<std::string>& columns) {
   std::string s;
-  for (std::size_t c = 0; c < columns_.size(); ++c) s += (c ? "," : "") + columns_[c];
-  s += '\n';
-  const std::size_t n = columns_.size();
-  for (std::size_t r = 0; r < rows(); ++r) {
-    for (std::size_t c = 0; c < n; ++c) {
-      if (c) s += ',';
-      s += fmt::format("{:.10g}", data_[r * n + c]);
-    }
-    s += '\n';
+  for (std::size_t c = 0; c < columns.size(); ++c) s += (c ? "," : "") + columns[c];
+  return s + '\n';
+}
+
+void append_csv_row(std::string& out, const double* row, std::size_t n) {
+  for (std::size_t c = 0; c < n; ++c) {
+    if (c) out += ',';
+    out += fmt::format("{:.10g}", row[c]);
   }
+  out += '\n';
+}
+
+std::string Table::to_csv() const {
+  std::string s = csv_header(columns_);
+  for (std::size_t r = 0; r < rows(); ++r) append_csv_row(s, data_.data() + r * columns_.size(), columns_.size());
   return s;
 }
 

@@ -158,7 +158,10 @@ bool FlightMeasures::settled(double t) {
 }
 
 bool FlightMeasures::diverged(const PlantState& x, double err) {
-  if (!x.allFinite() || err > opt_.divergence_distance || std::abs(x(ps::phi)) > 1.55 || std::abs(x(ps::theta)) > 1.55) {
+  // The tilt of the body z axis from the vertical, cos(tilt) = cos(phi) cos(theta): the vehicle's own angle,
+  // which the Euler roll is not near 90 degrees of pitch (there it swings through the kinematic coupling).
+  static const double cos_limit = std::cos(1.55);  // 88.8 degrees
+  if (!x.allFinite() || err > opt_.divergence_distance || std::cos(x(ps::phi)) * std::cos(x(ps::theta)) < cos_limit) {
     M_.diverged = true;
     return true;
   }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <map>
 #include <cmath>
 #include <mutex>
 #include <numbers>
@@ -73,15 +74,26 @@ McResult monte_carlo(const Params& params, const ControllerSettings& controller,
   McResult res;
   const int ranks = std::max(1, s.ranks), rank = std::clamp(s.rank, 0, ranks - 1);
   const int mine = std::max(0, (s.runs - rank + ranks - 1) / ranks);  // runs rank, rank + ranks, ...
-  res.runs.resize(static_cast<std::size_t>(mine));
-  std::vector<char> done(res.runs.size(), 0);
+  // Finished runs wait here until every earlier one has finished, then go to the tally, `on_run` and the
+  // kept runs in run order: the table does not depend on the number of threads.
+  std::map<int, McRun> pending;
+  int next_out = 0;
+  std::mutex out_mutex;
+  const auto emit = [&](McRun& run) {
+    res.tally.add(run);
+    if (s.on_run) s.on_run(run);
+    if (s.keep_runs) res.runs.push_back(std::move(run));
+  };
   std::atomic<int> next{0}, finished{0};
   std::mutex progress_mutex;
   const auto worker = [&] {
     for (int j = next++; j < mine && !stop.load(); j = next++) {
-      McRun& run = res.runs[static_cast<std::size_t>(j)];
-      run = mc_run(plant, params, controller, plan, energy_plan, s, rank + j * ranks, false).first;
-      done[static_cast<std::size_t>(j)] = 1;
+      McRun run = mc_run(plant, params, controller, plan, energy_plan, s, rank + j * ranks, false).first;
+      {
+        std::lock_guard<std::mutex> lock(out_mutex);
+        pending.emplace(j, std::move(run));
+        for (auto it = pending.begin(); it != pending.end() && it->first == next_out; it = pending.erase(it), ++next_out) emit(it->second);
+      }
       const int f = ++finished;
       if (progress) {
         std::lock_guard<std::mutex> lock(progress_mutex);
@@ -94,12 +106,11 @@ McResult monte_carlo(const Params& params, const ControllerSettings& controller,
   for (int t = 1; t < n; ++t) pool.emplace_back(worker);
   worker();
   for (auto& t : pool) t.join();
-  // Interrupted: keep the runs that finished, in order.
-  std::vector<McRun> kept;
-  for (std::size_t i = 0; i < res.runs.size(); ++i)
-    if (done[i]) kept.push_back(res.runs[i]);
-  res.runs = std::move(kept);
-  res.count();
+  // Interrupted: the runs that finished after a gap, in order.
+  for (auto& [j, run] : pending) emit(run);
+  res.failures = res.tally.failures;
+  res.divergences = res.tally.divergences;
+  res.recovered = res.tally.recovered;
   res.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }
@@ -117,97 +128,101 @@ nlohmann::json percentiles(std::vector<double> v) {
 }  // namespace
 
 void McResult::count() {
-  failures = divergences = recovered = 0;
-  for (const McRun& r : runs) {
-    if (r.metrics.diverged) ++divergences;
-    if (r.metrics.diverged || r.metrics.completion_time < 0.0) ++failures;
-    if (r.metrics.recovery_entries > 0) ++recovered;
+  tally = McTally{};
+  for (const McRun& r : runs) tally.add(r);
+  failures = tally.failures;
+  divergences = tally.divergences;
+  recovered = tally.recovered;
+}
+
+void McTally::add(const McRun& r) {
+  ++runs;
+  if (r.metrics.diverged) ++divergences;
+  if (r.metrics.diverged || r.metrics.completion_time < 0.0) ++failures;
+  if (r.metrics.recovery_entries > 0) ++recovered;
+  if (r.metrics.estimation.used) {
+    est_.push_back(r.metrics.estimation.rms_position_error);
+    nis_.push_back(r.metrics.estimation.nis_mean);
+  }
+  rms_.push_back(r.metrics.rms_pos_err);
+  maxerr_.push_back(r.metrics.max_pos_err);
+  energy_.push_back(r.metrics.energy);
+  // A run that never completed counts with its whole flight time (a lower bound on its completion).
+  completion_.push_back(r.metrics.completion_time >= 0.0 ? r.metrics.completion_time : r.metrics.flight_time);
+  if (!r.replan) return;
+  // Re-planning: what was made and dropped, how long the solves took, and the energy against the plan
+  // made once on the same runs (both to their completion; runs where either never completed left out).
+  replan_ = true;
+  const McReplanStats& x = *r.replan;
+  requested_ += x.requested;
+  switched_ += x.switched;
+  failed_ += x.failed;
+  late_ += x.late;
+  dropped_ += x.dropped;
+  latency_.insert(latency_.end(), x.latencies.begin(), x.latencies.end());
+  if (x.completion_once < 0.0) ++once_failures_;
+  if (x.diverged_once) ++once_divergences_;
+  if (x.completion_once >= 0.0 && r.metrics.completion_time >= 0.0) {
+    sum_ += r.metrics.energy_at_completion;
+    sum_once_ += x.energy_once;
+    ratio_.push_back(r.metrics.energy_at_completion / x.energy_once - 1.0);
   }
 }
 
-nlohmann::json McResult::summary() const {
-  std::vector<double> rms, completion, energy, maxerr, est, nis;
-  for (const McRun& r : runs) {
-    if (r.metrics.estimation.used) {
-      est.push_back(r.metrics.estimation.rms_position_error);
-      nis.push_back(r.metrics.estimation.nis_mean);
-    }
-    rms.push_back(r.metrics.rms_pos_err);
-    maxerr.push_back(r.metrics.max_pos_err);
-    energy.push_back(r.metrics.energy);
-    // A run that never completed counts with its whole flight time (a lower bound on its completion).
-    completion.push_back(r.metrics.completion_time >= 0.0 ? r.metrics.completion_time : r.metrics.flight_time);
-  }
+nlohmann::json McTally::summary(double wall_time) const {
   nlohmann::json j;
-  j["runs"] = runs.size();
+  j["runs"] = runs;
   j["failures"] = failures;
   j["divergences"] = divergences;
   j["runs_with_recovery"] = recovered;
-  j["rms_pos_err_m"] = percentiles(rms);
-  j["max_pos_err_m"] = percentiles(maxerr);
-  j["completion_time_s"] = percentiles(completion);
-  j["energy_J"] = percentiles(energy);
-  if (!est.empty()) {
-    j["estimation_rms_position_error_m"] = percentiles(est);
-    j["estimation_nis_mean"] = percentiles(nis);
+  j["rms_pos_err_m"] = percentiles(rms_);
+  j["max_pos_err_m"] = percentiles(maxerr_);
+  j["completion_time_s"] = percentiles(completion_);
+  j["energy_J"] = percentiles(energy_);
+  if (!est_.empty()) {
+    j["estimation_rms_position_error_m"] = percentiles(est_);
+    j["estimation_nis_mean"] = percentiles(nis_);
   }
-  if (!runs.empty() && runs.front().replan) {
-    // Re-planning: what was made and dropped, how long the solves took, and the energy against the plan
-    // made once on the same runs (both to their completion; runs where either never completed left out).
-    int requested = 0, switched = 0, failed = 0, late = 0, dropped = 0, once_failures = 0, once_divergences = 0;
-    std::vector<double> latency, ratio;
-    double sum = 0.0, sum_once = 0.0;
-    for (const McRun& r : runs) {
-      const McReplanStats& x = *r.replan;
-      requested += x.requested;
-      switched += x.switched;
-      failed += x.failed;
-      late += x.late;
-      dropped += x.dropped;
-      latency.insert(latency.end(), x.latencies.begin(), x.latencies.end());
-      if (x.completion_once < 0.0) ++once_failures;
-      if (x.diverged_once) ++once_divergences;
-      if (x.completion_once >= 0.0 && r.metrics.completion_time >= 0.0) {
-        sum += r.metrics.energy_at_completion;
-        sum_once += x.energy_once;
-        ratio.push_back(r.metrics.energy_at_completion / x.energy_once - 1.0);
-      }
-    }
-    j["replan"] = {{"requested", requested}, {"switched", switched}, {"failed", failed}, {"late", late}, {"dropped", dropped},
-                   {"latency_s", percentiles(latency)},
-                   {"energy_at_completion_J", sum}, {"energy_at_completion_once_J", sum_once},
-                   {"energy_change_vs_once", sum_once > 0.0 ? sum / sum_once - 1.0 : 0.0},
-                   {"energy_change_vs_once_per_run", percentiles(ratio)},
-                   {"runs_compared", ratio.size()}, {"once_failures", once_failures}, {"once_divergences", once_divergences}};
-  }
+  if (replan_)
+    j["replan"] = {{"requested", requested_}, {"switched", switched_}, {"failed", failed_}, {"late", late_}, {"dropped", dropped_},
+                   {"latency_s", percentiles(latency_)},
+                   {"energy_at_completion_J", sum_}, {"energy_at_completion_once_J", sum_once_},
+                   {"energy_change_vs_once", sum_once_ > 0.0 ? sum_ / sum_once_ - 1.0 : 0.0},
+                   {"energy_change_vs_once_per_run", percentiles(ratio_)},
+                   {"runs_compared", ratio_.size()}, {"once_failures", once_failures_}, {"once_divergences", once_divergences_}};
   j["wall_time_s"] = wall_time;
   return j;
 }
 
-Table McResult::table() const {
-  // Re-planning runs (mc --replan) carry their re-plans and the plan made once as extra columns.
-  const bool replan = !runs.empty() && runs.front().replan.has_value();
+std::vector<std::string> mc_columns(bool replan) {
   std::vector<std::string> columns = {"run", "seed", "wind_direction_rad", "completed", "diverged", "completion_time_s", "rms_pos_err_m",
                                       "max_pos_err_m", "energy_J", "saturation_fraction", "qp_failures", "est_rms_pos_err_m", "nis_mean",
                                       "recovery_entries", "recovery_time_s"};
+  // Re-planning runs (mc --replan) carry their re-plans and the plan made once as extra columns.
   if (replan)
     columns.insert(columns.end(), {"energy_at_completion_J", "replans_requested", "replans_switched", "replans_dropped",
                                    "replan_latency_max_s", "completion_time_once_s", "energy_at_completion_once_J"});
-  Table t(std::move(columns));
-  for (const McRun& r : runs) {
-    std::vector<double> row = {double(r.index), double(r.seed % 1000000007ul), r.wind_direction, r.metrics.completion_time >= 0 ? 1.0 : 0.0,
-                               r.metrics.diverged ? 1.0 : 0.0, r.metrics.completion_time, r.metrics.rms_pos_err, r.metrics.max_pos_err,
-                               r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
-                               r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean, double(r.metrics.recovery_entries),
-                               r.metrics.recovery_time};
-    if (replan) {
-      const McReplanStats& x = *r.replan;
-      const double lmax = x.latencies.empty() ? 0.0 : *std::max_element(x.latencies.begin(), x.latencies.end());
-      row.insert(row.end(), {r.metrics.energy_at_completion, double(x.requested), double(x.switched), double(x.failed + x.late + x.dropped),
-                             lmax, x.completion_once, x.energy_once});
-    }
-    t.add_row(row);
+  return columns;
+}
+
+std::vector<double> mc_row(const McRun& r) {
+  std::vector<double> row = {double(r.index), double(r.seed % 1000000007ul), r.wind_direction, r.metrics.completion_time >= 0 ? 1.0 : 0.0,
+                             r.metrics.diverged ? 1.0 : 0.0, r.metrics.completion_time, r.metrics.rms_pos_err, r.metrics.max_pos_err,
+                             r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
+                             r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean, double(r.metrics.recovery_entries),
+                             r.metrics.recovery_time};
+  if (r.replan) {
+    const McReplanStats& x = *r.replan;
+    const double lmax = x.latencies.empty() ? 0.0 : *std::max_element(x.latencies.begin(), x.latencies.end());
+    row.insert(row.end(), {r.metrics.energy_at_completion, double(x.requested), double(x.switched), double(x.failed + x.late + x.dropped),
+                           lmax, x.completion_once, x.energy_once});
   }
+  return row;
+}
+
+Table McResult::table() const {
+  Table t(mc_columns(!runs.empty() && runs.front().replan.has_value()));
+  for (const McRun& r : runs) t.add_row(mc_row(r));
   return t;
 }
 

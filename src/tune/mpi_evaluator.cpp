@@ -126,22 +126,24 @@ McResult MpiSession::monte_carlo(const Params& params, const ControllerSettings&
   stopped_ = true;  // no serve() loop to end
   settings.rank = rank_;
   settings.ranks = size_;
-  McResult mine = quadjoule::monte_carlo(params, controller, plan, energy_plan, settings,
-                                         progress ? std::function<void(int, int)>([&](int done, int total) {
-                                           progress(done * size_, total * size_);  // this rank's share, scaled
-                                         }) : std::function<void(int, int)>(), stop);
-  // Each run as 16 doubles: what the table and the summary read.
+  // Each run as 16 doubles: what the table and the summary read. This rank's runs go straight into them.
   constexpr int kRunLength = 16;
   std::vector<double> local;
-  local.reserve(mine.runs.size() * kRunLength);
-  for (const McRun& r : mine.runs) {
+  const std::function<void(const McRun&)> on_run = std::move(settings.on_run);
+  const bool keep_runs = settings.keep_runs;
+  settings.keep_runs = false;
+  settings.on_run = [&local](const McRun& r) {
     const TrackMetrics& m = r.metrics;
     for (const double v : {double(r.index), double(r.seed), r.wind_direction, m.completion_time, m.flight_time, m.rms_pos_err,
                            m.max_pos_err, m.energy, m.saturation_fraction, double(m.qp_failures), m.diverged ? 1.0 : 0.0,
                            m.estimation.used ? 1.0 : 0.0, m.estimation.rms_position_error, m.estimation.nis_mean,
                            double(m.recovery_entries), m.recovery_time})
       local.push_back(v);
-  }
+  };
+  McResult mine = quadjoule::monte_carlo(params, controller, plan, energy_plan, settings,
+                                         progress ? std::function<void(int, int)>([&](int done, int total) {
+                                           progress(done * size_, total * size_);  // this rank's share, scaled
+                                         }) : std::function<void(int, int)>(), stop);
   int n = static_cast<int>(local.size());
   std::vector<int> counts(static_cast<std::size_t>(size_)), offsets(static_cast<std::size_t>(size_));
   MPI_Gather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
@@ -155,12 +157,17 @@ McResult MpiSession::monte_carlo(const Params& params, const ControllerSettings&
     all.resize(static_cast<std::size_t>(total));
   }
   MPI_Gatherv(local.data(), n, MPI_DOUBLE, all.data(), counts.data(), offsets.data(), MPI_DOUBLE, 0, MPI_COMM_WORLD);
+  local = std::vector<double>();
   double wall = mine.wall_time, wall_max = wall;
   MPI_Reduce(&wall, &wall_max, 1, MPI_DOUBLE, MPI_MAX, 0, MPI_COMM_WORLD);
   if (!is_root()) return mine;
+  // In run order, one run at a time: into the tally, the caller's on_run and (if kept) the runs.
+  std::vector<std::size_t> order;
+  for (std::size_t k = 0; k + kRunLength <= all.size(); k += kRunLength) order.push_back(k);
+  std::sort(order.begin(), order.end(), [&all](std::size_t x, std::size_t y) { return all[x] < all[y]; });
   McResult res;
   res.wall_time = wall_max;
-  for (std::size_t k = 0; k + kRunLength <= all.size(); k += kRunLength) {
+  for (const std::size_t k : order) {
     const double* a = &all[k];
     McRun r;
     r.index = static_cast<int>(a[0]);
@@ -180,10 +187,13 @@ McResult MpiSession::monte_carlo(const Params& params, const ControllerSettings&
     m.estimation.nis_mean = a[13];
     m.recovery_entries = static_cast<int>(a[14]);
     m.recovery_time = a[15];
-    res.runs.push_back(r);
+    res.tally.add(r);
+    if (on_run) on_run(r);
+    if (keep_runs) res.runs.push_back(r);
   }
-  std::sort(res.runs.begin(), res.runs.end(), [](const McRun& x, const McRun& y) { return x.index < y.index; });
-  res.count();
+  res.failures = res.tally.failures;
+  res.divergences = res.tally.divergences;
+  res.recovered = res.tally.recovered;
   return res;
 }
 

@@ -31,10 +31,20 @@ class OutputSet {
   OutputSet& operator=(const OutputSet&) = delete;
   void add(const std::string& name, std::string_view contents);
   void remove(const std::string& name);
+  /// Opens `name` to be written piece by piece (a table streamed row by row as its rows come, so it is never
+  /// held whole): staged like `add`'s files, buffered, published by `commit`. Returns the handle for `append`.
+  std::size_t open(const std::string& name);
+  void append(std::size_t stream, std::string_view data);
   void commit();
   [[nodiscard]] const std::filesystem::path& dir() const { return dir_; }
 
  private:
+  struct Stream {
+    std::filesystem::path tmp;
+    int fd = -1;
+    std::string buffer;
+  };
+  void flush(Stream& f);
   void remove_temporaries() const;
 
   std::filesystem::path dir_;
@@ -42,6 +52,7 @@ class OutputSet {
   bool created_ = false;  // the directory did not exist before: an abandoned set removes it if empty
   std::vector<std::pair<std::filesystem::path, std::filesystem::path>> staged_;  // temporary, target
   std::vector<std::filesystem::path> removals_;
+  std::vector<Stream> streams_;
   bool committed_ = false;
 };
 
@@ -92,6 +103,11 @@ class Table {
   std::vector<std::string> columns_;
   std::vector<double> data_;
 };
+
+/// The CSV header line of `columns`, and one row appended to `out` (as Table::to_csv writes them), for
+/// tables streamed row by row.
+std::string csv_header(const std::vector<std::string>& columns);
+void append_csv_row(std::string& out, const double* row, std::size_t n);
 
 /// Reads a CSV with a header row; every field must be a finite number. Throws InputError naming
 /// file:line and the column.

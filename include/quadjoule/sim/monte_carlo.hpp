@@ -36,6 +36,12 @@ struct McSettings {
   /// Sensors and the Kalman filter (their noise seeded per run); empty: the true state is measured.
   std::optional<SensorSettings> sensors;
   McFlight flight;                    ///< how each run is flown (re-planning, docs/replan.md); empty: track_plan
+  /// Called with each finished run in run order (under a lock, from the thread that completes the order),
+  /// so mc.csv can be streamed row by row. On a stop, the runs finished beyond a gap follow, still in order.
+  std::function<void(const McRun&)> on_run;
+  /// false: the result keeps only the runs' tally (McTally, a few numbers a run), not the runs, so a
+  /// Monte Carlo of 100,000 runs that streams its table through `on_run` holds no table.
+  bool keep_runs = true;
 };
 
 /// A re-planning run's figures (mc --replan).
@@ -55,15 +61,44 @@ struct McRun {
   std::optional<McReplanStats> replan;
 };
 
+/// What the summary reads from the runs, added one run at a time: the counts, and the handful of numbers
+/// a run whose percentiles it reports (6 doubles a run, 8 more with re-planning). The exact p50 and p95
+/// need every value, so it grows by about 50 bytes a run (5 MB for 100,000 runs) against the 0.45 kB of
+/// a McRun and the table's row.
+class McTally {
+ public:
+  void add(const McRun& r);
+  int runs = 0;
+  int failures = 0;     ///< never completed (includes divergences)
+  int divergences = 0;
+  int recovered = 0;    ///< runs whose controller entered its recovery mode at least once
+  /// runs, failures, divergences, p50/p95/max of the RMS and max error, completion, energy, estimation;
+  /// the re-planning figures when the runs re-planned.
+  [[nodiscard]] nlohmann::json summary(double wall_time) const;
+
+ private:
+  std::vector<double> rms_, completion_, energy_, maxerr_, est_, nis_;
+  bool replan_ = false;
+  int requested_ = 0, switched_ = 0, failed_ = 0, late_ = 0, dropped_ = 0, once_failures_ = 0, once_divergences_ = 0;
+  std::vector<double> latency_, ratio_;
+  double sum_ = 0.0, sum_once_ = 0.0;
+};
+
+/// The columns of mc.csv (with the re-planning columns when `replan`) and one run's row.
+std::vector<std::string> mc_columns(bool replan);
+std::vector<double> mc_row(const McRun& r);
+
 struct McResult {
-  std::vector<McRun> runs;
+  std::vector<McRun> runs;  ///< in run order; empty when McSettings::keep_runs is false
+  McTally tally;            ///< of every finished run, kept or not
   int failures = 0;     ///< never completed (includes divergences)
   int divergences = 0;
   int recovered = 0;    ///< runs whose controller entered its recovery mode at least once
   double wall_time = 0.0;
-  void count();  ///< failures, divergences and recovered from the runs
-  [[nodiscard]] nlohmann::json summary() const;  ///< runs, failures, divergences, p50/p95/max tables
-  [[nodiscard]] Table table() const;             ///< one row per run
+  void count();  ///< the tally, failures, divergences and recovered from `runs`
+  [[nodiscard]] int run_count() const { return tally.runs; }
+  [[nodiscard]] nlohmann::json summary() const { return tally.summary(wall_time); }
+  [[nodiscard]] Table table() const;             ///< one row per kept run
 };
 
 /// Nearest-rank percentile q in (0, 1] of `sorted` (ascending, not empty): the table's p50 and p95.
