@@ -184,9 +184,9 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       }
       std::string row_text;
       ms.keep_runs = false;
-      ms.on_run = [&](const McRun& run) {
+      ms.on_run = [&](const McRun& finished) {
         if (!files) return;
-        const std::vector<double> row = mc_row(run);
+        const std::vector<double> row = mc_row(finished);
         row_text.clear();
         append_csv_row(row_text, row.data(), row.size());
         files->append(csv, row_text);

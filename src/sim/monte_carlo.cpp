@@ -335,7 +335,7 @@ Table sweep_table(const std::vector<EnvelopePoint>& points, SweepAxis axis) {
            "rms_pos_err_p50_m", "rms_pos_err_p95_m", "completion_time_p95_s", "energy_p95_J"});
   for (const EnvelopePoint& p : points) {
     const nlohmann::json j = p.result.summary();
-    const int n = static_cast<int>(p.result.runs.size());
+    const int n = p.result.run_count();
     const auto [lo, hi] = wilson_interval(p.result.divergences, n);
     t.add_row({p.value, double(n), double(p.result.divergences), n ? double(p.result.divergences) / n : 0.0, lo, hi,
                double(p.result.failures), double(p.result.recovered), j["rms_pos_err_m"]["p50"].get<double>(),
