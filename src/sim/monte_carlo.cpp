@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
-#include <map>
 #include <cmath>
+#include <map>
 #include <mutex>
 #include <numbers>
 #include <random>
@@ -79,11 +79,7 @@ McResult monte_carlo(const Params& params, const ControllerSettings& controller,
   std::map<int, McRun> pending;
   int next_out = 0;
   std::mutex out_mutex;
-  const auto emit = [&](McRun& run) {
-    res.tally.add(run);
-    if (s.on_run) s.on_run(run);
-    if (s.keep_runs) res.runs.push_back(std::move(run));
-  };
+  const auto emit = [&](McRun& run) { res.record(std::move(run), s.on_run, s.keep_runs); };
   std::atomic<int> next{0}, finished{0};
   std::mutex progress_mutex;
   const auto worker = [&] {
@@ -108,9 +104,6 @@ McResult monte_carlo(const Params& params, const ControllerSettings& controller,
   for (auto& t : pool) t.join();
   // Interrupted: the runs that finished after a gap, in order.
   for (auto& [j, run] : pending) emit(run);
-  res.failures = res.tally.failures;
-  res.divergences = res.tally.divergences;
-  res.recovered = res.tally.recovered;
   res.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }
@@ -127,12 +120,13 @@ nlohmann::json percentiles(std::vector<double> v) {
 }
 }  // namespace
 
-void McResult::count() {
-  tally = McTally{};
-  for (const McRun& r : runs) tally.add(r);
+void McResult::record(McRun run, const std::function<void(const McRun&)>& on_run, bool keep) {
+  tally.add(run);
   failures = tally.failures;
   divergences = tally.divergences;
   recovered = tally.recovered;
+  if (on_run) on_run(run);
+  if (keep) runs.push_back(std::move(run));
 }
 
 void McTally::add(const McRun& r) {

@@ -187,13 +187,8 @@ McResult MpiSession::monte_carlo(const Params& params, const ControllerSettings&
     m.estimation.nis_mean = a[13];
     m.recovery_entries = static_cast<int>(a[14]);
     m.recovery_time = a[15];
-    res.tally.add(r);
-    if (on_run) on_run(r);
-    if (keep_runs) res.runs.push_back(r);
+    res.record(r, on_run, keep_runs);
   }
-  res.failures = res.tally.failures;
-  res.divergences = res.tally.divergences;
-  res.recovered = res.tally.recovered;
   return res;
 }
 

@@ -95,7 +95,8 @@ struct McResult {
   int divergences = 0;
   int recovered = 0;    ///< runs whose controller entered its recovery mode at least once
   double wall_time = 0.0;
-  void count();  ///< the tally, failures, divergences and recovered from `runs`
+  /// One finished run, in run order: into the tally and the counts, then `on_run`, then (if `keep`) `runs`.
+  void record(McRun run, const std::function<void(const McRun&)>& on_run, bool keep);
   [[nodiscard]] int run_count() const { return tally.runs; }
   [[nodiscard]] nlohmann::json summary() const { return tally.summary(wall_time); }
   [[nodiscard]] Table table() const;             ///< one row per kept run
