@@ -30,9 +30,10 @@ static void BM_PlanDefaultMission(benchmark::State& state) {
 }
 BENCHMARK(BM_PlanDefaultMission)->Unit(benchmark::kMillisecond)->Iterations(3)->Repetitions(1);
 
-// A single NLP solve (one mesh iteration) on K equal intervals of 4 points: time against 4K points.
+// A single NLP solve (one mesh iteration) on K intervals of 4 points (Chebyshev-spaced): time against 4K points.
 static void BM_SingleSolveByNodes(benchmark::State& state) {
   PlannerSettings s;
+  s.initial_end_width = 0.0;  // the Chebyshev mesh of K intervals
   s.initial_intervals = static_cast<int>(state.range(0));
   s.initial_points = 4;
   s.max_mesh_iterations = 1;

@@ -2,6 +2,7 @@
 # Regenerates tests/data/mission_references.json: every mission of bench/missions planned once on
 # presets/drag_model.yaml at mesh tolerance 1e-7 with no time limit, the converged energies the suite's benchmark
 # mission tests compare with (to 0.1 %). Run after a deliberate model change, and say so in the commit.
+# With mission files as arguments, only their entries are replaced.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 exe="${BUILD_DIR:-$root/build}/quadjoule"
@@ -14,13 +15,15 @@ done
 python3 - "$tmp" "$root/tests/data/mission_references.json" <<'PY'
 import json, os, sys
 tmp, out = sys.argv[1], sys.argv[2]
-ms = {}
+# Missions named on the command line replace their entries; the others (and the notes) are kept.
+old = json.load(open(out)) if os.path.exists(out) else {}
+ms = old.get("missions", {})
 for f in sorted(os.listdir(tmp)):
     if f.endswith('.json'):
         j = json.load(open(os.path.join(tmp, f)))
         ms[f[:-5]] = {"status": j["status"], "tf_s": j["tf_s"], "energy_J": j["energy_J"], "mesh_error": j["mesh_error"], "nodes": j["nodes"]}
-doc = {"made_by": "bash scripts/mission_references.sh (quadjoule plan --tolerance 1e-7 --time-limit 0, presets/drag_model.yaml)",
-       "units": {"tf_s": "s", "energy_J": "J"}, "missions": ms}
+doc = {"made_by": old.get("made_by", "bash scripts/mission_references.sh (quadjoule plan --tolerance 1e-7 --time-limit 0, presets/drag_model.yaml)"),
+       "units": old.get("units", {"tf_s": "s", "energy_J": "J"}), "missions": ms}
 tmpname = out + ".tmp"
 json.dump(doc, open(tmpname, "w"), indent=2)
 os.replace(tmpname, out)

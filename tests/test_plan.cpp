@@ -97,6 +97,33 @@ struct SmallProblem {
 };
 }  // namespace
 
+TEST(Mesh, TheGradedFirstMeshHasFixedEndWidthsGrowingToTheCruise) {
+  // A 76 s leg: 0.04 s at both hover ends, doubling to 4 s, the middle split into intervals of at most 4 s.
+  const auto ivs = detail::graded_intervals(76.0, 0.04, 0.04, 2.0, 4.0, 100, 4);
+  ASSERT_GE(ivs.size(), 3u);
+  EXPECT_EQ(ivs.front().s0, 0.0);
+  EXPECT_EQ(ivs.back().s1, 1.0);
+  double widest = 0.0;
+  for (std::size_t k = 0; k < ivs.size(); ++k) {
+    EXPECT_EQ(ivs[k].points, 4);
+    EXPECT_GT(ivs[k].s1, ivs[k].s0);
+    if (k > 0) EXPECT_DOUBLE_EQ(ivs[k].s0, ivs[k - 1].s1);
+    widest = std::max(widest, 76.0 * (ivs[k].s1 - ivs[k].s0));
+  }
+  EXPECT_NEAR(76.0 * (ivs[0].s1 - ivs[0].s0), 0.04, 1e-12);
+  EXPECT_NEAR(76.0 * (ivs[1].s1 - ivs[1].s0), 0.08, 1e-12);
+  EXPECT_NEAR(76.0 * (ivs.back().s1 - ivs.back().s0), 0.04, 1e-12);
+  EXPECT_LE(widest, 4.0 + 1e-9);
+  // 0.04 + 0.08 + ... + 2.56 = 5.08 s from each end, then 65.84 s of cruise in 17 intervals of 3.87 s.
+  EXPECT_EQ(ivs.size(), 2u * 7u + 17u);
+  // A waypoint end starts wider; a phase shorter than its first widths is one interval.
+  const auto wp = detail::graded_intervals(3.0, 0.04, 0.3, 2.0, 4.0, 100, 4);
+  EXPECT_NEAR(3.0 * (wp.back().s1 - wp.back().s0), 0.3, 1e-12);
+  EXPECT_EQ(detail::graded_intervals(0.01, 0.04, 0.04, 2.0, 4.0, 100, 4).size(), 1u);
+  EXPECT_THROW(detail::graded_intervals(10.0, 0.0, 0.04, 2.0, 4.0, 100, 4), InputError);
+  EXPECT_THROW(detail::graded_intervals(10.0, 0.04, 0.04, 0.5, 4.0, 100, 4), InputError);
+}
+
 TEST(PlannerNlp, ClosedFormHessianEqualsNestedAutomaticDifferentiation) {
   Params seed = drag_model();
   seed.aero = AeroParams{};
@@ -718,10 +745,9 @@ TEST_P(BenchmarkMission, SolvesToTheReferenceEnergyAndThePlantFliesItsDynamics) 
 
 INSTANTIATE_TEST_SUITE_P(Missions, BenchmarkMission,
                          // long_300m_vmax8 and survey_20 are left out: they end mesh_tolerance_not_met
-                         // (12 mesh iterations at 1.0e-6; 60 s at 1.8e-3), and inspection_loop_8 (solved
-                         // in 57 s) has no converged reference yet; docs/planner.md.
+                         // (12 mesh iterations at 3.8e-6; 60 s at 2.9e-6); docs/planner.md.
                          ::testing::Values("climb_40m", "default", "default_tf8", "forest", "headwind_200m",
-                                           "long_1km", "long_300m", "zigzag_4"),
+                                           "inspection_loop_8", "long_1km", "long_300m", "zigzag_4"),
                          [](const auto& info) { return info.param; });
 
 // ---------------------------------------------------------------------------------------------------
@@ -794,6 +820,7 @@ TEST(Planner, AFailedFirstMeshIsSolvedAgainOnHalvedIntervals) {
   m.final_time = 7.255342858886822;
   PlannerSettings s;
   s.mesh_tolerance = 1e-5;
+  s.initial_end_width = 0.0;  // the Chebyshev first mesh of 16 intervals, on which this case was found
   const PlanResult r = plan_mission(drag_model(), m, s);
   ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
   EXPECT_NEAR(r.info.energy, 5450.8, 1.0);

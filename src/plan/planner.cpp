@@ -633,13 +633,23 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
       mesh.phases.push_back(std::move(ivs));
       continue;
     }
+    const int pts = std::max(2, settings.initial_points);
+    if (settings.initial_end_width > 0.0) {
+      // Widths in seconds: a leg accelerates and brakes at a hover end over about the same time whatever
+      // its length, so the first interval there has a fixed width; at a waypoint, which is flown through,
+      // a wider one. They grow geometrically toward the phase's middle, where a long leg cruises.
+      const double a = p == 0 ? settings.initial_end_width : settings.initial_waypoint_width;
+      const double b = p + 1 == info.phases ? settings.initial_end_width : settings.initial_waypoint_width;
+      mesh.phases.push_back(detail::graded_intervals(durations[p], a, b, settings.initial_growth,
+                                                            settings.initial_max_width, settings.initial_middle_intervals, pts));
+      continue;
+    }
     std::vector<MeshInterval> ivs;
-    // initial_intervals for the whole route, shared among the phases by their guessed duration, at least
-    // 4 per phase: a 20-leg survey starts from 80-odd intervals, not 20 x 16.
+    // With initial_end_width 0: initial_intervals for the whole route, shared among the phases by their
+    // guessed duration, at least 4 per phase (a 20-leg survey starts from 80-odd intervals, not 20 x 16).
     const int K = info.phases == 1 ? std::max(1, settings.initial_intervals)
                                    : std::max(std::min(4, std::max(1, settings.initial_intervals)),
                                               static_cast<int>(std::lround(settings.initial_intervals * durations[p] / tf_guess)));
-    const int pts = std::max(2, settings.initial_points);
     // Chebyshev spacing: intervals shorter near the phase ends, where a leg accelerates and brakes, and
     // longer in its middle, where a long leg cruises.
     const auto edge = [K](int k) { return k == 0 ? 0.0 : k == K ? 1.0 : 0.5 * (1.0 - std::cos(std::numbers::pi * k / K)); };
@@ -657,6 +667,9 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
   // faster than the defaults on this problem's KKT systems (docs/planner.md).
   app->Options()->SetIntegerValue("mumps_mem_percent", 100);
   app->Options()->SetIntegerValue("mumps_pivot_order", 0);
+  // The watchdog after 3 shortened steps instead of 10: the line search's long runs of cut steps (the
+  // second mesh of a long leg) end sooner. Measured over the 11 missions: 1556 -> 1502 IPOPT iterations.
+  app->Options()->SetIntegerValue("watchdog_shortened_iter_trigger", 3);
   app->Options()->SetStringValue("hessian_approximation", settings.hessian == HessianMode::Exact ? "exact" : "limited-memory");
   if (app->Initialize() != Ipopt::Solve_Succeeded) {
     info.status = PlanStatus::SolverFailed;

@@ -25,6 +25,13 @@ struct MeshInterval {
   int points = 5;             ///< N_k collocation points
 };
 
+/// The intervals of one phase of duration T [s] for a first mesh: first_start s wide at the phase's
+/// start and first_end s at its end, each next one toward the middle `growth` times wider, at most
+/// max_width s; the middle is split evenly into intervals of at most max_width, at most max_middle of
+/// them. Throws InputError on non-positive widths or growth < 1.
+std::vector<MeshInterval> graded_intervals(double T, double first_start, double first_end, double growth,
+                                           double max_width, int max_middle, int points);
+
 struct Mesh {
   std::vector<std::vector<MeshInterval>> phases;
   [[nodiscard]] int total_points() const {

@@ -35,7 +35,20 @@ enum class PlanObjective { Energy, Time };
 struct PlannerSettings {
   double mesh_tolerance = 1e-6;   ///< target max relative state error per interval (GPOPS-II style estimate)
   int max_mesh_iterations = 12;   ///< NLP solves at most; raise for tighter tolerances
-  int initial_intervals = 16;     ///< per phase, equal width
+  /// The initial mesh per phase: intervals of initial_end_width s at a hover end (the first phase's
+  /// start, the last one's end) and initial_waypoint_width s at a waypoint, each next one toward the
+  /// phase's middle initial_growth times wider, at most initial_max_width s (durations of the route guess);
+  /// the middle is split into equal intervals of at most initial_max_width s, but into no more than
+  /// initial_middle_intervals (a 255 s leg starts from 22 intervals, not 77, whose cold first solve did
+  /// not finish in 20 s).
+  /// With initial_end_width 0: initial_intervals Chebyshev-spaced intervals per phase (the mesh before
+  /// session 11; kept for bench_plan's scaling runs).
+  double initial_end_width = 0.04;      ///< s
+  double initial_waypoint_width = 0.3;  ///< s
+  double initial_growth = 2.0;
+  double initial_max_width = 4.0;       ///< s
+  int initial_middle_intervals = 8;     ///< at most this many intervals in a phase's middle
+  int initial_intervals = 16;     ///< with initial_end_width 0: per phase (shared by duration), Chebyshev-spaced
   int initial_points = 4;         ///< collocation points per interval of the initial mesh
   int min_points = 5;             ///< N_min: points per new subinterval when an interval is split
   int max_points = 7;             ///< N_max: above this an interval is split instead of raised in degree
