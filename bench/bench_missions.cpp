@@ -1,8 +1,9 @@
-// The mission benchmark set (bench/missions/*.yaml): plans every mission to the mesh tolerance on the
-// built-in model and prints, per mission, the status, tf, energy, mesh size, mesh and IPOPT iterations,
-// wall time and peak memory. Each mission is planned in a child process of its own so that its peak
-// resident set size is its own. Usage: bench_missions [--dir DIR] [--tolerance TOL] [--params FILE]
-// [--json FILE]. Targets (docs/planner.md): median <= 1 s, each <= 5 s, default <= 0.5 s, <= 200 MB.
+// The mission benchmark set (bench/missions/*.yaml): plans every mission to the mesh tolerance on
+// presets/drag_model.yaml and prints, per mission, the status, tf, energy, mesh size, mesh and IPOPT
+// iterations, wall time and peak memory. Each mission is planned in a child process of its own so that its
+// peak resident set size is its own. Usage: bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance
+// TOL] [--initial-end-width S] [--params FILE] [--json FILE]. Targets (docs/planner.md): median <= 1 s,
+// each <= 5 s, default <= 0.5 s, <= 200 MB. bench/missions_more holds missions outside the set.
 #include <fmt/format.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -89,9 +90,11 @@ int main(int argc, char** argv) {
       return argv[++i];
     };
     if (a == "--help" || a == "-h") {
-      std::cout << "bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance TOL] [--params FILE] [--json FILE]\n"
+      std::cout << "bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance TOL] [--initial-end-width S]\n"
+                   "               [--params FILE] [--json FILE]\n"
                    "Plans every DIR/*.yaml (default: the repository's bench/missions) on --params (default:\n"
-                   "presets/drag_model.yaml) and prints a table.\n";
+                   "presets/drag_model.yaml) and prints a table. --initial-end-width: the first mesh's interval\n"
+                   "at a hover end [s] (default 0.04; 0: the Chebyshev mesh of 16 intervals used until session 10).\n";
       return 0;
     } else if (a == "--dir") {
       dir = next();
@@ -99,6 +102,8 @@ int main(int argc, char** argv) {
       settings.mesh_tolerance = std::stod(next());
     } else if (a == "--nlp-tolerance") {
       settings.nlp_tolerance = std::stod(next());
+    } else if (a == "--initial-end-width") {
+      settings.initial_end_width = std::stod(next());
     } else if (a == "--params") {
       params_file = next();
     } else if (a == "--json") {
