@@ -1,5 +1,8 @@
 #include "transcription.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include <fmt/format.h>
 
 #include "quadjoule/io/error.hpp"
