@@ -3,8 +3,8 @@
 // iterations, wall time and peak memory. Each mission is planned in a child process of its own so that its
 // peak resident set size is its own. Usage: bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance
 // TOL] [--initial-end-width S] [--initial-waypoint-width S] [--initial-growth G] [--initial-points N]
-// [--params FILE] [--json FILE]. Targets (docs/planner.md): median <= 1 s,
-// each <= 5 s, default <= 0.5 s, <= 200 MB. bench/missions_more holds missions outside the set.
+// [--params FILE] [--json FILE]. Targets (docs/planner.md): median <= 1 s, each <= 5 s, default <= 0.5 s,
+// <= 200 MB. bench/missions_more holds missions outside the set.
 #include <fmt/format.h>
 #include <sys/resource.h>
 #include <sys/wait.h>

@@ -640,8 +640,8 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
       // a wider one. They grow geometrically toward the phase's middle, where a long leg cruises.
       const double a = p == 0 ? settings.initial_end_width : settings.initial_waypoint_width;
       const double b = p + 1 == info.phases ? settings.initial_end_width : settings.initial_waypoint_width;
-      mesh.phases.push_back(detail::graded_intervals(durations[p], a, b, settings.initial_growth,
-                                                            settings.initial_max_width, settings.initial_middle_intervals, pts));
+      mesh.phases.push_back(detail::graded_intervals(durations[p], a, b, settings.initial_growth, settings.initial_max_width,
+                                                     settings.initial_middle_intervals, pts));
       continue;
     }
     std::vector<MeshInterval> ivs;

@@ -60,5 +60,4 @@ std::vector<MeshInterval> graded_intervals(double T, double first_start, double 
   return out;
 }
 
-
 }  // namespace quadjoule::detail
