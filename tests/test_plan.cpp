@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <nlohmann/json.hpp>
@@ -96,6 +97,21 @@ struct SmallProblem {
   }
 };
 }  // namespace
+
+TEST(PathConstraints, TheSpeedRowIsBoundedAboveOnlyAndObstaclesBelowOnly) {
+  // |v|^2 >= 0 holds anyway, but as a bound it gave IPOPT a slack near zero at every point near a hover
+  // (a degenerate pair; 16 benchmark missions took 12 % more iterations with it, docs/planner.md).
+  Mission m;
+  m.spheres.push_back({Vec3(1.0, 2.0, 3.0), 0.5});
+  const auto rows = detail::path_constraints(m, 8.0, 10.0);
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_DOUBLE_EQ(rows[0].lower, 0.25);
+  EXPECT_GE(rows[0].upper, 1e19);           // IPOPT's infinity
+  EXPECT_EQ(rows[1].col, os::vx);
+  EXPECT_LE(rows[1].lower, -1e19);
+  EXPECT_DOUBLE_EQ(rows[1].upper, 64.0);
+  EXPECT_EQ(detail::path_constraints(m, std::numeric_limits<double>::infinity(), 10.0).size(), 1u);  // no speed bound
+}
 
 TEST(Mesh, TheGradedFirstMeshHasFixedEndWidthsGrowingToTheCruise) {
   // A 76 s leg: 0.04 s at both hover ends, doubling to 4 s, the middle split into intervals of at most 4 s.
