@@ -45,6 +45,9 @@ void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what
                 "roll and pitch within --replan-recovery-angle (default: blend back into the old plan)");
   cmd->add_option("--replan-recovery-angle", rs.recovery_angle_max_deg, "roll and pitch bound of the plans after a recovery [deg]")
       ->capture_default_str()->check(CLI::Range(5.0, 60.0));
+  cmd->add_option("--replan-wind-angle", rs.wind_angle_max_deg, "roll and pitch bound of the re-plans made in a new wind estimate "
+                  "(at least the tilt at the switch + 5) [deg]; 0: the mission's")
+      ->capture_default_str()->check(CLI::Range(0.0, 60.0));
   cmd->add_flag("--replan-wall-clock", rs.wall_clock, "drop a re-plan whose solve takes longer than the lead in wall time (machine-dependent); "
                 "default: the flight waits for it, so seeded flights are the same everywhere");
 }

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <numbers>
 #include <thread>
 
 #include "fixture_plan.hpp"
@@ -322,6 +323,36 @@ TEST(ReplanFlight, AnUnknownWindIsEstimatedAndPlannedFor) {
   EXPECT_LT((f.replan.records[0].wind - c.options.wind->steady).head<2>().norm(), 0.5) << f.replan.records[0].wind.transpose();
   EXPECT_NEAR(f.plans.back().second->wind().x(), -5.0, 0.5);
   EXPECT_GE(f.track.metrics.completion_time, 0.0);
+  EXPECT_FALSE(f.track.metrics.diverged);
+}
+
+// With ReplanSettings::wind_angle_max_deg the re-plan made in the estimated wind keeps roll and pitch
+// within the bound (or the tilt at the switch + 5 deg); without it the same re-plan tilts further.
+TEST(ReplanFlight, AReplanInANewWindKeepsItsTiltBound) {
+  const WindyCase c = windy_case(Mission{}, Vec3(-5, 0, 0));
+  ASSERT_TRUE(succeeded(c.first.info.status));
+  const auto max_tilt_deg = [](const ReferenceTrajectory& plan) {
+    double most = 0.0;
+    for (int k = 0; k <= 400; ++k) {
+      const OcpState x = plan.state(plan.duration() * k / 400.0);
+      most = std::max({most, std::abs(x(os::phi)), std::abs(x(os::theta))});
+    }
+    return most * 180.0 / std::numbers::pi;
+  };
+  const double start_tilt = [&] {
+    ReplanSettings free;
+    const ReplanFlight f = track_replan(c.params, c.params, default_preset(), c.plan, Mission{}, c.first.info.energy, c.options, free);
+    EXPECT_GE(f.replan.switched, 1);
+    EXPECT_GT(max_tilt_deg(*f.plans.back().second), 40.0);  // the least-energy re-plan tilts past 40 deg
+    const OcpState x0 = f.plans.back().second->state(0.0);
+    return std::max(std::abs(x0(os::phi)), std::abs(x0(os::theta))) * 180.0 / std::numbers::pi;
+  }();
+  ReplanSettings bounded;
+  bounded.wind_angle_max_deg = 40.0;
+  const ReplanFlight f = track_replan(c.params, c.params, default_preset(), c.plan, Mission{}, c.first.info.energy, c.options, bounded);
+  ASSERT_GE(f.replan.switched, 1);
+  EXPECT_EQ(f.replan.records[0].trigger, ReplanTrigger::Wind);
+  EXPECT_LE(max_tilt_deg(*f.plans.back().second), std::max(40.0, start_tilt + 5.0) + 0.5);
   EXPECT_FALSE(f.track.metrics.diverged);
 }
 

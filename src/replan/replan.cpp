@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <numbers>
 
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/model/aero.hpp"
@@ -451,9 +452,15 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
       (t - last_request_ < min_interval - 1e-9 || current->duration() - tau_switch < replan_.min_remaining))
     return;
   const Vec3 plan_wind = current->wind();
-  const Vec3 w = wind || (wind_estimate_ - plan_wind).head<2>().norm() > replan_.wind_threshold ? wind_estimate_ : plan_wind;
+  const bool new_wind = wind || (wind_estimate_ - plan_wind).head<2>().norm() > replan_.wind_threshold;
+  const Vec3 w = new_wind ? wind_estimate_ : plan_wind;
   const OcpState state = predicted_state(m, *current, tau, tau_switch, params_, w, mission_.bounds);
-  start_request(make_replan_request(mission_, current, tau_switch, t_switch, state, w, waypoints_changed_), *trigger, t, lead_steps,
+  Mission ahead = mission_;
+  if (new_wind && replan_.wind_angle_max_deg > 0.0) {
+    const double tilt = std::max(std::abs(state(os::phi)), std::abs(state(os::theta))) * 180.0 / std::numbers::pi;
+    ahead.bounds.angle_max_deg = std::min(ahead.bounds.angle_max_deg, std::max(replan_.wind_angle_max_deg, tilt + 5.0));
+  }
+  start_request(make_replan_request(ahead, current, tau_switch, t_switch, state, w, waypoints_changed_), *trigger, t, lead_steps,
                 tau_switch, w);
 }
 
