@@ -151,6 +151,25 @@ TEST(Replan, AMovedGoalIsPlannedFromTheStateInFlight) {
   EXPECT_NEAR(r.info.tf, ref.info.tf, 1e-2);
 }
 
+TEST(Replan, AGoalMovedEarlyIsSolvedInAFewIterations) {
+  // At 0.25 s, 5 m further along x: the old plan's remainder is a far guess. With MUMPS's weighted
+  // matching (PlannerSettings::kkt_matching, IPOPT's default) the first mesh ran 77 iterations into the
+  // 5 s time limit (session 13); the re-planner turns it off and solves it in 17.
+  const auto plan = default_plan();
+  Mission m;
+  m.goal.x() += 5.0;
+  const ReplanRequest req = make_replan_request(m, plan, 0.25, 0.25, plan->state(0.25), Vec3::Zero());
+  PlannerSettings ps = ReplanSettings::default_planner();
+  EXPECT_FALSE(ps.kkt_matching);
+  ps.time_limit = 0.0;  // iterations, not the machine's speed, decide
+  const PlanResult r = plan_mission(Params{}, req.mission, ps, req.start);
+  ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
+  ASSERT_FALSE(r.info.history.empty());
+  EXPECT_LE(r.info.history.front().nlp_iterations, 30);
+  EXPECT_LT(r.info.mesh_error, 1e-3);
+  EXPECT_LT((r.trajectory.state(r.info.tf).segment<3>(os::x) - m.goal).norm(), 1e-6);
+}
+
 TEST(Replan, TheWindEstimateInvertsTheDragModel) {
   const Params p = drag_model();
   const Vec3 v(8, 2, 1), assumed(0, 0, 0), truth(3, -4, 0);

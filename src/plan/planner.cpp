@@ -667,6 +667,7 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
   // faster than the defaults on this problem's KKT systems (docs/planner.md).
   app->Options()->SetIntegerValue("mumps_mem_percent", 100);
   app->Options()->SetIntegerValue("mumps_pivot_order", 0);
+  if (!settings.kkt_matching) app->Options()->SetIntegerValue("mumps_permuting_scaling", 0);
   // The watchdog after 3 shortened steps instead of 10: the line search's long runs of cut steps (the
   // second mesh of a long leg) end sooner. Measured over the 11 missions: 1556 -> 1502 IPOPT iterations.
   app->Options()->SetIntegerValue("watchdog_shortened_iter_trigger", 3);

@@ -59,6 +59,11 @@ struct PlannerSettings {
   double max_cpu_seconds = 120.0; ///< per NLP solve
   double time_limit = 60.0;       ///< s of wall time for the whole solve; past it the best solved mesh is
                                   ///< returned (mesh_tolerance_not_met); 0: no limit
+  /// MUMPS's weighted matching and scaling (mumps_permuting_scaling 7, IPOPT's default) in the analysis
+  /// of each NLP's KKT matrix. It pays in a plan's own meshes (bench/missions: 1310 IPOPT iterations with
+  /// it, 1468 without, 1410 without on the warm meshes only). A re-plan from a near guess spends a quarter
+  /// of its few iterations' time in it, and the re-planner turns it off (docs/replan.md).
+  bool kkt_matching = true;
   bool warm_start = true;         ///< start each mesh's NLP from the last one's primal and dual solution
                                   ///< (interpolated) with a small barrier; a failed warm solve is retried cold
   double tf_max_speed = 1.0;      ///< m/s: without a mission tf_max, tf_max = max(60 s, route length / this)
