@@ -43,6 +43,24 @@ TEST(Wind, DrydenIntensitiesMatchTheSpec) {
   for (int k = 0; k < 100; ++k) EXPECT_EQ(a.step(k * dt, dt, 5.0, 5.0), b.step(k * dt, dt, 5.0, 5.0));
 }
 
+TEST(Wind, TheTurbulenceAxesFollowTheMeanWindTheFlightIsIn) {
+  // The plan's own wind (a background that step() does not return) turns the axes as the simulator's
+  // steady wind does: the same seed gives the same gusts about the same mean wind, whoever knew of it.
+  WindSettings known, unknown;
+  known.turbulence = unknown.turbulence = Turbulence::Moderate;
+  known.seed = unknown.seed = 7;
+  unknown.steady = Vec3(-3.0, 4.0, 0.0);
+  Wind a(known, unknown.steady), b(unknown), c(known);
+  const double dt = 1e-3;
+  double differs = 0.0;
+  for (int k = 0; k < 2000; ++k) {
+    const Vec3 ga = a.step(k * dt, dt, 10.0, 5.0), gb = b.step(k * dt, dt, 10.0, 5.0) - unknown.steady, gc = c.step(k * dt, dt, 10.0, 5.0);
+    EXPECT_LT((ga - gb).norm(), 1e-12);
+    differs = std::max(differs, (gc - gb).norm());  // without the background: the axes along x
+  }
+  EXPECT_GT(differs, 0.1);
+}
+
 TEST(Wind, OneMinusCosineGustAndDrag) {
   WindSettings s;
   s.gust_amplitude = 4.0;

@@ -21,7 +21,8 @@ FlightVehicle::FlightVehicle(const Params& plant_params, const Vec3& plan_wind, 
       aero_(!plant_params.aero.none()),
       dt_(plant_dt),
       tf_(plan_duration) {
-  if (wind) wind_.emplace(*wind);
+  // Dryden's longitudinal axis is the mean wind's: the plan's and the simulator's together.
+  if (wind) wind_.emplace(*wind, plan_wind);
   plant_.set_command_period(command_period);
 }
 

@@ -29,8 +29,9 @@ const char* to_string(Turbulence t) {
   return "none";
 }
 
-Wind::Wind(const WindSettings& s) : s_(s), rng_(s.seed) {
-  const Vec3 horizontal(s.steady.x(), s.steady.y(), 0.0);
+Wind::Wind(const WindSettings& s, const Vec3& background) : s_(s), rng_(s.seed) {
+  const Vec3 mean = s.steady + background;
+  const Vec3 horizontal(mean.x(), mean.y(), 0.0);
   if (horizontal.norm() > 1e-9) along_ = horizontal.normalized();
   across_ = Vec3::UnitZ().cross(along_);
 }

@@ -33,7 +33,9 @@ struct WindSettings {
 
 class Wind {
  public:
-  explicit Wind(const WindSettings& s);
+  /// `background`: a steady wind that blows beside s.steady and is not part of step()'s result (the wind
+  /// the plan was made in, FlightVehicle); the turbulence's axes follow the mean of both.
+  explicit Wind(const WindSettings& s, const Vec3& background = Vec3::Zero());
   /// Advances the turbulence filters by dt at altitude z [m] and airspeed V [m/s]; returns the wind [m/s].
   Vec3 step(double t, double dt, double altitude, double airspeed);
   [[nodiscard]] const WindSettings& settings() const { return s_; }
