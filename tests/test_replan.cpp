@@ -431,6 +431,13 @@ TEST(McReplan, EveryRunCarriesItsReplansAndThePlanMadeOnce) {
   ASSERT_TRUE(j.contains("replan"));
   EXPECT_EQ(j["replan"]["switched"].get<int>(), 8);
   EXPECT_EQ(j["replan"]["runs_compared"].get<int>(), 4);
+  double t = 0.0, t_once = 0.0;  // every run compared: the summed completion times
+  for (const McRun& r : one.runs) {
+    t += r.metrics.completion_time;
+    t_once += r.replan->completion_once;
+  }
+  EXPECT_NEAR(j["replan"]["completion_time_s"].get<double>(), t, 1e-9);
+  EXPECT_NEAR(j["replan"]["completion_time_once_s"].get<double>(), t_once, 1e-9);
   // The same table on two threads, but for the measured solve latencies.
   const Table a = one.table(), b = two.table();
   ASSERT_EQ(a.rows(), b.rows());

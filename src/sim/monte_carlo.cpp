@@ -159,6 +159,8 @@ void McTally::add(const McRun& r) {
   if (x.completion_once >= 0.0 && r.metrics.completion_time >= 0.0) {
     sum_ += r.metrics.energy_at_completion;
     sum_once_ += x.energy_once;
+    time_ += r.metrics.completion_time;
+    time_once_ += x.completion_once;
     ratio_.push_back(r.metrics.energy_at_completion / x.energy_once - 1.0);
   }
 }
@@ -183,6 +185,9 @@ nlohmann::json McTally::summary(double wall_time) const {
                    {"energy_at_completion_J", sum_}, {"energy_at_completion_once_J", sum_once_},
                    {"energy_change_vs_once", sum_once_ > 0.0 ? sum_ / sum_once_ - 1.0 : 0.0},
                    {"energy_change_vs_once_per_run", percentiles(ratio_)},
+                   // Energy at completion includes the hover until the vehicle counts as settled: the
+                   // completion times show how much of the change is time at the goal.
+                   {"completion_time_s", time_}, {"completion_time_once_s", time_once_},
                    {"runs_compared", ratio_.size()}, {"once_failures", once_failures_}, {"once_divergences", once_divergences_}};
   j["wall_time_s"] = wall_time;
   return j;

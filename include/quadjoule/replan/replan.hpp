@@ -77,7 +77,7 @@ struct ReplanSettings {
     p.time_limit = 5.0;
     p.max_nlp_iterations = 300;  // the bound of a deterministic flight's solve, which has no time limit
     // No weighted matching in MUMPS's analysis: a warm re-plan of 4-7 iterations spent a quarter of its
-    // time there (bench_replan p95 227 -> 170 ms), and a goal moved 5 m solved in 17 iterations instead
+    // time there (bench_replan p95 227 -> 180 ms), and a goal moved 5 m solved in 17 iterations instead
     // of running into the time limit at 77 (docs/replan.md).
     p.kkt_matching = false;
     return p;

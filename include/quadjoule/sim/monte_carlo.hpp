@@ -81,7 +81,7 @@ class McTally {
   bool replan_ = false;
   int requested_ = 0, switched_ = 0, failed_ = 0, late_ = 0, dropped_ = 0, once_failures_ = 0, once_divergences_ = 0;
   std::vector<double> latency_, ratio_;
-  double sum_ = 0.0, sum_once_ = 0.0;
+  double sum_ = 0.0, sum_once_ = 0.0, time_ = 0.0, time_once_ = 0.0;  ///< over the runs both completed [J], [s]
 };
 
 /// The columns of mc.csv (with the re-planning columns when `replan`) and one run's row.
