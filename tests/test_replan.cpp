@@ -345,8 +345,9 @@ TEST(ReplanFlight, AnUnknownWindIsEstimatedAndPlannedFor) {
   EXPECT_FALSE(f.track.metrics.diverged);
 }
 
-// With ReplanSettings::wind_angle_max_deg the re-plan made in the estimated wind keeps roll and pitch
-// within the bound (or the tilt at the switch + 5 deg); without it the same re-plan tilts further.
+// With ReplanSettings::wind_angle_max_deg (40 deg by default) the re-plan made in the estimated wind keeps
+// roll and pitch within the bound (or the tilt at the switch + 5 deg); without it (0) the same re-plan
+// tilts further.
 TEST(ReplanFlight, AReplanInANewWindKeepsItsTiltBound) {
   const WindyCase c = windy_case(Mission{}, Vec3(-5, 0, 0));
   ASSERT_TRUE(succeeded(c.first.info.status));
@@ -360,6 +361,7 @@ TEST(ReplanFlight, AReplanInANewWindKeepsItsTiltBound) {
   };
   const double start_tilt = [&] {
     ReplanSettings free;
+    free.wind_angle_max_deg = 0.0;
     const ReplanFlight f = track_replan(c.params, c.params, default_preset(), c.plan, Mission{}, c.first.info.energy, c.options, free);
     EXPECT_GE(f.replan.switched, 1);
     EXPECT_GT(max_tilt_deg(*f.plans.back().second), 40.0);  // the least-energy re-plan tilts past 40 deg
@@ -367,7 +369,7 @@ TEST(ReplanFlight, AReplanInANewWindKeepsItsTiltBound) {
     return std::max(std::abs(x0(os::phi)), std::abs(x0(os::theta))) * 180.0 / std::numbers::pi;
   }();
   ReplanSettings bounded;
-  bounded.wind_angle_max_deg = 40.0;
+  EXPECT_EQ(bounded.wind_angle_max_deg, 40.0);
   const ReplanFlight f = track_replan(c.params, c.params, default_preset(), c.plan, Mission{}, c.first.info.energy, c.options, bounded);
   ASSERT_GE(f.replan.switched, 1);
   EXPECT_EQ(f.replan.records[0].trigger, ReplanTrigger::Wind);

@@ -61,10 +61,11 @@ struct ReplanSettings {
   double recovery_angle_max_deg = 30.0;
   /// deg: a re-plan made in a wind estimate that departed from the plan's plans roll and pitch within this
   /// (at least the tilt at the switch + 5 deg, so that the start is inside; or the mission's bound, if
-  /// tighter), leaving the controller margin against the wind's gusts; 0 (the default): the mission's
-  /// bound. Off by default: on the Monte Carlo case 40 or 45 deg drew 1.4 % less energy than the
-  /// plan made once, but one flight in 1,000 diverged (docs/replan.md).
-  double wind_angle_max_deg = 0.0;
+  /// tighter), leaving the controller margin against the wind's gusts; 0: the mission's bound. 40 on
+  /// the Monte Carlo case (docs/replan.md), two seeds of 1,000 flights each, against 0: energy
+  /// -1.38 % and -0.90 % against the plan made once (0: +0.04 %, +0.30 %), 536 and 545 runs with a
+  /// recovery (602, 614), 1 and 6 divergences (0 and 6; the plan made once 0 and 5).
+  double wind_angle_max_deg = 40.0;
   /// The re-plan's planner: a looser mesh tolerance and a few meshes (the old plan's mesh is already
   /// refined where it matters), warm from the old plan. Its `time_limit` applies only with `wall_clock`:
   /// a deterministic flight lifts it, so the outcome cannot depend on the machine's speed.
