@@ -26,25 +26,27 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 [[ "$n" =~ ^[1-9][0-9]*$ ]] || { echo "known_wind.sh: -n '$n' is not a positive integer" >&2; exit 2; }
-q="$build/quadjoule" params="$here/presets/drag_model.yaml"
-common=(--params "$params" --turbulence moderate --sensors --seed "$seed")
+q="$build/quadjoule" wind=5  # m/s, the issue's steady wind
+params=(--params "$here/presets/drag_model.yaml")
+common=("${params[@]}" --turbulence moderate --sensors --seed "$seed")
 mkdir -p "$out"
-"$q" mc -n "$n" "${common[@]}" --wind 5 --replan "${extra[@]}" --out "$out/mc" > "$out/mc.txt" 2>&1 ||
+"$q" mc -n "$n" "${common[@]}" --wind "$wind" --replan "${extra[@]}" --out "$out/mc" > "$out/mc.txt" 2>&1 ||
   { echo "known_wind.sh: mc failed: $(tail -1 "$out/mc.txt")" >&2; exit 3; }
 tmp="$out/known_wind.csv.tmp"
 echo "run,wind_x_mps,wind_y_mps,energy_known_J,completion_known_s,energy_replan_J,completion_replan_s,energy_once_J,completion_once_s" > "$tmp"
-python3 - "$out/mc/mc.csv" > "$out/runs.txt" <<'PY'
+python3 - "$out/mc/mc.csv" "$wind" > "$out/runs.txt" <<'PY'
 import csv, math, sys
 rows = csv.DictReader(l for l in open(sys.argv[1]) if not l.startswith('#'))
+speed = float(sys.argv[2])
 for r in rows:
     d = float(r['wind_direction_rad'])
-    print(r['run'], repr(5 * math.cos(d)), repr(5 * math.sin(d)), r['energy_at_completion_J'], r['completion_time_s'],
+    print(r['run'], repr(speed * math.cos(d)), repr(speed * math.sin(d)), r['energy_at_completion_J'], r['completion_time_s'],
           r['energy_at_completion_once_J'], r['completion_time_once_s'])
 PY
 while read -r run wx wy er tr eo to; do
   printf '# the default mission in run %s'"'"'s steady wind [m/s]\nwind: [%s, %s, 0]\n' "$run" "$wx" "$wy" > "$out/mission_$run.yaml"
   ek=-1 tk=-1
-  if "$q" plan "${common[0]}" "${common[1]}" --mission "$out/mission_$run.yaml" --out "$out/plan_$run" > "$out/plan_$run.txt" 2>&1 &&
+  if "$q" plan "${params[@]}" --mission "$out/mission_$run.yaml" --out "$out/plan_$run" > "$out/plan_$run.txt" 2>&1 &&
      "$q" mc -n "$n" "${common[@]}" --wind 0 --plan "$out/plan_$run" --replay "$run" --out "$out/flight_$run" > "$out/flight_$run.txt" 2>&1; then
     read -r ek tk < <(python3 -c "import json,sys; j=json.load(open(sys.argv[1])); print(j['energy_at_completion_J'] if j['completed'] else -1, j['completion_time_s'] if j['completed'] else -1)" "$out/flight_$run/track.json")
   fi

@@ -396,12 +396,16 @@ ControlOutput ReplanningController::step(const Measurement& m) noexcept {
     wind_estimate_ += (Ts / (replan_.wind_time + Ts)) * (w - wind_estimate_);
     wind_slow_ += (Ts / (replan_.wind_settle_time + Ts)) * (w - wind_slow_);
     // Departed, and settled: the fast and the slow estimate agree (the observer has converged).
-    const bool departed = replan_.wind_threshold > 0.0 && (wind_estimate_ - assumed).head<2>().norm() > replan_.wind_threshold &&
+    const bool departed = replan_.wind_threshold > 0.0 && estimate_departs_from(assumed) &&
                           (wind_estimate_ - wind_slow_).head<2>().norm() < replan_.wind_settled;
     wind_departed_for_ = departed ? wind_departed_for_ + Ts : 0.0;
   }
   ++k_;
   return out;
+}
+
+bool ReplanningController::estimate_departs_from(const Vec3& w) const {
+  return (wind_estimate_ - w).head<2>().norm() > replan_.wind_threshold;
 }
 
 void ReplanningController::maybe_request(const Measurement& m, double t) {
@@ -427,7 +431,7 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
     if (t - last_request_ < replan_.min_interval - 1e-9 && last_trigger_ == ReplanTrigger::Recovery) return;
     mission_.bounds.angle_max_deg = std::min(mission_.bounds.angle_max_deg, replan_.recovery_angle_max_deg);
     const long lead_steps = std::max(1L, std::lround(replan_.lead / Ts));
-    const Vec3 w = (wind_estimate_ - current->wind()).head<2>().norm() > replan_.wind_threshold ? wind_estimate_ : current->wind();
+    const Vec3 w = estimate_departs_from(current->wind()) ? wind_estimate_ : current->wind();
     const double t_switch = t + static_cast<double>(lead_steps) * Ts;
     const OcpState x = hover_state(m, params_, w, mission_.bounds);
     // From the hover the old plan's remainder is no guess (it flies on at speed, at the old bounds): the
@@ -452,7 +456,7 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
       (t - last_request_ < min_interval - 1e-9 || current->duration() - tau_switch < replan_.min_remaining))
     return;
   const Vec3 plan_wind = current->wind();
-  const bool new_wind = wind || (wind_estimate_ - plan_wind).head<2>().norm() > replan_.wind_threshold;
+  const bool new_wind = wind || estimate_departs_from(plan_wind);
   const Vec3 w = new_wind ? wind_estimate_ : plan_wind;
   const OcpState state = predicted_state(m, *current, tau, tau_switch, params_, w, mission_.bounds);
   Mission ahead = mission_;

@@ -244,6 +244,8 @@ class ReplanningController final : public FlightController {
 
  private:
   void maybe_request(const Measurement& m, double t);
+  /// The wind estimate is more than wind_threshold (horizontally) from `w`.
+  [[nodiscard]] bool estimate_departs_from(const Vec3& w) const;
   /// Starts the solve of `req` (made at flight time t, switching lead_steps later at the current plan's
   /// clock tau_switch, in wind w) and records it.
   void start_request(ReplanRequest req, ReplanTrigger trigger, double t, long lead_steps, double tau_switch, const Vec3& w);
