@@ -101,6 +101,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--hessian", o.hessian, "exact (closed-form Hessian) or lbfgs (limited memory)")->capture_default_str()->check(CLI::IsMember({"exact", "lbfgs"}));
   cmd->add_option("--objective", o.objective, "energy (least energy) or time (minimum time, the baseline of docs/compare.md: P_hover tf + 0.01 E)")->capture_default_str()->check(CLI::IsMember({"energy", "time"}))->excludes(tf);
   cmd->add_option("--time-limit", o.settings.time_limit, "wall-time limit of the whole solve [s]; past it the best solved mesh is returned (0: none)")->capture_default_str()->check(CLI::Range(0.0, 86400.0));
+  cmd->add_option("--yaw-rate-weight", o.settings.yaw_rate_weight, "W s^2/rad^2: k r^2 added to the NLP's running cost, against the free heading's flat direction (the reported energy is the motors'); 0: the SPEC's problem exactly")->capture_default_str()->check(CLI::Range(0.0, 1e6));
   cmd->add_flag("!--no-warm-start", o.settings.warm_start, "start every mesh's NLP cold (primal guess only) instead of from the last mesh's primal and dual solution");
   cmd->add_option("--csv-dt", o.csv_dt, "time between plan.csv rows [s]")->capture_default_str()->check(CLI::Range(1e-4, 1.0));
   cmd->add_option("--print-level", o.settings.print_level, "IPOPT output level 0..12")->capture_default_str()->check(CLI::Range(0, 12));

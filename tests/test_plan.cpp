@@ -94,6 +94,7 @@ struct SmallProblem {
       bounds.scale[c] = 1.0;
     }
     bounds.path = detail::path_constraints(mission, 4.0, 1.0);  // spheres, cylinders and |v| <= 4 m/s
+    model.yaw_rate_weight = 0.3;  // the planner's regularization term in the cost, checked with the rest
   }
 };
 }  // namespace
@@ -145,8 +146,10 @@ TEST(PlannerNlp, ClosedFormHessianEqualsNestedAutomaticDifferentiation) {
   seed.aero = AeroParams{};
   Params linear = drag_model();
   linear.aero.quadratic_drag = 0.0;
+  OcpModel regularized(drag_model(), Vec3(-1.0, 0.5, 0.0));
+  regularized.yaw_rate_weight = 0.7;  // PlannerSettings::yaw_rate_weight's r^2 term
   const std::vector<OcpModel> models = {OcpModel(seed), OcpModel(linear, Vec3(1.0, 2.0, 0.0)),
-                                        OcpModel(drag_model(), Vec3(2.0, -1.0, 0.5))};
+                                        OcpModel(drag_model(), Vec3(2.0, -1.0, 0.5)), regularized};
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (const OcpModel& model : models)
@@ -460,6 +463,40 @@ TEST(Planner, FixedFinalTimeCostsMoreThanTheFreeOptimum) {
   ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
   EXPECT_NEAR(r.info.tf, 5.0, 1e-9);
   EXPECT_GT(r.info.energy, default_plan().info.energy);
+}
+
+namespace {
+/// integral of r^2 dt over the plan [rad^2/s], by the trapezoid on 1 ms samples.
+double yaw_rate_squared_integral(const PlanResult& r) {
+  const double dt = 1e-3;
+  double sum = 0.0;
+  for (double t = 0.0; t < r.info.tf; t += dt) sum += std::pow(r.trajectory.state(t)(os::r), 2) * dt;
+  return sum;
+}
+}  // namespace
+
+TEST(Planner, TheYawRateWeightStopsTheFreeHeadingFromTurningForNothing) {
+  // An 80 m leg at an 8 m/s bound: with no yaw damping in the model a constant yaw rate costs nothing, and
+  // the unregularized plan turns its heading by over a radian. The default weight (0.1 W s^2/rad^2) takes
+  // most of that out and moves the motors' energy by a few parts in a million.
+  Mission m;
+  m.goal = Vec3(80.0, 0.0, 10.0);
+  m.bounds.speed_max = 8.0;
+  PlannerSettings free = quick();
+  free.yaw_rate_weight = 0.0;
+  const PlanResult a = plan_mission(drag_model(), m, free);
+  const PlanResult b = plan_mission(drag_model(), m, quick());
+  ASSERT_EQ(a.info.status, PlanStatus::Solved) << a.info.message;
+  ASSERT_EQ(b.info.status, PlanStatus::Solved) << b.info.message;
+  EXPECT_DOUBLE_EQ(quick().yaw_rate_weight, 0.1);
+  const double ra = yaw_rate_squared_integral(a), rb = yaw_rate_squared_integral(b);
+  EXPECT_GT(ra, 0.5) << "rad^2/s: the free heading no longer turns; the test has lost its case";
+  EXPECT_LT(rb, 0.5 * ra) << "rad^2/s";
+  EXPECT_NEAR(b.info.energy, a.info.energy, 1e-4 * a.info.energy) << "J";
+  EXPECT_LT(b.info.nlp_iterations, a.info.nlp_iterations);
+  PlannerSettings bad = quick();
+  bad.yaw_rate_weight = -1.0;
+  EXPECT_THROW(plan_mission(drag_model(), m, bad), InputError);
 }
 
 TEST(Planner, WaypointsAreVisitedInOrder) {

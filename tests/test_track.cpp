@@ -333,25 +333,30 @@ TEST(Track, DefaultPresetFliesADragPlanInWindOnThePlantWithTheSameDrag) {
   EXPECT_EQ(mt.saturation_fraction, 0.0);
 }
 
-TEST(Track, TheHeadwindLegWithItsYawHeldIsFlownWhereTheFreeYawPlanIsLost) {
+TEST(Track, TheHeadwindLegIsFlownWhereItsUnregularizedFreeYawPlanIsLost) {
   // bench/missions/headwind_200m.yaml on the drag model: 200 m into a 6 m/s headwind at about 60 degrees
-  // of tilt. Its free-yaw least-energy plan swings the yaw through 150 degrees on the way, and the default
-  // preset loses that flight at 3.2 s; with bounds.yaw_deviation_deg the plan costs 0.002 % more and is
-  // flown at millimetres.
+  // of tilt. Without the planner's yaw-rate weight (PlannerSettings::yaw_rate_weight 0, the SPEC's problem)
+  // its least-energy plan swings the yaw through 150 degrees on the way, and the default preset loses that
+  // flight at 3.2 s without its recovery mode. The default weight's plan and the plan with
+  // bounds.yaw_deviation_deg are flown at millimetres, for energies within 0.002 % of it.
   const Params p = load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml");
   Mission m = load_mission(std::string(QUADJOULE_SOURCE_DIR) + "/bench/missions/headwind_200m.yaml");
   PlannerSettings ps;
   ps.mesh_tolerance = 1e-4;
-  const PlanResult free_yaw = plan_mission(p, m, ps);
+  PlannerSettings unregularized = ps;
+  unregularized.yaw_rate_weight = 0.0;
+  const PlanResult free_yaw = plan_mission(p, m, unregularized);
+  const PlanResult weighted = plan_mission(p, m, ps);
   m.bounds.yaw_deviation_deg = 1.0;
   const PlanResult held = plan_mission(p, m, ps);
-  ASSERT_TRUE(succeeded(free_yaw.info.status) && succeeded(held.info.status));
+  ASSERT_TRUE(succeeded(free_yaw.info.status) && succeeded(weighted.info.status) && succeeded(held.info.status));
   double swing = 0.0;
   for (double t = 0.0; t <= free_yaw.info.tf; t += 0.05) swing = std::max(swing, std::abs(free_yaw.trajectory.state(t)(os::psi)));
   EXPECT_GT(swing, 1.0) << "rad: the free-yaw plan swings its yaw";
   // The bound holds at the collocation points; between them the polynomial may pass it slightly.
   for (double t = 0.0; t <= held.info.tf; t += 0.05) EXPECT_LE(std::abs(held.trajectory.state(t)(os::psi)), 1.1 * 3.14159265 / 180.0) << t;
   EXPECT_LT(held.info.energy, 1.001 * free_yaw.info.energy);
+  EXPECT_NEAR(weighted.info.energy, free_yaw.info.energy, 1e-4 * free_yaw.info.energy);
   TrackOptions opt;
   opt.record = false;
   // Without the recovery mode the free-yaw flight is lost; with it (the default preset) the controller
@@ -359,18 +364,20 @@ TEST(Track, TheHeadwindLegWithItsYawHeldIsFlownWhereTheFreeYawPlanIsLost) {
   ControllerSettings no_recovery = default_preset();
   no_recovery.recovery.enabled = false;
   EXPECT_TRUE(track_plan(p, p, no_recovery, free_yaw.trajectory, free_yaw.info.energy, opt).metrics.diverged)
-      << "the free-yaw plan is flown now: update docs/mission.md and this test";
+      << "the unregularized free-yaw plan is flown now: update docs/mission.md and this test";
   const TrackMetrics recovered = track_plan(p, p, default_preset(), free_yaw.trajectory, free_yaw.info.energy, opt).metrics;
   EXPECT_FALSE(recovered.diverged);
   EXPECT_GE(recovered.recovery_entries, 1);
   EXPECT_FALSE(recovered.recovering_at_end);
   EXPECT_GT(recovered.completion_time, free_yaw.info.tf + 1.0) << "s: the recovery costs time";
-  const TrackMetrics mt = track_plan(p, p, default_preset(), held.trajectory, held.info.energy, opt).metrics;
-  ASSERT_FALSE(mt.diverged);
-  ASSERT_GE(mt.completion_time, 0.0);
-  EXPECT_EQ(mt.recovery_entries, 0);
-  EXPECT_LE(mt.rms_pos_err, 0.01);
-  EXPECT_NEAR(mt.energy, held.info.energy, 0.01 * held.info.energy);
+  for (const PlanResult* plan : {&weighted, &held}) {
+    const TrackMetrics mt = track_plan(p, p, default_preset(), plan->trajectory, plan->info.energy, opt).metrics;
+    ASSERT_FALSE(mt.diverged);
+    ASSERT_GE(mt.completion_time, 0.0);
+    EXPECT_EQ(mt.recovery_entries, 0);
+    EXPECT_LE(mt.rms_pos_err, 0.01);
+    EXPECT_NEAR(mt.energy, plan->info.energy, 0.01 * plan->info.energy);
+  }
 }
 
 TEST(FlightLoop, AnyFlightControllerFliesInTheSameLoop) {

@@ -8,7 +8,7 @@
 // tests/test_plan.cpp checks them against nested AD to round-off at random points on both models.
 //
 // The terms of psi with a nonzero Hessian, with s = cT/m sum O_i^2 and g(phi, theta, psi) = R e_z:
-//   cost        w sum_i (c2 O_i^2 + c3 O_i^3 + c4 O_i^4 + c5 alpha_i^2)
+//   cost        w sum_i (c2 O_i^2 + c3 O_i^3 + c4 O_i^4 + c5 alpha_i^2) + w k r^2   (k: yaw_rate_weight)
 //   thrust      -s G,  G = mu_v . g                                    (angles, rotor speeds)
 //   drag        (c/m) |a| (mu_v . a),  a = v - w_air                   (velocities; linear drag is linear)
 //   kinematics  -[mu_phi (p + Y tan theta) + mu_theta Z + mu_psi Y sec theta],
@@ -48,6 +48,7 @@ inline void lagrangian_hessian(const OcpModel& m, const double* z, double w, con
     add(os::O1 + i, os::O1 + i, w * (2.0 * c[2] + O[i] * (6.0 * c[3] + 12.0 * c[4] * O[i])));
     add(kOcpStates + i, kOcpStates + i, w * 2.0 * c[5]);
   }
+  if (m.yaw_rate_weight != 0.0) add(os::r, os::r, w * 2.0 * m.yaw_rate_weight);
 
   // Thrust: -s G(phi, theta, psi).
   const double sf = std::sin(z[os::phi]), cf = std::cos(z[os::phi]);

@@ -600,6 +600,9 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
   // The NLP's running cost: the motors' power, or for minimum time P_hover + w x power (the same
   // polynomial with scaled coefficients, so the closed-form Hessian holds). `model` meters the energy.
   OcpModel nlp_model = model;
+  if (!(settings.yaw_rate_weight >= 0.0 && std::isfinite(settings.yaw_rate_weight)))
+    throw InputError(fmt::format("plan: yaw_rate_weight {} must be finite and >= 0 [W s^2/rad^2]", settings.yaw_rate_weight));
+  nlp_model.yaw_rate_weight = settings.yaw_rate_weight;
   if (settings.objective == PlanObjective::Time) {
     if (mission.final_time) throw InputError("objective time: the mission fixes final_time; minimum time needs it free");
     for (double& c : nlp_model.energy.c) c *= settings.time_energy_weight;

@@ -8,6 +8,7 @@
 //                  [phi' theta' psi'] = T [p q r],
 //                  body-rate equations of SPEC section 2, O_i' = alpha_i
 //   L(X, U) = sum_i c1 + c2 O_i + c3 O_i^2 + c4 O_i^3 + c5 O_i^4 + c6 alpha_i^2     [W]
+//             (+ yaw_rate_weight r^2 in the planner's NLP copy only; the metered model keeps it 0)
 // The translational equations in inertial velocity are the plant's body-velocity equations rotated into the
 // inertial frame, so a plan is flyable by the simulated plant exactly (no T = I simplification). F_aero is
 // the drag of model/aero.hpp in the steady wind w the mission states (SPEC section 2b).
@@ -35,6 +36,7 @@ struct OcpModel {
   AeroParams aero;
   Eigen::Vector3d wind = Eigen::Vector3d::Zero();  ///< steady air velocity [m/s], inertial
   bool has_aero = false;
+  double yaw_rate_weight = 0.0;  ///< NLP only: k r^2 [W] added to the running cost (0: the motors' power alone)
   explicit OcpModel(const Params& p, const Eigen::Vector3d& steady_wind = Eigen::Vector3d::Zero())
       : vehicle(p.vehicle), body(p.vehicle), energy(p.energy_coefficients()), aero(p.aero), wind(steady_wind),
         has_aero(!p.aero.none()) {}
@@ -73,6 +75,7 @@ struct OcpModel {
   S running_cost(const S* x, const S* u) const {
     S sum = motor_power(energy, x[os::O1], u[0]);
     for (int i = 1; i < 4; ++i) sum = sum + motor_power(energy, x[os::O1 + i], u[i]);
+    if (yaw_rate_weight != 0.0) sum = sum + yaw_rate_weight * x[os::r] * x[os::r];
     return sum;
   }
 };

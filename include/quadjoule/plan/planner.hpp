@@ -70,6 +70,13 @@ struct PlannerSettings {
   HessianMode hessian = HessianMode::Exact;
   PlanObjective objective = PlanObjective::Energy;
   double time_energy_weight = 1e-2;  ///< with PlanObjective::Time, the weight of E beside P_hover tf
+  /// W s^2/rad^2: the NLP's running cost gets yaw_rate_weight r^2 beside the motors' power (the reported
+  /// energy is the motors' alone). The model has no yaw damping, so a constant yaw rate costs nothing and a
+  /// long cruise's heading is a flat direction of the problem, on which IPOPT spends iterations and the
+  /// mesh nodes (docs/planner.md, session 14: bench/missions 1330 -> 1084 IPOPT iterations at 0.1). 0.1
+  /// moves the SPEC's default plan by 0.007 J and 0.2 ms, inside the PSOPT reference's test tolerance; 0:
+  /// the SPEC's problem exactly.
+  double yaw_rate_weight = 0.1;
   int print_level = 0;            ///< IPOPT output, 0 silent .. 12
   /// Raised (by a signal handler, another thread) to stop at the next IPOPT iteration: the best solved
   /// mesh is returned (mesh_tolerance_not_met, PlanInfo::interrupted), or Interrupted if there is none.
