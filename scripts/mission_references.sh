@@ -8,9 +8,14 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 exe="${BUILD_DIR:-$root/build}/quadjoule"
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
-for m in "${@:-$root/bench/missions/*.yaml}"; do
+# With no arguments, every mission of the set (a quoted "${@:-.../*.yaml}" would not expand the glob).
+[ $# -eq 0 ] && set -- "$root"/bench/missions/*.yaml
+for m in "$@"; do
   n="$(basename "$m" .yaml)"
-  "$exe" plan --mission "$m" --tolerance 1e-7 --time-limit 0 --max-mesh-iterations 30 --params "$root/presets/drag_model.yaml" --json --out "$tmp/$n" > "$tmp/$n.json" || true
+  if ! "$exe" plan --mission "$m" --tolerance 1e-7 --time-limit 0 --max-mesh-iterations 30 --params "$root/presets/drag_model.yaml" --json --out "$tmp/$n" > "$tmp/$n.json"; then
+    echo "mission_references.sh: planning $m failed; nothing written" >&2
+    exit 1
+  fi
 done
 python3 - "$tmp" "$root/tests/data/mission_references.json" <<'PY'
 import json, os, sys
