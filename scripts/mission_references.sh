@@ -26,11 +26,16 @@ ms = old.get("missions", {})
 for f in sorted(os.listdir(tmp)):
     if f.endswith('.json'):
         j = json.load(open(os.path.join(tmp, f)))
+        if j["status"] != "solved":  # not a converged reference: any old entry is kept
+            print(f"{f[:-5]}: {j['status']} ({j['message']}); no reference written", file=sys.stderr)
+            continue
         ms[f[:-5]] = {"status": j["status"], "tf_s": j["tf_s"], "energy_J": j["energy_J"], "mesh_error": j["mesh_error"], "nodes": j["nodes"]}
 doc = {"made_by": old.get("made_by", "bash scripts/mission_references.sh (quadjoule plan --tolerance 1e-7 --time-limit 0, presets/drag_model.yaml)"),
        "units": old.get("units", {"tf_s": "s", "energy_J": "J"}), "missions": ms}
 tmpname = out + ".tmp"
-json.dump(doc, open(tmpname, "w"), indent=2)
+with open(tmpname, "w") as fh:
+    json.dump(doc, fh, indent=2)
+    fh.write("\n")
 os.replace(tmpname, out)
 PY
 echo "wrote $root/tests/data/mission_references.json"

@@ -114,6 +114,33 @@ TEST(PathConstraints, TheSpeedRowIsBoundedAboveOnlyAndObstaclesBelowOnly) {
   EXPECT_EQ(detail::path_constraints(m, std::numeric_limits<double>::infinity(), 10.0).size(), 1u);  // no speed bound
 }
 
+TEST(Mesh, RefinementRaisesOrSplitsOnlyTheIntervalsAboveTheToleranceForATenthOfIt) {
+  detail::Mesh mesh;
+  mesh.phases = {{{0.0, 0.25, 5}, {0.25, 0.5, 5}, {0.5, 1.0, 6}}};
+  const std::vector<double> errors = {0.9e-6, 2e-6, 1e-4};
+  // Published ph rule (target 1): P = ceil(log_5(2)) = 1 -> 6 points; log_6(100) = 2.6 -> 3, 6 + 3 > 7:
+  // split into ceil(9 / 5) = 2 of 5 points.
+  const detail::Mesh a = detail::refine(mesh, errors, 1e-6, 1.0, 5, 7);
+  ASSERT_EQ(a.phases[0].size(), 4u);
+  EXPECT_EQ(a.phases[0][0].points, 5);  // below the tolerance: kept
+  EXPECT_EQ(a.phases[0][1].points, 6);
+  EXPECT_EQ(a.phases[0][2].points, 5);
+  EXPECT_DOUBLE_EQ(a.phases[0][2].s1, 0.75);
+  // For a tenth of the tolerance (the default): log_5(20) = 1.9 -> 2 -> 7 points; log_6(1000) = 3.9 -> 4,
+  // split into ceil(10 / 5) = 2.
+  const detail::Mesh b = detail::refine(mesh, errors, 1e-6, PlannerSettings{}.refinement_target, 5, 7);
+  EXPECT_DOUBLE_EQ(PlannerSettings{}.refinement_target, 0.1);
+  ASSERT_EQ(b.phases[0].size(), 4u);
+  EXPECT_EQ(b.phases[0][0].points, 5);
+  EXPECT_EQ(b.phases[0][1].points, 7);
+  EXPECT_EQ(b.phases[0][2].points, 5);
+  // A larger error splits into more pieces: log_6(1e4) = 5.1 -> 6, ceil(12 / 5) = 3.
+  const detail::Mesh c = detail::refine(mesh, {0.0, 0.0, 1e-3}, 1e-6, 0.1, 5, 7);
+  ASSERT_EQ(c.phases[0].size(), 5u);
+  EXPECT_NEAR(c.phases[0][3].s0, 0.5 + 0.5 / 3.0, 1e-15);
+  EXPECT_THROW(detail::refine(mesh, {1.0}, 1e-6, 0.1, 5, 7), std::out_of_range);  // one estimate per interval
+}
+
 TEST(Mesh, TheGradedFirstMeshHasFixedEndWidthsGrowingToTheCruise) {
   // A 76 s leg: 0.04 s at both hover ends, doubling to 4 s, the middle split into intervals of at most 4 s.
   const auto ivs = detail::graded_intervals(76.0, 0.04, 0.04, 2.0, 4.0, 100, 4);
@@ -797,10 +824,11 @@ TEST_P(BenchmarkMission, SolvesToTheReferenceEnergyAndThePlantFliesItsDynamics) 
 }
 
 INSTANTIATE_TEST_SUITE_P(Missions, BenchmarkMission,
-                         // long_300m_vmax8 and survey_20 are left out: they end mesh_tolerance_not_met
-                         // (12 mesh iterations at 3.8e-6; 60 s at 2.9e-6); docs/planner.md.
+                         // long_300m_vmax8 is left out: it ends mesh_tolerance_not_met (12 mesh
+                         // iterations at 6.6e-6); docs/planner.md. survey_20 solves since the yaw-rate
+                         // weight (session 14; about 45 s here).
                          ::testing::Values("climb_40m", "default", "default_tf8", "forest", "headwind_200m",
-                                           "inspection_loop_8", "long_1km", "long_300m", "zigzag_4"),
+                                           "inspection_loop_8", "long_1km", "long_300m", "survey_20", "zigzag_4"),
                          [](const auto& info) { return info.param; });
 
 // ---------------------------------------------------------------------------------------------------

@@ -371,31 +371,6 @@ double interval_error(const OcpModel& model, const IntervalLayout& iv, const Lay
   return err;
 }
 
-Mesh refine(const Mesh& mesh, const std::vector<double>& errors, const PlannerSettings& s) {
-  Mesh out;
-  std::size_t k = 0;
-  for (const auto& phase : mesh.phases) {
-    std::vector<MeshInterval> next;
-    for (const MeshInterval& iv : phase) {
-      const double e = errors[k++];
-      if (e <= s.mesh_tolerance) {
-        next.push_back(iv);
-        continue;
-      }
-      const int P = std::max(1, static_cast<int>(std::ceil(std::log(e / s.mesh_tolerance) / std::log(static_cast<double>(iv.points)))));
-      if (iv.points + P <= s.max_points) {
-        next.push_back({iv.s0, iv.s1, iv.points + P});
-      } else {
-        const int B = std::max(2, static_cast<int>(std::ceil(static_cast<double>(iv.points + P) / s.min_points)));
-        for (int b = 0; b < B; ++b)
-          next.push_back({iv.s0 + (iv.s1 - iv.s0) * b / B, b + 1 == B ? iv.s1 : iv.s0 + (iv.s1 - iv.s0) * (b + 1) / B, s.min_points});
-      }
-    }
-    out.phases.push_back(std::move(next));
-  }
-  return out;
-}
-
 /// The solved NLP's multipliers as densities in time, to start the next mesh's NLP (warm start). A
 /// collocation point's defect and bound multipliers scale with its quadrature weight, (T h / 2) w_l, so
 /// divided by it they are samples of continuous functions (the costate, the bound and path multipliers'
@@ -600,6 +575,8 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
   // The NLP's running cost: the motors' power, or for minimum time P_hover + w x power (the same
   // polynomial with scaled coefficients, so the closed-form Hessian holds). `model` meters the energy.
   OcpModel nlp_model = model;
+  if (!(settings.refinement_target > 0.0 && settings.refinement_target <= 1.0))
+    throw InputError(fmt::format("plan: refinement_target {} must be in (0, 1]", settings.refinement_target));
   if (!(settings.yaw_rate_weight >= 0.0 && std::isfinite(settings.yaw_rate_weight)))
     throw InputError(fmt::format("plan: yaw_rate_weight {} must be finite and >= 0 [W s^2/rad^2]", settings.yaw_rate_weight));
   nlp_model.yaw_rate_weight = settings.yaw_rate_weight;
@@ -867,7 +844,8 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
       stop_reason = fmt::format("the time limit of {:g} s ran out after mesh iteration {}", settings.time_limit, it + 1);
       break;
     }
-    Mesh next = refine(mesh, errors, settings);
+    Mesh next = detail::refine(mesh, errors, settings.mesh_tolerance, settings.refinement_target, settings.min_points,
+                               settings.max_points);
     if (next.total_points() > settings.max_total_points) {
       stop_reason = fmt::format("the next mesh would exceed {} points (max_total_points)", settings.max_total_points);
       break;

@@ -22,6 +22,33 @@ Layout::Layout(const Mesh& mesh, RuleCache& rules) : phases(static_cast<int>(mes
   collocation_points = point;
 }
 
+Mesh refine(const Mesh& mesh, const std::vector<double>& errors, double tolerance, double target, int min_points,
+            int max_points) {
+  Mesh out;
+  std::size_t k = 0;
+  for (const auto& phase : mesh.phases) {
+    std::vector<MeshInterval> next;
+    for (const MeshInterval& iv : phase) {
+      const double e = errors.at(k++);
+      if (e <= tolerance) {
+        next.push_back(iv);
+        continue;
+      }
+      // The raise that would take e down to target x tolerance if the error fell as N^-P.
+      const int P = std::max(1, static_cast<int>(std::ceil(std::log(e / (target * tolerance)) / std::log(static_cast<double>(iv.points)))));
+      if (iv.points + P <= max_points) {
+        next.push_back({iv.s0, iv.s1, iv.points + P});
+      } else {
+        const int B = std::max(2, static_cast<int>(std::ceil(static_cast<double>(iv.points + P) / min_points)));
+        for (int b = 0; b < B; ++b)
+          next.push_back({iv.s0 + (iv.s1 - iv.s0) * b / B, b + 1 == B ? iv.s1 : iv.s0 + (iv.s1 - iv.s0) * (b + 1) / B, min_points});
+      }
+    }
+    out.phases.push_back(std::move(next));
+  }
+  return out;
+}
+
 std::vector<MeshInterval> graded_intervals(double T, double first_start, double first_end, double growth,
                                            double max_width, int max_middle, int points) {
   if (!(T > 0.0) || !(first_start > 0.0) || !(first_end > 0.0) || !(growth >= 1.0) || !(max_width > 0.0))

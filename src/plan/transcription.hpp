@@ -47,6 +47,13 @@ struct Mesh {
   }
 };
 
+/// The ph refinement (docs/planner.md): an interval whose error estimate e is above `tolerance` is raised by
+/// P = ceil(log(e / (target tolerance)) / log N) points if N + P <= max_points, otherwise split into
+/// max(2, ceil((N + P) / min_points)) equal subintervals of min_points; the others are kept. `errors`
+/// holds one estimate per interval, phase by phase.
+Mesh refine(const Mesh& mesh, const std::vector<double>& errors, double tolerance, double target, int min_points,
+            int max_points);
+
 /// Caches LGR rules by point count.
 class RuleCache {
  public:

@@ -129,15 +129,11 @@ ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const 
     }
     e.push_back(1.0);
     if (e.size() < 3) e = {0.0, 0.5, 1.0};
-    // Each new interval keeps the degree of the old interval at its middle (at least 5 points).
-    std::vector<int> pts;
-    for (std::size_t k = 0; k + 1 < e.size(); ++k) {
-      const double mid = a + 0.5 * (e[k] + e[k + 1]) * (b - a);
-      int n = 5;
-      for (const TrajectoryInterval& iv : current->intervals())
-        if (iv.t0 <= mid && mid <= iv.t1) n = std::max(n, static_cast<int>(iv.control_tau.size()));
-      pts.push_back(n);
-    }
+    // Each new interval gets 5 points, not the old interval's degree: the plan was refined to its own
+    // tolerance (1e-6), a re-plan solves to 1e-4, and since the planner refines for a tenth of its
+    // tolerance the old degrees only made the re-plan dearer (bench_replan p95 194-201 ms with them,
+    // 186-188 ms without; docs/replan.md, session 14).
+    const std::vector<int> pts(e.size() - 1, 5);
     s.interval_edges.push_back(std::move(e));
     s.interval_points.push_back(std::move(pts));
   }

@@ -53,6 +53,12 @@ struct PlannerSettings {
   int min_points = 5;             ///< N_min: points per new subinterval when an interval is split
   int max_points = 7;             ///< N_max: above this an interval is split instead of raised in degree
                                   ///< (work per node grows as N^2; 5 / 7 measured fastest, docs/planner.md)
+  /// An interval above the tolerance is raised in degree (or split) for refinement_target x
+  /// mesh_tolerance, not for the tolerance itself: P = ceil(log(e / (target tol)) / log N). The error
+  /// falls more slowly than N^-P, so refining for the tolerance alone left a tail of meshes that each
+  /// crept just above it (session 14, docs/planner.md: bench/missions 1084 -> 807 IPOPT iterations at
+  /// 0.1, 5-6 meshes instead of 6-8, 20-30 % more nodes). 1: the ph method as published.
+  double refinement_target = 0.1;
   int max_total_points = 3000;    ///< refinement stops before the mesh exceeds this many collocation points
   double nlp_tolerance = 1e-9;    ///< IPOPT tol (scaled problem)
   int max_nlp_iterations = 1000;  ///< per NLP solve
