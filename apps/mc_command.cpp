@@ -242,9 +242,9 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
           std::cout << fmt::format("  re-plans: {} requested, {} switched, {} failed, {} late, {} dropped; latency p50 {:.0f} ms, p95 {:.0f} ms, max {:.0f} ms\n",
                                    rp["requested"].get<int>(), rp["switched"].get<int>(), rp["failed"].get<int>(), rp["late"].get<int>(),
                                    rp["dropped"].get<int>(), ms_of("p50"), ms_of("p95"), ms_of("max"));
-          std::cout << fmt::format("  the plan made once on the same runs: {} failures, {} divergences; energy at completion {:+.2f}% with re-planning, completion {:+.1f} s in all ({} runs where both completed)\n",
+          std::cout << fmt::format("  the plan made once on the same runs: {} failures, {} divergences; energy at completion {:+.2f}% with re-planning, at arrival {:+.2f}%, completion {:+.1f} s in all ({} runs where both completed)\n",
                                    rp["once_failures"].get<int>(), rp["once_divergences"].get<int>(),
-                                   100 * rp["energy_change_vs_once"].get<double>(),
+                                   100 * rp["energy_change_vs_once"].get<double>(), 100 * rp["energy_at_arrival_change_vs_once"].get<double>(),
                                    rp["completion_time_s"].get<double>() - rp["completion_time_once_s"].get<double>(),
                                    rp["runs_compared"].get<std::size_t>());
         }

@@ -440,6 +440,18 @@ TEST(McReplan, EveryRunCarriesItsReplansAndThePlanMadeOnce) {
   }
   EXPECT_NEAR(j["replan"]["completion_time_s"].get<double>(), t, 1e-9);
   EXPECT_NEAR(j["replan"]["completion_time_once_s"].get<double>(), t_once, 1e-9);
+  double e_arr = 0.0, e_arr_once = 0.0;  // and the energies to arrival, each below its energy to completion
+  for (const McRun& r : one.runs) {
+    EXPECT_GT(r.metrics.arrival_time, 0.0);
+    EXPECT_LE(r.metrics.arrival_time, r.metrics.completion_time);
+    EXPECT_LE(r.metrics.energy_at_arrival, r.metrics.energy_at_completion);
+    EXPECT_LE(r.replan->energy_at_arrival_once, r.replan->energy_once);
+    EXPECT_GT(r.replan->energy_at_arrival_once, 0.5 * r.replan->energy_once);
+    e_arr += r.metrics.energy_at_arrival;
+    e_arr_once += r.replan->energy_at_arrival_once;
+  }
+  EXPECT_NEAR(j["replan"]["energy_at_arrival_J"].get<double>(), e_arr, 1e-6);
+  EXPECT_NEAR(j["replan"]["energy_at_arrival_change_vs_once"].get<double>(), e_arr / e_arr_once - 1.0, 1e-12);
   // The same table on two threads, but for the measured solve latencies.
   const Table a = one.table(), b = two.table();
   ASSERT_EQ(a.rows(), b.rows());

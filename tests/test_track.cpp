@@ -311,6 +311,13 @@ TEST(Track, DefaultPresetMeetsTheTargetsOnTheFreeTimeOptimum) {
   EXPECT_EQ(m.saturation_fraction, 0.0);
   EXPECT_EQ(m.qp_failures, 0);
   expect_rotor_speeds_within_limits(r.series);
+  // Arrival (first within 5 cm of the goal) comes before completion (settled for 1 s): on the nominal
+  // plant they are close, and the path's energy is nearly all of the energy at completion.
+  ASSERT_GT(m.arrival_time, 0.0);
+  EXPECT_LE(m.arrival_time, m.completion_time);
+  EXPECT_GT(m.arrival_time, m.completion_time - 0.5);
+  EXPECT_LE(m.energy_at_arrival, m.energy_at_completion);
+  EXPECT_GT(m.energy_at_arrival, 0.95 * m.energy_at_completion);
 }
 
 TEST(Track, DefaultPresetFliesADragPlanInWindOnThePlantWithTheSameDrag) {
@@ -412,6 +419,7 @@ TEST(FlightLoop, AnyFlightControllerFliesInTheSameLoop) {
   EXPECT_EQ(c.calls, 101);
   const TrackMetrics m = measures.finish(steps, Ts, vehicle, nav.finish(steps));
   EXPECT_EQ(m.completion_time, 0.0);
+  EXPECT_EQ(m.arrival_time, 0.0);
   EXPECT_FALSE(m.diverged);
   EXPECT_LT(m.max_pos_err_all, 1e-6);
   EXPECT_NEAR(m.energy, p.hover_power() * tf, 1e-6 * p.hover_power() * tf) << "J: hover power over the plan's 0.5 s";

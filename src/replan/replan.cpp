@@ -609,6 +609,7 @@ McFlight replanning_mc_flight(std::shared_ptr<const Trajectory> plan, const Miss
       if (r.latency > 0.0) x.latencies.push_back(r.latency);
     x.energy_once = once.metrics.energy_at_completion;
     x.completion_once = once.metrics.completion_time;
+    x.energy_at_arrival_once = once.metrics.energy_at_arrival;
     x.diverged_once = once.metrics.diverged;
     run.replan = std::move(x);
     return std::move(f.track);

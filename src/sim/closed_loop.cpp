@@ -61,6 +61,8 @@ nlohmann::json TrackMetrics::to_json() const {
   j["energy_window"] = "[0, tf_plan]";
   j["energy_to_completion_J"] = energy_to_completion;
   j["energy_at_completion_J"] = energy_at_completion;
+  j["arrival_time_s"] = arrival_time >= 0.0 ? nlohmann::json(arrival_time) : nlohmann::json(nullptr);
+  j["energy_at_arrival_J"] = energy_at_arrival;
   j["energy_plan_J"] = energy_plan;
   j["energy_ratio"] = energy_plan > 0 ? energy / energy_plan : 0.0;
   j["saturation_fraction"] = saturation_fraction;

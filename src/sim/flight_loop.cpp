@@ -139,8 +139,14 @@ double FlightMeasures::control_step(double t, const Measurement& truth, const Pl
   }
   recovering_ = out.recovering;
   M_.max_pos_err_all = std::max(M_.max_pos_err_all, err);
-  // Completion: the first time after which the vehicle stays near the goal, slowly, for settle_time.
-  const bool near = (truth.position - goal_).norm() < opt_.goal_radius && truth.velocity.norm() < opt_.goal_speed;
+  // Arrival: the first time within the completion radius. Completion: the first time after which the
+  // vehicle stays near the goal, slowly, for settle_time.
+  const bool within = (truth.position - goal_).norm() < opt_.goal_radius;
+  if (within && M_.arrival_time < 0.0) {
+    M_.arrival_time = t;
+    M_.energy_at_arrival = energy;
+  }
+  const bool near = within && truth.velocity.norm() < opt_.goal_speed;
   if (near && settled_since_ < 0.0) {
     settled_since_ = t;
     energy_at_settle_ = energy;

@@ -161,6 +161,8 @@ void McTally::add(const McRun& r) {
     sum_once_ += x.energy_once;
     time_ += r.metrics.completion_time;
     time_once_ += x.completion_once;
+    arrival_ += r.metrics.energy_at_arrival;
+    arrival_once_ += x.energy_at_arrival_once;
     ratio_.push_back(r.metrics.energy_at_completion / x.energy_once - 1.0);
   }
 }
@@ -188,6 +190,9 @@ nlohmann::json McTally::summary(double wall_time) const {
                    // Energy at completion includes the hover until the vehicle counts as settled: the
                    // completion times show how much of the change is time at the goal.
                    {"completion_time_s", time_}, {"completion_time_once_s", time_once_},
+                   // The energy of the flown path alone: to the first time within the goal radius.
+                   {"energy_at_arrival_J", arrival_}, {"energy_at_arrival_once_J", arrival_once_},
+                   {"energy_at_arrival_change_vs_once", arrival_once_ > 0.0 ? arrival_ / arrival_once_ - 1.0 : 0.0},
                    {"runs_compared", ratio_.size()}, {"once_failures", once_failures_}, {"once_divergences", once_divergences_}};
   j["wall_time_s"] = wall_time;
   return j;
@@ -200,7 +205,8 @@ std::vector<std::string> mc_columns(bool replan) {
   // Re-planning runs (mc --replan) carry their re-plans and the plan made once as extra columns.
   if (replan)
     columns.insert(columns.end(), {"energy_at_completion_J", "replans_requested", "replans_switched", "replans_dropped",
-                                   "replan_latency_max_s", "completion_time_once_s", "energy_at_completion_once_J"});
+                                   "replan_latency_max_s", "completion_time_once_s", "energy_at_completion_once_J",
+                                   "energy_at_arrival_J", "energy_at_arrival_once_J"});
   return columns;
 }
 
@@ -214,7 +220,7 @@ std::vector<double> mc_row(const McRun& r) {
     const McReplanStats& x = *r.replan;
     const double lmax = x.latencies.empty() ? 0.0 : *std::max_element(x.latencies.begin(), x.latencies.end());
     row.insert(row.end(), {r.metrics.energy_at_completion, double(x.requested), double(x.switched), double(x.failed + x.late + x.dropped),
-                           lmax, x.completion_once, x.energy_once});
+                           lmax, x.completion_once, x.energy_once, r.metrics.energy_at_arrival, x.energy_at_arrival_once});
   }
   return row;
 }

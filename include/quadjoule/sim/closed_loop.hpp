@@ -55,6 +55,11 @@ struct TrackMetrics {
   double energy = 0.0;               ///< drawn over [0, tf_plan] [J]
   double energy_to_completion = 0.0; ///< drawn until the flight stopped: completion plus the settle time, or the end [J]
   double energy_at_completion = 0.0; ///< drawn until the completion time (the end of the flight if it never completed) [J]
+  /// Arrival: the first time the vehicle is within the completion radius of the goal, at any speed (-1:
+  /// never). Unlike completion it does not wait for a settled hover, which turbulence makes a matter of
+  /// chance, so energy_at_arrival is the energy of the flown path (docs/tracker.md).
+  double arrival_time = -1.0;        ///< s
+  double energy_at_arrival = 0.0;    ///< drawn until the arrival time (0 if it never arrived) [J]
   double energy_plan = 0.0;          ///< E* [J]
   double saturation_fraction = 0.0;  ///< share of control steps with a rotor at its bound
   bool diverged = false;

@@ -133,8 +133,8 @@ class FlightMeasures {
   void set_goal(const Vec3& goal) {
     if (goal == goal_) return;
     goal_ = goal;
-    settled_since_ = M_.completion_time = -1.0;
-    M_.energy_at_completion = 0.0;
+    settled_since_ = M_.completion_time = M_.arrival_time = -1.0;
+    M_.energy_at_completion = M_.energy_at_arrival = 0.0;
   }
   /// Diverged: a non-finite state, too far off or tilted past 89 degrees.
   bool diverged(const PlantState& x, double err);

@@ -50,6 +50,7 @@ struct McReplanStats {
   std::vector<double> latencies;      ///< s, wall, of the finished solves
   double energy_once = 0.0;           ///< J: the plan made once, flown on the same run, to its completion
   double completion_once = -1.0;      ///< s (-1: it never completed)
+  double energy_at_arrival_once = 0.0; ///< J: the plan made once, to its arrival (TrackMetrics::arrival_time)
   bool diverged_once = false;
 };
 
@@ -82,6 +83,7 @@ class McTally {
   int requested_ = 0, switched_ = 0, failed_ = 0, late_ = 0, dropped_ = 0, once_failures_ = 0, once_divergences_ = 0;
   std::vector<double> latency_, ratio_;
   double sum_ = 0.0, sum_once_ = 0.0, time_ = 0.0, time_once_ = 0.0;  ///< over the runs both completed [J], [s]
+  double arrival_ = 0.0, arrival_once_ = 0.0;  ///< energy to arrival over the same runs [J]
 };
 
 /// The columns of mc.csv (with the re-planning columns when `replan`) and one run's row.
