@@ -5,8 +5,9 @@
 # with `mc --replan` for the first N runs. Then, per run, the default mission is planned knowing that
 # run's steady wind (mission `wind:`) and flown on the same run (`mc --plan ... --replay I --wind 0`: the
 # plan's wind blows in every flight of it, and the run's seed gives the same turbulence and sensor noise).
-# Writes OUT/known_wind.csv (one row per run, energies at completion [J] and completion times [s] of the
-# three flights; -1: did not complete) and prints the sums over the runs where all three completed.
+# Writes OUT/known_wind.csv (one row per run, energies at completion [J], completion times [s] and energies
+# at arrival [J] of the three flights; -1: did not complete) and prints the sums over the runs where all
+# three completed.
 # Usage: bench/known_wind.sh [-n N] [--seed S] [--build DIR] [--out DIR] [-- extra mc flags, e.g.
 #        --replan-wind-angle 40]   (defaults: 100 runs, seed 1616, build, /tmp/quadjoule-known-wind)
 # Exit codes: 0 done, 2 bad arguments, 3 the Monte Carlo failed to run.
@@ -33,7 +34,7 @@ mkdir -p "$out"
 "$q" mc -n "$n" "${common[@]}" --wind "$wind" --replan "${extra[@]}" --out "$out/mc" > "$out/mc.txt" 2>&1 ||
   { echo "known_wind.sh: mc failed: $(tail -1 "$out/mc.txt")" >&2; exit 3; }
 tmp="$out/known_wind.csv.tmp"
-echo "run,wind_x_mps,wind_y_mps,energy_known_J,completion_known_s,energy_replan_J,completion_replan_s,energy_once_J,completion_once_s" > "$tmp"
+echo "run,wind_x_mps,wind_y_mps,energy_known_J,completion_known_s,energy_replan_J,completion_replan_s,energy_once_J,completion_once_s,arrival_energy_known_J,arrival_energy_replan_J,arrival_energy_once_J" > "$tmp"
 python3 - "$out/mc/mc.csv" "$wind" > "$out/runs.txt" <<'PY'
 import csv, math, sys
 rows = csv.DictReader(l for l in open(sys.argv[1]) if not l.startswith('#'))
@@ -41,16 +42,16 @@ speed = float(sys.argv[2])
 for r in rows:
     d = float(r['wind_direction_rad'])
     print(r['run'], repr(speed * math.cos(d)), repr(speed * math.sin(d)), r['energy_at_completion_J'], r['completion_time_s'],
-          r['energy_at_completion_once_J'], r['completion_time_once_s'])
+          r['energy_at_completion_once_J'], r['completion_time_once_s'], r['energy_at_arrival_J'], r['energy_at_arrival_once_J'])
 PY
-while read -r run wx wy er tr eo to; do
+while read -r run wx wy er tr eo to ar ao; do
   printf '# the default mission in run %s'"'"'s steady wind [m/s]\nwind: [%s, %s, 0]\n' "$run" "$wx" "$wy" > "$out/mission_$run.yaml"
-  ek=-1 tk=-1
+  ek=-1 tk=-1 ak=-1
   if "$q" plan "${params[@]}" --mission "$out/mission_$run.yaml" --out "$out/plan_$run" > "$out/plan_$run.txt" 2>&1 &&
      "$q" mc -n "$n" "${common[@]}" --wind 0 --plan "$out/plan_$run" --replay "$run" --out "$out/flight_$run" > "$out/flight_$run.txt" 2>&1; then
-    read -r ek tk < <(python3 -c "import json,sys; j=json.load(open(sys.argv[1])); print(j['energy_at_completion_J'] if j['completed'] else -1, j['completion_time_s'] if j['completed'] else -1)" "$out/flight_$run/track.json")
+    read -r ek tk ak < <(python3 -c "import json,sys; j=json.load(open(sys.argv[1])); c=j['completed']; print(j['energy_at_completion_J'] if c else -1, j['completion_time_s'] if c else -1, j['energy_at_arrival_J'] if c else -1)" "$out/flight_$run/track.json")
   fi
-  echo "$run,$wx,$wy,$ek,$tk,$er,$tr,$eo,$to" >> "$tmp"
+  echo "$run,$wx,$wy,$ek,$tk,$er,$tr,$eo,$to,$ak,$ar,$ao" >> "$tmp"
 done < "$out/runs.txt"
 mv "$tmp" "$out/known_wind.csv"
 python3 - "$out/known_wind.csv" <<'PY'
@@ -64,5 +65,8 @@ print(f"{len(rows)} runs, {sum(float(r['completion_known_s']) >= 0 for r in rows
 print(f"  plan knowing the wind {ek:.0f} J, {s('completion_known_s'):.1f} s of flight in all")
 print(f"  re-planning           {er:.0f} J ({100 * (er / ek - 1):+.2f} %), {s('completion_replan_s'):.1f} s")
 print(f"  the plan made once    {eo:.0f} J ({100 * (eo / ek - 1):+.2f} %), {s('completion_once_s'):.1f} s")
+ak, ar, ao = s('arrival_energy_known_J'), s('arrival_energy_replan_J'), s('arrival_energy_once_J')
+print(f"  to arrival (first within 5 cm of the goal): knowing the wind {ak:.0f} J, re-planning {ar:.0f} J "
+      f"({100 * (ar / ak - 1):+.2f} %), the plan made once {ao:.0f} J ({100 * (ao / ak - 1):+.2f} %)")
 print(f"wrote {sys.argv[1]}")
 PY
