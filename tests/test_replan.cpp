@@ -542,16 +542,17 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
 }
 
 // --replan-after-recovery: a recovery ends in a re-plan from the hover where the vehicle settled, planned
-// gentler (roll and pitch within 30 deg). Run 6 of the Monte Carlo case (drag model, 5 m/s wind
+// gentler (roll and pitch within 30 deg). Run 65 of the Monte Carlo case (drag model, 5 m/s wind
 // unknown to the plan, moderate turbulence, sensors): blending back into the old plan (the default), it
-// enters the recovery mode again in the plan's final flip and never completes; nor does the plan made once.
+// enters the recovery mode three times and never completes; nor does the plan made once. (Run 6 was this
+// case until session 15; with the thrust headroom it no longer enters the recovery mode at all.)
 TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
   qjtest::ScratchDir dir("replan-recovery");
   const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replan --replay 6 --out ";
+                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replan --replay 65 --out ";
   const auto on = qjtest::run_quadjoule(run + (dir.path / "on").string() + " --replan-after-recovery");
   ASSERT_EQ(on.exit_code, 0) << on.output;
-  EXPECT_NE(on.output.find("wind from 199.3 deg): completed"), std::string::npos) << on.output;
+  EXPECT_NE(on.output.find("wind from 293.0 deg): completed"), std::string::npos) << on.output;
   EXPECT_NE(on.output.find("recovery: 1 entry"), std::string::npos) << on.output;
   EXPECT_NE(on.output.find("1 switched"), std::string::npos) << on.output;
   EXPECT_NE(on.output.find("the plan made once: not completed"), std::string::npos) << on.output;

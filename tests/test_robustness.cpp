@@ -329,6 +329,64 @@ TEST(Recovery, NoDivergenceInSeededDisturbedFlights) {
   EXPECT_EQ(r.summary()["runs_with_recovery"].get<int>(), r.recovered);
 }
 
+TEST(ThrustHeadroom, TheCollectiveIsCappedBelowTheFullRangeAndTheSeedPresetKeepsIt) {
+  // A vehicle 20 m below its reference asks for more thrust than the rotors give. With thrust_headroom h
+  // the collective stops at (1 - h) 4 cT O_max^2, so every rotor keeps room for roll and pitch; the seed
+  // preset (h = 0) and the setting at 0 keep the full range.
+  const PlanResult& plan = qjtest::default_mission_plan();
+  const VehicleParams v = Params{}.vehicle;
+  const double full = 4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max;
+  EXPECT_EQ(seed_preset().thrust_headroom, 0.0);
+  EXPECT_EQ(default_preset().thrust_headroom, 0.07);
+  for (const double h : {0.0, 0.07, 0.2}) {
+    ControllerSettings s = default_preset();
+    s.thrust_headroom = h;
+    s.recovery.enabled = false;
+    Controller c(Params{}, s, make_reference(plan.trajectory, s.Ts, s.horizon + 2));
+    Measurement m = measure(Plant(Params{}).hover_state());
+    m.position.z() -= 20.0;
+    const ControlOutput out = c.step(m);
+    EXPECT_NEAR(out.wrench(0), (1.0 - h) * full, 1e-9 * full) << h;
+  }
+}
+
+TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
+  // The re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the plan, moderate
+  // turbulence, sensors), seed 1616, run 6: in the plan's full-thrust acceleration into the wind, the
+  // position loop asks for more than the rotors give; with the whole collective range all four rotors sit
+  // at O_max, roll and pitch have no authority left, and the flight enters the recovery mode three times
+  // and never completes. With the default 7 % headroom it completes without one (docs/robustness.md).
+  qjtest::ScratchDir dir("thrust-headroom");
+  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replay 6 --out ";
+  const auto with = qjtest::run_quadjoule(run + (dir.path / "with").string());
+  ASSERT_EQ(with.exit_code, 0) << with.output;
+  EXPECT_NE(with.output.find("): completed"), std::string::npos) << with.output;
+  EXPECT_EQ(with.output.find("recovery:"), std::string::npos) << with.output;
+  const auto without = qjtest::run_quadjoule(run + (dir.path / "without").string() + " --controller " +
+                                             dir.file("full.yaml", "thrust_headroom: 0\n"));
+  EXPECT_NE(without.output.find("): not completed"), std::string::npos) << without.output;
+  EXPECT_NE(without.output.find("recovery: 3 entries"), std::string::npos) << without.output;
+}
+
+TEST(Recovery, AHoverInModerateTurbulenceCanLeaveTheRecoveryMode) {
+  // The same case, run 23: it enters the recovery mode after the plan's final flip. Gusts of several m/s
+  // on the quadratic drag keep the hover's speed above 0.3 m/s and its attitude error above 0.05 rad most
+  // of the time, so with session 14's exit thresholds it was still recovering 15 s later and never
+  // completed; with 0.5 m/s and 0.1 rad (the defaults since session 15) it leaves and completes.
+  qjtest::ScratchDir dir("recovery-exit");
+  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replay 23 --out ";
+  const auto now = qjtest::run_quadjoule(run + (dir.path / "now").string());
+  ASSERT_EQ(now.exit_code, 0) << now.output;
+  EXPECT_NE(now.output.find("): completed"), std::string::npos) << now.output;
+  EXPECT_NE(now.output.find("recovery: 1 entry"), std::string::npos) << now.output;
+  const auto before = qjtest::run_quadjoule(run + (dir.path / "before").string() + " --controller " +
+                                            dir.file("old.yaml", "recovery: {exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
+  EXPECT_NE(before.output.find("): not completed"), std::string::npos) << before.output;
+  EXPECT_NE(before.output.find("still recovering at the end"), std::string::npos) << before.output;
+}
+
 TEST(Recovery, EntersFarOffHoldsThePlansClockAndRejoinsWithoutAJump) {
   const PlanResult& plan = qjtest::default_mission_plan();
   for (const bool resume : {true, false}) {

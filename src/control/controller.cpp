@@ -33,6 +33,7 @@ ControllerSettings seed_preset() {
   s.disturbance_observer_time = 0.0;
   s.realized_moments = false;
   s.rotor_accel_limit = false;
+  s.thrust_headroom = 0.0;
   s.warm_start = true;
   s.recovery.enabled = false;
   return s;
@@ -204,6 +205,18 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
       virtual_input_ -= disturbance_;
     }
     virtual_input_(2) = std::max(virtual_input_(2), -0.9 * g);  // never ask for less than 10% of g
+    if (s.thrust_headroom > 0.0 && !recovering) {
+      // The thrust vector within the capped collective: the vertical demand first, the horizontal scaled
+      // down to what is left, and the error integral not wound up while the demand is cut.
+      const double a_max = thrust_cap(s, v) / v.mass;
+      virtual_input_(2) = std::min(virtual_input_(2), a_max - g);
+      const double vert = virtual_input_(2) + g, h = virtual_input_.head<2>().norm();
+      const double h_max = std::sqrt(std::max(a_max * a_max - vert * vert, 0.0));
+      if (h > h_max) {
+        virtual_input_.head<2>() *= h_max / h;
+        if (s.position_integral_gain > 0.0) error_integral_ -= e * (s.Ts * s.outer_every);
+      }
+    }
     if (recovering) {  // a gentle tilt: scale the horizontal demand down to the recovery's bound
       const double h = virtual_input_.head<2>().norm(), h_max = std::tan(s.recovery.tilt_limit) * (virtual_input_(2) + g);
       if (h > h_max) virtual_input_.head<2>() *= h_max / h;
@@ -216,7 +229,7 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     outer_offset_(2) = 0.0;
   }
   const double U1 = std::min(v.mass * (virtual_input_(2) + g) / (std::cos(m.euler(0)) * std::cos(m.euler(1))),
-                             4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max);
+                             recovering ? 4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max : thrust_cap(s, v));
 
   ControlOutput out;
   out.attitude_ref = attitude_ref_;
@@ -293,6 +306,10 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   }
   last_ = out;
   return out;
+}
+
+double Controller::thrust_cap(const ControllerSettings& s, const VehicleParams& v) {
+  return (1.0 - s.thrust_headroom) * 4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max;
 }
 
 double Controller::attitude_error(const Measurement& m) const {

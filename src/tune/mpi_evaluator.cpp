@@ -9,7 +9,7 @@
 namespace quadjoule {
 
 namespace {
-constexpr int kSettingsLength = 30;  // 29 settings, then the scenario count
+constexpr int kSettingsLength = 31;  // 30 settings, then the scenario count
 constexpr int kScoreLength = 7;
 
 std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
@@ -27,7 +27,8 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.qp_max_iterations;
   a[i++] = s.recovery.enabled ? 1.0 : 0.0;  // the other recovery settings are the defaults on every rank
   a[i++] = s.disturbance_observer_time;
-  static_assert(29 < kSettingsLength);
+  a[i++] = s.thrust_headroom;
+  static_assert(30 < kSettingsLength);
   return a;  // the last slot carries the scenario count
 }
 
@@ -47,6 +48,7 @@ ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
   s.qp_max_iterations = static_cast<int>(a[i++]);
   s.recovery.enabled = a[i++] != 0.0;
   s.disturbance_observer_time = a[i++];
+  s.thrust_headroom = a[i++];
   return s;
 }
 

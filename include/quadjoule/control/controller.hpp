@@ -41,9 +41,9 @@ struct RecoverySettings {
   /// The attitude law while recovering (geometric, on the rotation; not the MPC): natural frequencies
   /// of roll / pitch and of yaw [rad/s], and the damping ratio.
   double attitude_frequency = 12.0, yaw_frequency = 3.0, damping = 0.8;
-  double exit_attitude_error = 0.05;  ///< leave when the attitude error [rad], ...
+  double exit_attitude_error = 0.1;   ///< leave when the attitude error [rad], ... (0.05 before session 15)
   double exit_rate = 0.5;           ///< ... the body rates [rad/s] ...
-  double exit_speed = 0.3;          ///< ... and the speed [m/s] have stayed below these, navigation healthy, ...
+  double exit_speed = 0.5;          ///< ... and the speed [m/s] (0.3 before session 15) have stayed below these, navigation healthy, ...
   double exit_dwell = 0.5;          ///< ... for this long [s]
   double rejoin_accel = 2.0;        ///< acceleration budget of the blend back into the plan [m/s^2]
   int max_entries = 3;              ///< after this many entries the hover is held, not left
@@ -84,6 +84,13 @@ struct ControllerSettings {
                                    ///< their acceleration limit (needs lag_compensation); off: measured
                                    ///< worse (docs/robustness.md)
   double du_max = 0.0;             ///< bound on each moment increment per step [N m]; 0 = none
+  /// Roll and pitch before thrust: U1 is capped at (1 - thrust_headroom) of the collective range
+  /// 4 cT O_max^2, and the position loop's thrust vector is cut to the cap (vertical first, the error
+  /// integral held while it is cut). A thrust demand the rotors cannot meet (a headwind in the plan's
+  /// full-thrust acceleration) then no longer leaves every rotor at O_max and the attitude without
+  /// authority (docs/robustness.md, session 15). 0: U1 up to the full range, as before session 15 and in the
+  /// seed preset
+  double thrust_headroom = 0.07;
   int qp_max_iterations = 0;       ///< 0: solver default
   bool warm_start = true;          ///< warm-start the QP from the last active set
   RecoverySettings recovery{.enabled = true};  ///< on in the default preset, off in the seed preset
@@ -218,6 +225,8 @@ class Controller {
   Vec3 blend_p_ = Vec3::Zero(), blend_v_ = Vec3::Zero();  ///< position offset of the rejoin from the plan, its rate
   double blend_w_ = 0.0;      ///< the offset's natural frequency [rad/s]; 0: no offset
   [[nodiscard]] double attitude_error(const Measurement& m) const;  ///< roll / pitch against attitude_ref_ [rad]
+  /// (1 - thrust_headroom) of the collective range 4 cT O_max^2 [N]
+  [[nodiscard]] static double thrust_cap(const ControllerSettings& s, const VehicleParams& v);
   [[nodiscard]] bool outside_envelope(const Measurement& m, const Eigen::Matrix3d& R) const;
   /// Takes `reference` in place of the current one from its clock 0, correcting the observer's estimate
   /// for its wind (what replace_reference and resume_with share).
