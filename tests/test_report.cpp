@@ -4,6 +4,10 @@
 #include <cstdlib>
 #include <fstream>
 #include <iterator>
+#include <set>
+#include <sstream>
+#include <vector>
+#include <algorithm>
 #include <nlohmann/json.hpp>
 
 #include "quadjoule/io/error.hpp"
@@ -161,6 +165,74 @@ TEST(Report, MonteCarloGetsItsHistograms) {
   ASSERT_GT(png.size(), 1000u);
   EXPECT_EQ(be32(png, 16), static_cast<unsigned>(quadjoule::kFigureWidth));
   EXPECT_NE(slurp(mc / "report" / "index.html").find("src='mc_histograms.png'"), std::string::npos);
+}
+
+TEST(Report, TheCompletionHistogramCountsEveryCompletedRunOnce) {
+  // Runs that never completed (completion_time_s -1) used to enter the histogram as NaN, which splits the
+  // data for gnuplot: `smooth frequency` then summed each piece apart, drawing overlaid bars with a tenth
+  // of the counts. The binned table gnuplot computes from the report's own plot line must hold each bin
+  // once and count exactly the completed runs.
+  qjtest::ScratchDir dir("report-mc-hist");
+  const auto plan = dir.path / "plan";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan.string()).exit_code, 0);
+  const auto mc = dir.path / "mc";
+  ASSERT_EQ(qjtest::run_quadjoule("mc -n 8 --wind 2 --plan " + plan.string() + " --out " + mc.string()).exit_code, 0);
+  // Mark runs 1, 2 and 5 as never completed, between completed ones that fall in the same two bins.
+  std::ifstream in(mc / "mc.csv");
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  in.close();
+  ASSERT_EQ(lines.size(), 9u);
+  auto split = [](const std::string& line) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    return f;
+  };
+  const std::vector<std::string> head = split(lines[0]);
+  const auto col = static_cast<std::size_t>(std::find(head.begin(), head.end(), "completion_time_s") - head.begin());
+  ASSERT_LT(col, head.size());
+  for (const auto& [r, value] : std::vector<std::pair<int, std::string>>{{0, "3.8"}, {1, "-1"}, {2, "-1"}, {3, "3.8"},
+                                                                          {4, "4.8"}, {5, "-1"}, {6, "3.8"}, {7, "4.8"}}) {
+    std::vector<std::string> f = split(lines[static_cast<std::size_t>(r) + 1]);
+    f[col] = value;
+    std::string joined;
+    for (std::size_t i = 0; i < f.size(); ++i) joined += (i ? "," : "") + f[i];
+    lines[static_cast<std::size_t>(r) + 1] = joined;
+  }
+  {
+    std::ofstream out(mc / "mc.csv");
+    for (const auto& l : lines) out << l << "\n";
+  }
+  ASSERT_EQ(qjtest::run_quadjoule("report " + mc.string()).exit_code, 0);
+  std::ifstream gp(mc / "report" / "figures.gp");
+  std::string plot;
+  for (std::string line; std::getline(gp, line);)
+    if (line.rfind("plot ", 0) == 0 && line.find("completion_time_s") != std::string::npos) {
+      plot = line;
+      break;
+    }
+  ASSERT_FALSE(plot.empty());
+  const auto table = dir.path / "bins.dat";
+  const auto script = dir.path / "bins.gp";
+  {
+    std::ofstream out(script);
+    out << "set datafile separator ','\nset key autotitle columnhead\nset table '" << table.string() << "'\n" << plot << "\nunset table\n";
+  }
+  ASSERT_EQ(std::system(("gnuplot " + script.string() + " 2>/dev/null").c_str()), 0);
+  std::ifstream bins(table);
+  double count = 0.0;
+  std::set<std::string> seen;
+  for (std::string line; std::getline(bins, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::stringstream ss(line);
+    std::string x;
+    double y = 0.0;
+    ss >> x >> y;
+    EXPECT_TRUE(seen.insert(x).second) << "bin " << x << " drawn twice";
+    count += y;
+  }
+  EXPECT_EQ(count, 5.0);
 }
 
 TEST(Report, TheRobustnessEnvelopeGetsItsFigure) {

@@ -278,8 +278,10 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
         }
       if (!(hi > lo)) hi = lo + 1.0;
       const double width = (hi - lo) / 20.0;
-      body += fmt::format("set xlabel '{}'\nset boxwidth {}\nplot {} using (column(\"{}\") < 0 ? NaN : floor((column(\"{}\")*{}-{})/{})*{}+{}+{}/2):(1.0) smooth frequency with boxes lc rgb '#1f77b4' title 'runs'\n",
-                          label, 0.9 * width, q(in.mc_csv), col, col, scale, lo, width, width, lo, width);
+      // A run without the value (a completion time of -1) counts 0 in the first bin: a NaN there would
+      // split the data, and gnuplot's smooth frequency sums each piece apart (overlaid bars, wrong counts).
+      body += fmt::format("set xlabel '{0}'\nset boxwidth {1}\nplot {2} using (column(\"{3}\") < 0 ? {5}+{6}/2 : floor((column(\"{3}\")*{4}-{5})/{6})*{6}+{5}+{6}/2):(column(\"{3}\") < 0 ? 0.0 : 1.0) smooth frequency with boxes lc rgb '#1f77b4' title 'runs'\n",
+                          label, 0.9 * width, q(in.mc_csv), col, scale, lo, width);
     }
     figs.push_back({"mc_histograms", "Monte Carlo: RMS position error, completion time (runs that never completed left out) and energy", body + "unset multiplot\n"});
   }
