@@ -24,6 +24,13 @@ unsigned be32(const std::string& s, std::size_t at) {
   return (static_cast<unsigned char>(s[at]) << 24) | (static_cast<unsigned char>(s[at + 1]) << 16) |
          (static_cast<unsigned char>(s[at + 2]) << 8) | static_cast<unsigned char>(s[at + 3]);
 }
+/// A coarse default plan and an 8-run Monte Carlo of it in a 2 m/s wind, under ROOT; the mc directory.
+void fly_monte_carlo(const std::filesystem::path& root, std::filesystem::path& mc) {
+  const auto plan = root / "plan";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan.string()).exit_code, 0);
+  mc = root / "mc";
+  ASSERT_EQ(qjtest::run_quadjoule("mc -n 8 --wind 2 --plan " + plan.string() + " --out " + mc.string()).exit_code, 0);
+}
 }  // namespace
 
 TEST(Report, RunWritesEveryFigureAsPngAndSvgAndThePageShowsThem) {
@@ -155,10 +162,8 @@ TEST(Report, TunerConvergenceGetsItsFigure) {
 
 TEST(Report, MonteCarloGetsItsHistograms) {
   qjtest::ScratchDir dir("report-mc");
-  const auto plan = dir.path / "plan";
-  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan.string()).exit_code, 0);
-  const auto mc = dir.path / "mc";
-  ASSERT_EQ(qjtest::run_quadjoule("mc -n 8 --wind 2 --plan " + plan.string() + " --out " + mc.string()).exit_code, 0);
+  std::filesystem::path mc;
+  ASSERT_NO_FATAL_FAILURE(fly_monte_carlo(dir.path, mc));
   const auto rep = qjtest::run_quadjoule("report " + mc.string());
   ASSERT_EQ(rep.exit_code, 0) << rep.output;
   const std::string png = slurp(mc / "report" / "mc_histograms.png");
@@ -173,10 +178,8 @@ TEST(Report, TheCompletionHistogramCountsEveryCompletedRunOnce) {
   // of the counts. The binned table gnuplot computes from the report's own plot line must hold each bin
   // once and count exactly the completed runs.
   qjtest::ScratchDir dir("report-mc-hist");
-  const auto plan = dir.path / "plan";
-  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan.string()).exit_code, 0);
-  const auto mc = dir.path / "mc";
-  ASSERT_EQ(qjtest::run_quadjoule("mc -n 8 --wind 2 --plan " + plan.string() + " --out " + mc.string()).exit_code, 0);
+  std::filesystem::path mc;
+  ASSERT_NO_FATAL_FAILURE(fly_monte_carlo(dir.path, mc));
   // Mark runs 1, 2 and 5 as never completed, between completed ones that fall in the same two bins.
   std::ifstream in(mc / "mc.csv");
   std::vector<std::string> lines;

@@ -350,6 +350,16 @@ TEST(ThrustHeadroom, TheCollectiveIsCappedBelowTheFullRangeAndTheSeedPresetKeeps
   }
 }
 
+namespace {
+/// `mc --replay RUN` of the re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the
+/// plan, moderate turbulence, sensors, seed 1616) into OUT, with `controller` as its controller file if given.
+qjtest::CommandResult replay_drag_case(int run, const std::filesystem::path& out, const std::string& controller = "") {
+  return qjtest::run_quadjoule("mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+                               "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replay " +
+                               std::to_string(run) + " --out " + out.string() + (controller.empty() ? "" : " --controller " + controller));
+}
+}  // namespace
+
 TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   // The re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the plan, moderate
   // turbulence, sensors), seed 1616, run 6: in the plan's full-thrust acceleration into the wind, the
@@ -357,14 +367,11 @@ TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   // at O_max, roll and pitch have no authority left, and the flight enters the recovery mode three times
   // and never completes. With the default 7 % headroom it completes without one (docs/robustness.md).
   qjtest::ScratchDir dir("thrust-headroom");
-  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replay 6 --out ";
-  const auto with = qjtest::run_quadjoule(run + (dir.path / "with").string());
+  const auto with = replay_drag_case(6, dir.path / "with");
   ASSERT_EQ(with.exit_code, 0) << with.output;
   EXPECT_NE(with.output.find("): completed"), std::string::npos) << with.output;
   EXPECT_EQ(with.output.find("recovery:"), std::string::npos) << with.output;
-  const auto without = qjtest::run_quadjoule(run + (dir.path / "without").string() + " --controller " +
-                                             dir.file("full.yaml", "thrust_headroom: 0\n"));
+  const auto without = replay_drag_case(6, dir.path / "without", dir.file("full.yaml", "thrust_headroom: 0\n"));
   EXPECT_NE(without.output.find("): not completed"), std::string::npos) << without.output;
   EXPECT_NE(without.output.find("recovery: 3 entries"), std::string::npos) << without.output;
 }
@@ -375,14 +382,12 @@ TEST(Recovery, AHoverInModerateTurbulenceCanLeaveTheRecoveryMode) {
   // of the time, so with session 14's exit thresholds it was still recovering 15 s later and never
   // completed; with 0.5 m/s and 0.1 rad (the defaults since session 15) it leaves and completes.
   qjtest::ScratchDir dir("recovery-exit");
-  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replay 23 --out ";
-  const auto now = qjtest::run_quadjoule(run + (dir.path / "now").string());
+  const auto now = replay_drag_case(23, dir.path / "now");
   ASSERT_EQ(now.exit_code, 0) << now.output;
   EXPECT_NE(now.output.find("): completed"), std::string::npos) << now.output;
   EXPECT_NE(now.output.find("recovery: 1 entry"), std::string::npos) << now.output;
-  const auto before = qjtest::run_quadjoule(run + (dir.path / "before").string() + " --controller " +
-                                            dir.file("old.yaml", "recovery: {exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
+  const auto before = replay_drag_case(23, dir.path / "before",
+                                       dir.file("old.yaml", "recovery: {exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
   EXPECT_NE(before.output.find("): not completed"), std::string::npos) << before.output;
   EXPECT_NE(before.output.find("still recovering at the end"), std::string::npos) << before.output;
 }

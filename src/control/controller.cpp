@@ -229,7 +229,7 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     outer_offset_(2) = 0.0;
   }
   const double U1 = std::min(v.mass * (virtual_input_(2) + g) / (std::cos(m.euler(0)) * std::cos(m.euler(1))),
-                             recovering ? 4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max : thrust_cap(s, v));
+                             thrust_cap(s, v));  // (while recovering, recovery_wrench sets its own thrust)
 
   ControlOutput out;
   out.attitude_ref = attitude_ref_;
