@@ -547,9 +547,13 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
 // enters the recovery mode three times and never completes; nor does the plan made once. (Run 6 was this
 // case until session 15; with the thrust headroom it no longer enters the recovery mode at all.)
 TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
+  // Run 65 of the Monte Carlo case on session 15's cascade (no slew bound on the attitude offset, which
+  // since session 16 keeps most such runs out of the recovery mode altogether).
   qjtest::ScratchDir dir("replan-recovery");
+  const std::string controller = dir.file("unslewed.yaml", "offset_rate_max: 0\n");
   const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replan --replay 65 --out ";
+                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --controller " +
+                          controller + " --replan --replay 65 --out ";
   const auto on = qjtest::run_quadjoule(run + (dir.path / "on").string() + " --replan-after-recovery");
   ASSERT_EQ(on.exit_code, 0) << on.output;
   EXPECT_NE(on.output.find("wind from 293.0 deg): completed"), std::string::npos) << on.output;

@@ -275,12 +275,14 @@ TEST(MonteCarlo, IssueTargetWithSensorsWindTurbulenceAndMassError) {
 // --- Recovery mode (docs/tracker.md, "Recovery") -----------------------------------------------------------
 
 TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
-  // The default preset without its disturbance observer (session 5's preset; the observer itself keeps
-  // many of these flights from the limit cycle), with and without its recovery mode, on the default plan.
+  // The default preset without its disturbance observer and without the slew bound on the attitude
+  // offset (session 5's preset; the observer and the bound each keep many of these flights from the limit
+  // cycle), with and without its recovery mode, on the default plan.
   const PlanResult& plan = qjtest::default_mission_plan();
   ASSERT_TRUE(succeeded(plan.info.status));
   ControllerSettings on = default_preset();
   on.disturbance_observer_time = 0.0;
+  on.offset_rate_max = 0.0;
   ControllerSettings off = on;
   off.recovery.enabled = false;
   // Runs of the robustness case (`mc --wind 3 --turbulence moderate --mass-scale 1.1 --sensors`) that the
@@ -312,6 +314,15 @@ TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
     EXPECT_GE(kept.metrics.recovery_entries, 1) << run;
     EXPECT_FALSE(kept.metrics.recovering_at_end) << run;
     EXPECT_LE(kept.metrics.rms_pos_err, 0.10) << run;
+    // With the slew bound (2 rad/s, the default since session 16) and still no recovery mode nor observer,
+    // the pitch demand no longer outruns the rotors: each completes on time, without an entry.
+    ControllerSettings slewed = off;
+    slewed.offset_rate_max = default_preset().offset_rate_max;
+    const McRun bounded = mc_run(plant, Params{}, slewed, plan.trajectory, plan.info.energy, w, run, false).first;
+    EXPECT_FALSE(bounded.metrics.diverged) << run;
+    EXPECT_GE(bounded.metrics.completion_time, 0.0) << run;
+    EXPECT_LE(bounded.metrics.completion_time, plan.info.tf + 0.5) << run;
+    EXPECT_LT(bounded.metrics.completion_time, kept.metrics.completion_time - 2.0) << run << ": the recovery costs seconds";
   }
 }
 
@@ -350,6 +361,51 @@ TEST(ThrustHeadroom, TheCollectiveIsCappedBelowTheFullRangeAndTheSeedPresetKeeps
   }
 }
 
+TEST(OffsetRate, TheCorrectionToThePlansAttitudeIsSlewedWhileThePlanIsFlownAndFreedPastItsEnd) {
+  // A vehicle 3 m beside its reference: the position loop asks for a large roll at once. With
+  // offset_rate_max r the roll reference leaves the plan's own by at most r Ts per step; with 0 (the seed
+  // preset's) it jumps. Past the plan's end the bound grows by offset_rate_growth, so there the same
+  // demand is met within a few steps. After a new reference the bound starts afresh (no slew across it).
+  const PlanResult& plan = qjtest::default_mission_plan();
+  EXPECT_EQ(seed_preset().offset_rate_max, 0.0);
+  EXPECT_EQ(default_preset().offset_rate_max, 2.0);
+  EXPECT_EQ(default_preset().offset_rate_growth, 100.0);
+  const auto roll_offsets = [&](const ControllerSettings& s, long from, int steps) {
+    const ReferenceTable table = make_reference(plan.trajectory, s.Ts, s.horizon + 2);
+    Controller c(Params{}, s, table);
+    Measurement m = measure(Plant(Params{}).hover_state());
+    std::vector<double> offsets;
+    for (long k = 0; k < from + steps; ++k) {
+      const ReferencePoint& r = table.at(k);
+      m.position = r.position;
+      m.velocity = r.velocity;
+      m.euler = r.euler;
+      if (k >= from) m.position.y() -= 3.0;  // pushed 3 m sideways
+      const ControlOutput out = c.step(m);
+      if (k >= from) offsets.push_back(out.attitude_ref(0) - r.euler(0));
+    }
+    return offsets;
+  };
+  ControllerSettings s = default_preset();
+  s.recovery.enabled = false;
+  const long mid = static_cast<long>(1.0 / s.Ts);
+  const std::vector<double> slewed = roll_offsets(s, mid, 10);
+  // The first offset moves by at most r Ts from the tracked plan's (about 0); each next by at most r Ts.
+  EXPECT_LE(std::abs(slewed[0]), s.offset_rate_max * s.Ts + 0.01);
+  for (std::size_t i = 1; i < slewed.size(); ++i)
+    EXPECT_LE(std::abs(slewed[i] - slewed[i - 1]), s.offset_rate_max * s.Ts + 1e-9) << i;
+  EXPECT_GT(std::abs(slewed.back()), 5.0 * s.offset_rate_max * s.Ts) << "rad: the bound, not the loop, sets the pace";
+  ControllerSettings unbounded = s;
+  unbounded.offset_rate_max = 0.0;
+  const std::vector<double> free = roll_offsets(unbounded, mid, 2);
+  EXPECT_GT(std::abs(free[0]), 0.3) << "rad: without the bound the demand comes at once";
+  // Well past the plan's end (1 s: the bound is 2 + 100 rad/s) the same demand comes at once.
+  const long past_end = static_cast<long>((plan.info.tf + 1.0) / s.Ts);
+  const std::vector<double> late = roll_offsets(s, past_end, 2);
+  const std::vector<double> late_free = roll_offsets(unbounded, past_end, 2);
+  EXPECT_NEAR(late[0], late_free[0], 1e-9);
+}
+
 namespace {
 /// `mc --replay RUN` of the re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the
 /// plan, moderate turbulence, sensors, seed 1616) into OUT, with `controller` as its controller file if given.
@@ -362,34 +418,45 @@ qjtest::CommandResult replay_drag_case(int run, const std::filesystem::path& out
 
 TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   // The re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the plan, moderate
-  // turbulence, sensors), seed 1616, run 6: in the plan's full-thrust acceleration into the wind, the
-  // position loop asks for more than the rotors give; with the whole collective range all four rotors sit
-  // at O_max, roll and pitch have no authority left, and the flight enters the recovery mode three times
-  // and never completes. With the default 7 % headroom it completes without one (docs/robustness.md).
+  // turbulence, sensors), seed 1616, run 6, on session 15's cascade (no slew bound on the position loop's
+  // attitude offset): in the plan's full-thrust acceleration into the wind, the position loop asks for
+  // more than the rotors give; with the whole collective range all four rotors sit at O_max, roll and
+  // pitch have no authority left, and the flight enters the recovery mode three times and never
+  // completes. With the default 7 % headroom it completes without one (docs/robustness.md).
   qjtest::ScratchDir dir("thrust-headroom");
-  const auto with = replay_drag_case(6, dir.path / "with");
+  const auto with = replay_drag_case(6, dir.path / "with", dir.file("unslewed.yaml", "offset_rate_max: 0\n"));
   ASSERT_EQ(with.exit_code, 0) << with.output;
   EXPECT_NE(with.output.find("): completed"), std::string::npos) << with.output;
   EXPECT_EQ(with.output.find("recovery:"), std::string::npos) << with.output;
-  const auto without = replay_drag_case(6, dir.path / "without", dir.file("full.yaml", "thrust_headroom: 0\n"));
+  const auto without = replay_drag_case(6, dir.path / "without", dir.file("full.yaml", "offset_rate_max: 0\nthrust_headroom: 0\n"));
   EXPECT_NE(without.output.find("): not completed"), std::string::npos) << without.output;
   EXPECT_NE(without.output.find("recovery: 3 entries"), std::string::npos) << without.output;
+  // With the slew bound (the default since session 16) the flight completes without a recovery even on
+  // the full collective range: the gust's roll and pitch demand no longer outruns the rotors.
+  const auto slewed = replay_drag_case(6, dir.path / "slewed", dir.file("slewed.yaml", "thrust_headroom: 0\n"));
+  EXPECT_NE(slewed.output.find("): completed"), std::string::npos) << slewed.output;
+  EXPECT_EQ(slewed.output.find("recovery:"), std::string::npos) << slewed.output;
 }
 
 TEST(Recovery, AHoverInModerateTurbulenceCanLeaveTheRecoveryMode) {
-  // The same case, run 23: it enters the recovery mode after the plan's final flip. Gusts of several m/s
-  // on the quadratic drag keep the hover's speed above 0.3 m/s and its attitude error above 0.05 rad most
-  // of the time, so with session 14's exit thresholds it was still recovering 15 s later and never
-  // completed; with 0.5 m/s and 0.1 rad (the defaults since session 15) it leaves and completes.
+  // The same case, run 23, on session 15's cascade (no slew bound on the attitude offset): it enters the
+  // recovery mode after the plan's final flip. Gusts of several m/s on the quadratic drag keep the hover's
+  // speed above 0.3 m/s and its attitude error above 0.05 rad most of the time, so with session 14's exit
+  // thresholds it was still recovering 15 s later and never completed; with 0.5 m/s and 0.1 rad (the
+  // defaults since session 15) it leaves and completes.
   qjtest::ScratchDir dir("recovery-exit");
-  const auto now = replay_drag_case(23, dir.path / "now");
+  const auto now = replay_drag_case(23, dir.path / "now", dir.file("unslewed.yaml", "offset_rate_max: 0\n"));
   ASSERT_EQ(now.exit_code, 0) << now.output;
   EXPECT_NE(now.output.find("): completed"), std::string::npos) << now.output;
   EXPECT_NE(now.output.find("recovery: 1 entry"), std::string::npos) << now.output;
   const auto before = replay_drag_case(23, dir.path / "before",
-                                       dir.file("old.yaml", "recovery: {exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
+                                       dir.file("old.yaml", "offset_rate_max: 0\nrecovery: {exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
   EXPECT_NE(before.output.find("): not completed"), std::string::npos) << before.output;
   EXPECT_NE(before.output.find("still recovering at the end"), std::string::npos) << before.output;
+  // With the slew bound (the default since session 16) the flip is flown without entering the recovery.
+  const auto slewed = replay_drag_case(23, dir.path / "slewed");
+  EXPECT_NE(slewed.output.find("): completed"), std::string::npos) << slewed.output;
+  EXPECT_EQ(slewed.output.find("recovery:"), std::string::npos) << slewed.output;
 }
 
 TEST(Recovery, EntersFarOffHoldsThePlansClockAndRejoinsWithoutAJump) {

@@ -366,17 +366,32 @@ TEST(Track, TheHeadwindLegIsFlownWhereItsUnregularizedFreeYawPlanIsLost) {
   EXPECT_NEAR(weighted.info.energy, free_yaw.info.energy, 1e-4 * free_yaw.info.energy);
   TrackOptions opt;
   opt.record = false;
-  // Without the recovery mode the free-yaw flight is lost; with it (the default preset) the controller
-  // levels the vehicle mid-leg, resumes the plan and completes, late.
-  ControllerSettings no_recovery = default_preset();
+  // On session 15's cascade (no slew bound on the attitude offset), without the recovery mode the
+  // free-yaw flight is lost; with it the controller levels the vehicle mid-leg, resumes the plan and
+  // completes, late.
+  ControllerSettings unslewed = default_preset();
+  unslewed.offset_rate_max = 0.0;
+  ControllerSettings no_recovery = unslewed;
   no_recovery.recovery.enabled = false;
   EXPECT_TRUE(track_plan(p, p, no_recovery, free_yaw.trajectory, free_yaw.info.energy, opt).metrics.diverged)
       << "the unregularized free-yaw plan is flown now: update docs/mission.md and this test";
-  const TrackMetrics recovered = track_plan(p, p, default_preset(), free_yaw.trajectory, free_yaw.info.energy, opt).metrics;
+  const TrackMetrics recovered = track_plan(p, p, unslewed, free_yaw.trajectory, free_yaw.info.energy, opt).metrics;
   EXPECT_FALSE(recovered.diverged);
   EXPECT_GE(recovered.recovery_entries, 1);
   EXPECT_FALSE(recovered.recovering_at_end);
   EXPECT_GT(recovered.completion_time, free_yaw.info.tf + 1.0) << "s: the recovery costs time";
+  // With the slew bound (the default preset since session 16) it is flown, even without the recovery mode.
+  for (const bool with_recovery : {true, false}) {
+    ControllerSettings slewed = default_preset();
+    slewed.recovery.enabled = with_recovery;
+    const TrackMetrics mt = track_plan(p, p, slewed, free_yaw.trajectory, free_yaw.info.energy, opt).metrics;
+    EXPECT_FALSE(mt.diverged) << with_recovery;
+    EXPECT_GE(mt.completion_time, 0.0) << with_recovery;
+    // Measured: completion 19.62 s for tf 19.20 s, RMS 0.37 cm, no recovery entry either way.
+    EXPECT_LT(mt.completion_time, free_yaw.info.tf + 1.0) << with_recovery;
+    EXPECT_EQ(mt.recovery_entries, 0) << with_recovery;
+    EXPECT_LE(mt.rms_pos_err, 0.01) << with_recovery;
+  }
   for (const PlanResult* plan : {&weighted, &held}) {
     const TrackMetrics mt = track_plan(p, p, default_preset(), plan->trajectory, plan->info.energy, opt).metrics;
     ASSERT_FALSE(mt.diverged);
@@ -503,10 +518,18 @@ TEST(ControllerYaml, OverridesAndRejections) {
   EXPECT_EQ(msg("pole1: [-1, 2, -1]\n"), "c.yaml:1: pole1: value 2 must be < 0 (a stable pole)");
   EXPECT_EQ(msg("Ts: .nan\n"), "c.yaml:1: Ts: value .nan is not finite");
   EXPECT_EQ(msg("gain: 3\n"), "c.yaml:1: gain: unknown key");
+  EXPECT_EQ(msg("offset_rate_max: -1\n"), "c.yaml:1: offset_rate_max: value -1 must be in [0, 1000]");
   const ControllerSettings back = parse_controller(controller_to_yaml(s), "printed", default_preset());
   EXPECT_EQ(back.horizon, 7);
   EXPECT_EQ(back.name, "seed");
   EXPECT_DOUBLE_EQ(back.Q(1), 2.0);
+  EXPECT_EQ(back.offset_rate_max, 0.0);
+  ControllerSettings d = default_preset();
+  d.offset_rate_max = 2.5;
+  d.offset_rate_growth = 40.0;
+  const ControllerSettings d_back = parse_controller(controller_to_yaml(d), "printed", seed_preset());
+  EXPECT_EQ(d_back.offset_rate_max, 2.5);
+  EXPECT_EQ(d_back.offset_rate_growth, 40.0);
 }
 
 // Ctrl-C stops a long flight at its next control step: exit 130, nothing written. The flight is held

@@ -34,6 +34,7 @@ ControllerSettings seed_preset() {
   s.realized_moments = false;
   s.rotor_accel_limit = false;
   s.thrust_headroom = 0.0;
+  s.offset_rate_max = 0.0;
   s.warm_start = true;
   s.recovery.enabled = false;
   return s;
@@ -115,6 +116,7 @@ void Controller::reset() {
   blend_p_.setZero();
   blend_v_.setZero();
   blend_w_ = 0.0;
+  offset_slewed_ = false;
   last_ = ControlOutput{};
   last_.rotor_speed_cmd = Vec4::Constant(params_.hover_speed());
   last_.wrench = r0.wrench;
@@ -225,8 +227,20 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     const double c = std::cos(ref.euler(2)), d = std::sin(ref.euler(2));
     const double ac_bd = a * c + b * d;
     attitude_ref_ = Vec3(std::atan((a * d - b * c) / std::sqrt(1.0 + ac_bd * ac_bd)), std::atan(ac_bd), ref.euler(2));
-    outer_offset_ = attitude_ref_ - ref.euler;
-    outer_offset_(2) = 0.0;
+    Vec3 offset = attitude_ref_ - ref.euler;
+    offset(2) = 0.0;
+    const bool on_plan_pace = !recovering && !rejoining;
+    if (s.offset_rate_max > 0.0 && on_plan_pace && offset_slewed_) {
+      // The correction to the plan's roll and pitch moves at a bounded rate, the bound growing past the
+      // plan's end (the hover at the goal is then held on the unbounded loop).
+      const double end = reference_.duration >= 0.0 ? reference_.duration : static_cast<double>(reference_.points.size() - 1) * s.Ts;
+      const double past_end = std::max(0.0, clk * s.Ts - end);
+      const double step = (s.offset_rate_max + s.offset_rate_growth * past_end) * s.Ts * s.outer_every;
+      offset = outer_offset_ + (offset - outer_offset_).cwiseMax(Vec3::Constant(-step)).cwiseMin(Vec3::Constant(step));
+      attitude_ref_.head<2>() = ref.euler.head<2>() + offset.head<2>();
+    }
+    outer_offset_ = offset;
+    offset_slewed_ = on_plan_pace;  // after a recovery, a rejoin or a new reference the bound starts afresh
   }
   const double U1 = std::min(v.mass * (virtual_input_(2) + g) / (std::cos(m.euler(0)) * std::cos(m.euler(1))),
                              thrust_cap(s, v));  // (while recovering, recovery_wrench sets its own thrust)
@@ -422,6 +436,7 @@ void Controller::adopt_reference(ReferenceTable reference) {
   }
   reference_ = std::move(reference);
   clock_ = 0.0;
+  offset_slewed_ = false;  // the new plan's attitude differs from the old one's: no slew across the switch
 }
 
 bool Controller::resume_with(ReferenceTable reference) {

@@ -15,6 +15,7 @@ ReferenceTable make_reference(const ReferenceTrajectory& plan, double Ts, int ex
   ReferenceTable table;
   table.Ts = Ts;
   table.wind = plan.wind();
+  table.duration = plan.duration();
   const long n = static_cast<long>(std::ceil(plan.duration() / Ts)) + 1 + extra;
   table.points.reserve(static_cast<std::size_t>(n));
   for (long k = 0; k < n; ++k) {

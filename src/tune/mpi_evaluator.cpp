@@ -9,7 +9,7 @@
 namespace quadjoule {
 
 namespace {
-constexpr int kSettingsLength = 31;  // 30 settings, then the scenario count
+constexpr int kSettingsLength = 33;  // 32 settings, then the scenario count
 constexpr int kScoreLength = 7;
 
 std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
@@ -28,7 +28,9 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.recovery.enabled ? 1.0 : 0.0;  // the other recovery settings are the defaults on every rank
   a[i++] = s.disturbance_observer_time;
   a[i++] = s.thrust_headroom;
-  static_assert(30 < kSettingsLength);
+  a[i++] = s.offset_rate_max;
+  a[i++] = s.offset_rate_growth;
+  static_assert(32 < kSettingsLength);
   return a;  // the last slot carries the scenario count
 }
 
@@ -49,6 +51,8 @@ ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
   s.recovery.enabled = a[i++] != 0.0;
   s.disturbance_observer_time = a[i++];
   s.thrust_headroom = a[i++];
+  s.offset_rate_max = a[i++];
+  s.offset_rate_growth = a[i++];
   return s;
 }
 

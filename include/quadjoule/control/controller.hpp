@@ -91,6 +91,16 @@ struct ControllerSettings {
   /// authority (docs/robustness.md, session 15). 0: U1 up to the full range, as before session 15 and in the
   /// seed preset
   double thrust_headroom = 0.07;
+  /// Slew bound on the position loop's correction to the plan: while the plan is flown, the roll and
+  /// pitch references differ from the plan's own by an offset that changes at most this fast [rad/s]
+  /// (the plan's attitude itself passes at its own rate, final flip included). A gust no longer turns
+  /// into a roll or pitch demand faster than the rotors can reverse (docs/robustness.md, session 16).
+  /// Past the plan's end the bound grows by offset_rate_growth [rad/s^2] (at 100, 12 rad/s after 0.1 s),
+  /// so the hover at the goal is held on the unbounded loop without a step in the reference: a plan made
+  /// in a known wind ends level, not in the wind's hover tilt, and its last offset must catch up at once
+  /// (growth 5 or 50 settled 0.2 s late there). 0: no bound, as before session 16 and in the seed preset
+  double offset_rate_max = 2.0;
+  double offset_rate_growth = 100.0;
   int qp_max_iterations = 0;       ///< 0: solver default
   bool warm_start = true;          ///< warm-start the QP from the last active set
   RecoverySettings recovery{.enabled = true};  ///< on in the default preset, off in the seed preset
@@ -118,6 +128,9 @@ struct ReferenceTable {
   double Ts = 0.005;
   std::vector<ReferencePoint> points;
   Vec3 wind = Vec3::Zero();  ///< steady wind the plan was made in [m/s]: the position loop's drag model uses it
+  /// The plan's own duration [s]; the points after it hold its end (the MPC's horizon past the end).
+  /// Negative: the table's span
+  double duration = -1.0;
   [[nodiscard]] const ReferencePoint& at(long k) const {
     return points[static_cast<std::size_t>(std::clamp<long>(k, 0, static_cast<long>(points.size()) - 1))];
   }
@@ -224,6 +237,7 @@ class Controller {
   double calm_time_ = 0.0, unhealthy_time_ = 0.0;
   Vec3 blend_p_ = Vec3::Zero(), blend_v_ = Vec3::Zero();  ///< position offset of the rejoin from the plan, its rate
   double blend_w_ = 0.0;      ///< the offset's natural frequency [rad/s]; 0: no offset
+  bool offset_slewed_ = false; ///< the last step's outer offset is one the slew bound may start from
   [[nodiscard]] double attitude_error(const Measurement& m) const;  ///< roll / pitch against attitude_ref_ [rad]
   /// (1 - thrust_headroom) of the collective range 4 cT O_max^2 [N]
   [[nodiscard]] static double thrust_cap(const ControllerSettings& s, const VehicleParams& v);
