@@ -856,6 +856,33 @@ TEST(Planner, ATimeLimitBeforeTheFirstMeshIsAStatusWithItsReason) {
   EXPECT_NE(r.info.message.find("time limit"), std::string::npos) << r.info.message;
 }
 
+TEST(Planner, InAKnownWindTheGoalIsTheWindsHoverNotALevelOne) {
+  // At rest in a steady wind the drag pushes the vehicle downwind, so its hover leans into the wind with
+  // more thrust. The plan ends there: the thrust of its final state balances gravity and the drag at
+  // zero velocity (before session 16 it ended level at the no-wind hover speed, and the controller had to
+  // tilt into the wind after tf). Without wind the goal stays the level hover.
+  const Params p = drag_model();
+  PlannerSettings ps;
+  ps.mesh_tolerance = 1e-4;
+  for (const Vec3& wind : {Vec3(-4.0, 0.0, 0.0), Vec3(2.0, 3.0, 0.0), Vec3(Vec3::Zero())}) {
+    Mission m;
+    m.wind = wind;
+    const PlanResult r = plan_mission(p, m, ps);
+    ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
+    const auto x = r.trajectory.state(r.info.tf);
+    const double sp = std::sin(x(os::phi)), cp = std::cos(x(os::phi)), st = std::sin(x(os::theta)), ct = std::cos(x(os::theta));
+    const Eigen::Matrix3d R = rotation_matrix(sp, cp, st, ct, std::sin(x(os::psi)), std::cos(x(os::psi)));
+    double sq = 0.0;
+    for (int i = 0; i < 4; ++i) sq += x(os::O1 + i) * x(os::O1 + i);
+    const Vec3 thrust = R.col(2) * (p.vehicle.cT * sq);
+    const Vec3 needed = p.vehicle.mass * Vec3(0.0, 0.0, p.vehicle.gravity) - aero_force(p.aero, Vec3::Zero(), wind);
+    EXPECT_LT((thrust - needed).norm(), 1e-9 * needed.norm()) << wind.transpose();
+    for (int i = 1; i < 4; ++i) EXPECT_NEAR(x(os::O1 + i), x(os::O1), 1e-9) << "equal rotors: no moment";
+    if (wind.norm() > 0.0) EXPECT_GT(std::acos(cp * ct), 0.05) << "rad: tilted into " << wind.transpose();
+    else EXPECT_EQ(std::acos(cp * ct), 0.0);
+  }
+}
+
 TEST(Planner, WithoutTfMaxALongRouteGetsOneThatFitsIt) {
   // 1 km at the 15 m/s bound needs about 70 s: a fixed 60 s tf_max would make it infeasible.
   Mission m;

@@ -169,6 +169,18 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
   const double h = params.hover_speed();
   b.start = hover_state(m.start, m.start_yaw, h);
   b.goal = hover_state(m.goal, m.goal_yaw, h);
+  if (!params.aero.none() && m.wind.norm() > 0.0) {
+    // In a steady wind the goal's hover is not level: the thrust leans into the drag the wind puts on the
+    // vehicle at rest, and the rotors carry the larger thrust (equal speeds, no moment). The start stays
+    // the level hover the simulated flights begin from.
+    const Vec3 thrust = params.vehicle.mass * Vec3(0.0, 0.0, params.vehicle.gravity) - aero_force(params.aero, Vec3::Zero(), m.wind);
+    const Vec3 n = thrust.normalized();
+    const double c = std::cos(m.goal_yaw), sn = std::sin(m.goal_yaw);
+    const double bx = c * n.x() + sn * n.y(), by = -sn * n.x() + c * n.y();
+    b.goal[os::phi] = std::asin(std::clamp(-by, -1.0, 1.0));
+    b.goal[os::theta] = std::atan2(bx, n.z());
+    for (int i = 0; i < 4; ++i) b.goal[os::O1 + i] = std::sqrt(thrust.norm() / (4.0 * params.vehicle.cT));
+  }
   b.waypoints = m.waypoints;
   // Scales: positions by the largest leg component (a 1 km route is not scaled like a 30 m hop), speeds
   // by the mean speed of the guess.
