@@ -23,6 +23,7 @@
 #include "collocation_nlp.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/model/aero.hpp"
+#include "quadjoule/model/dynamics.hpp"
 
 namespace quadjoule {
 
@@ -174,11 +175,9 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
     // vehicle at rest, and the rotors carry the larger thrust (equal speeds, no moment). The start stays
     // the level hover the simulated flights begin from.
     const Vec3 thrust = params.vehicle.mass * Vec3(0.0, 0.0, params.vehicle.gravity) - aero_force(params.aero, Vec3::Zero(), m.wind);
-    const Vec3 n = thrust.normalized();
-    const double c = std::cos(m.goal_yaw), sn = std::sin(m.goal_yaw);
-    const double bx = c * n.x() + sn * n.y(), by = -sn * n.x() + c * n.y();
-    b.goal[os::phi] = std::asin(std::clamp(-by, -1.0, 1.0));
-    b.goal[os::theta] = std::atan2(bx, n.z());
+    const Eigen::Vector2d tilt = tilt_along(thrust.normalized(), m.goal_yaw);
+    b.goal[os::phi] = tilt(0);
+    b.goal[os::theta] = tilt(1);
     for (int i = 0; i < 4; ++i) b.goal[os::O1 + i] = std::sqrt(thrust.norm() / (4.0 * params.vehicle.cT));
   }
   b.waypoints = m.waypoints;
@@ -293,16 +292,14 @@ Guess flat_route_guess(const Params& params, const Mission& m, RouteGuess route,
     const double yaw = m.start_yaw + (m.goal_yaw - m.start_yaw) * (t_before + t) / total;
     // Thrust vector that gives the acceleration against gravity and drag; attitude and rotor speeds from it.
     const Vec3 thrust = params.vehicle.mass * (acc + Vec3(0.0, 0.0, params.vehicle.gravity)) - aero_force(params.aero, vel, m.wind);
-    const Vec3 n = thrust.normalized();
-    const double c = std::cos(yaw), sn = std::sin(yaw);
-    const double bx = c * n.x() + sn * n.y(), by = -sn * n.x() + c * n.y();
+    const Eigen::Vector2d tilt = tilt_along(thrust.normalized(), yaw);
     const double angle = m.bounds.angle_max_deg * std::numbers::pi / 180.0;
     for (int i = 0; i < 3; ++i) {
       z[os::x + i] = pos(i);
       z[os::vx + i] = vel(i);
     }
-    z[os::phi] = std::clamp(std::asin(std::clamp(-by, -1.0, 1.0)), -angle, angle);
-    z[os::theta] = std::clamp(std::atan2(bx, n.z()), -angle, angle);
+    z[os::phi] = std::clamp(tilt(0), -angle, angle);
+    z[os::theta] = std::clamp(tilt(1), -angle, angle);
     z[os::psi] = yaw;
     const double omega = std::sqrt(thrust.norm() / (4.0 * params.vehicle.cT));
     for (int i = 0; i < 4; ++i) z[os::O1 + i] = std::isfinite(omega) ? omega : h;

@@ -312,11 +312,9 @@ void fly_thrust(OcpState& x, const Vec3& T, const Vec4& rotors, const Params& pa
   if (!(thrust > 1e-6)) return;
   const double rotor_min = (1.0 + bounds.rotor_margin) * params.vehicle.rotor_speed_min;
   const double rotor_max = (1.0 - bounds.rotor_margin) * params.vehicle.rotor_speed_max;
-  const Vec3 n = T / thrust;
-  const double c = std::cos(x(os::psi)), s = std::sin(x(os::psi));
-  const double bx = c * n.x() + s * n.y(), by = -s * n.x() + c * n.y();
-  x(os::phi) = std::asin(std::clamp(-by, -1.0, 1.0));
-  x(os::theta) = std::atan2(bx, n.z());
+  const Eigen::Vector2d tilt = tilt_along(T / thrust, x(os::psi));
+  x(os::phi) = tilt(0);
+  x(os::theta) = tilt(1);
   const double given = params.vehicle.cT * rotors.squaredNorm();
   const double scale = given > 0.0 ? std::sqrt(thrust / given) : 1.0;
   for (int i = 0; i < 4; ++i) x(os::O1 + i) = std::clamp(scale * rotors(i), rotor_min, rotor_max);

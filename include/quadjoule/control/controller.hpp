@@ -96,9 +96,9 @@ struct ControllerSettings {
   /// (the plan's attitude itself passes at its own rate, final flip included). A gust no longer turns
   /// into a roll or pitch demand faster than the rotors can reverse (docs/robustness.md, session 16).
   /// Past the plan's end the bound grows by offset_rate_growth [rad/s^2] (at 100, 12 rad/s after 0.1 s),
-  /// so the hover at the goal is held on the unbounded loop without a step in the reference: a plan made
-  /// in a known wind ends level, not in the wind's hover tilt, and its last offset must catch up at once
-  /// (growth 5 or 50 settled 0.2 s late there). 0: no bound, as before session 16 and in the seed preset
+  /// so the hover at the goal is held on the unbounded loop without a step in the reference (chosen while
+  /// a plan made in a known wind still ended level, docs/tracker.md). 0: no bound, as before session 16
+  /// and in the seed preset
   double offset_rate_max = 2.0;
   double offset_rate_growth = 100.0;
   int qp_max_iterations = 0;       ///< 0: solver default

@@ -9,6 +9,7 @@
 //   [phi' theta' psi'] = T(phi, theta) [p q r],  R = Rz(psi) Ry(theta) Rx(phi) (body -> inertial)
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 
 #include "quadjoule/model/params.hpp"
@@ -81,6 +82,14 @@ Eigen::Matrix<S, 3, 3> rotation_matrix(const S& sphi, const S& cphi, const S& st
       spsi * cth, spsi * sth * sphi + cpsi * cphi, spsi * sth * cphi - cpsi * sphi,   //
       -sth, cth * sphi, cth * cphi;
   return R;
+}
+
+/// Roll and pitch [rad] that turn the body z axis of rotation_matrix onto the unit vector n at heading yaw:
+/// the attitude that points a thrust along n (the planner's route guess and wind hover, the re-planner).
+inline Eigen::Vector2d tilt_along(const Eigen::Vector3d& n, double yaw) {
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  const double bx = c * n.x() + s * n.y(), by = -s * n.x() + c * n.y();
+  return {std::asin(std::clamp(-by, -1.0, 1.0)), std::atan2(bx, n.z())};
 }
 
 }  // namespace quadjoule
