@@ -544,8 +544,10 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
 // --replan-after-recovery: a recovery ends in a re-plan from the hover where the vehicle settled, planned
 // gentler (roll and pitch within 30 deg). Run 65 of the Monte Carlo case (drag model, 5 m/s wind
 // unknown to the plan, moderate turbulence, sensors): blending back into the old plan (the default), it
-// enters the recovery mode three times and never completes; nor does the plan made once. (Run 6 was this
-// case until session 15; with the thrust headroom it no longer enters the recovery mode at all.)
+// enters the recovery mode twice and completes 4 s later than with the re-plan from the hover. (Until
+// session 17, whose rejoin blend reaches the plan in seconds instead of decaying exponentially, it
+// entered three times and never completed. Run 6 was this case until session 15; with the thrust
+// headroom it no longer enters the recovery mode at all.)
 TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
   // Run 65 of the Monte Carlo case on session 15's cascade (no slew bound on the attitude offset, which
   // since session 16 keeps most such runs out of the recovery mode altogether).
@@ -559,11 +561,16 @@ TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
   EXPECT_NE(on.output.find("wind from 293.0 deg): completed"), std::string::npos) << on.output;
   EXPECT_NE(on.output.find("recovery: 1 entry"), std::string::npos) << on.output;
   EXPECT_NE(on.output.find("1 switched"), std::string::npos) << on.output;
-  EXPECT_NE(on.output.find("the plan made once: not completed"), std::string::npos) << on.output;
   std::ifstream in(dir.path / "on" / "track.json");
   const nlohmann::json j = nlohmann::json::parse(in);
   EXPECT_EQ(j["replan"]["switched"].get<int>(), 1);
+  ASSERT_TRUE(j["completion_time_s"].is_number() && j["replan"]["once"]["completion_time_s"].is_number()) << on.output;
+  EXPECT_LT(j["completion_time_s"].get<double>(), j["replan"]["once"]["completion_time_s"].get<double>() - 3.0) << on.output;
   const auto off = qjtest::run_quadjoule(run + (dir.path / "off").string());
   ASSERT_EQ(off.exit_code, 0) << off.output;
-  EXPECT_NE(off.output.find("): not completed"), std::string::npos) << off.output;
+  EXPECT_NE(off.output.find("recovery: 2 entries"), std::string::npos) << off.output;
+  std::ifstream in_off(dir.path / "off" / "track.json");
+  const nlohmann::json j_off = nlohmann::json::parse(in_off);
+  ASSERT_TRUE(j_off["completion_time_s"].is_number()) << off.output;
+  EXPECT_GT(j_off["completion_time_s"].get<double>(), j["completion_time_s"].get<double>() + 3.0) << off.output;
 }

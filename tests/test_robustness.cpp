@@ -421,8 +421,9 @@ TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   // turbulence, sensors), seed 1616, run 6, on session 15's cascade (no slew bound on the position loop's
   // attitude offset): in the plan's full-thrust acceleration into the wind, the position loop asks for
   // more than the rotors give; with the whole collective range all four rotors sit at O_max, roll and
-  // pitch have no authority left, and the flight enters the recovery mode three times and never
-  // completes. With the default 7 % headroom it completes without one (docs/robustness.md).
+  // pitch have no authority left, and the flight enters the recovery mode twice (three times with the
+  // exponential rejoin blend before session 17) and never completes. With the default 7 % headroom it
+  // completes without one (docs/robustness.md).
   qjtest::ScratchDir dir("thrust-headroom");
   const auto with = replay_drag_case(6, dir.path / "with", dir.file("unslewed.yaml", "offset_rate_max: 0\n"));
   ASSERT_EQ(with.exit_code, 0) << with.output;
@@ -430,7 +431,7 @@ TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   EXPECT_EQ(with.output.find("recovery:"), std::string::npos) << with.output;
   const auto without = replay_drag_case(6, dir.path / "without", dir.file("full.yaml", "offset_rate_max: 0\nthrust_headroom: 0\n"));
   EXPECT_NE(without.output.find("): not completed"), std::string::npos) << without.output;
-  EXPECT_NE(without.output.find("recovery: 3 entries"), std::string::npos) << without.output;
+  EXPECT_NE(without.output.find("recovery: 2 entries"), std::string::npos) << without.output;
   // With the slew bound (the default since session 16) the flight completes without a recovery even on
   // the full collective range: the gust's roll and pitch demand no longer outruns the rotors.
   const auto slewed = replay_drag_case(6, dir.path / "slewed", dir.file("slewed.yaml", "thrust_headroom: 0\n"));
@@ -521,6 +522,48 @@ TEST(Recovery, EntersFarOffHoldsThePlansClockAndRejoinsWithoutAJump) {
       EXPECT_LT(std::abs(x(ps::phi)), 0.05);
     }
   }
+}
+
+TEST(Recovery, TheRejoinBlendStartsAtTheVehicleEndsOnThePlanAndKeepsItsAccelerationBudget) {
+  // The offset of the vehicle from the plan's point after a recovery: 1.2 m, drifting at 0.3 m/s.
+  const Vec3 p0(0.9, -0.8, 0.05), v0(0.1, 0.25, -0.1);
+  const double budget = 2.0;  // m/s^2, the default rejoin_accel
+  const double T = rejoin_duration(p0, v0, budget);
+  ASSERT_GE(T, 1.0);
+  const RejoinBlend start = rejoin_blend(p0, v0, T, 0.0), end = rejoin_blend(p0, v0, T, T);
+  EXPECT_LT((start.position - p0).norm(), 1e-12);
+  EXPECT_LT((start.velocity - v0).norm(), 1e-12);
+  EXPECT_LT(start.acceleration.norm(), 1e-12);
+  EXPECT_LT(end.position.norm() + end.velocity.norm() + end.acceleration.norm(), 1e-12);
+  // Its velocity and acceleration are the derivatives of its position (central differences), and the
+  // acceleration stays within the budget, which a 5 % shorter blend would break.
+  double peak = 0.0, peak_shorter = 0.0;
+  const double h = 1e-5;
+  for (int i = 1; i < 200; ++i) {
+    const double t = T * i / 200.0;
+    const RejoinBlend b = rejoin_blend(p0, v0, T, t), lo = rejoin_blend(p0, v0, T, t - h), hi = rejoin_blend(p0, v0, T, t + h);
+    EXPECT_LT((b.velocity - (hi.position - lo.position) / (2 * h)).norm(), 1e-6) << t;
+    EXPECT_LT((b.acceleration - (hi.velocity - lo.velocity) / (2 * h)).norm(), 1e-6) << t;
+    peak = std::max(peak, b.acceleration.norm());
+    peak_shorter = std::max(peak_shorter, rejoin_blend(p0, v0, T / 1.05, t / 1.05).acceleration.norm());
+  }
+  EXPECT_LE(peak, budget * 1.01);
+  EXPECT_GT(peak_shorter, budget);
+  // Within 5 cm of the plan in about two seconds; the critically damped decay it replaced (natural
+  // frequency from the same budget, 1.1 rad/s here) took about 5 s.
+  EXPECT_LT(T, 2.5);
+  const double dp = p0.norm(), dv = v0.norm(), w = (-dv + std::sqrt(dv * dv + budget * dp)) / dp;
+  Vec3 p = p0, v = v0;
+  double t_damped = 0.0;
+  while (p.norm() > 0.05) {
+    const Vec3 a = -w * w * p - 2.0 * w * v;
+    v += a * 1e-3;
+    p += v * 1e-3;
+    t_damped += 1e-3;
+  }
+  EXPECT_GT(t_damped, 2.0 * T);
+  // No offset: the shortest blend, at rest.
+  EXPECT_DOUBLE_EQ(rejoin_duration(Vec3::Zero(), Vec3::Zero(), budget), 1.0);
 }
 
 TEST(Envelope, WilsonIntervalAndSweepParsing) {

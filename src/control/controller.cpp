@@ -77,6 +77,30 @@ bool finite(const Measurement& m) {
 }
 }  // namespace
 
+RejoinBlend rejoin_blend(const Vec3& p0, const Vec3& v0, double T, double t) {
+  // Quintic Hermite basis on s = t / T: h0 takes the offset from 1 to 0, h1 the rate from 1 to 0, both
+  // with zero second derivative at either end.
+  const double s = std::clamp(t / T, 0.0, 1.0), s2 = s * s, s3 = s2 * s;
+  const double h0 = 1.0 - s3 * (10.0 - 15.0 * s + 6.0 * s2), d0 = -30.0 * s2 * (1.0 - s) * (1.0 - s),
+               dd0 = -60.0 * s * (1.0 - s) * (1.0 - 2.0 * s);
+  const double h1 = s - s3 * (6.0 - 8.0 * s + 3.0 * s2), d1 = 1.0 - s2 * (18.0 - 32.0 * s + 15.0 * s2),
+               dd1 = -12.0 * s * (3.0 - 8.0 * s + 5.0 * s2);
+  return {p0 * h0 + v0 * (T * h1), p0 * (d0 / T) + v0 * d1, p0 * (dd0 / (T * T)) + v0 * (dd1 / T)};
+}
+
+double rejoin_duration(const Vec3& p0, const Vec3& v0, double accel) {
+  constexpr double kShortest = 1.0, kLongest = 30.0;  // [s]
+  const auto peak = [&](double T) {
+    double a = 0.0;
+    for (int i = 0; i <= 40; ++i) a = std::max(a, rejoin_blend(p0, v0, T, T * i / 40.0).acceleration.norm());
+    return a;
+  };
+  // The acceleration falls as 1/T^2 (offset) and 1/T (rate): grow T by 5 % until it fits.
+  double T = kShortest;
+  while (T < kLongest && peak(T) > accel) T *= 1.05;
+  return std::min(T, kLongest);
+}
+
 Controller::Controller(const Params& params, const ControllerSettings& settings, ReferenceTable reference)
     : params_(params), settings_(settings), reference_(std::move(reference)), has_aero_(!params.aero.none()) {
   if (!(settings_.Ts > 0.0) || settings_.horizon < 1 || settings_.outer_every < 1)
@@ -115,7 +139,7 @@ void Controller::reset() {
   calm_time_ = unhealthy_time_ = 0.0;
   blend_p_.setZero();
   blend_v_.setZero();
-  blend_w_ = 0.0;
+  blend_T_ = blend_t_ = 0.0;
   offset_slewed_ = false;
   last_ = ControlOutput{};
   last_.rotor_speed_cmd = Vec4::Constant(params_.hover_speed());
@@ -164,15 +188,14 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     } else {
       clock_ += 1.0;
     }
-    if (blend_w_ > 0.0) {
-      // ... and the vehicle's offset from where the plan's clock stopped decays, critically damped.
-      const Vec3 a = -blend_w_ * blend_w_ * blend_p_ - 2.0 * blend_w_ * blend_v_;
-      tracked_.position += blend_p_;
-      tracked_.velocity += blend_v_;
-      tracked_.acceleration += a;
-      blend_v_ += a * s.Ts;
-      blend_p_ += blend_v_ * s.Ts;
-      if (blend_p_.norm() < 1e-4 && blend_v_.norm() < 1e-4) blend_w_ = 0.0;
+    if (blend_T_ > 0.0) {
+      // ... and the vehicle's offset from where the plan's clock stopped goes to zero along a quintic.
+      const RejoinBlend b = rejoin_blend(blend_p_, blend_v_, blend_T_, blend_t_);
+      tracked_.position += b.position;
+      tracked_.velocity += b.velocity;
+      tracked_.acceleration += b.acceleration;
+      blend_t_ += s.Ts;
+      if (blend_t_ >= blend_T_ - 1e-12) blend_T_ = blend_t_ = 0.0;
     }
   }
   const ReferencePoint& ref = tracked_;
@@ -345,7 +368,7 @@ void Controller::enter_recovery(const Measurement& m) {
   recovering_ = true;
   ++entries_;
   calm_time_ = 0.0;
-  blend_w_ = 0.0;
+  blend_T_ = blend_t_ = 0.0;
   // Hover where the vehicle is, at the heading it has; level attitude, the hover wrench.
   const double g = params_.vehicle.gravity;
   ReferencePoint h;
@@ -377,11 +400,8 @@ void Controller::update_recovery(const Measurement& m) {
   mpc_->w_prev = last_.wrench.tail<3>() - (clock_rate_ == 1.0 && settings_.plan_feedforward ? Vec3(p.wrench.tail<3>()) : Vec3::Zero());
   blend_p_ = m.position - p.position;
   blend_v_ = m.velocity;
-  const double dp = blend_p_.norm(), dv = blend_v_.norm(), a = r.rejoin_accel;
-  double w = 3.0;
-  if (dp > 1e-9) w = std::min(w, (-dv + std::sqrt(dv * dv + a * dp)) / dp);
-  else if (dv > 1e-9) w = std::min(w, a / (2.0 * dv));
-  blend_w_ = w;
+  blend_T_ = rejoin_duration(blend_p_, blend_v_, r.rejoin_accel);
+  blend_t_ = 0.0;
 }
 
 Vec4 Controller::recovery_wrench(const Measurement& m, const Eigen::Matrix3d& R) const {
@@ -447,7 +467,7 @@ bool Controller::resume_with(ReferenceTable reference) {
   calm_time_ = 0.0;
   blend_p_.setZero();
   blend_v_.setZero();
-  blend_w_ = 0.0;
+  blend_T_ = blend_t_ = 0.0;
   const ReferencePoint& p = reference_.at(0);
   tracked_ = p;
   mpc_->w_prev = last_.wrench.tail<3>() - (settings_.plan_feedforward ? Vec3(p.wrench.tail<3>()) : Vec3::Zero());

@@ -45,7 +45,7 @@ struct RecoverySettings {
   double exit_rate = 0.5;           ///< ... the body rates [rad/s] ...
   double exit_speed = 0.5;          ///< ... and the speed [m/s] (0.3 before session 15) have stayed below these, navigation healthy, ...
   double exit_dwell = 0.5;          ///< ... for this long [s]
-  double rejoin_accel = 2.0;        ///< acceleration budget of the blend back into the plan [m/s^2]
+  double rejoin_accel = 2.0;        ///< acceleration budget of the blend back into the plan [m/s^2] (rejoin_duration)
   int max_entries = 3;              ///< after this many entries the hover is held, not left
   bool resume = true;               ///< false: hold the hover after the first recovery
 };
@@ -196,7 +196,7 @@ class Controller {
   [[nodiscard]] int recovery_entries() const { return entries_; }
   [[nodiscard]] bool recovering() const { return recovering_; }
   /// Tracking the plan at its own pace: not recovering, holding or rejoining after a recovery.
-  [[nodiscard]] bool on_plan() const { return !recovering_ && !holding_ && clock_rate_ >= 1.0 && blend_w_ == 0.0; }
+  [[nodiscard]] bool on_plan() const { return !recovering_ && !holding_ && clock_rate_ >= 1.0 && blend_T_ == 0.0; }
   /// The disturbance observer's estimate of the unmodelled acceleration [m/s^2] (measured minus what the
   /// thrust, attitude and the reference's drag model give).
   [[nodiscard]] const Vec3& disturbance() const { return disturbance_; }
@@ -235,8 +235,9 @@ class Controller {
   bool recovering_ = false, holding_ = false;
   int entries_ = 0;
   double calm_time_ = 0.0, unhealthy_time_ = 0.0;
-  Vec3 blend_p_ = Vec3::Zero(), blend_v_ = Vec3::Zero();  ///< position offset of the rejoin from the plan, its rate
-  double blend_w_ = 0.0;      ///< the offset's natural frequency [rad/s]; 0: no offset
+  Vec3 blend_p_ = Vec3::Zero(), blend_v_ = Vec3::Zero();  ///< position offset of the rejoin from the plan, its rate, at its start
+  double blend_T_ = 0.0;      ///< duration of the offset's blend to zero [s]; 0: no offset
+  double blend_t_ = 0.0;      ///< time into that blend [s]
   bool offset_slewed_ = false; ///< the last step's outer offset is one the slew bound may start from
   [[nodiscard]] double attitude_error(const Measurement& m) const;  ///< roll / pitch against attitude_ref_ [rad]
   /// (1 - thrust_headroom) of the collective range 4 cT O_max^2 [N]
@@ -249,5 +250,14 @@ class Controller {
   void update_recovery(const Measurement& m);
   [[nodiscard]] Vec4 recovery_wrench(const Measurement& m, const Eigen::Matrix3d& R) const;
 };
+
+/// The rejoin after a recovery: the vehicle's offset from the plan's point (p0, and its rate v0) goes to
+/// zero along the quintic with zero acceleration at both ends, over a duration T; `rejoin_duration` is the
+/// shortest T of at least 1 s whose acceleration stays within `accel` [m/s^2] (docs/tracker.md).
+struct RejoinBlend {
+  Vec3 position, velocity, acceleration;
+};
+[[nodiscard]] RejoinBlend rejoin_blend(const Vec3& p0, const Vec3& v0, double T, double t);
+[[nodiscard]] double rejoin_duration(const Vec3& p0, const Vec3& v0, double accel);
 
 }  // namespace quadjoule
