@@ -419,17 +419,18 @@ qjtest::CommandResult replay_drag_case(int run, const std::filesystem::path& out
 TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   // The re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the plan, moderate
   // turbulence, sensors), seed 1616, run 6, on session 15's cascade (no slew bound on the position loop's
-  // attitude offset): in the plan's full-thrust acceleration into the wind, the position loop asks for
+  // attitude offset, the recovery's tilt bound at 0.6 rad): in the plan's full-thrust acceleration into the wind, the position loop asks for
   // more than the rotors give; with the whole collective range all four rotors sit at O_max, roll and
   // pitch have no authority left, and the flight enters the recovery mode twice (three times with the
   // exponential rejoin blend before session 17) and never completes. With the default 7 % headroom it
   // completes without one (docs/robustness.md).
   qjtest::ScratchDir dir("thrust-headroom");
-  const auto with = replay_drag_case(6, dir.path / "with", dir.file("unslewed.yaml", "offset_rate_max: 0\n"));
+  const std::string s15 = "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6}\n";  // session 15's cascade
+  const auto with = replay_drag_case(6, dir.path / "with", dir.file("unslewed.yaml", s15));
   ASSERT_EQ(with.exit_code, 0) << with.output;
   EXPECT_NE(with.output.find("): completed"), std::string::npos) << with.output;
   EXPECT_EQ(with.output.find("recovery:"), std::string::npos) << with.output;
-  const auto without = replay_drag_case(6, dir.path / "without", dir.file("full.yaml", "offset_rate_max: 0\nthrust_headroom: 0\n"));
+  const auto without = replay_drag_case(6, dir.path / "without", dir.file("full.yaml", s15 + "thrust_headroom: 0\n"));
   EXPECT_NE(without.output.find("): not completed"), std::string::npos) << without.output;
   EXPECT_NE(without.output.find("recovery: 2 entries"), std::string::npos) << without.output;
   // With the slew bound (the default since session 16) the flight completes without a recovery even on
@@ -440,20 +441,26 @@ TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
 }
 
 TEST(Recovery, AHoverInModerateTurbulenceCanLeaveTheRecoveryMode) {
-  // The same case, run 23, on session 15's cascade (no slew bound on the attitude offset): it enters the
-  // recovery mode after the plan's final flip. Gusts of several m/s on the quadratic drag keep the hover's
-  // speed above 0.3 m/s and its attitude error above 0.05 rad most of the time, so with session 14's exit
-  // thresholds it was still recovering 15 s later and never completed; with 0.5 m/s and 0.1 rad (the
-  // defaults since session 15) it leaves and completes.
+  // The same case, run 23, on session 15's cascade (no slew bound on the attitude offset, the recovery's
+  // tilt bound at 0.6 rad): it enters the recovery mode after the plan's final flip. Gusts of several m/s
+  // on the quadratic drag keep the hover's speed above 0.3 m/s and its attitude error above 0.05 rad most
+  // of the time, so with session 14's exit thresholds it was still recovering 15 s later and never
+  // completed; with 0.5 m/s and 0.1 rad (the defaults since session 15) it leaves and completes.
   qjtest::ScratchDir dir("recovery-exit");
-  const auto now = replay_drag_case(23, dir.path / "now", dir.file("unslewed.yaml", "offset_rate_max: 0\n"));
+  const auto now = replay_drag_case(23, dir.path / "now", dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6}\n"));
   ASSERT_EQ(now.exit_code, 0) << now.output;
   EXPECT_NE(now.output.find("): completed"), std::string::npos) << now.output;
   EXPECT_NE(now.output.find("recovery: 1 entry"), std::string::npos) << now.output;
   const auto before = replay_drag_case(23, dir.path / "before",
-                                       dir.file("old.yaml", "offset_rate_max: 0\nrecovery: {exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
+                                       dir.file("old.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
   EXPECT_NE(before.output.find("): not completed"), std::string::npos) << before.output;
   EXPECT_NE(before.output.find("still recovering at the end"), std::string::npos) << before.output;
+  // Even with session 14's exit thresholds, the recovery's tilt bound of 0.9 rad (session 17) holds the
+  // hover in those gusts closely enough to leave (speed median 0.26 m/s while recovering; 0.74 m/s at 0.6 rad).
+  const auto tilted = replay_drag_case(23, dir.path / "tilted",
+                                       dir.file("tilted.yaml", "offset_rate_max: 0\nrecovery: {exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
+  EXPECT_NE(tilted.output.find("): completed"), std::string::npos) << tilted.output;
+  EXPECT_NE(tilted.output.find("recovery: 1 entry"), std::string::npos) << tilted.output;
   // With the slew bound (the default since session 16) the flip is flown without entering the recovery.
   const auto slewed = replay_drag_case(23, dir.path / "slewed");
   EXPECT_NE(slewed.output.find("): completed"), std::string::npos) << slewed.output;
