@@ -551,7 +551,7 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
 TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
   // Run 65 of the Monte Carlo case on session 15's cascade (no slew bound on the attitude offset, which
   // since session 16 keeps most such runs out of the recovery mode altogether; the recovery's tilt bound
-  // at 0.6 rad, 0.9 since session 17).
+  // at 0.6 rad, the default).
   qjtest::ScratchDir dir("replan-recovery");
   const std::string controller = dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6}\n");
   const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +

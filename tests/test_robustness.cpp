@@ -455,10 +455,11 @@ TEST(Recovery, AHoverInModerateTurbulenceCanLeaveTheRecoveryMode) {
                                        dir.file("old.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
   EXPECT_NE(before.output.find("): not completed"), std::string::npos) << before.output;
   EXPECT_NE(before.output.find("still recovering at the end"), std::string::npos) << before.output;
-  // Even with session 14's exit thresholds, the recovery's tilt bound of 0.9 rad (session 17) holds the
-  // hover in those gusts closely enough to leave (speed median 0.26 m/s while recovering; 0.74 m/s at 0.6 rad).
+  // Even with session 14's exit thresholds, a recovery tilt bound of 0.9 rad (tried in session 17, not the
+  // default: docs/robustness.md) holds the hover in those gusts closely enough to leave (speed median
+  // 0.26 m/s while recovering; 0.74 m/s at 0.6 rad).
   const auto tilted = replay_drag_case(23, dir.path / "tilted",
-                                       dir.file("tilted.yaml", "offset_rate_max: 0\nrecovery: {exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
+                                       dir.file("tilted.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.9, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
   EXPECT_NE(tilted.output.find("): completed"), std::string::npos) << tilted.output;
   EXPECT_NE(tilted.output.find("recovery: 1 entry"), std::string::npos) << tilted.output;
   // With the slew bound (the default since session 16) the flip is flown without entering the recovery.

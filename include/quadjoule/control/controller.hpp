@@ -36,7 +36,7 @@ struct RecoverySettings {
   double tilt_lookahead = 0.1;      ///< [s]
   double rate_max = 10.0;           ///< ... or the roll or pitch body rate exceeds this [rad/s] (the default plan peaks at 7.5) ...
   double unhealthy_time = 0.5;      ///< ... or navigation has reported unhealthy for this long [s]
-  double tilt_limit = 0.9;          ///< bound on the tilt reference while recovering [rad] (0.6 before session 17; hovering in 10 m/s of air on the drag model takes 0.53)
+  double tilt_limit = 0.6;          ///< bound on the tilt reference while recovering [rad] (hovering in 10 m/s of air on the drag model takes 0.53; 0.9 measured in docs/robustness.md, session 17)
   Vec3 pole = Vec3(-2.0, -2.0, -2.5);  ///< position-loop double pole per axis while recovering [1/s]
   /// The attitude law while recovering (geometric, on the rotation; not the MPC): natural frequencies
   /// of roll / pitch and of yaw [rad/s], and the damping ratio.
