@@ -551,9 +551,9 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
 TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
   // Run 65 of the Monte Carlo case on session 15's cascade (no slew bound on the attitude offset, which
   // since session 16 keeps most such runs out of the recovery mode altogether; the recovery's tilt bound
-  // at 0.6 rad, the default).
+  // at 0.6 rad throughout, where since session 17 it is 0.9 once the vehicle has levelled).
   qjtest::ScratchDir dir("replan-recovery");
-  const std::string controller = dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6}\n");
+  const std::string controller = dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n");
   const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
                           "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --controller " +
                           controller + " --replan --replay 65 --out ";
@@ -574,4 +574,21 @@ TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
   const nlohmann::json j_off = nlohmann::json::parse(in_off);
   ASSERT_TRUE(j_off["completion_time_s"].is_number()) << off.output;
   EXPECT_GT(j_off["completion_time_s"].get<double>(), j["completion_time_s"].get<double>() + 3.0) << off.output;
+}
+
+// The recovery's tilt bound in two stages (session 17): 0.6 rad while it levels the vehicle, 0.9 once it
+// holds the hover. Seed 1717 run 577 of the Monte Carlo case, re-planning: its re-plan's final flip
+// enters the recovery at 5.8 rad/s of pitch rate, and 0.9 rad from the entry on tips it over; the staged
+// bound recovers it and completes.
+TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
+  qjtest::ScratchDir dir("replan-staged-tilt");
+  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1717 --replan --replay 577 --out ";
+  const auto staged = qjtest::run_quadjoule(run + (dir.path / "staged").string());
+  ASSERT_EQ(staged.exit_code, 0) << staged.output;
+  EXPECT_NE(staged.output.find("wind from 214.8 deg): completed"), std::string::npos) << staged.output;
+  EXPECT_NE(staged.output.find("recovery: 1 entry"), std::string::npos) << staged.output;
+  const auto loose = qjtest::run_quadjoule(run + (dir.path / "loose").string() + " --controller " +
+                                           dir.file("loose.yaml", "recovery: {tilt_limit: 0.9}\n"));
+  EXPECT_NE(loose.output.find("): DIVERGED"), std::string::npos) << loose.output;
 }

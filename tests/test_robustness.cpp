@@ -425,7 +425,7 @@ TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   // exponential rejoin blend before session 17) and never completes. With the default 7 % headroom it
   // completes without one (docs/robustness.md).
   qjtest::ScratchDir dir("thrust-headroom");
-  const std::string s15 = "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6}\n";  // session 15's cascade
+  const std::string s15 = "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n";  // session 15's cascade
   const auto with = replay_drag_case(6, dir.path / "with", dir.file("unslewed.yaml", s15));
   ASSERT_EQ(with.exit_code, 0) << with.output;
   EXPECT_NE(with.output.find("): completed"), std::string::npos) << with.output;
@@ -447,12 +447,12 @@ TEST(Recovery, AHoverInModerateTurbulenceCanLeaveTheRecoveryMode) {
   // of the time, so with session 14's exit thresholds it was still recovering 15 s later and never
   // completed; with 0.5 m/s and 0.1 rad (the defaults since session 15) it leaves and completes.
   qjtest::ScratchDir dir("recovery-exit");
-  const auto now = replay_drag_case(23, dir.path / "now", dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6}\n"));
+  const auto now = replay_drag_case(23, dir.path / "now", dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n"));
   ASSERT_EQ(now.exit_code, 0) << now.output;
   EXPECT_NE(now.output.find("): completed"), std::string::npos) << now.output;
   EXPECT_NE(now.output.find("recovery: 1 entry"), std::string::npos) << now.output;
   const auto before = replay_drag_case(23, dir.path / "before",
-                                       dir.file("old.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
+                                       dir.file("old.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
   EXPECT_NE(before.output.find("): not completed"), std::string::npos) << before.output;
   EXPECT_NE(before.output.find("still recovering at the end"), std::string::npos) << before.output;
   // Even with session 14's exit thresholds, a recovery tilt bound of 0.9 rad (tried in session 17, not the

@@ -519,6 +519,7 @@ TEST(ControllerYaml, OverridesAndRejections) {
   EXPECT_EQ(msg("Ts: .nan\n"), "c.yaml:1: Ts: value .nan is not finite");
   EXPECT_EQ(msg("gain: 3\n"), "c.yaml:1: gain: unknown key");
   EXPECT_EQ(msg("offset_rate_max: -1\n"), "c.yaml:1: offset_rate_max: value -1 must be in [0, 1000]");
+  EXPECT_EQ(msg("recovery:\n  hold_tilt_limit: 2\n"), "c.yaml:2: recovery.hold_tilt_limit: value 2 must be in [0.01, 1.2]");
   const ControllerSettings back = parse_controller(controller_to_yaml(s), "printed", default_preset());
   EXPECT_EQ(back.horizon, 7);
   EXPECT_EQ(back.name, "seed");
@@ -527,9 +528,13 @@ TEST(ControllerYaml, OverridesAndRejections) {
   ControllerSettings d = default_preset();
   d.offset_rate_max = 2.5;
   d.offset_rate_growth = 40.0;
+  d.recovery.level_time = 0.75;
+  d.recovery.hold_tilt_limit = 0.85;
   const ControllerSettings d_back = parse_controller(controller_to_yaml(d), "printed", seed_preset());
   EXPECT_EQ(d_back.offset_rate_max, 2.5);
   EXPECT_EQ(d_back.offset_rate_growth, 40.0);
+  EXPECT_EQ(d_back.recovery.level_time, 0.75);
+  EXPECT_EQ(d_back.recovery.hold_tilt_limit, 0.85);
 }
 
 // Ctrl-C stops a long flight at its next control step: exit 130, nothing written. The flight is held

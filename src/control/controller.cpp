@@ -136,7 +136,7 @@ void Controller::reset() {
   tracked_ = r0;
   recovering_ = holding_ = false;
   entries_ = 0;
-  calm_time_ = unhealthy_time_ = 0.0;
+  calm_time_ = unhealthy_time_ = recovery_time_ = 0.0;
   blend_p_.setZero();
   blend_v_.setZero();
   blend_T_ = blend_t_ = 0.0;
@@ -165,6 +165,7 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   if (s.recovery.enabled) {
     unhealthy_time_ = m.navigation_healthy ? 0.0 : unhealthy_time_ + s.Ts;
     if (recovering_) {
+      recovery_time_ += s.Ts;
       update_recovery(m);
     } else if (outside_envelope(m, R)) {
       enter_recovery(m);
@@ -242,8 +243,12 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
         if (s.position_integral_gain > 0.0) error_integral_ -= e * (s.Ts * s.outer_every);
       }
     }
-    if (recovering) {  // a gentle tilt: scale the horizontal demand down to the recovery's bound
-      const double h = virtual_input_.head<2>().norm(), h_max = std::tan(s.recovery.tilt_limit) * (virtual_input_(2) + g);
+    if (recovering) {
+      // A gentle tilt: the horizontal demand scaled down to the recovery's bound, tight while it levels the
+      // vehicle, looser once it holds the hover (room to lean into a gust).
+      const RecoverySettings& r = s.recovery;
+      const double limit = recovery_time_ < r.level_time - 1e-12 ? r.tilt_limit : std::max(r.tilt_limit, r.hold_tilt_limit);
+      const double h = virtual_input_.head<2>().norm(), h_max = std::tan(limit) * (virtual_input_(2) + g);
       if (h > h_max) virtual_input_.head<2>() *= h_max / h;
     }
     const double a = virtual_input_(0) / (virtual_input_(2) + g), b = virtual_input_(1) / (virtual_input_(2) + g);
@@ -367,7 +372,7 @@ bool Controller::outside_envelope(const Measurement& m, const Eigen::Matrix3d& R
 void Controller::enter_recovery(const Measurement& m) {
   recovering_ = true;
   ++entries_;
-  calm_time_ = 0.0;
+  calm_time_ = recovery_time_ = 0.0;
   blend_T_ = blend_t_ = 0.0;
   // Hover where the vehicle is, at the heading it has; level attitude, the hover wrench.
   const double g = params_.vehicle.gravity;

@@ -65,6 +65,8 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
     rm->number("tilt_lookahead", r.tilt_lookahead, yamlio::in_range(0.0, 1.0));
     rm->number("unhealthy_time", r.unhealthy_time, yamlio::positive());
     rm->number("tilt_limit", r.tilt_limit, yamlio::in_range(0.01, 1.2));
+    rm->number("level_time", r.level_time, yamlio::in_range(0.0, 60.0));
+    rm->number("hold_tilt_limit", r.hold_tilt_limit, yamlio::in_range(0.01, 1.2));
     Vec3 pole = r.pole;
     read_vec3(*rm, "pole", pole, false, true);
     r.pole = pole;
@@ -130,7 +132,9 @@ std::string controller_to_yaml(const ControllerSettings& s) {
   out += fmt::format("  tilt_lookahead: {:.10g}       # ... now or this far ahead at the body rates [s]\n", r.tilt_lookahead);
   out += fmt::format("  rate_max: {:.10g}             # ... this roll / pitch body rate [rad/s]\n", r.rate_max);
   out += fmt::format("  unhealthy_time: {:.10g}       # ... navigation unhealthy this long [s]\n", r.unhealthy_time);
-  out += fmt::format("  tilt_limit: {:.10g}           # tilt reference bound while recovering [rad]\n", r.tilt_limit);
+  out += fmt::format("  tilt_limit: {:.10g}           # tilt reference bound while recovering [rad] ...\n", r.tilt_limit);
+  out += fmt::format("  level_time: {:.10g}           # ... this long after the entry [s], then ...\n", r.level_time);
+  out += fmt::format("  hold_tilt_limit: {:.10g}      # ... this one [rad]\n", r.hold_tilt_limit);
   out += fmt::format("  pole: {}   # position-loop double pole while recovering [1/s]\n", v3(r.pole));
   out += fmt::format("  attitude_frequency: {:.10g}   # geometric attitude law: roll / pitch [rad/s]\n", r.attitude_frequency);
   out += fmt::format("  yaw_frequency: {:.10g}        # ... yaw [rad/s]\n", r.yaw_frequency);

@@ -36,7 +36,9 @@ struct RecoverySettings {
   double tilt_lookahead = 0.1;      ///< [s]
   double rate_max = 10.0;           ///< ... or the roll or pitch body rate exceeds this [rad/s] (the default plan peaks at 7.5) ...
   double unhealthy_time = 0.5;      ///< ... or navigation has reported unhealthy for this long [s]
-  double tilt_limit = 0.6;          ///< bound on the tilt reference while recovering [rad] (hovering in 10 m/s of air on the drag model takes 0.53; 0.9 measured in docs/robustness.md, session 17)
+  double tilt_limit = 0.6;          ///< bound on the tilt reference while the recovery levels the vehicle [rad] ...
+  double level_time = 1.0;          ///< ... for this long after the entry [s]; then ...
+  double hold_tilt_limit = 0.9;     ///< ... this bound, while it holds the hover [rad] (a hover in 10 m/s of air on the drag model takes 0.53)
   Vec3 pole = Vec3(-2.0, -2.0, -2.5);  ///< position-loop double pole per axis while recovering [1/s]
   /// The attitude law while recovering (geometric, on the rotation; not the MPC): natural frequencies
   /// of roll / pitch and of yaw [rad/s], and the damping ratio.
@@ -234,7 +236,7 @@ class Controller {
   ReferencePoint tracked_;
   bool recovering_ = false, holding_ = false;
   int entries_ = 0;
-  double calm_time_ = 0.0, unhealthy_time_ = 0.0;
+  double calm_time_ = 0.0, unhealthy_time_ = 0.0, recovery_time_ = 0.0;
   Vec3 blend_p_ = Vec3::Zero(), blend_v_ = Vec3::Zero();  ///< position offset of the rejoin from the plan, its rate, at its start
   double blend_T_ = 0.0;      ///< duration of the offset's blend to zero [s]; 0: no offset
   double blend_t_ = 0.0;      ///< time into that blend [s]
