@@ -24,7 +24,7 @@ EnergyCoefficients Params::energy_coefficients() const {
 }
 
 double Params::hover_speed() const {
-  return std::sqrt(vehicle.mass * vehicle.gravity / (4.0 * vehicle.cT));
+  return rotor_speed_for(vehicle.mass * vehicle.gravity);
 }
 
 double Params::hover_power() const {

@@ -125,7 +125,7 @@ double cruise_speed(const Params& params, double speed_max) {
   const EnergyCoefficients k = params.energy_coefficients();
   double best_v = vmax, best = std::numeric_limits<double>::infinity();
   for (double v = 0.5; v <= vmax + 1e-9; v += 0.25) {
-    const double omega = std::sqrt(level_thrust(params, Vec3(v, 0.0, 0.0), Vec3::Zero()) / (4.0 * params.vehicle.cT));
+    const double omega = params.rotor_speed_for(level_thrust(params, Vec3(v, 0.0, 0.0), Vec3::Zero()));
     const double per_metre = 4.0 * motor_power(k, omega, 0.0) / v;
     if (per_metre < best) {
       best = per_metre;
@@ -178,7 +178,8 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
     const Eigen::Vector2d tilt = tilt_along(thrust.normalized(), m.goal_yaw);
     b.goal[os::phi] = tilt(0);
     b.goal[os::theta] = tilt(1);
-    for (int i = 0; i < 4; ++i) b.goal[os::O1 + i] = std::sqrt(thrust.norm() / (4.0 * params.vehicle.cT));
+    const double omega = params.rotor_speed_for(thrust.norm());
+    for (int i = 0; i < 4; ++i) b.goal[os::O1 + i] = omega;
   }
   b.waypoints = m.waypoints;
   // Scales: positions by the largest leg component (a 1 km route is not scaled like a 30 m hop), speeds
@@ -301,7 +302,7 @@ Guess flat_route_guess(const Params& params, const Mission& m, RouteGuess route,
     z[os::phi] = std::clamp(tilt(0), -angle, angle);
     z[os::theta] = std::clamp(tilt(1), -angle, angle);
     z[os::psi] = yaw;
-    const double omega = std::sqrt(thrust.norm() / (4.0 * params.vehicle.cT));
+    const double omega = params.rotor_speed_for(thrust.norm());
     for (int i = 0; i < 4; ++i) z[os::O1 + i] = std::isfinite(omega) ? omega : h;
   };
 }

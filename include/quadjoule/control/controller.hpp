@@ -38,7 +38,7 @@ struct RecoverySettings {
   double unhealthy_time = 0.5;      ///< ... or navigation has reported unhealthy for this long [s]
   double tilt_limit = 0.6;          ///< bound on the tilt reference while the recovery levels the vehicle [rad] ...
   double level_time = 1.0;          ///< ... for this long after the entry [s]; then ...
-  double hold_tilt_limit = 0.9;     ///< ... this bound, while it holds the hover [rad] (a hover in 10 m/s of air on the drag model takes 0.53)
+  double hold_tilt_limit = 0.9;     ///< ... this bound (never below tilt_limit), while it holds the hover [rad] (a hover in 10 m/s of air on the drag model takes 0.53)
   Vec3 pole = Vec3(-2.0, -2.0, -2.5);  ///< position-loop double pole per axis while recovering [1/s]
   /// The attitude law while recovering (geometric, on the rotation; not the MPC): natural frequencies
   /// of roll / pitch and of yaw [rad/s], and the damping ratio.

@@ -3,6 +3,7 @@
 // Units are SI unless a field says otherwise. Every field can be overridden from YAML (io/params_yaml.hpp).
 
 #include <array>
+#include <cmath>
 #include <numbers>
 #include <optional>
 
@@ -80,7 +81,9 @@ struct Params {
   /// kt0, defaulting to the vehicle's drag coefficient.
   [[nodiscard]] double load_torque_coeff() const { return motor.load_torque_coeff.value_or(vehicle.cQ); }
   [[nodiscard]] EnergyCoefficients energy_coefficients() const;
-  /// Rotor speed at which the four rotors carry the weight: sqrt(m g / (4 cT)) [rad/s].
+  /// Rotor speed at which four equal rotors give `thrust` [N]: sqrt(thrust / (4 cT)) [rad/s].
+  [[nodiscard]] double rotor_speed_for(double thrust) const { return std::sqrt(thrust / (4.0 * vehicle.cT)); }
+  /// Rotor speed at which the four rotors carry the weight: rotor_speed_for(m g) [rad/s].
   [[nodiscard]] double hover_speed() const;
   /// Electrical power of all four motors in hover [W].
   [[nodiscard]] double hover_power() const;
