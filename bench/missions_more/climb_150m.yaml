@@ -1,0 +1,2 @@
+# Straight up 150 m.
+goal: [0, 0, 150]
