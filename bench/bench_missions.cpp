@@ -3,7 +3,7 @@
 // iterations, wall time and peak memory. Each mission is planned in a child process of its own so that its
 // peak resident set size is its own. Usage: bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance
 // TOL] [--initial-end-width S] [--initial-waypoint-width S] [--initial-growth G] [--initial-points N]
-// [--yaw-rate-weight W] [--refinement-target F] [--params FILE] [--json FILE]. Targets (docs/planner.md): median <= 1 s, each <= 5 s, default <= 0.5 s,
+// [--yaw-rate-weight W] [--rotor-accel-weight W] [--refinement-target F] [--params FILE] [--json FILE]. Targets (docs/planner.md): median <= 1 s, each <= 5 s, default <= 0.5 s,
 // <= 200 MB. bench/missions_more holds missions outside the set.
 #include <fmt/format.h>
 #include <sys/resource.h>
@@ -93,13 +93,15 @@ int main(int argc, char** argv) {
     if (a == "--help" || a == "-h") {
       std::cout << "bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance TOL] [--initial-end-width S]\n"
                    "               [--initial-waypoint-width S] [--initial-growth G] [--initial-points N]\n"
-                   "               [--yaw-rate-weight W] [--refinement-target F] [--params FILE] [--json FILE]\n"
+                   "               [--yaw-rate-weight W] [--rotor-accel-weight W] [--refinement-target F] [--params FILE]\n"
+                   "               [--json FILE]\n"
                    "Plans every DIR/*.yaml (default: the repository's bench/missions) on --params (default:\n"
                    "presets/drag_model.yaml) and prints a table. The --initial-* flags set the first mesh\n"
                    "(PlannerSettings, docs/planner.md): its interval at a hover end [s] (default 0.04; 0: the\n"
                    "Chebyshev mesh of 16 intervals used until session 10), at a waypoint [s] (0.3), the growth\n"
                    "toward a phase's middle (2) and the points per interval (4). --yaw-rate-weight sets\n"
                    "PlannerSettings::yaw_rate_weight [W s^2/rad^2] (default 0.1; 0: the SPEC's problem),\n"
+                   "--rotor-accel-weight PlannerSettings::rotor_accel_weight [W s^4/rad^4] (default 0),\n"
                    "--refinement-target PlannerSettings::refinement_target (default 0.1; 1: the published ph rule).\n";
       return 0;
     } else if (a == "--dir") {
@@ -120,6 +122,8 @@ int main(int argc, char** argv) {
       settings.refinement_target = std::stod(next());
     } else if (a == "--yaw-rate-weight") {
       settings.yaw_rate_weight = std::stod(next());
+    } else if (a == "--rotor-accel-weight") {
+      settings.rotor_accel_weight = std::stod(next());
     } else if (a == "--params") {
       params_file = next();
     } else if (a == "--json") {

@@ -526,6 +526,40 @@ TEST(Planner, TheYawRateWeightStopsTheFreeHeadingFromTurningForNothing) {
   EXPECT_THROW(plan_mission(drag_model(), m, bad), InputError);
 }
 
+namespace {
+/// integral of sum_i alpha_i^2 dt over the plan [rad^2/s^3], by the rectangle rule on 1 ms samples.
+double rotor_accel_squared_integral(const PlanResult& r) {
+  const double dt = 1e-3;
+  double sum = 0.0;
+  for (double t = 0.0; t < r.info.tf; t += dt) sum += r.trajectory.control(t).squaredNorm() * dt;
+  return sum;
+}
+}  // namespace
+
+TEST(Planner, TheRotorAccelerationWeightTradesALittleEnergyForASmallerMesh) {
+  // PlannerSettings::rotor_accel_weight, the opt-in speed setting: at c6 x 3 (5.8e-6 W s^4/rad^4 added to
+  // the motors' 2.9e-6) the default mission's rotor accelerations are smoother, the mesh that meets 1e-6
+  // is smaller (266 nodes against 287 measured), and the motors' energy, which the plan still reports, is a
+  // little higher (+0.19 %), never lower than the exact problem's optimum.
+  const Params params = drag_model();
+  EXPECT_NEAR(params.energy_coefficients().c[5], 2.9e-6, 0.05e-6) << "W s^4/rad^4: the docs quote this c6";
+  PlannerSettings exact;
+  PlannerSettings weighted;
+  weighted.rotor_accel_weight = 5.8e-6;
+  const PlanResult a = plan_mission(params, Mission{}, exact);
+  const PlanResult b = plan_mission(params, Mission{}, weighted);
+  ASSERT_EQ(a.info.status, PlanStatus::Solved) << a.info.message;
+  ASSERT_EQ(b.info.status, PlanStatus::Solved) << b.info.message;
+  EXPECT_DOUBLE_EQ(PlannerSettings{}.rotor_accel_weight, 0.0) << "the exact problem stays the default";
+  EXPECT_GT(b.info.energy, a.info.energy) << "J: the weighted plan is metered on the motors' own c6";
+  EXPECT_LT(b.info.energy, 1.005 * a.info.energy) << "J";
+  EXPECT_LT(rotor_accel_squared_integral(b), 0.9 * rotor_accel_squared_integral(a)) << "rad^2/s^3";
+  EXPECT_LT(b.info.nodes, a.info.nodes);
+  PlannerSettings bad;
+  bad.rotor_accel_weight = std::nan("");
+  EXPECT_THROW(plan_mission(params, Mission{}, bad), InputError);
+}
+
 TEST(Planner, WaypointsAreVisitedInOrder) {
   Mission m;
   m.waypoints = {Vec3(8.0, 5.0, 5.0)};

@@ -24,6 +24,7 @@ nlohmann::json plan_summary(const PlanInfo& info, const Mission& mission, const 
   j["mesh_error"] = info.mesh_error;
   j["mesh_tolerance"] = settings.mesh_tolerance;
   j["yaw_rate_weight_W_s2_per_rad2"] = settings.yaw_rate_weight;
+  j["rotor_accel_weight_W_s4_per_rad4"] = settings.rotor_accel_weight;
   j["nlp_iterations"] = info.nlp_iterations;
   j["solve_time_s"] = info.solve_time;
   j["free_final_time"] = !mission.final_time.has_value();

@@ -590,11 +590,14 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
   if (!(settings.yaw_rate_weight >= 0.0 && std::isfinite(settings.yaw_rate_weight)))
     throw InputError(fmt::format("plan: yaw_rate_weight {} must be finite and >= 0 [W s^2/rad^2]", settings.yaw_rate_weight));
   nlp_model.yaw_rate_weight = settings.yaw_rate_weight;
+  if (!(settings.rotor_accel_weight >= 0.0 && std::isfinite(settings.rotor_accel_weight)))
+    throw InputError(fmt::format("plan: rotor_accel_weight {} must be finite and >= 0 [W s^4/rad^4]", settings.rotor_accel_weight));
   if (settings.objective == PlanObjective::Time) {
     if (mission.final_time) throw InputError("objective time: the mission fixes final_time; minimum time needs it free");
     for (double& c : nlp_model.energy.c) c *= settings.time_energy_weight;
     nlp_model.energy.c[0] += 0.25 * params.hover_power();
   }
+  nlp_model.energy.c[5] += settings.rotor_accel_weight;  // on c6 alpha^2: the closed-form Hessian holds as it is
 
   // Phase durations from the route guess (or scaled to a fixed final time), inside [tf_min, tf_max].
   double tf_guess = mission.final_time ? *mission.final_time : route.duration;

@@ -83,6 +83,13 @@ struct PlannerSettings {
   /// moves the SPEC's default plan by 0.007 J and 0.2 ms, inside the PSOPT reference's test tolerance; 0:
   /// the SPEC's problem exactly.
   double yaw_rate_weight = 0.1;
+  /// W s^4/rad^4: the NLP's running cost gets rotor_accel_weight sum_i alpha_i^2 beside the motors' own
+  /// c6 alpha_i^2 (the reported energy is still the motors'). An opt-in speed setting, not the least-energy
+  /// answer: the rotor accelerations are a nearly flat direction of the problem over a cruise (c6 = 2.9e-6
+  /// for the Hummingbird's motors), and a heavier weight smooths them, so the mesh needs fewer nodes. At
+  /// 5.8e-6 (c6 x 3): bench/missions 811 -> 750 IPOPT iterations, median 2.35 -> 1.67 s, the motors' energy
+  /// +0.02 to +0.22 % (docs/planner.md, session 18). 0: the exact problem.
+  double rotor_accel_weight = 0.0;
   int print_level = 0;            ///< IPOPT output, 0 silent .. 12
   /// Raised (by a signal handler, another thread) to stop at the next IPOPT iteration: the best solved
   /// mesh is returned (mesh_tolerance_not_met, PlanInfo::interrupted), or Interrupted if there is none.
