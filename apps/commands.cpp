@@ -33,6 +33,12 @@ std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std
   return out;
 }
 
+void add_rotor_accel_weight_option(CLI::App* cmd, double& weight) {
+  cmd->add_option("--rotor-accel-weight", weight, "W s^4/rad^4: PlannerSettings::rotor_accel_weight of the plan made here (not of --plan's) "
+                  "and of the re-plans; an opt-in setting, smoother rotor commands for a slightly dearer plan (docs/planner.md); 0: the exact problem")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+}
+
 void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what_else) {
   ReplanSettings& rs = o.settings;
   cmd->add_flag("--replan", o.enabled, "re-plan in flight (docs/replan.md)" + what_else);
@@ -93,17 +99,19 @@ const SensorSettings* SensorOptions::get() {
 
 namespace {
 /// The planner's settings for a flight's plan: the defaults, stopped by Ctrl-C where a command catches it.
-PlannerSettings flight_planner() {
+PlannerSettings flight_planner(double rotor_accel_weight) {
   PlannerSettings s;
   s.stop = &interrupted();
+  s.rotor_accel_weight = rotor_accel_weight;
   return s;
 }
 }  // namespace
 
-FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command, const std::string& mission_file) {
+FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command, const std::string& mission_file,
+                           double rotor_accel_weight) {
   FlightPlan f;
   if (plan_dir.empty() && !mission_file.empty()) {
-    const PlanResult r = plan_mission(params, load_mission(mission_file), flight_planner());
+    const PlanResult r = plan_mission(params, load_mission(mission_file), flight_planner(rotor_accel_weight));
     if (!succeeded(r.info.status)) {
       std::cerr << fmt::format("quadjoule {}: planning {} failed: {}: {}\n", command, mission_file, to_string(r.info.status), r.info.message);
       return f;
@@ -120,7 +128,7 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
     f.ok = true;
     return f;
   }
-  const PlanResult r = plan_mission(params, Mission{}, flight_planner());
+  const PlanResult r = plan_mission(params, Mission{}, flight_planner(rotor_accel_weight));
   if (!succeeded(r.info.status)) {
     std::cerr << fmt::format("quadjoule {}: planning the default mission failed: {}: {}\n", command, to_string(r.info.status), r.info.message);
     return f;

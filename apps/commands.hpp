@@ -33,9 +33,12 @@ struct FlightPlan {
   Trajectory trajectory;
   double energy = 0.0;  ///< E* [J]
 };
-/// The plan a flight command flies: --plan's files, else --mission planned first, else the default mission.
+/// The plan a flight command flies: --plan's files, else --mission planned first, else the default mission
+/// (planned with PlannerSettings::rotor_accel_weight `rotor_accel_weight`, 0: the exact problem).
 FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command,
-                           const std::string& mission_file = "");
+                           const std::string& mission_file = "", double rotor_accel_weight = 0.0);
+/// `--rotor-accel-weight` for track and mc: the weight of the plan they make and of their re-plans.
+void add_rotor_accel_weight_option(CLI::App* cmd, double& weight);
 
 /// The plant a flight uses: `params` with actuators "lag" or "ideal", or, when `actuator` is empty, ideal for
 /// the seed preset (the original study's plant) and lag otherwise.

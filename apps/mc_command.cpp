@@ -37,6 +37,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   static int replay = -1;
   static std::string sweep, mission_file;
   static ReplanOptions replan;
+  static double rotor_accel_weight = 0.0;  // W s^4/rad^4, of the plan made here and of the re-plans
   CLI::App* cmd = app.add_subcommand("mc", "Monte Carlo over wind, turbulence, gusts and model mismatch");
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
   std::string& out = out_option(cmd, "quadjoule-out/mc");
@@ -62,6 +63,7 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--mission", mission_file, "mission YAML file: planned first unless --plan is given (then the plan must be its); "
                   "its events happen in flight with --replan")->check(CLI::ExistingFile);
   add_replan_options(cmd, replan, "; each run also flies the plan made once on the same disturbances, for comparison");
+  add_rotor_accel_weight_option(cmd, rotor_accel_weight);
   cmd->add_option("--replay", replay, "fly run I of the table alone and write its track.csv / track.json into --out")->check(CLI::Range(0, 999999));
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
@@ -77,14 +79,16 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
         if (replay >= 0) throw InputError("mc: --sweep and --replay do not go together (replay one run of one value instead)");
         spec = parse_sweep(sweep);
       }
-      const FlightPlan fp = plan_for_flight(p, plan_dir, "mc", mission_file);
+      const FlightPlan fp = plan_for_flight(p, plan_dir, "mc", mission_file, rotor_accel_weight);
       if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
       const Trajectory& plan = fp.trajectory;
       const double energy_plan = fp.energy;
       const Mission mission = flight_mission(mission_file, plan_dir, plan, replan.enabled);
       if (replan.enabled) {
         if (launched_on_ranks()) throw InputError("mc --replan: not on MPI ranks yet (the re-plan figures are not gathered); run it in one process");
-        ms.flight = replanning_mc_flight(std::make_shared<const Trajectory>(plan), mission, energy_plan, replan.get());
+        ReplanSettings rs = replan.get();
+        rs.planner.rotor_accel_weight = rotor_accel_weight;
+        ms.flight = replanning_mc_flight(std::make_shared<const Trajectory>(plan), mission, energy_plan, rs);
       }
       const std::filesystem::path dir = common.out_dir;
       if (replay >= 0) {
@@ -208,7 +212,8 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
       j["settings"] = {{"wind_mps", ms.wind_speed}, {"turbulence", to_string(ms.turbulence)}, {"gust_mps", ms.gust},
                        {"mass_scale", ms.mass_scale}, {"inertia_scale", ms.inertia_scale}, {"cT_scale", ms.cT_scale},
                        {"cQ_scale", ms.cQ_scale}, {"motor_lag_s", ms.motor_lag > 0 ? ms.motor_lag : p.actuator.time_constant},
-                       {"seed", ms.seed}, {"interrupted", interrupted().load()}};
+                       {"seed", ms.seed}, {"interrupted", interrupted().load()},
+                       {"rotor_accel_weight_W_s4_per_rad4", plan_dir.empty() ? nlohmann::json(rotor_accel_weight) : nlohmann::json()}};
 #ifdef QUADJOULE_WITH_MPI
       j["settings"]["mpi_ranks"] = mpi ? mpi->size() : 1;
 #else

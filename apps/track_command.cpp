@@ -24,6 +24,7 @@ struct TrackCliOptions {
   TrackOptions track;
   SensorOptions sensors;
   ReplanOptions replan;
+  double rotor_accel_weight = 0.0;  // W s^4/rad^4, of the plan made here and of the re-plans
 };
 
 /// The plans of a re-planning flight sampled every 20 ms: replan_plans.csv.
@@ -64,13 +65,14 @@ int run_track(const Common& common, TrackCliOptions& o) {
     std::cerr << "quadjoule track: interrupted; nothing written\n";
     return static_cast<int>(ExitCode::Interrupted);
   };
-  const FlightPlan fp = plan_for_flight(p, o.plan_dir, "track", o.mission_file);
+  const FlightPlan fp = plan_for_flight(p, o.plan_dir, "track", o.mission_file, o.rotor_accel_weight);
   if (interrupted().load()) return stopped();
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   const Mission mission = flight_mission(o.mission_file, o.plan_dir, fp.trajectory, o.replan.enabled);
   if (o.replan.enabled) {
     ReplanSettings rs = o.replan.get();
     rs.planner.stop = &interrupted();
+    rs.planner.rotor_accel_weight = o.rotor_accel_weight;
     // The plan made once, flown the same way: what re-planning is measured against.
     const TrackResult once = track_plan(plant, p, s, fp.trajectory, fp.energy, [&] { TrackOptions t = topt; t.record = false; return t; }());
     const auto plan = std::make_shared<const Trajectory>(fp.trajectory);
@@ -178,6 +180,7 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--wind-seed", o.wind_seed, "seed of the turbulence")->capture_default_str();
   add_sensor_options(cmd, o.sensors, true);
   add_replan_options(cmd, o.replan, "; also flies the plan made once, for comparison");
+  add_rotor_accel_weight_option(cmd, o.rotor_accel_weight);
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
     run = [&common] { return run_track(common, o); };

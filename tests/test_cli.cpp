@@ -151,3 +151,28 @@ TEST(Cli, EachCommandWritesToItsOwnDefaultDirectory) {
   ASSERT_EQ(std::system((cd + " plan --tolerance 1e-2 > /dev/null").c_str()), 0);
   EXPECT_TRUE(std::filesystem::exists(dir.path / "quadjoule-out" / "plan" / "plan.json"));
 }
+
+TEST(Cli, McAndTrackPlanWithTheRotorAccelerationWeightTheyAreGiven) {
+  // `--rotor-accel-weight` reaches the plan that mc and track make themselves (PlannerSettings::
+  // rotor_accel_weight, docs/planner.md): a slightly dearer plan, recorded in mc.json's settings.
+  qjtest::ScratchDir dir("rotor-accel-weight");
+  const std::string drag = " --params " + std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml";
+  const auto summary = [&](const std::string& args, const std::string& name, const std::string& file) {
+    const auto out = dir.path / name;
+    const auto r = run_quadjoule(args + drag + " --out " + out.string());
+    EXPECT_EQ(r.exit_code, 0) << args << ": " << r.output;
+    std::ifstream in(out / file);
+    return nlohmann::json::parse(in);
+  };
+  const nlohmann::json exact = summary("mc -n 2", "mc_exact", "mc.json");
+  const nlohmann::json weighted = summary("mc -n 2 --rotor-accel-weight 5.8e-6", "mc_weighted", "mc.json");
+  EXPECT_EQ(exact["settings"]["rotor_accel_weight_W_s4_per_rad4"].get<double>(), 0.0);
+  EXPECT_EQ(weighted["settings"]["rotor_accel_weight_W_s4_per_rad4"].get<double>(), 5.8e-6);
+  const double e0 = exact["energy_plan_J"].get<double>(), e1 = weighted["energy_plan_J"].get<double>();
+  EXPECT_GT(e1, e0) << "J";
+  EXPECT_LT(e1, 1.005 * e0) << "J";
+  const nlohmann::json track = summary("track --rotor-accel-weight 5.8e-6", "track", "track.json");
+  EXPECT_DOUBLE_EQ(track["energy_plan_J"].get<double>(), e1) << "J: track plans the same way";
+  EXPECT_EQ(run_quadjoule("mc -n 2 --rotor-accel-weight -1 --out " + (dir.path / "bad").string()).exit_code, 2);
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "bad"));
+}
