@@ -579,7 +579,9 @@ TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
 // The recovery's tilt bound in two stages (session 17): 0.6 rad while it levels the vehicle, 0.9 once it
 // holds the hover. Seed 1717 run 577 of the Monte Carlo case, re-planning: its re-plan's final flip
 // enters the recovery at 5.8 rad/s of pitch rate, and 0.9 rad from the entry on tips it over; the staged
-// bound recovers it and completes.
+// bound recovers it and completes. The loose bound is flown on session 17's cascade (no limit on the
+// attitude offset's pace past the plan's end): with the 4 rad/s limit of session 19 the flip enters the
+// recovery more gently and 0.9 rad no longer tips it over.
 TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   qjtest::ScratchDir dir("replan-staged-tilt");
   const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
@@ -589,6 +591,6 @@ TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   EXPECT_NE(staged.output.find("wind from 214.8 deg): completed"), std::string::npos) << staged.output;
   EXPECT_NE(staged.output.find("recovery: 1 entry"), std::string::npos) << staged.output;
   const auto loose = qjtest::run_quadjoule(run + (dir.path / "loose").string() + " --controller " +
-                                           dir.file("loose.yaml", "recovery: {tilt_limit: 0.9}\n"));
+                                           dir.file("loose.yaml", "offset_rate_hover_max: 0\nrecovery: {tilt_limit: 0.9}\n"));
   EXPECT_NE(loose.output.find("): DIVERGED"), std::string::npos) << loose.output;
 }

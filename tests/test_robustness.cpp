@@ -399,11 +399,22 @@ TEST(OffsetRate, TheCorrectionToThePlansAttitudeIsSlewedWhileThePlanIsFlownAndFr
   unbounded.offset_rate_max = 0.0;
   const std::vector<double> free = roll_offsets(unbounded, mid, 2);
   EXPECT_GT(std::abs(free[0]), 0.3) << "rad: without the bound the demand comes at once";
-  // Well past the plan's end (1 s: the bound is 2 + 100 rad/s) the same demand comes at once.
+  // Well past the plan's end (1 s: 2 + 100 rad/s) the bound has reached offset_rate_hover_max: the
+  // demand is met at 4 rad/s, twice the pace of the flight, not at once (session 19). With no such
+  // limit (0) it comes at once, as before.
+  EXPECT_EQ(default_preset().offset_rate_hover_max, 4.0);
   const long past_end = static_cast<long>((plan.info.tf + 1.0) / s.Ts);
-  const std::vector<double> late = roll_offsets(s, past_end, 2);
+  const std::vector<double> late = roll_offsets(s, past_end, 6);
   const std::vector<double> late_free = roll_offsets(unbounded, past_end, 2);
-  EXPECT_NEAR(late[0], late_free[0], 1e-9);
+  ASSERT_GT(std::abs(late_free[0]), 0.3);
+  EXPECT_LE(std::abs(late[0]), s.offset_rate_hover_max * s.Ts + 0.01);
+  for (std::size_t i = 1; i < late.size(); ++i) {
+    EXPECT_LE(std::abs(late[i] - late[i - 1]), s.offset_rate_hover_max * s.Ts + 1e-9) << i;
+    EXPECT_GT(std::abs(late[i] - late[i - 1]), s.offset_rate_max * s.Ts + 1e-6) << i << ": faster than in flight";
+  }
+  ControllerSettings no_limit = s;
+  no_limit.offset_rate_hover_max = 0.0;
+  EXPECT_NEAR(roll_offsets(no_limit, past_end, 2)[0], late_free[0], 1e-9);
 }
 
 namespace {
@@ -415,6 +426,28 @@ qjtest::CommandResult replay_drag_case(int run, const std::filesystem::path& out
                                std::to_string(run) + " --out " + out.string() + (controller.empty() ? "" : " --controller " + controller));
 }
 }  // namespace
+
+TEST(OffsetRate, TheHoverLimitSavesTheFlightsLostAtThePlansEnd) {
+  // The two flights session 18's cascade lost in 5 x 1000 of the re-planning issue's Monte Carlo case (plan
+  // made once): seed 1818 run 345 and seed 2020 run 592. Each ends its final flip off the goal and moving
+  // away; past the plan's end the unlimited bound let the hover loop's roll demand through within 50 ms
+  // (0.3 -> 1.2 rad), the MPC rolled at 9-10 rad/s, and the recovery could not stop the roll. With the
+  // bound limited to 4 rad/s (the default) both enter the recovery, are caught and complete
+  // (docs/robustness.md, session 19).
+  qjtest::ScratchDir dir("hover-limit");
+  const std::string unlimited = dir.file("unlimited.yaml", "offset_rate_hover_max: 0\n");
+  for (const auto& [seed, run] : {std::pair{1818, 345}, std::pair{2020, 592}}) {
+    const std::string cmd = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+                            "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " + std::to_string(seed) +
+                            " --replay " + std::to_string(run) + " --out ";
+    const auto limited = qjtest::run_quadjoule(cmd + (dir.path / "limited").string());
+    ASSERT_EQ(limited.exit_code, 0) << limited.output;
+    EXPECT_NE(limited.output.find("): completed"), std::string::npos) << limited.output;
+    EXPECT_NE(limited.output.find("recovery: 1 entry"), std::string::npos) << limited.output;
+    const auto lost = qjtest::run_quadjoule(cmd + (dir.path / "unlimited").string() + " --controller " + unlimited);
+    EXPECT_NE(lost.output.find("): DIVERGED"), std::string::npos) << lost.output;
+  }
+}
 
 TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   // The re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the plan, moderate

@@ -260,10 +260,13 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     const bool on_plan_pace = !recovering && !rejoining;
     if (s.offset_rate_max > 0.0 && on_plan_pace && offset_slewed_) {
       // The correction to the plan's roll and pitch moves at a bounded rate, the bound growing past the
-      // plan's end (the hover at the goal is then held on the unbounded loop).
+      // plan's end up to offset_rate_hover_max (the hover at the goal is held on a faster loop, but a large
+      // demand there still comes at a pace the rotors can stop).
       const double end = reference_.duration >= 0.0 ? reference_.duration : static_cast<double>(reference_.points.size() - 1) * s.Ts;
       const double past_end = std::max(0.0, clk * s.Ts - end);
-      const double step = (s.offset_rate_max + s.offset_rate_growth * past_end) * s.Ts * s.outer_every;
+      double rate = s.offset_rate_max + s.offset_rate_growth * past_end;
+      if (s.offset_rate_hover_max > 0.0) rate = std::min(rate, std::max(s.offset_rate_max, s.offset_rate_hover_max));
+      const double step = rate * s.Ts * s.outer_every;
       offset = outer_offset_ + (offset - outer_offset_).cwiseMax(Vec3::Constant(-step)).cwiseMin(Vec3::Constant(step));
       attitude_ref_.head<2>() = ref.euler.head<2>() + offset.head<2>();
     }

@@ -54,6 +54,7 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
   top.number("thrust_headroom", s.thrust_headroom, yamlio::in_range(0.0, 0.5));
   top.number("offset_rate_max", s.offset_rate_max, yamlio::in_range(0.0, 1000.0));
   top.number("offset_rate_growth", s.offset_rate_growth, yamlio::in_range(0.0, 1e6));
+  top.number("offset_rate_hover_max", s.offset_rate_hover_max, yamlio::in_range(0.0, 1000.0));
   top.integer("qp_max_iterations", s.qp_max_iterations, 0, 100000);
   top.boolean("warm_start", s.warm_start);
   if (auto rm = top.map("recovery")) {
@@ -122,6 +123,7 @@ std::string controller_to_yaml(const ControllerSettings& s) {
   out += fmt::format("thrust_headroom: {:.10g}       # share of the collective range 4 cT O_max^2 kept for roll / pitch\n", s.thrust_headroom);
   out += fmt::format("offset_rate_max: {:.10g}       # [rad/s] slew bound on the position loop's roll / pitch correction to the plan, 0 = none\n", s.offset_rate_max);
   out += fmt::format("offset_rate_growth: {:.10g}    # [rad/s^2] growth of that bound past the plan's end\n", s.offset_rate_growth);
+  out += fmt::format("offset_rate_hover_max: {:.10g} # [rad/s] the bound past the plan's end grows up to this, 0 = no limit\n", s.offset_rate_hover_max);
   out += fmt::format("qp_max_iterations: {}\n", s.qp_max_iterations);
   out += fmt::format("warm_start: {}\n", s.warm_start);
   const RecoverySettings& r = s.recovery;

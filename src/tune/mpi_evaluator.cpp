@@ -9,7 +9,7 @@
 namespace quadjoule {
 
 namespace {
-constexpr int kSettingsLength = 33;  // 32 settings, then the scenario count
+constexpr int kSettingsLength = 34;  // 33 settings, then the scenario count
 constexpr int kScoreLength = 7;
 
 std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
@@ -30,7 +30,8 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.thrust_headroom;
   a[i++] = s.offset_rate_max;
   a[i++] = s.offset_rate_growth;
-  static_assert(32 < kSettingsLength);
+  a[i++] = s.offset_rate_hover_max;
+  static_assert(33 < kSettingsLength);
   return a;  // the last slot carries the scenario count
 }
 
@@ -53,6 +54,7 @@ ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
   s.thrust_headroom = a[i++];
   s.offset_rate_max = a[i++];
   s.offset_rate_growth = a[i++];
+  s.offset_rate_hover_max = a[i++];
   return s;
 }
 

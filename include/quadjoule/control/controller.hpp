@@ -103,6 +103,11 @@ struct ControllerSettings {
   /// and in the seed preset
   double offset_rate_max = 2.0;
   double offset_rate_growth = 100.0;
+  /// ... up to this bound [rad/s] (never below offset_rate_max; 0: it grows without limit, as before
+  /// session 19). Unbounded, the hover loop's demand on a vehicle that ends its flip off the goal and
+  /// moving away came within 50 ms (roll reference 0.3 -> 1.2 rad), the MPC rolled at 9-10 rad/s, and the
+  /// rotors could not stop the roll: the lost flights of docs/robustness.md, session 19.
+  double offset_rate_hover_max = 4.0;
   int qp_max_iterations = 0;       ///< 0: solver default
   bool warm_start = true;          ///< warm-start the QP from the last active set
   RecoverySettings recovery{.enabled = true};  ///< on in the default preset, off in the seed preset
