@@ -579,18 +579,22 @@ TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
 // The recovery's tilt bound in two stages (session 17): 0.6 rad while it levels the vehicle, 0.9 once it
 // holds the hover. Seed 1717 run 577 of the Monte Carlo case, re-planning: its re-plan's final flip
 // enters the recovery at 5.8 rad/s of pitch rate, and 0.9 rad from the entry on tips it over; the staged
-// bound recovers it and completes. The loose bound is flown on session 17's cascade (no limit on the
-// attitude offset's pace past the plan's end): with the 4 rad/s limit of session 19 the flip enters the
-// recovery more gently and 0.9 rad no longer tips it over.
+// bound recovers it and completes. Both are flown on session 17's cascade (no hover limits past the
+// plan's end): with session 19's limits the flip enters the recovery more gently and 0.9 rad no longer
+// tips it over. Today's defaults complete it too.
 TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   qjtest::ScratchDir dir("replan-staged-tilt");
   const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
                           "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1717 --replan --replay 577 --out ";
-  const auto staged = qjtest::run_quadjoule(run + (dir.path / "staged").string());
+  const std::string s17 = "offset_rate_hover_max: 0\nhover_tilt_limit: 0\n";
+  const auto staged = qjtest::run_quadjoule(run + (dir.path / "staged").string() + " --controller " + dir.file("staged.yaml", s17));
   ASSERT_EQ(staged.exit_code, 0) << staged.output;
   EXPECT_NE(staged.output.find("wind from 214.8 deg): completed"), std::string::npos) << staged.output;
   EXPECT_NE(staged.output.find("recovery: 1 entry"), std::string::npos) << staged.output;
+  const auto today = qjtest::run_quadjoule(run + (dir.path / "today").string());
+  ASSERT_EQ(today.exit_code, 0) << today.output;
+  EXPECT_NE(today.output.find("wind from 214.8 deg): completed"), std::string::npos) << today.output;
   const auto loose = qjtest::run_quadjoule(run + (dir.path / "loose").string() + " --controller " +
-                                           dir.file("loose.yaml", "offset_rate_hover_max: 0\nrecovery: {tilt_limit: 0.9}\n"));
+                                           dir.file("loose.yaml", s17 + "recovery: {tilt_limit: 0.9}\n"));
   EXPECT_NE(loose.output.find("): DIVERGED"), std::string::npos) << loose.output;
 }

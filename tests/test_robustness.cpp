@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <fstream>
 #include <iterator>
+#include <tuple>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -427,26 +428,67 @@ qjtest::CommandResult replay_drag_case(int run, const std::filesystem::path& out
 }
 }  // namespace
 
-TEST(OffsetRate, TheHoverLimitSavesTheFlightsLostAtThePlansEnd) {
-  // The two flights session 18's cascade lost in 5 x 1000 of the re-planning issue's Monte Carlo case (plan
-  // made once): seed 1818 run 345 and seed 2020 run 592. Each ends its final flip off the goal and moving
-  // away; past the plan's end the unlimited bound let the hover loop's roll demand through within 50 ms
-  // (0.3 -> 1.2 rad), the MPC rolled at 9-10 rad/s, and the recovery could not stop the roll. With the
-  // bound limited to 4 rad/s (the default) both enter the recovery, are caught and complete
-  // (docs/robustness.md, session 19).
+TEST(OffsetRate, TheHoverLimitsSaveTheFlightsLostAtThePlansEnd) {
+  // Flights lost in the re-planning issue's Monte Carlo case (plan made once) at the plan's end:
+  // - seed 1818 run 345 and seed 2020 run 592, lost by session 18's cascade. Each ends its final flip off
+  //   the goal and moving away; past the plan's end the unlimited slew bound let the hover loop's roll
+  //   demand through within 50 ms (0.3 -> 1.2 rad), the MPC rolled at 9-10 rad/s, and the recovery could
+  //   not stop the roll;
+  // - seed 2525 run 694, lost with the slew bound limited to 4 rad/s alone: the hover loop's references
+  //   swing from roll to pitch and back at up to 0.9 rad, each swing larger.
+  // With both hover limits (offset_rate_hover_max 4 rad/s, hover_tilt_limit 0.9 rad; the defaults) all
+  // three complete (docs/robustness.md, session 19).
   qjtest::ScratchDir dir("hover-limit");
-  const std::string unlimited = dir.file("unlimited.yaml", "offset_rate_hover_max: 0\n");
-  for (const auto& [seed, run] : {std::pair{1818, 345}, std::pair{2020, 592}}) {
+  const std::string session18 = dir.file("s18.yaml", "offset_rate_hover_max: 0\nhover_tilt_limit: 0\n");
+  const std::string rate_only = dir.file("rate_only.yaml", "hover_tilt_limit: 0\n");
+  for (const auto& [seed, run, lost_with] : {std::tuple{1818, 345, session18}, std::tuple{2020, 592, session18},
+                                            std::tuple{2525, 694, rate_only}}) {
     const std::string cmd = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
                             "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " + std::to_string(seed) +
                             " --replay " + std::to_string(run) + " --out ";
     const auto limited = qjtest::run_quadjoule(cmd + (dir.path / "limited").string());
     ASSERT_EQ(limited.exit_code, 0) << limited.output;
     EXPECT_NE(limited.output.find("): completed"), std::string::npos) << limited.output;
-    EXPECT_NE(limited.output.find("recovery: 1 entry"), std::string::npos) << limited.output;
-    const auto lost = qjtest::run_quadjoule(cmd + (dir.path / "unlimited").string() + " --controller " + unlimited);
+    const auto lost = qjtest::run_quadjoule(cmd + (dir.path / "lost").string() + " --controller " + lost_with);
     EXPECT_NE(lost.output.find("): DIVERGED"), std::string::npos) << lost.output;
   }
+}
+
+TEST(HoverTilt, PastThePlansEndTheTiltReferenceStaysWithinTheHoverBound) {
+  // A vehicle 3 m beside the goal after the plan's end, the slew bound off so the demand comes at once:
+  // the position loop asks for a large lean, and hover_tilt_limit scales the horizontal demand down to
+  // it. Without the bound (0, the seed preset's) the same demand leans further. While the plan is flown the
+  // bound does not apply.
+  const PlanResult& plan = qjtest::default_mission_plan();
+  EXPECT_EQ(default_preset().hover_tilt_limit, 0.9);
+  EXPECT_EQ(seed_preset().hover_tilt_limit, 0.0);
+  ControllerSettings s = default_preset();
+  s.recovery.enabled = false;
+  s.offset_rate_max = 0.0;
+  const auto tilt_ref = [&](const ControllerSettings& cs, long k_push) {
+    const ReferenceTable table = make_reference(plan.trajectory, cs.Ts, cs.horizon + 2);
+    Controller c(Params{}, cs, table);
+    Measurement m = measure(Plant(Params{}).hover_state());
+    double tilt = 0.0;
+    for (long k = 0; k <= k_push; ++k) {
+      const ReferencePoint& r = table.at(k);
+      m.position = r.position;
+      m.velocity = r.velocity;
+      m.euler = r.euler;
+      if (k == k_push) m.position.y() -= 3.0;
+      const ControlOutput out = c.step(m);
+      tilt = std::acos(std::cos(out.attitude_ref(0)) * std::cos(out.attitude_ref(1)));
+    }
+    return tilt;
+  };
+  const long past_end = static_cast<long>((plan.info.tf + 0.5) / s.Ts);
+  ControllerSettings unbounded = s;
+  unbounded.hover_tilt_limit = 0.0;
+  EXPECT_GT(tilt_ref(unbounded, past_end), 1.0) << "rad: the demand without the bound";
+  EXPECT_LE(tilt_ref(s, past_end), s.hover_tilt_limit + 1e-9);
+  EXPECT_GT(tilt_ref(s, past_end), s.hover_tilt_limit - 1e-6) << "rad: the bound binds, the demand is not cut further";
+  const long mid = static_cast<long>(1.0 / s.Ts);
+  EXPECT_NEAR(tilt_ref(s, mid), tilt_ref(unbounded, mid), 1e-12) << "rad: in flight the bound is off";
 }
 
 TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {

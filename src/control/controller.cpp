@@ -35,6 +35,7 @@ ControllerSettings seed_preset() {
   s.rotor_accel_limit = false;
   s.thrust_headroom = 0.0;
   s.offset_rate_max = 0.0;
+  s.hover_tilt_limit = 0.0;
   s.warm_start = true;
   s.recovery.enabled = false;
   return s;
@@ -243,6 +244,13 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
         if (s.position_integral_gain > 0.0) error_integral_ -= e * (s.Ts * s.outer_every);
       }
     }
+    const double plan_end = reference_.duration >= 0.0 ? reference_.duration
+                                                       : static_cast<double>(reference_.points.size() - 1) * s.Ts;
+    if (s.hover_tilt_limit > 0.0 && !recovering && clk * s.Ts > plan_end) {
+      // The hover at the goal within a hover's tilt (the recovery's own bound below while it holds one).
+      const double h = virtual_input_.head<2>().norm(), h_max = std::tan(s.hover_tilt_limit) * (virtual_input_(2) + g);
+      if (h > h_max) virtual_input_.head<2>() *= h_max / h;
+    }
     if (recovering) {
       // A gentle tilt: the horizontal demand scaled down to the recovery's bound, tight while it levels the
       // vehicle, looser once it holds the hover (room to lean into a gust).
@@ -262,8 +270,7 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
       // The correction to the plan's roll and pitch moves at a bounded rate, the bound growing past the
       // plan's end up to offset_rate_hover_max (the hover at the goal is held on a faster loop, but a large
       // demand there still comes at a pace the rotors can stop).
-      const double end = reference_.duration >= 0.0 ? reference_.duration : static_cast<double>(reference_.points.size() - 1) * s.Ts;
-      const double past_end = std::max(0.0, clk * s.Ts - end);
+      const double past_end = std::max(0.0, clk * s.Ts - plan_end);
       double rate = s.offset_rate_max + s.offset_rate_growth * past_end;
       if (s.offset_rate_hover_max > 0.0) rate = std::min(rate, std::max(s.offset_rate_max, s.offset_rate_hover_max));
       const double step = rate * s.Ts * s.outer_every;

@@ -9,7 +9,7 @@
 namespace quadjoule {
 
 namespace {
-constexpr int kSettingsLength = 34;  // 33 settings, then the scenario count
+constexpr int kSettingsLength = 35;  // 34 settings, then the scenario count
 constexpr int kScoreLength = 7;
 
 std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
@@ -31,7 +31,8 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.offset_rate_max;
   a[i++] = s.offset_rate_growth;
   a[i++] = s.offset_rate_hover_max;
-  static_assert(33 < kSettingsLength);
+  a[i++] = s.hover_tilt_limit;
+  static_assert(34 < kSettingsLength);
   return a;  // the last slot carries the scenario count
 }
 
@@ -55,6 +56,7 @@ ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
   s.offset_rate_max = a[i++];
   s.offset_rate_growth = a[i++];
   s.offset_rate_hover_max = a[i++];
+  s.hover_tilt_limit = a[i++];
   return s;
 }
 

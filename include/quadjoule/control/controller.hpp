@@ -108,6 +108,12 @@ struct ControllerSettings {
   /// moving away came within 50 ms (roll reference 0.3 -> 1.2 rad), the MPC rolled at 9-10 rad/s, and the
   /// rotors could not stop the roll: the lost flights of docs/robustness.md, session 19.
   double offset_rate_hover_max = 4.0;
+  /// Past the plan's end (the hover at the goal) the position loop's horizontal demand is scaled down so
+  /// that the tilt reference stays within this [rad], as the recovery's hold_tilt_limit does while it
+  /// holds a hover (0: no bound, as before session 19 and in the seed preset). A hover in 10 m/s of air on
+  /// the drag model takes 0.53 rad; what the bound stops is a vehicle that ends its flip off the goal
+  /// being asked to lean past 50 degrees to get back (docs/robustness.md, session 19).
+  double hover_tilt_limit = 0.9;
   int qp_max_iterations = 0;       ///< 0: solver default
   bool warm_start = true;          ///< warm-start the QP from the last active set
   RecoverySettings recovery{.enabled = true};  ///< on in the default preset, off in the seed preset
