@@ -97,10 +97,10 @@ struct ControllerSettings {
   /// pitch references differ from the plan's own by an offset that changes at most this fast [rad/s]
   /// (the plan's attitude itself passes at its own rate, final flip included). A gust no longer turns
   /// into a roll or pitch demand faster than the rotors can reverse (docs/robustness.md, session 16).
-  /// Past the plan's end the bound grows by offset_rate_growth [rad/s^2] (at 100, 12 rad/s after 0.1 s),
-  /// so the hover at the goal is held on the unbounded loop without a step in the reference (chosen while
-  /// a plan made in a known wind still ended level, docs/tracker.md). 0: no bound, as before session 16
-  /// and in the seed preset
+  /// Past the plan's end the bound grows by offset_rate_growth [rad/s^2] up to offset_rate_hover_max (at
+  /// 100 and 4 rad/s, reached 20 ms past the end), so the hover at the goal is held on a faster loop
+  /// without a step in the reference (the growth was chosen while a plan made in a known wind still ended
+  /// level, docs/tracker.md). 0: no bound, as before session 16 and in the seed preset
   double offset_rate_max = 2.0;
   double offset_rate_growth = 100.0;
   /// ... up to this bound [rad/s] (never below offset_rate_max; 0: it grows without limit, as before
