@@ -362,6 +362,32 @@ TEST(ThrustHeadroom, TheCollectiveIsCappedBelowTheFullRangeAndTheSeedPresetKeeps
   }
 }
 
+namespace {
+struct PushedStep {
+  Vec3 attitude_ref;  ///< the controller's roll, pitch, yaw reference [rad]
+  Vec3 plan_euler;    ///< the plan's own attitude at that step [rad]
+};
+/// The default mission's plan flown by `s`'s controller on a vehicle that sits exactly on the reference,
+/// until step `from`, from which on it is 3 m beside it (y): steps from .. from + steps - 1.
+std::vector<PushedStep> pushed_sideways(const ControllerSettings& s, long from, int steps) {
+  const PlanResult& plan = qjtest::default_mission_plan();
+  const ReferenceTable table = make_reference(plan.trajectory, s.Ts, s.horizon + 2);
+  Controller c(Params{}, s, table);
+  Measurement m = measure(Plant(Params{}).hover_state());
+  std::vector<PushedStep> out;
+  for (long k = 0; k < from + steps; ++k) {
+    const ReferencePoint& r = table.at(k);
+    m.position = r.position;
+    m.velocity = r.velocity;
+    m.euler = r.euler;
+    if (k >= from) m.position.y() -= 3.0;
+    const ControlOutput o = c.step(m);
+    if (k >= from) out.push_back({o.attitude_ref, r.euler});
+  }
+  return out;
+}
+}  // namespace
+
 TEST(OffsetRate, TheCorrectionToThePlansAttitudeIsSlewedWhileThePlanIsFlownAndFreedPastItsEnd) {
   // A vehicle 3 m beside its reference: the position loop asks for a large roll at once. With
   // offset_rate_max r the roll reference leaves the plan's own by at most r Ts per step; with 0 (the seed
@@ -371,20 +397,9 @@ TEST(OffsetRate, TheCorrectionToThePlansAttitudeIsSlewedWhileThePlanIsFlownAndFr
   EXPECT_EQ(seed_preset().offset_rate_max, 0.0);
   EXPECT_EQ(default_preset().offset_rate_max, 2.0);
   EXPECT_EQ(default_preset().offset_rate_growth, 100.0);
-  const auto roll_offsets = [&](const ControllerSettings& s, long from, int steps) {
-    const ReferenceTable table = make_reference(plan.trajectory, s.Ts, s.horizon + 2);
-    Controller c(Params{}, s, table);
-    Measurement m = measure(Plant(Params{}).hover_state());
+  const auto roll_offsets = [](const ControllerSettings& s, long from, int steps) {
     std::vector<double> offsets;
-    for (long k = 0; k < from + steps; ++k) {
-      const ReferencePoint& r = table.at(k);
-      m.position = r.position;
-      m.velocity = r.velocity;
-      m.euler = r.euler;
-      if (k >= from) m.position.y() -= 3.0;  // pushed 3 m sideways
-      const ControlOutput out = c.step(m);
-      if (k >= from) offsets.push_back(out.attitude_ref(0) - r.euler(0));
-    }
+    for (const PushedStep& p : pushed_sideways(s, from, steps)) offsets.push_back(p.attitude_ref(0) - p.plan_euler(0));
     return offsets;
   };
   ControllerSettings s = default_preset();
@@ -465,21 +480,9 @@ TEST(HoverTilt, PastThePlansEndTheTiltReferenceStaysWithinTheHoverBound) {
   ControllerSettings s = default_preset();
   s.recovery.enabled = false;
   s.offset_rate_max = 0.0;
-  const auto tilt_ref = [&](const ControllerSettings& cs, long k_push) {
-    const ReferenceTable table = make_reference(plan.trajectory, cs.Ts, cs.horizon + 2);
-    Controller c(Params{}, cs, table);
-    Measurement m = measure(Plant(Params{}).hover_state());
-    double tilt = 0.0;
-    for (long k = 0; k <= k_push; ++k) {
-      const ReferencePoint& r = table.at(k);
-      m.position = r.position;
-      m.velocity = r.velocity;
-      m.euler = r.euler;
-      if (k == k_push) m.position.y() -= 3.0;
-      const ControlOutput out = c.step(m);
-      tilt = std::acos(std::cos(out.attitude_ref(0)) * std::cos(out.attitude_ref(1)));
-    }
-    return tilt;
+  const auto tilt_ref = [](const ControllerSettings& cs, long k_push) {
+    const Vec3 a = pushed_sideways(cs, k_push, 1).front().attitude_ref;
+    return std::acos(std::cos(a(0)) * std::cos(a(1)));
   };
   const long past_end = static_cast<long>((plan.info.tf + 0.5) / s.Ts);
   ControllerSettings unbounded = s;

@@ -246,17 +246,18 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     }
     const double plan_end = reference_.duration >= 0.0 ? reference_.duration
                                                        : static_cast<double>(reference_.points.size() - 1) * s.Ts;
-    if (s.hover_tilt_limit > 0.0 && !recovering && clk * s.Ts > plan_end) {
-      // The hover at the goal within a hover's tilt (the recovery's own bound below while it holds one).
-      const double h = virtual_input_.head<2>().norm(), h_max = std::tan(s.hover_tilt_limit) * (virtual_input_(2) + g);
-      if (h > h_max) virtual_input_.head<2>() *= h_max / h;
-    }
+    // A hover's tilt: the horizontal demand scaled down to a bound on the tilt reference. While recovering,
+    // the recovery's bound, tight while it levels the vehicle, looser once it holds the hover (room to lean
+    // into a gust); past the plan's end, the hover at the goal's (0: none).
+    double tilt_limit = 0.0;
     if (recovering) {
-      // A gentle tilt: the horizontal demand scaled down to the recovery's bound, tight while it levels the
-      // vehicle, looser once it holds the hover (room to lean into a gust).
       const RecoverySettings& r = s.recovery;
-      const double limit = recovery_time_ < r.level_time - 1e-12 ? r.tilt_limit : std::max(r.tilt_limit, r.hold_tilt_limit);
-      const double h = virtual_input_.head<2>().norm(), h_max = std::tan(limit) * (virtual_input_(2) + g);
+      tilt_limit = recovery_time_ < r.level_time - 1e-12 ? r.tilt_limit : std::max(r.tilt_limit, r.hold_tilt_limit);
+    } else if (clk * s.Ts > plan_end) {
+      tilt_limit = s.hover_tilt_limit;
+    }
+    if (recovering || tilt_limit > 0.0) {
+      const double h = virtual_input_.head<2>().norm(), h_max = std::tan(tilt_limit) * (virtual_input_(2) + g);
       if (h > h_max) virtual_input_.head<2>() *= h_max / h;
     }
     const double a = virtual_input_(0) / (virtual_input_(2) + g), b = virtual_input_(1) / (virtual_input_(2) + g);
