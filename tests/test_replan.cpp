@@ -586,7 +586,7 @@ TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   qjtest::ScratchDir dir("replan-staged-tilt");
   const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
                           "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1717 --replan --replay 577 --out ";
-  const std::string s17 = "offset_rate_hover_max: 0\nhover_tilt_limit: 0\n";
+  const std::string s17 = "offset_rate_hover_max: 0\nhover_tilt_limit: 0\nhover_jerk_max: 0\n";
   const auto staged = qjtest::run_quadjoule(run + (dir.path / "staged").string() + " --controller " + dir.file("staged.yaml", s17));
   ASSERT_EQ(staged.exit_code, 0) << staged.output;
   EXPECT_NE(staged.output.find("wind from 214.8 deg): completed"), std::string::npos) << staged.output;

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/io/output.hpp"
 #include "quadjoule/model/aero.hpp"
 #include "quadjoule/plan/planner.hpp"
 #include "quadjoule/sim/monte_carlo.hpp"
@@ -276,14 +277,16 @@ TEST(MonteCarlo, IssueTargetWithSensorsWindTurbulenceAndMassError) {
 // --- Recovery mode (docs/tracker.md, "Recovery") -----------------------------------------------------------
 
 TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
-  // The default preset without its disturbance observer and without the slew bound on the attitude
-  // offset (session 5's preset; the observer and the bound each keep many of these flights from the limit
-  // cycle), with and without its recovery mode, on the default plan.
+  // The default preset without its disturbance observer, without the slew bound on the attitude offset
+  // and with a linear hover loop past the plan's end (session 5's preset; the observer, the bound and the
+  // square-root hover loop each keep some of these flights from the limit cycle: with the last alone run
+  // 990 below is not lost), with and without its recovery mode, on the default plan.
   const PlanResult& plan = qjtest::default_mission_plan();
   ASSERT_TRUE(succeeded(plan.info.status));
   ControllerSettings on = default_preset();
   on.disturbance_observer_time = 0.0;
   on.offset_rate_max = 0.0;
+  on.hover_jerk_max = 0.0;
   ControllerSettings off = on;
   off.recovery.enabled = false;
   // Runs of the robustness case (`mc --wind 3 --turbulence moderate --mass-scale 1.1 --sensors`) that the
@@ -454,8 +457,8 @@ TEST(OffsetRate, TheHoverLimitsSaveTheFlightsLostAtThePlansEnd) {
   // With both hover limits (offset_rate_hover_max 4 rad/s, hover_tilt_limit 0.9 rad; the defaults) all
   // three complete (docs/robustness.md, session 19).
   qjtest::ScratchDir dir("hover-limit");
-  const std::string session18 = dir.file("s18.yaml", "offset_rate_hover_max: 0\nhover_tilt_limit: 0\n");
-  const std::string rate_only = dir.file("rate_only.yaml", "hover_tilt_limit: 0\n");
+  const std::string session18 = dir.file("s18.yaml", "offset_rate_hover_max: 0\nhover_tilt_limit: 0\nhover_jerk_max: 0\n");
+  const std::string rate_only = dir.file("rate_only.yaml", "hover_tilt_limit: 0\nhover_jerk_max: 0\n");
   for (const auto& [seed, run, lost_with] : {std::tuple{1818, 345, session18}, std::tuple{2020, 592, session18},
                                             std::tuple{2525, 694, rate_only}}) {
     const std::string cmd = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
@@ -492,6 +495,44 @@ TEST(HoverTilt, PastThePlansEndTheTiltReferenceStaysWithinTheHoverBound) {
   EXPECT_GT(tilt_ref(s, past_end), s.hover_tilt_limit - 1e-6) << "rad: the bound binds, the demand is not cut further";
   const long mid = static_cast<long>(1.0 / s.Ts);
   EXPECT_NEAR(tilt_ref(s, mid), tilt_ref(unbounded, mid), 1e-12) << "rad: in flight the bound is off";
+}
+
+TEST(HoverJerk, TheHoverAtTheGoalNoLongerSwingsAtTheTiltBound) {
+  // Seed 1818 run 345 of the re-planning issue's Monte Carlo case (plan made once; the flight session 19's
+  // hover limits saved) ends its final flip 0.6 m past the goal and moving on. With a linear hover loop
+  // (hover_jerk_max 0) the demand reverses later than the 4 rad/s slew bound lets the tilt follow: the
+  // roll reference swings between the +-0.9 rad tilt bound for three seconds and the flight completes at
+  // 7.725 s. With the square-root shaping (the default, 40 m/s^3) the first swing is the last one, and the
+  // flight completes at 5.70 s (docs/robustness.md, session 20).
+  EXPECT_EQ(default_preset().hover_jerk_max, 40.0);
+  EXPECT_EQ(seed_preset().hover_jerk_max, 0.0);
+  qjtest::ScratchDir dir("hover-jerk");
+  const std::string cmd = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1818 --replay 345 --out ";
+  // Completion [s] and the largest roll reference [rad] from 1 s past the plan's end on.
+  const auto fly = [&](const std::string& name, const std::string& extra) {
+    const auto r = qjtest::run_quadjoule(cmd + (dir.path / name).string() + extra);
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+    std::ifstream in(dir.path / name / "track.json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    EXPECT_TRUE(j["completed"].get<bool>()) << name;
+    const double completion = j["completion_time_s"].get<double>(), tf = completion - j["completion_excess_s"].get<double>();
+    const Table csv = read_csv((dir.path / name / "track.csv").string());
+    const auto& cols = csv.columns();
+    const std::size_t t_col = std::find(cols.begin(), cols.end(), "t_s") - cols.begin(),
+                      phi_col = std::find(cols.begin(), cols.end(), "phi_ref_rad") - cols.begin();
+    EXPECT_LT(phi_col, cols.size());
+    double swing = 0.0;
+    for (std::size_t i = 0; i < csv.rows(); ++i)
+      if (csv.at(i, t_col) >= tf + 1.0) swing = std::max(swing, std::abs(csv.at(i, phi_col)));
+    return std::pair{completion, swing};
+  };
+  const auto [shaped_done, shaped_swing] = fly("shaped", "");
+  const auto [linear_done, linear_swing] = fly("linear", " --controller " + dir.file("linear.yaml", "hover_jerk_max: 0\n"));
+  EXPECT_GT(linear_swing, 0.85) << "rad: the linear hover loop still swings at the bound a second past the end";
+  EXPECT_GT(linear_done, 7.5) << "s";
+  EXPECT_LT(shaped_swing, 0.3) << "rad";
+  EXPECT_LT(shaped_done, 6.0) << "s";
 }
 
 TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {

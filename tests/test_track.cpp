@@ -530,6 +530,7 @@ TEST(ControllerYaml, OverridesAndRejections) {
   d.offset_rate_growth = 40.0;
   d.offset_rate_hover_max = 6.5;
   d.hover_tilt_limit = 0.7;
+  d.hover_jerk_max = 25.0;
   d.recovery.level_time = 0.75;
   d.recovery.hold_tilt_limit = 0.85;
   const ControllerSettings d_back = parse_controller(controller_to_yaml(d), "printed", seed_preset());
@@ -537,6 +538,7 @@ TEST(ControllerYaml, OverridesAndRejections) {
   EXPECT_EQ(d_back.offset_rate_growth, 40.0);
   EXPECT_EQ(d_back.offset_rate_hover_max, 6.5);
   EXPECT_EQ(d_back.hover_tilt_limit, 0.7);
+  EXPECT_EQ(d_back.hover_jerk_max, 25.0);
   EXPECT_EQ(d_back.recovery.level_time, 0.75);
   EXPECT_EQ(d_back.recovery.hold_tilt_limit, 0.85);
 }

@@ -36,6 +36,7 @@ ControllerSettings seed_preset() {
   s.thrust_headroom = 0.0;
   s.offset_rate_max = 0.0;
   s.hover_tilt_limit = 0.0;
+  s.hover_jerk_max = 0.0;
   s.warm_start = true;
   s.recovery.enabled = false;
   return s;
@@ -213,6 +214,17 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     }
     const Vec3 e = ref.position - m.position;
     virtual_input_ = kd.cwiseProduct(ref.velocity - m.velocity) + kp.cwiseProduct(e);
+    const double plan_end = reference_.duration >= 0.0 ? reference_.duration
+                                                       : static_cast<double>(reference_.points.size() - 1) * s.Ts;
+    const bool past_end = !recovering && clk * s.Ts > plan_end;
+    if (past_end && s.hover_jerk_max > 0.0) {
+      // The hover at the goal: the horizontal feedback kd (v_cmd - v), v_cmd = v_ref + (kp / kd) e, grows
+      // with the square root of the velocity error beyond a linear region (a "square-root controller"),
+      // so that as the error closes the demand falls no faster than the tilt's slew bound can follow.
+      // Linear, the demand reversed later than the rate-limited tilt could and the hover swung.
+      const double J = s.hover_jerk_max, k = 0.5 * (kd(0) + kd(1)), n = virtual_input_.head<2>().norm();
+      if (k > 0.0 && n > J / k) virtual_input_.head<2>() *= std::sqrt(2.0 * J * n / k - J * J / (k * k)) / n;
+    }
     if (s.position_integral_gain > 0.0) {
       if (!recovering) error_integral_ += e * (s.Ts * s.outer_every);  // held while recovering
       virtual_input_ += s.position_integral_gain * error_integral_;
@@ -244,8 +256,6 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
         if (s.position_integral_gain > 0.0) error_integral_ -= e * (s.Ts * s.outer_every);
       }
     }
-    const double plan_end = reference_.duration >= 0.0 ? reference_.duration
-                                                       : static_cast<double>(reference_.points.size() - 1) * s.Ts;
     // A hover's tilt: the horizontal demand scaled down to a bound on the tilt reference. While recovering,
     // the recovery's bound, tight while it levels the vehicle, looser once it holds the hover (room to lean
     // into a gust); past the plan's end, the hover at the goal's (0: none).
@@ -253,7 +263,7 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     if (recovering) {
       const RecoverySettings& r = s.recovery;
       tilt_limit = recovery_time_ < r.level_time - 1e-12 ? r.tilt_limit : std::max(r.tilt_limit, r.hold_tilt_limit);
-    } else if (clk * s.Ts > plan_end) {
+    } else if (past_end) {
       tilt_limit = s.hover_tilt_limit;
     }
     if (recovering || tilt_limit > 0.0) {
@@ -271,8 +281,8 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
       // The correction to the plan's roll and pitch moves at a bounded rate, the bound growing past the
       // plan's end up to offset_rate_hover_max (the hover at the goal is held on a faster loop, but a large
       // demand there still comes at a pace the rotors can stop).
-      const double past_end = std::max(0.0, clk * s.Ts - plan_end);
-      double rate = s.offset_rate_max + s.offset_rate_growth * past_end;
+      const double since_end = std::max(0.0, clk * s.Ts - plan_end);
+      double rate = s.offset_rate_max + s.offset_rate_growth * since_end;
       if (s.offset_rate_hover_max > 0.0) rate = std::min(rate, std::max(s.offset_rate_max, s.offset_rate_hover_max));
       const double step = rate * s.Ts * s.outer_every;
       offset = outer_offset_ + (offset - outer_offset_).cwiseMax(Vec3::Constant(-step)).cwiseMin(Vec3::Constant(step));

@@ -56,6 +56,7 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
   top.number("offset_rate_growth", s.offset_rate_growth, yamlio::in_range(0.0, 1e6));
   top.number("offset_rate_hover_max", s.offset_rate_hover_max, yamlio::in_range(0.0, 1000.0));
   top.number("hover_tilt_limit", s.hover_tilt_limit, yamlio::in_range(0.0, 1.2));
+  top.number("hover_jerk_max", s.hover_jerk_max, yamlio::in_range(0.0, 10000.0));
   top.integer("qp_max_iterations", s.qp_max_iterations, 0, 100000);
   top.boolean("warm_start", s.warm_start);
   if (auto rm = top.map("recovery")) {
@@ -126,6 +127,7 @@ std::string controller_to_yaml(const ControllerSettings& s) {
   out += fmt::format("offset_rate_growth: {:.10g}    # [rad/s^2] growth of that bound past the plan's end\n", s.offset_rate_growth);
   out += fmt::format("offset_rate_hover_max: {:.10g} # [rad/s] the bound past the plan's end grows up to this, 0 = no limit\n", s.offset_rate_hover_max);
   out += fmt::format("hover_tilt_limit: {:.10g}      # [rad] bound on the tilt reference past the plan's end (the hover at the goal), 0 = none\n", s.hover_tilt_limit);
+  out += fmt::format("hover_jerk_max: {:.10g}      # [m/s^3] square-root shaping of the horizontal feedback past the plan's end, 0 = linear\n", s.hover_jerk_max);
   out += fmt::format("qp_max_iterations: {}\n", s.qp_max_iterations);
   out += fmt::format("warm_start: {}\n", s.warm_start);
   const RecoverySettings& r = s.recovery;

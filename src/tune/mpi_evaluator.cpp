@@ -9,7 +9,7 @@
 namespace quadjoule {
 
 namespace {
-constexpr int kSettingsLength = 35;  // 34 settings, then the scenario count
+constexpr int kSettingsLength = 36;  // 35 settings, then the scenario count
 constexpr int kScoreLength = 7;
 
 std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
@@ -32,6 +32,7 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.offset_rate_growth;
   a[i++] = s.offset_rate_hover_max;
   a[i++] = s.hover_tilt_limit;
+  a[i++] = s.hover_jerk_max;
   static_assert(34 < kSettingsLength);
   return a;  // the last slot carries the scenario count
 }
@@ -57,6 +58,7 @@ ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
   s.offset_rate_growth = a[i++];
   s.offset_rate_hover_max = a[i++];
   s.hover_tilt_limit = a[i++];
+  s.hover_jerk_max = a[i++];
   return s;
 }
 

@@ -114,6 +114,13 @@ struct ControllerSettings {
   /// the drag model takes 0.53 rad; what the bound stops is a vehicle that ends its flip off the goal
   /// being asked to lean past 50 degrees to get back (docs/robustness.md, session 19).
   double hover_tilt_limit = 0.9;
+  /// Past the plan's end the horizontal feedback of the position loop grows with the square root of the
+  /// velocity error beyond a linear region, so that its demand falls as the error closes no faster than
+  /// this [m/s^3] allows (about g x the 4 rad/s slew bound). Linear, a vehicle that ends its flip moving off
+  /// the goal was asked to reverse its lean later than the rate-limited tilt could, and the hover swung at
+  /// the tilt bound for seconds (seed 1818 run 345: +-53 degrees for 3 s; docs/robustness.md, session 20).
+  /// 0: linear, as before session 20 and in the seed preset.
+  double hover_jerk_max = 40.0;
   int qp_max_iterations = 0;       ///< 0: solver default
   bool warm_start = true;          ///< warm-start the QP from the last active set
   RecoverySettings recovery{.enabled = true};  ///< on in the default preset, off in the seed preset
