@@ -8,13 +8,15 @@
 # Writes OUT/known_wind.csv (one row per run, energies at completion [J], completion times [s] and energies
 # at arrival [J] of the three flights; -1: did not complete) and prints the sums over the runs where all
 # three completed.
-# Usage: bench/known_wind.sh [-n N] [--seed S] [--build DIR] [--out DIR] [--rotor-accel-weight W]
+# --calm: the same steady wind with no turbulence and exact measurements (no sensors, no filter), the
+# part of the gap that re-planning itself leaves (docs/replan.md, session 20).
+# Usage: bench/known_wind.sh [-n N] [--seed S] [--build DIR] [--out DIR] [--rotor-accel-weight W] [--calm]
 #        [-- extra mc flags, e.g. --replan-wind-angle 40]   (defaults: 100 runs, seed 1616, build,
 #        /tmp/quadjoule-known-wind, weight 0; the weight goes to every plan and re-plan, docs/planner.md)
 # Exit codes: 0 done, 2 bad arguments, 3 the Monte Carlo failed to run.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
-n=100 seed=1616 build="$here/build" out=/tmp/quadjoule-known-wind weight=0
+n=100 seed=1616 build="$here/build" out=/tmp/quadjoule-known-wind weight=0 calm=0
 extra=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -23,8 +25,9 @@ while [[ $# -gt 0 ]]; do
     --build) build="${2:?--build needs a value}"; shift 2 ;;
     --out) out="${2:?--out needs a value}"; shift 2 ;;
     --rotor-accel-weight) weight="${2:?--rotor-accel-weight needs a value}"; shift 2 ;;
+    --calm) calm=1; shift ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "known_wind.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -32,6 +35,7 @@ done
 q="$build/quadjoule" wind=5  # m/s, the issue's steady wind
 params=(--params "$here/presets/drag_model.yaml" --rotor-accel-weight "$weight")
 common=("${params[@]}" --turbulence moderate --sensors --seed "$seed")
+[[ $calm == 1 ]] && common=("${params[@]}" --seed "$seed")
 mkdir -p "$out"
 "$q" mc -n "$n" "${common[@]}" --wind "$wind" --replan "${extra[@]}" --out "$out/mc" > "$out/mc.txt" 2>&1 ||
   { echo "known_wind.sh: mc failed: $(tail -1 "$out/mc.txt")" >&2; exit 3; }

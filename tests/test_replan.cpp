@@ -345,6 +345,49 @@ TEST(ReplanFlight, AnUnknownWindIsEstimatedAndPlannedFor) {
   EXPECT_FALSE(f.track.metrics.diverged);
 }
 
+// Issue 16's energy targets where re-planning alone sets them: a steady 5 m/s wind the first plan does not
+// know, from four directions, no turbulence, exact measurements (drag model). Summed over the four,
+// re-planning draws less to completion than the plan made once, and is within 2 % of a plan made knowing
+// the wind from the start. Measured (session 20): +0.83 % re-planning, +2.08 % the plan made once; in the
+// issue's turbulent Monte Carlo case the gap is the turbulence's (docs/replan.md, session 20).
+TEST(ReplanFlight, InASteadyWindItFliesWithinTwoPercentOfAPlanMadeKnowingTheWind) {
+  const Params p = drag_model();
+  PlannerSettings ps;
+  ps.mesh_tolerance = 1e-5;
+  const PlanResult first = plan_mission(p, Mission{}, ps);
+  ASSERT_TRUE(succeeded(first.info.status)) << first.info.message;
+  const auto plan = std::make_shared<const Trajectory>(first.trajectory);
+  const ControllerSettings s = default_preset();
+  double known = 0.0, replanned = 0.0, once = 0.0;  // J to completion, summed
+  for (int k = 0; k < 4; ++k) {
+    const double a = k * std::numbers::pi / 2.0;
+    const Vec3 w(5.0 * std::cos(a), 5.0 * std::sin(a), 0.0);
+    SCOPED_TRACE(fmt::format("wind ({:.1f}, {:.1f}) m/s", w.x(), w.y()));
+    TrackOptions windy;
+    windy.wind = WindSettings{};
+    windy.wind->steady = w;
+    const ReplanFlight f = track_replan(p, p, s, plan, Mission{}, first.info.energy, windy, ReplanSettings{});
+    ASSERT_GE(f.replan.switched, 1);
+    EXPECT_EQ(f.replan.records[0].trigger, ReplanTrigger::Wind);
+    const TrackResult stale = track_plan(p, p, s, *plan, first.info.energy, windy);
+    Mission m;
+    m.wind = w;  // the plan's own wind blows on the plant of its flight
+    const PlanResult k_plan = plan_mission(p, m, ps);
+    ASSERT_TRUE(succeeded(k_plan.info.status)) << k_plan.info.message;
+    const TrackResult knowing = track_plan(p, p, s, k_plan.trajectory, k_plan.info.energy, TrackOptions{});
+    for (const TrackMetrics* fm : {&f.track.metrics, &stale.metrics, &knowing.metrics}) {
+      ASSERT_GE(fm->completion_time, 0.0);
+      EXPECT_FALSE(fm->diverged);
+    }
+    replanned += f.track.metrics.energy_at_completion;
+    once += stale.metrics.energy_at_completion;
+    known += knowing.metrics.energy_at_completion;
+  }
+  EXPECT_LT(replanned, once) << "J";
+  EXPECT_LT(replanned, 1.02 * known) << "J";
+  EXPECT_GT(once, 1.015 * known) << "J: the stale plan's own gap, which re-planning closes";
+}
+
 // With ReplanSettings::wind_angle_max_deg (40 deg by default) the re-plan made in the estimated wind keeps
 // roll and pitch within the bound (or the tilt at the switch + 5 deg); without it (0) the same re-plan
 // tilts further.
