@@ -54,6 +54,9 @@ void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what
   cmd->add_option("--replan-wind-angle", rs.wind_angle_max_deg, "roll and pitch bound of the re-plans made in a new wind estimate "
                   "(at least the tilt at the switch + 5) [deg]; 0: the mission's")
       ->capture_default_str()->check(CLI::Range(0.0, 60.0));
+  cmd->add_option("--replan-start-error", rs.start_speed_error_max, "drop a re-plan whose start velocity is off the measured one by more "
+                  "than this at the switch [m/s] (the old plan is kept); 0: never")
+      ->capture_default_str()->check(CLI::Range(0.0, 100.0));
   cmd->add_flag("--replan-wall-clock", rs.wall_clock, "drop a re-plan whose solve takes longer than the lead in wall time (machine-dependent); "
                 "default: the flight waits for it, so seeded flights are the same everywhere");
 }

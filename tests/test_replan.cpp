@@ -623,21 +623,42 @@ TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
 // holds the hover. Seed 1717 run 577 of the Monte Carlo case, re-planning: its re-plan's final flip
 // enters the recovery at 5.8 rad/s of pitch rate, and 0.9 rad from the entry on tips it over; the staged
 // bound recovers it and completes. Both are flown on session 17's cascade (no hover limits past the
-// plan's end): with session 19's limits the flip enters the recovery more gently and 0.9 rad no longer
-// tips it over. Today's defaults complete it too.
+// plan's end, and the re-plan switched in whatever its start: since session 20 this one is dropped, its
+// start more than 1 m/s off the vehicle's velocity): with session 19's limits the flip enters the recovery more
+// gently and 0.9 rad no longer tips it over. Today's defaults complete it too.
 TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   qjtest::ScratchDir dir("replan-staged-tilt");
   const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
                           "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1717 --replan --replay 577 --out ";
   const std::string s17 = "offset_rate_hover_max: 0\nhover_tilt_limit: 0\nhover_jerk_max: 0\n";
-  const auto staged = qjtest::run_quadjoule(run + (dir.path / "staged").string() + " --controller " + dir.file("staged.yaml", s17));
+  const auto staged = qjtest::run_quadjoule(run + (dir.path / "staged").string() + " --replan-start-error 0 --controller " +
+                                            dir.file("staged.yaml", s17));
   ASSERT_EQ(staged.exit_code, 0) << staged.output;
   EXPECT_NE(staged.output.find("wind from 214.8 deg): completed"), std::string::npos) << staged.output;
   EXPECT_NE(staged.output.find("recovery: 1 entry"), std::string::npos) << staged.output;
   const auto today = qjtest::run_quadjoule(run + (dir.path / "today").string());
   ASSERT_EQ(today.exit_code, 0) << today.output;
   EXPECT_NE(today.output.find("wind from 214.8 deg): completed"), std::string::npos) << today.output;
-  const auto loose = qjtest::run_quadjoule(run + (dir.path / "loose").string() + " --controller " +
+  const auto loose = qjtest::run_quadjoule(run + (dir.path / "loose").string() + " --replan-start-error 0 --controller " +
                                            dir.file("loose.yaml", s17 + "recovery: {tilt_limit: 0.9}\n"));
   EXPECT_NE(loose.output.find("): DIVERGED"), std::string::npos) << loose.output;
+}
+
+// Seed 1818 run 930 of the Monte Carlo case, re-planning: its one re-plan, asked for in a gust,
+// finds the vehicle 1.8 m/s off its predicted start at the switch. Switched in, it stepped the pitch
+// reference by 1.9 rad, the recovery entered at once, and the flight was lost in a second recovery 6 s
+// later. With ReplanSettings::start_speed_error_max (1 m/s by default) the re-plan is dropped, the old
+// plan is kept, and the flight completes (docs/replan.md, session 20).
+TEST(ReplanCli, ARePlanThatMissesItsStartIsDropped) {
+  EXPECT_EQ(ReplanSettings{}.start_speed_error_max, 1.0);
+  qjtest::ScratchDir dir("replan-start-error");
+  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1818 --replan --replay 930 --out ";
+  const auto kept = qjtest::run_quadjoule(run + (dir.path / "kept").string());
+  ASSERT_EQ(kept.exit_code, 0) << kept.output;
+  EXPECT_NE(kept.output.find("wind from 223.3 deg): completed"), std::string::npos) << kept.output;
+  EXPECT_NE(kept.output.find("1 requested, 0 switched, 0 failed, 0 late, 1 dropped"), std::string::npos) << kept.output;
+  const auto switched = qjtest::run_quadjoule(run + (dir.path / "switched").string() + " --replan-start-error 0");
+  EXPECT_NE(switched.output.find("): DIVERGED"), std::string::npos) << switched.output;
+  EXPECT_NE(switched.output.find("1 requested, 1 switched"), std::string::npos) << switched.output;
 }

@@ -376,7 +376,7 @@ ReplanningController::ReplanningController(const Params& params, const Controlle
 ControlOutput ReplanningController::step(const Measurement& m) noexcept {
   const double Ts = settings_.Ts, t = static_cast<double>(k_) * Ts;
   try {
-    if (switch_step_ >= 0 && k_ >= switch_step_) resolve(t);
+    if (switch_step_ >= 0 && k_ >= switch_step_) resolve(t, m);
     maybe_request(m, t);
   } catch (const std::exception&) {
     // A request that could not be made (allocation, a malformed remainder) is no re-plan; the flight goes on.
@@ -488,7 +488,7 @@ void ReplanningController::start_request(ReplanRequest req, ReplanTrigger trigge
   clock_at_switch_ = tau_switch;
 }
 
-void ReplanningController::resolve(double t) {
+void ReplanningController::resolve(double t, const Measurement& m) {
   switch_step_ = -1;
   ReplanRecord& rec = metrics_.records.back();
   std::optional<ReplanOutcome> r;
@@ -520,6 +520,14 @@ void ReplanningController::resolve(double t) {
   }
   rec.tf = r->plan.info.tf;
   rec.energy = r->plan.info.energy;
+  // The lead's prediction missed (a gust over the lead): switching would step the position loop's
+  // demand by kd times the miss. The old plan is kept; a trigger that still holds asks again.
+  if (replan_.start_speed_error_max > 0.0 && rec.trigger != ReplanTrigger::Recovery &&
+      (m.velocity - r->table->points.front().velocity).norm() > replan_.start_speed_error_max) {
+    ++metrics_.dropped;
+    rec.outcome = "dropped: off its start";
+    return;
+  }
   // A recovery during the lead held the plan's clock: the new plan starts where the vehicle is not. A
   // re-plan after a recovery takes over the hover the vehicle holds.
   const bool switched = rec.trigger == ReplanTrigger::Recovery
