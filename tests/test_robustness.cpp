@@ -521,8 +521,11 @@ TEST(HoverJerk, TheHoverAtTheGoalNoLongerSwingsAtTheTiltBound) {
     const auto& cols = csv.columns();
     const std::size_t t_col = std::find(cols.begin(), cols.end(), "t_s") - cols.begin(),
                       phi_col = std::find(cols.begin(), cols.end(), "phi_ref_rad") - cols.begin();
-    EXPECT_LT(phi_col, cols.size());
     double swing = 0.0;
+    if (t_col >= cols.size() || phi_col >= cols.size()) {
+      ADD_FAILURE() << name << ": track.csv has no t_s or phi_ref_rad column";
+      return std::pair{completion, swing};
+    }
     for (std::size_t i = 0; i < csv.rows(); ++i)
       if (csv.at(i, t_col) >= tf + 1.0) swing = std::max(swing, std::abs(csv.at(i, phi_col)));
     return std::pair{completion, swing};

@@ -222,8 +222,8 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
       // with the square root of the velocity error beyond a linear region (a "square-root controller"),
       // so that as the error closes the demand falls no faster than the tilt's slew bound can follow.
       // Linear, the demand reversed later than the rate-limited tilt could and the hover swung.
-      const double J = s.hover_jerk_max, k = 0.5 * (kd(0) + kd(1)), n = virtual_input_.head<2>().norm();
-      if (k > 0.0 && n > J / k) virtual_input_.head<2>() *= std::sqrt(2.0 * J * n / k - J * J / (k * k)) / n;
+      const double J = s.hover_jerk_max, kh = 0.5 * (kd(0) + kd(1)), n = virtual_input_.head<2>().norm();
+      if (kh > 0.0 && n > J / kh) virtual_input_.head<2>() *= std::sqrt(2.0 * J * n / kh - J * J / (kh * kh)) / n;
     }
     if (s.position_integral_gain > 0.0) {
       if (!recovering) error_integral_ += e * (s.Ts * s.outer_every);  // held while recovering

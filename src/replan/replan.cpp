@@ -520,9 +520,14 @@ void ReplanningController::resolve(double t, const Measurement& m) {
   }
   rec.tf = r->plan.info.tf;
   rec.energy = r->plan.info.energy;
-  // The lead's prediction missed (a gust over the lead): switching would step the position loop's
-  // demand by kd times the miss. The old plan is kept; a trigger that still holds asks again.
-  if (replan_.start_speed_error_max > 0.0 && rec.trigger != ReplanTrigger::Recovery &&
+  // The lead's prediction missed (a gust over the lead): the position loop would see the miss as a
+  // velocity error at once (the offset's slew bound starts afresh at a new reference), kd times it. The
+  // old plan is kept; a wind or tracking-error trigger that still holds asks again. Not for a re-plan
+  // from the hover, which starts from the measured state, nor for a mission event, whose new goal or
+  // waypoints must be flown; and a recovery during the lead is reported as such (below).
+  const bool clock_ran = std::abs(c_.plan_clock() * settings_.Ts - clock_at_switch_) <= 1e-6;
+  if (replan_.start_speed_error_max > 0.0 && clock_ran && rec.trigger != ReplanTrigger::Recovery &&
+      rec.trigger != ReplanTrigger::Event &&
       (m.velocity - r->table->points.front().velocity).norm() > replan_.start_speed_error_max) {
     ++metrics_.dropped;
     rec.outcome = "dropped: off its start";
@@ -532,7 +537,7 @@ void ReplanningController::resolve(double t, const Measurement& m) {
   // re-plan after a recovery takes over the hover the vehicle holds.
   const bool switched = rec.trigger == ReplanTrigger::Recovery
                             ? c_.resume_with(std::move(*r->table))
-                            : std::abs(c_.plan_clock() * settings_.Ts - clock_at_switch_) <= 1e-6 && c_.replace_reference(std::move(*r->table));
+                            : clock_ran && c_.replace_reference(std::move(*r->table));
   if (!switched) {
     ++metrics_.dropped;
     rec.outcome = "dropped: recovering";

@@ -33,7 +33,7 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.offset_rate_hover_max;
   a[i++] = s.hover_tilt_limit;
   a[i++] = s.hover_jerk_max;
-  static_assert(34 < kSettingsLength);
+  static_assert(35 < kSettingsLength);
   return a;  // the last slot carries the scenario count
 }
 

@@ -66,11 +66,14 @@ struct ReplanSettings {
   /// -1.38 % and -0.90 % against the plan made once (0: +0.04 %, +0.30 %), 536 and 545 runs with a
   /// recovery (602, 614), 1 and 6 divergences (0 and 6; the plan made once 0 and 5).
   double wind_angle_max_deg = 40.0;
-  /// m/s: at the switch, a re-plan whose start velocity (the one predicted at the request) differs from
-  /// the measured velocity by more than this is dropped, outcome "dropped: off its start", and the old
-  /// plan kept. Switching would step the position loop's demand by kd times the miss: seed 1818 run 930
-  /// of the Monte Carlo case, 1.8 m/s off after a gust over the lead, stepped its pitch reference
-  /// by 1.9 rad, entered the recovery at once and was lost (docs/replan.md, session 20). 0: never dropped.
+  /// m/s: at the switch, a wind, tracking-error or periodic re-plan whose start velocity (the one
+  /// predicted at the request) differs from the measured velocity by more than this is dropped, outcome
+  /// "dropped: off its start", and the old plan kept. Switched in, the position loop would see the miss as
+  /// a velocity error at once (the offset's slew bound starts afresh at a new reference): seed 1818 run
+  /// 930 of the Monte Carlo case, 1.8 m/s off after a gust over the lead, stepped its pitch
+  /// reference by 1.9 rad, entered the recovery at once and was lost (docs/replan.md, session 20). Applied
+  /// by ReplanningController; FlightReplanner::switch_to has no measurement, so a flight stack that uses
+  /// it makes the comparison itself. 0: never dropped.
   double start_speed_error_max = 1.0;
   /// The re-plan's planner: a looser mesh tolerance and a few meshes (the old plan's mesh is already
   /// refined where it matters), warm from the old plan. Its `time_limit` applies only with `wall_clock`:
@@ -212,7 +215,7 @@ class FlightReplanner {
 struct ReplanRecord {
   ReplanTrigger trigger = ReplanTrigger::Period;
   double t_request = 0.0, t_switch = 0.0;  ///< flight time [s]
-  std::string outcome;                     ///< "switched", "failed: <reason>", "late", "dropped: recovering", "dropped: off its start"
+  std::string outcome;                     ///< "switched", "failed: <reason>", "late", "dropped: recovering", "dropped: off its start", "dropped: the flight ended"
   double latency = 0.0;                    ///< s of wall time
   double tf = 0.0, energy = 0.0;           ///< the new plan's duration [s] and energy [J] from the switch
   Vec3 wind = Vec3::Zero();                ///< the wind it was made in [m/s]
