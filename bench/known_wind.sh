@@ -34,8 +34,8 @@ done
 [[ "$n" =~ ^[1-9][0-9]*$ ]] || { echo "known_wind.sh: -n '$n' is not a positive integer" >&2; exit 2; }
 q="$build/quadjoule" wind=5  # m/s, the issue's steady wind
 params=(--params "$here/presets/drag_model.yaml" --rotor-accel-weight "$weight")
-common=("${params[@]}" --turbulence moderate --sensors --seed "$seed")
-[[ $calm == 1 ]] && common=("${params[@]}" --seed "$seed")
+common=("${params[@]}" --seed "$seed")
+[[ $calm == 1 ]] || common+=(--turbulence moderate --sensors)
 mkdir -p "$out"
 "$q" mc -n "$n" "${common[@]}" --wind "$wind" --replan "${extra[@]}" --out "$out/mc" > "$out/mc.txt" 2>&1 ||
   { echo "known_wind.sh: mc failed: $(tail -1 "$out/mc.txt")" >&2; exit 3; }

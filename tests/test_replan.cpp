@@ -57,6 +57,13 @@ double cell(const Table& t, std::size_t row, const std::string& column) {
   return t.at(row, static_cast<std::size_t>(std::find(c.begin(), c.end(), column) - c.begin()));
 }
 
+/// The command line of `mc --replan --replay RUN` of the Monte Carlo case (drag model, 5 m/s wind
+/// unknown to the plan, moderate turbulence, sensors) of `seed`, with `flags`, up to its `--out ` (the
+/// output directory and any further flags follow).
+std::string replanning_replay(int seed, int run, const std::string& flags = "") {
+  return "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " +
+         std::to_string(seed) + flags + " --replan --replay " + std::to_string(run) + " --out ";
+}
 TrackOptions quiet() {
   TrackOptions o;
   o.record = true;
@@ -597,9 +604,7 @@ TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
   // at 0.6 rad throughout, where since session 17 it is 0.9 once the vehicle has levelled).
   qjtest::ScratchDir dir("replan-recovery");
   const std::string controller = dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n");
-  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --controller " +
-                          controller + " --replan --replay 65 --out ";
+  const std::string run = replanning_replay(1616, 65, " --controller " + controller);
   const auto on = qjtest::run_quadjoule(run + (dir.path / "on").string() + " --replan-after-recovery");
   ASSERT_EQ(on.exit_code, 0) << on.output;
   EXPECT_NE(on.output.find("wind from 293.0 deg): completed"), std::string::npos) << on.output;
@@ -628,8 +633,7 @@ TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
 // gently and 0.9 rad no longer tips it over. Today's defaults complete it too.
 TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   qjtest::ScratchDir dir("replan-staged-tilt");
-  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1717 --replan --replay 577 --out ";
+  const std::string run = replanning_replay(1717, 577);
   const std::string s17 = "offset_rate_hover_max: 0\nhover_tilt_limit: 0\nhover_jerk_max: 0\n";
   const auto staged = qjtest::run_quadjoule(run + (dir.path / "staged").string() + " --replan-start-error 0 --controller " +
                                             dir.file("staged.yaml", s17));
@@ -652,8 +656,7 @@ TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
 TEST(ReplanCli, ARePlanThatMissesItsStartIsDropped) {
   EXPECT_EQ(ReplanSettings{}.start_speed_error_max, 1.0);
   qjtest::ScratchDir dir("replan-start-error");
-  const std::string run = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1818 --replan --replay 930 --out ";
+  const std::string run = replanning_replay(1818, 930);
   const auto kept = qjtest::run_quadjoule(run + (dir.path / "kept").string());
   ASSERT_EQ(kept.exit_code, 0) << kept.output;
   EXPECT_NE(kept.output.find("wind from 223.3 deg): completed"), std::string::npos) << kept.output;

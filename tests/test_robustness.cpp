@@ -438,11 +438,13 @@ TEST(OffsetRate, TheCorrectionToThePlansAttitudeIsSlewedWhileThePlanIsFlownAndFr
 
 namespace {
 /// `mc --replay RUN` of the re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the
-/// plan, moderate turbulence, sensors, seed 1616) into OUT, with `controller` as its controller file if given.
-qjtest::CommandResult replay_drag_case(int run, const std::filesystem::path& out, const std::string& controller = "") {
+/// plan, moderate turbulence, sensors, the plan made once) of `seed` into OUT, with `controller` as its
+/// controller file if given.
+qjtest::CommandResult replay_drag_case(int seed, int run, const std::filesystem::path& out, const std::string& controller = "") {
   return qjtest::run_quadjoule("mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                               "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1616 --replay " +
-                               std::to_string(run) + " --out " + out.string() + (controller.empty() ? "" : " --controller " + controller));
+                               "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " + std::to_string(seed) +
+                               " --replay " + std::to_string(run) + " --out " + out.string() +
+                               (controller.empty() ? "" : " --controller " + controller));
 }
 }  // namespace
 
@@ -461,13 +463,10 @@ TEST(OffsetRate, TheHoverLimitsSaveTheFlightsLostAtThePlansEnd) {
   const std::string rate_only = dir.file("rate_only.yaml", "hover_tilt_limit: 0\nhover_jerk_max: 0\n");
   for (const auto& [seed, run, lost_with] : {std::tuple{1818, 345, session18}, std::tuple{2020, 592, session18},
                                             std::tuple{2525, 694, rate_only}}) {
-    const std::string cmd = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                            "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " + std::to_string(seed) +
-                            " --replay " + std::to_string(run) + " --out ";
-    const auto limited = qjtest::run_quadjoule(cmd + (dir.path / "limited").string());
+    const auto limited = replay_drag_case(seed, run, dir.path / "limited");
     ASSERT_EQ(limited.exit_code, 0) << limited.output;
     EXPECT_NE(limited.output.find("): completed"), std::string::npos) << limited.output;
-    const auto lost = qjtest::run_quadjoule(cmd + (dir.path / "lost").string() + " --controller " + lost_with);
+    const auto lost = replay_drag_case(seed, run, dir.path / "lost", lost_with);
     EXPECT_NE(lost.output.find("): DIVERGED"), std::string::npos) << lost.output;
   }
 }
@@ -507,11 +506,9 @@ TEST(HoverJerk, TheHoverAtTheGoalNoLongerSwingsAtTheTiltBound) {
   EXPECT_EQ(default_preset().hover_jerk_max, 40.0);
   EXPECT_EQ(seed_preset().hover_jerk_max, 0.0);
   qjtest::ScratchDir dir("hover-jerk");
-  const std::string cmd = "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed 1818 --replay 345 --out ";
   // Completion [s] and the largest roll reference [rad] from 1 s past the plan's end on.
-  const auto fly = [&](const std::string& name, const std::string& extra) {
-    const auto r = qjtest::run_quadjoule(cmd + (dir.path / name).string() + extra);
+  const auto fly = [&](const std::string& name, const std::string& controller) {
+    const auto r = replay_drag_case(1818, 345, dir.path / name, controller);
     EXPECT_EQ(r.exit_code, 0) << r.output;
     std::ifstream in(dir.path / name / "track.json");
     const nlohmann::json j = nlohmann::json::parse(in);
@@ -531,7 +528,7 @@ TEST(HoverJerk, TheHoverAtTheGoalNoLongerSwingsAtTheTiltBound) {
     return std::pair{completion, swing};
   };
   const auto [shaped_done, shaped_swing] = fly("shaped", "");
-  const auto [linear_done, linear_swing] = fly("linear", " --controller " + dir.file("linear.yaml", "hover_jerk_max: 0\n"));
+  const auto [linear_done, linear_swing] = fly("linear", dir.file("linear.yaml", "hover_jerk_max: 0\n"));
   EXPECT_GT(linear_swing, 0.85) << "rad: the linear hover loop still swings at the bound a second past the end";
   EXPECT_GT(linear_done, 7.5) << "s";
   EXPECT_LT(shaped_swing, 0.3) << "rad";
@@ -548,16 +545,16 @@ TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   // completes without one (docs/robustness.md).
   qjtest::ScratchDir dir("thrust-headroom");
   const std::string s15 = "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n";  // session 15's cascade
-  const auto with = replay_drag_case(6, dir.path / "with", dir.file("unslewed.yaml", s15));
+  const auto with = replay_drag_case(1616, 6, dir.path / "with", dir.file("unslewed.yaml", s15));
   ASSERT_EQ(with.exit_code, 0) << with.output;
   EXPECT_NE(with.output.find("): completed"), std::string::npos) << with.output;
   EXPECT_EQ(with.output.find("recovery:"), std::string::npos) << with.output;
-  const auto without = replay_drag_case(6, dir.path / "without", dir.file("full.yaml", s15 + "thrust_headroom: 0\n"));
+  const auto without = replay_drag_case(1616, 6, dir.path / "without", dir.file("full.yaml", s15 + "thrust_headroom: 0\n"));
   EXPECT_NE(without.output.find("): not completed"), std::string::npos) << without.output;
   EXPECT_NE(without.output.find("recovery: 2 entries"), std::string::npos) << without.output;
   // With the slew bound (the default since session 16) the flight completes without a recovery even on
   // the full collective range: the gust's roll and pitch demand no longer outruns the rotors.
-  const auto slewed = replay_drag_case(6, dir.path / "slewed", dir.file("slewed.yaml", "thrust_headroom: 0\n"));
+  const auto slewed = replay_drag_case(1616, 6, dir.path / "slewed", dir.file("slewed.yaml", "thrust_headroom: 0\n"));
   EXPECT_NE(slewed.output.find("): completed"), std::string::npos) << slewed.output;
   EXPECT_EQ(slewed.output.find("recovery:"), std::string::npos) << slewed.output;
 }
@@ -569,23 +566,23 @@ TEST(Recovery, AHoverInModerateTurbulenceCanLeaveTheRecoveryMode) {
   // of the time, so with session 14's exit thresholds it was still recovering 15 s later and never
   // completed; with 0.5 m/s and 0.1 rad (the defaults since session 15) it leaves and completes.
   qjtest::ScratchDir dir("recovery-exit");
-  const auto now = replay_drag_case(23, dir.path / "now", dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n"));
+  const auto now = replay_drag_case(1616, 23, dir.path / "now", dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n"));
   ASSERT_EQ(now.exit_code, 0) << now.output;
   EXPECT_NE(now.output.find("): completed"), std::string::npos) << now.output;
   EXPECT_NE(now.output.find("recovery: 1 entry"), std::string::npos) << now.output;
-  const auto before = replay_drag_case(23, dir.path / "before",
+  const auto before = replay_drag_case(1616, 23, dir.path / "before",
                                        dir.file("old.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
   EXPECT_NE(before.output.find("): not completed"), std::string::npos) << before.output;
   EXPECT_NE(before.output.find("still recovering at the end"), std::string::npos) << before.output;
   // Even with session 14's exit thresholds, a recovery tilt bound of 0.9 rad (tried in session 17, not the
   // default: docs/robustness.md) holds the hover in those gusts closely enough to leave (speed median
   // 0.26 m/s while recovering; 0.74 m/s at 0.6 rad).
-  const auto tilted = replay_drag_case(23, dir.path / "tilted",
+  const auto tilted = replay_drag_case(1616, 23, dir.path / "tilted",
                                        dir.file("tilted.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.9, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
   EXPECT_NE(tilted.output.find("): completed"), std::string::npos) << tilted.output;
   EXPECT_NE(tilted.output.find("recovery: 1 entry"), std::string::npos) << tilted.output;
   // With the slew bound (the default since session 16) the flip is flown without entering the recovery.
-  const auto slewed = replay_drag_case(23, dir.path / "slewed");
+  const auto slewed = replay_drag_case(1616, 23, dir.path / "slewed");
   EXPECT_NE(slewed.output.find("): completed"), std::string::npos) << slewed.output;
   EXPECT_EQ(slewed.output.find("recovery:"), std::string::npos) << slewed.output;
 }
