@@ -60,6 +60,10 @@ double cell(const Table& t, std::size_t row, const std::string& column) {
 /// The command line of `mc --replan --replay RUN` of the Monte Carlo case (drag model, 5 m/s wind
 /// unknown to the plan, moderate turbulence, sensors) of `seed`, with `flags`, up to its `--out ` (the
 /// output directory and any further flags follow).
+// The wind trigger's settle test and the final-second cut-off before session 21 (ReplanSettings: 0.4 m/s
+// and 0.5 s, 0.6 s; now 0.6 m/s, 0.3 s, 1.3 s): the replays below that pin a mechanism on a flight of
+// those sessions fly it with them, so that its re-plan is asked for when it was.
+const std::string kSession20Trigger = " --replan-wind-settled 0.4 --replan-wind-dwell 0.5 --replan-min-remaining 0.6";
 std::string replanning_replay(int seed, int run, const std::string& flags = "") {
   return "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " +
          std::to_string(seed) + flags + " --replan --replay " + std::to_string(run) + " --out ";
@@ -210,6 +214,7 @@ TEST(ReplanFlight, PeriodicReplansStartWhereTheVehicleIs) {
   const auto plan = default_plan();
   ReplanSettings rs;
   rs.period = 0.8;
+  rs.min_remaining = 0.6;  // the third re-plan switches 0.8 s before the plan's end
   const ControllerSettings s = default_preset();
   const ReplanFlight f = track_replan(Params{}, Params{}, s, plan, Mission{}, 3293.5, quiet(), rs);
   EXPECT_EQ(f.replan.requested, 3);
@@ -251,6 +256,7 @@ TEST(ReplanFlight, AFailedReplanKeepsTheOldPlan) {
   const auto plan = default_plan();
   ReplanSettings rs;
   rs.period = 1.0;
+  rs.min_remaining = 0.6;             // the second request switches 1.2 s before the plan's end
   rs.planner.max_nlp_iterations = 1;  // no NLP solves in one iteration
   const ControllerSettings s = default_preset();
   const ReplanFlight f = track_replan(Params{}, Params{}, s, plan, Mission{}, 3293.5, quiet(), rs);
@@ -459,6 +465,7 @@ TEST(McReplan, EveryRunCarriesItsReplansAndThePlanMadeOnce) {
   const auto plan = default_plan();
   ReplanSettings rs;
   rs.period = 1.0;
+  rs.min_remaining = 0.6;  // both periodic re-plans (the second switches 1.2 s before the plan's end)
   McSettings ms;
   ms.runs = 4;
   ms.wind_speed = 3.0;
@@ -513,7 +520,7 @@ TEST(McReplan, EveryRunCarriesItsReplansAndThePlanMadeOnce) {
 TEST(ReplanCli, TrackReplanWritesItsFilesAndFiguresAndRefusesAPlanWithoutItsMission) {
   qjtest::ScratchDir dir("replan-cli");
   const auto out = dir.path / "track";
-  const auto r = qjtest::run_quadjoule("track --replan --replan-period 1 --out " + out.string());
+  const auto r = qjtest::run_quadjoule("track --replan --replan-period 1 --replan-min-remaining 0.6 --out " + out.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("re-plans: 2 requested, 2 switched"), std::string::npos) << r.output;
   for (const char* f : {"track.json", "track.csv", "replan_plans.csv", "controller.yaml"}) EXPECT_TRUE(std::filesystem::exists(out / f)) << f;
@@ -630,17 +637,18 @@ TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
 // bound recovers it and completes. Both are flown on session 17's cascade (no hover limits past the
 // plan's end, and the re-plan switched in whatever its start: since session 20 this one is dropped, its
 // start more than 1 m/s off the vehicle's velocity): with session 19's limits the flip enters the recovery more
-// gently and 0.9 rad no longer tips it over. Today's defaults complete it too.
+// gently and 0.9 rad no longer tips it over. Today's defaults complete it too. Its re-plan is asked for
+// with session 20's wind trigger (kSession20Trigger).
 TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   qjtest::ScratchDir dir("replan-staged-tilt");
-  const std::string run = replanning_replay(1717, 577);
+  const std::string run = replanning_replay(1717, 577, kSession20Trigger);
   const std::string s17 = "offset_rate_hover_max: 0\nhover_tilt_limit: 0\nhover_jerk_max: 0\n";
   const auto staged = qjtest::run_quadjoule(run + (dir.path / "staged").string() + " --replan-start-error 0 --controller " +
                                             dir.file("staged.yaml", s17));
   ASSERT_EQ(staged.exit_code, 0) << staged.output;
   EXPECT_NE(staged.output.find("wind from 214.8 deg): completed"), std::string::npos) << staged.output;
   EXPECT_NE(staged.output.find("recovery: 1 entry"), std::string::npos) << staged.output;
-  const auto today = qjtest::run_quadjoule(run + (dir.path / "today").string());
+  const auto today = qjtest::run_quadjoule(replanning_replay(1717, 577) + (dir.path / "today").string());
   ASSERT_EQ(today.exit_code, 0) << today.output;
   EXPECT_NE(today.output.find("wind from 214.8 deg): completed"), std::string::npos) << today.output;
   const auto loose = qjtest::run_quadjoule(run + (dir.path / "loose").string() + " --replan-start-error 0 --controller " +
@@ -652,11 +660,13 @@ TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
 // finds the vehicle 1.8 m/s off its predicted start at the switch. Switched in, it stepped the pitch
 // reference by 1.9 rad, the recovery entered at once, and the flight was lost in a second recovery 6 s
 // later. With ReplanSettings::start_speed_error_max (1 m/s by default) the re-plan is dropped, the old
-// plan is kept, and the flight completes (docs/replan.md, session 20).
+// plan is kept, and the flight completes (docs/replan.md, session 20). Flown with session 20's wind trigger
+// (kSession20Trigger): with session 21's its re-plan is still dropped, and switched in (0) it no longer
+// loses the flight (completed at 13.095 s, as the plan made once).
 TEST(ReplanCli, ARePlanThatMissesItsStartIsDropped) {
   EXPECT_EQ(ReplanSettings{}.start_speed_error_max, 1.0);
   qjtest::ScratchDir dir("replan-start-error");
-  const std::string run = replanning_replay(1818, 930);
+  const std::string run = replanning_replay(1818, 930, kSession20Trigger);
   const auto kept = qjtest::run_quadjoule(run + (dir.path / "kept").string());
   ASSERT_EQ(kept.exit_code, 0) << kept.output;
   EXPECT_NE(kept.output.find("wind from 223.3 deg): completed"), std::string::npos) << kept.output;

@@ -45,11 +45,19 @@ struct ReplanSettings {
   double wind_threshold = 1.5;
   double wind_time = 0.3;        ///< s: time constant of the wind estimate's low-pass (the value planned for)
   double wind_settle_time = 0.6; ///< s: time constant of a slower low-pass beside it ...
-  double wind_settled = 0.4;     ///< m/s: ... which the fast one must agree with (the estimate has settled)
-  double wind_dwell = 0.5;       ///< s the departure, settled, must last
+  double wind_settled = 0.6;     ///< m/s: ... which the fast one must agree with (the estimate has settled)
+  double wind_dwell = 0.3;       ///< s the departure, settled, must last
   double error_threshold = 0.0;  ///< m: re-plan when the position error exceeds this; 0: never
   double min_interval = 1.0;     ///< s from take-off or the last request to a wind or tracking-error request
-  double min_remaining = 0.6;    ///< s: no request when the plan has less than this left (the final flip)
+  /// s: no wind, tracking-error or periodic request whose switch leaves the plan less than this (a mission
+  /// event's always goes). The final flip is not re-made: on the Monte Carlo case, re-plans
+  /// switched in the last second re-shaped a flip already under way in a gust: three of the four flights
+  /// that arrived dearest against the plan made once (seed 1616 runs 22, 56, 187) entered a recovery that
+  /// the plan made once did not need. With the settle test above at 0.6 m/s and 0.3 s (was 0.4 and 0.5; in moderate turbulence
+  /// the fast and slow estimates rarely agreed within 0.4 m/s, and 6 in 10 flights never re-planned),
+  /// energy at completion over 596 runs of seed 1616 went from +1.43 % to +0.00 % against plans made
+  /// knowing the wind (the plan made once +1.43 %; docs/replan.md, session 21). Was 0.6.
+  double min_remaining = 1.3;
   /// After a recovery the vehicle holds the hover where it settled and a re-plan from there to the
   /// remaining waypoints and the goal (in the estimated wind) takes over: the "resume" of a flight stack.
   /// false (the default): the controller blends back into the old plan at its held clock
