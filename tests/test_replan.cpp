@@ -675,3 +675,32 @@ TEST(ReplanCli, ARePlanThatMissesItsStartIsDropped) {
   EXPECT_NE(switched.output.find("): DIVERGED"), std::string::npos) << switched.output;
   EXPECT_NE(switched.output.find("1 requested, 1 switched"), std::string::npos) << switched.output;
 }
+
+// Seed 1616 run 187 of the Monte Carlo case, re-planning. With session 20's wind trigger (the
+// settle test at 0.4 m/s for 0.5 s, no re-plan in the last 0.6 s) its one re-plan was asked for at
+// 2.85 s of a 3.9 s plan and switched in the final flip, whose new shape, in a gust, tipped the vehicle
+// into the recovery 0.1 s later (completed at 8.37 s; the plan made once at 4.335 s). With today's (0.6
+// m/s, 0.3 s, and 1.3 s left at the least) the wind is planned for earlier, the flip is not re-made, and
+// the flight completes before the plan made once without a recovery (docs/replan.md, session 21).
+TEST(ReplanCli, NoReplanReshapesTheFinalFlip) {
+  EXPECT_EQ(ReplanSettings{}.min_remaining, 1.3);
+  qjtest::ScratchDir dir("replan-final-flip");
+  const auto completion = [](const std::filesystem::path& out, const char* key) {
+    std::ifstream in(out / "track.json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    const nlohmann::json& v = std::string(key) == "once" ? j["replan"]["once"]["completion_time_s"] : j["completion_time_s"];
+    return v.is_number() ? v.get<double>() : -1.0;
+  };
+  const auto today = qjtest::run_quadjoule(replanning_replay(1616, 187) + (dir.path / "today").string());
+  ASSERT_EQ(today.exit_code, 0) << today.output;
+  EXPECT_NE(today.output.find("wind from 141.9 deg): completed"), std::string::npos) << today.output;
+  EXPECT_EQ(today.output.find("recovery:"), std::string::npos) << today.output;
+  EXPECT_NE(today.output.find("1 requested, 1 switched"), std::string::npos) << today.output;
+  const double once = completion(dir.path / "today", "once");
+  ASSERT_GT(once, 0.0) << today.output;
+  EXPECT_LT(completion(dir.path / "today", "flown"), once) << today.output;
+  const auto before = qjtest::run_quadjoule(replanning_replay(1616, 187, kSession20Trigger) + (dir.path / "before").string());
+  ASSERT_EQ(before.exit_code, 0) << before.output;
+  EXPECT_NE(before.output.find("recovery: 1 entry"), std::string::npos) << before.output;
+  EXPECT_GT(completion(dir.path / "before", "flown"), once + 3.0) << before.output;
+}
