@@ -48,7 +48,7 @@ void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what
   cmd->add_option("--replan-wind-settled", rs.wind_settled, "a wind re-plan waits until the wind estimate agrees with its slower "
                   "low-pass within this [m/s] (the estimate has settled)")
       ->capture_default_str()->check(CLI::Range(0.01, 30.0));
-  cmd->add_option("--replan-wind-dwell", rs.wind_dwell, "and the settled departure has lasted this long [s]")->capture_default_str()->check(CLI::Range(0.0, 60.0));
+  cmd->add_option("--replan-wind-dwell", rs.wind_dwell, "a wind re-plan waits until the settled departure has lasted this long [s]")->capture_default_str()->check(CLI::Range(0.0, 60.0));
   cmd->add_option("--replan-error", rs.error_threshold, "re-plan when the position error exceeds this [m]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 100.0));
   cmd->add_option("--replan-tolerance", o.tolerance, "mesh tolerance of a re-plan")->capture_default_str()->check(CLI::Range(1e-9, 1e-1));
   cmd->add_flag("--replan-after-recovery", rs.after_recovery, "after a recovery, hold the hover and re-plan the rest of the flight from there, "
@@ -62,7 +62,7 @@ void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what
                   "than this at the switch [m/s] (the old plan is kept); 0: never")
       ->capture_default_str()->check(CLI::Range(0.0, 100.0));
   cmd->add_option("--replan-min-remaining", rs.min_remaining, "no wind, tracking-error or periodic re-plan whose switch leaves the plan "
-                  "less than this [s] (the final flip is not re-made)")
+                  "less than this [s] (the final flip is not re-made; mission events and re-plans after a recovery exempt); 0: no cut-off")
       ->capture_default_str()->check(CLI::Range(0.0, 600.0));
   cmd->add_flag("--replan-wall-clock", rs.wall_clock, "drop a re-plan whose solve takes longer than the lead in wall time (machine-dependent); "
                 "default: the flight waits for it, so seeded flights are the same everywhere");

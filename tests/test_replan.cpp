@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <numbers>
 #include <thread>
@@ -57,13 +58,13 @@ double cell(const Table& t, std::size_t row, const std::string& column) {
   return t.at(row, static_cast<std::size_t>(std::find(c.begin(), c.end(), column) - c.begin()));
 }
 
-/// The command line of `mc --replan --replay RUN` of the Monte Carlo case (drag model, 5 m/s wind
-/// unknown to the plan, moderate turbulence, sensors) of `seed`, with `flags`, up to its `--out ` (the
-/// output directory and any further flags follow).
 // The wind trigger's settle test and the final-second cut-off before session 21 (ReplanSettings: 0.4 m/s
 // and 0.5 s, 0.6 s; now 0.6 m/s, 0.3 s, 1.3 s): the replays below that pin a mechanism on a flight of
 // those sessions fly it with them, so that its re-plan is asked for when it was.
 const std::string kSession20Trigger = " --replan-wind-settled 0.4 --replan-wind-dwell 0.5 --replan-min-remaining 0.6";
+/// The command line of `mc --replan --replay RUN` of the Monte Carlo case (drag model, 5 m/s wind
+/// unknown to the plan, moderate turbulence, sensors) of `seed`, with `flags`, up to its `--out ` (the
+/// output directory and any further flags follow).
 std::string replanning_replay(int seed, int run, const std::string& flags = "") {
   return "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " +
          std::to_string(seed) + flags + " --replan --replay " + std::to_string(run) + " --out ";
@@ -249,6 +250,30 @@ TEST(ReplanFlight, PeriodicReplansStartWhereTheVehicleIs) {
   EXPECT_EQ(again.track.metrics.energy_at_completion, f.track.metrics.energy_at_completion);
   EXPECT_EQ(again.track.metrics.rms_pos_err, f.track.metrics.rms_pos_err);
   EXPECT_EQ(again.replan.planned_energy, f.replan.planned_energy);
+}
+
+// No periodic (nor wind or tracking-error) re-plan switches with less than ReplanSettings::min_remaining
+// (1.3 s) of its plan left: of the three requests every 0.8 s on the 3.5 s default plan, the third, which
+// would switch at 2.7 s, is not made (with 0.6 s it is: the test above).
+TEST(ReplanFlight, NoReplanSwitchesInThePlansLastSeconds) {
+  const auto plan = default_plan();
+  ReplanSettings rs;
+  rs.period = 0.8;
+  ASSERT_EQ(rs.min_remaining, 1.3);
+  const ReplanFlight f = track_replan(Params{}, Params{}, default_preset(), plan, Mission{}, 3293.5, quiet(), rs);
+  EXPECT_EQ(f.replan.requested, 2);
+  EXPECT_EQ(f.replan.switched, 2);
+  ASSERT_EQ(f.plans.size(), 3u);
+  for (std::size_t i = 1; i < f.plans.size(); ++i) {
+    const auto& [t_prev, prev] = f.plans[i - 1];
+    EXPECT_GE(prev->duration() - (f.plans[i].first - t_prev), rs.min_remaining) << "switch " << i;
+  }
+  // The third request, 0.8 s after the second, would switch with less than that left.
+  ASSERT_EQ(f.replan.records.size(), 2u);
+  const double t_third = f.replan.records[1].t_request + rs.period + rs.lead;
+  const auto& [t_last, current] = f.plans.back();
+  EXPECT_LT(current->duration() - (t_third - t_last), rs.min_remaining);
+  EXPECT_GE(f.track.metrics.completion_time, 0.0);
 }
 
 // A re-plan that fails keeps the old plan: the flight is the plan-made-once flight to the last bit.
@@ -611,7 +636,7 @@ TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
   // at 0.6 rad throughout, where since session 17 it is 0.9 once the vehicle has levelled).
   qjtest::ScratchDir dir("replan-recovery");
   const std::string controller = dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n");
-  const std::string run = replanning_replay(1616, 65, " --controller " + controller);
+  const std::string run = replanning_replay(1616, 65, kSession20Trigger + " --controller " + controller);
   const auto on = qjtest::run_quadjoule(run + (dir.path / "on").string() + " --replan-after-recovery");
   ASSERT_EQ(on.exit_code, 0) << on.output;
   EXPECT_NE(on.output.find("wind from 293.0 deg): completed"), std::string::npos) << on.output;
@@ -661,8 +686,8 @@ TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
 // reference by 1.9 rad, the recovery entered at once, and the flight was lost in a second recovery 6 s
 // later. With ReplanSettings::start_speed_error_max (1 m/s by default) the re-plan is dropped, the old
 // plan is kept, and the flight completes (docs/replan.md, session 20). Flown with session 20's wind trigger
-// (kSession20Trigger): with session 21's its re-plan is still dropped, and switched in (0) it no longer
-// loses the flight (completed at 13.095 s, as the plan made once).
+// (kSession20Trigger). Measured with session 21's, not asserted: its re-plan is still dropped, and
+// switched in (0) it no longer loses the flight (completed at 13.095 s, as the plan made once).
 TEST(ReplanCli, ARePlanThatMissesItsStartIsDropped) {
   EXPECT_EQ(ReplanSettings{}.start_speed_error_max, 1.0);
   qjtest::ScratchDir dir("replan-start-error");
@@ -685,22 +710,25 @@ TEST(ReplanCli, ARePlanThatMissesItsStartIsDropped) {
 TEST(ReplanCli, NoReplanReshapesTheFinalFlip) {
   EXPECT_EQ(ReplanSettings{}.min_remaining, 1.3);
   qjtest::ScratchDir dir("replan-final-flip");
-  const auto completion = [](const std::filesystem::path& out, const char* key) {
+  // Completion times from track.json: the flown flight's and the plan made once's (NaN: never completed,
+  // so that every comparison below fails).
+  const auto read = [](const std::filesystem::path& out) {
     std::ifstream in(out / "track.json");
-    const nlohmann::json j = nlohmann::json::parse(in);
-    const nlohmann::json& v = std::string(key) == "once" ? j["replan"]["once"]["completion_time_s"] : j["completion_time_s"];
-    return v.is_number() ? v.get<double>() : -1.0;
+    return nlohmann::json::parse(in);
   };
+  const auto number = [](const nlohmann::json& v) { return v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN(); };
+  const auto flown = [&](const std::filesystem::path& out) { return number(read(out).at("completion_time_s")); };
+  const auto made_once = [&](const std::filesystem::path& out) { return number(read(out).at("replan").at("once").at("completion_time_s")); };
   const auto today = qjtest::run_quadjoule(replanning_replay(1616, 187) + (dir.path / "today").string());
   ASSERT_EQ(today.exit_code, 0) << today.output;
   EXPECT_NE(today.output.find("wind from 141.9 deg): completed"), std::string::npos) << today.output;
   EXPECT_EQ(today.output.find("recovery:"), std::string::npos) << today.output;
   EXPECT_NE(today.output.find("1 requested, 1 switched"), std::string::npos) << today.output;
-  const double once = completion(dir.path / "today", "once");
+  const double once = made_once(dir.path / "today");
   ASSERT_GT(once, 0.0) << today.output;
-  EXPECT_LT(completion(dir.path / "today", "flown"), once) << today.output;
+  EXPECT_LT(flown(dir.path / "today"), once) << today.output;
   const auto before = qjtest::run_quadjoule(replanning_replay(1616, 187, kSession20Trigger) + (dir.path / "before").string());
   ASSERT_EQ(before.exit_code, 0) << before.output;
   EXPECT_NE(before.output.find("recovery: 1 entry"), std::string::npos) << before.output;
-  EXPECT_GT(completion(dir.path / "before", "flown"), once + 3.0) << before.output;
+  EXPECT_GT(flown(dir.path / "before"), once + 3.0) << before.output;
 }

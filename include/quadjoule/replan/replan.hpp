@@ -50,13 +50,13 @@ struct ReplanSettings {
   double error_threshold = 0.0;  ///< m: re-plan when the position error exceeds this; 0: never
   double min_interval = 1.0;     ///< s from take-off or the last request to a wind or tracking-error request
   /// s: no wind, tracking-error or periodic request whose switch leaves the plan less than this (a mission
-  /// event's always goes). The final flip is not re-made: on the Monte Carlo case, re-plans
-  /// switched in the last second re-shaped a flip already under way in a gust: three of the four flights
-  /// that arrived dearest against the plan made once (seed 1616 runs 22, 56, 187) entered a recovery that
-  /// the plan made once did not need. With the settle test above at 0.6 m/s and 0.3 s (was 0.4 and 0.5; in moderate turbulence
+  /// event's always goes, as does the re-plan from the hover after a recovery). The final flip is not re-made: on the Monte Carlo case, re-plans
+  /// switched in the last second re-shaped a flip already under way in a gust: seed 1616 runs 22, 56 and
+  /// 187, three of the four flights of its first 200 that arrived dearest against the plan made once,
+  /// entered a recovery that the plan made once did not need. With the settle test above at 0.6 m/s and 0.3 s (was 0.4 and 0.5; in moderate turbulence
   /// the fast and slow estimates rarely agreed within 0.4 m/s, and 6 in 10 flights never re-planned),
-  /// energy at completion over 596 runs of seed 1616 went from +1.43 % to +0.00 % against plans made
-  /// knowing the wind (the plan made once +1.43 %; docs/replan.md, session 21). Was 0.6.
+  /// energy at completion over 596 runs of seed 1616 went from +1.43 % (as much as the plan made once)
+  /// to +0.00 % against plans made knowing the wind ( docs/replan.md, session 21). Was 0.6.
   double min_remaining = 1.3;
   /// After a recovery the vehicle holds the hover where it settled and a re-plan from there to the
   /// remaining waypoints and the goal (in the estimated wind) takes over: the "resume" of a flight stack.
@@ -188,7 +188,9 @@ class InFlightPlanner {
 
 /// Re-planning for a flight loop run by hand (a flight stack, the C API, Python): request from a
 /// measurement, poll without blocking, switch the controller. The current plan's clock is the caller's:
-/// 0 at the start of the current plan, and again at each switch.
+/// 0 at the start of the current plan, and again at each switch. When to request is the caller's too:
+/// ReplanSettings' triggers, the settle test and `min_remaining` (no re-plan in a plan's last 1.3 s) are
+/// ReplanningController's, and a flight stack applies its own.
 class FlightReplanner {
  public:
   enum class Poll { Idle, Solving, Ready, Failed };
