@@ -66,8 +66,7 @@ const std::string kSession20Trigger = " --replan-wind-settled 0.4 --replan-wind-
 /// unknown to the plan, moderate turbulence, sensors) of `seed`, with `flags`, up to its `--out ` (the
 /// output directory and any further flags follow).
 std::string replanning_replay(int seed, int run, const std::string& flags = "") {
-  return "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " +
-         std::to_string(seed) + flags + " --replan --replay " + std::to_string(run) + " --out ";
+  return qjtest::drag_case_mc(seed) + flags + " --replan --replay " + std::to_string(run) + " --out ";
 }
 TrackOptions quiet() {
   TrackOptions o;
@@ -710,25 +709,24 @@ TEST(ReplanCli, ARePlanThatMissesItsStartIsDropped) {
 TEST(ReplanCli, NoReplanReshapesTheFinalFlip) {
   EXPECT_EQ(ReplanSettings{}.min_remaining, 1.3);
   qjtest::ScratchDir dir("replan-final-flip");
-  // Completion times from track.json: the flown flight's and the plan made once's (NaN: never completed,
-  // so that every comparison below fails).
+  // track.json of a replay; a completion time from it (NaN: never completed, so that every comparison
+  // below fails).
   const auto read = [](const std::filesystem::path& out) {
     std::ifstream in(out / "track.json");
     return nlohmann::json::parse(in);
   };
-  const auto number = [](const nlohmann::json& v) { return v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN(); };
-  const auto flown = [&](const std::filesystem::path& out) { return number(read(out).at("completion_time_s")); };
-  const auto made_once = [&](const std::filesystem::path& out) { return number(read(out).at("replan").at("once").at("completion_time_s")); };
+  const auto seconds = [](const nlohmann::json& v) { return v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN(); };
   const auto today = qjtest::run_quadjoule(replanning_replay(1616, 187) + (dir.path / "today").string());
   ASSERT_EQ(today.exit_code, 0) << today.output;
   EXPECT_NE(today.output.find("wind from 141.9 deg): completed"), std::string::npos) << today.output;
   EXPECT_EQ(today.output.find("recovery:"), std::string::npos) << today.output;
   EXPECT_NE(today.output.find("1 requested, 1 switched"), std::string::npos) << today.output;
-  const double once = made_once(dir.path / "today");
+  const nlohmann::json j = read(dir.path / "today");
+  const double once = seconds(j.at("replan").at("once").at("completion_time_s"));
   ASSERT_GT(once, 0.0) << today.output;
-  EXPECT_LT(flown(dir.path / "today"), once) << today.output;
+  EXPECT_LT(seconds(j.at("completion_time_s")), once) << today.output;
   const auto before = qjtest::run_quadjoule(replanning_replay(1616, 187, kSession20Trigger) + (dir.path / "before").string());
   ASSERT_EQ(before.exit_code, 0) << before.output;
   EXPECT_NE(before.output.find("recovery: 1 entry"), std::string::npos) << before.output;
-  EXPECT_GT(flown(dir.path / "before"), once + 3.0) << before.output;
+  EXPECT_GT(seconds(read(dir.path / "before").at("completion_time_s")), once + 3.0) << before.output;
 }

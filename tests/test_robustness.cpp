@@ -441,9 +441,7 @@ namespace {
 /// plan, moderate turbulence, sensors, the plan made once) of `seed` into OUT, with `controller` as its
 /// controller file if given.
 qjtest::CommandResult replay_drag_case(int seed, int run, const std::filesystem::path& out, const std::string& controller = "") {
-  return qjtest::run_quadjoule("mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
-                               "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " + std::to_string(seed) +
-                               " --replay " + std::to_string(run) + " --out " + out.string() +
+  return qjtest::run_quadjoule(qjtest::drag_case_mc(seed) + " --replay " + std::to_string(run) + " --out " + out.string() +
                                (controller.empty() ? "" : " --controller " + controller));
 }
 }  // namespace

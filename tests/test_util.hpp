@@ -25,6 +25,14 @@ inline CommandResult run_quadjoule(const std::string& args) {
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
 
+/// `mc` of issue 16's Monte Carlo case (default mission, drag model, a 5 m/s wind from a random direction
+/// unknown to the plan, moderate turbulence, sensors; 1000 runs) of `seed`, without its output: the
+/// replays of its runs (`--replay I`) in test_robustness and test_replan start from it.
+inline std::string drag_case_mc(int seed) {
+  return "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+         "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " + std::to_string(seed);
+}
+
 /// A fresh empty directory under the system temp dir, removed at scope exit.
 struct ScratchDir {
   std::filesystem::path path;

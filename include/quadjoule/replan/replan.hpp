@@ -50,13 +50,14 @@ struct ReplanSettings {
   double error_threshold = 0.0;  ///< m: re-plan when the position error exceeds this; 0: never
   double min_interval = 1.0;     ///< s from take-off or the last request to a wind or tracking-error request
   /// s: no wind, tracking-error or periodic request whose switch leaves the plan less than this (a mission
-  /// event's always goes, as does the re-plan from the hover after a recovery). The final flip is not re-made: on the Monte Carlo case, re-plans
-  /// switched in the last second re-shaped a flip already under way in a gust: seed 1616 runs 22, 56 and
-  /// 187, three of the four flights of its first 200 that arrived dearest against the plan made once,
-  /// entered a recovery that the plan made once did not need. With the settle test above at 0.6 m/s and 0.3 s (was 0.4 and 0.5; in moderate turbulence
-  /// the fast and slow estimates rarely agreed within 0.4 m/s, and 6 in 10 flights never re-planned),
-  /// energy at completion over 596 runs of seed 1616 went from +1.43 % (as much as the plan made once)
-  /// to +0.00 % against plans made knowing the wind ( docs/replan.md, session 21). Was 0.6.
+  /// event's always goes, as does the re-plan from the hover after a recovery): the final flip is not
+  /// re-made. On the Monte Carlo case, re-plans switched in the last second re-shaped a flip
+  /// already under way in a gust: seed 1616 runs 22, 56 and 187, three of the four flights of its first
+  /// 200 that arrived dearest against the plan made once, entered a recovery that the plan made once did
+  /// not need. With the settle test above at 0.6 m/s and 0.3 s (was 0.4 and 0.5: in moderate turbulence
+  /// the fast and slow estimates rarely agreed within 0.4 m/s, and 6 in 10 flights never re-planned), the
+  /// energy at completion over 596 runs of seed 1616 went from +1.43 % (as much as the plan made once) to
+  /// +0.00 % against plans made knowing the wind (docs/replan.md, session 21). Was 0.6.
   double min_remaining = 1.3;
   /// After a recovery the vehicle holds the hover where it settled and a re-plan from there to the
   /// remaining waypoints and the goal (in the estimated wind) takes over: the "resume" of a flight stack.
