@@ -58,15 +58,15 @@ double cell(const Table& t, std::size_t row, const std::string& column) {
   return t.at(row, static_cast<std::size_t>(std::find(c.begin(), c.end(), column) - c.begin()));
 }
 
-// The wind trigger's settle test and the final-second cut-off before session 21 (ReplanSettings: 0.4 m/s
-// and 0.5 s, 0.6 s; now 0.6 m/s, 0.3 s, 1.3 s): the replays below that pin a mechanism on a flight of
-// those sessions fly it with them, so that its re-plan is asked for when it was.
-const std::string kSession20Trigger = " --replan-wind-settled 0.4 --replan-wind-dwell 0.5 --replan-min-remaining 0.6";
-/// The command line of `mc --replan --replay RUN` of the issue's Monte Carlo case (drag model, 5 m/s wind
-/// unknown to the plan, moderate turbulence, sensors) of `seed`, with `flags`, up to its `--out ` (the
-/// output directory and any further flags follow).
-std::string replanning_replay(int seed, int run, const std::string& flags = "") {
-  return qjtest::drag_case_mc(seed) + flags + " --replan --replay " + std::to_string(run) + " --out ";
+// A wind trigger that asks later and may switch later than the default (ReplanSettings: the estimate
+// settled within 0.6 m/s for 0.3 s, no switch with less than 1.3 s left): settled within 0.4 m/s for 0.5 s,
+// switches up to 0.6 s before the plan's end. The replays below that pin a mechanism on a run whose
+// re-plan this trigger asks for at the moment that shows it fly with it.
+const std::string kTightSettleTestShortCutoff = " --replan-wind-settled 0.4 --replan-wind-dwell 0.5 --replan-min-remaining 0.6";
+/// Run `run` of the 5 m/s unknown-wind case (qjtest::unknown_wind_mc) of `seed`, re-planning, replayed
+/// into `out` with `flags`.
+qjtest::Replay replanning_replay(int seed, int run, const std::filesystem::path& out, const std::string& flags = "") {
+  return qjtest::replay_unknown_wind_run(seed, run, out, " --replan" + flags);
 }
 TrackOptions quiet() {
   TrackOptions o;
@@ -165,7 +165,7 @@ TEST(Replan, AMovedGoalIsPlannedFromTheStateInFlight) {
 TEST(Replan, AGoalMovedEarlyIsSolvedInAFewIterations) {
   // At 0.25 s, 5 m further along x: the old plan's remainder is a far guess. With MUMPS's weighted
   // matching (PlannerSettings::kkt_matching, IPOPT's default) the first mesh ran 77 iterations into the
-  // 5 s time limit (session 13); the re-planner turns it off and solves it in 17.
+  // 5 s time limit; the re-planner turns it off and solves it in 17.
   const auto plan = default_plan();
   Mission m;
   m.goal.x() += 5.0;
@@ -382,11 +382,11 @@ TEST(ReplanFlight, AnUnknownWindIsEstimatedAndPlannedFor) {
   EXPECT_FALSE(f.track.metrics.diverged);
 }
 
-// Issue 16's energy targets where re-planning alone sets them: a steady 5 m/s wind the first plan does not
-// know, from four directions, no turbulence, exact measurements (drag model). Summed over the four,
+// The energy targets of re-planning where re-planning alone sets them: a steady 5 m/s wind the first plan
+// does not know, from four directions, no turbulence, exact measurements (drag model). Summed over the four,
 // re-planning draws less to completion than the plan made once, and is within 2 % of a plan made knowing
-// the wind from the start. Measured (session 20): +0.83 % re-planning, +2.08 % the plan made once; in the
-// issue's turbulent Monte Carlo case the gap is the turbulence's (docs/replan.md, session 20).
+// the wind from the start. Measured: +0.83 % re-planning, +2.08 % the plan made once; in the turbulent
+// 5 m/s unknown-wind case the gap is the turbulence's (docs/replan.md).
 TEST(ReplanFlight, InASteadyWindItFliesWithinTwoPercentOfAPlanMadeKnowingTheWind) {
   const Params p = drag_model();
   PlannerSettings ps;
@@ -622,111 +622,100 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
   qj_controller_destroy(c);
 }
 
+// --- Single runs of the 5 m/s unknown-wind case, replayed (label `regression`) --------------------------
+// Each pins a mechanism on one run of `mc --replan` of qjtest::unknown_wind_mc and checks the fields of
+// the track.json it writes. No test here runs the case's Monte Carlo itself: its rates (docs/replan.md)
+// take 1000 runs per seed.
+
 // --replan-after-recovery: a recovery ends in a re-plan from the hover where the vehicle settled, planned
-// gentler (roll and pitch within 30 deg). Run 65 of the issue's Monte Carlo case (drag model, 5 m/s wind
-// unknown to the plan, moderate turbulence, sensors): blending back into the old plan (the default), it
-// enters the recovery mode twice and completes 4 s later than with the re-plan from the hover. (Until
-// session 17, whose rejoin blend reaches the plan in seconds instead of decaying exponentially, it
-// entered three times and never completed. Run 6 was this case until session 15; with the thrust
-// headroom it no longer enters the recovery mode at all.)
-TEST(ReplanCli, ARecoveryEndsInAReplanFromTheHover) {
-  // Run 65 of the Monte Carlo case on session 15's cascade (no slew bound on the attitude offset, which
-  // since session 16 keeps most such runs out of the recovery mode altogether; the recovery's tilt bound
-  // at 0.6 rad throughout, where since session 17 it is 0.9 once the vehicle has levelled).
+// gentler (roll and pitch within 30 deg). Run 65 of seed 1616: blending back into the old plan (the
+// default), it enters the recovery mode twice and completes 4 s later than with the re-plan from the hover.
+// (With a rejoin that decays exponentially instead of the blend, which reaches the plan in seconds, it
+// entered three times and never completed.)
+TEST(RegressionReplan, ARecoveryEndsInAReplanFromTheHover) {
+  // Flown without the slew bound on the attitude offset (with it most such runs stay out of the recovery
+  // mode altogether), the recovery's tilt bound at 0.6 rad throughout, and the late wind trigger.
   qjtest::ScratchDir dir("replan-recovery");
-  const std::string controller = dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n");
-  const std::string run = replanning_replay(1616, 65, kSession20Trigger + " --controller " + controller);
-  const auto on = qjtest::run_quadjoule(run + (dir.path / "on").string() + " --replan-after-recovery");
+  const std::string flags = kTightSettleTestShortCutoff + " --controller " +
+                            dir.file("unslewed.yaml", qjtest::kWithoutSlewBoundOrStagedRecoveryTilt);
+  const qjtest::Replay on = replanning_replay(1616, 65, dir.path / "on", flags + " --replan-after-recovery");
   ASSERT_EQ(on.exit_code, 0) << on.output;
-  EXPECT_NE(on.output.find("wind from 293.0 deg): completed"), std::string::npos) << on.output;
-  EXPECT_NE(on.output.find("recovery: 1 entry"), std::string::npos) << on.output;
-  EXPECT_NE(on.output.find("1 switched"), std::string::npos) << on.output;
-  std::ifstream in(dir.path / "on" / "track.json");
-  const nlohmann::json j = nlohmann::json::parse(in);
-  EXPECT_EQ(j["replan"]["switched"].get<int>(), 1);
-  ASSERT_TRUE(j["completion_time_s"].is_number() && j["replan"]["once"]["completion_time_s"].is_number()) << on.output;
-  EXPECT_LT(j["completion_time_s"].get<double>(), j["replan"]["once"]["completion_time_s"].get<double>() - 3.0) << on.output;
-  const auto off = qjtest::run_quadjoule(run + (dir.path / "off").string());
+  EXPECT_EQ(on.outcome(), "completed") << on.output;
+  EXPECT_EQ(on.recovery_entries(), 1) << on.output;
+  EXPECT_EQ(on.replans("switched"), 1) << on.output;
+  EXPECT_LT(on.completion_time(), on.completion_time_once() - 3.0) << on.output;
+  const qjtest::Replay off = replanning_replay(1616, 65, dir.path / "off", flags);
   ASSERT_EQ(off.exit_code, 0) << off.output;
-  EXPECT_NE(off.output.find("recovery: 2 entries"), std::string::npos) << off.output;
-  std::ifstream in_off(dir.path / "off" / "track.json");
-  const nlohmann::json j_off = nlohmann::json::parse(in_off);
-  ASSERT_TRUE(j_off["completion_time_s"].is_number()) << off.output;
-  EXPECT_GT(j_off["completion_time_s"].get<double>(), j["completion_time_s"].get<double>() + 3.0) << off.output;
+  EXPECT_EQ(off.recovery_entries(), 2) << off.output;
+  EXPECT_GT(off.completion_time(), on.completion_time() + 3.0) << off.output;
 }
 
-// The recovery's tilt bound in two stages (session 17): 0.6 rad while it levels the vehicle, 0.9 once it
-// holds the hover. Seed 1717 run 577 of the issue's Monte Carlo case, re-planning: its re-plan's final flip
-// enters the recovery at 5.8 rad/s of pitch rate, and 0.9 rad from the entry on tips it over; the staged
-// bound recovers it and completes. Both are flown on session 17's cascade (no hover limits past the
-// plan's end, and the re-plan switched in whatever its start: since session 20 this one is dropped, its
-// start more than 1 m/s off the vehicle's velocity): with session 19's limits the flip enters the recovery more
-// gently and 0.9 rad no longer tips it over. Today's defaults complete it too. Its re-plan is asked for
-// with session 20's wind trigger (kSession20Trigger).
-TEST(ReplanCli, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
+// The recovery's tilt bound in two stages: 0.6 rad while it levels the vehicle, 0.9 once it holds the
+// hover. Seed 1717 run 577, re-planning: its re-plan's final flip enters the recovery at 5.8 rad/s of pitch
+// rate, and 0.9 rad from the entry on tips it over; the staged bound recovers it and completes. Both are
+// flown without the hover limits past the plan's end (kWithoutHoverLimits: with them the flip enters the
+// recovery more gently and 0.9 rad no longer tips it over), with the re-plan switched in whatever its start
+// (--replan-start-error 0: by default this one is dropped, its start more than 1 m/s off the vehicle's
+// velocity) and asked for by the late wind trigger. The defaults complete it too.
+TEST(RegressionReplan, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   qjtest::ScratchDir dir("replan-staged-tilt");
-  const std::string run = replanning_replay(1717, 577, kSession20Trigger);
-  const std::string s17 = "offset_rate_hover_max: 0\nhover_tilt_limit: 0\nhover_jerk_max: 0\n";
-  const auto staged = qjtest::run_quadjoule(run + (dir.path / "staged").string() + " --replan-start-error 0 --controller " +
-                                            dir.file("staged.yaml", s17));
+  const std::string flags = kTightSettleTestShortCutoff + " --replan-start-error 0 --controller ";
+  const qjtest::Replay staged = replanning_replay(1717, 577, dir.path / "staged", flags + dir.file("staged.yaml", qjtest::kWithoutHoverLimits));
   ASSERT_EQ(staged.exit_code, 0) << staged.output;
-  EXPECT_NE(staged.output.find("wind from 214.8 deg): completed"), std::string::npos) << staged.output;
-  EXPECT_NE(staged.output.find("recovery: 1 entry"), std::string::npos) << staged.output;
-  const auto today = qjtest::run_quadjoule(replanning_replay(1717, 577) + (dir.path / "today").string());
-  ASSERT_EQ(today.exit_code, 0) << today.output;
-  EXPECT_NE(today.output.find("wind from 214.8 deg): completed"), std::string::npos) << today.output;
-  const auto loose = qjtest::run_quadjoule(run + (dir.path / "loose").string() + " --replan-start-error 0 --controller " +
-                                           dir.file("loose.yaml", s17 + "recovery: {tilt_limit: 0.9}\n"));
-  EXPECT_NE(loose.output.find("): DIVERGED"), std::string::npos) << loose.output;
+  EXPECT_EQ(staged.outcome(), "completed") << staged.output;
+  EXPECT_EQ(staged.recovery_entries(), 1) << staged.output;
+  const qjtest::Replay defaults = replanning_replay(1717, 577, dir.path / "defaults");
+  ASSERT_EQ(defaults.exit_code, 0) << defaults.output;
+  EXPECT_EQ(defaults.outcome(), "completed") << defaults.output;
+  const qjtest::Replay loose = replanning_replay(1717, 577, dir.path / "loose",
+                                                 flags + dir.file("loose.yaml", qjtest::kWithoutHoverLimits + "recovery: {tilt_limit: 0.9}\n"));
+  EXPECT_EQ(loose.outcome(), "diverged") << loose.output;
 }
 
-// Seed 1818 run 930 of the issue's Monte Carlo case, re-planning: its one re-plan, asked for in a gust,
-// finds the vehicle 1.8 m/s off its predicted start at the switch. Switched in, it stepped the pitch
-// reference by 1.9 rad, the recovery entered at once, and the flight was lost in a second recovery 6 s
-// later. With ReplanSettings::start_speed_error_max (1 m/s by default) the re-plan is dropped, the old
-// plan is kept, and the flight completes (docs/replan.md, session 20). Flown with session 20's wind trigger
-// (kSession20Trigger). Measured with session 21's, not asserted: its re-plan is still dropped, and
-// switched in (0) it no longer loses the flight (completed at 13.095 s, as the plan made once).
-TEST(ReplanCli, ARePlanThatMissesItsStartIsDropped) {
+// Seed 1818 run 930, re-planning with the late wind trigger: its one re-plan, asked for in a gust, finds
+// the vehicle 1.8 m/s off its predicted start at the switch. Switched in, it steps the pitch reference by
+// 1.9 rad, the recovery enters at once, and the flight is lost in a second recovery 6 s later. With
+// ReplanSettings::start_speed_error_max (1 m/s by default) the re-plan is dropped, the old plan is kept,
+// and the flight completes (docs/replan.md). Measured with the default trigger, not asserted: its re-plan
+// is still dropped, and switched in (0) it does not lose the flight (completed at 13.095 s, as the plan
+// made once).
+TEST(RegressionReplan, AReplanThatMissesItsStartIsDropped) {
   EXPECT_EQ(ReplanSettings{}.start_speed_error_max, 1.0);
   qjtest::ScratchDir dir("replan-start-error");
-  const std::string run = replanning_replay(1818, 930, kSession20Trigger);
-  const auto kept = qjtest::run_quadjoule(run + (dir.path / "kept").string());
+  const qjtest::Replay kept = replanning_replay(1818, 930, dir.path / "kept", kTightSettleTestShortCutoff);
   ASSERT_EQ(kept.exit_code, 0) << kept.output;
-  EXPECT_NE(kept.output.find("wind from 223.3 deg): completed"), std::string::npos) << kept.output;
-  EXPECT_NE(kept.output.find("1 requested, 0 switched, 0 failed, 0 late, 1 dropped"), std::string::npos) << kept.output;
-  const auto switched = qjtest::run_quadjoule(run + (dir.path / "switched").string() + " --replan-start-error 0");
-  EXPECT_NE(switched.output.find("): DIVERGED"), std::string::npos) << switched.output;
-  EXPECT_NE(switched.output.find("1 requested, 1 switched"), std::string::npos) << switched.output;
+  EXPECT_EQ(kept.outcome(), "completed") << kept.output;
+  EXPECT_EQ(kept.replans("requested"), 1) << kept.output;
+  EXPECT_EQ(kept.replans("switched"), 0) << kept.output;
+  EXPECT_EQ(kept.replans("failed"), 0) << kept.output;
+  EXPECT_EQ(kept.replans("late"), 0) << kept.output;
+  EXPECT_EQ(kept.replans("dropped"), 1) << kept.output;
+  const qjtest::Replay switched = replanning_replay(1818, 930, dir.path / "switched", kTightSettleTestShortCutoff + " --replan-start-error 0");
+  EXPECT_EQ(switched.outcome(), "diverged") << switched.output;
+  EXPECT_EQ(switched.replans("requested"), 1) << switched.output;
+  EXPECT_EQ(switched.replans("switched"), 1) << switched.output;
 }
 
-// Seed 1616 run 187 of the issue's Monte Carlo case, re-planning. With session 20's wind trigger (the
-// settle test at 0.4 m/s for 0.5 s, no re-plan in the last 0.6 s) its one re-plan was asked for at
-// 2.85 s of a 3.9 s plan and switched in the final flip, whose new shape, in a gust, tipped the vehicle
-// into the recovery 0.1 s later (completed at 8.37 s; the plan made once at 4.335 s). With today's (0.6
-// m/s, 0.3 s, and 1.3 s left at the least) the wind is planned for earlier, the flip is not re-made, and
-// the flight completes before the plan made once without a recovery (docs/replan.md, session 21).
-TEST(ReplanCli, NoReplanReshapesTheFinalFlip) {
+// Seed 1616 run 187, re-planning. With the late wind trigger (the settle test at 0.4 m/s for 0.5 s, no
+// re-plan in the last 0.6 s) its one re-plan is asked for at 2.85 s of a 3.9 s plan and switched in the
+// final flip, whose new shape, in a gust, tips the vehicle into the recovery 0.1 s later (completed at
+// 8.37 s; the plan made once at 4.335 s). With the default trigger (0.6 m/s, 0.3 s, and 1.3 s left at the
+// least) the wind is planned for earlier, the flip is not re-made, and the flight completes before the
+// plan made once without a recovery (docs/replan.md).
+TEST(RegressionReplan, NoReplanReshapesTheFinalFlip) {
   EXPECT_EQ(ReplanSettings{}.min_remaining, 1.3);
   qjtest::ScratchDir dir("replan-final-flip");
-  // track.json of a replay; a completion time from it (NaN: never completed, so that every comparison
-  // below fails).
-  const auto read = [](const std::filesystem::path& out) {
-    std::ifstream in(out / "track.json");
-    return nlohmann::json::parse(in);
-  };
-  const auto seconds = [](const nlohmann::json& v) { return v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN(); };
-  const auto today = qjtest::run_quadjoule(replanning_replay(1616, 187) + (dir.path / "today").string());
-  ASSERT_EQ(today.exit_code, 0) << today.output;
-  EXPECT_NE(today.output.find("wind from 141.9 deg): completed"), std::string::npos) << today.output;
-  EXPECT_EQ(today.output.find("recovery:"), std::string::npos) << today.output;
-  EXPECT_NE(today.output.find("1 requested, 1 switched"), std::string::npos) << today.output;
-  const nlohmann::json j = read(dir.path / "today");
-  const double once = seconds(j.at("replan").at("once").at("completion_time_s"));
-  ASSERT_GT(once, 0.0) << today.output;
-  EXPECT_LT(seconds(j.at("completion_time_s")), once) << today.output;
-  const auto before = qjtest::run_quadjoule(replanning_replay(1616, 187, kSession20Trigger) + (dir.path / "before").string());
-  ASSERT_EQ(before.exit_code, 0) << before.output;
-  EXPECT_NE(before.output.find("recovery: 1 entry"), std::string::npos) << before.output;
-  EXPECT_GT(seconds(read(dir.path / "before").at("completion_time_s")), once + 3.0) << before.output;
+  const qjtest::Replay defaults = replanning_replay(1616, 187, dir.path / "defaults");
+  ASSERT_EQ(defaults.exit_code, 0) << defaults.output;
+  EXPECT_EQ(defaults.outcome(), "completed") << defaults.output;
+  EXPECT_EQ(defaults.recovery_entries(), 0) << defaults.output;
+  EXPECT_EQ(defaults.replans("requested"), 1) << defaults.output;
+  EXPECT_EQ(defaults.replans("switched"), 1) << defaults.output;
+  const double once = defaults.completion_time_once();
+  ASSERT_GT(once, 0.0) << defaults.output;
+  EXPECT_LT(defaults.completion_time(), once) << defaults.output;
+  const qjtest::Replay late = replanning_replay(1616, 187, dir.path / "late", kTightSettleTestShortCutoff);
+  ASSERT_EQ(late.exit_code, 0) << late.output;
+  EXPECT_EQ(late.recovery_entries(), 1) << late.output;
+  EXPECT_GT(late.completion_time(), once + 3.0) << late.output;
 }

@@ -257,7 +257,7 @@ TEST(Sensors, NonFiniteSamplesAreRefusedAndNeverReachTheRotors) {
         ASSERT_TRUE(std::isfinite(r.series.at(i, c))) << names[c];
 }
 
-TEST(MonteCarlo, IssueTargetWithSensorsWindTurbulenceAndMassError) {
+TEST(MonteCarlo, TheRobustnessCaseMeetsItsTrackingAndCompletionTargetsWithoutADivergence) {
   // The robustness target: 200 seeds, 3 m/s wind from a random direction, moderate Dryden turbulence,
   // 2 cm position fixes, a MEMS IMU, mass +10 %: p95 RMS <= 10 cm, p95 completion <= tf* + 1 s, no
   // divergence.
@@ -276,11 +276,14 @@ TEST(MonteCarlo, IssueTargetWithSensorsWindTurbulenceAndMassError) {
 
 // --- Recovery mode (docs/tracker.md, "Recovery") -----------------------------------------------------------
 
-TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
+// Single runs of the Monte Carlo cases, flown alone, sit in suites named Regression... (label
+// `regression`) beside the tests of the same mechanism.
+
+TEST(RegressionRecovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
   // The default preset without its disturbance observer, without the slew bound on the attitude offset
-  // and with a linear hover loop past the plan's end (session 5's preset; the observer, the bound and the
-  // square-root hover loop each keep some of these flights from the limit cycle: with the last alone run
-  // 990 below is not lost), with and without its recovery mode, on the default plan.
+  // and with a linear hover loop past the plan's end (the observer, the bound and the square-root hover
+  // loop each keep some of these flights from the limit cycle: with the last alone run 990 below is not
+  // lost), with and without its recovery mode, on the default plan.
   const PlanResult& plan = qjtest::default_mission_plan();
   ASSERT_TRUE(succeeded(plan.info.status));
   ControllerSettings on = default_preset();
@@ -318,7 +321,7 @@ TEST(Recovery, TheFlightsTheCascadeLostAreRecoveredAndComplete) {
     EXPECT_GE(kept.metrics.recovery_entries, 1) << run;
     EXPECT_FALSE(kept.metrics.recovering_at_end) << run;
     EXPECT_LE(kept.metrics.rms_pos_err, 0.10) << run;
-    // With the slew bound (2 rad/s, the default since session 16) and still no recovery mode nor observer,
+    // With the slew bound (2 rad/s, the default) and still no recovery mode nor observer,
     // the pitch demand no longer outruns the rotors: each completes on time, without an entry.
     ControllerSettings slewed = off;
     slewed.offset_rate_max = default_preset().offset_rate_max;
@@ -344,6 +347,36 @@ TEST(Recovery, NoDivergenceInSeededDisturbedFlights) {
   EXPECT_EQ(r.summary()["runs_with_recovery"].get<int>(), r.recovered);
 }
 
+TEST(RegressionRecovery, AHoverInModerateTurbulenceCanLeaveTheRecoveryMode) {
+  // Run 23 of seed 1616 of the 5 m/s unknown-wind case, flown without the slew bound on the attitude offset
+  // and with the recovery's tilt bound at 0.6 rad throughout: it enters the recovery mode after the plan's
+  // final flip. Gusts of several m/s on the quadratic drag keep the hover's speed above 0.3 m/s and its
+  // attitude error above 0.05 rad most of the time, so with exit thresholds of 0.3 m/s and 0.05 rad it is
+  // still recovering 15 s later and never completes; with 0.5 m/s and 0.1 rad (the defaults) it leaves and
+  // completes.
+  qjtest::ScratchDir dir("recovery-exit");
+  const std::string unslewed = qjtest::kWithoutSlewBoundOrStagedRecoveryTilt;
+  const qjtest::Replay now = qjtest::replay_unknown_wind_run(1616, 23, dir.path / "now", " --controller " + dir.file("unslewed.yaml", unslewed));
+  ASSERT_EQ(now.exit_code, 0) << now.output;
+  EXPECT_EQ(now.outcome(), "completed") << now.output;
+  EXPECT_EQ(now.recovery_entries(), 1) << now.output;
+  const std::string tight_exit = "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6, exit_speed: 0.3, exit_attitude_error: 0.05}\n";
+  const qjtest::Replay tight = qjtest::replay_unknown_wind_run(1616, 23, dir.path / "tight", " --controller " + dir.file("tight_exit.yaml", tight_exit));
+  EXPECT_EQ(tight.outcome(), "not completed") << tight.output;
+  EXPECT_TRUE(tight.recovering_at_end()) << tight.output;
+  // Even with those tight exit thresholds, a recovery tilt bound of 0.9 rad throughout (not the default:
+  // docs/robustness.md) holds the hover in those gusts closely enough to leave (speed median 0.26 m/s
+  // while recovering; 0.74 m/s at 0.6 rad).
+  const qjtest::Replay tilted = qjtest::replay_unknown_wind_run(1616, 23, dir.path / "tilted",
+      " --controller " + dir.file("tilted.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.9, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
+  EXPECT_EQ(tilted.outcome(), "completed") << tilted.output;
+  EXPECT_EQ(tilted.recovery_entries(), 1) << tilted.output;
+  // With the slew bound (the default) the flip is flown without entering the recovery.
+  const qjtest::Replay slewed = qjtest::replay_unknown_wind_run(1616, 23, dir.path / "slewed");
+  EXPECT_EQ(slewed.outcome(), "completed") << slewed.output;
+  EXPECT_EQ(slewed.recovery_entries(), 0) << slewed.output;
+}
+
 TEST(ThrustHeadroom, TheCollectiveIsCappedBelowTheFullRangeAndTheSeedPresetKeepsIt) {
   // A vehicle 20 m below its reference asks for more thrust than the rotors give. With thrust_headroom h
   // the collective stops at (1 - h) 4 cT O_max^2, so every rotor keeps room for roll and pitch; the seed
@@ -363,6 +396,31 @@ TEST(ThrustHeadroom, TheCollectiveIsCappedBelowTheFullRangeAndTheSeedPresetKeeps
     const ControlOutput out = c.step(m);
     EXPECT_NEAR(out.wrench(0), (1.0 - h) * full, 1e-9 * full) << h;
   }
+}
+
+TEST(RegressionThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
+  // Run 6 of seed 1616 of the 5 m/s unknown-wind case, flown without the slew bound on the position loop's
+  // attitude offset and with the recovery's tilt bound at 0.6 rad throughout: in the plan's full-thrust
+  // acceleration into the wind, the position loop asks for more than the rotors give; with the whole
+  // collective range all four rotors sit at O_max, roll and pitch have no authority left, and the flight
+  // enters the recovery mode twice (three times with a rejoin that decays exponentially instead of the
+  // blend) and never completes. With the default 7 % headroom it completes without one
+  // (docs/robustness.md).
+  qjtest::ScratchDir dir("thrust-headroom");
+  const std::string unslewed = qjtest::kWithoutSlewBoundOrStagedRecoveryTilt;
+  const qjtest::Replay with = qjtest::replay_unknown_wind_run(1616, 6, dir.path / "with", " --controller " + dir.file("unslewed.yaml", unslewed));
+  ASSERT_EQ(with.exit_code, 0) << with.output;
+  EXPECT_EQ(with.outcome(), "completed") << with.output;
+  EXPECT_EQ(with.recovery_entries(), 0) << with.output;
+  const qjtest::Replay without = qjtest::replay_unknown_wind_run(1616, 6, dir.path / "without",
+                                                                 " --controller " + dir.file("full.yaml", unslewed + "thrust_headroom: 0\n"));
+  EXPECT_EQ(without.outcome(), "not completed") << without.output;
+  EXPECT_EQ(without.recovery_entries(), 2) << without.output;
+  // With the slew bound (the default) the flight completes without a recovery even on the full collective
+  // range: the gust's roll and pitch demand no longer outruns the rotors.
+  const qjtest::Replay slewed = qjtest::replay_unknown_wind_run(1616, 6, dir.path / "slewed", " --controller " + dir.file("slewed.yaml", "thrust_headroom: 0\n"));
+  EXPECT_EQ(slewed.outcome(), "completed") << slewed.output;
+  EXPECT_EQ(slewed.recovery_entries(), 0) << slewed.output;
 }
 
 namespace {
@@ -419,8 +477,8 @@ TEST(OffsetRate, TheCorrectionToThePlansAttitudeIsSlewedWhileThePlanIsFlownAndFr
   const std::vector<double> free = roll_offsets(unbounded, mid, 2);
   EXPECT_GT(std::abs(free[0]), 0.3) << "rad: without the bound the demand comes at once";
   // Well past the plan's end (1 s: 2 + 100 rad/s) the bound has reached offset_rate_hover_max: the
-  // demand is met at 4 rad/s, twice the pace of the flight, not at once (session 19). With no such
-  // limit (0) it comes at once, as before.
+  // demand is met at 4 rad/s, twice the pace of the flight, not at once. With no such limit (0) it comes
+  // at once.
   EXPECT_EQ(default_preset().offset_rate_hover_max, 4.0);
   const long past_end = static_cast<long>((plan.info.tf + 1.0) / s.Ts);
   const std::vector<double> late = roll_offsets(s, past_end, 6);
@@ -436,36 +494,26 @@ TEST(OffsetRate, TheCorrectionToThePlansAttitudeIsSlewedWhileThePlanIsFlownAndFr
   EXPECT_NEAR(roll_offsets(no_limit, past_end, 2)[0], late_free[0], 1e-9);
 }
 
-namespace {
-/// `mc --replay RUN` of the re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the
-/// plan, moderate turbulence, sensors, the plan made once) of `seed` into OUT, with `controller` as its
-/// controller file if given.
-qjtest::CommandResult replay_drag_case(int seed, int run, const std::filesystem::path& out, const std::string& controller = "") {
-  return qjtest::run_quadjoule(qjtest::drag_case_mc(seed) + " --replay " + std::to_string(run) + " --out " + out.string() +
-                               (controller.empty() ? "" : " --controller " + controller));
-}
-}  // namespace
-
-TEST(OffsetRate, TheHoverLimitsSaveTheFlightsLostAtThePlansEnd) {
-  // Flights lost in the re-planning issue's Monte Carlo case (plan made once) at the plan's end:
-  // - seed 1818 run 345 and seed 2020 run 592, lost by session 18's cascade. Each ends its final flip off
-  //   the goal and moving away; past the plan's end the unlimited slew bound let the hover loop's roll
-  //   demand through within 50 ms (0.3 -> 1.2 rad), the MPC rolled at 9-10 rad/s, and the recovery could
-  //   not stop the roll;
+TEST(RegressionHoverLimits, TheFlightsLostAtThePlansEndWithoutThemComplete) {
+  // Flights of the 5 m/s unknown-wind case (plan made once) lost at the plan's end:
+  // - seed 1818 run 345 and seed 2020 run 592, lost without the hover limits (kWithoutHoverLimits). Each
+  //   ends its final flip off the goal and moving away; past the plan's end the unlimited slew bound let
+  //   the hover loop's roll demand through within 50 ms (0.3 -> 1.2 rad), the MPC rolled at 9-10 rad/s,
+  //   and the recovery could not stop the roll;
   // - seed 2525 run 694, lost with the slew bound limited to 4 rad/s alone: the hover loop's references
   //   swing from roll to pitch and back at up to 0.9 rad, each swing larger.
   // With both hover limits (offset_rate_hover_max 4 rad/s, hover_tilt_limit 0.9 rad; the defaults) all
-  // three complete (docs/robustness.md, session 19).
+  // three complete (docs/robustness.md).
   qjtest::ScratchDir dir("hover-limit");
-  const std::string session18 = dir.file("s18.yaml", "offset_rate_hover_max: 0\nhover_tilt_limit: 0\nhover_jerk_max: 0\n");
+  const std::string without_limits = dir.file("without_hover_limits.yaml", qjtest::kWithoutHoverLimits);
   const std::string rate_only = dir.file("rate_only.yaml", "hover_tilt_limit: 0\nhover_jerk_max: 0\n");
-  for (const auto& [seed, run, lost_with] : {std::tuple{1818, 345, session18}, std::tuple{2020, 592, session18},
+  for (const auto& [seed, run, lost_with] : {std::tuple{1818, 345, without_limits}, std::tuple{2020, 592, without_limits},
                                             std::tuple{2525, 694, rate_only}}) {
-    const auto limited = replay_drag_case(seed, run, dir.path / "limited");
+    const qjtest::Replay limited = qjtest::replay_unknown_wind_run(seed, run, dir.path / "limited");
     ASSERT_EQ(limited.exit_code, 0) << limited.output;
-    EXPECT_NE(limited.output.find("): completed"), std::string::npos) << limited.output;
-    const auto lost = replay_drag_case(seed, run, dir.path / "lost", lost_with);
-    EXPECT_NE(lost.output.find("): DIVERGED"), std::string::npos) << lost.output;
+    EXPECT_EQ(limited.outcome(), "completed") << limited.output;
+    const qjtest::Replay lost = qjtest::replay_unknown_wind_run(seed, run, dir.path / "lost", " --controller " + lost_with);
+    EXPECT_EQ(lost.outcome(), "diverged") << lost.output;
   }
 }
 
@@ -494,22 +542,21 @@ TEST(HoverTilt, PastThePlansEndTheTiltReferenceStaysWithinTheHoverBound) {
   EXPECT_NEAR(tilt_ref(s, mid), tilt_ref(unbounded, mid), 1e-12) << "rad: in flight the bound is off";
 }
 
-TEST(HoverJerk, TheHoverAtTheGoalNoLongerSwingsAtTheTiltBound) {
-  // Seed 1818 run 345 of the re-planning issue's Monte Carlo case (plan made once; the flight session 19's
-  // hover limits saved) ends its final flip 0.6 m past the goal and moving on. With a linear hover loop
+TEST(RegressionHoverLimits, WithTheShapedHoverLoopTheHoverAtTheGoalDoesNotSwingAtTheTiltBound) {
+  // Seed 1818 run 345 of the 5 m/s unknown-wind case (plan made once; one of the flights the hover limits
+  // save, above) ends its final flip 0.6 m past the goal and moving on. With a linear hover loop
   // (hover_jerk_max 0) the demand reverses later than the 4 rad/s slew bound lets the tilt follow: the
   // roll reference swings between the +-0.9 rad tilt bound for three seconds and the flight completes at
   // 7.725 s. With the square-root shaping (the default, 40 m/s^3) the first swing is the last one, and the
-  // flight completes at 5.70 s (docs/robustness.md, session 20).
+  // flight completes at 5.70 s (docs/robustness.md).
   EXPECT_EQ(default_preset().hover_jerk_max, 40.0);
   EXPECT_EQ(seed_preset().hover_jerk_max, 0.0);
   qjtest::ScratchDir dir("hover-jerk");
   // Completion [s] and the largest roll reference [rad] from 1 s past the plan's end on.
   const auto fly = [&](const std::string& name, const std::string& controller) {
-    const auto r = replay_drag_case(1818, 345, dir.path / name, controller);
+    const qjtest::Replay r = qjtest::replay_unknown_wind_run(1818, 345, dir.path / name, controller.empty() ? "" : " --controller " + controller);
     EXPECT_EQ(r.exit_code, 0) << r.output;
-    std::ifstream in(dir.path / name / "track.json");
-    const nlohmann::json j = nlohmann::json::parse(in);
+    const nlohmann::json& j = r.track;
     EXPECT_TRUE(j["completed"].get<bool>()) << name;
     const double completion = j["completion_time_s"].get<double>(), tf = completion - j["completion_excess_s"].get<double>();
     const Table csv = read_csv((dir.path / name / "track.csv").string());
@@ -531,58 +578,6 @@ TEST(HoverJerk, TheHoverAtTheGoalNoLongerSwingsAtTheTiltBound) {
   EXPECT_GT(linear_done, 7.5) << "s";
   EXPECT_LT(shaped_swing, 0.3) << "rad";
   EXPECT_LT(shaped_done, 6.0) << "s";
-}
-
-TEST(ThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
-  // The re-planning issue's Monte Carlo case (drag model, 5 m/s wind unknown to the plan, moderate
-  // turbulence, sensors), seed 1616, run 6, on session 15's cascade (no slew bound on the position loop's
-  // attitude offset, the recovery's tilt bound at 0.6 rad): in the plan's full-thrust acceleration into the wind, the position loop asks for
-  // more than the rotors give; with the whole collective range all four rotors sit at O_max, roll and
-  // pitch have no authority left, and the flight enters the recovery mode twice (three times with the
-  // exponential rejoin blend before session 17) and never completes. With the default 7 % headroom it
-  // completes without one (docs/robustness.md).
-  qjtest::ScratchDir dir("thrust-headroom");
-  const std::string s15 = "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n";  // session 15's cascade
-  const auto with = replay_drag_case(1616, 6, dir.path / "with", dir.file("unslewed.yaml", s15));
-  ASSERT_EQ(with.exit_code, 0) << with.output;
-  EXPECT_NE(with.output.find("): completed"), std::string::npos) << with.output;
-  EXPECT_EQ(with.output.find("recovery:"), std::string::npos) << with.output;
-  const auto without = replay_drag_case(1616, 6, dir.path / "without", dir.file("full.yaml", s15 + "thrust_headroom: 0\n"));
-  EXPECT_NE(without.output.find("): not completed"), std::string::npos) << without.output;
-  EXPECT_NE(without.output.find("recovery: 2 entries"), std::string::npos) << without.output;
-  // With the slew bound (the default since session 16) the flight completes without a recovery even on
-  // the full collective range: the gust's roll and pitch demand no longer outruns the rotors.
-  const auto slewed = replay_drag_case(1616, 6, dir.path / "slewed", dir.file("slewed.yaml", "thrust_headroom: 0\n"));
-  EXPECT_NE(slewed.output.find("): completed"), std::string::npos) << slewed.output;
-  EXPECT_EQ(slewed.output.find("recovery:"), std::string::npos) << slewed.output;
-}
-
-TEST(Recovery, AHoverInModerateTurbulenceCanLeaveTheRecoveryMode) {
-  // The same case, run 23, on session 15's cascade (no slew bound on the attitude offset, the recovery's
-  // tilt bound at 0.6 rad): it enters the recovery mode after the plan's final flip. Gusts of several m/s
-  // on the quadratic drag keep the hover's speed above 0.3 m/s and its attitude error above 0.05 rad most
-  // of the time, so with session 14's exit thresholds it was still recovering 15 s later and never
-  // completed; with 0.5 m/s and 0.1 rad (the defaults since session 15) it leaves and completes.
-  qjtest::ScratchDir dir("recovery-exit");
-  const auto now = replay_drag_case(1616, 23, dir.path / "now", dir.file("unslewed.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6}\n"));
-  ASSERT_EQ(now.exit_code, 0) << now.output;
-  EXPECT_NE(now.output.find("): completed"), std::string::npos) << now.output;
-  EXPECT_NE(now.output.find("recovery: 1 entry"), std::string::npos) << now.output;
-  const auto before = replay_drag_case(1616, 23, dir.path / "before",
-                                       dir.file("old.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.6, hold_tilt_limit: 0.6, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
-  EXPECT_NE(before.output.find("): not completed"), std::string::npos) << before.output;
-  EXPECT_NE(before.output.find("still recovering at the end"), std::string::npos) << before.output;
-  // Even with session 14's exit thresholds, a recovery tilt bound of 0.9 rad (tried in session 17, not the
-  // default: docs/robustness.md) holds the hover in those gusts closely enough to leave (speed median
-  // 0.26 m/s while recovering; 0.74 m/s at 0.6 rad).
-  const auto tilted = replay_drag_case(1616, 23, dir.path / "tilted",
-                                       dir.file("tilted.yaml", "offset_rate_max: 0\nrecovery: {tilt_limit: 0.9, exit_speed: 0.3, exit_attitude_error: 0.05}\n"));
-  EXPECT_NE(tilted.output.find("): completed"), std::string::npos) << tilted.output;
-  EXPECT_NE(tilted.output.find("recovery: 1 entry"), std::string::npos) << tilted.output;
-  // With the slew bound (the default since session 16) the flip is flown without entering the recovery.
-  const auto slewed = replay_drag_case(1616, 23, dir.path / "slewed");
-  EXPECT_NE(slewed.output.find("): completed"), std::string::npos) << slewed.output;
-  EXPECT_EQ(slewed.output.find("recovery:"), std::string::npos) << slewed.output;
 }
 
 TEST(Recovery, EntersFarOffHoldsThePlansClockAndRejoinsWithoutAJump) {
