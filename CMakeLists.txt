@@ -56,6 +56,11 @@ add_library(quadjoule_plan
   src/plan/transcription.cpp
   src/plan/collocation_nlp.cpp
   src/plan/planner.cpp
+  src/plan/problem_setup.cpp
+  src/plan/initial_guess.cpp
+  src/plan/ipopt_mesh_solver.cpp
+  src/plan/mesh_solution.cpp
+  src/plan/sweep.cpp
   src/plan/plan_io.cpp
 )
 add_library(quadjoule::plan ALIAS quadjoule_plan)

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "cascade_stages.hpp"
 #include "lpv_mpc.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/model/aero.hpp"
@@ -148,6 +149,9 @@ void Controller::reset() {
   last_.wrench = r0.wrench;
 }
 
+// One control step, in stages: the recovery supervisor, the reference this step tracks, the position
+// loop (every outer_every steps, every step while recovering), the attitude loop (LPV-MPC, or the
+// recovery's geometric law), the disturbance observer's model, and the mixer with the lag inversion.
 ControlOutput Controller::step(const Measurement& m) noexcept {
   const long k = k_++;
   if (!finite(m)) {
@@ -159,139 +163,18 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
     return out;
   }
   const VehicleParams& v = params_.vehicle;
-  const double g = v.gravity;
   const ControllerSettings& s = settings_;
   const Eigen::Matrix3d R = attitude_of(m);  // for the envelope, the recovery law and the observer
-
-  // Recovery mode: the envelope, and what this step tracks.
-  if (s.recovery.enabled) {
-    unhealthy_time_ = m.navigation_healthy ? 0.0 : unhealthy_time_ + s.Ts;
-    if (recovering_) {
-      recovery_time_ += s.Ts;
-      update_recovery(m);
-    } else if (outside_envelope(m, R)) {
-      enter_recovery(m);
-    }
-  }
+  if (s.recovery.enabled) supervise_recovery(m, R);
   const double clk = clock_;  // the plan's clock this step
   const bool recovering = recovering_;
   const bool rejoining = !recovering && clock_rate_ < 1.0;
-  if (!recovering) {
-    tracked_ = sample(clk);
-    if (rejoining) {
-      // Rejoin after a recovery: the plan's clock speeds up from standstill, so the reference moves off
-      // at sigma v and accelerates at sigma^2 a + sigma' v; sigma' keeps sigma' |v| within the budget.
-      const double speed = tracked_.velocity.norm();
-      const double d_rate = std::min(s.Ts / 0.5, s.recovery.rejoin_accel * s.Ts / std::max(speed, 1e-6));
-      tracked_.acceleration = clock_rate_ * clock_rate_ * tracked_.acceleration + (d_rate / s.Ts) * tracked_.velocity;
-      tracked_.velocity *= clock_rate_;
-      tracked_.euler_rate *= clock_rate_;
-      clock_ += clock_rate_;
-      clock_rate_ = std::min(1.0, clock_rate_ + d_rate);
-    } else {
-      clock_ += 1.0;
-    }
-    if (blend_T_ > 0.0) {
-      // ... and the vehicle's offset from where the plan's clock stopped goes to zero along a quintic.
-      const RejoinBlend b = rejoin_blend(blend_p_, blend_v_, blend_T_, blend_t_);
-      tracked_.position += b.position;
-      tracked_.velocity += b.velocity;
-      tracked_.acceleration += b.acceleration;
-      blend_t_ += s.Ts;
-      if (blend_t_ >= blend_T_ - 1e-12) blend_T_ = blend_t_ = 0.0;
-    }
-  }
-  const ReferencePoint& ref = tracked_;
+  if (!recovering) advance_reference(rejoining);
   // The plan's attitude preview and feed-forward are for the plan flown at its own speed.
-  const bool preview = s.preview && !recovering && !rejoining, feedforward = s.plan_feedforward && !recovering && !rejoining;
-
-  // Position loop (every step while recovering).
-  if (k % s.outer_every == 0 || recovering) {
-    Vec3 kp = s.pole1.cwiseProduct(s.pole2), kd = -(s.pole1 + s.pole2);
-    if (recovering) {
-      kp = s.recovery.pole.cwiseProduct(s.recovery.pole);
-      kd = -2.0 * s.recovery.pole;
-    }
-    const Vec3 e = ref.position - m.position;
-    virtual_input_ = kd.cwiseProduct(ref.velocity - m.velocity) + kp.cwiseProduct(e);
-    const double plan_end = reference_.duration >= 0.0 ? reference_.duration
-                                                       : static_cast<double>(reference_.points.size() - 1) * s.Ts;
-    const bool past_end = !recovering && clk * s.Ts > plan_end;
-    if (past_end && s.hover_jerk_max > 0.0) {
-      // The hover at the goal: the horizontal feedback kd (v_cmd - v), v_cmd = v_ref + (kp / kd) e, grows
-      // with the square root of the velocity error beyond a linear region (a "square-root controller"),
-      // so that as the error closes the demand falls no faster than the tilt's slew bound can follow.
-      // Linear, the demand reversed later than the rate-limited tilt could and the hover swung.
-      const double J = s.hover_jerk_max, kh = 0.5 * (kd(0) + kd(1)), n = virtual_input_.head<2>().norm();
-      if (kh > 0.0 && n > J / kh) virtual_input_.head<2>() *= std::sqrt(2.0 * J * n / kh - J * J / (kh * kh)) / n;
-    }
-    if (s.position_integral_gain > 0.0) {
-      if (!recovering) error_integral_ += e * (s.Ts * s.outer_every);  // held while recovering
-      virtual_input_ += s.position_integral_gain * error_integral_;
-    }
-    if (s.accel_feedforward) virtual_input_ += ref.acceleration;
-    // The plan's drag as feed-forward: the rotors must also cancel F_aero at the reference velocity in the
-    // plan's wind, so the thrust direction and magnitude below follow v - F_aero(v_ref) / m. At the
-    // reference velocity, not the measured one: deviations keep the physical damping the drag gives them
-    // (cancelling it with the measured velocity made 15 of 40 turbulent flights diverge).
-    if (has_aero_) virtual_input_ -= aero_force(params_.aero, ref.velocity, reference_.wind) * (1.0 / v.mass);
-    if (s.disturbance_observer_time > 0.0) {
-      if (observer_primed_) {
-        const double dt = s.Ts * s.outer_every, w = dt / (s.disturbance_observer_time + dt);
-        const Vec3 measured = (m.velocity - last_velocity_) / dt;
-        disturbance_ += w * (measured - last_model_accel_ - disturbance_);
-      }
-      virtual_input_ -= disturbance_;
-    }
-    virtual_input_(2) = std::max(virtual_input_(2), -0.9 * g);  // never ask for less than 10% of g
-    if (s.thrust_headroom > 0.0 && !recovering) {
-      // The thrust vector within the capped collective: the vertical demand first, the horizontal scaled
-      // down to what is left, and the error integral not wound up while the demand is cut.
-      const double a_max = thrust_cap(s, v) / v.mass;
-      virtual_input_(2) = std::min(virtual_input_(2), a_max - g);
-      const double vert = virtual_input_(2) + g, h = virtual_input_.head<2>().norm();
-      const double h_max = std::sqrt(std::max(a_max * a_max - vert * vert, 0.0));
-      if (h > h_max) {
-        virtual_input_.head<2>() *= h_max / h;
-        if (s.position_integral_gain > 0.0) error_integral_ -= e * (s.Ts * s.outer_every);
-      }
-    }
-    // A hover's tilt: the horizontal demand scaled down to a bound on the tilt reference. While recovering,
-    // the recovery's bound, tight while it levels the vehicle, looser once it holds the hover (room to lean
-    // into a gust); past the plan's end, the hover at the goal's (0: none).
-    double tilt_limit = 0.0;
-    if (recovering) {
-      const RecoverySettings& r = s.recovery;
-      tilt_limit = recovery_time_ < r.level_time - 1e-12 ? r.tilt_limit : std::max(r.tilt_limit, r.hold_tilt_limit);
-    } else if (past_end) {
-      tilt_limit = s.hover_tilt_limit;
-    }
-    if (recovering || tilt_limit > 0.0) {
-      const double h = virtual_input_.head<2>().norm(), h_max = std::tan(tilt_limit) * (virtual_input_(2) + g);
-      if (h > h_max) virtual_input_.head<2>() *= h_max / h;
-    }
-    const double a = virtual_input_(0) / (virtual_input_(2) + g), b = virtual_input_(1) / (virtual_input_(2) + g);
-    const double c = std::cos(ref.euler(2)), d = std::sin(ref.euler(2));
-    const double ac_bd = a * c + b * d;
-    attitude_ref_ = Vec3(std::atan((a * d - b * c) / std::sqrt(1.0 + ac_bd * ac_bd)), std::atan(ac_bd), ref.euler(2));
-    Vec3 offset = attitude_ref_ - ref.euler;
-    offset(2) = 0.0;
-    const bool on_plan_pace = !recovering && !rejoining;
-    if (s.offset_rate_max > 0.0 && on_plan_pace && offset_slewed_) {
-      // The correction to the plan's roll and pitch moves at a bounded rate, the bound growing past the
-      // plan's end up to offset_rate_hover_max (the hover at the goal is held on a faster loop, but a large
-      // demand there still comes at a pace the rotors can stop).
-      const double since_end = std::max(0.0, clk * s.Ts - plan_end);
-      double rate = s.offset_rate_max + s.offset_rate_growth * since_end;
-      if (s.offset_rate_hover_max > 0.0) rate = std::min(rate, std::max(s.offset_rate_max, s.offset_rate_hover_max));
-      const double step = rate * s.Ts * s.outer_every;
-      offset = outer_offset_ + (offset - outer_offset_).cwiseMax(Vec3::Constant(-step)).cwiseMin(Vec3::Constant(step));
-      attitude_ref_.head<2>() = ref.euler.head<2>() + offset.head<2>();
-    }
-    outer_offset_ = offset;
-    offset_slewed_ = on_plan_pace;  // after a recovery, a rejoin or a new reference the bound starts afresh
-  }
-  const double U1 = std::min(v.mass * (virtual_input_(2) + g) / (std::cos(m.euler(0)) * std::cos(m.euler(1))),
+  const bool on_plan_pace = !recovering && !rejoining;
+  const bool preview = s.preview && on_plan_pace, feedforward = s.plan_feedforward && on_plan_pace;
+  if (k % s.outer_every == 0 || recovering) position_loop(m, clk, recovering, rejoining);
+  const double U1 = std::min(v.mass * (virtual_input_(2) + v.gravity) / (std::cos(m.euler(0)) * std::cos(m.euler(1))),
                              thrust_cap(s, v));  // (while recovering, recovery_wrench sets its own thrust)
 
   ControlOutput out;
@@ -300,15 +183,162 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   if (recovering) {
     out.wrench = recovery_wrench(m, R);
   } else {
-  // Attitude loop.
+    attitude_loop(m, k, clk, U1, preview, feedforward, out);
+  }
+  if (s.disturbance_observer_time > 0.0) observe_model(m, R, out.wrench(0));
+  const cascade::RotorCommand cmd = cascade::rotor_commands(v, out.wrench, s.lag_compensation, lag_decay_,
+                                                            feedforward ? Vec4(s.Ts * tracked_.rotor_accel) : Vec4::Zero(),
+                                                            m.rotor_speed);
+  out.saturated = cmd.saturated;
+  out.rotor_speed_cmd = cmd.speed;
+  if (!out.rotor_speed_cmd.allFinite()) {  // never send a NaN to the rotors
+    out = last_;
+    out.status = ControlStatus::NonFiniteCommand;
+    observer_primed_ = false;
+    out.recovering = recovering;
+    return out;
+  }
+  last_ = out;
+  return out;
+}
+
+void Controller::supervise_recovery(const Measurement& m, const Eigen::Matrix3d& R) {
+  unhealthy_time_ = m.navigation_healthy ? 0.0 : unhealthy_time_ + settings_.Ts;
+  if (recovering_) {
+    recovery_time_ += settings_.Ts;
+    update_recovery(m);
+  } else if (outside_envelope(m, R)) {
+    enter_recovery(m);
+  }
+}
+
+void Controller::advance_reference(bool rejoining) {
+  const ControllerSettings& s = settings_;
+  tracked_ = sample(clock_);
+  if (rejoining) {
+    // Rejoin after a recovery: the plan's clock speeds up from standstill, so the reference moves off
+    // at sigma v and accelerates at sigma^2 a + sigma' v; sigma' keeps sigma' |v| within the budget.
+    const double speed = tracked_.velocity.norm();
+    const double d_rate = std::min(s.Ts / 0.5, s.recovery.rejoin_accel * s.Ts / std::max(speed, 1e-6));
+    tracked_.acceleration = clock_rate_ * clock_rate_ * tracked_.acceleration + (d_rate / s.Ts) * tracked_.velocity;
+    tracked_.velocity *= clock_rate_;
+    tracked_.euler_rate *= clock_rate_;
+    clock_ += clock_rate_;
+    clock_rate_ = std::min(1.0, clock_rate_ + d_rate);
+  } else {
+    clock_ += 1.0;
+  }
+  if (blend_T_ > 0.0) {
+    // ... and the vehicle's offset from where the plan's clock stopped goes to zero along a quintic.
+    const RejoinBlend b = rejoin_blend(blend_p_, blend_v_, blend_T_, blend_t_);
+    tracked_.position += b.position;
+    tracked_.velocity += b.velocity;
+    tracked_.acceleration += b.acceleration;
+    blend_t_ += s.Ts;
+    if (blend_t_ >= blend_T_ - 1e-12) blend_T_ = blend_t_ = 0.0;
+  }
+}
+
+void Controller::position_loop(const Measurement& m, double clk, bool recovering, bool rejoining) {
+  const ControllerSettings& s = settings_;
+  const double plan_end = reference_.duration >= 0.0 ? reference_.duration
+                                                     : static_cast<double>(reference_.points.size() - 1) * s.Ts;
+  const bool past_end = !recovering && clk * s.Ts > plan_end;
+  const Vec3 e = position_demand(m, recovering, past_end);
+  limit_demand(e, recovering, past_end);
+  set_attitude_reference(clk, plan_end, !recovering && !rejoining);
+}
+
+Vec3 Controller::position_demand(const Measurement& m, bool recovering, bool past_end) {
+  const ControllerSettings& s = settings_;
+  const ReferencePoint& ref = tracked_;
+  Vec3 kp = s.pole1.cwiseProduct(s.pole2), kd = -(s.pole1 + s.pole2);
+  if (recovering) {
+    kp = s.recovery.pole.cwiseProduct(s.recovery.pole);
+    kd = -2.0 * s.recovery.pole;
+  }
+  const Vec3 e = ref.position - m.position;
+  virtual_input_ = kd.cwiseProduct(ref.velocity - m.velocity) + kp.cwiseProduct(e);
+  // The hover at the goal: the horizontal feedback kd (v_cmd - v), v_cmd = v_ref + (kp / kd) e, grows
+  // with the square root of the velocity error beyond a linear region, so that as the error closes the
+  // demand falls no faster than the tilt's slew bound can follow.
+  if (past_end && s.hover_jerk_max > 0.0) cascade::square_root_hover_law(virtual_input_, s.hover_jerk_max, 0.5 * (kd(0) + kd(1)));
+  if (s.position_integral_gain > 0.0) {
+    if (!recovering) error_integral_ += e * (s.Ts * s.outer_every);  // held while recovering
+    virtual_input_ += s.position_integral_gain * error_integral_;
+  }
+  if (s.accel_feedforward) virtual_input_ += ref.acceleration;
+  // The plan's drag as feed-forward: the rotors must also cancel F_aero at the reference velocity in the
+  // plan's wind, so the thrust direction and magnitude below follow v - F_aero(v_ref) / m. At the
+  // reference velocity, not the measured one: deviations keep the physical damping the drag gives them
+  // (cancelling it with the measured velocity made 15 of 40 turbulent flights diverge).
+  if (has_aero_) virtual_input_ -= aero_force(params_.aero, ref.velocity, reference_.wind) * (1.0 / params_.vehicle.mass);
+  if (s.disturbance_observer_time > 0.0) {
+    if (observer_primed_) {
+      const double dt = s.Ts * s.outer_every, w = dt / (s.disturbance_observer_time + dt);
+      const Vec3 measured = (m.velocity - last_velocity_) / dt;
+      disturbance_ += w * (measured - last_model_accel_ - disturbance_);
+    }
+    virtual_input_ -= disturbance_;
+  }
+  return e;
+}
+
+void Controller::limit_demand(const Vec3& e, bool recovering, bool past_end) {
+  const ControllerSettings& s = settings_;
+  const VehicleParams& v = params_.vehicle;
+  const double g = v.gravity;
+  virtual_input_(2) = std::max(virtual_input_(2), -0.9 * g);  // never ask for less than 10% of g
+  if (s.thrust_headroom > 0.0 && !recovering) {
+    // The thrust vector within the capped collective, and the error integral not wound up while the
+    // horizontal demand is cut.
+    if (cascade::fit_thrust_cap(virtual_input_, thrust_cap(s, v) / v.mass, g) && s.position_integral_gain > 0.0)
+      error_integral_ -= e * (s.Ts * s.outer_every);
+  }
+  // A hover's tilt: the horizontal demand scaled down to a bound on the tilt reference. While recovering,
+  // the recovery's bound, tight while it levels the vehicle, looser once it holds the hover (room to lean
+  // into a gust); past the plan's end, the hover at the goal's (0: none).
+  double tilt_limit = 0.0;
+  if (recovering) {
+    const RecoverySettings& r = s.recovery;
+    tilt_limit = recovery_time_ < r.level_time - 1e-12 ? r.tilt_limit : std::max(r.tilt_limit, r.hold_tilt_limit);
+  } else if (past_end) {
+    tilt_limit = s.hover_tilt_limit;
+  }
+  if (recovering || tilt_limit > 0.0) cascade::limit_tilt(virtual_input_, tilt_limit, g);
+}
+
+void Controller::set_attitude_reference(double clk, double plan_end, bool on_plan_pace) {
+  const ControllerSettings& s = settings_;
+  const ReferencePoint& ref = tracked_;
+  attitude_ref_ = cascade::attitude_for_demand(virtual_input_, ref.euler(2), params_.vehicle.gravity);
+  Vec3 offset = attitude_ref_ - ref.euler;
+  offset(2) = 0.0;
+  if (s.offset_rate_max > 0.0 && on_plan_pace && offset_slewed_) {
+    // The correction to the plan's roll and pitch moves at a bounded rate, the bound growing past the
+    // plan's end up to offset_rate_hover_max (the hover at the goal is held on a faster loop, but a large
+    // demand there still comes at a pace the rotors can stop).
+    const double since_end = std::max(0.0, clk * s.Ts - plan_end);
+    double rate = s.offset_rate_max + s.offset_rate_growth * since_end;
+    if (s.offset_rate_hover_max > 0.0) rate = std::min(rate, std::max(s.offset_rate_max, s.offset_rate_hover_max));
+    offset = cascade::slew_toward(outer_offset_, offset, rate * s.Ts * s.outer_every);
+    attitude_ref_.head<2>() = ref.euler.head<2>() + offset.head<2>();
+  }
+  outer_offset_ = offset;
+  offset_slewed_ = on_plan_pace;  // after a recovery, a rejoin or a new reference the bound starts afresh
+}
+
+void Controller::attitude_loop(const Measurement& m, long k, double clk, double U1, bool preview, bool feedforward,
+                               ControlOutput& out) {
+  const ControllerSettings& s = settings_;
+  const ReferencePoint& ref = tracked_;
   LpvMpc& mpc = *mpc_;
   const Vec3 rate = euler_rate_of(m.euler, m.body_rate);
   const double Or = m.rotor_speed(0) - m.rotor_speed(1) + m.rotor_speed(2) - m.rotor_speed(3);
   mpc.x0 << m.euler(0), rate(0), m.euler(1), rate(1), m.euler(2), rate(2);
   mpc.discretise(rate(0), rate(1), Or, m.euler(0), m.euler(1));
   mpc.thrust = U1;
-  const int N = s.horizon;
-  for (int j = 0; j < N; ++j) {
+  for (int j = 0; j < s.horizon; ++j) {
     const ReferencePoint rj = sample(clk + j + 1);
     Vec3 r = preview ? Vec3(rj.euler + outer_offset_) : attitude_ref_;
     r(2) = wrap_near(r(2), m.euler(2));
@@ -332,44 +362,42 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   if (s.realized_moments && s.lag_compensation && k > 0) {
     // With the lag inverted the rotors reach each step's target, so their moments are the last correction
     // plus this step's feed-forward; where they fell short (acceleration or speed limit) this is the truth.
-    mpc.w_prev = mix(v, m.rotor_speed.cwiseAbs2()).tail<3>() - mpc.u_ff.col(0);
+    mpc.w_prev = mix(params_.vehicle, m.rotor_speed.cwiseAbs2()).tail<3>() - mpc.u_ff.col(0);
   }
   out.qp = mpc.solve();
   out.qp_seconds = mpc.last_qp_seconds();
   out.status = out.qp.status == QpStatus::Optimal ? ControlStatus::Ok : ControlStatus::QpFallback;
   const Vec3 moments = mpc.moments();
   out.wrench << U1, moments;
-  }
-  if (s.disturbance_observer_time > 0.0) {
-    // What this step's thrust and the measured attitude give, with the model's drag: the observer's model.
-    last_model_accel_ = R.col(2) * (out.wrench(0) / v.mass) - Vec3(0.0, 0.0, g);
-    if (has_aero_) last_model_accel_ += aero_force(params_.aero, m.velocity, reference_.wind) * (1.0 / v.mass);
-    last_velocity_ = m.velocity;
-    observer_primed_ = true;
-  }
+}
 
-  // Mixer inverse, rotor bounds, and the rotor-lag inversion.
-  const Vec4 sq = unmix(v, out.wrench);
+void Controller::observe_model(const Measurement& m, const Eigen::Matrix3d& R, double thrust) {
+  // What this step's thrust and the measured attitude give, with the model's drag: the observer's model.
+  const VehicleParams& v = params_.vehicle;
+  last_model_accel_ = R.col(2) * (thrust / v.mass) - Vec3(0.0, 0.0, v.gravity);
+  if (has_aero_) last_model_accel_ += aero_force(params_.aero, m.velocity, reference_.wind) * (1.0 / v.mass);
+  last_velocity_ = m.velocity;
+  observer_primed_ = true;
+}
+
+namespace cascade {
+
+RotorCommand rotor_commands(const VehicleParams& v, const Vec4& wrench, bool lag_compensation, double lag_decay,
+                            const Vec4& lead, const Vec4& rotor_speed) {
+  const Vec4 sq = unmix(v, wrench);
   const double lo2 = v.rotor_speed_min * v.rotor_speed_min, hi2 = v.rotor_speed_max * v.rotor_speed_max;
+  RotorCommand out;
   out.saturated = (sq.array() < lo2 - 1e-6).any() || (sq.array() > hi2 + 1e-6).any();
   Vec4 speed = sq.cwiseMax(lo2).cwiseMin(hi2).cwiseSqrt();
-  if (s.lag_compensation) {
-    // Hold the command over one step so the lagged rotor speed lands on the target at its end:
-    // O(t + Ts) = cmd + (O - cmd) e^{-Ts/tau}  =>  cmd = (target - O e^{-Ts/tau}) / (1 - e^{-Ts/tau}).
-    const Vec4 target = speed + (feedforward ? Vec4(s.Ts * ref.rotor_accel) : Vec4::Zero());
-    speed = (target - lag_decay_ * m.rotor_speed) / (1.0 - lag_decay_);
+  if (lag_compensation) {
+    const Vec4 target = speed + lead;
+    speed = (target - lag_decay * rotor_speed) / (1.0 - lag_decay);
   }
-  out.rotor_speed_cmd = speed.cwiseMax(v.rotor_speed_min).cwiseMin(v.rotor_speed_max);
-  if (!out.rotor_speed_cmd.allFinite()) {  // never send a NaN to the rotors
-    out = last_;
-    out.status = ControlStatus::NonFiniteCommand;
-    observer_primed_ = false;
-    out.recovering = recovering;
-    return out;
-  }
-  last_ = out;
+  out.speed = speed.cwiseMax(v.rotor_speed_min).cwiseMin(v.rotor_speed_max);
   return out;
 }
+
+}  // namespace cascade
 
 double Controller::thrust_cap(const ControllerSettings& s, const VehicleParams& v) {
   return (1.0 - s.thrust_headroom) * 4.0 * v.cT * v.rotor_speed_max * v.rotor_speed_max;

@@ -266,6 +266,15 @@ class Controller {
   /// Takes `reference` in place of the current one from its clock 0, correcting the observer's estimate
   /// for its wind (what replace_reference and resume_with share).
   void adopt_reference(ReferenceTable reference);
+  // The stages of step(), in order (controller.cpp).
+  void supervise_recovery(const Measurement& m, const Eigen::Matrix3d& R);
+  void advance_reference(bool rejoining);
+  void position_loop(const Measurement& m, double clk, bool recovering, bool rejoining);
+  Vec3 position_demand(const Measurement& m, bool recovering, bool past_end);  ///< returns the position error
+  void limit_demand(const Vec3& e, bool recovering, bool past_end);
+  void set_attitude_reference(double clk, double plan_end, bool on_plan_pace);
+  void attitude_loop(const Measurement& m, long k, double clk, double U1, bool preview, bool feedforward, ControlOutput& out);
+  void observe_model(const Measurement& m, const Eigen::Matrix3d& R, double thrust);
   void enter_recovery(const Measurement& m);
   void update_recovery(const Measurement& m);
   [[nodiscard]] Vec4 recovery_wrench(const Measurement& m, const Eigen::Matrix3d& R) const;

@@ -1,0 +1,44 @@
+#pragma once
+// Private: what the planner derives from a mission before any solve: the checks that make it infeasible
+// or a bad input, the speed bound in force, the cruise speed of the initial guess, the NLP's running cost
+// and the bounds, boundary conditions and scales of the collocation problem (docs/planner.md).
+
+#include <string>
+
+#include "collocation_nlp.hpp"
+#include "quadjoule/model/params.hpp"
+#include "quadjoule/plan/mission.hpp"
+#include "quadjoule/plan/planner.hpp"
+
+namespace quadjoule::detail {
+
+/// The mission's reason to be infeasible (empty: none), checked before any solve; bounds that make no
+/// sense raise InputError.
+std::string precheck(const Params& params, const Mission& mission);
+
+/// The reason a route of `route_length` m cannot be flown within the mission's time at the speed bound
+/// (empty: it can, or there is no bound).
+std::string route_time_check(const Mission& mission, double route_length, double speed_max);
+
+/// Checks a re-plan's start (finite state, phase durations, interval edges and points); InputError if not.
+void check_plan_start(const Mission& mission, const PlanStart& start);
+
+/// The speed bound in force: the smaller of the vehicle's and the mission's; infinity for none.
+double effective_speed_max(const Params& params, const Mission& mission);
+
+/// Least energy per metre of steady level flight (docs/model.md, aerodynamics and wind), searched over
+/// speed up to the bound: the cruise speed the initial guess flies. Without drag it is the bound (or
+/// 15 m/s with none).
+double cruise_speed(const Params& params, double speed_max);
+
+/// The NLP's running cost: the motors' power (plus the planner's yaw-rate and rotor-acceleration
+/// weights), or for minimum time P_hover + w x power (the same polynomial with scaled coefficients, so the
+/// closed-form Hessian holds). InputError for settings out of range.
+OcpModel objective_model(const OcpModel& energy_model, const Params& params, const Mission& mission,
+                         const PlannerSettings& settings);
+
+/// Bounds on states and controls, the boundary conditions (hover at both ends, the goal's hover leaning
+/// into a steady wind), path constraints and scales for a guess of duration `tf_guess` [s].
+ProblemBounds make_bounds(const Params& params, const Mission& mission, double tf_guess, double speed_max);
+
+}  // namespace quadjoule::detail
