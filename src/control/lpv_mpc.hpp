@@ -1,8 +1,9 @@
 #pragma once
 // Private: the LPV-MPC attitude loop.
 //
-// Model (SPEC section 5), states x = [phi, phi', theta, theta', psi, psi'], inputs u = [U2, U3, U4]:
-//   continuous A(phi', theta', Or) as in the SPEC, B = rows 1, 3, 5 of T(phi, theta) diag(1/Ix, 1/Iy, 1/Iz)
+// Model (docs/controller.md, LPV-MPC attitude model), states x = [phi, phi', theta, theta', psi, psi'],
+// inputs u = [U2, U3, U4]:
+//   continuous A(phi', theta', Or) as there, B = rows 1, 3, 5 of T(phi, theta) diag(1/Ix, 1/Iy, 1/Iz)
 //   (or diag(1/I) with scheduling off), discretised exactly by zero-order hold (series of exp([A B; 0 0] Ts)).
 // Input parametrisation: u_k = u_ff,k + w_k, w_k = w_{-1} + sum_{i<=k} dw_i (the plan's moments as
 // feed-forward, the MPC choosing increments of the correction; u_ff = 0 without feed-forward), and an

@@ -5,7 +5,7 @@
 namespace quadjoule {
 
 EnergyCoefficients Params::energy_coefficients() const {
-  // SPEC section 3, with KE = KT for an ideal brushless motor.
+  // docs/model.md, motor energy model, with KE = KT for an ideal brushless motor.
   const double R = motor.resistance;
   const double KT = motor.torque_constant();
   const double KE = KT;

@@ -172,7 +172,7 @@ std::vector<PathConstraint> path_constraints(const Mission& mission, double spee
     out.push_back({os::x, Vec3(c.x, c.y, 0.0), Vec3(1.0, 1.0, 0.0), c.radius * c.radius, big, position_scale * position_scale});
   // |v|^2 has no lower bound: a lower bound of 0, vacuous as it is, gave IPOPT a slack that is nearly zero
   // at every point near a hover, a degenerate complementarity pair (over 16 missions: 2093 -> 1866 IPOPT
-  // iterations without it, docs/planner.md, session 12).
+  // iterations without it, docs/planner.md, "Why these defaults").
   if (speed_max > 0.0 && std::isfinite(speed_max))
     out.push_back({os::vx, Vec3::Zero(), Vec3::Ones(), -big, speed_max * speed_max, speed_max * speed_max});
   return out;

@@ -94,7 +94,7 @@ PlanSet load_plan_set(const std::filesystem::path& dir, const Params& params) {
 }
 
 void check_plan_set(const PlanSummary& summary, std::string_view trajectory_text, const std::string& origin) {
-  if (summary.trajectory_fnv1a64.empty()) return;  // written before session 5: nothing to compare
+  if (summary.trajectory_fnv1a64.empty()) return;  // a file without a checksum (older files): nothing to compare
   const std::string actual = fnv1a64_hex(trajectory_text);
   if (summary.trajectory_fnv1a64 != actual)
     throw InputError(fmt::format("{}: trajectory_fnv1a64: \"{}\" does not match the plan_trajectory.json beside it ({}): the two files come from different solves; plan again",

@@ -132,7 +132,7 @@ ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const 
     // Each new interval gets 5 points, not the old interval's degree: the plan was refined to its own
     // tolerance (1e-6), a re-plan solves to 1e-4, and since the planner refines for a tenth of its
     // tolerance the old degrees only made the re-plan dearer (bench_replan p95 194-201 ms with them,
-    // 186-188 ms without; docs/replan.md, session 14).
+    // 186-188 ms without; docs/replan.md, "Why these defaults").
     const std::vector<int> pts(e.size() - 1, 5);
     s.interval_edges.push_back(std::move(e));
     s.interval_points.push_back(std::move(pts));

@@ -56,7 +56,8 @@ Vec3 Wind::step(double t, double dt, double altitude, double airspeed) {
     // variance does not depend on V: the output is sigma sqrt(2/pi) x (u) or sigma / sqrt(pi) (x2 + sqrt3
     // (x1 - x2)) (v, w), the same as H(s) at a constant V. With the states of H(s) itself, a drop in V
     // (a vehicle carried along by a gust) multiplied the gust by sqrt(V_before / V) at once and then held it
-    // for L/V: gusts of 3-4 sigma that pushed a recovering vehicle downwind for tens of seconds (issue 13).
+    // for L/V: gusts of 3-4 sigma that pushed a recovering vehicle downwind for tens of seconds
+    // (docs/robustness.md, "Alternatives we measured").
     const double ru = std::sqrt(Tu), rw = std::sqrt(Tw);
     u_ += dt * (ru * nu - u_) / Tu;
     v1_ += dt * (ru * nv - v1_) / Tu;

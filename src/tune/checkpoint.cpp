@@ -28,7 +28,7 @@ TuneCheckpoint parse_tune_checkpoint(const std::string& text, const std::string&
     c.best = j.at("best").get<double>();
     c.best_x = j.at("best_x").get<std::vector<double>>();
     for (const auto& row : j.at("convergence")) {
-      // Each row is checked before it is read (a short row was an out-of-bounds read, issue 14).
+      // Each row is checked before it is read (a short row must not be read out of bounds).
       if (!row.is_array() || row.size() < 5 || row.size() > 6) throw std::runtime_error("convergence: each row needs 5 or 6 numbers");
       c.convergence.push_back({row.at(0).get<int>(), row.at(1).get<long>(), row.at(2).get<double>(), row.at(3).get<double>(),
                                row.at(4).get<double>(), row.size() > 5 ? row.at(5).get<int>() : 2});

@@ -1,5 +1,5 @@
 #pragma once
-// The tracking controller of SPEC section 5: a feedback-linearized position loop giving thrust and roll /
+// The tracking controller of docs/controller.md: a feedback-linearized position loop giving thrust and roll /
 // pitch references, and an LPV-MPC attitude loop solving a small constrained QP every step. It runs on
 // measurements alone (no simulator inside), so the same object flies a real vehicle (see the C API).
 //
@@ -38,14 +38,14 @@ struct RecoverySettings {
   double unhealthy_time = 0.5;      ///< ... or navigation has reported unhealthy for this long [s]
   double tilt_limit = 0.6;          ///< bound on the tilt reference while the recovery levels the vehicle [rad] ...
   double level_time = 1.0;          ///< ... for this long after the entry [s]; then ...
-  double hold_tilt_limit = 0.9;     ///< ... this bound (never below tilt_limit), while it holds the hover [rad] (a hover in 10 m/s of air on the drag model takes 0.53)
+  double hold_tilt_limit = 0.9;     ///< ... this bound (never below tilt_limit), while it holds the hover [rad]
   Vec3 pole = Vec3(-2.0, -2.0, -2.5);  ///< position-loop double pole per axis while recovering [1/s]
   /// The attitude law while recovering (geometric, on the rotation; not the MPC): natural frequencies
   /// of roll / pitch and of yaw [rad/s], and the damping ratio.
   double attitude_frequency = 12.0, yaw_frequency = 3.0, damping = 0.8;
-  double exit_attitude_error = 0.1;   ///< leave when the attitude error [rad], ... (0.05 before session 15)
+  double exit_attitude_error = 0.1;   ///< leave when the attitude error [rad], ...
   double exit_rate = 0.5;           ///< ... the body rates [rad/s] ...
-  double exit_speed = 0.5;          ///< ... and the speed [m/s] (0.3 before session 15) have stayed below these, navigation healthy, ...
+  double exit_speed = 0.5;          ///< ... and the speed [m/s] have stayed below these, navigation healthy, ...
   double exit_dwell = 0.5;          ///< ... for this long [s]
   double rejoin_accel = 2.0;        ///< acceleration budget of the blend back into the plan [m/s^2] (rejoin_duration)
   int max_entries = 3;              ///< after this many entries the hover is held, not left
@@ -55,17 +55,15 @@ struct RecoverySettings {
 /// Every setting of the cascade, with its unit and what changing it does. The searched defaults (Ts,
 /// outer_every, horizon, Q, S, R, poles, switches) are the outcome of
 ///   quadjoule tune --from seed --seed 1 --evaluations 320 --time-limit 0
-/// (43 s on the 2-core reference machine; docs/tuner.md), which scores nominal, mismatched, windy, random and
-/// noisy-windy flights; the test suite checks that the command reproduces them. The hand-tuned settings of
-/// the first version (Ts 0.01, N 10, Q 400/400/100, S 4e4/4e4/1e4, R 300, poles -4/-6) are in docs/tracker.md.
+/// (docs/tuner.md). Why each default is what it is: docs/tracker.md, "Why these defaults".
 struct ControllerSettings {
   std::string name = "default";
   double Ts = 0.015;        ///< inner (attitude) sample time [s], a multiple of the 1 ms plant step
-  int outer_every = 1;      ///< position loop every k inner steps; 2 costs ~5x in RMS error
-  int horizon = 17;         ///< N, MPC horizon in inner steps; N Ts >= ~0.08 s unless S is large
+  int outer_every = 1;      ///< position loop every k inner steps; larger: a slower position loop
+  int horizon = 17;         ///< N, MPC horizon in inner steps; a horizon much shorter than 0.1 s needs a large S
   Vec3 Q = Vec3(146.6832781, 146.6832781, 4.450217355);  ///< weights on roll, pitch, yaw errors [1/rad^2]
-  Vec3 S = Vec3(95.81901152, 95.81901152, 558752.1669);  ///< terminal weights; S = Q with N Ts < ~0.08 s diverges
-  Vec3 R = Vec3::Constant(143.2614693);  ///< weights on moment increments [1/(N m)^2]; hand sweeps: 30 and 1e4 diverge in wind
+  Vec3 S = Vec3(95.81901152, 95.81901152, 558752.1669);  ///< terminal weights on roll, pitch, yaw errors [1/rad^2]
+  Vec3 R = Vec3::Constant(143.2614693);  ///< weights on moment increments [1/(N m)^2]; larger: a gentler attitude loop
   Vec3 pole1 = Vec3(-6.379461762, -6.379461762, -6.980712813);  ///< position-loop poles per axis x, y, z [1/s]
   Vec3 pole2 = Vec3(-4.9094544, -4.9094544, -3.840852488);
   double position_integral_gain = 10.0; ///< Ki [1/s^3]: v += Ki integral(p_ref - p) dt, the outer loop's
@@ -83,50 +81,44 @@ struct ControllerSettings {
                                    ///< (anti-windup: when a rotor hits its acceleration or speed limit
                                    ///< the MPC sees what it got, not what it asked for); needs lag_compensation
   bool rotor_accel_limit = false;  ///< constrain each step's moments to what the rotors can reach under
-                                   ///< their acceleration limit (needs lag_compensation); off: measured
-                                   ///< worse (docs/robustness.md)
+                                   ///< their acceleration limit (needs lag_compensation)
   double du_max = 0.0;             ///< bound on each moment increment per step [N m]; 0 = none
   /// Roll and pitch before thrust: U1 is capped at (1 - thrust_headroom) of the collective range
   /// 4 cT O_max^2, and the position loop's thrust vector is cut to the cap (vertical first, the error
-  /// integral held while it is cut). A thrust demand the rotors cannot meet (a headwind in the plan's
-  /// full-thrust acceleration) then no longer leaves every rotor at O_max and the attitude without
-  /// authority (docs/robustness.md, session 15). 0: U1 up to the full range, as before session 15 and in the
-  /// seed preset
+  /// integral held while it is cut). A thrust demand the rotors cannot meet then no longer leaves every
+  /// rotor at O_max and the attitude without authority. Larger: more room for roll and pitch, less
+  /// thrust for a heavy vehicle. 0: U1 up to the full range (the seed preset). [0, 0.5]
   double thrust_headroom = 0.07;
   /// Slew bound on the position loop's correction to the plan: while the plan is flown, the roll and
   /// pitch references differ from the plan's own by an offset that changes at most this fast [rad/s]
-  /// (the plan's attitude itself passes at its own rate, final flip included). A gust no longer turns
-  /// into a roll or pitch demand faster than the rotors can reverse (docs/robustness.md, session 16).
-  /// Past the plan's end the bound grows by offset_rate_growth [rad/s^2] up to offset_rate_hover_max (at
-  /// 100 and 4 rad/s, reached 20 ms past the end), so the hover at the goal is held on a faster loop
-  /// without a step in the reference (the growth was chosen while a plan made in a known wind still ended
-  /// level, docs/tracker.md). 0: no bound, as before session 16 and in the seed preset
+  /// (the plan's attitude itself passes at its own rate, final flip included). A gust then turns into a
+  /// roll or pitch demand no faster than this. Past the plan's end the bound grows by offset_rate_growth
+  /// [rad/s^2] up to offset_rate_hover_max, so the hover at the goal is held on a faster loop without a
+  /// step in the reference. Smaller: a stiffer limit on gust-driven demands, a slower correction.
+  /// 0: no bound (the seed preset)
   double offset_rate_max = 2.0;
   double offset_rate_growth = 100.0;
-  /// ... up to this bound [rad/s] (never below offset_rate_max; 0: it grows without limit, as before
-  /// session 19). Unbounded, the hover loop's demand on a vehicle that ends its flip off the goal and
-  /// moving away came within 50 ms (roll reference 0.3 -> 1.2 rad), the MPC rolled at 9-10 rad/s, and the
-  /// rotors could not stop the roll: the lost flights of docs/robustness.md, session 19.
+  /// ... up to this bound [rad/s] (never below offset_rate_max; 0: it grows without limit). Larger: the
+  /// hover's correction comes faster, and a large demand at the plan's end may come faster than the
+  /// rotors can stop it.
   double offset_rate_hover_max = 4.0;
   /// Past the plan's end (the hover at the goal) the position loop's horizontal demand is scaled down so
   /// that the tilt reference stays within this [rad], as the recovery's hold_tilt_limit does while it
-  /// holds a hover (0: no bound, as before session 19 and in the seed preset). A hover in 10 m/s of air on
-  /// the drag model takes 0.53 rad; what the bound stops is a vehicle that ends its flip off the goal
-  /// being asked to lean past 50 degrees to get back (docs/robustness.md, session 19).
+  /// holds a hover (0: no bound, the seed preset). It must leave room for the tilt a hover in the wind
+  /// needs (10 m/s of air on the drag model takes 0.53 rad). [0, 1.2]
   double hover_tilt_limit = 0.9;
   /// Past the plan's end the horizontal feedback of the position loop grows with the square root of the
   /// velocity error beyond a linear region, so that its demand falls as the error closes no faster than
-  /// this [m/s^3] allows (about g x the 4 rad/s slew bound). Linear, a vehicle that ends its flip moving off
-  /// the goal was asked to reverse its lean later than the rate-limited tilt could, and the hover swung at
-  /// the tilt bound for seconds (seed 1818 run 345: +-53 degrees for 3 s; docs/robustness.md, session 20).
-  /// 0: linear, as before session 20 and in the seed preset.
+  /// this [m/s^3] allows (about g x the 4 rad/s slew bound), so the demand reverses in time for the
+  /// rate-limited tilt. Smaller: a softer hover that settles more slowly in turbulence. 0: linear (the seed
+  /// preset).
   double hover_jerk_max = 40.0;
   int qp_max_iterations = 0;       ///< 0: solver default
   bool warm_start = true;          ///< warm-start the QP from the last active set
   RecoverySettings recovery{.enabled = true};  ///< on in the default preset, off in the seed preset
 };
 
-/// The original study's settings (SPEC section 5, "seed baseline").
+/// The original study's settings (docs/controller.md, seed baseline).
 ControllerSettings seed_preset();
 /// Our tuned settings.
 ControllerSettings default_preset();

@@ -1,5 +1,5 @@
 #pragma once
-// The aerodynamic force of SPEC section 2b, as a scalar template so that the planner (AD scalars) and the
+// The aerodynamic force (docs/model.md, aerodynamics and wind), as a scalar template so that the planner (AD scalars) and the
 // simulator (double) share one definition:
 //   F_aero = -D (v - w) - c |v - w| (v - w)   [N, inertial frame],  D = diag(Dx, Dy, Dz)
 // with v the inertial velocity and w the air's velocity (wind).

@@ -1,5 +1,5 @@
 #pragma once
-// The physics of SPEC sections 1-2 as scalar templates, so the simulator (double) and the planner
+// The physics of docs/model.md (frames, rigid-body plant) as scalar templates, so the simulator (double) and the planner
 // (automatic-differentiation scalars) share one implementation.
 //
 //   U1 = cT sum O_i^2,  U2 = cT l (O4^2 - O2^2),  U3 = cT l (O3^2 - O1^2),  U4 = cQ (-O1^2 + O2^2 - O3^2 + O4^2)

@@ -1,5 +1,5 @@
 #pragma once
-// The rotor mixer of SPEC section 1: U = M (O1^2, O2^2, O3^2, O4^2) and its exact inverse.
+// The rotor mixer (docs/model.md, rotor numbering and the mixer): U = M (O1^2, O2^2, O3^2, O4^2) and its exact inverse.
 
 #include <Eigen/Core>
 

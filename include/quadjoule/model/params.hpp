@@ -1,5 +1,5 @@
 #pragma once
-// Vehicle, motor and actuator parameters with the SPEC defaults (AscTec Hummingbird) built in.
+// Vehicle, motor and actuator parameters with the defaults of docs/model.md (AscTec Hummingbird) built in.
 // Units are SI unless a field says otherwise. Every field can be overridden from YAML (io/params_yaml.hpp).
 
 #include <array>
@@ -30,11 +30,10 @@ struct VehicleParams {
 
 /// Aerodynamic force on the airframe, inertial frame, air velocity v - w (docs/model.md):
 ///   F_aero = -D (v - w) - c |v - w| (v - w),  D = diag(linear_drag).
-/// One definition for the planner and the simulator (model/aero.hpp). Built in: none (the SPEC's seed
-/// model, on which the tuned controller and the references were made); presets/drag_model.yaml has
-/// D = 0.1 N s/m and c = 0.03 N s^2/m^2, a least-energy level cruise of about 13 m/s at 45 deg tilt.
-/// (With that drag built in, the robustness case lost 15-17 of 40 flights in moderate turbulence: see
-/// docs/robustness.md.)
+/// One definition for the planner and the simulator (model/aero.hpp). Built in: none (the seed model, on
+/// which the tuned controller and the references were made); presets/drag_model.yaml has D = 0.1 N s/m
+/// and c = 0.03 N s^2/m^2, a least-energy level cruise of about 13 m/s at 45 deg tilt
+/// (docs/robustness.md, "On the drag model").
 struct AeroParams {
   std::array<double, 3> linear_drag{0.0, 0.0, 0.0};  ///< D [N s/m] per inertial axis (rotor drag)
   double quadratic_drag = 0.0;                       ///< c [N s^2/m^2] (0.5 rho Cd A of the airframe)
@@ -43,7 +42,7 @@ struct AeroParams {
   }
 };
 
-/// Brushless DC motor (SPEC section 3). KT = KE = 60/(2 pi KV) [V s/rad].
+/// Brushless DC motor (docs/model.md, motor energy model). KT = KE = 60/(2 pi KV) [V s/rad].
 struct MotorParams {
   double resistance = 0.2;          ///< winding resistance R [ohm]
   double kv = 920.0;                ///< speed constant [rpm/V]
@@ -67,7 +66,7 @@ struct ActuatorParams {
   double accel_max = 5000.0;     ///< alpha_max, rotor-acceleration limit [rad/s^2]
 };
 
-/// P_i = c1 + c2 O + c3 O^2 + c4 O^3 + c5 O^4 + c6 (O')^2 [W], per motor (SPEC section 3).
+/// P_i = c1 + c2 O + c3 O^2 + c4 O^3 + c5 O^4 + c6 (O')^2 [W], per motor (docs/model.md, motor energy model).
 struct EnergyCoefficients {
   std::array<double, 6> c{};  ///< c1..c6 stored as c[0]..c[5]
 };

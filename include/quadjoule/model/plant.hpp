@@ -1,5 +1,5 @@
 #pragma once
-// The simulated 6-DOF plant of SPEC section 2: rigid body with body velocities (u, v, w), Euler angles ZYX,
+// The simulated 6-DOF plant (docs/model.md, rigid-body plant): rigid body with body velocities (u, v, w), Euler angles ZYX,
 // body rates and four rotor speeds, integrated by fixed-step RK4. Sizes are fixed; nothing is allocated
 // on the heap after construction.
 

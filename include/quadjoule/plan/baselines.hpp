@@ -8,7 +8,7 @@
 //     waypoint.
 // Both hold the yaw. The full 16-state reference follows from differential flatness (FlatTrajectory): the
 // thrust vector m (a + g e_z) - F_aero(v - w) gives the thrust and, with the yaw, roll and pitch; their rates
-// and the body's angular acceleration give the moments (body-rate equations of SPEC section 2 solved for
+// and the body's angular acceleration give the moments (body-rate equations of docs/model.md, rigid-body plant, solved for
 // U2..U4); the mixer inverse gives the rotor speeds and their time derivative the rotor accelerations.
 // Derivatives of the attitude are taken by central differences of the exact polynomial of the leg (its
 // polynomial continued past the leg's ends), so a derivative jump at a knot is not smeared.

@@ -1,5 +1,5 @@
 #pragma once
-// A mission: where to go, through which waypoints, in what time, avoiding what (SPEC section 4).
+// A mission: where to go, through which waypoints, in what time, avoiding what (docs/ocp.md).
 
 #include <optional>
 #include <string>
@@ -25,7 +25,7 @@ struct Geofence {
   Vec3 min = Vec3::Constant(-1e3), max = Vec3::Constant(1e3);  ///< m
 };
 
-/// The planner's bounds beside the physical ones (SPEC section 4, "tracking margin").
+/// The planner's bounds beside the physical ones (docs/ocp.md, tracking margins).
 struct PlanBounds {
   double rotor_margin = 0.1;     ///< plan rotor speeds in [(1 + margin) O_min, (1 - margin) O_max]; 0 plans on the limits
   double accel_fraction = 0.8;   ///< |alpha| <= accel_fraction * alpha_max
@@ -34,7 +34,7 @@ struct PlanBounds {
   /// (the smaller of the two holds). Unset: the vehicle's.
   std::optional<double> speed_max;
   /// Yaw held within this many degrees of [min, max] of the start and goal yaw (unset: yaw free, as the
-  /// SPEC's problem states it; the least-energy yaw then swings widely on long legs, docs/mission.md).
+  /// problem of docs/ocp.md states it; the least-energy yaw then swings widely on long legs, docs/mission.md).
   std::optional<double> yaw_deviation_deg;
 };
 
@@ -66,7 +66,7 @@ struct Mission {
   std::vector<SphereObstacle> spheres;
   std::vector<CylinderObstacle> cylinders;
   PlanBounds bounds;
-  Vec3 wind = Vec3::Zero();              ///< steady wind the plan knows [m/s], inertial (SPEC section 2b)
+  Vec3 wind = Vec3::Zero();              ///< steady wind the plan knows [m/s], inertial (docs/model.md, aerodynamics and wind)
   std::vector<MissionEvent> events;      ///< in flight, by increasing t (docs/replan.md)
 
   [[nodiscard]] int phases() const { return static_cast<int>(waypoints.size()) + 1; }

@@ -1,17 +1,17 @@
 #pragma once
-// The planner's model: 16 states, 4 controls (SPEC section 4), as scalar templates so that the NLP can
+// The planner's model: 16 states, 4 controls (docs/ocp.md), as scalar templates so that the NLP can
 // take exact derivatives by automatic differentiation.
 //
 //   state   X = [x y z, xdot ydot zdot, phi theta psi, p q r, O1 O2 O3 O4]   (inertial velocity, body rates)
 //   control U = [alpha1 .. alpha4] = rotor accelerations [rad/s^2]
 //   X' = f(X, U):  p' = v,  v' = R(phi, theta, psi) [0 0 U1/m] - g e_z + F_aero(v - w)/m,
 //                  [phi' theta' psi'] = T [p q r],
-//                  body-rate equations of SPEC section 2, O_i' = alpha_i
+//                  body-rate equations of docs/model.md, O_i' = alpha_i
 //   L(X, U) = sum_i c1 + c2 O_i + c3 O_i^2 + c4 O_i^3 + c5 O_i^4 + c6 alpha_i^2     [W]
 //             (+ yaw_rate_weight r^2 in the planner's NLP copy only; the metered model keeps it 0)
 // The translational equations in inertial velocity are the plant's body-velocity equations rotated into the
 // inertial frame, so a plan is flyable by the simulated plant exactly (no T = I simplification). F_aero is
-// the drag of model/aero.hpp in the steady wind w the mission states (SPEC section 2b).
+// the drag of model/aero.hpp in the steady wind w the mission states (docs/model.md, aerodynamics and wind).
 
 #include <cmath>
 

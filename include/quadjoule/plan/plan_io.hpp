@@ -27,7 +27,7 @@ void write_plan(const std::filesystem::path& dir, const PlanResult& result, cons
 /// What a flight reads from the plan.json beside a plan: the plan's energy and its trajectory's checksum.
 struct PlanSummary {
   double energy = 0.0;              ///< J, positive and finite
-  std::string trajectory_fnv1a64;   ///< empty in files written before session 5
+  std::string trajectory_fnv1a64;   ///< empty when the file has none (older files)
 };
 /// plan.json text; anything but an object with a positive finite `energy_J` (and, if present, a string
 /// `trajectory_fnv1a64`) is an InputError naming `origin`.

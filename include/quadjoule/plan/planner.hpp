@@ -39,10 +39,9 @@ struct PlannerSettings {
   /// start, the last one's end) and initial_waypoint_width s at a waypoint, each next one toward the
   /// phase's middle initial_growth times wider, at most initial_max_width s (durations of the route guess);
   /// the middle is split into equal intervals of at most initial_max_width s, but into no more than
-  /// initial_middle_intervals (a 255 s leg starts from 22 intervals, not 77, whose cold first solve did
-  /// not finish in 20 s).
-  /// With initial_end_width 0: initial_intervals Chebyshev-spaced intervals per phase (the mesh before
-  /// session 11; kept for bench_plan's scaling runs).
+  /// initial_middle_intervals (a long leg then starts from tens of intervals, not hundreds).
+  /// With initial_end_width 0: initial_intervals Chebyshev-spaced intervals per phase (kept for
+  /// bench_plan's scaling runs). Why these widths: docs/planner.md, "Why these defaults".
   double initial_end_width = 0.04;      ///< s
   double initial_waypoint_width = 0.3;  ///< s
   double initial_growth = 2.0;
@@ -52,12 +51,11 @@ struct PlannerSettings {
   int initial_points = 4;         ///< collocation points per interval of the initial mesh
   int min_points = 5;             ///< N_min: points per new subinterval when an interval is split
   int max_points = 7;             ///< N_max: above this an interval is split instead of raised in degree
-                                  ///< (work per node grows as N^2; 5 / 7 measured fastest, docs/planner.md)
+                                  ///< (the factorization's work per node grows as N^2; docs/planner.md)
   /// An interval above the tolerance is raised in degree (or split) for refinement_target x
   /// mesh_tolerance, not for the tolerance itself: P = ceil(log(e / (target tol)) / log N). The error
-  /// falls more slowly than N^-P, so refining for the tolerance alone left a tail of meshes that each
-  /// crept just above it (session 14, docs/planner.md: bench/missions 1084 -> 807 IPOPT iterations at
-  /// 0.1, 5-6 meshes instead of 6-8, 20-30 % more nodes). 1: the ph method as published.
+  /// falls more slowly than N^-P. Smaller: fewer meshes near the tolerance, more nodes in each (docs/planner.md,
+  /// "Why these defaults"). 1: the ph method as published.
   double refinement_target = 0.1;
   int max_total_points = 3000;    ///< refinement stops before the mesh exceeds this many collocation points
   double nlp_tolerance = 1e-9;    ///< IPOPT tol (scaled problem)
@@ -66,9 +64,9 @@ struct PlannerSettings {
   double time_limit = 60.0;       ///< s of wall time for the whole solve; past it the best solved mesh is
                                   ///< returned (mesh_tolerance_not_met); 0: no limit
   /// MUMPS's weighted matching and scaling (mumps_permuting_scaling 7, IPOPT's default) in the analysis
-  /// of each NLP's KKT matrix. It pays in a plan's own meshes (bench/missions: 1310 IPOPT iterations with
-  /// it, 1468 without, 1410 without on the warm meshes only). A re-plan from a near guess spends a quarter
-  /// of its few iterations' time in it, and the re-planner turns it off (docs/replan.md).
+  /// of each NLP's KKT matrix: fewer IPOPT iterations on a plan's own meshes, a one-off cost per mesh that
+  /// a re-plan of a few iterations does not recover, so the re-planner turns it off (docs/planner.md and
+  /// docs/replan.md, "Why these defaults").
   bool kkt_matching = true;
   bool warm_start = true;         ///< start each mesh's NLP from the last one's primal and dual solution
                                   ///< (interpolated) with a small barrier; a failed warm solve is retried cold
@@ -79,16 +77,14 @@ struct PlannerSettings {
   /// W s^2/rad^2: the NLP's running cost gets yaw_rate_weight r^2 beside the motors' power (the reported
   /// energy is the motors' alone). The model has no yaw damping, so a constant yaw rate costs nothing and a
   /// long cruise's heading is a flat direction of the problem, on which IPOPT spends iterations and the
-  /// mesh nodes (docs/planner.md, session 14: bench/missions 1330 -> 1084 IPOPT iterations at 0.1). 0.1
-  /// moves the SPEC's default plan by 0.007 J and 0.2 ms, inside the PSOPT reference's test tolerance; 0:
-  /// the SPEC's problem exactly.
+  /// mesh nodes. Larger: less heading change and fewer iterations, a plan further from the least-energy
+  /// one (docs/planner.md, "Why these defaults"). 0: the problem of docs/ocp.md exactly.
   double yaw_rate_weight = 0.1;
   /// W s^4/rad^4: the NLP's running cost gets rotor_accel_weight sum_i alpha_i^2 beside the motors' own
   /// c6 alpha_i^2 (the reported energy is still the motors'). An opt-in speed setting, not the least-energy
   /// answer: the rotor accelerations are a nearly flat direction of the problem over a cruise (c6 = 2.9e-6
-  /// for the Hummingbird's motors), and a heavier weight smooths them, so the mesh needs fewer nodes. At
-  /// 5.8e-6 (c6 x 3): bench/missions 811 -> 750 IPOPT iterations, median 2.35 -> 1.67 s, the motors' energy
-  /// +0.02 to +0.22 % (docs/planner.md, session 18). 0: the exact problem.
+  /// for the Hummingbird's motors), and a heavier weight smooths them, so the mesh needs fewer nodes and
+  /// the plan costs a little more (docs/planner.md, "Why these defaults"). 0: the exact problem.
   double rotor_accel_weight = 0.0;
   int print_level = 0;            ///< IPOPT output, 0 silent .. 12
   /// Raised (by a signal handler, another thread) to stop at the next IPOPT iteration: the best solved

@@ -50,37 +50,28 @@ struct ReplanSettings {
   double error_threshold = 0.0;  ///< m: re-plan when the position error exceeds this; 0: never
   double min_interval = 1.0;     ///< s from take-off or the last request to a wind or tracking-error request
   /// s: no wind, tracking-error or periodic request whose switch leaves the plan less than this (a mission
-  /// event's always goes, as does the re-plan from the hover after a recovery): the final flip is not
-  /// re-made. On the Monte Carlo case, re-plans switched in the last second re-shaped a flip
-  /// already under way in a gust: seed 1616 runs 22, 56 and 187, three of the four flights of its first
-  /// 200 that arrived dearest against the plan made once, entered a recovery that the plan made once did
-  /// not need. With the settle test above at 0.6 m/s and 0.3 s (was 0.4 and 0.5: in moderate turbulence
-  /// the fast and slow estimates rarely agreed within 0.4 m/s, and 6 in 10 flights never re-planned), the
-  /// energy at completion over 596 runs of seed 1616 went from +1.43 % (as much as the plan made once) to
-  /// +0.00 % against plans made knowing the wind (docs/replan.md, session 21). Was 0.6.
+  /// event's always goes, as does the re-plan from the hover after a recovery), so the final flip is not
+  /// re-made. Larger: fewer late re-plans, and less of the flight that a re-plan can improve. Why 1.3:
+  /// docs/replan.md, "Why these defaults".
   double min_remaining = 1.3;
   /// After a recovery the vehicle holds the hover where it settled and a re-plan from there to the
   /// remaining waypoints and the goal (in the estimated wind) takes over: the "resume" of a flight stack.
   /// false (the default): the controller blends back into the old plan at its held clock
-  /// (RecoverySettings::resume). Off by default: on the Monte Carlo case it saved some flights and
-  /// lost others, and its re-plans from the hover made the Monte Carlo several times slower (docs/replan.md).
+  /// (RecoverySettings::resume). A solve from the hover is far from the old plan's, so each takes seconds
+  /// (docs/replan.md, "Why these defaults").
   bool after_recovery = false;
   /// deg: after a recovery the rest of the flight is planned with roll and pitch within this (or the
   /// mission's bound, if tighter): the plan that led out of the envelope was too hard to fly here.
   double recovery_angle_max_deg = 30.0;
   /// deg: a re-plan made in a wind estimate that departed from the plan's plans roll and pitch within this
   /// (at least the tilt at the switch + 5 deg, so that the start is inside; or the mission's bound, if
-  /// tighter), leaving the controller margin against the wind's gusts; 0: the mission's bound. 40 on
-  /// the Monte Carlo case (docs/replan.md), two seeds of 1,000 flights each, against 0: energy
-  /// -1.38 % and -0.90 % against the plan made once (0: +0.04 %, +0.30 %), 536 and 545 runs with a
-  /// recovery (602, 614), 1 and 6 divergences (0 and 6; the plan made once 0 and 5).
+  /// tighter), leaving the controller margin against the wind's gusts; 0: the mission's bound. Smaller:
+  /// gentler re-plans that arrive later (docs/replan.md, "Why these defaults").
   double wind_angle_max_deg = 40.0;
   /// m/s: at the switch, a wind, tracking-error or periodic re-plan whose start velocity (the one
   /// predicted at the request) differs from the measured velocity by more than this is dropped, outcome
   /// "dropped: off its start", and the old plan kept. Switched in, the position loop would see the miss as
-  /// a velocity error at once (the offset's slew bound starts afresh at a new reference): seed 1818 run
-  /// 930 of the Monte Carlo case, 1.8 m/s off after a gust over the lead, stepped its pitch
-  /// reference by 1.9 rad, entered the recovery at once and was lost (docs/replan.md, session 20). Applied
+  /// a velocity error at once (the offset's slew bound starts afresh at a new reference). Applied
   /// by ReplanningController; FlightReplanner::switch_to has no measurement, so a flight stack that uses
   /// it makes the comparison itself. 0: never dropped.
   double start_speed_error_max = 1.0;
@@ -95,9 +86,8 @@ struct ReplanSettings {
     p.nlp_tolerance = 1e-6;
     p.time_limit = 5.0;
     p.max_nlp_iterations = 300;  // the bound of a deterministic flight's solve, which has no time limit
-    // No weighted matching in MUMPS's analysis: a warm re-plan of 4-7 iterations spent a quarter of its
-    // time there (bench_replan p95 227 -> 180 ms), and a goal moved 5 m solved in 17 iterations instead
-    // of running into the time limit at 77 (docs/replan.md).
+    // No weighted matching in MUMPS's analysis: a warm re-plan takes a few iterations, and the matching's
+    // one-off cost weighs as much as several of them (docs/replan.md, "Why these defaults").
     p.kkt_matching = false;
     return p;
   }

@@ -1,6 +1,6 @@
 #pragma once
-// Closed-loop flight: the controller flies a plan on the plant of SPEC section 2, and the measures of
-// SPEC section 6 are taken (docs/tracker.md).
+// Closed-loop flight: the controller flies a plan on the plant of docs/model.md, and the measures of
+// docs/controller.md (measures of a tracked mission) are taken (docs/tracker.md).
 
 #include <nlohmann/json.hpp>
 #include <atomic>

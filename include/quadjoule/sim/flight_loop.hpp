@@ -27,7 +27,7 @@
 
 namespace quadjoule {
 
-/// The simulated vehicle: the plant of SPEC section 2 in the plan's steady wind plus the simulator's wind
+/// The simulated vehicle: the plant of docs/model.md in the plan's steady wind plus the simulator's wind
 /// (turbulence, gusts), with the aerodynamic force of the plant's parameters at every plant step, and its
 /// energy meter (the whole flight, and the part inside the plan's duration).
 class FlightVehicle {
@@ -117,7 +117,7 @@ class CascadeController final : public FlightController {
   Controller c_;
 };
 
-/// The measures of SPEC section 6 over one flight, taken on the true state.
+/// The measures of docs/controller.md (measures of a tracked mission) over one flight, taken on the true state.
 class FlightMeasures {
  public:
   FlightMeasures(const TrackOptions& opt, double plan_duration, double energy_plan, const Vec3& goal,

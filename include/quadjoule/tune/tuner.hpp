@@ -119,8 +119,8 @@ struct TuneCheckpoint {
   int phase = 2;
 };
 /// Reads a checkpoint's text (`origin` names it in messages) and checks every field against `space`
-/// before anything uses it: InputError "ORIGIN: ..." naming the field (a short `best_x` was an
-/// out-of-bounds read, issue 14).
+/// before anything uses it: InputError "ORIGIN: ..." naming the field (a short `best_x` must not be read
+/// out of bounds).
 TuneCheckpoint parse_tune_checkpoint(const std::string& text, const std::string& origin, const TuneSpace& space);
 
 /// Evaluates the scores of the first `count` scenarios (all if count exceeds them) for one point; the
