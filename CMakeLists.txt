@@ -95,7 +95,8 @@ target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 # --- tune: CMA-ES (pagmo2) over the controller settings, threads or MPI ranks -------------------------
 find_package(Pagmo REQUIRED)
 find_package(Threads REQUIRED)
-add_library(quadjoule_tune src/tune/tuner.cpp src/tune/tune_space.cpp src/tune/checkpoint.cpp)
+# src/io/settings_reference.cpp (docs/settings.md) sits here: the lowest library that sees all four YAML readers.
+add_library(quadjoule_tune src/tune/tuner.cpp src/tune/tune_space.cpp src/tune/checkpoint.cpp src/io/settings_reference.cpp)
 add_library(quadjoule::tune ALIAS quadjoule_tune)
 target_link_libraries(quadjoule_tune PUBLIC quadjoule::sim quadjoule::plan PRIVATE Pagmo::pagmo fmt::fmt yaml-cpp Threads::Threads)
 target_include_directories(quadjoule_tune PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/io)
@@ -144,7 +145,7 @@ target_link_libraries(quadjoule_compare PUBLIC quadjoule::sim quadjoule::plan PR
 target_compile_options(quadjoule_compare PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- the command-line tool -------------------------------------------------------------------------
-add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp apps/report_command.cpp apps/tune_command.cpp apps/mc_command.cpp apps/compare_command.cpp)
+add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp apps/report_command.cpp apps/tune_command.cpp apps/mc_command.cpp apps/compare_command.cpp apps/settings_command.cpp)
 # Debian's sequential MUMPS (behind IPOPT) exports stub MPI_Init & co.; with MPI, OpenMPI goes first on the
 # link line so that it comes first in the load order, or MPI_Init resolves to the stub.
 set(QJ_MPI_FIRST "")

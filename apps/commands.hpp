@@ -105,5 +105,9 @@ void add_report_command(CLI::App& app, Common& common, Runner& run);
 void add_tune_command(CLI::App& app, Common& common, Runner& run);
 void add_mc_command(CLI::App& app, Common& common, Runner& run);
 void add_compare_command(CLI::App& app, Common& common, Runner& run);
+/// `quadjoule settings`: the settings reference (docs/settings.md).
+void add_settings_command(CLI::App& app, Common& common, Runner& run);
+/// Every command above, in the order `quadjoule --help` lists them (apps/quadjoule.cpp).
+void add_commands(CLI::App& app, Common& common, Runner& run);
 
 }  // namespace quadjoule::cli

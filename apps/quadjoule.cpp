@@ -30,6 +30,21 @@ std::string non_finite_flag(const CLI::App& app) {
 }
 }  // namespace
 
+namespace quadjoule::cli {
+void add_commands(CLI::App& app, Common& common, Runner& run) {
+  add_params_command(app, common, run);
+  add_sim_command(app, common, run);
+  add_plan_command(app, common, run);
+  add_track_command(app, common, run);
+  add_tune_command(app, common, run);
+  add_mc_command(app, common, run);
+  add_compare_command(app, common, run);
+  add_report_command(app, common, run);
+  add_run_command(app, common, run);
+  add_settings_command(app, common, run);
+}
+}  // namespace quadjoule::cli
+
 int main(int argc, char** argv) {
   using namespace quadjoule;
   CLI::App app{"quadjoule " QUADJOULE_VERSION ": plan least-energy quadrotor missions, track them with an MPC cascade"};
@@ -41,15 +56,7 @@ int main(int argc, char** argv) {
 
   cli::Common common;
   cli::Runner run;
-  cli::add_params_command(app, common, run);
-  cli::add_sim_command(app, common, run);
-  cli::add_plan_command(app, common, run);
-  cli::add_track_command(app, common, run);
-  cli::add_tune_command(app, common, run);
-  cli::add_mc_command(app, common, run);
-  cli::add_compare_command(app, common, run);
-  cli::add_report_command(app, common, run);
-  cli::add_run_command(app, common, run);
+  cli::add_commands(app, common, run);
 
   try {
     app.parse(argc, argv);

@@ -19,7 +19,24 @@ std::string line_of(const std::string& file, const YAML::Mark& m) {
   if (m.is_null()) return file;
   return fmt::format("{}:{}", file, m.line + 1);
 }
+
+thread_local KeyRecorder* t_recorder = nullptr;
 }  // namespace
+
+KeyRecorder::KeyRecorder() : outer_(t_recorder) { t_recorder = this; }
+KeyRecorder::~KeyRecorder() { t_recorder = outer_; }
+
+void MapReader::record(const std::string& key) const {
+  if (t_recorder == nullptr) [[likely]] return;
+  // events[3].goal -> events[].goal: one row per key of a list's items.
+  std::string path = path_of(key), generic;
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    generic += path[i];
+    if (path[i] != '[') continue;
+    while (i + 1 < path.size() && path[i + 1] != ']') ++i;
+  }
+  t_recorder->keys_.insert(generic);
+}
 
 YAML::Node load_string(const std::string& text, const std::string& origin) {
   try {
@@ -61,9 +78,13 @@ void MapReader::fail(const std::string& key, const std::string& what) const {
   throw InputError(fmt::format("{}: {}: {}", loc, path_of(key).empty() ? "(top level)" : path_of(key), what));
 }
 
-bool MapReader::has(const std::string& key) const { return std::as_const(node_)[key].IsDefined(); }
+bool MapReader::has(const std::string& key) const {
+  record(key);
+  return std::as_const(node_)[key].IsDefined();
+}
 
 bool MapReader::number(const std::string& key, double& out, const std::function<std::string(double)>& check) {
+  record(key);
   const YAML::Node n = std::as_const(node_)[key];
   if (!n.IsDefined()) return false;
   used_.insert(key);
@@ -84,6 +105,7 @@ bool MapReader::number(const std::string& key, double& out, const std::function<
 }
 
 bool MapReader::integer(const std::string& key, int& out, int min_value, int max_value) {
+  record(key);
   const YAML::Node n = std::as_const(node_)[key];
   if (!n.IsDefined()) return false;
   used_.insert(key);
@@ -101,6 +123,7 @@ bool MapReader::integer(const std::string& key, int& out, int min_value, int max
 }
 
 bool MapReader::boolean(const std::string& key, bool& out) {
+  record(key);
   const YAML::Node n = std::as_const(node_)[key];
   if (!n.IsDefined()) return false;
   used_.insert(key);
@@ -114,6 +137,7 @@ bool MapReader::boolean(const std::string& key, bool& out) {
 }
 
 bool MapReader::text(const std::string& key, std::string& out, std::initializer_list<const char*> allowed) {
+  record(key);
   const YAML::Node n = std::as_const(node_)[key];
   if (!n.IsDefined()) return false;
   used_.insert(key);
@@ -133,6 +157,7 @@ bool MapReader::text(const std::string& key, std::string& out, std::initializer_
 }
 
 bool MapReader::numbers(const std::string& key, std::vector<double>& out, std::size_t expected_size) {
+  record(key);
   const YAML::Node n = std::as_const(node_)[key];
   if (!n.IsDefined()) return false;
   used_.insert(key);
@@ -157,6 +182,7 @@ bool MapReader::numbers(const std::string& key, std::vector<double>& out, std::s
 }
 
 std::optional<MapReader> MapReader::map(const std::string& key) {
+  record(key);
   const YAML::Node n = std::as_const(node_)[key];
   if (!n.IsDefined()) return std::nullopt;
   used_.insert(key);
@@ -165,6 +191,7 @@ std::optional<MapReader> MapReader::map(const std::string& key) {
 }
 
 std::optional<YAML::Node> MapReader::sequence(const std::string& key) {
+  record(key);
   const YAML::Node n = std::as_const(node_)[key];
   if (!n.IsDefined()) return std::nullopt;
   used_.insert(key);

@@ -20,6 +20,24 @@ YAML::Node load_file(const std::string& path);
 /// Parses YAML text (`origin` names it in messages).
 YAML::Node load_string(const std::string& text, const std::string& origin);
 
+/// For tests (tests/test_settings.cpp): while one lives on this thread, every MapReader adds the dotted path
+/// of each key it is asked for, present or not (list indices as `[]`: `spheres[].radius`), so that a test
+/// can list every key the readers know. Readers behave the same with or without one; without one each key
+/// costs them a test of a thread-local pointer.
+class KeyRecorder {
+ public:
+  KeyRecorder();
+  ~KeyRecorder();
+  KeyRecorder(const KeyRecorder&) = delete;
+  KeyRecorder& operator=(const KeyRecorder&) = delete;
+  [[nodiscard]] const std::set<std::string>& keys() const { return keys_; }
+
+ private:
+  friend class MapReader;
+  std::set<std::string> keys_;
+  KeyRecorder* outer_;  ///< the recorder this one hides, restored when it ends
+};
+
 /// A map being read: remembers which keys were consumed so `finish` can reject the rest.
 class MapReader {
  public:
@@ -49,6 +67,8 @@ class MapReader {
   [[nodiscard]] const YAML::Node& node() const { return node_; }
 
  private:
+  void record(const std::string& key) const;  ///< tells the KeyRecorder, if one lives
+
   YAML::Node node_;
   std::string path_;
   std::string file_;
