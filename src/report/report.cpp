@@ -187,212 +187,282 @@ double num(const nlohmann::json& j, const char* key, double fallback);
 
 const char* const palette[] = {"#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
 
-std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
+// One function per figure family; each returns the figures its inputs allow (none without them).
+
+std::vector<Figure> path_figure(const Inputs& in) {
+  std::vector<Figure> figs;
+  std::string s = "set xlabel 'x [m]'\nset ylabel 'y [m]'\nset zlabel 'z [m]'\nset view 60, 30\nset ticslevel 0\nsplot ";
+  std::vector<std::string> items;
+  if (!in.plan_csv.empty()) items.push_back(fmt::format("{} using \"x_m\":\"y_m\":\"z_m\" with lines lw 4 lc rgb '#888888' title 'plan'", q(in.plan_csv)));
+  for (std::size_t f = 0; f < in.flights.size(); ++f)
+    items.push_back(fmt::format("{} using \"x_m\":\"y_m\":\"z_m\" with lines lw 2 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
+  for (std::size_t i = 0; i < items.size(); ++i) s += (i ? ", \\\n      " : "") + items[i];
+  figs.push_back({"path3d", "3D path, planned and flown", s + "\n"});
+  return figs;
+}
+
+std::vector<Figure> time_series_figures(const Inputs& in) {
+  std::vector<Figure> figs;
+  const double rad2deg = 180.0 / 3.14159265358979323846;
+  figs.push_back({"position", "Position, reference and actual",
+                  panels(in, {{"x [m]", "x_m", "x_m", "x_ref_m", 1.0}, {"y [m]", "y_m", "y_m", "y_ref_m", 1.0}, {"z [m]", "z_m", "z_m", "z_ref_m", 1.0}}, true)});
+  figs.push_back({"velocity", "Inertial velocity, reference and actual",
+                  panels(in, {{"vx [m/s]", "xdot_mps", "vx_mps", "vx_ref_mps", 1.0}, {"vy [m/s]", "ydot_mps", "vy_mps", "vy_ref_mps", 1.0}, {"vz [m/s]", "zdot_mps", "vz_mps", "vz_ref_mps", 1.0}}, true)});
+  figs.push_back({"attitude", "Attitude: plan, controller reference (dashed) and actual",
+                  panels(in, {{"roll [deg]", "phi_rad", "phi_rad", "phi_ref_rad", rad2deg}, {"pitch [deg]", "theta_rad", "theta_rad", "theta_ref_rad", rad2deg}, {"yaw [deg]", "psi_rad", "psi_rad", "psi_ref_rad", rad2deg}}, true)});
+  figs.push_back({"wrench", "Thrust U1 and moments U2..U4",
+                  panels(in, {{"U1 [N]", "U1_N", "U1_N", "", 1.0}, {"U2 [N m]", "U2_Nm", "U2_Nm", "", 1.0}, {"U3 [N m]", "U3_Nm", "U3_Nm", "", 1.0}, {"U4 [N m]", "U4_Nm", "U4_Nm", "", 1.0}}, false)});
+  return figs;
+}
+
+std::vector<Figure> rotor_speed_figure(const Inputs& in) {
   std::vector<Figure> figs;
   const Params p;  // bounds drawn on the rotor-speed figure are the defaults (the files do not carry them)
-  const double rad2deg = 180.0 / 3.14159265358979323846;
-  if (!in.plan_csv.empty() || !in.flights.empty()) {
-    std::string s = "set xlabel 'x [m]'\nset ylabel 'y [m]'\nset zlabel 'z [m]'\nset view 60, 30\nset ticslevel 0\nsplot ";
-    std::vector<std::string> items;
-    if (!in.plan_csv.empty()) items.push_back(fmt::format("{} using \"x_m\":\"y_m\":\"z_m\" with lines lw 4 lc rgb '#888888' title 'plan'", q(in.plan_csv)));
-    for (std::size_t f = 0; f < in.flights.size(); ++f)
-      items.push_back(fmt::format("{} using \"x_m\":\"y_m\":\"z_m\" with lines lw 2 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
-    for (std::size_t i = 0; i < items.size(); ++i) s += (i ? ", \\\n      " : "") + items[i];
-    figs.push_back({"path3d", "3D path, planned and flown", s + "\n"});
-    figs.push_back({"position", "Position, reference and actual",
-                    panels(in, {{"x [m]", "x_m", "x_m", "x_ref_m", 1.0}, {"y [m]", "y_m", "y_m", "y_ref_m", 1.0}, {"z [m]", "z_m", "z_m", "z_ref_m", 1.0}}, true)});
-    figs.push_back({"velocity", "Inertial velocity, reference and actual",
-                    panels(in, {{"vx [m/s]", "xdot_mps", "vx_mps", "vx_ref_mps", 1.0}, {"vy [m/s]", "ydot_mps", "vy_mps", "vy_ref_mps", 1.0}, {"vz [m/s]", "zdot_mps", "vz_mps", "vz_ref_mps", 1.0}}, true)});
-    figs.push_back({"attitude", "Attitude: plan, controller reference (dashed) and actual",
-                    panels(in, {{"roll [deg]", "phi_rad", "phi_rad", "phi_ref_rad", rad2deg}, {"pitch [deg]", "theta_rad", "theta_rad", "theta_ref_rad", rad2deg}, {"yaw [deg]", "psi_rad", "psi_rad", "psi_ref_rad", rad2deg}}, true)});
-    figs.push_back({"wrench", "Thrust U1 and moments U2..U4",
-                    panels(in, {{"U1 [N]", "U1_N", "U1_N", "", 1.0}, {"U2 [N m]", "U2_Nm", "U2_Nm", "", 1.0}, {"U3 [N m]", "U3_Nm", "U3_Nm", "", 1.0}, {"U4 [N m]", "U4_Nm", "U4_Nm", "", 1.0}}, false)});
-    std::string rotors = panels(in, {{"O1 [rad/s]", "O1_radps", "O1_radps", "", 1.0}, {"O2 [rad/s]", "O2_radps", "O2_radps", "", 1.0}, {"O3 [rad/s]", "O3_radps", "O3_radps", "", 1.0}, {"O4 [rad/s]", "O4_radps", "O4_radps", "", 1.0}}, false);
-    const std::string bounds = fmt::format(
-        "set arrow 1 from graph 0, first {0} to graph 1, first {0} nohead lc rgb 'black' lw 1.5\n"
-        "set arrow 2 from graph 0, first {1} to graph 1, first {1} nohead lc rgb 'black' lw 1.5\n"
-        "set arrow 3 from graph 0, first {2} to graph 1, first {2} nohead lc rgb 'black' dt 3\n"
-        "set arrow 4 from graph 0, first {3} to graph 1, first {3} nohead lc rgb 'black' dt 3\n"
-        "set yrange [{4}:{5}]\n",
-        p.vehicle.rotor_speed_min, p.vehicle.rotor_speed_max, 1.1 * p.vehicle.rotor_speed_min, 0.9 * p.vehicle.rotor_speed_max,
-        p.vehicle.rotor_speed_min - 50.0, p.vehicle.rotor_speed_max + 50.0);
-    figs.push_back({"rotor_speeds", "Rotor speeds with the physical bounds (solid) and the planner's margins (dotted)", bounds + rotors});
-    std::string e = "set multiplot layout 2,1 title TITLE\nunset title\nset key outside right top\nset xlabel 't [s]'\nset ylabel 'power [W]'\nplot ";
-    std::vector<std::string> pw, en;
-    if (!in.plan_csv.empty()) {
-      write_plan_energy(in.plan_csv, out / "plan_energy.csv");
-      pw.push_back(fmt::format("{} using \"t_s\":\"power_W\" with lines lw 3 lc rgb '#888888' title 'plan'", q(in.plan_csv)));
-      en.push_back(fmt::format("{} using \"t_s\":\"energy_J\" with lines lw 3 lc rgb '#888888' title 'plan'", q(out / "plan_energy.csv")));
-    }
-    for (std::size_t f = 0; f < in.flights.size(); ++f) {
-      pw.push_back(fmt::format("{} using \"t_s\":\"power_W\" with lines lw 1.5 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
-      en.push_back(fmt::format("{} using \"t_s\":\"energy_J\" with lines lw 1.5 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
-    }
-    for (std::size_t i = 0; i < pw.size(); ++i) e += (i ? ", \\\n     " : "") + pw[i];
-    e += "\nset ylabel 'cumulative energy [J]'\nplot ";
-    for (std::size_t i = 0; i < en.size(); ++i) e += (i ? ", \\\n     " : "") + en[i];
-    figs.push_back({"power_energy", "Motor power and cumulative energy, planned and flown", e + "\nunset multiplot\n"});
+  std::string rotors = panels(in, {{"O1 [rad/s]", "O1_radps", "O1_radps", "", 1.0}, {"O2 [rad/s]", "O2_radps", "O2_radps", "", 1.0}, {"O3 [rad/s]", "O3_radps", "O3_radps", "", 1.0}, {"O4 [rad/s]", "O4_radps", "O4_radps", "", 1.0}}, false);
+  const std::string bounds = fmt::format(
+      "set arrow 1 from graph 0, first {0} to graph 1, first {0} nohead lc rgb 'black' lw 1.5\n"
+      "set arrow 2 from graph 0, first {1} to graph 1, first {1} nohead lc rgb 'black' lw 1.5\n"
+      "set arrow 3 from graph 0, first {2} to graph 1, first {2} nohead lc rgb 'black' dt 3\n"
+      "set arrow 4 from graph 0, first {3} to graph 1, first {3} nohead lc rgb 'black' dt 3\n"
+      "set yrange [{4}:{5}]\n",
+      p.vehicle.rotor_speed_min, p.vehicle.rotor_speed_max, 1.1 * p.vehicle.rotor_speed_min, 0.9 * p.vehicle.rotor_speed_max,
+      p.vehicle.rotor_speed_min - 50.0, p.vehicle.rotor_speed_max + 50.0);
+  figs.push_back({"rotor_speeds", "Rotor speeds with the physical bounds (solid) and the planner's margins (dotted)", bounds + rotors});
+  return figs;
+}
+
+std::vector<Figure> power_energy_figure(const Inputs& in, const fs::path& out) {
+  std::vector<Figure> figs;
+  std::string e = "set multiplot layout 2,1 title TITLE\nunset title\nset key outside right top\nset xlabel 't [s]'\nset ylabel 'power [W]'\nplot ";
+  std::vector<std::string> pw, en;
+  if (!in.plan_csv.empty()) {
+    write_plan_energy(in.plan_csv, out / "plan_energy.csv");
+    pw.push_back(fmt::format("{} using \"t_s\":\"power_W\" with lines lw 3 lc rgb '#888888' title 'plan'", q(in.plan_csv)));
+    en.push_back(fmt::format("{} using \"t_s\":\"energy_J\" with lines lw 3 lc rgb '#888888' title 'plan'", q(out / "plan_energy.csv")));
   }
-  if (!in.sweep_csv.empty())
-    figs.push_back({"sweep", "Least energy against the fixed final time (its minimum is the free-time optimum)",
-                    fmt::format("set xlabel 'final time [s]'\nset ylabel 'energy [J]'\nplot {} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'fixed-tf optimum'\n", q(in.sweep_csv))});
-  if (!in.sweep_csv.empty()) {
-    // Energy per metre against the mean speed of each fixed-time plan, the least-energy speed marked.
-    const Table t = read_csv(in.sweep_csv.string());
-    const auto& cols = t.columns();
-    const auto col = [&](const char* n) { return static_cast<std::size_t>(std::find(cols.begin(), cols.end(), n) - cols.begin()); };
-    const std::size_t vc = col("mean_speed_mps"), ec = col("energy_per_m_Jpm");
-    double best_v = 0.0, best_e = 1e300, lo_v = 1e300, hi_v = -1e300;
-    for (std::size_t r = 0; vc < cols.size() && ec < cols.size() && r < t.rows(); ++r) {
-      lo_v = std::min(lo_v, t.at(r, vc));
-      hi_v = std::max(hi_v, t.at(r, vc));
-      if (std::isfinite(t.at(r, ec)) && t.at(r, ec) < best_e) {
-        best_e = t.at(r, ec);
-        best_v = t.at(r, vc);
+  for (std::size_t f = 0; f < in.flights.size(); ++f) {
+    pw.push_back(fmt::format("{} using \"t_s\":\"power_W\" with lines lw 1.5 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
+    en.push_back(fmt::format("{} using \"t_s\":\"energy_J\" with lines lw 1.5 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
+  }
+  for (std::size_t i = 0; i < pw.size(); ++i) e += (i ? ", \\\n     " : "") + pw[i];
+  e += "\nset ylabel 'cumulative energy [J]'\nplot ";
+  for (std::size_t i = 0; i < en.size(); ++i) e += (i ? ", \\\n     " : "") + en[i];
+  figs.push_back({"power_energy", "Motor power and cumulative energy, planned and flown", e + "\nunset multiplot\n"});
+  return figs;
+}
+
+std::vector<Figure> sweep_figure(const Inputs& in) {
+  return {{"sweep", "Least energy against the fixed final time (its minimum is the free-time optimum)",
+           fmt::format("set xlabel 'final time [s]'\nset ylabel 'energy [J]'\nplot {} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'fixed-tf optimum'\n", q(in.sweep_csv))}};
+}
+
+std::vector<Figure> energy_per_metre_figure(const Inputs& in) {
+  std::vector<Figure> figs;
+  // Energy per metre against the mean speed of each fixed-time plan, the least-energy speed marked.
+  const Table t = read_csv(in.sweep_csv.string());
+  const auto& cols = t.columns();
+  const auto col = [&](const char* n) { return static_cast<std::size_t>(std::find(cols.begin(), cols.end(), n) - cols.begin()); };
+  const std::size_t vc = col("mean_speed_mps"), ec = col("energy_per_m_Jpm");
+  double best_v = 0.0, best_e = 1e300, lo_v = 1e300, hi_v = -1e300;
+  for (std::size_t r = 0; vc < cols.size() && ec < cols.size() && r < t.rows(); ++r) {
+    lo_v = std::min(lo_v, t.at(r, vc));
+    hi_v = std::max(hi_v, t.at(r, vc));
+    if (std::isfinite(t.at(r, ec)) && t.at(r, ec) < best_e) {
+      best_e = t.at(r, ec);
+      best_v = t.at(r, vc);
+    }
+  }
+  // The label on the side of the marker with more room.
+  const bool label_left = best_v > 0.5 * (lo_v + hi_v);
+  if (best_e < 1e300)
+    figs.push_back({"energy_per_metre", "Energy per metre against the mean speed of the route (one least-energy plan per fixed final time)",
+                    fmt::format("set xlabel 'mean speed [m/s]'\nset ylabel 'energy per metre [J/m]'\n"
+                                "set arrow 1 from first {0}, graph 0 to first {0}, graph 1 nohead lc rgb '#d62728' dt 2\n"
+                                "set label 1 sprintf('least energy: %.2f m/s, %.1f J/m', {0}, {1}) at first {0}, graph 0.92 {3} tc rgb '#d62728'\n"
+                                "set key top center\n"
+                                "plot {2} using \"mean_speed_mps\":\"energy_per_m_Jpm\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'plans'\n"
+                                "unset arrow 1\nunset label 1\n", best_v, best_e, q(in.sweep_csv), label_left ? "right offset -1,0" : "left offset 1,0")});
+  return figs;
+}
+
+std::vector<Figure> mc_histogram_figure(const Inputs& in) {
+  std::vector<Figure> figs;
+  // Histograms of the Monte Carlo measures, 20 bins between each column's min and max.
+  const Table t = read_csv(in.mc_csv.string());
+  std::string body = "set multiplot layout 3,1 title TITLE\nunset title\nset style fill solid 0.6 border -1\nset ylabel 'runs'\n";
+  for (const auto& [col, label, scale] : std::vector<std::tuple<std::string, std::string, double>>{
+           {"rms_pos_err_m", "RMS position error [cm]", 100.0}, {"completion_time_s", "completion time [s]", 1.0}, {"energy_J", "energy [J]", 1.0}}) {
+    std::size_t c = 0;
+    while (c < t.columns().size() && t.columns()[c] != col) ++c;
+    double lo = 1e300, hi = -1e300;
+    for (std::size_t r = 0; r < t.rows(); ++r)
+      if (c < t.columns().size() && t.at(r, c) >= 0.0) {
+        lo = std::min(lo, t.at(r, c) * scale);
+        hi = std::max(hi, t.at(r, c) * scale);
       }
-    }
-    // The label on the side of the marker with more room.
-    const bool label_left = best_v > 0.5 * (lo_v + hi_v);
-    if (best_e < 1e300)
-      figs.push_back({"energy_per_metre", "Energy per metre against the mean speed of the route (one least-energy plan per fixed final time)",
-                      fmt::format("set xlabel 'mean speed [m/s]'\nset ylabel 'energy per metre [J/m]'\n"
-                                  "set arrow 1 from first {0}, graph 0 to first {0}, graph 1 nohead lc rgb '#d62728' dt 2\n"
-                                  "set label 1 sprintf('least energy: %.2f m/s, %.1f J/m', {0}, {1}) at first {0}, graph 0.92 {3} tc rgb '#d62728'\n"
-                                  "set key top center\n"
-                                  "plot {2} using \"mean_speed_mps\":\"energy_per_m_Jpm\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'plans'\n"
-                                  "unset arrow 1\nunset label 1\n", best_v, best_e, q(in.sweep_csv), label_left ? "right offset -1,0" : "left offset 1,0")});
+    if (!(hi > lo)) hi = lo + 1.0;
+    const double width = (hi - lo) / 20.0;
+    // A run without the value (a completion time of -1) counts 0 in the first bin: a NaN there would
+    // split the data, and gnuplot's smooth frequency sums each piece apart (overlaid bars, wrong counts).
+    body += fmt::format("set xlabel '{0}'\nset boxwidth {1}\nplot {2} using (column(\"{3}\") < 0 ? {5}+{6}/2 : floor((column(\"{3}\")*{4}-{5})/{6})*{6}+{5}+{6}/2):(column(\"{3}\") < 0 ? 0.0 : 1.0) smooth frequency with boxes lc rgb '#1f77b4' title 'runs'\n",
+                        label, 0.9 * width, q(in.mc_csv), col, scale, lo, width);
   }
-  if (!in.mc_csv.empty()) {
-    // Histograms of the Monte Carlo measures, 20 bins between each column's min and max.
-    const Table t = read_csv(in.mc_csv.string());
-    std::string body = "set multiplot layout 3,1 title TITLE\nunset title\nset style fill solid 0.6 border -1\nset ylabel 'runs'\n";
-    for (const auto& [col, label, scale] : std::vector<std::tuple<std::string, std::string, double>>{
-             {"rms_pos_err_m", "RMS position error [cm]", 100.0}, {"completion_time_s", "completion time [s]", 1.0}, {"energy_J", "energy [J]", 1.0}}) {
-      std::size_t c = 0;
-      while (c < t.columns().size() && t.columns()[c] != col) ++c;
-      double lo = 1e300, hi = -1e300;
-      for (std::size_t r = 0; r < t.rows(); ++r)
-        if (c < t.columns().size() && t.at(r, c) >= 0.0) {
-          lo = std::min(lo, t.at(r, c) * scale);
-          hi = std::max(hi, t.at(r, c) * scale);
-        }
-      if (!(hi > lo)) hi = lo + 1.0;
-      const double width = (hi - lo) / 20.0;
-      // A run without the value (a completion time of -1) counts 0 in the first bin: a NaN there would
-      // split the data, and gnuplot's smooth frequency sums each piece apart (overlaid bars, wrong counts).
-      body += fmt::format("set xlabel '{0}'\nset boxwidth {1}\nplot {2} using (column(\"{3}\") < 0 ? {5}+{6}/2 : floor((column(\"{3}\")*{4}-{5})/{6})*{6}+{5}+{6}/2):(column(\"{3}\") < 0 ? 0.0 : 1.0) smooth frequency with boxes lc rgb '#1f77b4' title 'runs'\n",
-                          label, 0.9 * width, q(in.mc_csv), col, scale, lo, width);
-    }
-    figs.push_back({"mc_histograms", "Monte Carlo: RMS position error, completion time (runs that never completed left out) and energy", body + "unset multiplot\n"});
+  figs.push_back({"mc_histograms", "Monte Carlo: RMS position error, completion time (runs that never completed left out) and energy", body + "unset multiplot\n"});
+  return figs;
+}
+
+std::vector<Figure> envelope_figure(const Inputs& in) {
+  std::vector<Figure> figs;
+  // The robustness envelope: divergence rate with its 95 % interval, and the tracking error, against
+  // the swept disturbance (its column is the first).
+  const Table t = read_csv(in.envelope_csv.string());
+  const std::string axis = t.columns().empty() ? std::string("value") : t.columns()[0];
+  if (axis.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_") != std::string::npos)
+    throw InputError(fmt::format("{}: first column {}: not a swept value's name (letters, digits, _)", in.envelope_csv.string(), input_excerpt(axis)));
+  const std::string unit = get_or(in.envelope_summary, "unit", std::string(""));
+  const std::string xlabel = flight_label(fmt::format("{}{}", get_or(in.envelope_summary, "axis", axis), unit.empty() || unit == "1" ? "" : " [" + unit + "]"));
+  figs.push_back({"robustness_envelope", "Robustness envelope: divergence rate (95 % Wilson interval) and RMS position error against the swept disturbance",
+                  fmt::format("set multiplot layout 2,1 title TITLE\nunset title\nset xlabel '{1}'\nset ylabel 'divergences [%]'\nset yrange [0:*]\n"
+                              "set offsets graph 0.03, graph 0.03, 0, 0\n"
+                              "set key top left\n"
+                              "plot {0} using \"{2}\":(100*column(\"divergence_rate\")):(100*column(\"divergence_rate_lo95\")):(100*column(\"divergence_rate_hi95\")) "
+                              "with yerrorlines lw 2 pt 7 lc rgb '#d62728' title 'divergence rate', \\\n"
+                              "     {0} using \"{2}\":(100*column(\"runs_with_recovery\")/column(\"runs\")) with linespoints lw 1.5 pt 6 dt 2 lc rgb '#ff7f0e' title 'flights with a recovery'\n"
+                              "set ylabel 'RMS position error [cm]'\n"
+                              "plot {0} using \"{2}\":(100*column(\"rms_pos_err_p50_m\")) with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'p50', \\\n"
+                              "     {0} using \"{2}\":(100*column(\"rms_pos_err_p95_m\")) with linespoints lw 2 pt 5 lc rgb '#2ca02c' title 'p95'\n"
+                              "unset multiplot\nset yrange [*:*]\nset offsets 0, 0, 0, 0\n",
+                              q(in.envelope_csv), xlabel, axis)});
+  return figs;
+}
+
+/// Rows of compare.json that were planned, by name (in the order of compare.csv) with their plan summary.
+std::vector<std::pair<std::string, nlohmann::json>> compared_rows(const Inputs& in) {
+  std::vector<std::pair<std::string, nlohmann::json>> rows;
+  if (in.compare_summary.contains("rows") && in.compare_summary["rows"].is_array())
+    for (const auto& r : in.compare_summary["rows"])
+      if (r.is_object() && get_or(r, "planned", false) && r.contains("plan") && r["plan"].is_object()) {
+        // The name picks the file compare_NAME.csv beside compare.json: letters, digits, - and _ only.
+        const std::string name = get_or(r, "name", std::string());
+        if (name.empty() || name.size() > 64 ||
+            name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") != std::string::npos)
+          throw InputError(fmt::format("{}: rows[].name: {} is not a compared trajectory's name", (in.compare_dir / "compare.json").string(),
+                                       input_excerpt(name)));
+        rows.emplace_back(name, r["plan"]);
+      }
+  return rows;
+}
+
+std::vector<Figure> compare_front_figure(const Inputs& in, const std::vector<std::pair<std::string, nlohmann::json>>& rows) {
+  std::vector<Figure> figs;
+  const fs::path table = in.compare_dir / "compare.csv", front = in.compare_dir / "compare_front.csv";
+  // Axes on the planned points (a flight that settled far later, or used far more, is off the chart and in
+  // the table); least-energy labels below left, the baselines' above right, so rows of one duration part.
+  double t_max = 0.0, e_max = 0.0, e_min = 1e300;
+  for (const auto& [name, plan] : rows) {
+    t_max = std::max(t_max, num(plan, "duration_s", 0.0));
+    e_max = std::max(e_max, num(plan, "energy_J", 0.0));
+    e_min = std::min(e_min, num(plan, "energy_J", 0.0));
   }
-  if (!in.envelope_csv.empty()) {
-    // The robustness envelope: divergence rate with its 95 % interval, and the tracking error, against
-    // the swept disturbance (its column is the first).
-    const Table t = read_csv(in.envelope_csv.string());
-    const std::string axis = t.columns().empty() ? std::string("value") : t.columns()[0];
-    if (axis.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_") != std::string::npos)
-      throw InputError(fmt::format("{}: first column {}: not a swept value's name (letters, digits, _)", in.envelope_csv.string(), input_excerpt(axis)));
-    const std::string unit = get_or(in.envelope_summary, "unit", std::string(""));
-    const std::string xlabel = flight_label(fmt::format("{}{}", get_or(in.envelope_summary, "axis", axis), unit.empty() || unit == "1" ? "" : " [" + unit + "]"));
-    figs.push_back({"robustness_envelope", "Robustness envelope: divergence rate (95 % Wilson interval) and RMS position error against the swept disturbance",
-                    fmt::format("set multiplot layout 2,1 title TITLE\nunset title\nset xlabel '{1}'\nset ylabel 'divergences [%]'\nset yrange [0:*]\n"
-                                "set offsets graph 0.03, graph 0.03, 0, 0\n"
-                                "set key top left\n"
-                                "plot {0} using \"{2}\":(100*column(\"divergence_rate\")):(100*column(\"divergence_rate_lo95\")):(100*column(\"divergence_rate_hi95\")) "
-                                "with yerrorlines lw 2 pt 7 lc rgb '#d62728' title 'divergence rate', \\\n"
-                                "     {0} using \"{2}\":(100*column(\"runs_with_recovery\")/column(\"runs\")) with linespoints lw 1.5 pt 6 dt 2 lc rgb '#ff7f0e' title 'flights with a recovery'\n"
-                                "set ylabel 'RMS position error [cm]'\n"
-                                "plot {0} using \"{2}\":(100*column(\"rms_pos_err_p50_m\")) with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'p50', \\\n"
-                                "     {0} using \"{2}\":(100*column(\"rms_pos_err_p95_m\")) with linespoints lw 2 pt 5 lc rgb '#2ca02c' title 'p95'\n"
-                                "unset multiplot\nset yrange [*:*]\nset offsets 0, 0, 0, 0\n",
-                                q(in.envelope_csv), xlabel, axis)});
+  std::string body = fmt::format("set xlabel 'duration; flown: time to completion [s]'\nset ylabel 'energy [J]'\nset key top left\n"
+                                 "set xrange [0:{:.3f}]\nset yrange [{:.3f}:{:.3f}]\n", 1.25 * t_max, rows.empty() ? 0.0 : 0.8 * e_min, 1.3 * e_max);
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const bool ours = rows[i].first.rfind("least_energy", 0) == 0;
+    body += fmt::format("set label {} {} at first {}, first {} {} font ',8' noenhanced\n", i + 1, q(rows[i].first),
+                        num(rows[i].second, "duration_s", 0.0), num(rows[i].second, "energy_J", 0.0),
+                        ours ? "right offset -0.8,-0.9" : "left offset 0.8,0.9");
   }
+  std::vector<std::string> items;
+  if (fs::exists(front))
+    items.push_back(fmt::format("{} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 ps 0.6 lc rgb '#888888' title 'least energy at a fixed final time'", q(front)));
+  items.push_back(fmt::format("{} using \"duration_s\":(column(\"planned\") > 0 ? column(\"planned_energy_J\") : NaN) with points pt 5 ps 1.4 lc rgb '#1f77b4' title 'planned'", q(table)));
+  items.push_back(fmt::format("{} using \"completion_time_s\":(column(\"completed\") > 0 ? column(\"flown_energy_J\") : NaN) with points pt 6 ps 1.8 lw 2 lc rgb '#d62728' title 'flown, to completion'", q(table)));
+  body += "plot ";
+  for (std::size_t i = 0; i < items.size(); ++i) body += (i ? ", \\\n     " : "") + items[i];
+  figs.push_back({"compare_front", "Energy against duration: the least-energy front and each compared trajectory, planned and flown", body + "\n"});
+  return figs;
+}
+
+std::vector<Figure> compare_series_figures(const Inputs& in, const std::vector<std::pair<std::string, nlohmann::json>>& rows) {
+  std::vector<Figure> figs;
+  std::string power = "set xlabel 't [s]'\nset ylabel 'power [W]'\nset key outside right top noenhanced\nplot ";
+  std::string paths = "set xlabel 'x [m]'\nset ylabel 'y [m]'\nset zlabel 'z [m]'\nset view 60, 30\nset ticslevel 0\nset key outside right top noenhanced\nsplot ";
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const fs::path series = in.compare_dir / ("compare_" + rows[i].first + ".csv");
+    const std::string style = fmt::format("lw {} lc rgb '{}' dt {}", rows[i].first.rfind("least_energy", 0) == 0 ? 2.5 : 1.5, palette[i % 8], 1 + static_cast<int>(i / 8));
+    power += fmt::format("{}{} using \"t_s\":\"power_W\" with lines {} title {}", i ? ", \\\n     " : "", q(series), style, q(rows[i].first));
+    paths += fmt::format("{}{} using \"x_m\":\"y_m\":\"z_m\" with lines {} title {}", i ? ", \\\n      " : "", q(series), style, q(rows[i].first));
+  }
+  if (!rows.empty()) {
+    figs.push_back({"compare_power", "Planned motor power of each compared trajectory", power + "\n"});
+    figs.push_back({"compare_paths", "Paths of the compared trajectories", paths + "\n"});
+  }
+  return figs;
+}
+
+std::vector<Figure> replan_figures(const Inputs& in, const fs::path& out) {
+  std::vector<Figure> figs;
+  // Re-planning in flight: every plan flown (the part of it flown solid) and the flown path; the solve
+  // latency of each re-plan against the time it was asked for.
+  const int plans = 1 + static_cast<int>(num(in.replan_summary, "switched", 0.0));
+  std::string paths = "set multiplot layout 3,1 title TITLE\nunset title\nset key outside right top noenhanced\nset xlabel 't [s]'\n";
+  for (const char* axis : {"x", "y", "z"}) {
+    paths += fmt::format("set ylabel '{} [m]'\nplot ", axis);
+    for (int i = 0; i < plans; ++i)
+      paths += fmt::format("{}{} using \"t_s\":(column(\"plan\") == {} ? column(\"{}_m\") : NaN) with lines lw 2 lc rgb '{}' dt {} title '{}'",
+                           i ? ", \\\n     " : "", q(in.replan_csv), i, axis, palette[i % 8], i == 0 ? 1 : 2,
+                           i == 0 ? std::string("first plan") : fmt::format("re-plan {}", i));
+    paths += fmt::format(", \\\n     {} using \"t_s\":\"{}_m\" with lines lw 1.5 lc rgb 'black' title 'flown'\n", q(in.flights.front().csv), axis);
+  }
+  paths += "unset multiplot\n";
+  figs.push_back({"replan_paths", "Re-planning in flight: position against time, the first plan, each re-plan from where the vehicle was, and the flown path", paths});
+  std::string lat = "t_request_s,latency_ms,switched\n";
+  if (in.replan_summary.contains("records"))
+    for (const auto& r : in.replan_summary["records"])
+      lat += fmt::format("{},{},{}\n", num(r, "t_request_s", 0.0), 1e3 * num(r, "latency_s", 0.0),
+                         get_or(r, "outcome", std::string()) == "switched" ? 1 : 0);
+  write_file_atomic(out / "replan_latency.csv", lat);
+  figs.push_back({"replan_latency", "Re-plan solve latency (wall time) against the flight time it was asked at; filled: switched, open: dropped",
+                  fmt::format("set xlabel 'flight time of the request [s]'\nset ylabel 'latency [ms]'\nset yrange [0:*]\nset key top left\n"
+                              "plot {0} using \"t_request_s\":(column(\"switched\") > 0 ? column(\"latency_ms\") : NaN) with points pt 7 ps 1.5 lc rgb '#1f77b4' title 'switched', \\\n"
+                              "     {0} using \"t_request_s\":(column(\"switched\") > 0 ? NaN : column(\"latency_ms\")) with points pt 6 ps 1.5 lw 2 lc rgb '#d62728' title 'failed, late or dropped'\n",
+                              q(out / "replan_latency.csv"))});
+  return figs;
+}
+
+std::vector<Figure> tune_convergence_figure(const Inputs& in) {
+  if (read_csv(in.convergence_csv.string()).rows() == 0) return {};  // a run stopped before its first generation has none
+  return {{"tune_convergence", "Tuner convergence: best objective against evaluations",
+           fmt::format("set xlabel 'objective evaluations'\nset ylabel 'objective'\nset logscale y\n"
+                       "plot {0} using \"evaluations\":\"best_objective\" with steps lw 2 lc rgb '#d62728' title 'best so far', \\\n"
+                       "     {0} using \"evaluations\":\"generation_best_objective\" with points pt 7 ps 0.5 lc rgb '#1f77b4' title 'generation best'\n",
+                       q(in.convergence_csv))}};
+}
+
+std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
+  std::vector<Figure> figs;
+  const auto add = [&figs](std::vector<Figure> more) {
+    for (Figure& f : more) figs.push_back(std::move(f));
+  };
+  if (!in.plan_csv.empty() || !in.flights.empty()) {
+    add(path_figure(in));
+    add(time_series_figures(in));
+    add(rotor_speed_figure(in));
+    add(power_energy_figure(in, out));
+  }
+  if (!in.sweep_csv.empty()) {
+    add(sweep_figure(in));
+    add(energy_per_metre_figure(in));
+  }
+  if (!in.mc_csv.empty()) add(mc_histogram_figure(in));
+  if (!in.envelope_csv.empty()) add(envelope_figure(in));
   if (!in.compare_dir.empty()) {
-    // The least-energy front with every compared trajectory as a point (planned filled, flown hollow), then
-    // each one's planned power and path. Row names come from compare.json, in the order of compare.csv.
-    const fs::path table = in.compare_dir / "compare.csv", front = in.compare_dir / "compare_front.csv";
-    std::vector<std::pair<std::string, nlohmann::json>> rows;
-    if (in.compare_summary.contains("rows") && in.compare_summary["rows"].is_array())
-      for (const auto& r : in.compare_summary["rows"])
-        if (r.is_object() && get_or(r, "planned", false) && r.contains("plan") && r["plan"].is_object()) {
-          // The name picks the file compare_NAME.csv beside compare.json: letters, digits, - and _ only.
-          const std::string name = get_or(r, "name", std::string());
-          if (name.empty() || name.size() > 64 ||
-              name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") != std::string::npos)
-            throw InputError(fmt::format("{}: rows[].name: {} is not a compared trajectory's name", (in.compare_dir / "compare.json").string(),
-                                         input_excerpt(name)));
-          rows.emplace_back(name, r["plan"]);
-        }
-    // Axes on the planned points (a flight that settled far later, or used far more, is off the chart and in
-    // the table); least-energy labels below left, the baselines' above right, so rows of one duration part.
-    double t_max = 0.0, e_max = 0.0, e_min = 1e300;
-    for (const auto& [name, plan] : rows) {
-      t_max = std::max(t_max, num(plan, "duration_s", 0.0));
-      e_max = std::max(e_max, num(plan, "energy_J", 0.0));
-      e_min = std::min(e_min, num(plan, "energy_J", 0.0));
-    }
-    std::string body = fmt::format("set xlabel 'duration; flown: time to completion [s]'\nset ylabel 'energy [J]'\nset key top left\n"
-                                   "set xrange [0:{:.3f}]\nset yrange [{:.3f}:{:.3f}]\n", 1.25 * t_max, rows.empty() ? 0.0 : 0.8 * e_min, 1.3 * e_max);
-    for (std::size_t i = 0; i < rows.size(); ++i) {
-      const bool ours = rows[i].first.rfind("least_energy", 0) == 0;
-      body += fmt::format("set label {} {} at first {}, first {} {} font ',8' noenhanced\n", i + 1, q(rows[i].first),
-                          num(rows[i].second, "duration_s", 0.0), num(rows[i].second, "energy_J", 0.0),
-                          ours ? "right offset -0.8,-0.9" : "left offset 0.8,0.9");
-    }
-    std::vector<std::string> items;
-    if (fs::exists(front))
-      items.push_back(fmt::format("{} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 ps 0.6 lc rgb '#888888' title 'least energy at a fixed final time'", q(front)));
-    items.push_back(fmt::format("{} using \"duration_s\":(column(\"planned\") > 0 ? column(\"planned_energy_J\") : NaN) with points pt 5 ps 1.4 lc rgb '#1f77b4' title 'planned'", q(table)));
-    items.push_back(fmt::format("{} using \"completion_time_s\":(column(\"completed\") > 0 ? column(\"flown_energy_J\") : NaN) with points pt 6 ps 1.8 lw 2 lc rgb '#d62728' title 'flown, to completion'", q(table)));
-    body += "plot ";
-    for (std::size_t i = 0; i < items.size(); ++i) body += (i ? ", \\\n     " : "") + items[i];
-    figs.push_back({"compare_front", "Energy against duration: the least-energy front and each compared trajectory, planned and flown", body + "\n"});
-    std::string power = "set xlabel 't [s]'\nset ylabel 'power [W]'\nset key outside right top noenhanced\nplot ";
-    std::string paths = "set xlabel 'x [m]'\nset ylabel 'y [m]'\nset zlabel 'z [m]'\nset view 60, 30\nset ticslevel 0\nset key outside right top noenhanced\nsplot ";
-    for (std::size_t i = 0; i < rows.size(); ++i) {
-      const fs::path series = in.compare_dir / ("compare_" + rows[i].first + ".csv");
-      const std::string style = fmt::format("lw {} lc rgb '{}' dt {}", rows[i].first.rfind("least_energy", 0) == 0 ? 2.5 : 1.5, palette[i % 8], 1 + static_cast<int>(i / 8));
-      power += fmt::format("{}{} using \"t_s\":\"power_W\" with lines {} title {}", i ? ", \\\n     " : "", q(series), style, q(rows[i].first));
-      paths += fmt::format("{}{} using \"x_m\":\"y_m\":\"z_m\" with lines {} title {}", i ? ", \\\n      " : "", q(series), style, q(rows[i].first));
-    }
-    if (!rows.empty()) {
-      figs.push_back({"compare_power", "Planned motor power of each compared trajectory", power + "\n"});
-      figs.push_back({"compare_paths", "Paths of the compared trajectories", paths + "\n"});
-    }
+    const auto rows = compared_rows(in);
+    add(compare_front_figure(in, rows));
+    add(compare_series_figures(in, rows));
   }
-  if (!in.replan_csv.empty()) {
-    // Re-planning in flight: every plan flown (the part of it flown solid) and the flown path; the solve
-    // latency of each re-plan against the time it was asked for.
-    const int plans = 1 + static_cast<int>(num(in.replan_summary, "switched", 0.0));
-    std::string paths = "set multiplot layout 3,1 title TITLE\nunset title\nset key outside right top noenhanced\nset xlabel 't [s]'\n";
-    for (const char* axis : {"x", "y", "z"}) {
-      paths += fmt::format("set ylabel '{} [m]'\nplot ", axis);
-      for (int i = 0; i < plans; ++i)
-        paths += fmt::format("{}{} using \"t_s\":(column(\"plan\") == {} ? column(\"{}_m\") : NaN) with lines lw 2 lc rgb '{}' dt {} title '{}'",
-                             i ? ", \\\n     " : "", q(in.replan_csv), i, axis, palette[i % 8], i == 0 ? 1 : 2,
-                             i == 0 ? std::string("first plan") : fmt::format("re-plan {}", i));
-      paths += fmt::format(", \\\n     {} using \"t_s\":\"{}_m\" with lines lw 1.5 lc rgb 'black' title 'flown'\n", q(in.flights.front().csv), axis);
-    }
-    paths += "unset multiplot\n";
-    figs.push_back({"replan_paths", "Re-planning in flight: position against time, the first plan, each re-plan from where the vehicle was, and the flown path", paths});
-    std::string lat = "t_request_s,latency_ms,switched\n";
-    if (in.replan_summary.contains("records"))
-      for (const auto& r : in.replan_summary["records"])
-        lat += fmt::format("{},{},{}\n", num(r, "t_request_s", 0.0), 1e3 * num(r, "latency_s", 0.0),
-                           get_or(r, "outcome", std::string()) == "switched" ? 1 : 0);
-    write_file_atomic(out / "replan_latency.csv", lat);
-    figs.push_back({"replan_latency", "Re-plan solve latency (wall time) against the flight time it was asked at; filled: switched, open: dropped",
-                    fmt::format("set xlabel 'flight time of the request [s]'\nset ylabel 'latency [ms]'\nset yrange [0:*]\nset key top left\n"
-                                "plot {0} using \"t_request_s\":(column(\"switched\") > 0 ? column(\"latency_ms\") : NaN) with points pt 7 ps 1.5 lc rgb '#1f77b4' title 'switched', \\\n"
-                                "     {0} using \"t_request_s\":(column(\"switched\") > 0 ? NaN : column(\"latency_ms\")) with points pt 6 ps 1.5 lw 2 lc rgb '#d62728' title 'failed, late or dropped'\n",
-                                q(out / "replan_latency.csv"))});
-  }
-  if (!in.convergence_csv.empty() && read_csv(in.convergence_csv.string()).rows() > 0)  // a run stopped before its first generation has none
-    figs.push_back({"tune_convergence", "Tuner convergence: best objective against evaluations",
-                    fmt::format("set xlabel 'objective evaluations'\nset ylabel 'objective'\nset logscale y\n"
-                                "plot {0} using \"evaluations\":\"best_objective\" with steps lw 2 lc rgb '#d62728' title 'best so far', \\\n"
-                                "     {0} using \"evaluations\":\"generation_best_objective\" with points pt 7 ps 0.5 lc rgb '#1f77b4' title 'generation best'\n",
-                                q(in.convergence_csv))});
+  if (!in.replan_csv.empty()) add(replan_figures(in, out));
+  if (!in.convergence_csv.empty()) add(tune_convergence_figure(in));
   return figs;
 }
 
