@@ -28,23 +28,24 @@ int launch_environment(const char* what) {
 }
 /// Started on more than one rank: MPI is only initialised then, so a plain `mc` never pays for it.
 bool launched_on_ranks() { return launch_environment("SIZE") > 1; }
-}  // namespace
 
-void add_mc_command(CLI::App& app, Common& common, Runner& run) {
-  static McSettings ms;
-  static std::string turbulence = "none", plan_dir, preset_name = "default", controller_file;
-  static SensorOptions sensors;
-  static int replay = -1;
-  static std::string sweep, mission_file;
-  static ReplanOptions replan;
-  static double rotor_accel_weight = 0.0;  // W s^4/rad^4, of the plan made here and of the re-plans
-  CLI::App* cmd = app.add_subcommand("mc", "Monte Carlo over wind, turbulence, gusts and model mismatch");
-  cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
-  std::string& out = out_option(cmd, "quadjoule-out/mc");
-  cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
+
+/// The mc command's options, as CLI11 fills them.
+struct McCliOptions {
+  McSettings ms;
+  std::string turbulence = "none", plan_dir, preset_name = "default", controller_file;
+  SensorOptions sensors;
+  int replay = -1;
+  std::string sweep, mission_file;
+  ReplanOptions replan;
+  double rotor_accel_weight = 0.0;  // W s^4/rad^4, of the plan made here and of the re-plans
+};
+
+void add_mc_options(CLI::App* cmd, McCliOptions& o) {
+  McSettings& ms = o.ms;
   cmd->add_option("-n,--runs", ms.runs, "number of runs")->capture_default_str()->check(CLI::Range(1, 1000000));
   cmd->add_option("--wind", ms.wind_speed, "steady wind speed [m/s], random direction per run")->capture_default_str()->check(CLI::Range(0.0, 30.0));
-  cmd->add_option("--turbulence", turbulence, "Dryden turbulence: none, light, moderate, severe")->capture_default_str()->check(CLI::IsMember({"none", "light", "moderate", "severe"}));
+  cmd->add_option("--turbulence", o.turbulence, "Dryden turbulence: none, light, moderate, severe")->capture_default_str()->check(CLI::IsMember({"none", "light", "moderate", "severe"}));
   cmd->add_option("--gust", ms.gust, "1-cosine gust amplitude [m/s], random direction and time per run")->capture_default_str()->check(CLI::Range(0.0, 30.0));
   cmd->add_option("--mass-scale", ms.mass_scale, "plant mass / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
   cmd->add_option("--inertia-scale", ms.inertia_scale, "plant inertia / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
@@ -54,209 +55,265 @@ void add_mc_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--motor-lag", ms.motor_lag, "plant rotor time constant [s] (default: the nominal)")->check(CLI::Range(1e-4, 0.2));
   cmd->add_option("--seed", ms.seed, "seed; run i uses seed and i")->capture_default_str();
   cmd->add_option("--threads", ms.threads, "threads, 0 = all hardware threads")->capture_default_str()->check(CLI::Range(0, 256));
-  cmd->add_option("--plan", plan_dir, "a plan output directory (default: plan the default mission)")->check(CLI::ExistingDirectory);
-  cmd->add_option("--preset", preset_name, "controller preset")->capture_default_str()->check(CLI::IsMember({"default", "seed"}));
-  cmd->add_option("--controller", controller_file, "controller YAML overriding the preset")->check(CLI::ExistingFile);
-  add_sensor_options(cmd, sensors, false);
-  cmd->add_option("--sweep", sweep, "the robustness envelope: AXIS=LO:HI:N (wind, gust [m/s], position-noise [m], mass-scale), "
+  cmd->add_option("--plan", o.plan_dir, "a plan output directory (default: plan the default mission)")->check(CLI::ExistingDirectory);
+  cmd->add_option("--preset", o.preset_name, "controller preset")->capture_default_str()->check(CLI::IsMember({"default", "seed"}));
+  cmd->add_option("--controller", o.controller_file, "controller YAML overriding the preset")->check(CLI::ExistingFile);
+  add_sensor_options(cmd, o.sensors, false);
+  cmd->add_option("--sweep", o.sweep, "the robustness envelope: AXIS=LO:HI:N (wind, gust [m/s], position-noise [m], mass-scale), "
                   "-n runs at each of N values; writes mc_sweep.csv / mc_sweep.json");
-  cmd->add_option("--mission", mission_file, "mission YAML file: planned first unless --plan is given (then the plan must be its); "
+  cmd->add_option("--mission", o.mission_file, "mission YAML file: planned first unless --plan is given (then the plan must be its); "
                   "its events happen in flight with --replan")->check(CLI::ExistingFile);
-  add_replan_options(cmd, replan, "; each run also flies the plan made once on the same disturbances, for comparison");
-  add_rotor_accel_weight_option(cmd, rotor_accel_weight);
-  cmd->add_option("--replay", replay, "fly run I of the table alone and write its track.csv / track.json into --out")->check(CLI::Range(0, 999999));
+  add_replan_options(cmd, o.replan, "; each run also flies the plan made once on the same disturbances, for comparison");
+  add_rotor_accel_weight_option(cmd, o.rotor_accel_weight);
+  cmd->add_option("--replay", o.replay, "fly run I of the table alone and write its track.csv / track.json into --out")->check(CLI::Range(0, 999999));
+}
+
+/// What every mode of mc flies: the parameters, the controller, the plan and where the files go.
+struct McJob {
+  const Common& common;
+  McCliOptions& o;
+  Params params;
+  ControllerSettings settings;
+  Trajectory plan;
+  double energy_plan = 0.0;  ///< J
+  std::filesystem::path dir;
+};
+
+/// --replay I: run I flown alone, its track files written.
+int replay_run(const McJob& job) {
+  const McCliOptions& o = job.o;
+  if (launched_on_ranks() && launch_environment("RANK") > 0) return 0;  // one flight: rank 0 flies it
+  const Params plant = mismatched_plant(job.params, o.ms);
+  const auto [mr, tr] = mc_run(plant, job.params, job.settings, job.plan, job.energy_plan, o.ms, o.replay, true);
+  nlohmann::json extra = nlohmann::json::object();
+  if (mr.replan)
+    extra["replan"] = {{"requested", mr.replan->requested}, {"switched", mr.replan->switched}, {"failed", mr.replan->failed},
+                       {"late", mr.replan->late}, {"dropped", mr.replan->dropped},
+                       {"once", {{"completion_time_s", mr.replan->completion_once >= 0 ? nlohmann::json(mr.replan->completion_once) : nlohmann::json()},
+                                 {"diverged", mr.replan->diverged_once}, {"energy_at_completion_J", mr.replan->energy_once}}}};
+  nlohmann::json j = write_track_outputs(job.dir, tr, job.settings, plant, "mc --replay", extra);
+  const TrackMetrics& m = mr.metrics;
+  std::cout << fmt::format("mc run {} (seed {}, wind from {:.1f} deg): {}  completion {}  RMS {:.2f} cm  max {:.2f} cm\n", o.replay, mr.seed,
+                           mr.wind_direction * 180.0 / 3.141592653589793,
+                           m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
+                           m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"),
+                           100 * m.rms_pos_err, 100 * m.max_pos_err);
+  if (m.recovery_entries > 0)
+    std::cout << fmt::format("recovery: {} entr{}, {:.2f} s in the recovery mode{}\n", m.recovery_entries, m.recovery_entries == 1 ? "y" : "ies",
+                             m.recovery_time, m.recovering_at_end ? ", still recovering at the end" : "");
+  if (const auto& rp = mr.replan)
+    std::cout << fmt::format("re-plans: {} requested, {} switched, {} failed, {} late, {} dropped; the plan made once: {}\n", rp->requested,
+                             rp->switched, rp->failed, rp->late, rp->dropped,
+                             rp->diverged_once ? "DIVERGED" : rp->completion_once >= 0 ? fmt::format("completed {:.3f} s", rp->completion_once) : std::string("not completed"));
+  std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv\n", job.dir.string());
+  return 0;
+}
+
+nlohmann::json sweep_summary(const McJob& job, const SweepSpec& spec, const Table& t) {
+  nlohmann::json j;
+  j["command"] = "mc --sweep";
+  j["preset"] = job.settings.name;
+  j["axis"] = to_string(spec.axis);
+  j["unit"] = unit_of(spec.axis);
+  j["runs_per_value"] = job.o.ms.runs;
+  j["seed"] = job.o.ms.seed;
+  j["interrupted"] = interrupted().load();
+  j["tf_plan_s"] = job.plan.duration();
+  j["energy_plan_J"] = job.energy_plan;
+  j["points"] = nlohmann::json::array();
+  for (std::size_t r = 0; r < t.rows(); ++r) {
+    nlohmann::json row;
+    for (std::size_t c = 0; c < t.columns().size(); ++c) row[t.columns()[c]] = t.at(r, c);
+    j["points"].push_back(row);
+  }
+  return j;
+}
+
+/// --sweep AXIS=LO:HI:N: the robustness envelope, -n runs at each value.
+int run_sweep(const McJob& job, const SweepSpec& spec, std::chrono::steady_clock::time_point t0) {
+  const McCliOptions& o = job.o;
+  const std::vector<EnvelopePoint> pts = mc_sweep(job.params, job.settings, job.plan, job.energy_plan, o.ms, spec, [&](int done, int total) {
+    show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                  fmt::format("mc --sweep: {}/{} runs", done, total));
+  }, interrupted());
+  release_sigint();
+  end_progress();
+  const Table t = sweep_table(pts, spec.axis);
+  const nlohmann::json j = sweep_summary(job, spec, t);
+  OutputSet files(job.dir);
+  files.add("mc_sweep.csv", t.to_csv());
+  files.add("mc_sweep.json", j.dump(2) + "\n");
+  files.commit();
+  if (job.common.json) {
+    std::cout << j.dump(2) << "\n";
+    return 0;
+  }
+  std::cout << fmt::format("mc --sweep {}: {} runs per value{}\n", o.sweep, o.ms.runs, interrupted().load() ? " (interrupted)" : "");
+  std::cout << fmt::format("  {:>10}  {:>11}  {:>17}  {:>9}  {:>14}  {:>14}  {:>14}\n", fmt::format("{} [{}]", to_string(spec.axis), unit_of(spec.axis)),
+                           "divergences", "rate (95 % CI)", "recovered", "RMS p50 [cm]", "RMS p95 [cm]", "compl. p95 [s]");
+  for (std::size_t r = 0; r < t.rows(); ++r)
+    std::cout << fmt::format("  {:>10.4g}  {:>11}  {:>5.2f} % ({:.2f}-{:.2f})  {:>9}  {:>14.2f}  {:>14.2f}  {:>14.3f}\n", t.at(r, 0), int(t.at(r, 2)),
+                             100 * t.at(r, 3), 100 * t.at(r, 4), 100 * t.at(r, 5), int(t.at(r, 7)), 100 * t.at(r, 8), 100 * t.at(r, 9), t.at(r, 10));
+  std::cout << fmt::format("wrote {0}/mc_sweep.json, {0}/mc_sweep.csv\n", job.dir.string());
+  return 0;
+}
+
+/// mc.json's "settings": what the runs were flown with.
+nlohmann::json mc_settings_json(const McJob& job, int mpi_ranks) {
+  const McSettings& ms = job.o.ms;
+  nlohmann::json s = {{"wind_mps", ms.wind_speed}, {"turbulence", to_string(ms.turbulence)}, {"gust_mps", ms.gust},
+                      {"mass_scale", ms.mass_scale}, {"inertia_scale", ms.inertia_scale}, {"cT_scale", ms.cT_scale},
+                      {"cQ_scale", ms.cQ_scale}, {"motor_lag_s", ms.motor_lag > 0 ? ms.motor_lag : job.params.actuator.time_constant},
+                      {"seed", ms.seed}, {"interrupted", interrupted().load()},
+                      {"rotor_accel_weight_W_s4_per_rad4", job.o.plan_dir.empty() ? nlohmann::json(job.o.rotor_accel_weight) : nlohmann::json()}};
+  s["mpi_ranks"] = mpi_ranks;
+  if (ms.sensors) {
+    const SensorSettings& ss = *ms.sensors;
+    s["sensors"] = {{"position_sigma_m", ss.position_sigma}, {"position_rate_hz", ss.position_rate},
+                    {"position_delay_s", ss.position_delay}, {"yaw_sigma_rad", ss.yaw_sigma},
+                    {"gyro_noise_density_radps_per_rthz", ss.imu.gyro_noise_density},
+                    {"accel_noise_density_mps2_per_rthz", ss.imu.accel_noise_density},
+                    {"gyro_bias_sigma_radps", ss.imu.gyro_bias_sigma}, {"accel_bias_sigma_mps2", ss.imu.accel_bias_sigma},
+                    {"fault_probability", ss.fault_probability}};
+  } else {
+    s["sensors"] = nullptr;
+  }
+  return s;
+}
+
+void print_mc_summary(const McResult& r, const nlohmann::json& j, const std::filesystem::path& dir) {
+  std::cout << fmt::format("mc: {} runs, {} failures, {} divergences, {} with a recovery ({:.1f} s)\n", r.run_count(), r.failures,
+                           r.divergences, r.recovered, r.wall_time);
+  for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "completion_time_s", "energy_J", "estimation_rms_position_error_m", "estimation_nis_mean"})
+    if (j.contains(key))
+      std::cout << fmt::format("  {:<18} p50 {:10.4f}  p95 {:10.4f}  max {:10.4f}\n", key, j[key]["p50"].get<double>(),
+                               j[key]["p95"].get<double>(), j[key]["max"].get<double>());
+  if (j.contains("replan")) {
+    const nlohmann::json& rp = j["replan"];
+    const auto ms_of = [&](const char* q) { return rp["latency_s"][q].is_null() ? 0.0 : 1e3 * rp["latency_s"][q].get<double>(); };
+    std::cout << fmt::format("  re-plans: {} requested, {} switched, {} failed, {} late, {} dropped; latency p50 {:.0f} ms, p95 {:.0f} ms, max {:.0f} ms\n",
+                             rp["requested"].get<int>(), rp["switched"].get<int>(), rp["failed"].get<int>(), rp["late"].get<int>(),
+                             rp["dropped"].get<int>(), ms_of("p50"), ms_of("p95"), ms_of("max"));
+    std::cout << fmt::format("  the plan made once on the same runs: {} failures, {} divergences; energy at completion {:+.2f}% with re-planning, at arrival {:+.2f}%, completion {:+.1f} s in all ({} runs where both completed)\n",
+                             rp["once_failures"].get<int>(), rp["once_divergences"].get<int>(),
+                             100 * rp["energy_change_vs_once"].get<double>(), 100 * rp["energy_at_arrival_change_vs_once"].get<double>(),
+                             rp["completion_time_s"].get<double>() - rp["completion_time_once_s"].get<double>(),
+                             rp["runs_compared"].get<std::size_t>());
+  }
+  std::cout << fmt::format("wrote {0}/mc.json, {0}/mc.csv\n", dir.string());
+}
+
+#ifdef QUADJOULE_WITH_MPI
+using MaybeMpi = std::optional<MpiSession>;
+#else
+struct MaybeMpi {};
+#endif
+
+/// The Monte Carlo table: mc.csv is streamed row by row as the runs finish (in run order), and the runs
+/// themselves are not kept: 100,000 runs hold their tally (about 50 bytes a run), not a table. Rank 0 writes.
+int run_table(McJob& job, MaybeMpi& mpi, bool root, std::chrono::steady_clock::time_point t0) {
+  McSettings& ms = job.o.ms;
+  const auto progress = [&](int done, int total) {
+    if (!root) return;
+    show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                  fmt::format("mc: {}/{} runs", done, total));
+  };
+  std::optional<OutputSet> files;
+  std::size_t csv = 0;
+  if (root) {
+    files.emplace(job.dir);
+    csv = files->open("mc.csv");
+    files->append(csv, csv_header(mc_columns(job.o.replan.enabled)));
+  }
+  std::string row_text;
+  ms.keep_runs = false;
+  ms.on_run = [&](const McRun& finished) {
+    if (!files) return;
+    const std::vector<double> row = mc_row(finished);
+    row_text.clear();
+    append_csv_row(row_text, row.data(), row.size());
+    files->append(csv, row_text);
+  };
+#ifdef QUADJOULE_WITH_MPI
+  const McResult r = mpi ? mpi->monte_carlo(job.params, job.settings, job.plan, job.energy_plan, ms, progress, interrupted())
+                         : monte_carlo(job.params, job.settings, job.plan, job.energy_plan, ms, progress, interrupted());
+  const int ranks = mpi ? mpi->size() : 1;
+#else
+  (void)mpi;
+  const McResult r = monte_carlo(job.params, job.settings, job.plan, job.energy_plan, ms, progress, interrupted());
+  const int ranks = 1;
+#endif
+  release_sigint();
+  if (!root) return 0;  // rank 0 writes
+  end_progress();
+  nlohmann::json j = r.summary();
+  j["command"] = "mc";
+  j["preset"] = job.settings.name;
+  j["tf_plan_s"] = job.plan.duration();
+  j["energy_plan_J"] = job.energy_plan;
+  j["settings"] = mc_settings_json(job, ranks);
+  files->add("mc.json", j.dump(2) + "\n");
+  files->commit();
+  if (job.common.json)
+    std::cout << j.dump(2) << "\n";
+  else
+    print_mc_summary(r, j, job.dir);
+  return 0;
+}
+
+int run_mc(const Common& common, McCliOptions& o) {
+  McSettings& ms = o.ms;
+  if (const SensorSettings* ss = o.sensors.get()) ms.sensors = *ss;
+  ms.unmodelled_drag = Vec3::Constant(ms.unmodelled_drag(0));
+  McJob job{common, o, common.params_file.empty() ? Params{} : load_params(common.params_file), preset(o.preset_name), {}, 0.0, common.out_dir};
+  if (!o.controller_file.empty()) job.settings = load_controller(o.controller_file, job.settings);
+  ms.turbulence = parse_turbulence(o.turbulence);
+  std::optional<SweepSpec> spec;
+  if (!o.sweep.empty()) {
+    if (o.replay >= 0) throw InputError("mc: --sweep and --replay do not go together (replay one run of one value instead)");
+    spec = parse_sweep(o.sweep);
+  }
+  FlightPlan fp = plan_for_flight(job.params, o.plan_dir, "mc", o.mission_file, o.rotor_accel_weight);
+  if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
+  job.plan = std::move(fp.trajectory);
+  job.energy_plan = fp.energy;
+  const Mission mission = flight_mission(o.mission_file, o.plan_dir, job.plan, o.replan.enabled);
+  if (o.replan.enabled) {
+    if (launched_on_ranks()) throw InputError("mc --replan: not on MPI ranks yet (the re-plan figures are not gathered); run it in one process");
+    ReplanSettings rs = o.replan.get();
+    rs.planner.rotor_accel_weight = o.rotor_accel_weight;
+    ms.flight = replanning_mc_flight(std::make_shared<const Trajectory>(job.plan), mission, job.energy_plan, rs);
+  }
+  if (o.replay >= 0) return replay_run(job);
+  MaybeMpi mpi;
+#ifdef QUADJOULE_WITH_MPI
+  if (launched_on_ranks()) mpi.emplace();
+  const bool root = !mpi || mpi->is_root();
+  if (spec && !root) return 0;  // a sweep runs on rank 0 alone
+#else
+  if (launched_on_ranks())
+    throw InputError("mc: started on several MPI ranks, but this build has no MPI (QUADJOULE_WITH_MPI off)");
+  const bool root = true;
+#endif
+  if (root) ensure_directory(job.dir);
+  catch_sigint();
+  const auto t0 = std::chrono::steady_clock::now();
+  if (spec) return run_sweep(job, *spec, t0);
+  return run_table(job, mpi, root, t0);
+}
+
+}  // namespace
+
+void add_mc_command(CLI::App& app, Common& common, Runner& run) {
+  static McCliOptions o;
+  CLI::App* cmd = app.add_subcommand("mc", "Monte Carlo over wind, turbulence, gusts and model mismatch");
+  cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
+  std::string& out = out_option(cmd, "quadjoule-out/mc");
+  cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
+  add_mc_options(cmd, o);
   cmd->callback([&common, &run, &out] {
     common.out_dir = out;
-    run = [&common] {
-      if (const SensorSettings* ss = sensors.get()) ms.sensors = *ss;
-      ms.unmodelled_drag = Vec3::Constant(ms.unmodelled_drag(0));
-      const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
-      ControllerSettings s = preset(preset_name);
-      if (!controller_file.empty()) s = load_controller(controller_file, s);
-      ms.turbulence = parse_turbulence(turbulence);
-      std::optional<SweepSpec> spec;
-      if (!sweep.empty()) {
-        if (replay >= 0) throw InputError("mc: --sweep and --replay do not go together (replay one run of one value instead)");
-        spec = parse_sweep(sweep);
-      }
-      const FlightPlan fp = plan_for_flight(p, plan_dir, "mc", mission_file, rotor_accel_weight);
-      if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
-      const Trajectory& plan = fp.trajectory;
-      const double energy_plan = fp.energy;
-      const Mission mission = flight_mission(mission_file, plan_dir, plan, replan.enabled);
-      if (replan.enabled) {
-        if (launched_on_ranks()) throw InputError("mc --replan: not on MPI ranks yet (the re-plan figures are not gathered); run it in one process");
-        ReplanSettings rs = replan.get();
-        rs.planner.rotor_accel_weight = rotor_accel_weight;
-        ms.flight = replanning_mc_flight(std::make_shared<const Trajectory>(plan), mission, energy_plan, rs);
-      }
-      const std::filesystem::path dir = common.out_dir;
-      if (replay >= 0) {
-        if (launched_on_ranks() && launch_environment("RANK") > 0) return 0;  // one flight: rank 0 flies it
-        const Params plant = mismatched_plant(p, ms);
-        const auto [mr, tr] = mc_run(plant, p, s, plan, energy_plan, ms, replay, true);
-        nlohmann::json extra = nlohmann::json::object();
-        if (mr.replan)
-          extra["replan"] = {{"requested", mr.replan->requested}, {"switched", mr.replan->switched}, {"failed", mr.replan->failed},
-                             {"late", mr.replan->late}, {"dropped", mr.replan->dropped},
-                             {"once", {{"completion_time_s", mr.replan->completion_once >= 0 ? nlohmann::json(mr.replan->completion_once) : nlohmann::json()},
-                                       {"diverged", mr.replan->diverged_once}, {"energy_at_completion_J", mr.replan->energy_once}}}};
-        nlohmann::json j = write_track_outputs(dir, tr, s, plant, "mc --replay", extra);
-        const TrackMetrics& m = mr.metrics;
-        std::cout << fmt::format("mc run {} (seed {}, wind from {:.1f} deg): {}  completion {}  RMS {:.2f} cm  max {:.2f} cm\n", replay, mr.seed,
-                                 mr.wind_direction * 180.0 / 3.141592653589793,
-                                 m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
-                                 m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"),
-                                 100 * m.rms_pos_err, 100 * m.max_pos_err);
-        if (m.recovery_entries > 0)
-          std::cout << fmt::format("recovery: {} entr{}, {:.2f} s in the recovery mode{}\n", m.recovery_entries, m.recovery_entries == 1 ? "y" : "ies",
-                                   m.recovery_time, m.recovering_at_end ? ", still recovering at the end" : "");
-        if (const auto& rp = mr.replan)
-          std::cout << fmt::format("re-plans: {} requested, {} switched, {} failed, {} late, {} dropped; the plan made once: {}\n", rp->requested,
-                                   rp->switched, rp->failed, rp->late, rp->dropped,
-                                   rp->diverged_once ? "DIVERGED" : rp->completion_once >= 0 ? fmt::format("completed {:.3f} s", rp->completion_once) : std::string("not completed"));
-        std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv\n", dir.string());
-        return 0;
-      }
-#ifdef QUADJOULE_WITH_MPI
-      std::optional<MpiSession> mpi;
-      if (launched_on_ranks()) mpi.emplace();
-      const bool root = !mpi || mpi->is_root();
-      if (spec && !root) return 0;  // a sweep runs on rank 0 alone
-#else
-      if (launched_on_ranks())
-        throw InputError("mc: started on several MPI ranks, but this build has no MPI (QUADJOULE_WITH_MPI off)");
-      const bool root = true;
-#endif
-      if (root) ensure_directory(dir);
-      catch_sigint();
-      const auto t0 = std::chrono::steady_clock::now();
-      if (spec) {
-        const std::vector<EnvelopePoint> pts = mc_sweep(p, s, plan, energy_plan, ms, *spec, [&](int done, int total) {
-          show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
-                        fmt::format("mc --sweep: {}/{} runs", done, total));
-        }, interrupted());
-        release_sigint();
-        end_progress();
-        const Table t = sweep_table(pts, spec->axis);
-        nlohmann::json j;
-        j["command"] = "mc --sweep";
-        j["preset"] = s.name;
-        j["axis"] = to_string(spec->axis);
-        j["unit"] = unit_of(spec->axis);
-        j["runs_per_value"] = ms.runs;
-        j["seed"] = ms.seed;
-        j["interrupted"] = interrupted().load();
-        j["tf_plan_s"] = plan.duration();
-        j["energy_plan_J"] = energy_plan;
-        j["points"] = nlohmann::json::array();
-        for (std::size_t r = 0; r < t.rows(); ++r) {
-          nlohmann::json row;
-          for (std::size_t c = 0; c < t.columns().size(); ++c) row[t.columns()[c]] = t.at(r, c);
-          j["points"].push_back(row);
-        }
-        OutputSet files(dir);
-        files.add("mc_sweep.csv", t.to_csv());
-        files.add("mc_sweep.json", j.dump(2) + "\n");
-        files.commit();
-        if (common.json) {
-          std::cout << j.dump(2) << "\n";
-        } else {
-          std::cout << fmt::format("mc --sweep {}: {} runs per value{}\n", sweep, ms.runs, interrupted().load() ? " (interrupted)" : "");
-          std::cout << fmt::format("  {:>10}  {:>11}  {:>17}  {:>9}  {:>14}  {:>14}  {:>14}\n", fmt::format("{} [{}]", to_string(spec->axis), unit_of(spec->axis)),
-                                   "divergences", "rate (95 % CI)", "recovered", "RMS p50 [cm]", "RMS p95 [cm]", "compl. p95 [s]");
-          for (std::size_t r = 0; r < t.rows(); ++r)
-            std::cout << fmt::format("  {:>10.4g}  {:>11}  {:>5.2f} % ({:.2f}-{:.2f})  {:>9}  {:>14.2f}  {:>14.2f}  {:>14.3f}\n", t.at(r, 0), int(t.at(r, 2)),
-                                     100 * t.at(r, 3), 100 * t.at(r, 4), 100 * t.at(r, 5), int(t.at(r, 7)), 100 * t.at(r, 8), 100 * t.at(r, 9), t.at(r, 10));
-          std::cout << fmt::format("wrote {0}/mc_sweep.json, {0}/mc_sweep.csv\n", dir.string());
-        }
-        return 0;
-      }
-      const auto progress = [&](int done, int total) {
-        if (!root) return;
-        show_progress(double(done) / total, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
-                      fmt::format("mc: {}/{} runs", done, total));
-      };
-      // mc.csv is streamed row by row as the runs finish (in run order), and the runs themselves are not
-      // kept: 100,000 runs hold their tally (about 50 bytes a run), not a table. Rank 0 writes.
-      std::optional<OutputSet> files;
-      std::size_t csv = 0;
-      if (root) {
-        files.emplace(dir);
-        csv = files->open("mc.csv");
-        files->append(csv, csv_header(mc_columns(replan.enabled)));
-      }
-      std::string row_text;
-      ms.keep_runs = false;
-      ms.on_run = [&](const McRun& finished) {
-        if (!files) return;
-        const std::vector<double> row = mc_row(finished);
-        row_text.clear();
-        append_csv_row(row_text, row.data(), row.size());
-        files->append(csv, row_text);
-      };
-#ifdef QUADJOULE_WITH_MPI
-      const McResult r = mpi ? mpi->monte_carlo(p, s, plan, energy_plan, ms, progress, interrupted())
-                             : monte_carlo(p, s, plan, energy_plan, ms, progress, interrupted());
-#else
-      const McResult r = monte_carlo(p, s, plan, energy_plan, ms, progress, interrupted());
-#endif
-      release_sigint();
-      if (!root) return 0;  // rank 0 writes
-      end_progress();
-      nlohmann::json j = r.summary();
-      j["command"] = "mc";
-      j["preset"] = s.name;
-      j["tf_plan_s"] = plan.duration();
-      j["energy_plan_J"] = energy_plan;
-      j["settings"] = {{"wind_mps", ms.wind_speed}, {"turbulence", to_string(ms.turbulence)}, {"gust_mps", ms.gust},
-                       {"mass_scale", ms.mass_scale}, {"inertia_scale", ms.inertia_scale}, {"cT_scale", ms.cT_scale},
-                       {"cQ_scale", ms.cQ_scale}, {"motor_lag_s", ms.motor_lag > 0 ? ms.motor_lag : p.actuator.time_constant},
-                       {"seed", ms.seed}, {"interrupted", interrupted().load()},
-                       {"rotor_accel_weight_W_s4_per_rad4", plan_dir.empty() ? nlohmann::json(rotor_accel_weight) : nlohmann::json()}};
-#ifdef QUADJOULE_WITH_MPI
-      j["settings"]["mpi_ranks"] = mpi ? mpi->size() : 1;
-#else
-      j["settings"]["mpi_ranks"] = 1;
-#endif
-      if (ms.sensors) {
-        const SensorSettings& ss = *ms.sensors;
-        j["settings"]["sensors"] = {{"position_sigma_m", ss.position_sigma}, {"position_rate_hz", ss.position_rate},
-                                    {"position_delay_s", ss.position_delay}, {"yaw_sigma_rad", ss.yaw_sigma},
-                                    {"gyro_noise_density_radps_per_rthz", ss.imu.gyro_noise_density},
-                                    {"accel_noise_density_mps2_per_rthz", ss.imu.accel_noise_density},
-                                    {"gyro_bias_sigma_radps", ss.imu.gyro_bias_sigma}, {"accel_bias_sigma_mps2", ss.imu.accel_bias_sigma},
-                                    {"fault_probability", ss.fault_probability}};
-      } else {
-        j["settings"]["sensors"] = nullptr;
-      }
-      files->add("mc.json", j.dump(2) + "\n");
-      files->commit();
-      if (common.json) {
-        std::cout << j.dump(2) << "\n";
-      } else {
-        std::cout << fmt::format("mc: {} runs, {} failures, {} divergences, {} with a recovery ({:.1f} s)\n", r.run_count(), r.failures,
-                                 r.divergences, r.recovered, r.wall_time);
-        for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "completion_time_s", "energy_J", "estimation_rms_position_error_m", "estimation_nis_mean"})
-          if (j.contains(key))
-          std::cout << fmt::format("  {:<18} p50 {:10.4f}  p95 {:10.4f}  max {:10.4f}\n", key, j[key]["p50"].get<double>(),
-                                   j[key]["p95"].get<double>(), j[key]["max"].get<double>());
-        if (j.contains("replan")) {
-          const nlohmann::json& rp = j["replan"];
-          const auto ms_of = [&](const char* q) { return rp["latency_s"][q].is_null() ? 0.0 : 1e3 * rp["latency_s"][q].get<double>(); };
-          std::cout << fmt::format("  re-plans: {} requested, {} switched, {} failed, {} late, {} dropped; latency p50 {:.0f} ms, p95 {:.0f} ms, max {:.0f} ms\n",
-                                   rp["requested"].get<int>(), rp["switched"].get<int>(), rp["failed"].get<int>(), rp["late"].get<int>(),
-                                   rp["dropped"].get<int>(), ms_of("p50"), ms_of("p95"), ms_of("max"));
-          std::cout << fmt::format("  the plan made once on the same runs: {} failures, {} divergences; energy at completion {:+.2f}% with re-planning, at arrival {:+.2f}%, completion {:+.1f} s in all ({} runs where both completed)\n",
-                                   rp["once_failures"].get<int>(), rp["once_divergences"].get<int>(),
-                                   100 * rp["energy_change_vs_once"].get<double>(), 100 * rp["energy_at_arrival_change_vs_once"].get<double>(),
-                                   rp["completion_time_s"].get<double>() - rp["completion_time_once_s"].get<double>(),
-                                   rp["runs_compared"].get<std::size_t>());
-        }
-        std::cout << fmt::format("wrote {0}/mc.json, {0}/mc.csv\n", dir.string());
-      }
-      return 0;
-    };
+    run = [&common] { return run_mc(common, o); };
   });
 }
 
