@@ -85,7 +85,7 @@ static void BM_ClosedLoopDefaultMissionWithSensors(benchmark::State& state) {
 }
 BENCHMARK(BM_ClosedLoopDefaultMissionWithSensors)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 
-// Monte Carlo throughput (issue 13): 40 flights of the robustness case (3 m/s wind, moderate turbulence,
+// Monte Carlo throughput: 40 flights of the robustness case (3 m/s wind, moderate turbulence,
 // mass +10 %, sensors and the Kalman filter) on range(0) threads; the counter is flights per second.
 // Across machines: `mpirun -n K quadjoule mc` (docs/robustness.md, measured there).
 static void BM_MonteCarloRobustnessCase(benchmark::State& state) {

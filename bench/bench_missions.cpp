@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
                    "Plans every DIR/*.yaml (default: the repository's bench/missions) on --params (default:\n"
                    "presets/drag_model.yaml) and prints a table. The --initial-* flags set the first mesh\n"
                    "(PlannerSettings, docs/planner.md): its interval at a hover end [s] (default 0.04; 0: the\n"
-                   "Chebyshev mesh of 16 intervals used until session 10), at a waypoint [s] (0.3), the growth\n"
+                   "Chebyshev mesh of 16 intervals, the earlier first mesh), at a waypoint [s] (0.3), the growth\n"
                    "toward a phase's middle (2) and the points per interval (4). --yaw-rate-weight sets\n"
                    "PlannerSettings::yaw_rate_weight [W s^2/rad^2] (default 0.1; 0: the SPEC's problem),\n"
                    "--rotor-accel-weight PlannerSettings::rotor_accel_weight [W s^4/rad^4] (default 0),\n"

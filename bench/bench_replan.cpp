@@ -1,4 +1,4 @@
-// Re-plan latency from mid-flight (issue 16's target: p95 <= 200 ms on the 2-core machine): plans a
+// Re-plan latency from mid-flight (the target: p95 <= 200 ms on the 2-core machine): plans a
 // mission once, then re-plans it from its own state at every 0.25 s of its first 90 % (the in-flight
 // planner's request and settings, docs/replan.md), a moved goal too, and prints each solve and the p50 /
 // p95 / max latency. Usage: bench_replan [--params FILE] [--mission FILE] [--tolerance TOL] [--shift M]

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Re-planning against a plan made knowing the wind beforehand (issue 16's "within 2 %", docs/replan.md).
-# The issue's Monte Carlo case (default mission, drag model, a 5 m/s steady wind from a random direction
+# Re-planning against a plan made knowing the wind beforehand (the target "within 2 %", docs/replan.md).
+# The 5 m/s unknown-wind case (default mission, drag model, a 5 m/s steady wind from a random direction
 # per run that the first plan does not know, moderate turbulence, sensors and the Kalman filter) is flown
 # with `mc --replan` for the first N runs. Then, per run, the default mission is planned knowing that
 # run's steady wind (mission `wind:`) and flown on the same run (`mc --plan ... --replay I --wind 0`: the
@@ -9,7 +9,7 @@
 # at arrival [J] of the three flights; -1: did not complete) and prints the sums over the runs where all
 # three completed.
 # --calm: the same steady wind with no turbulence and exact measurements (no sensors, no filter), the
-# part of the gap that re-planning itself leaves (docs/replan.md, session 20).
+# part of the gap that re-planning itself leaves (docs/replan.md).
 # Usage: bench/known_wind.sh [-n N] [--seed S] [--build DIR] [--out DIR] [--rotor-accel-weight W] [--calm]
 #        [-- extra mc flags, e.g. --replan-wind-angle 40]   (defaults: 100 runs, seed 1616, build,
 #        /tmp/quadjoule-known-wind, weight 0; the weight goes to every plan and re-plan, docs/planner.md)
@@ -32,7 +32,7 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 [[ "$n" =~ ^[1-9][0-9]*$ ]] || { echo "known_wind.sh: -n '$n' is not a positive integer" >&2; exit 2; }
-q="$build/quadjoule" wind=5  # m/s, the issue's steady wind
+q="$build/quadjoule" wind=5  # m/s, the case's steady wind
 params=(--params "$here/presets/drag_model.yaml" --rotor-accel-weight "$weight")
 common=("${params[@]}" --seed "$seed")
 [[ $calm == 1 ]] || common+=(--turbulence moderate --sensors)

@@ -2,8 +2,9 @@
 // Plans the tests share, solved once per CTest run instead of once per test process: the fixture tests
 // `Fixture.DefaultPlan*` (tests/CMakeLists.txt) run `quadjoule plan` into subdirectories of the directory
 // that QUADJOULE_TEST_FIXTURES names, before any test. A test executable run outside CTest (no variable)
-// solves the plan in-process, as the fixture does. A plan read back from its files is the plan
-// in memory to the last bit (Planner.PlanFilesRoundTrip), so seeded results do not depend on which.
+// solves the plan in-process, as the fixture does. A plan read back from its files is the plan in memory
+// to the last bit (Planner.APlanReadBackFromItsFilesIsThePlanToTheLastBit), so seeded results do not
+// depend on which.
 
 #include <cstdlib>
 #include <filesystem>

@@ -12,7 +12,7 @@
 using qjtest::run_quadjoule;
 using qjtest::ScratchDir;
 
-TEST(Cli, HelpAndVersion) {
+TEST(Cli, HelpAndVersionExit0AndAnUnknownCommandExits2) {
   EXPECT_EQ(run_quadjoule("--help").exit_code, 0);
   const auto v = run_quadjoule("--version");
   EXPECT_EQ(v.exit_code, 0);

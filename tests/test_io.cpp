@@ -176,7 +176,7 @@ TEST(Output, AnOutputSetIsPublishedWholeOrNotAtAll) {
 
 // run and report publish whole directories (plan/, track-*/, gnuplot's figures): an OutputTree replaces
 // each entry it made, deletes the earlier run's entries it did not make, and an abandoned tree leaves
-// everything as it was (issue 14: report and run were not output sets).
+// everything as it was (report and run once wrote file by file, and a failure left a mixed directory).
 TEST(Output, AnOutputTreeIsPublishedWholeOrNotAtAll) {
   qjtest::ScratchDir dir("output-tree");
   const auto d = dir.path / "out";
@@ -256,7 +256,7 @@ TEST(Output, AWriteThatFailsInASetLeavesTheEarlierFilesAsTheyWere) {
   EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path), std::filesystem::directory_iterator()), 1);
 }
 
-TEST(Output, CsvRoundTripAndRejections) {
+TEST(Output, ACsvReadsBackAndNonFiniteRaggedOrWordCellsAreRefused) {
   qjtest::ScratchDir dir("csv");
   Table t({"t_s", "x_m"});
   t.add_row({0.0, 1.5});
@@ -443,7 +443,7 @@ TEST(FuzzRegressions, BrokenPlanFilesStopWithExitCode2BeforeFlying) {
                              R"(],"control_tau":[-1],"controls":[[0,0,0,0]]})"),
        "intervals[0].t0_s: value 0.2 must be 0 (0 first, then the previous t1_s)"},
       {"time-type", tiny_plan("4000", R"({"t0_s":0,"t1_s":"0.5"})"), "intervals[0].t1_s: expected a number, got \"0.5\""},
-      // A reference of 1e6 s once took 14.6 GB to sample (issue 14): the planner's 3600 s cap holds here too.
+      // A reference of 1e6 s once took 14.6 GB to sample: the planner's 3600 s cap holds here too.
       {"too-long",
        tiny_plan("4000", R"({"t0_s":0,"t1_s":1e6,"state_tau":[-1,1],"states":[)" + hover + "," + hover +
                              R"(],"control_tau":[-1],"controls":[[0,0,0,0]]})"),

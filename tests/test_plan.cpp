@@ -389,7 +389,7 @@ TEST(Planner, EveryBoundHoldsOnTheDenseTrajectory) {
   }
   // Between collocation points the polynomials may overshoot a bound they ride by a hair. The tilt's
   // overshoot depends on the mesh: 0.9e-4 rad with subintervals of 3 points, 1.05e-4 rad (0.006 deg) with
-  // the 5-point subintervals of session 5 (docs/planner.md), whose intervals are longer.
+  // 5-point subintervals (docs/planner.md), whose intervals are longer.
   EXPECT_LT(worst_rotor, 0.05) << "rad/s beyond the planner's rotor-speed bounds";
   EXPECT_LT(worst_accel, 5.0) << "rad/s^2 beyond the planner's acceleration bound";
   EXPECT_LT(worst_tilt, 2e-4) << "rad beyond the tilt bound";
@@ -452,7 +452,7 @@ TEST(Planner, PlanWithDragInWindReplayedThroughThePlantReproducesThePlan) {
   EXPECT_GT(worst_calm, 0.1);
 }
 
-TEST(Planner, PlanFilesRoundTrip) {
+TEST(Planner, APlanReadBackFromItsFilesIsThePlanToTheLastBit) {
   const PlanResult& r = default_plan();
   qjtest::ScratchDir dir("plan-files");
   write_plan(dir.path, r, Mission{}, PlannerSettings{});
@@ -717,7 +717,7 @@ TEST(PlanCli, ASecondPlanOnTheSameOutIsRefusedAndAMixedPlanSetIsNotFlown) {
 
 TEST(PlanCli, ASweepWithNoSolvablePointSaysWhyAndExits3) {
   // 0.01 s and 0.02 s for a 30.8 m route: once a bad-mission error about tf_min and tf_max, and before
-  // that exit 3 with nothing on stderr (issue 14).
+  // that exit 3 with nothing on stderr.
   qjtest::ScratchDir dir("sweep-none");
   const auto r = qjtest::run_quadjoule("plan --sweep-tf 0.01:0.02:2 --out " + dir.path.string());
   EXPECT_EQ(r.exit_code, 3) << r.output;
@@ -739,7 +739,7 @@ TEST(PlanCli, BadMissionFilesExitWith2) {
       {"tf_min: 5\ntf_max: 2\n", ":1: tf_min: tf_min 5 must be below tf_max 2"},
       {"spheres:\n  - {center: [1, 2, 3], radius: -1}\n", ":2: spheres[0].radius: value -1 must be > 0"},
       {"goal: [1, 2, 3]\nspeed: 4\n", ":2: speed: unknown key"},
-      {[] {  // 1000 waypoints took 3 GB and minutes before the first mesh (issue 14)
+      {[] {  // 1000 waypoints took 3 GB and minutes before the first mesh
          std::string t = "waypoints:\n";
          for (int i = 0; i < 101; ++i) t += "  - [" + std::to_string(i) + ", 0, 5]\n";
          return t;
@@ -859,8 +859,8 @@ TEST_P(BenchmarkMission, SolvesToTheReferenceEnergyAndThePlantFliesItsDynamics) 
 
 INSTANTIATE_TEST_SUITE_P(Missions, BenchmarkMission,
                          // long_300m_vmax8 is left out: it ends mesh_tolerance_not_met (12 mesh
-                         // iterations at 6.6e-6); docs/planner.md. survey_20 solves since the yaw-rate
-                         // weight (session 14; about 45 s here).
+                         // iterations at 6.6e-6); docs/planner.md. survey_20 solves with the yaw-rate
+                         // weight (about 45 s here).
                          ::testing::Values("climb_40m", "default", "default_tf8", "forest", "headwind_200m",
                                            "inspection_loop_8", "long_1km", "long_300m", "survey_20", "zigzag_4"),
                          [](const auto& info) { return info.param; });
@@ -893,8 +893,8 @@ TEST(Planner, ATimeLimitBeforeTheFirstMeshIsAStatusWithItsReason) {
 TEST(Planner, InAKnownWindTheGoalIsTheWindsHoverNotALevelOne) {
   // At rest in a steady wind the drag pushes the vehicle downwind, so its hover leans into the wind with
   // more thrust. The plan ends there: the thrust of its final state balances gravity and the drag at
-  // zero velocity (before session 16 it ended level at the no-wind hover speed, and the controller had to
-  // tilt into the wind after tf). Without wind the goal stays the level hover.
+  // zero velocity (a plan that ended level at the no-wind hover speed left the controller to tilt into the
+  // wind after tf). Without wind the goal stays the level hover.
   const Params p = drag_model();
   PlannerSettings ps;
   ps.mesh_tolerance = 1e-4;

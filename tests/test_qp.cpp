@@ -386,7 +386,7 @@ void compare_with_ipopt(const char* what, int count, Make make) {
 }  // namespace
 
 // --- (a) analytic solutions ------------------------------------------------------------------------------
-TEST(QpAnalytic, Unconstrained) {
+TEST(QpAnalytic, WithoutBindingRowsTheUnconstrainedMinimumIsFoundInNoIteration) {
   DenseQpSolver solver(4, 4);
   MatrixXd H(2, 2);
   H << 2, 0, 0, 4;
@@ -410,7 +410,7 @@ TEST(QpAnalytic, Unconstrained) {
   EXPECT_EQ(solver.multipliers().head(2).cwiseAbs().maxCoeff(), 0.0);
 }
 
-TEST(QpAnalytic, OneActiveBound) {
+TEST(QpAnalytic, OneBindingBoundGivesTheClosedFormPointAndMultiplier) {
   // min (x1 - 1)^2 + (x2 - 2)^2 s.t. x1 <= 0.5, x2 <= 3: x = (0.5, 2), lambda_1 = 1.
   DenseQpSolver solver(4, 4);
   const MatrixXd H = 2.0 * MatrixXd::Identity(2, 2);
@@ -431,7 +431,7 @@ TEST(QpAnalytic, OneActiveBound) {
   EXPECT_LE(info.kkt_residual, 1e-14);
 }
 
-TEST(QpAnalytic, EqualityAsTwoSidedBound) {
+TEST(QpAnalytic, AnEqualityAsTwoBoundsHoldsAndItsDuplicateStaysInactive) {
   // min x1^2 + x2^2 s.t. x1 + x2 = 1 (as <= and >=), plus the same upper row duplicated: x = (0.5, 0.5).
   DenseQpSolver solver(4, 4);
   const MatrixXd H = 2.0 * MatrixXd::Identity(2, 2);
@@ -449,7 +449,7 @@ TEST(QpAnalytic, EqualityAsTwoSidedBound) {
   EXPECT_LE(info.kkt_residual, 1e-14);
 }
 
-TEST(QpAnalytic, InfeasiblePair) {
+TEST(QpAnalytic, TwoContradictoryBoundsAreInfeasible) {
   DenseQpSolver solver(2, 2);
   const MatrixXd H = MatrixXd::Identity(1, 1);
   const VectorXd f = VectorXd::Zero(1);
@@ -462,7 +462,7 @@ TEST(QpAnalytic, InfeasiblePair) {
   EXPECT_STREQ(quadjoule::to_string(info.status), "infeasible");
 }
 
-TEST(QpAnalytic, HiddenInfeasibility) {
+TEST(QpAnalytic, RowsWithNoCommonPointAreInfeasible) {
   // a1 x <= b1, a2 x <= b2 and -(a1 + a2) x <= -(b1 + b2) - 1 have no common point.
   Rng rng(test_seed() + 7);
   DenseQpSolver solver(30, 100);
@@ -483,7 +483,7 @@ TEST(QpAnalytic, HiddenInfeasibility) {
   }
 }
 
-TEST(QpAnalytic, IterationLimit) {
+TEST(QpAnalytic, TheIterationLimitStopsTheSolveAndZeroLiftsIt) {
   // Two bounds bind at the optimum, so one active-set change cannot be enough.
   QpSettings settings;
   settings.max_iterations = 1;
@@ -502,14 +502,14 @@ TEST(QpAnalytic, IterationLimit) {
   EXPECT_NEAR(x.cwiseAbs().maxCoeff(), 0.0, 1e-15);
 }
 
-TEST(QpAnalytic, StatusNames) {
+TEST(QpAnalytic, StatusesHaveTheirNamesAndInvalidInputIsMinus3) {
   EXPECT_STREQ(quadjoule::to_string(QpStatus::Optimal), "optimal");
   EXPECT_STREQ(quadjoule::to_string(QpStatus::IterationLimit), "iteration limit");
   EXPECT_STREQ(quadjoule::to_string(QpStatus::InvalidInput), "invalid input");
   EXPECT_EQ(static_cast<int>(QpStatus::InvalidInput), -3);
 }
 
-TEST(QpAnalytic, DegenerateVertices) {
+TEST(QpAnalytic, DegenerateVerticesAreSolvedToTheKktConditions) {
   // Every row passes through x0 (m up to 8n, some rows repeated or integer-valued so that many are parallel)
   // and f pulls the minimizer away: heavily degenerate vertices, where dependent rows are violated only by
   // rounding. The KKT conditions certify the optimum of a convex QP, so they are the check here.
@@ -534,11 +534,11 @@ TEST(QpAnalytic, DegenerateVertices) {
 }
 
 // --- (b) against IPOPT ------------------------------------------------------------------------------------
-TEST(QpVersusIpopt, RandomQps) {
+TEST(QpVersusIpopt, RandomQpsHaveIpoptsOptimum) {
   compare_with_ipopt("random", random_case_count(), [](Rng& rng) { return random_qp(rng); });
 }
 
-TEST(QpVersusIpopt, MpcShapedQps) {
+TEST(QpVersusIpopt, MpcShapedQpsHaveIpoptsOptimum) {
   compare_with_ipopt("mpc", mpc_case_count(), [](Rng& rng) {
     const int horizon = uniform_int(rng, 4, 20);
     return mpc_qp(rng, horizon, uniform(rng, 0.2, 1.0), uniform_int(rng, 0, 1) == 1);
@@ -546,7 +546,7 @@ TEST(QpVersusIpopt, MpcShapedQps) {
 }
 
 // --- (c) warm start ---------------------------------------------------------------------------------------
-TEST(QpWarmStart, SameSolutionNoMoreIterations) {
+TEST(QpWarmStart, FindsTheColdSolutionInNoMoreIterations) {
   // Sequences of problems whose data drift a little from one to the next, as in a receding horizon: the warm
   // solver must find the cold solver's solution, and over each sequence need no more active-set changes.
   // (Per problem that is not a theorem: when the active set changes, the remembered one can cost a drop or
@@ -604,7 +604,7 @@ TEST(QpWarmStart, SameSolutionNoMoreIterations) {
               steps, cold_total, warm_total, warm_used, zero_iteration);
 }
 
-TEST(QpWarmStart, StaleActiveSetFallsBack) {
+TEST(QpWarmStart, AStaleActiveSetFallsBackToTheOptimum) {
   // The previous active set does not fit the new problem (its multipliers would be negative): the result is
   // still the optimum.
   QpSettings settings;
@@ -630,7 +630,7 @@ TEST(QpWarmStart, StaleActiveSetFallsBack) {
 }
 
 // --- (d) no heap allocation inside solve -------------------------------------------------------------------
-TEST(QpAllocation, CounterSeesEigenAllocations) {
+TEST(QpAllocation, TheCounterSeesEigenAndNewAllocations) {
   // The harness itself: a dynamic Eigen vector inside the counting window must be seen.
   long malloc_calls = 0;
   {
@@ -651,7 +651,7 @@ TEST(QpAllocation, CounterSeesEigenAllocations) {
   EXPECT_GE(new_calls, 1);
 }
 
-TEST(QpAllocation, NoneInsideSolve) {
+TEST(QpAllocation, SolveAllocatesNothing) {
   Rng rng(test_seed() + 13);
   QpSettings settings;
   settings.warm_start = true;
@@ -697,7 +697,7 @@ TEST(QpAllocation, NoneInsideSolve) {
 }
 
 // --- (e) invalid input -------------------------------------------------------------------------------------
-TEST(QpInvalidInput, NonFiniteIndefiniteAndSizes) {
+TEST(QpInvalidInput, NonFiniteIndefiniteOrMissizedDataIsInvalidInputAndLeavesXUntouched) {
   Rng rng(test_seed() + 17);
   DenseQpSolver solver(10, 20);
   Qp good = random_qp(rng, 10);

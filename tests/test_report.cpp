@@ -120,7 +120,7 @@ TEST(Report, SweepGetsItsFigure) {
 }
 
 TEST(Report, ACsvWithoutTheColumnsAFigurePlotsIsBadInputNamingFileAndColumn) {
-  // Before: a gnuplot error about line 13 of the generated figures.gp, which was left behind (issue 14).
+  // Once: a gnuplot error about line 13 of the generated figures.gp, which was left behind.
   qjtest::ScratchDir dir("report-columns");
   (void)dir.file("track.csv", "t_s,speed\n0,1\n0.1,2\n");
   (void)dir.file("track.json", "{}\n");
@@ -268,8 +268,8 @@ TEST(Report, TheRobustnessEnvelopeGetsItsFigure) {
 
 // The report reads summaries other tools (or hand edits) may have written. A key of another type is
 // shown as missing; text that is not an object, or a compared row whose name is no name, is bad input
-// naming the file; a flight directory's name cannot reach gnuplot as commands (issue 14: its JSON
-// inputs had no fuzz target; found with fuzz_report_json's seeds).
+// naming the file; a flight directory's name cannot reach gnuplot as commands (found with
+// fuzz_report_json's seeds).
 TEST(Report, HostileSummariesAreShownOrRefusedNeverRun) {
   using quadjoule::report_summary_html;
   const std::string html = report_summary_html("track.json", R"({"diverged": "yes", "completed": 1, "energy_J": "x", "replan": 3})", "t.json");

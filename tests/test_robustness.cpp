@@ -63,7 +63,7 @@ TEST(Wind, TheTurbulenceAxesFollowTheMeanWindTheFlightIsIn) {
   EXPECT_GT(differs, 0.1);
 }
 
-TEST(Wind, OneMinusCosineGustAndDrag) {
+TEST(Wind, TheGustRisesAsOneMinusCosineAndDragIsLinearPlusQuadratic) {
   WindSettings s;
   s.gust_amplitude = 4.0;
   s.gust_direction = Vec3(0.0, 2.0, 0.0);
@@ -686,7 +686,7 @@ TEST(Recovery, TheRejoinBlendStartsAtTheVehicleEndsOnThePlanAndKeepsItsAccelerat
   EXPECT_DOUBLE_EQ(rejoin_duration(Vec3::Zero(), Vec3::Zero(), budget), 1.0);
 }
 
-TEST(Envelope, WilsonIntervalAndSweepParsing) {
+TEST(Envelope, WilsonIntervalsMatchTheirClosedFormAndBadSweepsAreRefused) {
   // Wilson 95 % intervals: 0 of 40 (upper 3.84 / 43.84), 5 of 100 (0.0215, 0.1118).
   EXPECT_EQ(wilson_interval(0, 40).first, 0.0);
   EXPECT_NEAR(wilson_interval(0, 40).second, 3.8415 / 43.8415, 1e-4);

@@ -366,10 +366,10 @@ TEST(Track, TheHeadwindLegIsFlownWhereItsUnregularizedFreeYawPlanIsLost) {
   EXPECT_NEAR(weighted.info.energy, free_yaw.info.energy, 1e-4 * free_yaw.info.energy);
   TrackOptions opt;
   opt.record = false;
-  // On session 15's cascade (no slew bound on the attitude offset), without the recovery mode the
-  // free-yaw flight is lost; with it the controller levels the vehicle mid-leg and keeps it in the air,
-  // but after three entries it holds the hover and never completes (before session 16's goal hover in
-  // the wind it resumed the plan and completed late).
+  // Without the slew bound on the attitude offset and without the recovery mode the free-yaw flight is
+  // lost; with the mode the controller levels the vehicle mid-leg and keeps it in the air, but after three
+  // entries it holds the hover and never completes (with a plan that ends in a level hover instead of the
+  // goal hover in the wind it resumed the plan and completed late).
   ControllerSettings unslewed = default_preset();
   unslewed.offset_rate_max = 0.0;
   ControllerSettings no_recovery = unslewed;
@@ -380,7 +380,7 @@ TEST(Track, TheHeadwindLegIsFlownWhereItsUnregularizedFreeYawPlanIsLost) {
   EXPECT_FALSE(recovered.diverged);
   EXPECT_EQ(recovered.recovery_entries, unslewed.recovery.max_entries);
   EXPECT_LT(recovered.completion_time, 0.0) << "s: held in the hover";
-  // With the slew bound (the default preset since session 16) it is flown, even without the recovery mode.
+  // With the slew bound (the default preset's) it is flown, even without the recovery mode.
   for (const bool with_recovery : {true, false}) {
     ControllerSettings slewed = default_preset();
     slewed.recovery.enabled = with_recovery;
@@ -501,7 +501,7 @@ TEST(Track, DefaultPresetAlsoFliesTheGentlePlan) {
   EXPECT_LE(r.metrics.rms_pos_err, 0.02);
 }
 
-TEST(ControllerYaml, OverridesAndRejections) {
+TEST(ControllerYaml, KeysOverrideThePresetBadValuesNameTheirLineAndPrintedFilesReadBack) {
   const ControllerSettings s = parse_controller("preset: seed\nhorizon: 7\nQ: [1, 2, 3]\n", "c.yaml", default_preset());
   EXPECT_EQ(s.horizon, 7);
   EXPECT_DOUBLE_EQ(s.Ts, 0.1);
@@ -545,7 +545,7 @@ TEST(ControllerYaml, OverridesAndRejections) {
 
 // Ctrl-C stops a long flight at its next control step: exit 130, nothing written. The flight is held
 // in the air by a mission event 590 s away and flown on a fine plant step with sensors (about a minute of
-// wall time); before, track ignored SIGINT until it ended (issue 14).
+// wall time); track once ignored SIGINT until the flight ended.
 TEST(TrackCli, CtrlCStopsALongFlightAndWritesNothing) {
   qjtest::ScratchDir dir("track-sigint");
   const auto plan_dir = dir.path / "plan";

@@ -148,7 +148,7 @@ TEST(TuneCheckpoint, TheSeedCorpusIsAcceptedOrRefusedNamingTheField) {
 
 TEST(TuneCli, ACheckpointCutShortIsRefusedBeforeItIsUsed) {
   // best_x cut to 3 numbers and a convergence row of 2 were out-of-bounds reads (valgrind), then exit 0
-  // with pole2: [inf, ...] in best.yaml (issue 14). Now each field is checked first: exit 2, nothing written.
+  // with pole2: [inf, ...] in best.yaml. Now each field is checked first: exit 2, nothing written.
   qjtest::ScratchDir dir("tune-cut");
   const std::string out = (dir.path / "t").string();
   ASSERT_EQ(qjtest::run_quadjoule("tune --evaluations 48 --seed 3 --random-missions 0 --time-limit 0 --out " + out).exit_code, 0);
@@ -189,7 +189,7 @@ TEST(TuneCli, FromTheSeedPresetItFindsSettingsThatMeetTheTrackerTargets) {
 // Disabled since the planner's solver path changed (route guess, Chebyshev mesh, warm starts): the
 // scenarios' plans differ from the ones the default preset was tuned on by about 1e-6, CMA-ES takes another
 // path, and the outcome (Ts 9 ms, N 18, poles -7.6/-2.7) fails the robustness target
-// (MonteCarlo.IssueTarget...) where the built-in preset meets it. Re-tuning the default is open
+// (MonteCarlo.TheRobustnessCaseMeets...) where the built-in preset meets it. Re-tuning the default is open
 // (docs/tuner.md). Run with --gtest_also_run_disabled_tests to see the difference.
 TEST(TuneCli, DISABLED_FromTheSeedPresetTheOutcomeIsTheDefault) {
   qjtest::ScratchDir dir("tune-seed-default");
