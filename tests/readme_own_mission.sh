@@ -8,7 +8,7 @@
 # the printed paths resolve). Fails if the YAML differs, a command fails, or a command's output is missing.
 set -euo pipefail
 [ $# -eq 3 ] || { echo "usage: $0 QUADJOULE_EXECUTABLE SOURCE_DIR SCRATCH_DIR" >&2; exit 2; }
-exe="$1"; src="$2"; scratch="$3"
+exe="$(cd "$(dirname "$1")" && pwd)/$(basename "$1")"; src="$(cd "$2" && pwd)"; scratch="$3"
 readme="$src/README.md"
 fail() { echo "readme_own_mission: $*" >&2; exit 1; }
 
