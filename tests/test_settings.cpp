@@ -8,6 +8,7 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -101,11 +102,30 @@ std::string number_text(double v) {
   return s.str();
 }
 
-/// Values just outside a row's range, where the range is one the test can read: ">= 0", "each > 0",
-/// "[lo, hi]", "[lo, hi] within [a, b]", "{a, b}", "true, false".
-std::vector<std::string> outside(const std::string& range) {
-  static const std::regex interval(R"(^\[(\S+), (\S+)\]$)"), within(R"(^\[lo, hi\] within \[(\S+), (\S+)\]$)");
+/// A range "[lo, hi]", or "[lo, hi] within [a, b]" (a pair inside [a, b]), read apart.
+struct Interval {
+  std::string lo, hi;
+  bool pair = false;
+};
+std::optional<Interval> interval_of(const std::string& range) {
+  static const std::regex single(R"(^\[(\S+), (\S+)\]$)"), pair(R"(^\[lo, hi\] within \[(\S+), (\S+)\]$)");
   std::smatch m;
+  if (std::regex_match(range, m, pair)) return Interval{m[1].str(), m[2].str(), true};
+  if (std::regex_match(range, m, single)) return Interval{m[1].str(), m[2].str(), false};
+  return std::nullopt;
+}
+
+/// The ends of a row's interval range (none for other ranges).
+std::vector<std::string> ends(const std::string& range) {
+  const std::optional<Interval> i = interval_of(range);
+  if (!i) return {};
+  if (i->pair) return {"[" + i->lo + ", " + i->hi + "]"};
+  return {i->lo, i->hi};
+}
+
+/// Values just outside a row's range, where the range is one the test can read: "> 0", ">= 0", "each > 0",
+/// "each >= 0", "each < 0", an interval, "{a, b}", "true, false".
+std::vector<std::string> outside(const std::string& range) {
   if (range == "> 0") return {"0"};
   if (range == ">= 0") return {"-1"};
   if (range == "each > 0") return {"[0, 0, 0]", "[-1, -1, -1]"};
@@ -113,14 +133,12 @@ std::vector<std::string> outside(const std::string& range) {
   if (range == "each >= 0") return {"[-1, -1, -1]"};
   if (range == "true, false") return {"maybe"};
   if (range.starts_with("{")) return {"not-a-choice"};
-  if (std::regex_match(range, m, interval) || std::regex_match(range, m, within)) {
-    const double lo = std::stod(m[1].str()), hi = std::stod(m[2].str());
-    const double below = lo - 0.5 * (1.0 + std::abs(lo)), above = hi + 0.5 * (1.0 + std::abs(hi));
-    if (range.starts_with("[lo"))
-      return {"[" + number_text(below) + ", " + number_text(hi) + "]", "[" + number_text(lo) + ", " + number_text(above) + "]"};
-    return {number_text(below), number_text(above)};
-  }
-  return {};
+  const std::optional<Interval> i = interval_of(range);
+  if (!i) return {};
+  const double lo = std::stod(i->lo), hi = std::stod(i->hi);
+  const std::string below = number_text(lo - 0.5 * (1.0 + std::abs(lo))), above = number_text(hi + 0.5 * (1.0 + std::abs(hi)));
+  if (i->pair) return {"[" + below + ", " + i->hi + "]", "[" + i->lo + ", " + above + "]"};
+  return {below, above};
 }
 
 }  // namespace
@@ -128,8 +146,21 @@ std::vector<std::string> outside(const std::string& range) {
 TEST(Settings, TheRecorderSeesEveryKeyAskedForAndChangesNoReading) {
   const std::string params = "vehicle:\n  mass: 0.8\n";
   const std::string without = params_to_yaml(parse_params(params, "s.yaml"));
-  const std::set<std::string> keys = keys_read(SettingSource::Params, params);
-  EXPECT_EQ(params_to_yaml(parse_params(params, "s.yaml")), without);
+  std::string with;
+  std::set<std::string> keys, inner;
+  {
+    const yamlio::KeyRecorder recorder;
+    {
+      const yamlio::KeyRecorder hides_it;
+      parse_tune_space("", "s.yaml");
+      inner = hides_it.keys();
+    }
+    with = params_to_yaml(parse_params(params, "s.yaml"));
+    keys = recorder.keys();
+  }
+  EXPECT_EQ(with, without);
+  EXPECT_TRUE(inner.contains("pole_ratio"));
+  EXPECT_FALSE(keys.contains("pole_ratio")) << "an inner recorder hides the outer one while it lives";
   EXPECT_TRUE(keys.contains("vehicle.mass"));
   EXPECT_TRUE(keys.contains("vehicle.Ix")) << "asked for although absent";
   EXPECT_TRUE(keys.contains("motor")) << "a section is asked for too";
@@ -220,6 +251,16 @@ TEST(Settings, TheRangesAreTheReaders) {
       }
   }
   EXPECT_GT(probed, 80);
+  // The ends themselves pass the range check (another check, such as tf_min below tf_max, may still refuse them).
+  for (const SettingSource source : kFiles) {
+    const std::vector<SettingRow> rows = rows_of(source);
+    for (const SettingRow& r : rows)
+      for (const std::string& value : ends(r.range)) {
+        const std::string message = read_with(source, document_of(rows, {r.key, value}));
+        EXPECT_TRUE(message.find("must be in [") == std::string::npos && message.find("must be increasing and within") == std::string::npos)
+            << to_string(source) << ": " << r.key << ": " << value << " is an end of the row's range " << r.range << ", yet: '" << message << "'";
+      }
+  }
 }
 
 TEST(Settings, EveryFlagOfEveryCommandHasARowAndEveryFlagRowIsAFlag) {
