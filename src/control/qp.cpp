@@ -266,25 +266,96 @@ void DenseQpSolver::finish(QpInfo& info, const Eigen::Ref<const Eigen::MatrixXd>
   x = xn;
 }
 
+bool DenseQpSolver::accepts(const Eigen::Ref<const Eigen::MatrixXd>& H, const Eigen::Ref<const Eigen::VectorXd>& f,
+                            const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b,
+                            const Eigen::Ref<const Eigen::VectorXd>& x) const {
+  const int n = static_cast<int>(H.rows());
+  const int m = static_cast<int>(A.rows());
+  const bool sizes_ok = n >= 1 && n <= n_max_ && H.cols() == n && f.size() == n && x.size() == n && m <= m_max_ &&
+                        (A.cols() == n || m == 0) && b.size() == m;
+  if (!sizes_ok) return false;
+  // 0 v is NaN exactly when v is not finite, so one vectorized sum per argument checks them all.
+  const double poison = (H.array() * 0.0).sum() + (f.array() * 0.0).sum() + (A.array() * 0.0).sum() +
+                        (b.array() * 0.0).sum();
+  if (!std::isfinite(poison)) return false;
+  const double h_scale = H.cwiseAbs().maxCoeff();
+  for (int j = 0; j < n; ++j)
+    for (int i = j + 1; i < n; ++i)
+      if (std::abs(H(i, j) - H(j, i)) > kSymmetryTol * h_scale) return false;
+  return true;
+}
+
+int DenseQpSolver::most_violated(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b, int n,
+                                 int m) {
+  slack_.head(m) = b;
+  slack_.head(m).noalias() -= A * x_.head(n);
+  const double x_max = x_.head(n).cwiseAbs().maxCoeff();
+  int p = -1;
+  double worst = 0.0;
+  for (int i = 0; i < m; ++i) {
+    if (is_active_(i)) continue;
+    const double s = slack_(i);
+    if (s >= -settings_.primal_tol * (1.0 + std::abs(b(i)) + row_abs_(i) * x_max)) continue;
+    const double scaled = s / (row_abs_(i) > 0.0 ? row_abs_(i) : 1.0);
+    if (scaled < worst) {
+      worst = scaled;
+      p = i;
+    }
+  }
+  return p;
+}
+
+QpStatus DenseQpSolver::make_active(int p, const Eigen::Ref<const Eigen::VectorXd>& b, int n, int max_iterations, int& iterations) {
+  auto J = J_.topLeftCorner(n, n);
+  double u_p = 0.0;
+  for (;;) {
+    if (iterations >= max_iterations) return QpStatus::IterationLimit;
+    ++iterations;
+    const int q = q_;
+    const bool independent = normal_independent(n);
+    if (q > 0) {
+      r_.head(q) = d_.head(q);
+      R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().solveInPlace(r_.head(q));
+    }
+    // The step that drops an active row (its multiplier reaches zero), and the full step onto row p.
+    int drop = -1;
+    double t1 = kInf;
+    for (int j = 0; j < q; ++j)
+      if (r_(j) > 0.0 && u_(j) / r_(j) < t1) {
+        t1 = u_(j) / r_(j);
+        drop = j;
+      }
+    double t2 = kInf;
+    if (independent) {
+      z_.head(n).noalias() = J.middleCols(q, n - q) * d_.segment(q, n - q);
+      const double s_p = b(p) + normal_.head(n).dot(x_.head(n));
+      t2 = std::max(-s_p / d_.segment(q, n - q).squaredNorm(), 0.0);
+    }
+    const double t = std::min(t1, t2);
+    if (t == kInf) return QpStatus::Infeasible;
+    if (independent) x_.head(n) += t * z_.head(n);
+    u_.head(q) -= t * r_.head(q);
+    u_p += t;
+    if (t2 <= t1) {
+      add_constraint(n);
+      active_(q) = p;
+      u_(q) = u_p;
+      is_active_(p) = kActive;
+      return QpStatus::Optimal;
+    }
+    drop_constraint(drop, n);
+  }
+}
+
 QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Eigen::Ref<const Eigen::VectorXd>& f,
                             const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b,
                             Eigen::Ref<Eigen::VectorXd> x) {
   QpInfo info;
   info.objective = kNaN;
   info.kkt_residual = kNaN;
+  if (!accepts(H, f, A, b, x)) return info;
   const int n = static_cast<int>(H.rows());
   const int m = static_cast<int>(A.rows());
-  const bool sizes_ok = n >= 1 && n <= n_max_ && H.cols() == n && f.size() == n && x.size() == n && m <= m_max_ &&
-                        (A.cols() == n || m == 0) && b.size() == m;
-  if (!sizes_ok) return info;
-  // 0 v is NaN exactly when v is not finite, so one vectorized sum per argument checks them all.
-  const double poison = (H.array() * 0.0).sum() + (f.array() * 0.0).sum() + (A.array() * 0.0).sum() +
-                        (b.array() * 0.0).sum();
-  if (!std::isfinite(poison)) return info;
-  const double h_scale = H.cwiseAbs().maxCoeff();
-  for (int j = 0; j < n; ++j)
-    for (int i = j + 1; i < n; ++i)
-      if (std::abs(H(i, j) - H(j, i)) > kSymmetryTol * h_scale) return info;
   if (!factorize(H)) return info;
   q_ = 0;
 
@@ -293,7 +364,7 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
   for (int j = 0; j < n; ++j) row_abs_.head(m) += A.col(j).cwiseAbs();
   auto J = J_.topLeftCorner(n, n);
   if (settings_.warm_start && warm_q_ > 0 && warm_n_ == n) info.warm_started = warm_start_point(f, A, b, n, m);
-  if (!info.warm_started) {
+  if (!info.warm_started) {  // the unconstrained minimum, x = -H^-1 f = -J J' f
     q_ = 0;
     is_active_.head(m).setZero();
     work_.head(n).noalias() = J.transpose() * f;
@@ -305,26 +376,12 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
   QpStatus status = QpStatus::Optimal;
   int iterations = 0;
   int set_aside = 0;  // rows marked kSetAside
-  for (;;) {
+  while (m > 0) {
     // Step 1: the most violated row, or optimality.
-    if (m == 0) break;
-    slack_.head(m) = b;
-    slack_.head(m).noalias() -= A * x_.head(n);
-    const double x_max = x_.head(n).cwiseAbs().maxCoeff();
-    int p = -1;
-    double worst = 0.0;
-    for (int i = 0; i < m; ++i) {
-      if (is_active_(i)) continue;
-      const double s = slack_(i);
-      if (s >= -settings_.primal_tol * (1.0 + std::abs(b(i)) + row_abs_(i) * x_max)) continue;
-      const double scaled = s / (row_abs_(i) > 0.0 ? row_abs_(i) : 1.0);
-      if (scaled < worst) {
-        worst = scaled;
-        p = i;
-      }
-    }
+    const int p = most_violated(A, b, n, m);
     if (p < 0) break;
     load_normal(A, p, n);
+    const double x_max = x_.head(n).cwiseAbs().maxCoeff();
     if (!normal_independent(n) &&
         slack_(p) >= -settings_.dependent_row_tol * (1.0 + std::abs(b(p)) + row_abs_(p) * x_max)) {
       // The normal depends on the active ones, so the active rows fix this row's value and no exchange can
@@ -338,51 +395,8 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::MatrixXd>& H, const Ei
         if (is_active_(i) == kSetAside) is_active_(i) = kInactive;
       set_aside = 0;
     }
-    double u_p = 0.0;
-
     // Step 2: move towards row p, dropping rows whose multiplier reaches zero, until p is active.
-    for (;;) {
-      if (iterations >= max_iterations) {
-        status = QpStatus::IterationLimit;
-        break;
-      }
-      ++iterations;
-      const int q = q_;
-      const bool independent = normal_independent(n);
-      if (q > 0) {
-        r_.head(q) = d_.head(q);
-        R_.topLeftCorner(q, q).triangularView<Eigen::Upper>().solveInPlace(r_.head(q));
-      }
-      int drop = -1;
-      double t1 = kInf;
-      for (int j = 0; j < q; ++j)
-        if (r_(j) > 0.0 && u_(j) / r_(j) < t1) {
-          t1 = u_(j) / r_(j);
-          drop = j;
-        }
-      double t2 = kInf;
-      if (independent) {
-        z_.head(n).noalias() = J.middleCols(q, n - q) * d_.segment(q, n - q);
-        const double s_p = b(p) + normal_.head(n).dot(x_.head(n));
-        t2 = std::max(-s_p / d_.segment(q, n - q).squaredNorm(), 0.0);
-      }
-      const double t = std::min(t1, t2);
-      if (t == kInf) {
-        status = QpStatus::Infeasible;
-        break;
-      }
-      if (independent) x_.head(n) += t * z_.head(n);
-      u_.head(q) -= t * r_.head(q);
-      u_p += t;
-      if (t2 <= t1) {
-        add_constraint(n);
-        active_(q) = p;
-        u_(q) = u_p;
-        is_active_(p) = kActive;
-        break;
-      }
-      drop_constraint(drop, n);
-    }
+    status = make_active(p, b, n, max_iterations, iterations);
     if (status != QpStatus::Optimal) break;
   }
 

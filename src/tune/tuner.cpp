@@ -242,6 +242,47 @@ void write_checkpoint(const std::string& path, const pagmo::population& pop, con
   j["phase"] = r.convergence.empty() ? 2 : r.convergence.back().phase;
   write_file_atomic(path, j.dump() + "\n");
 }
+
+/// The first population: a resumed run's (with its counters, best and history restored into `ctx` and
+/// `r`), or the start preset and the rest spread uniformly over the box: the seed preset sits where
+/// everything diverges, so a population huddled around it learns nothing.
+std::vector<std::vector<double>> starting_population(const TuneSpace& space, const TuneSettings& settings, const pagmo::vector_double& lb,
+                                                     const pagmo::vector_double& ub, Context& ctx, TuneResult& r, int& generation0,
+                                                     int& phase) {
+  std::vector<std::vector<double>> start;
+  if (settings.resume) {
+    const TuneCheckpoint c = parse_tune_checkpoint(read_text_file(settings.checkpoint), settings.checkpoint, space);
+    start = c.population;
+    generation0 = c.generations;
+    ctx.evaluations = c.evaluations;
+    ctx.best = c.best;
+    ctx.best_x = c.best_x;
+    r.convergence = c.convergence;
+    phase = c.phase;
+    return start;
+  }
+  const std::vector<double> x0 = encode(preset(settings.from), space);
+  std::mt19937 rng(settings.seed);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  start.push_back(x0);
+  for (int i = 1; i < settings.population; ++i) {
+    std::vector<double> x(kDim);
+    for (int d = 0; d < kDim; ++d) x[d] = lb[d] + (ub[d] - lb[d]) * u01(rng);
+    start.push_back(x);
+  }
+  return start;
+}
+
+/// Why the search stops before generation `g` (null: it goes on).
+const char* stop_reason(const TuneSettings& settings, const Context& ctx, unsigned pop_size, double elapsed,
+                        double last_generation_time, const std::atomic<bool>& stop) {
+  if (stop.load()) return "interrupted";
+  if (settings.evaluations > 0 && ctx.evaluations + pop_size > settings.evaluations) return "evaluations";
+  if (settings.time_limit > 0.0 && elapsed + last_generation_time > settings.time_limit) return "time limit";
+  if (pop_size < 5) return "evaluations";
+  return nullptr;
+}
+
 }  // namespace
 
 TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const ScenarioEvaluator& evaluate,
@@ -256,31 +297,9 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
   pagmo::problem prob{TuneProblem{&ctx}};
   const auto [lb, ub] = prob.get_bounds();
   TuneResult r;
-  std::vector<std::vector<double>> start;
   int generation0 = 0;
   int phase = settings.warmup_scenarios > 0 ? 1 : 2;
-  if (settings.resume) {
-    const TuneCheckpoint c = parse_tune_checkpoint(read_text_file(settings.checkpoint), settings.checkpoint, space);
-    start = c.population;
-    generation0 = c.generations;
-    ctx.evaluations = c.evaluations;
-    ctx.best = c.best;
-    ctx.best_x = c.best_x;
-    r.convergence = c.convergence;
-    phase = c.phase;
-  } else {
-    // The start preset, and the rest of the first population spread uniformly over the box: the seed
-    // preset sits where everything diverges, so a population huddled around it learns nothing.
-    const std::vector<double> x0 = encode(preset(settings.from), space);
-    std::mt19937 rng(settings.seed);
-    std::uniform_real_distribution<double> u01(0.0, 1.0);
-    start.push_back(x0);
-    for (int i = 1; i < settings.population; ++i) {
-      std::vector<double> x(kDim);
-      for (int d = 0; d < kDim; ++d) x[d] = lb[d] + (ub[d] - lb[d]) * u01(rng);
-      start.push_back(x);
-    }
-  }
+  const std::vector<std::vector<double>> start = starting_population(space, settings, lb, ub, ctx, r, generation0, phase);
   const auto set_phase = [&](int p) {
     phase = p;
     ctx.count = p == 1 ? static_cast<std::size_t>(settings.warmup_scenarios) : static_cast<std::size_t>(-1);
@@ -294,23 +313,23 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
   const unsigned pop_size = static_cast<unsigned>(pop.size());
   const double sigma = phase == 2 && settings.warmup_scenarios > 0 ? 0.5 * settings.sigma0 : settings.sigma0;
   pagmo::cmaes algo(1, -1, -1, -1, -1, sigma, 1e-12, 1e-12, true, true, settings.seed + static_cast<unsigned>(generation0));
+  const auto record = [&](int g, double generation_best) {
+    const ConvergenceRow row{g, ctx.evaluations, elapsed(), ctx.best, generation_best, phase};
+    r.convergence.push_back(row);
+    r.generations = g;
+    if (!settings.checkpoint.empty()) write_checkpoint(settings.checkpoint, pop, ctx, r);
+    if (progress) progress(row, settings);
+  };
+  const auto best_of = [](const pagmo::population& population) {
+    double best = 1e300;
+    for (const auto& f : population.get_f()) best = std::min(best, f[0]);
+    return best;
+  };
   r.stop_reason = "converged";
   double last_generation_time = 0.0;
   for (int g = generation0 + 1;; ++g) {
-    if (stop.load()) {
-      r.stop_reason = "interrupted";
-      break;
-    }
-    if (settings.evaluations > 0 && ctx.evaluations + pop_size > settings.evaluations) {
-      r.stop_reason = "evaluations";
-      break;
-    }
-    if (settings.time_limit > 0.0 && elapsed() + last_generation_time > settings.time_limit) {
-      r.stop_reason = "time limit";
-      break;
-    }
-    if (pop_size < 5) {
-      r.stop_reason = "evaluations";
+    if (const char* why = stop_reason(settings, ctx, pop_size, elapsed(), last_generation_time, stop)) {
+      r.stop_reason = why;
       break;
     }
     const bool warmup_over = settings.evaluations > 0 ? ctx.evaluations >= settings.warmup_share * settings.evaluations
@@ -326,25 +345,13 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
       pop = pagmo::population(prob, 0u, settings.seed + static_cast<unsigned>(g));
       for (const auto& x : xs) pop.push_back(x);
       algo = pagmo::cmaes(1, -1, -1, -1, -1, 0.5 * settings.sigma0, 1e-12, 1e-12, true, true, settings.seed + static_cast<unsigned>(g));
-      double rescored = 1e300;
-      for (const auto& f : pop.get_f()) rescored = std::min(rescored, f[0]);
-      const ConvergenceRow row{g, ctx.evaluations, elapsed(), ctx.best, rescored, phase};
-      r.convergence.push_back(row);
-      r.generations = g;
-      if (!settings.checkpoint.empty()) write_checkpoint(settings.checkpoint, pop, ctx, r);
-      if (progress) progress(row, settings);
+      record(g, best_of(pop));
       continue;
     }
     const double g0 = elapsed();
     pop = algo.evolve(pop);
     last_generation_time = elapsed() - g0;
-    double gen_best = 1e300;
-    for (const auto& f : pop.get_f()) gen_best = std::min(gen_best, f[0]);
-    const ConvergenceRow row{g, ctx.evaluations, elapsed(), ctx.best, gen_best, phase};
-    r.convergence.push_back(row);
-    r.generations = g;
-    if (!settings.checkpoint.empty()) write_checkpoint(settings.checkpoint, pop, ctx, r);
-    if (progress) progress(row, settings);
+    record(g, best_of(pop));
   }
   if (ctx.best_x.empty()) throw std::runtime_error("tune: no evaluation was made (raise --evaluations)");
   r.best = decode(ctx.best_x, ctx.space);

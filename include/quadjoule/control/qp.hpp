@@ -94,6 +94,15 @@ class DenseQpSolver {
   [[nodiscard]] int m_max() const { return m_max_; }
 
  private:
+  /// Sizes within the capacity, finite data, H symmetric.
+  [[nodiscard]] bool accepts(const Eigen::Ref<const Eigen::MatrixXd>& H, const Eigen::Ref<const Eigen::VectorXd>& f,
+                             const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b,
+                             const Eigen::Ref<const Eigen::VectorXd>& x) const;
+  /// The inactive row most violated at x_ (scaled by its 1-norm), or -1 when none is; fills slack_.
+  int most_violated(const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b, int n, int m);
+  /// Moves towards row p (its normal loaded), dropping active rows whose multiplier reaches zero, until p is
+  /// active (Optimal), or the iteration limit or infeasibility ends the solve.
+  QpStatus make_active(int p, const Eigen::Ref<const Eigen::VectorXd>& b, int n, int max_iterations, int& iterations);
   bool factorize(const Eigen::Ref<const Eigen::MatrixXd>& H);
   [[nodiscard]] bool normal_independent(int n) const;
   void add_constraint(int n);
