@@ -247,7 +247,7 @@ std::vector<FlagSpec> flag_specs() {
       {"--start", "plan", "m", B, "the mission's start"},
       {"--goal", "plan", "m", B, "the mission's goal"},
       {"--tf", "plan", "s", B, "free final time"},
-      {"--sweep-tf", "plan", "s:s:-", A, "no sweep"},
+      {"--sweep-tf", "plan", "s", A, "no sweep"},
       {"--tolerance", "plan compare run", "-", B},
       {"--max-mesh-iterations", "plan", "-", A},
       {"--max-iterations", "plan", "-", A},
