@@ -624,8 +624,8 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
 
 // --- Single runs of the 5 m/s unknown-wind case, replayed (label `regression`) --------------------------
 // Each pins a mechanism on one run of `mc --replan` of qjtest::unknown_wind_mc and checks the fields of
-// the track.json it writes. No test here runs the case's Monte Carlo itself: its rates (docs/replan.md)
-// take 1000 runs per seed.
+// the track.json it writes. No seeded Monte Carlo of these mechanisms sits beside them: their rates
+// (docs/replan.md) show over hundreds of re-planning runs, and 100 of them take about 30 s.
 
 // --replan-after-recovery: a recovery ends in a re-plan from the hover where the vehicle settled, planned
 // gentler (roll and pitch within 30 deg). Run 65 of seed 1616: blending back into the old plan (the

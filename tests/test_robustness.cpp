@@ -398,6 +398,20 @@ TEST(ThrustHeadroom, TheCollectiveIsCappedBelowTheFullRangeAndTheSeedPresetKeeps
   }
 }
 
+// The thrust headroom in the 5 m/s unknown-wind case (seed 1616, its first 60 runs, plan made once): with
+// the default 7 % fewer flights enter the recovery mode than on the full collective range. Measured: 5
+// with it, 15 without (thrust_headroom 0); no flight lost either way.
+TEST(ThrustHeadroom, InTheUnknownWindCaseFewerFlightsEnterTheRecoveryWithIt) {
+  qjtest::ScratchDir dir("thrust-headroom-mc");
+  const qjtest::McSummary with = qjtest::unknown_wind_summary(1616, 60, dir.path / "with");
+  ASSERT_EQ(with.exit_code, 0) << with.output;
+  EXPECT_EQ(with.count("divergences"), 0) << with.output;
+  const qjtest::McSummary without = qjtest::unknown_wind_summary(1616, 60, dir.path / "without",
+                                                                 " --controller " + dir.file("full.yaml", "thrust_headroom: 0\n"));
+  ASSERT_EQ(without.exit_code, 0) << without.output;
+  EXPECT_GT(without.count("runs_with_recovery"), 2 * with.count("runs_with_recovery")) << with.output << without.output;
+}
+
 TEST(RegressionThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery) {
   // Run 6 of seed 1616 of the 5 m/s unknown-wind case, flown without the slew bound on the position loop's
   // attitude offset and with the recovery's tilt bound at 0.6 rad throughout: in the plan's full-thrust
@@ -492,6 +506,21 @@ TEST(OffsetRate, TheCorrectionToThePlansAttitudeIsSlewedWhileThePlanIsFlownAndFr
   ControllerSettings no_limit = s;
   no_limit.offset_rate_hover_max = 0.0;
   EXPECT_NEAR(roll_offsets(no_limit, past_end, 2)[0], late_free[0], 1e-9);
+}
+
+// The hover limits in the 5 m/s unknown-wind case (seed 1616, its first 60 runs, plan made once): with
+// them fewer flights enter the recovery mode after the plan's end. Measured: 5 with them, 22 without
+// (kWithoutHoverLimits); no flight lost either way (the losses they prevent are a few in 1000: the
+// replays below).
+TEST(HoverLimits, InTheUnknownWindCaseFewerFlightsEnterTheRecoveryWithThem) {
+  qjtest::ScratchDir dir("hover-limits-mc");
+  const qjtest::McSummary with = qjtest::unknown_wind_summary(1616, 60, dir.path / "with");
+  ASSERT_EQ(with.exit_code, 0) << with.output;
+  EXPECT_EQ(with.count("divergences"), 0) << with.output;
+  const qjtest::McSummary without = qjtest::unknown_wind_summary(1616, 60, dir.path / "without",
+                                                                 " --controller " + dir.file("without.yaml", qjtest::kWithoutHoverLimits));
+  ASSERT_EQ(without.exit_code, 0) << without.output;
+  EXPECT_GT(without.count("runs_with_recovery"), 3 * with.count("runs_with_recovery")) << with.output << without.output;
 }
 
 TEST(RegressionHoverLimits, TheFlightsLostAtThePlansEndWithoutThemComplete) {

@@ -28,10 +28,10 @@ inline CommandResult run_quadjoule(const std::string& args) {
 }
 
 /// `mc` of the 5 m/s unknown-wind case (default mission, drag model, a 5 m/s wind from a random direction
-/// unknown to the plan, moderate turbulence, sensors; 1000 runs) of `seed`, without its output: the
-/// replays of its runs (replay_unknown_wind_run) start from it.
-inline std::string unknown_wind_mc(int seed) {
-  return "mc -n 1000 --params " + std::string(QUADJOULE_SOURCE_DIR) +
+/// unknown to the plan, moderate turbulence, sensors; 1000 runs, or the first `runs`) of `seed`, without
+/// its output: the replays of its runs (replay_unknown_wind_run) start from it.
+inline std::string unknown_wind_mc(int seed, int runs = 1000) {
+  return "mc -n " + std::to_string(runs) + " --params " + std::string(QUADJOULE_SOURCE_DIR) +
          "/presets/drag_model.yaml --wind 5 --turbulence moderate --sensors --seed " + std::to_string(seed);
 }
 
@@ -84,6 +84,21 @@ struct Replay {
 inline Replay replay_unknown_wind_run(int seed, int run, const std::filesystem::path& out, const std::string& flags = "") {
   CommandResult r = run_quadjoule(unknown_wind_mc(seed) + " --replay " + std::to_string(run) + " --out " + out.string() + flags);
   return {r.exit_code, std::move(r.output), read_json(out / "track.json")};
+}
+
+/// The first `runs` runs of unknown_wind_mc(`seed`) flown into `out` with `flags`: the exit code, the
+/// printed text (shown when a check fails) and the mc.json it wrote (null when none was written).
+struct McSummary {
+  int exit_code;
+  std::string output;
+  nlohmann::json mc;
+  /// mc.json's count `key` (failures, divergences, runs_with_recovery); throws when it is missing, which
+  /// fails the test.
+  [[nodiscard]] int count(const char* key) const { return mc.at(key).get<int>(); }
+};
+inline McSummary unknown_wind_summary(int seed, int runs, const std::filesystem::path& out, const std::string& flags = "") {
+  CommandResult r = run_quadjoule(unknown_wind_mc(seed, runs) + " --out " + out.string() + flags);
+  return {r.exit_code, std::move(r.output), read_json(out / "mc.json")};
 }
 
 /// Controller files (docs/tracker.md) that fly the default cascade with a mechanism switched off.
