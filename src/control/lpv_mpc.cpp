@@ -77,8 +77,7 @@ void LpvMpc::discretise(double phi_rate, double theta_rate, double Or, double ph
   Bd_ = phi1 * B;
 }
 
-QpInfo LpvMpc::solve() {
-  const int n = 3 * N_;
+void LpvMpc::condense() {
   // Output blocks S_m = C (sum_{l<=m} Ad^l) Bd, with C picking the angles (rows 0, 2, 4).
   Mat63 power = Bd_, sum = Bd_;
   for (int m = 0; m < N_; ++m) {
@@ -119,7 +118,10 @@ QpInfo LpvMpc::solve() {
     }
     f_.segment<3>(3 * i) = fi;
   }
+}
 
+void LpvMpc::rotor_constraints() {
+  const int n = 3 * N_;
   // Rotor-speed bounds through the mixer inverse: O_i^2 = U1/(4 cT) + m_i . u.
   const VehicleParams& v = params_.vehicle;
   const MixerInverse inv = mixer_inverse(v);
@@ -171,6 +173,11 @@ QpInfo LpvMpc::solve() {
       }
     }
   }
+}
+
+QpInfo LpvMpc::solve() {
+  condense();
+  rotor_constraints();
   const auto t0 = std::chrono::steady_clock::now();
   const QpInfo info = qp_.solve(H_, f_, Aqp_, bqp_, dw_);
   qp_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

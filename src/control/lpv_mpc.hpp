@@ -60,6 +60,10 @@ class LpvMpc {
   [[nodiscard]] const Eigen::VectorXd& increments() const { return dw_; }
 
  private:
+  /// The condensed QP's H and f over the horizon (S_, QS_, yfree_ as scratch).
+  void condense();
+  /// The rotor-speed bounds (and du_max, and the rotors' reach in one step) as rows of Aqp_ x <= bqp_.
+  void rotor_constraints();
   Params params_;
   ControllerSettings s_;
   int N_;
