@@ -54,6 +54,9 @@ target_link_libraries(test_replan PRIVATE quadjoule::replan quadjoule::capi_repl
 quadjoule_test(test_track test_track.cpp)
 target_link_libraries(test_track PRIVATE quadjoule::sim quadjoule::plan)
 target_include_directories(test_track PRIVATE ${CMAKE_SOURCE_DIR}/src/control)
+quadjoule_test(test_cascade_stages test_cascade_stages.cpp)
+target_link_libraries(test_cascade_stages PRIVATE quadjoule::control)
+target_include_directories(test_cascade_stages PRIVATE ${CMAKE_SOURCE_DIR}/src/control)
 
 # Install into a scratch prefix and build a consumer project against it with find_package.
 add_test(NAME Install.ConsumerBuildsAgainstThePackage
@@ -95,3 +98,13 @@ target_link_libraries(test_estimate PRIVATE quadjoule::estimate)
 quadjoule_test(test_settings test_settings.cpp)
 target_link_libraries(test_settings PRIVATE quadjoule::tune yaml-cpp)
 target_include_directories(test_settings PRIVATE ${CMAKE_SOURCE_DIR}/src/io)
+
+# No function in src/ or apps/ above 100 lines (scripts/long_functions.py), and the scan finds one that is.
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+add_test(NAME Code.NoFunctionInSrcOrAppsIsLongerThan100Lines
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/scripts/long_functions.py --limit 100 src apps
+         WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+add_test(NAME Code.TheLongFunctionScanFindsAFunctionOf101Lines
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_SOURCE_DIR}/scripts/long_functions.py --limit 100 tests/data/long_function_sample.cpp
+         WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+set_tests_properties(Code.TheLongFunctionScanFindsAFunctionOf101Lines PROPERTIES WILL_FAIL TRUE)
