@@ -64,6 +64,25 @@ const CompareRow* CompareResult::find(const std::string& name) const {
   return nullptr;
 }
 
+std::vector<double> front_times(double lo, double optimum, double hi, int count) {
+  // The ends and the optimum, then the rest split between its sides at quadratically growing distances
+  // from it: dense where the curve bends, so the line through the points passes through its minimum.
+  if (count <= 0) return {};
+  if (count == 1 || !(lo < optimum && optimum < hi)) {
+    std::vector<double> even;
+    for (int i = 0; i < count; ++i) even.push_back(count == 1 ? optimum : lo + (hi - lo) * i / (count - 1));
+    return even;
+  }
+  std::vector<double> tfs{optimum};
+  if (count >= 2) tfs.push_back(hi);
+  if (count >= 3) tfs.push_back(lo);
+  const int inner = std::max(0, count - 3), left = inner / 2, right = inner - left;
+  for (int k = 1; k <= left; ++k) tfs.push_back(optimum - (optimum - lo) * std::pow(double(k) / (left + 1), 2));
+  for (int k = 1; k <= right; ++k) tfs.push_back(optimum + (hi - optimum) * std::pow(double(k) / (right + 1), 2));
+  std::sort(tfs.begin(), tfs.end());
+  return tfs;
+}
+
 CompareResult compare_planners(const Params& params, const ControllerSettings& controller, const Mission& mission,
                                const CompareSettings& s, const std::function<void(const std::string&)>& progress) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -143,10 +162,10 @@ CompareResult compare_planners(const Params& params, const ControllerSettings& c
     const CompareRow* fastest = out.find("min_time");
     double lo = fastest && fastest->planned ? 1.02 * fastest->reference->duration() : 0.8 * T_star;
     double hi = std::max({1.5 * T_star, snap.duration(), trap.duration()});
-    tell(fmt::format("energy front, {} final times in [{:.2f}, {:.2f}] s", s.front_points, lo, hi));
+    tell(fmt::format("energy front, {} final times in [{:.2f}, {:.2f}] s around the optimum's {:.2f} s", s.front_points, lo, hi, T_star));
     PlannerSettings fs = planner;
     fs.mesh_tolerance = std::max(s.planner.mesh_tolerance, s.min_time_tolerance);
-    out.front = sweep_final_time(params, mission, fs, lo, hi, s.front_points);
+    out.front = sweep_final_times(params, mission, fs, front_times(lo, T_star, hi, s.front_points));
     stopped();
   }
   out.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -28,7 +28,8 @@ struct CompareSettings {
   double mean_speed = 5.0;            ///< m/s: minimum snap's natural leg times, distance / this
   double cruise_speed = 5.0;          ///< m/s: the trapezoid's natural cruise
   double acceleration = 2.0;          ///< m/s^2: the trapezoid's natural acceleration and braking
-  int front_points = 6;               ///< fixed final times on the energy front (0: none)
+  int front_points = 9;               ///< fixed final times on the energy front, the free-time optimum's among them
+                                      ///< and the others dense around it (front_times; 0: none)
   int mc_runs = 20;                   ///< Monte Carlo flights per row (0: nominal flight only)
   McSettings robustness;              ///< the Monte Carlo case (its runs are mc_runs)
   TrackOptions track;                 ///< the nominal flight
@@ -64,6 +65,11 @@ struct CompareResult {
   /// Least energy's saving over a baseline of equal duration, planned and flown [%]: (E_b - E_le) / E_b.
   [[nodiscard]] nlohmann::json savings() const;
 };
+
+/// `count` final times in [lo, hi] for the energy front: lo, hi and `optimum` (the free-time optimum's
+/// duration) among them, the others closer together near the optimum (at quadratically growing
+/// distances); evenly spaced when the optimum is not inside (lo, hi). Ascending.
+std::vector<double> front_times(double lo, double optimum, double hi, int count);
 
 /// Plans and flies every row. `progress` is told what is being done. Planner failures are rows with a
 /// note, not exceptions; a malformed mission or settings throw InputError.

@@ -133,6 +133,9 @@ struct SweepPoint {
 /// minimum of the energy curve is the free-time optimum. Failed points carry their status.
 std::vector<SweepPoint> sweep_final_time(const Params& params, const Mission& mission, const PlannerSettings& settings,
                                          double tf_from, double tf_to, int count);
+/// The same at the given final times [s] (each > 0), in their order.
+std::vector<SweepPoint> sweep_final_times(const Params& params, const Mission& mission, const PlannerSettings& settings,
+                                          const std::vector<double>& final_times);
 
 /// Solves the least-energy problem for `mission`. Never throws for solver trouble: it is in info.status.
 /// Throws InputError for a malformed mission (bad bounds).
