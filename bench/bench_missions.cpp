@@ -100,7 +100,7 @@ int main(int argc, char** argv) {
                    "(PlannerSettings, docs/planner.md): its interval at a hover end [s] (default 0.04; 0: the\n"
                    "Chebyshev mesh of 16 intervals, the earlier first mesh), at a waypoint [s] (0.3), the growth\n"
                    "toward a phase's middle (2) and the points per interval (4). --yaw-rate-weight sets\n"
-                   "PlannerSettings::yaw_rate_weight [W s^2/rad^2] (default 0.1; 0: the SPEC's problem),\n"
+                   "PlannerSettings::yaw_rate_weight [W s^2/rad^2] (default 0.1; 0: the problem of docs/ocp.md),\n"
                    "--rotor-accel-weight PlannerSettings::rotor_accel_weight [W s^4/rad^4] (default 0),\n"
                    "--refinement-target PlannerSettings::refinement_target (default 0.1; 1: the published ph rule).\n";
       return 0;

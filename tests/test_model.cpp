@@ -39,7 +39,7 @@ TEST(Plant, HoverIsAnEquilibriumAndDraws692W) {
   }
 }
 
-TEST(Mixer, UnmixInvertsMixAndTheMomentsHaveTheSpecsSigns) {
+TEST(Mixer, UnmixInvertsMixAndTheMomentsHaveTheSignsOfDocsModel) {
   const VehicleParams v;
   const Vec4 sq(400.0 * 400.0, 450.0 * 450.0, 500.0 * 500.0, 550.0 * 550.0);
   const Vec4 U = mix(v, sq);

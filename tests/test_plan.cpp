@@ -302,7 +302,7 @@ TEST(PlannerNlp, DerivativesMatchFiniteDifferences) {
 // The default mission, solved once for several tests
 
 namespace {
-/// The SPEC's original model (presets/seed_model.yaml): no drag, no speed bound; the references were
+/// The original study's model (presets/seed_model.yaml, docs/model.md): no drag, no speed bound; the references were
 /// computed on it.
 Params seed_model() { return load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/seed_model.yaml"); }
 
@@ -400,7 +400,7 @@ TEST(Planner, EveryBoundHoldsOnTheDenseTrajectory) {
 }
 
 namespace {
-/// Integrates the plant of SPEC section 2 (RK4, 0.1 ms) with the plan's rotor speeds and accelerations
+/// Integrates the plant of docs/model.md#rigid-body-plant (RK4, 0.1 ms) with the plan's rotor speeds and accelerations
 /// imposed as functions of time and the plant's drag in `wind`; returns the worst position difference to
 /// the plan over [0, horizon] [m] and the energy metered over the whole plan [J].
 std::pair<double, double> replay_through_plant(const Params& p, const PlanResult& r, const Vec3& wind, double horizon) {

@@ -342,7 +342,7 @@ TEST(Track, DefaultPresetFliesADragPlanInWindOnThePlantWithTheSameDrag) {
 
 TEST(Track, TheHeadwindLegIsFlownWhereItsUnregularizedFreeYawPlanIsLost) {
   // bench/missions/headwind_200m.yaml on the drag model: 200 m into a 6 m/s headwind at about 60 degrees
-  // of tilt. Without the planner's yaw-rate weight (PlannerSettings::yaw_rate_weight 0, the SPEC's problem)
+  // of tilt. Without the planner's yaw-rate weight (PlannerSettings::yaw_rate_weight 0, the problem of docs/ocp.md)
   // its least-energy plan swings the yaw through 150 degrees on the way, and the default preset loses that
   // flight at 3.2 s without its recovery mode. The default weight's plan and the plan with
   // bounds.yaw_deviation_deg are flown at millimetres, for energies within 0.002 % of it.
@@ -474,7 +474,7 @@ TEST(Track, SimulationsAreDeterministic) {
 }
 
 TEST(Track, SeedPresetReachesTheGentleGoalLateWithMetreErrors) {
-  // SPEC section 5: the original study's settings reach the goal of a gentle plan late, about a metre off.
+  // docs/controller.md#seed-baseline: the original study's settings reach the goal of a gentle plan late, about a metre off.
   const PlanResult& plan = gentle_plan();
   ASSERT_TRUE(succeeded(plan.info.status));
   const TrackResult r = track_plan(ideal_plant(), Params{}, seed_preset(), plan.trajectory, plan.info.energy);
