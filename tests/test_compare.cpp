@@ -1,6 +1,7 @@
 // `quadjoule compare` and the orderings that must hold between its planners (docs/compare.md).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -169,3 +170,29 @@ TEST(Compare, CtrlCStopsAndWritesNothing) {
   EXPECT_NE(text.find("interrupted; nothing written"), std::string::npos) << text;
   EXPECT_FALSE(std::filesystem::exists(out));
 }
+
+namespace quadjoule {
+namespace {
+
+TEST(CompareFront, TheFrontsFinalTimesHoldTheOptimumAndCrowdAroundIt) {
+  const std::vector<double> t = front_times(3.0, 3.5, 9.0, 9);
+  ASSERT_EQ(t.size(), 9u);
+  EXPECT_TRUE(std::is_sorted(t.begin(), t.end()));
+  EXPECT_DOUBLE_EQ(t.front(), 3.0);
+  EXPECT_DOUBLE_EQ(t.back(), 9.0);
+  EXPECT_NE(std::find(t.begin(), t.end(), 3.5), t.end());
+  // The points beside the optimum are its nearest: closer to it than an even spacing would put them.
+  const auto at = std::find(t.begin(), t.end(), 3.5) - t.begin();
+  EXPECT_LT(t[at + 1] - 3.5, (9.0 - 3.0) / 8);
+  EXPECT_LT(3.5 - t[at - 1], (9.0 - 3.0) / 8);
+  // Gaps grow away from the optimum on each side.
+  for (auto i = at + 1; i + 1 < static_cast<long>(t.size()); ++i) EXPECT_GT(t[i + 1] - t[i], t[i] - t[i - 1]);
+  for (auto i = at - 1; i > 0; --i) EXPECT_GT(t[i] - t[i - 1], t[i + 1] - t[i]);
+  // Too few points for both sides, or an optimum outside the range: still `count` times, in order.
+  EXPECT_EQ(front_times(3.0, 3.5, 9.0, 3), (std::vector<double>{3.0, 3.5, 9.0}));
+  EXPECT_EQ(front_times(3.0, 10.0, 9.0, 4).size(), 4u);
+  EXPECT_TRUE(front_times(3.0, 3.5, 9.0, 0).empty());
+}
+
+}  // namespace
+}  // namespace quadjoule
