@@ -11,6 +11,7 @@
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
 #include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/io/qgc_plan.hpp"
 #include "quadjoule/plan/plan_io.hpp"
 #include "quadjoule/sim/open_loop.hpp"
 #include <nlohmann/json.hpp>
@@ -107,6 +108,48 @@ const SensorSettings* SensorOptions::get() {
   return &settings;
 }
 
+Mission load_mission_noted(const std::string& path, const Params& params, const std::string& command) {
+  const Mission m = load_mission(path);
+  for (const std::string& note : mission_notes(m, params)) std::cerr << fmt::format("quadjoule {}: note: {}\n", command, note);
+  return m;
+}
+
+BatteryResult plan_battery(const Params& params, const Mission& mission, const Table& rows) {
+  return discharge(params.battery, rows, mission.bounds.battery_reserve.value_or(params.battery.reserve));
+}
+
+std::string battery_refusal(const Mission& mission, const BatteryResult& battery) {
+  if (!mission.bounds.battery_reserve || battery.fits) return {};
+  return fmt::format("infeasible: battery (bounds.battery_reserve {:g} %): {}", *mission.bounds.battery_reserve, battery.reason);
+}
+
+void add_plan_extras(OutputSet& files, const Mission& mission, const Table& rows, const BatteryResult& battery, const BatteryParams& pack) {
+  nlohmann::json j = nlohmann::json::parse(files.staged("plan.json"));
+  j["battery"] = battery_json(battery, pack);
+  if (mission.origin) {
+    const GeoPoint& o = *mission.origin;
+    j["origin"] = {{"lat_deg", o.lat_deg}, {"lon_deg", o.lon_deg}, {"alt_m", o.alt_m}};
+    files.add("plan.csv", with_geodetic_columns(rows, o).to_csv());
+  }
+  files.add("plan.json", j.dump(2) + "\n");
+  files.add("battery.csv", battery.series.to_csv());
+}
+
+std::optional<GeoPoint> plan_origin(const std::string& plan_dir) {
+  const std::filesystem::path path = std::filesystem::path(plan_dir) / "plan.json";
+  if (plan_dir.empty() || !std::filesystem::exists(path)) return std::nullopt;
+  const nlohmann::json j = read_json_file(path.string());
+  if (!j.is_object() || !j.contains("origin")) return std::nullopt;
+  const nlohmann::json& o = j["origin"];
+  try {
+    GeoPoint p{o.at("lat_deg").get<double>(), o.at("lon_deg").get<double>(), o.at("alt_m").get<double>()};
+    check_geo_point(p, path.string() + ": origin");
+    return p;
+  } catch (const nlohmann::json::exception&) {
+    throw InputError(fmt::format("{}: origin: expected {{lat_deg, lon_deg, alt_m}}", path.string()));
+  }
+}
+
 namespace {
 /// The planner's settings for a flight's plan: the defaults, stopped by Ctrl-C where a command catches it.
 PlannerSettings flight_planner(double rotor_accel_weight) {
@@ -121,9 +164,14 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
                            double rotor_accel_weight) {
   FlightPlan f;
   if (plan_dir.empty() && !mission_file.empty()) {
-    const PlanResult r = plan_mission(params, load_mission(mission_file), flight_planner(rotor_accel_weight));
+    const Mission mission = load_mission_noted(mission_file, params, command);
+    const PlanResult r = plan_mission(params, mission, flight_planner(rotor_accel_weight));
     if (!succeeded(r.info.status)) {
       std::cerr << fmt::format("quadjoule {}: planning {} failed: {}: {}\n", command, mission_file, to_string(r.info.status), r.info.message);
+      return f;
+    }
+    if (const std::string refused = battery_refusal(mission, plan_battery(params, mission, plan_table(r.trajectory, 0.01))); !refused.empty()) {
+      std::cerr << fmt::format("quadjoule {}: planning {} failed: {}\n", command, mission_file, refused);
       return f;
     }
     f.trajectory = r.trajectory;

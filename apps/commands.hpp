@@ -8,6 +8,8 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "quadjoule/io/output.hpp"
+#include "quadjoule/model/battery.hpp"
 #include "quadjoule/plan/mission.hpp"
 #include "quadjoule/plan/trajectory.hpp"
 #include "quadjoule/replan/replan.hpp"
@@ -40,16 +42,32 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
 /// `--rotor-accel-weight` for track and mc: the weight of the plan they make and of their re-plans.
 void add_rotor_accel_weight_option(CLI::App* cmd, double& weight);
 
+/// Loads a mission file (YAML or a QGroundControl plan) and prints its notes (what a QGC plan's loader
+/// skipped or approximated, docs/qgc.md) on stderr as `quadjoule COMMAND: note: ...`.
+Mission load_mission_noted(const std::string& path, const Params& params, const std::string& command);
+/// The battery over a plan's rows (t_s, power_W), checked against the mission's bounds.battery_reserve or,
+/// without one, the parameters' battery.reserve (docs/battery.md).
+BatteryResult plan_battery(const Params& params, const Mission& mission, const Table& rows);
+/// Why a plan is refused for its battery (the mission's bounds.battery_reserve set and not kept), or empty.
+std::string battery_refusal(const Mission& mission, const BatteryResult& battery);
+/// What a plan directory holds beside write_plan's files: battery.csv, the battery (and the mission's
+/// origin) in plan.json, and with an origin plan.csv with its lat_deg, lon_deg, alt_m columns.
+void add_plan_extras(OutputSet& files, const Mission& mission, const Table& rows, const BatteryResult& battery, const BatteryParams& pack);
+/// The origin a plan directory's plan.json records (none for a mission without one, or no plan.json).
+std::optional<GeoPoint> plan_origin(const std::string& plan_dir);
+
 /// The plant a flight uses: `params` with actuators "lag" or "ideal", or, when `actuator` is empty, ideal for
 /// the seed preset (the original study's plant) and lag otherwise.
 Params flight_plant(const Params& params, const ControllerSettings& settings, const std::string& actuator = "");
 /// Writes track.csv, track.json and controller.yaml into `dir`, with `extra` merged into track.json and
 /// `extra_files` (name, contents) beside them, as one output set; returns the track.json summary (with a
-/// "command" key when `command` is not empty).
+/// "command" key when `command` is not empty). The flight's battery (the plant's pack) goes into track.json
+/// and battery.csv; with an `origin`, track.csv gets lat_deg, lon_deg and alt_m columns.
 nlohmann::json write_track_outputs(const std::filesystem::path& dir, const TrackResult& result,
                                    const ControllerSettings& settings, const Params& plant, const std::string& command = "",
                                    const nlohmann::json& extra = nlohmann::json::object(),
-                                   const std::vector<std::pair<std::string, std::string>>& extra_files = {});
+                                   const std::vector<std::pair<std::string, std::string>>& extra_files = {},
+                                   const std::optional<GeoPoint>& origin = std::nullopt);
 
 /// Simulated sensors and the Kalman filter for a flight command (docs/estimation.md). `--sensors` turns them
 /// on with their defaults; giving any sensor figure turns them on too.

@@ -69,6 +69,7 @@ int run_track(const Common& common, TrackCliOptions& o) {
   if (interrupted().load()) return stopped();
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   const Mission mission = flight_mission(o.mission_file, o.plan_dir, fp.trajectory, o.replan.enabled);
+  const std::optional<GeoPoint> origin = o.mission_file.empty() ? plan_origin(o.plan_dir) : mission.origin;
   if (o.replan.enabled) {
     ReplanSettings rs = o.replan.get();
     rs.planner.stop = &interrupted();
@@ -85,7 +86,7 @@ int run_track(const Common& common, TrackCliOptions& o) {
                       {"rms_pos_err_m", once.metrics.rms_pos_err},
                       {"diverged", once.metrics.diverged}};
     const nlohmann::json j = write_track_outputs(common.out_dir, f.track, s, plant, "track", {{"replan", std::move(replan)}},
-                                                 {{"replan_plans.csv", plans_csv(f.plans)}});
+                                                 {{"replan_plans.csv", plans_csv(f.plans)}}, origin);
     const TrackMetrics& m = f.track.metrics;
     const ReplanMetrics& r = f.replan;
     if (common.json) {
@@ -112,7 +113,7 @@ int run_track(const Common& common, TrackCliOptions& o) {
   }
   const TrackResult r = track_plan(plant, p, s, fp.trajectory, fp.energy, topt);
   if (r.metrics.interrupted) return stopped();
-  const nlohmann::json j = write_track_outputs(common.out_dir, r, s, plant, "track");
+  const nlohmann::json j = write_track_outputs(common.out_dir, r, s, plant, "track", nlohmann::json::object(), {}, origin);
   if (common.json) {
     std::cout << j.dump(2) << "\n";
   } else {
@@ -130,7 +131,8 @@ int run_track(const Common& common, TrackCliOptions& o) {
                                100 * m.estimation.rms_position_error, 100 * m.estimation.rms_velocity_error,
                                m.estimation.rms_attitude_error * 180 / 3.141592653589793, m.estimation.nis_mean,
                                m.estimation.fixes_fused, m.estimation.fixes_refused, m.estimation.imu_refused);
-    std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv, {0}/controller.yaml\n", common.out_dir);
+    std::cout << battery_line(discharge(plant.battery, r.series, plant.battery.reserve)) << "\n";
+    std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv, {0}/battery.csv, {0}/controller.yaml\n", common.out_dir);
   }
   if (r.metrics.diverged || r.metrics.completion_time < 0) return static_cast<int>(ExitCode::TrackFailed);
   return 0;
@@ -146,14 +148,19 @@ Params flight_plant(const Params& params, const ControllerSettings& settings, co
 
 nlohmann::json write_track_outputs(const std::filesystem::path& dir, const TrackResult& result,
                                    const ControllerSettings& settings, const Params& plant, const std::string& command,
-                                   const nlohmann::json& extra, const std::vector<std::pair<std::string, std::string>>& extra_files) {
+                                   const nlohmann::json& extra, const std::vector<std::pair<std::string, std::string>>& extra_files,
+                                   const std::optional<GeoPoint>& origin) {
   nlohmann::json j = result.metrics.to_json();
   if (!command.empty()) j["command"] = command;
   j["preset"] = settings.name;
   j["plant_actuator"] = plant.actuator.model == ActuatorModel::Lag ? "lag" : "ideal";
   j.update(extra);
+  const BatteryResult battery = discharge(plant.battery, result.series, plant.battery.reserve);
+  j["battery"] = battery_json(battery, plant.battery);
+  if (origin) j["origin"] = {{"lat_deg", origin->lat_deg}, {"lon_deg", origin->lon_deg}, {"alt_m", origin->alt_m}};
   OutputSet files(dir);
-  files.add("track.csv", result.series.to_csv());
+  files.add("track.csv", (origin ? with_geodetic_columns(result.series, *origin) : result.series).to_csv());
+  files.add("battery.csv", battery.series.to_csv());
   files.add("track.json", j.dump(2) + "\n");
   for (const auto& [name, contents] : extra_files) files.add(name, contents);
   files.add("controller.yaml", controller_to_yaml(settings));
@@ -173,7 +180,7 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--actuator", o.actuator, "plant actuators: lag or ideal (default: lag; ideal for --preset seed)")->check(CLI::IsMember({"lag", "ideal"}));
   cmd->add_option("--plant-dt", o.track.plant_dt, "plant RK4 step [s]")->capture_default_str()->check(CLI::Range(1e-5, 0.1));
   cmd->add_option("--max-extra-time", o.track.max_extra_time, "fly at most tf + this long waiting for completion [s]")->capture_default_str()->check(CLI::Range(0.0, 600.0));
-  cmd->add_option("--mission", o.mission_file, "mission YAML file: planned first unless --plan is given (then the plan must be its); "
+  cmd->add_option("--mission", o.mission_file, "mission file (YAML or a QGroundControl plan, docs/qgc.md): planned first unless --plan is given (then the plan must be its); "
                   "its events happen in flight with --replan")->check(CLI::ExistingFile);
   cmd->add_option("--wind", o.wind, "steady wind on the plant that the plan does not know, VX VY VZ [m/s]")->expected(3)->check(CLI::Range(-30.0, 30.0));
   cmd->add_option("--turbulence", o.turbulence, "Dryden turbulence: none, light, moderate, severe")->capture_default_str()->check(CLI::IsMember({"none", "light", "moderate", "severe"}));

@@ -6,6 +6,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake pkg-config
   libeigen3-dev coinor-libipopt-dev libpagmo-dev libopenmpi-dev openmpi-bin libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libfmt-dev
+  libgeographiclib-dev   # WGS84 <-> the mission's local frame (QGroundControl plans)
   libopenblas0-serial gnuplot-nox fonts-dejavu-core
   pybind11-dev python3-dev python3-numpy
   libgtest-dev libbenchmark-dev

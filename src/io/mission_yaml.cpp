@@ -5,6 +5,7 @@
 #include <numbers>
 
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/io/qgc_plan.hpp"
 #include "quadjoule/plan/mission.hpp"
 #include "yaml_util.hpp"
 
@@ -68,6 +69,16 @@ Mission read(const YAML::Node& root, const std::string& origin) {
   if (m.wind.norm() > 30.0) top.fail("wind", fmt::format("|wind| = {:g} m/s; at most 30 m/s", m.wind.norm()));
   if (m.tf_max > 0.0 && m.tf_min >= m.tf_max) top.fail(top.has("tf_min") ? "tf_min" : "tf_max", fmt::format("tf_min {} must be below tf_max {}", m.tf_min, m.tf_max));
   top.number("z_min", m.z_min);
+  std::vector<double> geo;
+  if (top.numbers("origin", geo, 3)) {
+    const GeoPoint p{geo[0], geo[1], geo[2]};
+    try {
+      check_geo_point(p, "");
+    } catch (const InputError& e) {
+      top.fail("origin", std::string(e.what()).substr(2));  // the text after check_geo_point's empty "where: "
+    }
+    m.origin = p;
+  }
   if (auto g = top.map("geofence")) {
     Geofence fence;
     read_vec3(*g, "min", fence.min);
@@ -129,6 +140,8 @@ Mission read(const YAML::Node& root, const std::string& origin) {
     if (b->number("speed_max", vmax, yamlio::in_range(0.1, 100.0))) m.bounds.speed_max = vmax;
     double yaw_dev = 0.0;
     if (b->number("yaw_deviation_deg", yaw_dev, yamlio::in_range(0.0, 180.0))) m.bounds.yaw_deviation_deg = yaw_dev;
+    double reserve = 0.0;
+    if (b->number("battery_reserve", reserve, yamlio::in_range(0.0, 100.0))) m.bounds.battery_reserve = reserve;
     b->finish();
   }
   top.finish();
@@ -137,7 +150,10 @@ Mission read(const YAML::Node& root, const std::string& origin) {
 
 }  // namespace
 
-Mission load_mission(const std::string& path) { return read(yamlio::load_file(path), path); }
+Mission load_mission(const std::string& path) {
+  if (is_qgc_plan_file(path)) return load_qgc_mission(path);
+  return read(yamlio::load_file(path), path);
+}
 Mission parse_mission(const std::string& text, const std::string& origin) {
   return read(yamlio::load_string(text, origin), origin);
 }

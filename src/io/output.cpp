@@ -147,7 +147,16 @@ void OutputSet::add(const std::string& name, std::string_view contents) {
   const std::filesystem::path target = dir_ / name;
   const std::filesystem::path tmp = temporary_for(target);
   write_temporary(tmp, contents);
+  std::erase_if(staged_, [&](const auto& s) { return s.second == target; });  // the same temporary, rewritten
+  std::erase(removals_, target);
   staged_.emplace_back(tmp, target);
+}
+
+std::string OutputSet::staged(const std::string& name) const {
+  const std::filesystem::path target = dir_ / name;
+  for (const auto& [tmp, staged_target] : staged_)
+    if (staged_target == target) return read_text_file(tmp.string());
+  throw IoError(fmt::format("{}: nothing staged under this name", target.string()));
 }
 
 void OutputSet::remove(const std::string& name) { removals_.push_back(dir_ / name); }

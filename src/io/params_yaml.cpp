@@ -74,6 +74,25 @@ Params read(const YAML::Node& root, const std::string& origin, const Params& bas
     m->number("quadratic_drag", p.aero.quadratic_drag, non_negative());
     m->finish();
   }
+  if (auto m = top.map("battery")) {
+    BatteryParams& b = p.battery;
+    m->integer("cells", b.cells, 1, 24);
+    m->number("capacity", b.capacity, positive());
+    m->number("internal_resistance", b.internal_resistance, non_negative());
+    std::vector<double> curve;
+    if (m->numbers("ocv_curve", curve, b.ocv_curve.size())) {
+      for (std::size_t i = 0; i < curve.size(); ++i)
+        if (!(curve[i] > 0.0) || (i > 0 && !(curve[i] > curve[i - 1])))
+          m->fail("ocv_curve", fmt::format("value {} at {} %: the voltages must be positive and increasing", curve[i], 10 * i));
+      std::copy(curve.begin(), curve.end(), b.ocv_curve.begin());
+    }
+    m->number("cutoff_voltage", b.cutoff_voltage, positive());
+    if (b.cutoff_voltage >= b.ocv_curve.back())
+      m->fail(m->has("cutoff_voltage") ? "cutoff_voltage" : "ocv_curve",
+              fmt::format("cut-off {} V must be below the full cell's {} V", b.cutoff_voltage, b.ocv_curve.back()));
+    m->number("reserve", b.reserve, yamlio::in_range(0.0, 100.0));
+    m->finish();
+  }
   top.finish();
   validate_params(p, origin);
   return p;
@@ -113,6 +132,15 @@ void validate_params(const Params& p, const std::string& origin) {
     if (!(p.aero.linear_drag[i] >= 0)) bad("aero.linear_drag", p.aero.linear_drag[i], "must be >= 0");
   if (!(p.aero.quadratic_drag >= 0)) bad("aero.quadratic_drag", p.aero.quadratic_drag, "must be >= 0");
   if (!(p.actuator.time_constant > 0)) bad("actuator.time_constant", p.actuator.time_constant, "must be > 0");
+  const BatteryParams& b = p.battery;
+  if (b.cells < 1) bad("battery.cells", b.cells, "must be >= 1");
+  if (!(b.capacity > 0) || !std::isfinite(b.capacity)) bad("battery.capacity", b.capacity, "must be > 0");
+  if (!(b.internal_resistance >= 0) || !std::isfinite(b.internal_resistance)) bad("battery.internal_resistance", b.internal_resistance, "must be >= 0");
+  for (std::size_t i = 0; i < b.ocv_curve.size(); ++i)
+    if (!(b.ocv_curve[i] > 0) || !std::isfinite(b.ocv_curve[i]) || (i > 0 && !(b.ocv_curve[i] > b.ocv_curve[i - 1])))
+      bad("battery.ocv_curve", b.ocv_curve[i], "must be positive, finite and increasing");
+  if (!(b.cutoff_voltage > 0) || !(b.cutoff_voltage < b.ocv_curve.back())) bad("battery.cutoff_voltage", b.cutoff_voltage, "must be in (0, the full cell's voltage)");
+  if (!(b.reserve >= 0 && b.reserve <= 100)) bad("battery.reserve", b.reserve, "must be in [0, 100]");
   // Finite inputs can still overflow the motor power polynomial (kv 1e300 makes 1/KT^2 infinite); the
   // planner would then minimise an infinite energy.
   const EnergyCoefficients k = p.energy_coefficients();
@@ -163,6 +191,16 @@ std::string params_to_yaml(const Params& p) {
   s += fmt::format("  linear_drag: [{:.10g}, {:.10g}, {:.10g}]   # N s/m, F = -D (v - w) - c |v - w| (v - w)\n",
                    p.aero.linear_drag[0], p.aero.linear_drag[1], p.aero.linear_drag[2]);
   s += fmt::format("  quadratic_drag: {:.10g}   # N s^2/m^2\n", p.aero.quadratic_drag);
+  const BatteryParams& b = p.battery;
+  s += "battery:\n";
+  s += fmt::format("  cells: {}                 # in series\n", b.cells);
+  s += fmt::format("  capacity: {:.10g}         # mAh\n", b.capacity);
+  s += fmt::format("  internal_resistance: {:.10g} # ohm, the pack's\n", b.internal_resistance);
+  std::string curve;
+  for (const double v : b.ocv_curve) curve += fmt::format("{}{:.10g}", curve.empty() ? "" : ", ", v);
+  s += fmt::format("  ocv_curve: [{}]   # V per cell at state of charge 0, 10, ..., 100 %\n", curve);
+  s += fmt::format("  cutoff_voltage: {:.10g}   # V per cell, under load\n", b.cutoff_voltage);
+  s += fmt::format("  reserve: {:.10g}          # % of the capacity\n", b.reserve);
   s += "# derived (not read back):\n";
   s += fmt::format("#   c1..c6 = {:.4e} W, {:.4e} W s, {:.4e} W s^2, {:.4e} W s^3, {:.4e} W s^4, {:.4e} W s^4\n",
                    k.c[0], k.c[1], k.c[2], k.c[3], k.c[4], k.c[5]);

@@ -61,6 +61,12 @@ std::vector<YamlSpec> params_specs() {
       {"actuator.accel_max", "rad/s^2", "> 0", A, "rotor acceleration bound alpha_max of the lag model and of the plans"},
       {"aero.linear_drag", "N s/m", "each >= 0", B, "D per inertial axis x, y, z in the drag F = -D (v - w) - c |v - w| (v - w)"},
       {"aero.quadratic_drag", "N s^2/m^2", ">= 0", B, "c of that drag, the airframe's 0.5 rho Cd A"},
+      {"battery.cells", "-", "[1, 24]", B, "cells in series of the pack the motors draw from (docs/battery.md)"},
+      {"battery.capacity", "mAh", "> 0", B, "the pack's capacity"},
+      {"battery.internal_resistance", "ohm", ">= 0", B, "the whole pack's internal resistance, the sag under load"},
+      {"battery.ocv_curve", "V", "11 numbers, positive, increasing", A, "resting voltage of one cell at state of charge 0, 10, ..., 100 %, linear between"},
+      {"battery.cutoff_voltage", "V", "> 0", B, "lowest voltage of one cell under load, below the full cell's"},
+      {"battery.reserve", "%", "[0, 100]", B, "charge a flight should leave; the battery line says whether it does (bounds.battery_reserve enforces one)"},
   };
 }
 
@@ -77,6 +83,9 @@ std::vector<YamlSpec> mission_specs() {
       {"tf_max", "s", "[0.001, 3600]", A, "upper bound on the free final time", "from the route: max(60 s, length / 1 m/s), at most 3600 s", "60"},
       {"wind", "m/s", "3 numbers, norm <= 30", B, "steady inertial wind the plan knows; every flight of the plan flies in it"},
       {"z_min", "m", "any", B, "altitude floor of the path"},
+      {"origin", "deg, deg, m", "3 numbers: latitude [-90, 90], longitude [-180, 180], height", B,
+       "WGS84 position of the frame's origin (x east, y north, z up): lat/lon/alt columns in plan.csv and track.csv, and plan --export-qgc (docs/qgc.md)",
+       "none", "[47.3977, 8.5456, 488]"},
       {"geofence.min", "m", "3 numbers", B, "lower corner of the box the path stays in (no box unless geofence is given)"},
       {"geofence.max", "m", "each > geofence.min", B, "upper corner of that box"},
       {"spheres[].center", "m", "3 numbers", B, fmt::format("centre of a keep-out sphere (spheres: a list of at most {})", kMaxObstacles), "required", "[0, 0, -50]"},
@@ -91,6 +100,8 @@ std::vector<YamlSpec> mission_specs() {
       {"bounds.angle_max_deg", "deg", "[1, 89]", B, "bound on the planned roll and pitch"},
       {"bounds.speed_max", "m/s", "[0.1, 100]", B, "bound on the planned inertial speed; it only tightens vehicle.speed_max", "vehicle.speed_max", "8"},
       {"bounds.yaw_deviation_deg", "deg", "[0, 180]", B, "hold the planned yaw within this of [min, max] of the start and goal yaw", "free", "1"},
+      {"bounds.battery_reserve", "%", "[0, 100]", B, "a plan that leaves less of the battery than this is infeasible (exit 3; docs/battery.md)",
+       "none: the battery is reported, not enforced", "20"},
   };
 }
 
@@ -248,6 +259,7 @@ std::vector<FlagSpec> flag_specs() {
       {"--goal", "plan", "m", B, "the mission's goal"},
       {"--tf", "plan", "s", B, "free final time"},
       {"--sweep-tf", "plan", "s", A, "no sweep"},
+      {"--export-qgc", "plan", "path", B, "no export"},
       {"--tolerance", "plan compare run", "-", B},
       {"--max-mesh-iterations", "plan", "-", A},
       {"--max-iterations", "plan", "-", A},

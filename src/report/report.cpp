@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <optional>
 #include <cstdlib>
 #include <tuple>
 #include <type_traits>
@@ -14,6 +15,7 @@
 #include <sstream>
 
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/io/geodetic.hpp"
 #include "quadjoule/io/output.hpp"
 #include "quadjoule/model/params.hpp"
 
@@ -251,6 +253,65 @@ std::vector<Figure> power_energy_figure(const Inputs& in, const fs::path& out) {
   return figs;
 }
 
+/// battery.csv beside plan.csv and each track.csv (docs/battery.md).
+std::vector<std::pair<std::string, fs::path>> battery_files(const Inputs& in) {
+  std::vector<std::pair<std::string, fs::path>> files;
+  if (!in.plan_csv.empty() && fs::exists(in.plan_csv.parent_path() / "battery.csv")) files.emplace_back("plan", in.plan_csv.parent_path() / "battery.csv");
+  for (const Flight& f : in.flights)
+    if (fs::exists(f.csv.parent_path() / "battery.csv")) files.emplace_back(f.label, f.csv.parent_path() / "battery.csv");
+  return files;
+}
+
+std::vector<Figure> battery_figure(const Inputs& in) {
+  const auto files = battery_files(in);
+  if (files.empty()) return {};
+  std::string s = "set multiplot layout 2,1 title TITLE\nunset title\nset key outside right top noenhanced\nset xlabel 't [s]'\n";
+  for (const auto& [ylabel, column] : {std::pair<const char*, const char*>{"state of charge [%]", "soc_pct"}, {"voltage under load [V]", "voltage_V"}}) {
+    s += fmt::format("set ylabel '{}'\nplot ", ylabel);
+    for (std::size_t i = 0; i < files.size(); ++i)
+      s += fmt::format("{}{} using \"t_s\":\"{}\" with lines lw {} lc rgb '{}' title '{}'", i ? ", \\\n     " : "", q(files[i].second), column,
+                       files[i].first == "plan" ? 3 : 1.5, files[i].first == "plan" ? "#888888" : kColors[(i - (files[0].first == "plan")) % 5],
+                       files[i].first);
+    s += "\n";
+  }
+  return {{"battery", "Battery: state of charge and voltage under load, planned and flown", s + "unset multiplot\n"}};
+}
+
+/// The mission's geodetic origin, from plan.json or a track.json ("origin": lat_deg, lon_deg, alt_m).
+std::optional<GeoPoint> origin_of(const Inputs& in) {
+  std::vector<nlohmann::json> summaries = {in.plan_summary};
+  for (const Flight& f : in.flights) summaries.push_back(f.summary);
+  for (const nlohmann::json& j : summaries) {
+    const nlohmann::json o = get_or(j, "origin", nlohmann::json());
+    if (o.is_object() && o.contains("lat_deg") && o["lat_deg"].is_number() && o.contains("lon_deg") && o["lon_deg"].is_number())
+      return GeoPoint{o["lat_deg"].get<double>(), o["lon_deg"].get<double>(), 0.0};
+  }
+  return std::nullopt;
+}
+
+/// The path seen from above; with a geodetic origin the top and right axes give longitude and latitude
+/// (linear in x and y at the origin: within 1e-7 deg over a few kilometres).
+std::vector<Figure> top_view_figure(const Inputs& in) {
+  std::string s = "set xlabel 'x, east [m]'\nset ylabel 'y, north [m]'\nset size ratio -1\nset key outside right top noenhanced\n";
+  if (const std::optional<GeoPoint> o = origin_of(in)) {
+    const GeoFrame frame(*o);
+    const double lon_per_m = (frame.to_geodetic(Vec3(1000.0, 0.0, 0.0)).lon_deg - o->lon_deg) / 1000.0;
+    const double lat_per_m = (frame.to_geodetic(Vec3(0.0, 1000.0, 0.0)).lat_deg - o->lat_deg) / 1000.0;
+    s += fmt::format("set x2label 'longitude [deg]'\nset y2label 'latitude [deg]'\nset x2tics format '%.5f'\nset y2tics format '%.5f'\n"
+                     "set xtics nomirror\nset ytics nomirror\n"
+                     "set link x2 via {0:.12f} + x * {1:.12e} inverse (x - {0:.12f}) / {1:.12e}\n"
+                     "set link y2 via {2:.12f} + y * {3:.12e} inverse (y - {2:.12f}) / {3:.12e}\n",
+                     o->lon_deg, lon_per_m, o->lat_deg, lat_per_m);
+  }
+  s += "plot ";
+  std::vector<std::string> items;
+  if (!in.plan_csv.empty()) items.push_back(fmt::format("{} using \"x_m\":\"y_m\" with lines lw 4 lc rgb '#888888' title 'plan'", q(in.plan_csv)));
+  for (std::size_t f = 0; f < in.flights.size(); ++f)
+    items.push_back(fmt::format("{} using \"x_m\":\"y_m\" with lines lw 2 lc rgb '{}' title '{}'", q(in.flights[f].csv), kColors[f % 5], in.flights[f].label));
+  for (std::size_t i = 0; i < items.size(); ++i) s += (i ? ", \\\n     " : "") + items[i];
+  return {{"top_view", "Top view, planned and flown", s + "\n"}};
+}
+
 std::vector<Figure> sweep_figure(const Inputs& in) {
   return {{"sweep", "Least energy against the fixed final time (its minimum is the free-time optimum)",
            fmt::format("set xlabel 'final time [s]'\nset ylabel 'energy [J]'\nplot {} using \"tf_s\":\"energy_J\" with linespoints lw 2 pt 7 lc rgb '#1f77b4' title 'fixed-tf optimum'\n", q(in.sweep_csv))}};
@@ -446,9 +507,11 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
   };
   if (!in.plan_csv.empty() || !in.flights.empty()) {
     add(path_figure(in));
+    add(top_view_figure(in));
     add(time_series_figures(in));
     add(rotor_speed_figure(in));
     add(power_energy_figure(in, out));
+    add(battery_figure(in));
   }
   if (!in.sweep_csv.empty()) {
     add(sweep_figure(in));

@@ -29,8 +29,12 @@ class OutputSet {
   ~OutputSet();
   OutputSet(const OutputSet&) = delete;
   OutputSet& operator=(const OutputSet&) = delete;
+  /// Stages `name`; adding a name again replaces what was staged under it (and cancels a `remove`).
   void add(const std::string& name, std::string_view contents);
   void remove(const std::string& name);
+  /// The contents staged under `name` by `add` (IoError if none), for a command that adds to a file a
+  /// library function staged (plan.json).
+  [[nodiscard]] std::string staged(const std::string& name) const;
   /// Opens `name` to be written piece by piece (a table streamed row by row as its rows come, so it is never
   /// held whole): staged like `add`'s files, buffered, published by `commit`. Returns the handle for `append`.
   std::size_t open(const std::string& name);

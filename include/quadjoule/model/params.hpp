@@ -66,6 +66,21 @@ struct ActuatorParams {
   double accel_max = 5000.0;     ///< alpha_max, rotor-acceleration limit [rad/s^2]
 };
 
+/// The battery pack the motors draw from (model/battery.hpp, docs/battery.md). Defaults: a 4-cell 5000 mAh
+/// LiPo, sized for this model's power (692 W in hover, about 2 kW at the plans' peaks) rather than for the
+/// Hummingbird's own 3-cell 2100 mAh pack, which would sag below its cut-off at those peaks. It hovers for
+/// about 6 minutes.
+struct BatteryParams {
+  int cells = 4;                      ///< cells in series
+  double capacity = 5000.0;           ///< [mAh]
+  double internal_resistance = 0.012; ///< of the whole pack, cells and leads [ohm] (3 mOhm a cell)
+  /// Resting (open-circuit) voltage of one cell at state of charge 0, 10, ..., 100 % [V], linear between:
+  /// the resting-voltage chart commonly published for LiPo cells (docs/battery.md).
+  std::array<double, 11> ocv_curve{3.27, 3.69, 3.73, 3.77, 3.80, 3.84, 3.87, 3.95, 4.02, 4.11, 4.20};
+  double cutoff_voltage = 3.0;        ///< lowest voltage of one cell under load [V]
+  double reserve = 20.0;              ///< charge a flight should leave, % of the capacity
+};
+
 /// P_i = c1 + c2 O + c3 O^2 + c4 O^3 + c5 O^4 + c6 (O')^2 [W], per motor (docs/model.md, motor energy model).
 struct EnergyCoefficients {
   std::array<double, 6> c{};  ///< c1..c6 stored as c[0]..c[5]
@@ -76,6 +91,7 @@ struct Params {
   MotorParams motor;
   ActuatorParams actuator;
   AeroParams aero;
+  BatteryParams battery;
 
   /// kt0, defaulting to the vehicle's drag coefficient.
   [[nodiscard]] double load_torque_coeff() const { return motor.load_torque_coeff.value_or(vehicle.cQ); }

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "quadjoule/io/geodetic.hpp"
 #include "quadjoule/model/plant.hpp"
 
 namespace quadjoule {
@@ -36,6 +37,9 @@ struct PlanBounds {
   /// Yaw held within this many degrees of [min, max] of the start and goal yaw (unset: yaw free, as the
   /// problem of docs/ocp.md states it; the least-energy yaw then swings widely on long legs, docs/mission.md).
   std::optional<double> yaw_deviation_deg;
+  /// A plan that leaves less than this share of the battery (Params::battery, docs/battery.md) is refused as
+  /// infeasible [%]. Unset: the battery is reported, never a reason to refuse.
+  std::optional<double> battery_reserve;
 };
 
 /// Something that changes in flight (docs/replan.md): at flight time t the operator moves the goal, gives
@@ -68,6 +72,15 @@ struct Mission {
   PlanBounds bounds;
   Vec3 wind = Vec3::Zero();              ///< steady wind the plan knows [m/s], inertial (docs/model.md, aerodynamics and wind)
   std::vector<MissionEvent> events;      ///< in flight, by increasing t (docs/replan.md)
+  /// WGS84 position of the local frame's origin (x east, y north, z up; io/geodetic.hpp): a QGC plan's home,
+  /// or a mission file's `origin`. Unset: the mission has no place on the Earth.
+  std::optional<GeoPoint> origin;
+  /// Per leg (phases() entries), the speed bound a QGC plan's DO_CHANGE_SPEED items asked for [m/s]; NaN
+  /// where none. The planner has one speed bound for the whole mission, so the smallest of them is also
+  /// bounds.speed_max (docs/qgc.md). Empty for a mission file.
+  std::vector<double> leg_speeds;
+  /// What the loader skipped or approximated, one line each, for the command to print (docs/qgc.md).
+  std::vector<std::string> notes;
 
   [[nodiscard]] int phases() const { return static_cast<int>(waypoints.size()) + 1; }
   /// start, the waypoints in order, goal.
@@ -86,9 +99,12 @@ struct Mission {
   }
 };
 
-/// Reads a mission YAML file (docs/mission.md); unknown keys, wrong types, NaN/inf and non-physical values
-/// raise InputError naming file:line, key and value.
+/// Reads a mission file: a QGroundControl plan (JSON, or the plain-text `QGC WPL 110`; io/qgc_plan.hpp,
+/// docs/qgc.md) by its content or its .plan / .waypoints name, a mission YAML file (docs/mission.md)
+/// otherwise. Unknown keys, wrong types, NaN/inf and non-physical values raise InputError naming
+/// file:line, key and value.
 Mission load_mission(const std::string& path);
+/// A mission YAML text (`origin` names it in messages).
 Mission parse_mission(const std::string& yaml_text, const std::string& origin);
 
 }  // namespace quadjoule
