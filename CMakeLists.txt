@@ -67,6 +67,14 @@ add_library(quadjoule::plan ALIAS quadjoule_plan)
 target_link_libraries(quadjoule_plan PUBLIC quadjoule::trajectory PRIVATE PkgConfig::IPOPT fmt::fmt)
 target_compile_options(quadjoule_plan PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
+# --- ocp: quadjoule's own structured OCP solver (docs/solver.md); Eigen only, no IPOPT -----------------
+add_library(quadjoule_ocp src/ocp/riccati.cpp)
+add_library(quadjoule::ocp ALIAS quadjoule_ocp)
+target_include_directories(quadjoule_ocp PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+target_link_libraries(quadjoule_ocp PUBLIC Eigen3::Eigen)
+target_compile_options(quadjoule_ocp PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
+
 # --- control: QP solver, LPV-MPC attitude loop, position loop -------------------------------------
 add_library(quadjoule_control
   src/control/qp.cpp

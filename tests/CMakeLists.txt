@@ -54,6 +54,8 @@ target_link_libraries(test_replan PRIVATE quadjoule::replan quadjoule::capi_repl
 quadjoule_test(test_track test_track.cpp)
 target_link_libraries(test_track PRIVATE quadjoule::sim quadjoule::plan)
 target_include_directories(test_track PRIVATE ${CMAKE_SOURCE_DIR}/src/control)
+quadjoule_test(test_ocp test_ocp.cpp)
+target_link_libraries(test_ocp PRIVATE quadjoule::ocp)
 quadjoule_test(test_cascade_stages test_cascade_stages.cpp)
 target_link_libraries(test_cascade_stages PRIVATE quadjoule::control)
 target_include_directories(test_cascade_stages PRIVATE ${CMAKE_SOURCE_DIR}/src/control)

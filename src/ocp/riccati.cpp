@@ -1,0 +1,399 @@
+// The generalized Riccati recursion of riccati.hpp (the math is stated there and in docs/solver.md).
+#include "quadjoule/ocp/riccati.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/QR>
+
+#include <cmath>
+
+namespace quadjoule::ocp {
+
+const char* to_string(RiccatiStatus s) {
+  switch (s) {
+    case RiccatiStatus::Ok: return "ok";
+    case RiccatiStatus::Singular: return "singular";
+    case RiccatiStatus::InvalidInput: return "invalid_input";
+  }
+  return "unknown";
+}
+
+int StagedQp::primal_size() const {
+  int n = static_cast<int>(terminal.Q.rows());
+  for (const Stage& s : stages) n += static_cast<int>(s.Q.rows() + s.R.rows());
+  return n;
+}
+
+int StagedQp::constraint_count() const {
+  int m = static_cast<int>(terminal.C.rows());
+  for (const Stage& s : stages) m += static_cast<int>(s.A.rows() + s.C.rows());
+  return m;
+}
+
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+bool sizes_fit(const StagedQp& qp) {
+  const int K = qp.horizon();
+  for (int k = 0; k < K; ++k) {
+    const Stage& s = qp.stages[k];
+    const auto nx = s.Q.rows(), nu = s.R.rows();
+    const auto nx1 = k + 1 < K ? qp.stages[k + 1].Q.rows() : qp.terminal.Q.rows();
+    const auto m = s.C.rows();
+    if (s.Q.cols() != nx || s.R.cols() != nu || s.S.rows() != nu || s.S.cols() != nx || s.q.size() != nx || s.r.size() != nu)
+      return false;
+    if (s.A.rows() != nx1 || s.A.cols() != nx || s.B.rows() != nx1 || s.B.cols() != nu || s.b.size() != nx1) return false;
+    if (s.C.cols() != nx || s.D.rows() != m || s.D.cols() != nu || s.e.size() != m) return false;
+  }
+  const Terminal& t = qp.terminal;
+  return t.Q.cols() == t.Q.rows() && t.q.size() == t.Q.rows() && t.C.cols() == t.Q.rows() && t.e.size() == t.C.rows();
+}
+
+/// The rows Gu u + Gx x = gamma split by a column-pivoted QR of Gu' (Gu' Pi = Qu R): u = U0 + U1 x + Z w
+/// meets the r rows it can, with Z = Qu2 an orthonormal basis of Gu's null space (so the reduced Hessian
+/// Z' H Z is as well conditioned as H); the other rows, T (gamma - Gx x) = 0 with T Gu = 0, are passed back
+/// as (T Gx) x = T gamma. Multipliers: pi = Pi [sigma1; 0] + T' nu with R11 sigma1 = -Qu1' rho.
+struct ConstraintSplit {
+  MatrixXd Qu1, R11, T, Z, U1, G_back;
+  VectorXd U0, g_back;
+  Eigen::VectorXi perm;  ///< row permutation Pi (row index of each pivot)
+  int rank = 0;
+};
+
+ConstraintSplit split(const MatrixXd& Gu, const MatrixXd& Gx, const VectorXd& gamma, double tolerance) {
+  ConstraintSplit out;
+  const auto rows = Gu.rows(), nu = Gu.cols(), nx = Gx.cols();
+  if (rows == 0 || nu == 0) {  // no rows, or nothing to meet them with (Eigen's QR takes no empty matrix)
+    out.Qu1 = MatrixXd::Zero(nu, 0);
+    out.R11 = MatrixXd::Zero(0, 0);
+    out.T = MatrixXd::Identity(rows, rows);
+    out.perm = Eigen::VectorXi::LinSpaced(rows, 0, static_cast<int>(rows) - 1);
+    out.Z = MatrixXd::Identity(nu, nu);
+    out.U1 = MatrixXd::Zero(nu, nx);
+    out.U0 = VectorXd::Zero(nu);
+    out.G_back = Gx;
+    out.g_back = gamma;
+    return out;
+  }
+  Eigen::ColPivHouseholderQR<MatrixXd> qr(Gu.transpose());
+  qr.setThreshold(tolerance);
+  const int r = static_cast<int>(qr.rank());
+  out.rank = r;
+  const MatrixXd Qu = qr.householderQ();
+  out.Qu1 = Qu.leftCols(r);
+  out.Z = Qu.rightCols(nu - r);
+  const MatrixXd R = qr.matrixR();
+  out.R11 = R.topLeftCorner(r, r).triangularView<Eigen::Upper>();
+  const MatrixXd R12 = R.topRightCorner(r, rows - r);
+  out.perm = qr.colsPermutation().indices();
+  // Rows in pivot order: rows_pi = Pi' (gamma - Gx x). The first r fix a = Qu1' u: R11' a = rows_pi[0:r].
+  MatrixXd Gx_pi(rows, nx);
+  VectorXd gamma_pi(rows);
+  for (Eigen::Index i = 0; i < rows; ++i) {
+    Gx_pi.row(i) = Gx.row(out.perm(i));
+    gamma_pi(i) = gamma(out.perm(i));
+  }
+  const auto R11t = out.R11.transpose().triangularView<Eigen::Lower>();
+  const MatrixXd A1 = R11t.solve(Gx_pi.topRows(r));   // a = a0 - A1 x
+  const VectorXd a0 = R11t.solve(gamma_pi.head(r));
+  out.U0 = out.Qu1 * a0;
+  out.U1 = -out.Qu1 * A1;
+  // The rest: R12' a = rows_pi[r:], i.e. T = [-R12' R11^-T, I] Pi'.
+  const MatrixXd W = R12.transpose() * R11t.solve(MatrixXd::Identity(r, r));  // R12' R11^-T
+  MatrixXd T_pi(rows - r, rows);
+  T_pi << -W, MatrixXd::Identity(rows - r, rows - r);
+  out.T = MatrixXd::Zero(rows - r, rows);
+  for (Eigen::Index i = 0; i < rows; ++i) out.T.col(out.perm(i)) = T_pi.col(i);
+  out.G_back = out.T * Gx;
+  out.g_back = out.T * gamma;
+  return out;
+}
+
+/// LDL' of a symmetric block, its inertia added to `inertia`; false when a pivot is (relatively) zero.
+bool factor_block(const MatrixXd& H, Eigen::LDLT<MatrixXd>& ldlt, Inertia& inertia, double tolerance) {
+  if (H.rows() == 0) return true;
+  ldlt.compute(H);
+  if (ldlt.info() != Eigen::Success) return false;
+  const VectorXd d = ldlt.vectorD();
+  const double scale = std::max(d.cwiseAbs().maxCoeff(), H.cwiseAbs().maxCoeff());
+  bool ok = true;
+  for (Eigen::Index i = 0; i < d.size(); ++i) {
+    if (!(std::abs(d(i)) > tolerance * scale)) {
+      ++inertia.zero;
+      ok = false;
+    } else if (d(i) > 0.0) {
+      ++inertia.positive;
+    } else {
+      ++inertia.negative;
+    }
+  }
+  return ok;
+}
+
+/// The multipliers pi of the stacked rows, from Gu' pi = -rho and the passed-back rows' multipliers nu.
+VectorXd row_multipliers(const MatrixXd& Qu1, const MatrixXd& R11, const MatrixXd& T, const Eigen::VectorXi& perm, const VectorXd& rho,
+                         const VectorXd& nu) {
+  const auto rows = T.cols();
+  VectorXd pi = VectorXd::Zero(rows);
+  const int r = static_cast<int>(R11.rows());
+  if (r > 0) {
+    const VectorXd sigma1 = -R11.triangularView<Eigen::Upper>().solve(Qu1.transpose() * rho);
+    for (int i = 0; i < r; ++i) pi(perm(i)) = sigma1(i);
+  }
+  if (T.rows() > 0) pi.noalias() += T.transpose() * nu;
+  return pi;
+}
+
+}  // namespace
+
+RiccatiInfo RiccatiSolver::solve_once(const StagedQp& qp, StagedSolution& out) {
+  RiccatiInfo info;
+  if (!sizes_fit(qp)) return info;
+  info.constraints = qp.constraint_count();
+  info.status = RiccatiStatus::Ok;
+  const int K = qp.horizon();
+  factors_.resize(K);
+  Eigen::LDLT<MatrixXd> ldlt;
+
+  // Backward: the cost-to-go and the constraint-to-go from x_K to x_0.
+  MatrixXd P = qp.terminal.Q, G = qp.terminal.C;
+  VectorXd p = qp.terminal.q, g = qp.terminal.e;
+  for (int k = K - 1; k >= 0; --k) {
+    const Stage& s = qp.stages[k];
+    detail::StageFactors& f = factors_[k];
+    f.P = P;
+    f.p = p;
+    f.G = G;
+    f.g = g;
+    const MatrixXd PA = P * s.A, PB = P * s.B;
+    const VectorXd Pb_p = P * s.b + p;
+    f.Huu = s.R + s.B.transpose() * PB;
+    f.Hux = s.S + s.B.transpose() * PA;
+    const MatrixXd Hxx = s.Q + s.A.transpose() * PA;
+    f.hu = s.r + s.B.transpose() * Pb_p;
+    const VectorXd hx = s.q + s.A.transpose() * Pb_p;
+    const auto m = s.C.rows(), rho = G.rows(), nx = s.Q.rows(), nu = s.R.rows();
+    MatrixXd Gu(m + rho, nu), Gx(m + rho, nx);
+    VectorXd gamma(m + rho);
+    Gu << s.D, G * s.B;
+    Gx << s.C, G * s.A;
+    gamma << s.e, g - G * s.b;
+    const ConstraintSplit c = split(Gu, Gx, gamma, rank_tolerance_);
+    f.Qu1 = c.Qu1;
+    f.R11 = c.R11;
+    f.T = c.T;
+    f.perm = c.perm;
+    f.rank = c.rank;
+    f.stage_rows = static_cast<int>(m);
+    const MatrixXd HuuZ = f.Huu * c.Z;
+    const MatrixXd Hww = c.Z.transpose() * HuuZ;
+    if (!factor_block(0.5 * (Hww + Hww.transpose()), ldlt, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
+    const MatrixXd Hwx = c.Z.transpose() * (f.Hux + f.Huu * c.U1);
+    const VectorXd hw = c.Z.transpose() * (f.hu + f.Huu * c.U0);
+    f.L = c.U1;
+    f.l = c.U0;
+    if (Hww.rows() > 0) {
+      f.L.noalias() -= c.Z * ldlt.solve(Hwx);
+      f.l.noalias() -= c.Z * ldlt.solve(hw);
+    }
+    const MatrixXd HuxT = f.Hux.transpose();
+    const MatrixXd Pn = Hxx + HuxT * f.L + f.L.transpose() * f.Hux + f.L.transpose() * f.Huu * f.L;
+    P = 0.5 * (Pn + Pn.transpose());
+    p = hx + HuxT * f.l + f.L.transpose() * (f.hu + f.Huu * f.l);
+    G = c.G_back;
+    g = c.g_back;
+  }
+
+  // x_0: the cost-to-go minimised on the constraint-to-go.
+  const auto nx0 = P.rows();
+  const ConstraintSplit c0 = split(G, MatrixXd::Zero(G.rows(), 0), g, rank_tolerance_);
+  if (c0.G_back.rows() > 0) info.status = RiccatiStatus::Singular;  // rows nothing can meet: rank deficient
+  const MatrixXd H0 = c0.Z.transpose() * P * c0.Z;
+  if (!factor_block(0.5 * (H0 + H0.transpose()), ldlt, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
+  out.x.assign(K + 1, VectorXd());
+  out.u.assign(K, VectorXd());
+  out.lambda.assign(K, VectorXd());
+  out.mu.assign(K + 1, VectorXd());
+  VectorXd x0 = c0.U0;
+  if (H0.rows() > 0) x0.noalias() -= c0.Z * ldlt.solve(c0.Z.transpose() * (p + P * c0.U0));
+  out.x[0] = x0;
+  (void)nx0;
+  // nu_0, the multiplier of G_0 x_0 = g_0: G_0' nu_0 = -(P x_0 + p) on the rows met.
+  VectorXd nu = row_multipliers(c0.Qu1, c0.R11, c0.T, c0.perm, P * x0 + p, VectorXd::Zero(c0.T.rows()));
+
+  // Forward: inputs, states and multipliers.
+  for (int k = 0; k < K; ++k) {
+    const Stage& s = qp.stages[k];
+    const detail::StageFactors& f = factors_[k];
+    const VectorXd& x = out.x[k];
+    out.u[k] = f.L * x + f.l;
+    out.x[k + 1] = s.A * x + s.B * out.u[k] + s.b;
+    const auto rows = f.T.cols();
+    const VectorXd pi = row_multipliers(f.Qu1, f.R11, f.T, f.perm, f.Huu * out.u[k] + f.Hux * x + f.hu, nu);
+    out.mu[k] = pi.head(f.stage_rows);
+    nu = pi.tail(rows - f.stage_rows);
+    out.lambda[k] = f.P * out.x[k + 1] + f.p;
+    if (f.G.rows() > 0) out.lambda[k] += f.G.transpose() * nu;
+  }
+  out.mu[K] = nu;
+  return info;
+}
+
+StagedSolution kkt_residual(const StagedQp& qp, const StagedSolution& v) {
+  const int K = qp.horizon();
+  StagedSolution r;  // x: stationarity in x_k, u: in u_k, lambda: dynamics rows, mu: equality rows
+  r.x.resize(K + 1);
+  r.u.resize(K);
+  r.lambda.resize(K);
+  r.mu.resize(K + 1);
+  for (int k = 0; k < K; ++k) {
+    const Stage& s = qp.stages[k];
+    r.x[k] = s.Q * v.x[k] + s.S.transpose() * v.u[k] + s.q + s.A.transpose() * v.lambda[k] + s.C.transpose() * v.mu[k];
+    if (k > 0) r.x[k] -= v.lambda[k - 1];
+    r.u[k] = s.R * v.u[k] + s.S * v.x[k] + s.r + s.B.transpose() * v.lambda[k] + s.D.transpose() * v.mu[k];
+    r.lambda[k] = s.A * v.x[k] + s.B * v.u[k] + s.b - v.x[k + 1];
+    r.mu[k] = s.C * v.x[k] + s.D * v.u[k] - s.e;
+  }
+  const Terminal& t = qp.terminal;
+  r.x[K] = t.Q * v.x[K] + t.q + t.C.transpose() * v.mu[K];
+  if (K > 0) r.x[K] -= v.lambda[K - 1];
+  r.mu[K] = t.C * v.x[K] - t.e;
+  return r;
+}
+
+RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
+  RiccatiInfo info = solve_once(qp, out);
+  if (info.status != RiccatiStatus::Ok || refinement_steps <= 0) return info;
+  // Iterative refinement: the same matrices with the residual as the vectors give the correction.
+  StagedQp correction = qp;
+  StagedSolution delta;
+  for (int step = 0; step < refinement_steps; ++step) {
+    const StagedSolution res = kkt_residual(qp, out);
+    for (int k = 0; k < qp.horizon(); ++k) {
+      Stage& c = correction.stages[k];
+      c.q = res.x[k];
+      c.r = res.u[k];
+      c.b = res.lambda[k];
+      c.e = -res.mu[k];
+    }
+    correction.terminal.q = res.x[qp.horizon()];
+    correction.terminal.e = -res.mu[qp.horizon()];
+    if (solve_once(correction, delta).status != RiccatiStatus::Ok) break;
+    for (std::size_t i = 0; i < out.x.size(); ++i) out.x[i] += delta.x[i];
+    for (std::size_t i = 0; i < out.u.size(); ++i) out.u[i] += delta.u[i];
+    for (std::size_t i = 0; i < out.lambda.size(); ++i) out.lambda[i] += delta.lambda[i];
+    for (std::size_t i = 0; i < out.mu.size(); ++i) out.mu[i] += delta.mu[i];
+  }
+  return info;
+}
+
+// --- the dense reference ------------------------------------------------------------------------------
+
+namespace {
+/// Offsets of x_k and u_k among the primal unknowns [x_0 u_0 x_1 u_1 ... x_K].
+std::vector<int> primal_offsets(const StagedQp& qp) {
+  std::vector<int> off;
+  int o = 0;
+  for (const Stage& s : qp.stages) {
+    off.push_back(o);
+    o += static_cast<int>(s.Q.rows());
+    off.push_back(o);
+    o += static_cast<int>(s.R.rows());
+  }
+  off.push_back(o);
+  return off;
+}
+}  // namespace
+
+MatrixXd dense_kkt(const StagedQp& qp, VectorXd& rhs) {
+  const int n = qp.primal_size(), m = qp.constraint_count(), K = qp.horizon();
+  const std::vector<int> off = primal_offsets(qp);
+  MatrixXd W = MatrixXd::Zero(n + m, n + m);
+  rhs = VectorXd::Zero(n + m);
+  int row = n;
+  // Hessian and gradient.
+  for (int k = 0; k < K; ++k) {
+    const Stage& s = qp.stages[k];
+    const int ix = off[2 * k], iu = off[2 * k + 1];
+    W.block(ix, ix, s.Q.rows(), s.Q.cols()) = s.Q;
+    W.block(iu, iu, s.R.rows(), s.R.cols()) = s.R;
+    W.block(iu, ix, s.S.rows(), s.S.cols()) = s.S;
+    W.block(ix, iu, s.S.cols(), s.S.rows()) = s.S.transpose();
+    rhs.segment(ix, s.q.size()) = -s.q;
+    rhs.segment(iu, s.r.size()) = -s.r;
+  }
+  const int iK = off[2 * K];
+  W.block(iK, iK, qp.terminal.Q.rows(), qp.terminal.Q.cols()) = qp.terminal.Q;
+  rhs.segment(iK, qp.terminal.q.size()) = -qp.terminal.q;
+  // Dynamics rows: A x_k + B u_k - x_{k+1} = -b_k.
+  for (int k = 0; k < K; ++k) {
+    const Stage& s = qp.stages[k];
+    const int nx1 = static_cast<int>(s.A.rows());
+    const int ix1 = off[2 * k + 2];
+    W.block(row, off[2 * k], nx1, s.A.cols()) = s.A;
+    W.block(row, off[2 * k + 1], nx1, s.B.cols()) = s.B;
+    W.block(row, ix1, nx1, nx1) = -MatrixXd::Identity(nx1, nx1);
+    rhs.segment(row, nx1) = -s.b;
+    row += nx1;
+  }
+  // Stage and terminal rows.
+  for (int k = 0; k < K; ++k) {
+    const Stage& s = qp.stages[k];
+    const int mk = static_cast<int>(s.C.rows());
+    W.block(row, off[2 * k], mk, s.C.cols()) = s.C;
+    W.block(row, off[2 * k + 1], mk, s.D.cols()) = s.D;
+    rhs.segment(row, mk) = s.e;
+    row += mk;
+  }
+  W.block(row, iK, qp.terminal.C.rows(), qp.terminal.C.cols()) = qp.terminal.C;
+  rhs.segment(row, qp.terminal.e.size()) = qp.terminal.e;
+  // Symmetric: the constraint rows' transposes in the primal columns.
+  W.topRightCorner(n, m) = W.bottomLeftCorner(m, n).transpose();
+  return W;
+}
+
+VectorXd pack(const StagedQp& qp, const StagedSolution& s) {
+  const int K = qp.horizon(), n = qp.primal_size(), m = qp.constraint_count();
+  const std::vector<int> off = primal_offsets(qp);
+  VectorXd v(n + m);
+  for (int k = 0; k < K; ++k) {
+    v.segment(off[2 * k], s.x[k].size()) = s.x[k];
+    v.segment(off[2 * k + 1], s.u[k].size()) = s.u[k];
+  }
+  v.segment(off[2 * K], s.x[K].size()) = s.x[K];
+  int row = n;
+  for (int k = 0; k < K; ++k) {
+    v.segment(row, s.lambda[k].size()) = s.lambda[k];
+    row += static_cast<int>(s.lambda[k].size());
+  }
+  for (int k = 0; k <= K; ++k) {
+    v.segment(row, s.mu[k].size()) = s.mu[k];
+    row += static_cast<int>(s.mu[k].size());
+  }
+  return v;
+}
+
+StagedSolution unpack(const StagedQp& qp, const VectorXd& v) {
+  const int K = qp.horizon(), n = qp.primal_size();
+  const std::vector<int> off = primal_offsets(qp);
+  StagedSolution s;
+  for (int k = 0; k < K; ++k) {
+    s.x.push_back(v.segment(off[2 * k], qp.stages[k].Q.rows()));
+    s.u.push_back(v.segment(off[2 * k + 1], qp.stages[k].R.rows()));
+  }
+  s.x.push_back(v.segment(off[2 * K], qp.terminal.Q.rows()));
+  int row = n;
+  for (int k = 0; k < K; ++k) {
+    s.lambda.push_back(v.segment(row, qp.stages[k].A.rows()));
+    row += static_cast<int>(qp.stages[k].A.rows());
+  }
+  for (int k = 0; k < K; ++k) {
+    s.mu.push_back(v.segment(row, qp.stages[k].C.rows()));
+    row += static_cast<int>(qp.stages[k].C.rows());
+  }
+  s.mu.push_back(v.segment(row, qp.terminal.C.rows()));
+  return s;
+}
+
+}  // namespace quadjoule::ocp
