@@ -131,7 +131,7 @@ inline void kinematics_hessian(const double* z, const double* mu, const EulerTri
 }
 
 /// Body rates: -[mu_p (kr q r - gr q Or + U2/Ix) + mu_q (kp p r + gp p Or + U3/Iy) + mu_r (ky p q + U4/Iz)].
-inline void body_rate_hessian(const OcpModel& m, const double* z, const double* mu, HessianSum& h) {
+inline void body_rate_hessian(const OcpModel& m, const double* mu, HessianSum& h) {
   const VehicleParams& veh = m.vehicle;
   const RigidBodyConstants& k = m.body;
   const double p9 = mu[os::p], p10 = mu[os::q], p11 = mu[os::r];
@@ -160,7 +160,7 @@ inline void lagrangian_hessian(const OcpModel& m, const double* z, double w, con
   thrust_hessian(m, z, mu, trig, h);
   drag_hessian(m, z, mu, h);
   kinematics_hessian(z, mu, trig, h);
-  body_rate_hessian(m, z, mu, h);
+  body_rate_hessian(m, mu, h);
 }
 
 }  // namespace quadjoule::detail
