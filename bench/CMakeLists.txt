@@ -13,3 +13,5 @@ target_compile_definitions(bench_missions PRIVATE QUADJOULE_MISSIONS_DIR="${CMAK
                            QUADJOULE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_executable(bench_replan bench_replan.cpp)
 target_link_libraries(bench_replan PRIVATE quadjoule::replan fmt::fmt)
+add_executable(bench_ocp bench_ocp.cpp)
+target_link_libraries(bench_ocp PRIVATE quadjoule::ocp benchmark::benchmark benchmark::benchmark_main)
