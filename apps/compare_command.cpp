@@ -57,7 +57,7 @@ void add_compare_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator/aero parameters")->check(CLI::ExistingFile);
   std::string& out = out_option(cmd, "quadjoule-out/compare", "output directory (compare.json, compare.csv, compare_front.csv, compare_ROW.csv)");
   cmd->add_flag("--json", common.json, "print compare.json on stdout");
-  cmd->add_option("--mission", o.mission_file, "mission YAML file (default: the built-in mission)")->check(CLI::ExistingFile);
+  cmd->add_option("--mission", o.mission_file, "mission file: YAML or a QGroundControl plan (docs/qgc.md) (default: the built-in mission)")->check(CLI::ExistingFile);
   cmd->add_option("--preset", o.preset, "controller preset that flies every row: default or seed")->capture_default_str()->check(CLI::IsMember({"default", "seed"}));
   cmd->add_option("--controller", o.controller_file, "controller YAML overriding the preset")->check(CLI::ExistingFile);
   cmd->add_option("--tolerance", o.settings.planner.mesh_tolerance, "mesh tolerance of the least-energy plans")->capture_default_str()->check(CLI::Range(1e-9, 1e-2));
@@ -75,7 +75,7 @@ void add_compare_command(CLI::App& app, Common& common, Runner& run) {
     common.out_dir = out;
     run = [&common] {
       const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
-      Mission m = o.mission_file.empty() ? Mission{} : load_mission(o.mission_file);
+      Mission m = o.mission_file.empty() ? Mission{} : load_mission_noted(o.mission_file, p, "compare");
       if (o.yaw_deviation >= 0.0) m.bounds.yaw_deviation_deg = o.yaw_deviation;
       ControllerSettings cs = preset(o.preset);
       if (!o.controller_file.empty()) cs = load_controller(o.controller_file, cs);

@@ -61,7 +61,7 @@ void add_mc_options(CLI::App* cmd, McCliOptions& o) {
   add_sensor_options(cmd, o.sensors, false);
   cmd->add_option("--sweep", o.sweep, "the robustness envelope: AXIS=LO:HI:N (wind, gust [m/s], position-noise [m], mass-scale), "
                   "-n runs at each of N values; writes mc_sweep.csv / mc_sweep.json");
-  cmd->add_option("--mission", o.mission_file, "mission YAML file: planned first unless --plan is given (then the plan must be its); "
+  cmd->add_option("--mission", o.mission_file, "mission file (YAML or a QGroundControl plan, docs/qgc.md): planned first unless --plan is given (then the plan must be its); "
                   "its events happen in flight with --replan")->check(CLI::ExistingFile);
   add_replan_options(cmd, o.replan, "; each run also flies the plan made once on the same disturbances, for comparison");
   add_rotor_accel_weight_option(cmd, o.rotor_accel_weight);
@@ -200,6 +200,12 @@ void print_mc_summary(const McResult& r, const nlohmann::json& j, const std::fil
                              rp["completion_time_s"].get<double>() - rp["completion_time_once_s"].get<double>(),
                              rp["runs_compared"].get<std::size_t>());
   }
+  if (j.contains("battery")) {
+    const nlohmann::json& b = j["battery"]["soc_left_pct"];
+    const auto pct = [](const nlohmann::json& v) { return v.is_null() ? std::string("empty") : fmt::format("{:.1f} %", v.get<double>()); };
+    std::cout << fmt::format("  battery left       min {}  p5 {}  p50 {}; {} runs below the {:g} % reserve\n", pct(b["min"]), pct(b["p05"]),
+                             pct(b["p50"]), j["battery"]["runs_below_reserve"].get<long>(), j["battery"]["reserve_pct"].get<double>());
+  }
   std::cout << fmt::format("wrote {0}/mc.json, {0}/mc.csv\n", dir.string());
 }
 
@@ -226,9 +232,11 @@ int run_table(McJob& job, MaybeMpi& mpi, bool root, std::chrono::steady_clock::t
     files->append(csv, csv_header(mc_columns(job.o.replan.enabled)));
   }
   std::string row_text;
+  std::vector<double> soc_left;  // % of the pack each run left (docs/battery.md)
   ms.keep_runs = false;
   ms.on_run = [&](const McRun& finished) {
     if (!files) return;
+    soc_left.push_back(soc_left_at_mean_power(job.params.battery, finished.metrics.energy, job.plan.duration()));  // energy_J over [0, tf]
     const std::vector<double> row = mc_row(finished);
     row_text.clear();
     append_csv_row(row_text, row.data(), row.size());
@@ -252,6 +260,15 @@ int run_table(McJob& job, MaybeMpi& mpi, bool root, std::chrono::steady_clock::t
   j["tf_plan_s"] = job.plan.duration();
   j["energy_plan_J"] = job.energy_plan;
   j["settings"] = mc_settings_json(job, ranks);
+  if (!soc_left.empty()) {
+    std::sort(soc_left.begin(), soc_left.end());
+    const double reserve = job.params.battery.reserve;
+    const auto below = std::count_if(soc_left.begin(), soc_left.end(), [&](double v) { return v < reserve; });
+    const auto finite = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    j["battery"] = {{"reserve_pct", reserve}, {"runs_below_reserve", below},
+                    {"soc_left_pct", {{"min", finite(soc_left.front())}, {"p05", finite(nearest_rank(soc_left, 0.05))},
+                                      {"p50", finite(nearest_rank(soc_left, 0.5))}, {"max", finite(soc_left.back())}}}};
+  }
   files->add("mc.json", j.dump(2) + "\n");
   files->commit();
   if (job.common.json)

@@ -10,6 +10,7 @@
 #include "commands.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/io/qgc_plan.hpp"
 #include "quadjoule/plan/plan_io.hpp"
 
 namespace quadjoule::cli {
@@ -23,8 +24,23 @@ struct PlanOptions {
   double csv_dt = 0.01;
   std::string hessian = "exact";
   std::string objective = "energy";
+  std::string export_qgc;
   PlannerSettings settings;
 };
+
+/// plan --export-qgc: the mission as a QGroundControl plan, each leg at the plan's mean speed on it.
+void export_qgc(const std::string& path, const Mission& m, const PlanResult& r, const BatteryResult& battery, const BatteryParams& pack) {
+  std::vector<std::pair<double, Vec3>> knots;
+  for (const TrajectoryInterval& iv : r.trajectory.intervals()) knots.emplace_back(iv.t0, r.trajectory.state(iv.t0).segment<3>(os::x));
+  knots.emplace_back(r.info.tf, r.trajectory.state(r.info.tf).segment<3>(os::x));
+  const std::vector<double> times = leg_times(m, knots, r.info.tf);
+  const std::vector<Vec3> route = m.route();
+  std::vector<double> speeds;
+  for (std::size_t k = 0; k < times.size(); ++k) speeds.push_back((route[k + 1] - route[k]).norm() / std::max(times[k], 1e-9));
+  const nlohmann::json metadata = {{"generator", "quadjoule plan"}, {"tf_s", r.info.tf}, {"energy_J", r.info.energy},
+                                   {"leg_times_s", times}, {"battery", battery_json(battery, pack)}};
+  write_file_atomic(path, qgc_plan_text(m, speeds, metadata));
+}
 
 Vec3 as_vec3(const std::vector<double>& v) { return Vec3(v[0], v[1], v[2]); }
 
@@ -90,7 +106,8 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
   std::string& out = out_option(cmd, "quadjoule-out/plan");
   cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
-  cmd->add_option("--mission", o.mission_file, "mission YAML file (default: the built-in mission (0,0,0) -> (10,25,15) m)")->check(CLI::ExistingFile);
+  cmd->add_option("--mission", o.mission_file, "mission file: YAML (docs/mission.md) or a QGroundControl plan, .plan JSON or QGC WPL 110 (docs/qgc.md) (default: the built-in mission (0,0,0) -> (10,25,15) m)")->check(CLI::ExistingFile);
+  cmd->add_option("--export-qgc", o.export_qgc, "also write the mission as a QGroundControl plan with a DO_CHANGE_SPEED per leg at the plan's speeds (needs a mission with an origin; docs/qgc.md)");
   cmd->add_option("--start", o.start, "start position X,Y,Z [m]")->expected(3)->delimiter(',');
   cmd->add_option("--goal", o.goal, "goal position X,Y,Z [m]")->expected(3)->delimiter(',');
   CLI::Option* tf = cmd->add_option("--tf", o.tf, "fixed final time [s] (default: free final time)")->check(CLI::Range(1e-3, 3600.0));
@@ -110,7 +127,9 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
     common.out_dir = out;
     run = [&common] {
       const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
-      Mission m = o.mission_file.empty() ? Mission{} : load_mission(o.mission_file);
+      Mission m = o.mission_file.empty() ? Mission{} : load_mission_noted(o.mission_file, p, "plan");
+      if (!o.export_qgc.empty() && !m.origin)
+        throw InputError("--export-qgc: the mission has no geodetic origin (a QGroundControl plan's home, or a mission file's `origin`)");
       if (!o.start.empty()) m.start = as_vec3(o.start);
       if (!o.goal.empty()) m.goal = as_vec3(o.goal);
       if (o.tf > 0.0) m.final_time = o.tf;
@@ -125,7 +144,28 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
       }();
       if (r.info.status == PlanStatus::Interrupted) return interrupted_exit("before the first mesh was solved");
       write_plan(files, r, m, o.settings, o.csv_dt);
+      std::optional<BatteryResult> battery;
+      std::string refused;
+      if (succeeded(r.info.status)) {
+        const Table rows = plan_table(r.trajectory, o.csv_dt);
+        battery = plan_battery(p, m, rows);
+        add_plan_extras(files, m, rows, *battery, p.battery);
+        refused = battery_refusal(m, *battery);
+        if (!refused.empty()) {  // a plan that cuts into the mission's reserve is no plan to fly
+          nlohmann::json j = nlohmann::json::parse(files.staged("plan.json"));
+          j["status"] = "infeasible";
+          j["message"] = refused;
+          files.add("plan.json", j.dump(2) + "\n");
+          files.remove("plan_trajectory.json");
+        }
+      }
+      const std::string refused_summary = refused.empty() ? std::string() : files.staged("plan.json");
       files.commit();
+      if (!refused.empty()) {
+        if (common.json) std::cout << refused_summary;
+        std::cerr << "quadjoule plan: " << refused << "\n";
+        return static_cast<int>(ExitCode::SolverFailed);
+      }
       const nlohmann::json j = plan_summary(r.info, m, o.settings);
       if (common.json) std::cout << j.dump(2) << "\n";
       if (!succeeded(r.info.status)) {
@@ -137,7 +177,12 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
                                  to_string(r.info.status), r.info.tf, r.info.energy, r.info.phases, r.info.phases > 1 ? "s" : "",
                                  r.info.mesh_intervals, r.info.nodes, r.info.mesh_error, r.info.nlp_iterations, r.info.solve_time);
         if (!r.info.message.empty()) std::cout << "note: " << r.info.message << "\n";
-        std::cout << fmt::format("wrote {0}/plan.json, {0}/plan.csv, {0}/plan_trajectory.json\n", common.out_dir);
+        std::cout << battery_line(*battery) << "\n";
+        std::cout << fmt::format("wrote {0}/plan.json, {0}/plan.csv, {0}/plan_trajectory.json, {0}/battery.csv\n", common.out_dir);
+      }
+      if (!o.export_qgc.empty()) {
+        export_qgc(o.export_qgc, m, r, *battery, p.battery);
+        if (!common.json) std::cout << fmt::format("wrote {}\n", o.export_qgc);
       }
       return 0;
     };

@@ -110,7 +110,7 @@ void print_run_summary(const RunCliOptions& o, const Mission& m, const PlanResul
 
 int run_main(const Common& common, RunCliOptions& o) {
   const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
-  const Mission m = o.mission_file.empty() ? Mission{} : load_mission(o.mission_file);
+  const Mission m = o.mission_file.empty() ? Mission{} : load_mission_noted(o.mission_file, p, "run");
   // Made whole in a staging directory below --out and published at the end: a run that fails or is
   // stopped leaves --out as it was, and a finished one replaces every entry an earlier run wrote.
   OutputTree tree(common.out_dir);
@@ -121,7 +121,23 @@ int run_main(const Common& common, RunCliOptions& o) {
   o.settings.stop = &interrupted();
   const PlanResult plan = plan_mission(p, m, o.settings);
   if (interrupted().load()) return stopped();
-  write_plan(out / "plan", plan, m, o.settings);
+  std::string refused;
+  {
+    OutputSet files(out / "plan");
+    write_plan(files, plan, m, o.settings);
+    if (succeeded(plan.info.status)) {
+      const Table rows = plan_table(plan.trajectory, 0.01);
+      const BatteryResult battery = plan_battery(p, m, rows);
+      add_plan_extras(files, m, rows, battery, p.battery);
+      refused = battery_refusal(m, battery);
+    }
+    files.commit();
+  }
+  if (!refused.empty()) {
+    tree.commit();
+    std::cerr << fmt::format("quadjoule run: planning failed: {}\n", refused);
+    return static_cast<int>(ExitCode::SolverFailed);
+  }
   if (!succeeded(plan.info.status)) {
     tree.commit();  // the failed plan, and nothing of an earlier run beside it
     std::cerr << fmt::format("quadjoule run: planning failed: {}: {}\n", to_string(plan.info.status), plan.info.message);
@@ -161,7 +177,7 @@ void add_run_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--params", common.params_file, "YAML file overriding vehicle/motor/actuator parameters")->check(CLI::ExistingFile);
   std::string& out_dir = out_option(cmd, "quadjoule-out/run", "output directory (plan/, track-default/, track-seed/, track-sensors/, compare/, report/, run.json)");
   cmd->add_flag("--json", common.json, "print the summary JSON on stdout");
-  cmd->add_option("--mission", o.mission_file, "mission YAML file (default: the built-in mission)")->check(CLI::ExistingFile);
+  cmd->add_option("--mission", o.mission_file, "mission file: YAML or a QGroundControl plan (docs/qgc.md) (default: the built-in mission)")->check(CLI::ExistingFile);
   cmd->add_option("--tolerance", o.settings.mesh_tolerance, "planner mesh tolerance")->capture_default_str()->check(CLI::Range(1e-12, 1.0));
   cmd->add_flag("!--no-compare", o.compare, "leave out compare/: the plan beside minimum time, minimum snap and a trapezoid, flown (docs/compare.md)");
   cmd->callback([&common, &run, &out_dir] {

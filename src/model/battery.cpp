@@ -96,6 +96,17 @@ BatteryResult discharge(const BatteryParams& b, const Table& table, double reser
   return discharge(b, column("t_s"), column("power_W"), reserve_pct);
 }
 
+double soc_left_at_mean_power(const BatteryParams& b, double energy, double duration) {
+  if (!(duration > 0.0)) return 100.0;
+  std::vector<double> t, p;
+  for (int k = 0; k <= 50; ++k) {  // 50 steps: the midpoint rule's error is then below 1e-4 % of charge
+    t.push_back(duration * k / 50.0);
+    p.push_back(energy / duration);
+  }
+  const BatteryResult r = discharge(b, t, p, 0.0);
+  return r.deliverable ? r.soc_end_pct : -std::numeric_limits<double>::infinity();
+}
+
 std::string battery_line(const BatteryResult& r) {
   std::string line = fmt::format("battery: {:.0f} % used, {:.0f} % left, reserve {:g} %: {}", r.used_pct, std::max(0.0, r.soc_end_pct),
                                  r.reserve_pct, r.fits ? "fits" : "does not fit");

@@ -45,6 +45,10 @@ BatteryResult discharge(const BatteryParams& b, const std::vector<double>& time,
 /// The same over the t_s and power_W columns of `table` (plan.csv, track.csv).
 BatteryResult discharge(const BatteryParams& b, const Table& table, double reserve_pct);
 
+/// The state of charge left [%] after drawing `energy` [J] at its mean power over `duration` [s], from a full
+/// pack: what a Monte Carlo run, which keeps its energy and not its power, left of the battery.
+double soc_left_at_mean_power(const BatteryParams& b, double energy, double duration);
+
 /// "battery: 41 % used, 59 % left, reserve 20 %: fits" and, when it does not, the reason.
 std::string battery_line(const BatteryResult& r);
 /// The figures of `r` for a summary JSON (plan.json, track.json): charge_mAh, used_pct, soc_end_pct,
