@@ -19,6 +19,7 @@ find_package(fmt REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+pkg_check_modules(GEOGRAPHICLIB REQUIRED IMPORTED_TARGET geographiclib)  # WGS84 <-> local frame (io/geodetic.hpp)
 
 set(QJ_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wno-deprecated-copy)
 # errno from libm is never read; without it GCC fuses sin/cos pairs into one sincos call.
@@ -32,12 +33,15 @@ add_library(quadjoule_core
   src/io/yaml_util.cpp
   src/io/output.cpp
   src/io/mission_yaml.cpp
+  src/io/qgc_plan.cpp
+  src/io/geodetic.cpp
+  src/model/battery.cpp
   src/sim/open_loop.cpp
 )
 add_library(quadjoule::core ALIAS quadjoule_core)
 target_include_directories(quadjoule_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
-target_link_libraries(quadjoule_core PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json PRIVATE yaml-cpp fmt::fmt)
+target_link_libraries(quadjoule_core PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json PRIVATE yaml-cpp fmt::fmt PkgConfig::GEOGRAPHICLIB)
 target_compile_options(quadjoule_core PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- trajectory: what a flight needs of a plan (LGR polynomials, sampling, plan files); no IPOPT -------
@@ -61,10 +65,11 @@ add_library(quadjoule_plan
   src/plan/ipopt_mesh_solver.cpp
   src/plan/mesh_solution.cpp
   src/plan/sweep.cpp
+  src/plan/staged_newton.cpp
   src/plan/plan_io.cpp
 )
 add_library(quadjoule::plan ALIAS quadjoule_plan)
-target_link_libraries(quadjoule_plan PUBLIC quadjoule::trajectory PRIVATE PkgConfig::IPOPT fmt::fmt)
+target_link_libraries(quadjoule_plan PUBLIC quadjoule::trajectory PRIVATE quadjoule::ocp PkgConfig::IPOPT fmt::fmt)
 target_compile_options(quadjoule_plan PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- ocp: quadjoule's own structured OCP solver (docs/solver.md); Eigen only, no IPOPT -----------------
@@ -180,7 +185,7 @@ endforeach()
 install(TARGETS quadjoule_core quadjoule_trajectory quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_capi
         EXPORT quadjouleTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS quadjoule_plan quadjoule_compare quadjoule_replan quadjoule_capi_replan EXPORT quadjoulePlanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+install(TARGETS quadjoule_plan quadjoule_ocp quadjoule_compare quadjoule_replan quadjoule_capi_replan EXPORT quadjoulePlanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS quadjoule_tune EXPORT quadjouleTuneTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

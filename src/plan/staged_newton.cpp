@@ -1,0 +1,208 @@
+// One Newton step of the collocation NLP through the staged Riccati solve (staged_newton.hpp).
+#include "staged_newton.hpp"
+
+#include <unsupported/Eigen/AutoDiff>
+#include <Eigen/LU>
+
+#include <stdexcept>
+
+#include "model_hessian.hpp"
+
+namespace quadjoule::detail {
+
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+constexpr int nX = kOcpStates, nU = kOcpControls, nZ = kOcpVars;
+constexpr int nx = nX + 1;  // stage state: the 16 states and the phase duration
+
+/// f, df/dz and the node's Hessian blocks at point i.
+struct NodeData {
+  Eigen::Matrix<double, nX, 1> f;
+  Eigen::Matrix<double, nX, nZ> df;
+  Eigen::Matrix<double, nZ, nZ> H;      ///< d^2/dz^2 of the node's Lagrangian term (T applied)
+  Eigen::Matrix<double, nZ, 1> HT;      ///< d^2/(dz dT)
+};
+
+NodeData node_data(const OcpModel& model, const IntervalLayout& iv, int l, const double* zi, double T, const double* lambda,
+                   const RowMap& rows) {
+  using AD1 = Eigen::AutoDiffScalar<PointGradient>;
+  NodeData d;
+  std::array<AD1, nZ> za;
+  for (int c = 0; c < nZ; ++c) za[c] = AD1(zi[c], nZ, c);
+  std::array<AD1, nX> f;
+  model.dynamics(za.data(), za.data() + nX, f.data());
+  const AD1 L = model.running_cost(za.data(), za.data() + nX);
+  for (int r = 0; r < nX; ++r) {
+    d.f(r) = f[r].value();
+    d.df.row(r) = f[r].derivatives().transpose();
+  }
+  // As CollocationNlp::hessian: mu = (h / 2) lambda, the cost weighted by (h / 2) w_l; the block is T times
+  // the closed form, the cross term with T the gradient of the same expression.
+  const int i = iv.first + l;
+  std::array<double, nX> mu{};
+  for (int r = 0; r < nX; ++r) mu[r] = 0.5 * iv.h * lambda[rows.defect(i, r)];
+  const double w_cost = 0.5 * iv.h * iv.rule->weights(l);
+  PointHessian hess;
+  lagrangian_hessian(model, zi, w_cost, mu.data(), hess);
+  d.H = T * hess;
+  Eigen::Map<const Eigen::Matrix<double, nX, 1>> m(mu.data());
+  d.HT = w_cost * L.derivatives() - d.df.transpose() * m;
+  return d;
+}
+
+}  // namespace
+
+StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout)
+    : model_(model), bounds_(bounds), layout_(layout), rows_(layout, bounds.path.size()) {
+  if (layout.phases != 1) throw std::invalid_argument("staged Newton step: one phase only so far");
+  if (!bounds.path.empty()) throw std::invalid_argument("staged Newton step: no path constraints so far");
+}
+
+void StagedNewton::condense(const NewtonPoint& pt) {
+  const int K = static_cast<int>(layout_.intervals.size());
+  const double T = pt.z[layout_.duration_col(0)];
+  const int tcol = layout_.duration_col(0);
+  qp_.stages.assign(K, ocp::Stage{});
+  maps_.assign(K, IntervalMap{});
+  for (int k = 0; k < K; ++k) {
+    const IntervalLayout& iv = layout_.intervals[k];
+    const int n = iv.points, nu = nU * n, nxi = nx + nu;
+    const double tau = 0.5 * iv.h;
+    const MatrixXd A = iv.rule->D.rightCols(n).partialPivLu().inverse();  // integral form
+    std::vector<NodeData> nodes;
+    for (int l = 0; l < n; ++l)
+      nodes.push_back(node_data(model_, iv, l, pt.z.data() + layout_.state_col(iv.first + l), T, pt.lambda.data(), rows_));
+    // Integral residuals: chat_j = sum_l A_{j-1,l} c_l, j = 1..n.
+    MatrixXd chat = MatrixXd::Zero(nX, n);
+    for (int j = 0; j < n; ++j)
+      for (int l = 0; l < n; ++l)
+        for (int r = 0; r < nX; ++r) chat(r, j) += A(j, l) * pt.c[rows_.defect(iv.first + l, r)];
+    // Row j (1..n) of the linearised integral form, as  dX_j - tau T sum_{l>=1} A Fx_l dX_l = E_j xi + e_j.
+    // xi = (dX_0 [0, 16), dT [16], dU_l [17 + 4 l, ...)).
+    const auto E_row = [&](int j, MatrixXd& E, VectorXd& e) {
+      E = MatrixXd::Zero(nX, nxi);
+      e = -chat.col(j - 1);
+      E.leftCols(nX).setIdentity();
+      E.leftCols(nX) += tau * T * A(j - 1, 0) * nodes[0].df.leftCols(nX);
+      for (int l = 0; l < n; ++l) {
+        E.middleCols(nx + nU * l, nU) += tau * T * A(j - 1, l) * nodes[l].df.rightCols(nU);
+        E.col(nX) += tau * A(j - 1, l) * nodes[l].f;
+      }
+    };
+    // Interior states: M Y = E xi + e.
+    const int ni = nX * (n - 1);
+    MatrixXd M = MatrixXd::Identity(ni, ni), E(ni, nxi);
+    VectorXd e(ni);
+    for (int j = 1; j < n; ++j) {
+      MatrixXd Ej;
+      VectorXd ej;
+      E_row(j, Ej, ej);
+      E.middleRows(nX * (j - 1), nX) = Ej;
+      e.segment(nX * (j - 1), nX) = ej;
+      for (int l = 1; l < n; ++l) M.block(nX * (j - 1), nX * (l - 1), nX, nX) -= tau * T * A(j - 1, l) * nodes[l].df.leftCols(nX);
+    }
+    IntervalMap& map = maps_[k];
+    if (ni > 0) {
+      const Eigen::PartialPivLU<MatrixXd> lu(M);
+      map.interior = lu.solve(E);
+      map.interior0 = lu.solve(e);
+    } else {
+      map.interior = MatrixXd::Zero(0, nxi);
+      map.interior0 = VectorXd::Zero(0);
+    }
+    // The end state: dX_n = E_n xi + e_n + tau T sum_{l>=1} A_{n-1,l} Fx_l dX_l.
+    MatrixXd En;
+    VectorXd en;
+    E_row(n, En, en);
+    for (int l = 1; l < n; ++l) {
+      const MatrixXd FA = tau * T * A(n - 1, l) * nodes[l].df.leftCols(nX);
+      En += FA * map.interior.middleRows(nX * (l - 1), nX);
+      en += FA * map.interior0.segment(nX * (l - 1), nX);
+    }
+    ocp::Stage& s = qp_.stages[k];
+    s.A = MatrixXd::Zero(nx, nx);
+    s.A.topRows(nX) = En.leftCols(nx);
+    s.A(nX, nX) = 1.0;
+    s.B = MatrixXd::Zero(nx, nu);
+    s.B.topRows(nX) = En.rightCols(nu);
+    s.b = VectorXd::Zero(nx);
+    s.b.head(nX) = en;
+    // The stage's Hessian: each node's (z_l, dT) = K_l xi + k_l pulled back.
+    MatrixXd H = MatrixXd::Zero(nxi, nxi);
+    VectorXd h = VectorXd::Zero(nxi);
+    for (int l = 0; l < n; ++l) {
+      MatrixXd Kl = MatrixXd::Zero(nZ + 1, nxi);
+      VectorXd kl = VectorXd::Zero(nZ + 1);
+      if (l == 0) {
+        Kl.topLeftCorner(nX, nX).setIdentity();
+      } else {
+        Kl.topRows(nX) = map.interior.middleRows(nX * (l - 1), nX);
+        kl.head(nX) = map.interior0.segment(nX * (l - 1), nX);
+      }
+      Kl.block(nX, nx + nU * l, nU, nU).setIdentity();
+      Kl(nZ, nX) = 1.0;
+      Eigen::Matrix<double, nZ + 1, nZ + 1> Hn = Eigen::Matrix<double, nZ + 1, nZ + 1>::Zero();
+      Hn.topLeftCorner<nZ, nZ>() = nodes[l].H;
+      Hn.topRightCorner<nZ, 1>() = nodes[l].HT;
+      Hn.bottomLeftCorner<1, nZ>() = nodes[l].HT.transpose();
+      const int base = layout_.state_col(iv.first + l);
+      VectorXd gn = VectorXd::Zero(nZ + 1);
+      for (int c = 0; c < nZ; ++c) {
+        Hn(c, c) += pt.sigma[base + c];
+        gn(c) = pt.grad[base + c];
+      }
+      H.noalias() += Kl.transpose() * Hn * Kl;
+      h.noalias() += Kl.transpose() * (Hn * kl + gn);
+    }
+    if (k == 0) {  // the duration's own diagonal and gradient, once
+      H(nX, nX) += pt.sigma[tcol];
+      h(nX) += pt.grad[tcol];
+    }
+    s.Q = H.topLeftCorner(nx, nx);
+    s.S = H.bottomLeftCorner(nu, nx);
+    s.R = H.bottomRightCorner(nu, nu);
+    s.q = h.head(nx);
+    s.r = h.tail(nu);
+    const int m = k == 0 ? nX : 0;  // the start state held
+    s.C = MatrixXd::Zero(m, nx);
+    if (m > 0) s.C.leftCols(nX).setIdentity();
+    s.D = MatrixXd::Zero(m, nu);
+    s.e = VectorXd::Zero(m);
+  }
+  // The final point: the goal held; no node of its own.
+  ocp::Terminal& t = qp_.terminal;
+  t.Q = MatrixXd::Zero(nx, nx);
+  t.q = VectorXd::Zero(nx);
+  t.C = MatrixXd::Zero(nX, nx);
+  t.C.leftCols(nX).setIdentity();
+  t.e = VectorXd::Zero(nX);
+}
+
+ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz) {
+  const ocp::RiccatiInfo info = solver_.solve(qp_, solution_);
+  dz.assign(layout_.variables(), 0.0);
+  if (info.status != ocp::RiccatiStatus::Ok) return info;
+  const int K = static_cast<int>(layout_.intervals.size());
+  for (int k = 0; k < K; ++k) {
+    const IntervalLayout& iv = layout_.intervals[k];
+    const int n = iv.points;
+    const Eigen::VectorXd& x = solution_.x[k];
+    const Eigen::VectorXd& u = solution_.u[k];
+    Eigen::VectorXd xi(nx + nU * n);
+    xi << x, u;
+    for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first) + c] = x(c);
+    for (int l = 0; l < n; ++l)
+      for (int c = 0; c < nU; ++c) dz[layout_.control_col(iv.first + l) + c] = u(nU * l + c);
+    const Eigen::VectorXd Y = maps_[k].interior * xi + maps_[k].interior0;
+    for (int l = 1; l < n; ++l)
+      for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first + l) + c] = Y(nX * (l - 1) + c);
+  }
+  const Eigen::VectorXd& xK = solution_.x[K];
+  for (int c = 0; c < nX; ++c) dz[layout_.state_col(layout_.final_point()) + c] = xK(c);
+  dz[layout_.duration_col(0)] = xK(nX);
+  return info;
+}
+
+}  // namespace quadjoule::detail

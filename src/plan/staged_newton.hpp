@@ -1,0 +1,62 @@
+#pragma once
+// Private: one Newton step of a mesh's collocation NLP through quadjoule's own structured solver
+// (docs/solver.md): each interval condensed to a stage of the staged QP (include/quadjoule/ocp/riccati.hpp)
+// and the stages solved by the Riccati recursion. So far for a single phase without path constraints,
+// with the start and the goal fixed; the primal step only.
+//
+// The step solves  [W + diag(sigma)  J'] [dz      ]     [grad]
+//                  [J                0 ] [lambda+ ] = - [c   ]
+// where W is the Lagrangian's Hessian at (z, lambda) (CollocationNlp's, obj_factor 1), J the defects'
+// Jacobian, c the defects, grad the objective's gradient (plus whatever the caller adds, a barrier's),
+// with the fixed variables held (dz = 0 there).
+//
+// Condensing interval k (N points, tau = h / 2, phase duration T): the defects D X = tau T F, multiplied
+// by A = inv(D without its first column), become X_j = X_0 + tau T sum_l A_jl f_l (integral form; A's
+// last row is the Radau weights). Linearised, rows j = 1..N-1 give the interior states through
+// M = I - tau T (A (x) I) blockdiag(df/dx) as affine functions of xi = (dX_0, dT, dU_0..dU_{N-1}); row N
+// gives the end state, the stage's dynamics. The stage's state is (dX, dT), its input the interval's
+// rotor accelerations; its Hessian is the nodes' blocks pulled back through that map.
+
+#include <vector>
+
+#include "collocation_nlp.hpp"
+#include "quadjoule/ocp/riccati.hpp"
+
+namespace quadjoule::detail {
+
+struct NewtonPoint {
+  std::vector<double> z;       ///< the NLP's variables
+  std::vector<double> lambda;  ///< defect multipliers (the Hessian's), rows as in RowMap
+  std::vector<double> sigma;   ///< diagonal added to the Hessian, per variable (a barrier's)
+  std::vector<double> grad;    ///< right-hand side gradient, per variable
+  std::vector<double> c;       ///< defects, rows as in RowMap
+};
+
+/// The staged QP of the step (one stage per interval) and, after solving it, the step dz in the NLP's
+/// variables. Throws std::invalid_argument for a problem outside what is built so far (more than one
+/// phase, path constraints).
+class StagedNewton {
+ public:
+  StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout);
+  /// Builds the staged QP at `point` (condensing every interval).
+  void condense(const NewtonPoint& point);
+  /// Solves it and writes dz (size layout.variables()).
+  ocp::RiccatiInfo solve(std::vector<double>& dz);
+  [[nodiscard]] const ocp::StagedQp& qp() const { return qp_; }
+
+ private:
+  struct IntervalMap {  // node variables as affine functions of xi = (dX_0, dT, dU)
+    Eigen::MatrixXd interior;  ///< 16 (N-1) x (17 + 4N)
+    Eigen::VectorXd interior0;
+  };
+  const OcpModel& model_;
+  const ProblemBounds& bounds_;
+  const Layout& layout_;
+  RowMap rows_;
+  ocp::StagedQp qp_;
+  std::vector<IntervalMap> maps_;
+  ocp::RiccatiSolver solver_;
+  ocp::StagedSolution solution_;
+};
+
+}  // namespace quadjoule::detail

@@ -1,0 +1,108 @@
+// One Newton step of the collocation NLP through the staged Riccati solve (src/plan/staged_newton.hpp)
+// against a dense solve of the same KKT system assembled from CollocationNlp's own Hessian and Jacobian
+// (the matrices IPOPT factors), at a point of the default mission's route guess with random multipliers.
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+
+#include <cstdio>
+#include <cstdio>
+#include <random>
+
+#include "initial_guess.hpp"
+#include "problem_setup.hpp"
+#include "quadjoule/io/params_yaml.hpp"
+#include "staged_newton.hpp"
+
+namespace quadjoule::detail {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+struct Case {
+  Params params = load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/seed_model.yaml");  // no speed bound: no path rows
+  Mission mission;
+  OcpModel model{params, mission.wind};
+  ProblemBounds bounds;
+  RuleCache rules;
+  Mesh mesh;
+  std::unique_ptr<Layout> layout;
+  NewtonPoint point;
+  explicit Case(const std::vector<int>& points_per_interval, unsigned seed) {
+    const double tf = 3.6;
+    bounds = make_bounds(params, mission, tf, effective_speed_max(params, mission));
+    std::vector<MeshInterval> ivs;
+    const int K = static_cast<int>(points_per_interval.size());
+    for (int k = 0; k < K; ++k) ivs.push_back({double(k) / K, double(k + 1) / K, points_per_interval[k]});
+    mesh.phases.push_back(ivs);
+    layout = std::make_unique<Layout>(mesh, rules);
+    const RouteGuess route = route_guess(mission, 10.0, 4.0);
+    point.z = sample_guess(*layout, flat_route_guess(params, mission, route, {tf}), {tf});
+    const RowMap rows(*layout, 0);
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> n01(0.0, 1.0);
+    std::uniform_real_distribution<double> u(0.1, 2.0);
+    for (int r = 0; r < rows.count(); ++r) point.lambda.push_back(0.1 * n01(rng));
+    for (int v = 0; v < layout->variables(); ++v) point.sigma.push_back(u(rng));
+    CollocationNlp nlp(model, bounds, *layout, point.z, true);
+    point.grad.resize(layout->variables());
+    nlp.eval_grad_f(layout->variables(), point.z.data(), true, point.grad.data());
+    for (double& g : point.grad) g += 0.1 * n01(rng);
+    point.c.resize(rows.count());
+    nlp.eval_g(layout->variables(), point.z.data(), true, rows.count(), point.c.data());
+  }
+
+  /// The same step from the dense KKT matrix of CollocationNlp's triplets, fixed variables held by rows.
+  VectorXd dense_step() const {
+    CollocationNlp nlp(model, bounds, *layout, point.z, true);
+    Ipopt::Index n, m, nj, nh;
+    Ipopt::TNLP::IndexStyleEnum style;
+    nlp.get_nlp_info(n, m, nj, nh, style);
+    std::vector<Ipopt::Index> hr(nh), hc(nh), jr(nj), jc(nj);
+    std::vector<double> hv(nh), jv(nj), lo(n), hi(n), glo(m), ghi(m);
+    nlp.eval_h(n, point.z.data(), true, 1.0, m, point.lambda.data(), true, nh, hr.data(), hc.data(), nullptr);
+    nlp.eval_h(n, point.z.data(), true, 1.0, m, point.lambda.data(), true, nh, nullptr, nullptr, hv.data());
+    nlp.eval_jac_g(n, point.z.data(), true, m, nj, jr.data(), jc.data(), nullptr);
+    nlp.eval_jac_g(n, point.z.data(), true, m, nj, nullptr, nullptr, jv.data());
+    nlp.get_bounds_info(n, lo.data(), hi.data(), m, glo.data(), ghi.data());
+    std::vector<int> fixed;
+    for (int i = 0; i < n; ++i)
+      if (lo[i] == hi[i]) fixed.push_back(i);
+    const int F = static_cast<int>(fixed.size()), size = n + m + F;
+    MatrixXd W = MatrixXd::Zero(size, size);
+    VectorXd rhs = VectorXd::Zero(size);
+    for (int k = 0; k < nh; ++k) {
+      W(hr[k], hc[k]) += hv[k];
+      if (hr[k] != hc[k]) W(hc[k], hr[k]) += hv[k];
+    }
+    for (int i = 0; i < n; ++i) {
+      W(i, i) += point.sigma[i];
+      rhs(i) = -point.grad[i];
+    }
+    for (int k = 0; k < nj; ++k) W(n + jr[k], jc[k]) = W(jc[k], n + jr[k]) = jv[k];
+    for (int r = 0; r < m; ++r) rhs(n + r) = -point.c[r];
+    for (int f = 0; f < F; ++f) W(n + m + f, fixed[f]) = W(fixed[f], n + m + f) = 1.0;
+    return Eigen::PartialPivLU<MatrixXd>(W).solve(rhs).head(n);
+  }
+};
+
+TEST(StagedNewton, TheCondensedRiccatiStepIsTheStepOfTheFullKktSystem) {
+  for (const auto& [points, seed] : std::vector<std::pair<std::vector<int>, unsigned>>{
+           {{4, 4, 4, 4, 4, 4}, 1u}, {{5, 4, 6, 3, 5}, 2u}, {{7, 5}, 3u}}) {
+    const Case c(points, seed);
+    StagedNewton staged(c.model, c.bounds, *c.layout);
+    staged.condense(c.point);
+    std::vector<double> dz;
+    const ocp::RiccatiInfo info = staged.solve(dz);
+    ASSERT_EQ(info.status, ocp::RiccatiStatus::Ok) << "seed " << seed;
+    const VectorXd ref = c.dense_step();
+    const Eigen::Map<const VectorXd> ours(dz.data(), static_cast<Eigen::Index>(dz.size()));
+    EXPECT_LT((ours - ref).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + ref.cwiseAbs().maxCoeff())) << "seed " << seed;
+    std::printf("staged Newton step, seed %u: %zu variables, largest |dz| %.3g, largest difference %.2e\n", seed, dz.size(),
+                ref.cwiseAbs().maxCoeff(), (ours - ref).cwiseAbs().maxCoeff());
+  }
+}
+
+}  // namespace
+}  // namespace quadjoule::detail
