@@ -60,106 +60,145 @@ StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, c
   if (!bounds.path.empty()) throw std::invalid_argument("staged Newton step: no path constraints so far");
 }
 
+namespace {
+
+/// What condensing interval k needs: its nodes' derivatives, the integral form's matrix and residuals.
+struct IntervalData {
+  explicit IntervalData(const IntervalLayout& layout) : iv(layout) {}
+  const IntervalLayout& iv;
+  int n = 0;             ///< points
+  double tau = 0.0;      ///< h / 2
+  double T = 0.0;        ///< phase duration [s]
+  Eigen::MatrixXd A;     ///< inv(D without its first column)
+  Eigen::MatrixXd chat;  ///< 16 x n: the defects in integral form, column j-1 for X_j
+  std::vector<NodeData> nodes;
+  [[nodiscard]] int nxi() const { return nx + nU * n; }
+};
+
+IntervalData interval_data(const OcpModel& model, const Layout& layout, const RowMap& rows, const IntervalLayout& iv,
+                           const NewtonPoint& pt) {
+  IntervalData d(iv);
+  d.n = iv.points;
+  d.tau = 0.5 * iv.h;
+  d.T = pt.z[layout.duration_col(0)];
+  d.A = iv.rule->D.rightCols(d.n).partialPivLu().inverse();
+  for (int l = 0; l < d.n; ++l)
+    d.nodes.push_back(node_data(model, iv, l, pt.z.data() + layout.state_col(iv.first + l), d.T, pt.lambda.data(), rows));
+  d.chat = MatrixXd::Zero(nX, d.n);
+  for (int j = 0; j < d.n; ++j)
+    for (int l = 0; l < d.n; ++l)
+      for (int r = 0; r < nX; ++r) d.chat(r, j) += d.A(j, l) * pt.c[rows.defect(iv.first + l, r)];
+  return d;
+}
+
+/// Row j (1..n) of the linearised integral form as  dX_j - tau T sum_{l>=1} A Fx_l dX_l = E xi + e,
+/// xi = (dX_0 [0, 16), dT [16], dU_l [17 + 4 l, ...)).
+void integral_row(const IntervalData& d, int j, MatrixXd& E, VectorXd& e) {
+  E = MatrixXd::Zero(nX, d.nxi());
+  e = -d.chat.col(j - 1);
+  E.leftCols(nX).setIdentity();
+  E.leftCols(nX) += d.tau * d.T * d.A(j - 1, 0) * d.nodes[0].df.leftCols(nX);
+  for (int l = 0; l < d.n; ++l) {
+    E.middleCols(nx + nU * l, nU) += d.tau * d.T * d.A(j - 1, l) * d.nodes[l].df.rightCols(nU);
+    E.col(nX) += d.tau * d.A(j - 1, l) * d.nodes[l].f;
+  }
+}
+
+/// The interior states Y = (dX_1 .. dX_{n-1}) as affine functions of xi: M Y = E xi + e.
+void interior_map(const IntervalData& d, MatrixXd& Y_xi, VectorXd& Y0) {
+  const int ni = nX * (d.n - 1);
+  if (ni == 0) {
+    Y_xi = MatrixXd::Zero(0, d.nxi());
+    Y0 = VectorXd::Zero(0);
+    return;
+  }
+  MatrixXd M = MatrixXd::Identity(ni, ni), E(ni, d.nxi());
+  VectorXd e(ni);
+  for (int j = 1; j < d.n; ++j) {
+    MatrixXd Ej;
+    VectorXd ej;
+    integral_row(d, j, Ej, ej);
+    E.middleRows(nX * (j - 1), nX) = Ej;
+    e.segment(nX * (j - 1), nX) = ej;
+    for (int l = 1; l < d.n; ++l) M.block(nX * (j - 1), nX * (l - 1), nX, nX) -= d.tau * d.T * d.A(j - 1, l) * d.nodes[l].df.leftCols(nX);
+  }
+  const Eigen::PartialPivLU<MatrixXd> lu(M);
+  Y_xi = lu.solve(E);
+  Y0 = lu.solve(e);
+}
+
+/// The stage's dynamics: dX_n = E_n xi + e_n + tau T sum_{l>=1} A_{n-1,l} Fx_l dX_l; dT carried on.
+void stage_dynamics(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0, ocp::Stage& s) {
+  MatrixXd En;
+  VectorXd en;
+  integral_row(d, d.n, En, en);
+  for (int l = 1; l < d.n; ++l) {
+    const MatrixXd FA = d.tau * d.T * d.A(d.n - 1, l) * d.nodes[l].df.leftCols(nX);
+    En += FA * Y_xi.middleRows(nX * (l - 1), nX);
+    en += FA * Y0.segment(nX * (l - 1), nX);
+  }
+  const int nu = nU * d.n;
+  s.A = MatrixXd::Zero(nx, nx);
+  s.A.topRows(nX) = En.leftCols(nx);
+  s.A(nX, nX) = 1.0;
+  s.B = MatrixXd::Zero(nx, nu);
+  s.B.topRows(nX) = En.rightCols(nu);
+  s.b = VectorXd::Zero(nx);
+  s.b.head(nX) = en;
+}
+
+/// The stage's Hessian and gradient: each node's (z_l, dT) = K_l xi + k_l pulled back.
+void stage_cost(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0, const Layout& layout, const NewtonPoint& pt,
+                MatrixXd& H, VectorXd& h) {
+  H = MatrixXd::Zero(d.nxi(), d.nxi());
+  h = VectorXd::Zero(d.nxi());
+  for (int l = 0; l < d.n; ++l) {
+    MatrixXd Kl = MatrixXd::Zero(nZ + 1, d.nxi());
+    VectorXd kl = VectorXd::Zero(nZ + 1);
+    if (l == 0) {
+      Kl.topLeftCorner(nX, nX).setIdentity();
+    } else {
+      Kl.topRows(nX) = Y_xi.middleRows(nX * (l - 1), nX);
+      kl.head(nX) = Y0.segment(nX * (l - 1), nX);
+    }
+    Kl.block(nX, nx + nU * l, nU, nU).setIdentity();
+    Kl(nZ, nX) = 1.0;
+    Eigen::Matrix<double, nZ + 1, nZ + 1> Hn = Eigen::Matrix<double, nZ + 1, nZ + 1>::Zero();
+    Hn.topLeftCorner<nZ, nZ>() = d.nodes[l].H;
+    Hn.topRightCorner<nZ, 1>() = d.nodes[l].HT;
+    Hn.bottomLeftCorner<1, nZ>() = d.nodes[l].HT.transpose();
+    const int base = layout.state_col(d.iv.first + l);
+    VectorXd gn = VectorXd::Zero(nZ + 1);
+    for (int c = 0; c < nZ; ++c) {
+      Hn(c, c) += pt.sigma[base + c];
+      gn(c) = pt.grad[base + c];
+    }
+    H.noalias() += Kl.transpose() * Hn * Kl;
+    h.noalias() += Kl.transpose() * (Hn * kl + gn);
+  }
+}
+
+}  // namespace
+
 void StagedNewton::condense(const NewtonPoint& pt) {
   const int K = static_cast<int>(layout_.intervals.size());
-  const double T = pt.z[layout_.duration_col(0)];
   const int tcol = layout_.duration_col(0);
   qp_.stages.assign(K, ocp::Stage{});
   maps_.assign(K, IntervalMap{});
   for (int k = 0; k < K; ++k) {
-    const IntervalLayout& iv = layout_.intervals[k];
-    const int n = iv.points, nu = nU * n, nxi = nx + nu;
-    const double tau = 0.5 * iv.h;
-    const MatrixXd A = iv.rule->D.rightCols(n).partialPivLu().inverse();  // integral form
-    std::vector<NodeData> nodes;
-    for (int l = 0; l < n; ++l)
-      nodes.push_back(node_data(model_, iv, l, pt.z.data() + layout_.state_col(iv.first + l), T, pt.lambda.data(), rows_));
-    // Integral residuals: chat_j = sum_l A_{j-1,l} c_l, j = 1..n.
-    MatrixXd chat = MatrixXd::Zero(nX, n);
-    for (int j = 0; j < n; ++j)
-      for (int l = 0; l < n; ++l)
-        for (int r = 0; r < nX; ++r) chat(r, j) += A(j, l) * pt.c[rows_.defect(iv.first + l, r)];
-    // Row j (1..n) of the linearised integral form, as  dX_j - tau T sum_{l>=1} A Fx_l dX_l = E_j xi + e_j.
-    // xi = (dX_0 [0, 16), dT [16], dU_l [17 + 4 l, ...)).
-    const auto E_row = [&](int j, MatrixXd& E, VectorXd& e) {
-      E = MatrixXd::Zero(nX, nxi);
-      e = -chat.col(j - 1);
-      E.leftCols(nX).setIdentity();
-      E.leftCols(nX) += tau * T * A(j - 1, 0) * nodes[0].df.leftCols(nX);
-      for (int l = 0; l < n; ++l) {
-        E.middleCols(nx + nU * l, nU) += tau * T * A(j - 1, l) * nodes[l].df.rightCols(nU);
-        E.col(nX) += tau * A(j - 1, l) * nodes[l].f;
-      }
-    };
-    // Interior states: M Y = E xi + e.
-    const int ni = nX * (n - 1);
-    MatrixXd M = MatrixXd::Identity(ni, ni), E(ni, nxi);
-    VectorXd e(ni);
-    for (int j = 1; j < n; ++j) {
-      MatrixXd Ej;
-      VectorXd ej;
-      E_row(j, Ej, ej);
-      E.middleRows(nX * (j - 1), nX) = Ej;
-      e.segment(nX * (j - 1), nX) = ej;
-      for (int l = 1; l < n; ++l) M.block(nX * (j - 1), nX * (l - 1), nX, nX) -= tau * T * A(j - 1, l) * nodes[l].df.leftCols(nX);
-    }
+    const IntervalData d = interval_data(model_, layout_, rows_, layout_.intervals[k], pt);
     IntervalMap& map = maps_[k];
-    if (ni > 0) {
-      const Eigen::PartialPivLU<MatrixXd> lu(M);
-      map.interior = lu.solve(E);
-      map.interior0 = lu.solve(e);
-    } else {
-      map.interior = MatrixXd::Zero(0, nxi);
-      map.interior0 = VectorXd::Zero(0);
-    }
-    // The end state: dX_n = E_n xi + e_n + tau T sum_{l>=1} A_{n-1,l} Fx_l dX_l.
-    MatrixXd En;
-    VectorXd en;
-    E_row(n, En, en);
-    for (int l = 1; l < n; ++l) {
-      const MatrixXd FA = tau * T * A(n - 1, l) * nodes[l].df.leftCols(nX);
-      En += FA * map.interior.middleRows(nX * (l - 1), nX);
-      en += FA * map.interior0.segment(nX * (l - 1), nX);
-    }
+    interior_map(d, map.interior, map.interior0);
     ocp::Stage& s = qp_.stages[k];
-    s.A = MatrixXd::Zero(nx, nx);
-    s.A.topRows(nX) = En.leftCols(nx);
-    s.A(nX, nX) = 1.0;
-    s.B = MatrixXd::Zero(nx, nu);
-    s.B.topRows(nX) = En.rightCols(nu);
-    s.b = VectorXd::Zero(nx);
-    s.b.head(nX) = en;
-    // The stage's Hessian: each node's (z_l, dT) = K_l xi + k_l pulled back.
-    MatrixXd H = MatrixXd::Zero(nxi, nxi);
-    VectorXd h = VectorXd::Zero(nxi);
-    for (int l = 0; l < n; ++l) {
-      MatrixXd Kl = MatrixXd::Zero(nZ + 1, nxi);
-      VectorXd kl = VectorXd::Zero(nZ + 1);
-      if (l == 0) {
-        Kl.topLeftCorner(nX, nX).setIdentity();
-      } else {
-        Kl.topRows(nX) = map.interior.middleRows(nX * (l - 1), nX);
-        kl.head(nX) = map.interior0.segment(nX * (l - 1), nX);
-      }
-      Kl.block(nX, nx + nU * l, nU, nU).setIdentity();
-      Kl(nZ, nX) = 1.0;
-      Eigen::Matrix<double, nZ + 1, nZ + 1> Hn = Eigen::Matrix<double, nZ + 1, nZ + 1>::Zero();
-      Hn.topLeftCorner<nZ, nZ>() = nodes[l].H;
-      Hn.topRightCorner<nZ, 1>() = nodes[l].HT;
-      Hn.bottomLeftCorner<1, nZ>() = nodes[l].HT.transpose();
-      const int base = layout_.state_col(iv.first + l);
-      VectorXd gn = VectorXd::Zero(nZ + 1);
-      for (int c = 0; c < nZ; ++c) {
-        Hn(c, c) += pt.sigma[base + c];
-        gn(c) = pt.grad[base + c];
-      }
-      H.noalias() += Kl.transpose() * Hn * Kl;
-      h.noalias() += Kl.transpose() * (Hn * kl + gn);
-    }
+    stage_dynamics(d, map.interior, map.interior0, s);
+    MatrixXd H;
+    VectorXd h;
+    stage_cost(d, map.interior, map.interior0, layout_, pt, H, h);
     if (k == 0) {  // the duration's own diagonal and gradient, once
       H(nX, nX) += pt.sigma[tcol];
       h(nX) += pt.grad[tcol];
     }
+    const int nu = nU * d.n;
     s.Q = H.topLeftCorner(nx, nx);
     s.S = H.bottomLeftCorner(nu, nx);
     s.R = H.bottomRightCorner(nu, nu);
