@@ -4,6 +4,7 @@
 #include <unsupported/Eigen/AutoDiff>
 #include <Eigen/LU>
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "model_hessian.hpp"
@@ -58,6 +59,37 @@ StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, c
     : model_(model), bounds_(bounds), layout_(layout), rows_(layout, bounds.path.size()) {
   if (layout.phases != 1) throw std::invalid_argument("staged Newton step: one phase only so far");
   if (!bounds.path.empty()) throw std::invalid_argument("staged Newton step: no path constraints so far");
+  // reach[r][c]: state r depends on state c, directly or through others (df/dx's pattern, closed).
+  const ModelPattern pattern(model);
+  std::array<std::array<bool, nX>, nX> reach{};
+  for (int r = 0; r < nX; ++r)
+    for (int c = 0; c < nX; ++c) reach[r][c] = pattern.jac[r][c] || r == c;
+  for (int m = 0; m < nX; ++m)
+    for (int r = 0; r < nX; ++r)
+      for (int c = 0; c < nX; ++c) reach[r][c] = reach[r][c] || (reach[r][m] && reach[m][c]);
+  // Components: mutual reach; ordered by how many states they reach (a component reaches all that
+  // those it depends on reach, and more).
+  std::array<int, nX> group_of;
+  group_of.fill(-1);
+  std::vector<std::pair<int, std::vector<int>>> groups;  // (states reached, members)
+  for (int r = 0; r < nX; ++r) {
+    if (group_of[r] >= 0) continue;
+    std::vector<int> members;
+    for (int c = 0; c < nX; ++c)
+      if (reach[r][c] && reach[c][r]) members.push_back(c);
+    int reached = 0;
+    for (int c = 0; c < nX; ++c) reached += reach[r][c];
+    for (int c : members) group_of[c] = static_cast<int>(groups.size());
+    groups.emplace_back(reached, members);
+  }
+  std::stable_sort(groups.begin(), groups.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (auto& g : groups) state_groups_.push_back(g.second);
+  const auto G = state_groups_.size();
+  group_depends_.assign(G, std::vector<bool>(G, false));
+  for (std::size_t g = 0; g < G; ++g)
+    for (std::size_t h = 0; h < G; ++h)
+      for (int r : state_groups_[g])
+        for (int c : state_groups_[h]) group_depends_[g][h] = group_depends_[g][h] || pattern.jac[r][c];
 }
 
 namespace {
@@ -104,27 +136,60 @@ void integral_row(const IntervalData& d, int j, MatrixXd& E, VectorXd& e) {
   }
 }
 
-/// The interior states Y = (dX_1 .. dX_{n-1}) as affine functions of xi: M Y = E xi + e.
-void interior_map(const IntervalData& d, MatrixXd& Y_xi, VectorXd& Y0) {
-  const int ni = nX * (d.n - 1);
-  if (ni == 0) {
-    Y_xi = MatrixXd::Zero(0, d.nxi());
-    Y0 = VectorXd::Zero(0);
-    return;
-  }
-  MatrixXd M = MatrixXd::Identity(ni, ni), E(ni, d.nxi());
-  VectorXd e(ni);
+/// The interior states Y = (dX_1 .. dX_{n-1}) as affine functions of xi: M Y = E xi + e, solved group
+/// by group of states in dependency order (M is block lower triangular that way).
+void interior_map(const IntervalData& d, const std::vector<std::vector<int>>& groups, const std::vector<std::vector<bool>>& depends,
+                  MatrixXd& Y_xi, VectorXd& Y0) {
+  const int ni = nX * (d.n - 1), nxi = d.nxi();
+  Y_xi = MatrixXd::Zero(ni, nxi);
+  Y0 = VectorXd::Zero(ni);
+  if (ni == 0) return;
+  // The right-hand side [E e], row nX (j - 1) + r for state r at X_j.
+  MatrixXd rhs(ni, nxi + 1);
   for (int j = 1; j < d.n; ++j) {
     MatrixXd Ej;
     VectorXd ej;
     integral_row(d, j, Ej, ej);
-    E.middleRows(nX * (j - 1), nX) = Ej;
-    e.segment(nX * (j - 1), nX) = ej;
-    for (int l = 1; l < d.n; ++l) M.block(nX * (j - 1), nX * (l - 1), nX, nX) -= d.tau * d.T * d.A(j - 1, l) * d.nodes[l].df.leftCols(nX);
+    rhs.block(nX * (j - 1), 0, nX, nxi) = Ej;
+    rhs.block(nX * (j - 1), nxi, nX, 1) = ej;
   }
-  const Eigen::PartialPivLU<MatrixXd> lu(M);
-  Y_xi = lu.solve(E);
-  Y0 = lu.solve(e);
+  // Y's rows of each group: state r of group g at every interior node.
+  std::vector<std::vector<int>> rows(groups.size());
+  for (std::size_t g = 0; g < groups.size(); ++g)
+    for (int j = 1; j < d.n; ++j)
+      for (int r : groups[g]) rows[g].push_back(nX * (j - 1) + r);
+  // M's block between groups g and h: delta_jl delta_rc - tau T A_{j-1,l} Fx_l(r, c), nodes j, l >= 1.
+  const auto block = [&](std::size_t g, std::size_t h) {
+    const auto& gr = groups[g];
+    const auto& hc = groups[h];
+    MatrixXd B = MatrixXd::Zero(static_cast<Eigen::Index>(gr.size()) * (d.n - 1), static_cast<Eigen::Index>(hc.size()) * (d.n - 1));
+    for (int j = 1; j < d.n; ++j)
+      for (int l = 1; l < d.n; ++l) {
+        const double a = d.tau * d.T * d.A(j - 1, l);
+        for (std::size_t ri = 0; ri < gr.size(); ++ri)
+          for (std::size_t ci = 0; ci < hc.size(); ++ci) {
+            double v = -a * d.nodes[l].df(gr[ri], hc[ci]);
+            if (g == h && j == l && ri == ci) v += 1.0;
+            B((j - 1) * gr.size() + ri, (l - 1) * hc.size() + ci) = v;
+          }
+      }
+    return B;
+  };
+  MatrixXd solved(ni, nxi + 1);  // [Y_xi Y0] in Y's row order
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    MatrixXd r = rhs(rows[g], Eigen::all);
+    for (std::size_t h = 0; h < g; ++h)
+      if (depends[g][h]) r.noalias() -= block(g, h) * solved(rows[h], Eigen::all);
+    MatrixXd x;
+    if (depends[g][g]) {
+      x = block(g, g).partialPivLu().solve(r);
+    } else {
+      x = r;  // no state of the group depends on the group: its block is the identity
+    }
+    solved(rows[g], Eigen::all) = x;
+  }
+  Y_xi = solved.leftCols(nxi);
+  Y0 = solved.col(nxi);
 }
 
 /// The stage's dynamics: dX_n = E_n xi + e_n + tau T sum_{l>=1} A_{n-1,l} Fx_l dX_l; dT carried on.
@@ -188,7 +253,7 @@ void StagedNewton::condense(const NewtonPoint& pt) {
   for (int k = 0; k < K; ++k) {
     const IntervalData d = interval_data(model_, layout_, rows_, layout_.intervals[k], pt);
     IntervalMap& map = maps_[k];
-    interior_map(d, map.interior, map.interior0);
+    interior_map(d, state_groups_, group_depends_, map.interior, map.interior0);
     ocp::Stage& s = qp_.stages[k];
     stage_dynamics(d, map.interior, map.interior0, s);
     MatrixXd H;

@@ -15,7 +15,9 @@
 // last row is the Radau weights). Linearised, rows j = 1..N-1 give the interior states through
 // M = I - tau T (A (x) I) blockdiag(df/dx) as affine functions of xi = (dX_0, dT, dU_0..dU_{N-1}); row N
 // gives the end state, the stage's dynamics. The stage's state is (dX, dT), its input the interval's
-// rotor accelerations; its Hessian is the nodes' blocks pulled back through that map.
+// rotor accelerations; its Hessian is the nodes' blocks pulled back through that map. M is solved group
+// by group of states (rotor speeds, body rates, attitude, velocity, position for this model): in that
+// order df/dx is block lower triangular, so only the groups' own blocks are factored.
 
 #include <vector>
 
@@ -53,6 +55,10 @@ class StagedNewton {
   const ProblemBounds& bounds_;
   const Layout& layout_;
   RowMap rows_;
+  /// The states in groups that depend only on themselves and on earlier groups (the strongly connected
+  /// components of df/dx's pattern, in dependency order): M is block lower triangular in this order.
+  std::vector<std::vector<int>> state_groups_;
+  std::vector<std::vector<bool>> group_depends_;  ///< [g][h]: a state of g depends on one of h (h <= g)
   ocp::StagedQp qp_;
   std::vector<IntervalMap> maps_;
   ocp::RiccatiSolver solver_;
