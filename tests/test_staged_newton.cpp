@@ -83,24 +83,29 @@ struct Case {
     for (int k = 0; k < nj; ++k) W(n + jr[k], jc[k]) = W(jc[k], n + jr[k]) = jv[k];
     for (int r = 0; r < m; ++r) rhs(n + r) = -point.c[r];
     for (int f = 0; f < F; ++f) W(n + m + f, fixed[f]) = W(fixed[f], n + m + f) = 1.0;
-    return Eigen::PartialPivLU<MatrixXd>(W).solve(rhs).head(n);
+    return Eigen::PartialPivLU<MatrixXd>(W).solve(rhs).head(n + m);
   }
 };
 
-TEST(StagedNewton, TheCondensedRiccatiStepIsTheStepOfTheFullKktSystem) {
+TEST(StagedNewton, TheCondensedRiccatiStepAndItsMultipliersAreThoseOfTheFullKktSystem) {
   for (const auto& [points, seed] : std::vector<std::pair<std::vector<int>, unsigned>>{
            {{4, 4, 4, 4, 4, 4}, 1u}, {{5, 4, 6, 3, 5}, 2u}, {{7, 5}, 3u}}) {
     const Case c(points, seed);
     StagedNewton staged(c.model, c.bounds, *c.layout);
     staged.condense(c.point);
-    std::vector<double> dz;
-    const ocp::RiccatiInfo info = staged.solve(dz);
+    std::vector<double> dz, lambda;
+    const ocp::RiccatiInfo info = staged.solve(dz, &lambda);
     ASSERT_EQ(info.status, ocp::RiccatiStatus::Ok) << "seed " << seed;
-    const VectorXd ref = c.dense_step();
+    const VectorXd full = c.dense_step();
+    const VectorXd ref = full.head(static_cast<Eigen::Index>(dz.size()));
+    const VectorXd ref_lambda = full.tail(static_cast<Eigen::Index>(lambda.size()));
+    const Eigen::Map<const VectorXd> our_lambda(lambda.data(), static_cast<Eigen::Index>(lambda.size()));
+    EXPECT_LT((our_lambda - ref_lambda).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + ref_lambda.cwiseAbs().maxCoeff())) << "seed " << seed;
     const Eigen::Map<const VectorXd> ours(dz.data(), static_cast<Eigen::Index>(dz.size()));
     EXPECT_LT((ours - ref).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + ref.cwiseAbs().maxCoeff())) << "seed " << seed;
-    std::printf("staged Newton step, seed %u: %zu variables, largest |dz| %.3g, largest difference %.2e\n", seed, dz.size(),
-                ref.cwiseAbs().maxCoeff(), (ours - ref).cwiseAbs().maxCoeff());
+    std::printf("staged Newton step, seed %u: %zu variables, largest |dz| %.3g, difference %.2e; largest |lambda+| %.3g, difference %.2e\n",
+                seed, dz.size(), ref.cwiseAbs().maxCoeff(), (ours - ref).cwiseAbs().maxCoeff(), ref_lambda.cwiseAbs().maxCoeff(),
+                (our_lambda - ref_lambda).cwiseAbs().maxCoeff());
   }
 }
 

@@ -192,15 +192,25 @@ void interior_map(const IntervalData& d, const std::vector<std::vector<int>>& gr
   Y0 = solved.col(nxi);
 }
 
-/// The stage's dynamics: dX_n = E_n xi + e_n + tau T sum_{l>=1} A_{n-1,l} Fx_l dX_l; dT carried on.
-void stage_dynamics(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0, ocp::Stage& s) {
+/// M in full (for the multipliers): blocks delta_jl I - tau T A_{j-1,l} Fx_l, nodes j, l = 1..n-1.
+MatrixXd interior_matrix(const IntervalData& d) {
+  const int ni = nX * (d.n - 1);
+  MatrixXd M = MatrixXd::Identity(ni, ni);
+  for (int j = 1; j < d.n; ++j)
+    for (int l = 1; l < d.n; ++l) M.block(nX * (j - 1), nX * (l - 1), nX, nX) -= d.tau * d.T * d.A(j - 1, l) * d.nodes[l].df.leftCols(nX);
+  return M;
+}
+
+/// The stage's dynamics: dX_n = E_n xi + e_n + FA Y, FA_l = tau T A_{n-1,l} Fx_l; dT carried on.
+void stage_dynamics(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0, ocp::Stage& s, MatrixXd& FA) {
   MatrixXd En;
   VectorXd en;
   integral_row(d, d.n, En, en);
+  FA = MatrixXd::Zero(nX, nX * (d.n - 1));
   for (int l = 1; l < d.n; ++l) {
-    const MatrixXd FA = d.tau * d.T * d.A(d.n - 1, l) * d.nodes[l].df.leftCols(nX);
-    En += FA * Y_xi.middleRows(nX * (l - 1), nX);
-    en += FA * Y0.segment(nX * (l - 1), nX);
+    FA.middleCols(nX * (l - 1), nX) = d.tau * d.T * d.A(d.n - 1, l) * d.nodes[l].df.leftCols(nX);
+    En += FA.middleCols(nX * (l - 1), nX) * Y_xi.middleRows(nX * (l - 1), nX);
+    en += FA.middleCols(nX * (l - 1), nX) * Y0.segment(nX * (l - 1), nX);
   }
   const int nu = nU * d.n;
   s.A = MatrixXd::Zero(nx, nx);
@@ -214,7 +224,9 @@ void stage_dynamics(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd&
 
 /// The stage's Hessian and gradient: each node's (z_l, dT) = K_l xi + k_l pulled back.
 void stage_cost(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0, const Layout& layout, const NewtonPoint& pt,
-                MatrixXd& H, VectorXd& h) {
+                MatrixXd& H, VectorXd& h, std::vector<MatrixXd>& HnX, std::vector<VectorXd>& gX) {
+  HnX.clear();
+  gX.clear();
   H = MatrixXd::Zero(d.nxi(), d.nxi());
   h = VectorXd::Zero(d.nxi());
   for (int l = 0; l < d.n; ++l) {
@@ -240,6 +252,10 @@ void stage_cost(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0,
     }
     H.noalias() += Kl.transpose() * Hn * Kl;
     h.noalias() += Kl.transpose() * (Hn * kl + gn);
+    if (l > 0) {
+      HnX.push_back(Hn.topRows<nX>());
+      gX.push_back(gn.head(nX));
+    }
   }
 }
 
@@ -255,10 +271,12 @@ void StagedNewton::condense(const NewtonPoint& pt) {
     IntervalMap& map = maps_[k];
     interior_map(d, state_groups_, group_depends_, map.interior, map.interior0);
     ocp::Stage& s = qp_.stages[k];
-    stage_dynamics(d, map.interior, map.interior0, s);
+    stage_dynamics(d, map.interior, map.interior0, s, map.FA);
+    map.M = interior_matrix(d);
+    map.A = d.A;
     MatrixXd H;
     VectorXd h;
-    stage_cost(d, map.interior, map.interior0, layout_, pt, H, h);
+    stage_cost(d, map.interior, map.interior0, layout_, pt, H, h, map.HnX, map.gX);
     if (k == 0) {  // the duration's own diagonal and gradient, once
       H(nX, nX) += pt.sigma[tcol];
       h(nX) += pt.grad[tcol];
@@ -284,9 +302,10 @@ void StagedNewton::condense(const NewtonPoint& pt) {
   t.e = VectorXd::Zero(nX);
 }
 
-ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz) {
+ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double>* lambda_plus) {
   const ocp::RiccatiInfo info = solver_.solve(qp_, solution_);
   dz.assign(layout_.variables(), 0.0);
+  if (lambda_plus) lambda_plus->assign(rows_.count(), 0.0);
   if (info.status != ocp::RiccatiStatus::Ok) return info;
   const int K = static_cast<int>(layout_.intervals.size());
   for (int k = 0; k < K; ++k) {
@@ -302,11 +321,37 @@ ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz) {
     const Eigen::VectorXd Y = maps_[k].interior * xi + maps_[k].interior0;
     for (int l = 1; l < n; ++l)
       for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first + l) + c] = Y(nX * (l - 1) + c);
+    if (lambda_plus) interval_multipliers(k, xi, Y, *lambda_plus);
   }
   const Eigen::VectorXd& xK = solution_.x[K];
   for (int c = 0; c < nX; ++c) dz[layout_.state_col(layout_.final_point()) + c] = xK(c);
   dz[layout_.duration_col(0)] = xK(nX);
   return info;
+}
+
+void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) const {
+  // Stationarity in Y: g_Y - M' pi + FA' lambda_end = 0, with g_Y the nodes' gradient at the step; the
+  // QP's rows are the integral rows' negatives, which are A times the differential rows.
+  const IntervalLayout& iv = layout_.intervals[k];
+  const IntervalMap& map = maps_[k];
+  const int n = iv.points, ni = nX * (n - 1);
+  const Eigen::VectorXd lambda_end = solution_.lambda[k].head(nX);
+  Eigen::MatrixXd rho(nX, n);  // the integral rows' multipliers, column j-1 for row j
+  rho.col(n - 1) = -lambda_end;
+  if (ni > 0) {
+    Eigen::VectorXd gY(ni);
+    for (int l = 1; l < n; ++l) {
+      Eigen::VectorXd zl(nZ + 1);
+      zl << Y.segment(nX * (l - 1), nX), xi.segment(nx + nU * l, nU), xi(nX);
+      gY.segment(nX * (l - 1), nX) = map.HnX[l - 1] * zl + map.gX[l - 1];
+    }
+    const Eigen::VectorXd pi = map.M.transpose().partialPivLu().solve(gY + map.FA.transpose() * lambda_end);
+    for (int j = 1; j < n; ++j) rho.col(j - 1) = -pi.segment(nX * (j - 1), nX);
+  }
+  for (int l = 0; l < n; ++l) {
+    const Eigen::VectorXd lam = rho * map.A.col(l);  // sum_j A(j-1, l) rho_j
+    for (int r = 0; r < nX; ++r) lambda_plus[rows_.defect(iv.first + l, r)] = lam(r);
+  }
 }
 
 }  // namespace quadjoule::detail

@@ -8,7 +8,8 @@
 //                  [J                0 ] [lambda+ ] = - [c   ]
 // where W is the Lagrangian's Hessian at (z, lambda) (CollocationNlp's, obj_factor 1), J the defects'
 // Jacobian, c the defects, grad the objective's gradient (plus whatever the caller adds, a barrier's),
-// with the fixed variables held (dz = 0 there).
+// with the fixed variables held (dz = 0 there). The new defect multipliers come from the interior rows'
+// stationarity, solved after the step, mapped from the integral form back to the differential one.
 //
 // Condensing interval k (N points, tau = h / 2, phase duration T): the defects D X = tau T F, multiplied
 // by A = inv(D without its first column), become X_j = X_0 + tau T sum_l A_jl f_l (integral form; A's
@@ -42,15 +43,23 @@ class StagedNewton {
   StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout);
   /// Builds the staged QP at `point` (condensing every interval).
   void condense(const NewtonPoint& point);
-  /// Solves it and writes dz (size layout.variables()).
-  ocp::RiccatiInfo solve(std::vector<double>& dz);
+  /// Solves it and writes dz (size layout.variables()) and, when not null, the new defect multipliers
+  /// lambda+ (rows as in RowMap: the differential form's, recovered from the integral rows').
+  ocp::RiccatiInfo solve(std::vector<double>& dz, std::vector<double>* lambda_plus = nullptr);
   [[nodiscard]] const ocp::StagedQp& qp() const { return qp_; }
 
  private:
-  struct IntervalMap {  // node variables as affine functions of xi = (dX_0, dT, dU)
+  struct IntervalMap {  // node variables as affine functions of xi = (dX_0, dT, dU), and what the multipliers need
     Eigen::MatrixXd interior;  ///< 16 (N-1) x (17 + 4N)
     Eigen::VectorXd interior0;
+    Eigen::MatrixXd M;         ///< the interior rows' matrix, 16 (N-1) square
+    Eigen::MatrixXd FA;        ///< the end state's dependence on the interior states, 16 x 16 (N-1)
+    Eigen::MatrixXd A;         ///< the integral form's matrix, N x N
+    std::vector<Eigen::MatrixXd> HnX;  ///< nodes 1..N-1: the X rows of the node's Hessian over (z, dT), 16 x 21
+    std::vector<Eigen::VectorXd> gX;   ///< nodes 1..N-1: the X part of the gradient
   };
+  void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) const;
+
   const OcpModel& model_;
   const ProblemBounds& bounds_;
   const Layout& layout_;
