@@ -66,6 +66,7 @@ add_library(quadjoule_plan
   src/plan/mesh_solution.cpp
   src/plan/sweep.cpp
   src/plan/staged_newton.cpp
+  src/plan/interior_point.cpp
   src/plan/plan_io.cpp
 )
 add_library(quadjoule::plan ALIAS quadjoule_plan)

@@ -1,4 +1,6 @@
-// One Newton step of the collocation NLP through quadjoule's own structured solve (src/plan/staged_newton:
+// MeshSolve*: one mesh's whole NLP from the route guess, quadjoule's interior point (src/plan/interior_point)
+// against IPOPT (tolerance 1e-9) on the same mesh; counters: iterations, energy, tf.
+// StagedNewtonStep: one Newton step of the collocation NLP through quadjoule's own structured solve (src/plan/staged_newton:
 // condensing every interval, the Riccati recursion with one refinement step, the step expanded back),
 // the linear algebra of one interior-point iteration (an IPOPT iteration at this size costs 26-46 ms). The
 // mesh: K equal intervals of N points on the default mission (seed model, single phase, no path rows),
@@ -8,6 +10,8 @@
 #include <random>
 
 #include "initial_guess.hpp"
+#include "interior_point.hpp"
+#include "ipopt_mesh_solver.hpp"
 #include "problem_setup.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "staged_newton.hpp"
@@ -62,3 +66,62 @@ void StagedNewtonStep(benchmark::State& state) {
 // Third argument 1: the condensing alone (the rest of a step is the Riccati solve and the expansion).
 BENCHMARK(StagedNewtonStep)->Args({85, 4, 0})->Args({68, 5, 0})->Args({49, 7, 0})->Args({85, 4, 1})->Args({68, 5, 1})->Args({49, 7, 1})->Unit(benchmark::kMillisecond)->Repetitions(5)
     ->ReportAggregatesOnly(true);
+
+namespace {
+
+/// The whole NLP of one mesh solved from the route guess: quadjoule's interior point against IPOPT.
+struct MeshCase {
+  Params params = load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/seed_model.yaml");
+  Mission mission;
+  OcpModel model{params, mission.wind};
+  ProblemBounds bounds;
+  RuleCache rules;
+  std::unique_ptr<Layout> layout;
+  std::vector<double> z0;
+  MeshCase(int K, int N) {
+    mission.tf_max = 60.0;
+    const double tf = 3.6;
+    bounds = make_bounds(params, mission, tf, effective_speed_max(params, mission));
+    Mesh mesh;
+    std::vector<MeshInterval> ivs;
+    for (int k = 0; k < K; ++k) ivs.push_back({double(k) / K, double(k + 1) / K, N});
+    mesh.phases.push_back(ivs);
+    layout = std::make_unique<Layout>(mesh, rules);
+    z0 = sample_guess(*layout, flat_route_guess(params, mission, route_guess(mission, 10.0, 4.0), {tf}), {tf});
+  }
+};
+
+void MeshSolveInteriorPoint(benchmark::State& state) {
+  const MeshCase c(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  InteriorPointResult r;
+  for (auto _ : state) r = solve_interior_point(c.model, c.bounds, *c.layout, c.z0);
+  if (!r.converged) state.SkipWithError(r.message.c_str());
+  state.counters["iterations"] = r.iterations;
+  state.counters["energy_J"] = r.objective;
+  state.counters["tf_s"] = r.z[c.layout->duration_col(0)];
+}
+
+void MeshSolveIpopt(benchmark::State& state) {
+  const MeshCase c(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  PlannerSettings settings;
+  IpoptMeshSolver ipopt(settings);
+  MeshSolveRequest request;
+  request.tolerance = 1e-9;
+  MeshSolve r;
+  for (auto _ : state) r = ipopt.solve(c.model, c.bounds, *c.layout, c.z0, request);
+  if (!r.ok()) {
+    state.SkipWithError(r.text().c_str());
+    return;
+  }
+  CollocationNlp nlp(c.model, c.bounds, *c.layout, r.solution, true);
+  double f = 0.0;
+  nlp.eval_f(static_cast<int>(r.solution.size()), r.solution.data(), true, f);
+  state.counters["iterations"] = r.iterations;
+  state.counters["energy_J"] = f;
+  state.counters["tf_s"] = r.solution[c.layout->duration_col(0)];
+}
+
+}  // namespace
+
+BENCHMARK(MeshSolveInteriorPoint)->Args({68, 5})->Args({20, 5})->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(3)->ReportAggregatesOnly(true);
+BENCHMARK(MeshSolveIpopt)->Args({68, 5})->Args({20, 5})->Unit(benchmark::kMillisecond)->Iterations(1)->Repetitions(3)->ReportAggregatesOnly(true);

@@ -31,6 +31,7 @@ struct Case {
   NewtonPoint point;
   explicit Case(const std::vector<int>& points_per_interval, unsigned seed) {
     const double tf = 3.6;
+    mission.tf_max = 60.0;  // the planner's own default when the mission leaves it to the route
     bounds = make_bounds(params, mission, tf, effective_speed_max(params, mission));
     std::vector<MeshInterval> ivs;
     const int K = static_cast<int>(points_per_interval.size());
@@ -107,6 +108,36 @@ TEST(StagedNewton, TheCondensedRiccatiStepAndItsMultipliersAreThoseOfTheFullKktS
                 seed, dz.size(), ref.cwiseAbs().maxCoeff(), (ours - ref).cwiseAbs().maxCoeff(), ref_lambda.cwiseAbs().maxCoeff(),
                 (our_lambda - ref_lambda).cwiseAbs().maxCoeff());
   }
+}
+
+}  // namespace
+}  // namespace quadjoule::detail
+
+#include "interior_point.hpp"
+#include "ipopt_mesh_solver.hpp"
+
+namespace quadjoule::detail {
+namespace {
+
+TEST(InteriorPoint, OnAFixedMeshItFindsIpoptsOptimum) {
+  const Case c(std::vector<int>(12, 5), 4);
+  const InteriorPointResult ours = solve_interior_point(c.model, c.bounds, *c.layout, c.point.z);
+  std::printf("interior point: %s, %d iterations, f %.9g, tf %.9g, KKT error %.1e\n", ours.message.c_str(), ours.iterations, ours.objective,
+              ours.converged ? ours.z[c.layout->duration_col(0)] : 0.0, ours.kkt_error);
+  ASSERT_TRUE(ours.converged) << ours.message;
+  PlannerSettings settings;
+  IpoptMeshSolver ipopt(settings);
+  ASSERT_TRUE(ipopt.ready());
+  MeshSolveRequest request;
+  request.tolerance = 1e-10;
+  const MeshSolve ref = ipopt.solve(c.model, c.bounds, *c.layout, c.point.z, request);
+  ASSERT_TRUE(ref.ok()) << ref.text();
+  CollocationNlp nlp(c.model, c.bounds, *c.layout, ref.solution, true);
+  double f_ref = 0.0;
+  nlp.eval_f(static_cast<int>(ref.solution.size()), ref.solution.data(), true, f_ref);
+  std::printf("IPOPT: %d iterations, f %.9g, tf %.9g\n", ref.iterations, f_ref, ref.solution[c.layout->duration_col(0)]);
+  EXPECT_NEAR(ours.objective, f_ref, 1e-6 * f_ref);
+  EXPECT_NEAR(ours.z[c.layout->duration_col(0)], ref.solution[c.layout->duration_col(0)], 1e-5);
 }
 
 }  // namespace

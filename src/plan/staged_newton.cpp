@@ -27,7 +27,7 @@ struct NodeData {
 };
 
 NodeData node_data(const OcpModel& model, const IntervalLayout& iv, int l, const double* zi, double T, const double* lambda,
-                   const RowMap& rows) {
+                   const RowMap& rows, double obj_factor) {
   using AD1 = Eigen::AutoDiffScalar<PointGradient>;
   NodeData d;
   std::array<AD1, nZ> za;
@@ -44,7 +44,7 @@ NodeData node_data(const OcpModel& model, const IntervalLayout& iv, int l, const
   const int i = iv.first + l;
   std::array<double, nX> mu{};
   for (int r = 0; r < nX; ++r) mu[r] = 0.5 * iv.h * lambda[rows.defect(i, r)];
-  const double w_cost = 0.5 * iv.h * iv.rule->weights(l);
+  const double w_cost = obj_factor * 0.5 * iv.h * iv.rule->weights(l);
   PointHessian hess;
   lagrangian_hessian(model, zi, w_cost, mu.data(), hess);
   d.H = T * hess;
@@ -115,7 +115,7 @@ IntervalData interval_data(const OcpModel& model, const Layout& layout, const Ro
   d.T = pt.z[layout.duration_col(0)];
   d.A = iv.rule->D.rightCols(d.n).partialPivLu().inverse();
   for (int l = 0; l < d.n; ++l)
-    d.nodes.push_back(node_data(model, iv, l, pt.z.data() + layout.state_col(iv.first + l), d.T, pt.lambda.data(), rows));
+    d.nodes.push_back(node_data(model, iv, l, pt.z.data() + layout.state_col(iv.first + l), d.T, pt.lambda.data(), rows, pt.obj_factor));
   d.chat = MatrixXd::Zero(nX, d.n);
   for (int j = 0; j < d.n; ++j)
     for (int l = 0; l < d.n; ++l)

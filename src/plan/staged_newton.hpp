@@ -33,6 +33,7 @@ struct NewtonPoint {
   std::vector<double> sigma;   ///< diagonal added to the Hessian, per variable (a barrier's)
   std::vector<double> grad;    ///< right-hand side gradient, per variable
   std::vector<double> c;       ///< defects, rows as in RowMap
+  double obj_factor = 1.0;     ///< the objective's weight in the Hessian (its scaling)
 };
 
 /// The staged QP of the step (one stage per interval) and, after solving it, the step dz in the NLP's

@@ -1,0 +1,335 @@
+// The interior-point method of interior_point.hpp.
+#include "interior_point.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <cmath>
+#include <limits>
+
+#include "staged_newton.hpp"
+
+namespace quadjoule::detail {
+
+namespace {
+
+constexpr double kBig = 1e19;  // a bound beyond this is none
+
+/// The NLP's functions at a point, through CollocationNlp (the evaluation IPOPT uses).
+struct Evaluation {
+  double f = 0.0;
+  std::vector<double> grad, c;
+};
+
+Evaluation evaluate(CollocationNlp& nlp, const std::vector<double>& z, int m) {
+  Evaluation e;
+  const int n = static_cast<int>(z.size());
+  e.grad.resize(n);
+  e.c.resize(m);
+  nlp.eval_f(n, z.data(), true, e.f);
+  nlp.eval_grad_f(n, z.data(), false, e.grad.data());
+  nlp.eval_g(n, z.data(), false, m, e.c.data());
+  return e;
+}
+
+/// Transposed defect Jacobian times lambda (J' lambda), from CollocationNlp's triplets.
+struct Jacobian {
+  std::vector<Ipopt::Index> rows, cols;
+  std::vector<double> values;
+  void structure(CollocationNlp& nlp, int n, int m, int nnz) {
+    rows.resize(nnz);
+    cols.resize(nnz);
+    values.resize(nnz);
+    nlp.eval_jac_g(n, nullptr, false, m, nnz, rows.data(), cols.data(), nullptr);
+  }
+  void at(CollocationNlp& nlp, const std::vector<double>& z, int m) {
+    nlp.eval_jac_g(static_cast<int>(z.size()), z.data(), false, m, static_cast<int>(values.size()), nullptr, nullptr, values.data());
+  }
+  [[nodiscard]] std::vector<double> transpose_times(const std::vector<double>& lambda, int n) const {
+    std::vector<double> out(n, 0.0);
+    for (std::size_t k = 0; k < values.size(); ++k) out[cols[k]] += values[k] * lambda[rows[k]];
+    return out;
+  }
+};
+
+double sum_abs(const std::vector<double>& v) {
+  double s = 0.0;
+  for (double x : v) s += std::abs(x);
+  return s;
+}
+
+double max_abs(const std::vector<double>& v) {
+  double s = 0.0;
+  for (double x : v) s = std::max(s, std::abs(x));
+  return s;
+}
+
+/// The method's state from one iteration to the next.
+class InteriorPoint {
+ public:
+  InteriorPoint(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout, std::vector<double> z0,
+                const InteriorPointSettings& settings)
+      : settings_(settings), nlp_(model, bounds, layout, z0, true), newton_(model, bounds, layout), sf_(bounds.objective_scale),
+        z_(std::move(z0)) {
+    Ipopt::Index nnz_j, nnz_h;
+    Ipopt::TNLP::IndexStyleEnum style;
+    nlp_.get_nlp_info(n_, m_, nnz_j, nnz_h, style);
+    lo_.resize(n_);
+    hi_.resize(n_);
+    std::vector<double> glo(m_), ghi(m_);
+    nlp_.get_bounds_info(n_, lo_.data(), hi_.data(), m_, glo.data(), ghi.data());
+    J_.structure(nlp_, n_, m_, nnz_j);
+    mu_ = settings.mu_init;
+    start_inside_bounds();
+  }
+
+  InteriorPointResult run() {
+    InteriorPointResult out;
+    for (int it = 0; it < settings_.max_iterations; ++it) {
+      out.iterations = it;
+      e_ = evaluate(nlp_, z_, m_);
+      J_.at(nlp_, z_, m_);
+      out.kkt_error = errors(0.0);
+      if (out.kkt_error <= settings_.tolerance) {
+        out.converged = true;
+        break;
+      }
+      while (mu_ > settings_.tolerance / 10.0 && errors(mu_) <= 10.0 * mu_)
+        mu_ = std::max(settings_.tolerance / 10.0, std::min(0.2 * mu_, std::pow(mu_, 1.5)));
+      if (!newton_step()) {
+        out.message = fmt::format("no step with a positive definite reduced Hessian at iteration {}", it);
+        break;
+      }
+      fraction_to_boundary();
+      if (!line_search()) {
+        out.message = fmt::format("the line search found no acceptable step at iteration {}", it);
+        break;
+      }
+      if (std::getenv("QUADJOULE_IPM_TRACE"))
+        fmt::print("it {:3d} mu {:.1e} f {:.6e} KKT {:.2e} delta {:.1e} alpha {:.2e} alpha_z {:.2e} |dz| {:.2e}\n", it, mu_, e_.f, out.kkt_error,
+                   delta_last_, alpha_, alpha_z_, max_abs(dz_));
+      accept();
+    }
+    out.objective = evaluate(nlp_, z_, m_).f;
+    out.z = z_;
+    out.lambda = lambda_;
+    if (out.converged) out.message = fmt::format("converged in {} iterations", out.iterations);
+    return out;
+  }
+
+ private:
+  /// Fixed variables on their value, the others strictly inside their bounds; bound multipliers 1.
+  void start_inside_bounds() {
+    fixed_.assign(n_, false);
+    has_lo_.assign(n_, false);
+    has_hi_.assign(n_, false);
+    for (int i = 0; i < n_; ++i) {
+      fixed_[i] = lo_[i] == hi_[i];
+      has_lo_[i] = !fixed_[i] && lo_[i] > -kBig;
+      has_hi_[i] = !fixed_[i] && hi_[i] < kBig;
+      if (fixed_[i]) {
+        z_[i] = lo_[i];
+        continue;
+      }
+      const double push = 1e-2 * std::max(1.0, std::abs(z_[i]));
+      if (has_lo_[i] && has_hi_[i]) {
+        const double gap = std::min(push, 0.49 * (hi_[i] - lo_[i]));
+        z_[i] = std::clamp(z_[i], lo_[i] + gap, hi_[i] - gap);
+      } else if (has_lo_[i]) {
+        z_[i] = std::max(z_[i], lo_[i] + push);
+      } else if (has_hi_[i]) {
+        z_[i] = std::min(z_[i], hi_[i] - push);
+      }
+    }
+    lambda_.assign(m_, 0.0);
+    zl_.assign(n_, 0.0);
+    zu_.assign(n_, 0.0);
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i]) zl_[i] = 1.0;
+      if (has_hi_[i]) zu_[i] = 1.0;
+    }
+  }
+
+  /// The KKT error of the barrier problem at mu (0: of the NLP): dual infeasibility, defects and
+  /// complementarity, the duals' parts scaled down where the multipliers are large (IPOPT's s_d).
+  double errors(double mu) const {
+    std::vector<double> dual = J_.transpose_times(lambda_, n_);
+    for (int i = 0; i < n_; ++i) dual[i] = fixed_[i] ? 0.0 : dual[i] + sf_ * e_.grad[i] - zl_[i] + zu_[i];
+    double compl_err = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i]) compl_err = std::max(compl_err, std::abs(zl_[i] * (z_[i] - lo_[i]) - mu));
+      if (has_hi_[i]) compl_err = std::max(compl_err, std::abs(zu_[i] * (hi_[i] - z_[i]) - mu));
+    }
+    const double scale_d = std::max(1.0, (sum_abs(lambda_) + sum_abs(zl_) + sum_abs(zu_)) / (100.0 * (m_ + n_)));
+    return std::max({max_abs(e_.c), max_abs(dual) / scale_d, compl_err / scale_d});
+  }
+
+  /// The barrier problem's Newton step, with delta I added while the reduced Hessian is not positive
+  /// definite (first 1e-4, or a third of the last delta, then 8 times more each try).
+  bool newton_step() {
+    pt_.z = z_;
+    pt_.lambda = lambda_;
+    pt_.c = e_.c;
+    pt_.obj_factor = sf_;
+    pt_.grad.resize(n_);
+    std::vector<double> sigma(n_, 0.0);
+    for (int i = 0; i < n_; ++i) {
+      double g = sf_ * e_.grad[i];
+      if (has_lo_[i]) {
+        sigma[i] += zl_[i] / (z_[i] - lo_[i]);
+        g -= mu_ / (z_[i] - lo_[i]);
+      }
+      if (has_hi_[i]) {
+        sigma[i] += zu_[i] / (hi_[i] - z_[i]);
+        g += mu_ / (hi_[i] - z_[i]);
+      }
+      pt_.grad[i] = g;
+    }
+    double delta = 0.0;
+    for (int tries = 0; tries < 30; ++tries) {
+      pt_.sigma = sigma;
+      for (double& v : pt_.sigma) v += delta;
+      newton_.condense(pt_);
+      if (newton_.solve(dz_, &lambda_plus_).convex()) {
+        delta_last_ = delta;
+        return true;
+      }
+      delta = delta == 0.0 ? (delta_last_ > 0.0 ? std::max(1e-20, delta_last_ / 3.0) : 1e-4) : 8.0 * delta;
+    }
+    return false;
+  }
+
+  /// The bound multipliers' steps, and the largest steps that keep a fraction tau of every slack.
+  void fraction_to_boundary() {
+    tau_ = std::max(0.99, 1.0 - mu_);
+    alpha_ = 1.0;
+    alpha_z_ = 1.0;
+    dzl_.assign(n_, 0.0);
+    dzu_.assign(n_, 0.0);
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i]) {
+        const double s = z_[i] - lo_[i];
+        dzl_[i] = mu_ / s - zl_[i] - zl_[i] / s * dz_[i];
+        if (dz_[i] < 0.0) alpha_ = std::min(alpha_, -tau_ * s / dz_[i]);
+        if (dzl_[i] < 0.0) alpha_z_ = std::min(alpha_z_, -tau_ * zl_[i] / dzl_[i]);
+      }
+      if (has_hi_[i]) {
+        const double s = hi_[i] - z_[i];
+        dzu_[i] = mu_ / s - zu_[i] + zu_[i] / s * dz_[i];
+        if (dz_[i] > 0.0) alpha_ = std::min(alpha_, tau_ * s / dz_[i]);
+        if (dzu_[i] < 0.0) alpha_z_ = std::min(alpha_z_, -tau_ * zu_[i] / dzu_[i]);
+      }
+    }
+  }
+
+  double barrier_phi(const std::vector<double>& x, const Evaluation& ex) const {
+    double phi = sf_ * ex.f;
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i]) phi -= mu_ * std::log(x[i] - lo_[i]);
+      if (has_hi_[i]) phi -= mu_ * std::log(hi_[i] - x[i]);
+    }
+    return phi;
+  }
+
+  [[nodiscard]] bool inside(const std::vector<double>& x) const {
+    for (int i = 0; i < n_; ++i)
+      if ((has_lo_[i] && x[i] - lo_[i] < (1.0 - tau_) * (z_[i] - lo_[i])) || (has_hi_[i] && hi_[i] - x[i] < (1.0 - tau_) * (hi_[i] - z_[i])))
+        return false;
+    return true;
+  }
+
+  /// One second-order correction of a rejected full step: the defects at the trial point folded into the
+  /// same system's right-hand side. Replaces the trial (and the step) when it lowers the infeasibility.
+  void second_order_correction(std::vector<double>& trial, Evaluation& et, double& th, double& ph) {
+    NewtonPoint soc = pt_;
+    for (int r = 0; r < m_; ++r) soc.c[r] = e_.c[r] + et.c[r];
+    newton_.condense(soc);
+    std::vector<double> dz_soc, lambda_soc;
+    if (newton_.solve(dz_soc, &lambda_soc).status != ocp::RiccatiStatus::Ok) return;
+    std::vector<double> t2(n_);
+    for (int i = 0; i < n_; ++i) t2[i] = z_[i] + dz_soc[i];
+    if (!inside(t2)) return;
+    const Evaluation e2 = evaluate(nlp_, t2, m_);
+    const double th2 = sum_abs(e2.c), ph2 = barrier_phi(t2, e2);
+    if (!(std::isfinite(ph2) && th2 < th)) return;
+    trial = t2;
+    et = e2;
+    th = th2;
+    ph = ph2;
+    dz_ = dz_soc;
+    lambda_plus_ = lambda_soc;
+  }
+
+  /// IPOPT's filter line search, without restoration: a trial point must not be dominated by the
+  /// filter's (theta, phi) pairs, theta = |c|_1, phi the barrier objective. Where the step descends phi
+  /// and the infeasibility is small against it (the switching condition), phi must fall by Armijo's
+  /// rule; otherwise theta or phi must fall by a margin, and the filter grows.
+  bool line_search() {
+    if (mu_ != filter_mu_) {
+      filter_.clear();
+      filter_mu_ = mu_;
+    }
+    const double theta0 = sum_abs(e_.c), phi0 = barrier_phi(z_, e_), theta_max = 1e4 * std::max(1.0, theta0);
+    double slope = 0.0;
+    for (int i = 0; i < n_; ++i) slope += pt_.grad[i] * dz_[i];
+    const auto in_filter = [&](double th, double ph) {
+      for (const auto& [ft, fp] : filter_)
+        if (th >= ft && ph >= fp) return true;
+      return false;
+    };
+    trial_.assign(n_, 0.0);
+    for (int cut = 0; cut < 40; ++cut, alpha_ *= 0.5) {
+      for (int i = 0; i < n_; ++i) trial_[i] = z_[i] + alpha_ * dz_[i];
+      Evaluation et = evaluate(nlp_, trial_, m_);
+      double th = sum_abs(et.c), ph = barrier_phi(trial_, et);
+      if (cut == 0 && th >= theta0 && std::isfinite(ph)) second_order_correction(trial_, et, th, ph);
+      if (!std::isfinite(ph) || th > theta_max || in_filter(th, ph)) continue;
+      const bool switching = slope < 0.0 && alpha_ * std::pow(-slope, 2.3) > std::pow(theta0, 1.1);
+      if (switching && theta0 <= 1e-4 * theta_max) {
+        if (ph <= phi0 + 1e-4 * alpha_ * slope) return true;
+      } else if (th <= (1.0 - 1e-5) * theta0 || ph <= phi0 - 1e-5 * theta0) {
+        filter_.emplace_back((1.0 - 1e-5) * theta0, phi0 - 1e-5 * theta0);
+        return true;
+      }
+    }
+    return false;
+  }
+
+  /// The step taken: primal to the trial point, lambda by alpha, bound multipliers by alpha_z, kept
+  /// within a factor 1e10 of mu / slack (IPOPT's kappa_Sigma safeguard).
+  void accept() {
+    z_ = trial_;
+    for (int r = 0; r < m_; ++r) lambda_[r] += alpha_ * (lambda_plus_[r] - lambda_[r]);
+    for (int i = 0; i < n_; ++i) {
+      zl_[i] += alpha_z_ * dzl_[i];
+      zu_[i] += alpha_z_ * dzu_[i];
+      if (has_lo_[i]) zl_[i] = std::clamp(zl_[i], mu_ / (1e10 * (z_[i] - lo_[i])), 1e10 * mu_ / (z_[i] - lo_[i]));
+      if (has_hi_[i]) zu_[i] = std::clamp(zu_[i], mu_ / (1e10 * (hi_[i] - z_[i])), 1e10 * mu_ / (hi_[i] - z_[i]));
+    }
+  }
+
+  const InteriorPointSettings& settings_;
+  CollocationNlp nlp_;
+  StagedNewton newton_;
+  Jacobian J_;
+  double sf_ = 1.0;
+  Ipopt::Index n_ = 0, m_ = 0;
+  std::vector<double> lo_, hi_;
+  std::vector<bool> fixed_, has_lo_, has_hi_;
+  std::vector<double> z_, lambda_, zl_, zu_;
+  Evaluation e_;
+  NewtonPoint pt_;
+  std::vector<double> dz_, lambda_plus_, dzl_, dzu_, trial_;
+  double mu_ = 0.1, delta_last_ = 0.0, tau_ = 0.99, alpha_ = 1.0, alpha_z_ = 1.0, filter_mu_ = -1.0;
+  std::vector<std::pair<double, double>> filter_;
+};
+
+}  // namespace
+
+InteriorPointResult solve_interior_point(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,
+                                         std::vector<double> z0, const InteriorPointSettings& settings) {
+  return InteriorPoint(model, bounds, layout, std::move(z0), settings).run();
+}
+
+}  // namespace quadjoule::detail

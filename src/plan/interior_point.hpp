@@ -1,0 +1,38 @@
+#pragma once
+// Private: a primal-dual interior-point method for one mesh's collocation NLP whose Newton steps come
+// from the staged Riccati solve (staged_newton.hpp; docs/solver.md). The barrier problem
+//   min s_f f(z) - mu sum log(z - lo) - mu sum log(hi - z)   s.t.  c(z) = 0
+// is solved for a falling mu (monotone: mu <- max(tol / 10, min(0.2 mu, mu^1.5)) once its own error is
+// below 10 mu), each step [W + Sigma + delta I, J'; J, 0] (dz, lambda+) = -(grad, c) with Sigma the bound
+// multipliers over the slacks and delta > 0 only while the reduced Hessian is not positive definite
+// (inertia correction); the step is cut to the fraction-to-boundary rule and then by backtracking on
+// IPOPT's filter (with one second-order correction of a rejected full step). So far: what StagedNewton
+// takes (one phase, no path constraints, fixed start and goal); no feasibility restoration. With the
+// environment variable QUADJOULE_IPM_TRACE set, each iteration prints one line.
+
+#include <string>
+#include <vector>
+
+#include "collocation_nlp.hpp"
+
+namespace quadjoule::detail {
+
+struct InteriorPointSettings {
+  double tolerance = 1e-8;     ///< on the scaled KKT error (dual infeasibility, defects, complementarity)
+  int max_iterations = 200;
+  double mu_init = 0.1;
+};
+
+struct InteriorPointResult {
+  bool converged = false;
+  int iterations = 0;
+  double objective = 0.0;      ///< f (unscaled)
+  double kkt_error = 0.0;
+  std::string message;
+  std::vector<double> z, lambda;
+};
+
+InteriorPointResult solve_interior_point(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,
+                                         std::vector<double> z0, const InteriorPointSettings& settings = {});
+
+}  // namespace quadjoule::detail
