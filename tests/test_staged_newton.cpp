@@ -29,7 +29,10 @@ struct Case {
   Mesh mesh;
   std::unique_ptr<Layout> layout;
   NewtonPoint point;
-  explicit Case(const std::vector<int>& points_per_interval, unsigned seed) {
+  Case(const std::vector<int>& points_per_interval, unsigned seed, const Params* p = nullptr, const Mission* m = nullptr) {
+    if (p) params = *p;
+    if (m) mission = *m;
+    model = OcpModel(params, mission.wind);
     const double tf = 3.6;
     mission.tf_max = 60.0;  // the planner's own default when the mission leaves it to the route
     bounds = make_bounds(params, mission, tf, effective_speed_max(params, mission));
@@ -40,7 +43,7 @@ struct Case {
     layout = std::make_unique<Layout>(mesh, rules);
     const RouteGuess route = route_guess(mission, 10.0, 4.0);
     point.z = sample_guess(*layout, flat_route_guess(params, mission, route, {tf}), {tf});
-    const RowMap rows(*layout, 0);
+    const RowMap rows(*layout, bounds.path.size());
     std::mt19937 rng(seed);
     std::normal_distribution<double> n01(0.0, 1.0);
     std::uniform_real_distribution<double> u(0.1, 2.0);
@@ -138,6 +141,40 @@ TEST(InteriorPoint, OnAFixedMeshItFindsIpoptsOptimum) {
   std::printf("IPOPT: %d iterations, f %.9g, tf %.9g\n", ref.iterations, f_ref, ref.solution[c.layout->duration_col(0)]);
   EXPECT_NEAR(ours.objective, f_ref, 1e-6 * f_ref);
   EXPECT_NEAR(ours.z[c.layout->duration_col(0)], ref.solution[c.layout->duration_col(0)], 1e-5);
+}
+
+}  // namespace
+}  // namespace quadjoule::detail
+
+namespace quadjoule::detail {
+namespace {
+
+void expect_ipopts_optimum(const Case& c, const char* what) {
+  const InteriorPointResult ours = solve_interior_point(c.model, c.bounds, *c.layout, c.point.z);
+  ASSERT_TRUE(ours.converged) << what << ": " << ours.message;
+  PlannerSettings settings;
+  IpoptMeshSolver ipopt(settings);
+  MeshSolveRequest request;
+  request.tolerance = 1e-10;
+  const MeshSolve ref = ipopt.solve(c.model, c.bounds, *c.layout, c.point.z, request);
+  ASSERT_TRUE(ref.ok()) << ref.text();
+  CollocationNlp nlp(c.model, c.bounds, *c.layout, ref.solution, true);
+  double f_ref = 0.0;
+  nlp.eval_f(static_cast<int>(ref.solution.size()), ref.solution.data(), true, f_ref);
+  std::printf("%s: interior point %d iterations, f %.9g; IPOPT %d iterations, f %.9g\n", what, ours.iterations, ours.objective, ref.iterations, f_ref);
+  EXPECT_NEAR(ours.objective, f_ref, 1e-6 * f_ref) << what;
+  EXPECT_NEAR(ours.z[c.layout->duration_col(0)], ref.solution[c.layout->duration_col(0)], 1e-4) << what;
+}
+
+TEST(InteriorPoint, WithPathRowsTheSpeedBoundAndAnObstacleItFindsIpoptsOptimum) {
+  const Params built_in;  // the 15 m/s speed bound: a path row at every point, not active
+  expect_ipopts_optimum(Case(std::vector<int>(12, 5), 5, &built_in), "speed bound");
+  // A sphere of 1.5 m whose centre is 3.78 m above the straight line, where the free optimum bows 2.78 m
+  // out of it: the route guess (the straight line) clears it (no restoration phase yet, so the start must),
+  // the optimum must go around it.
+  Mission m;
+  m.spheres.push_back({Vec3(5.31, 13.32, 12.31), 1.5});
+  expect_ipopts_optimum(Case(std::vector<int>(12, 5), 6, &built_in, &m), "sphere and speed bound");
 }
 
 }  // namespace

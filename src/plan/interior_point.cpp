@@ -65,13 +65,81 @@ double max_abs(const std::vector<double>& v) {
   return s;
 }
 
+/// The path rows (obstacles, the speed bound) as d(z) - s = 0 with the slack s inside the row's bounds.
+/// Eliminated from the Newton system: the row's multiplier is y+ = Sigma_s (J_d dz + d - s) + grad_s, which
+/// leaves J_d' Sigma_s J_d (and the row's own curvature y d^2 d) on the node's Hessian block and
+/// J_d' (Sigma_s (d - s) + grad_s) on its gradient. grad_s = -mu / (s - lo) + mu / (hi - s).
+struct PathSlacks {
+  struct Row {
+    int row, point, family;
+    double lo, hi;
+    bool has_lo, has_hi;
+  };
+  std::vector<Row> rows;
+  std::vector<double> s, y, vl, vu, ds, dy, dvl, dvu;
+
+  void init(const ProblemBounds& bounds, const Layout& layout, const RowMap& map, const std::vector<double>& g) {
+    for (std::size_t k = 0; k < bounds.path.size(); ++k)
+      for (int i = 1; i < layout.collocation_points; ++i) {
+        const PathConstraint& pc = bounds.path[k];
+        rows.push_back({map.path(static_cast<int>(k), i), i, static_cast<int>(k), pc.lower, pc.upper, pc.lower > -kBig, pc.upper < kBig});
+      }
+    const auto P = rows.size();
+    s.resize(P);
+    y.assign(P, 0.0);
+    vl.assign(P, 0.0);
+    vu.assign(P, 0.0);
+    for (std::size_t r = 0; r < P; ++r) {
+      const Row& w = rows[r];
+      const double push = 1e-2 * std::max(1.0, std::abs(g[w.row]));
+      double v = g[w.row];
+      if (w.has_lo) v = std::max(v, w.lo + push);
+      if (w.has_hi) v = std::min(v, w.hi - push);
+      s[r] = v;
+      if (w.has_lo) vl[r] = 1.0;
+      if (w.has_hi) vu[r] = 1.0;
+    }
+  }
+  [[nodiscard]] double sigma(std::size_t r) const {
+    double v = 0.0;
+    if (rows[r].has_lo) v += vl[r] / (s[r] - rows[r].lo);
+    if (rows[r].has_hi) v += vu[r] / (rows[r].hi - s[r]);
+    return v;
+  }
+  [[nodiscard]] double grad(std::size_t r, double mu) const {
+    double v = 0.0;
+    if (rows[r].has_lo) v -= mu / (s[r] - rows[r].lo);
+    if (rows[r].has_hi) v += mu / (rows[r].hi - s[r]);
+    return v;
+  }
+  /// The row's gradient in the point's 3 state components (from pc.col).
+  static Vec3 row_gradient(const PathConstraint& pc, const double* x) {
+    Vec3 g;
+    for (int c = 0; c < 3; ++c) g(c) = 2.0 * pc.mask(c) * (x[pc.col + c] - pc.center(c));
+    return g;
+  }
+  double log_barrier(const std::vector<double>& slack, double mu) const {
+    double phi = 0.0;
+    for (std::size_t r = 0; r < rows.size(); ++r) {
+      if (rows[r].has_lo) phi -= mu * std::log(slack[r] - rows[r].lo);
+      if (rows[r].has_hi) phi -= mu * std::log(rows[r].hi - slack[r]);
+    }
+    return phi;
+  }
+  double violation(const std::vector<double>& g, const std::vector<double>& slack) const {
+    double t = 0.0;
+    for (std::size_t r = 0; r < rows.size(); ++r) t += std::abs(g[rows[r].row] - slack[r]);
+    return t;
+  }
+};
+
 /// The method's state from one iteration to the next.
 class InteriorPoint {
  public:
   InteriorPoint(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout, std::vector<double> z0,
                 const InteriorPointSettings& settings)
-      : settings_(settings), nlp_(model, bounds, layout, z0, true), newton_(model, bounds, layout), sf_(bounds.objective_scale),
-        z_(std::move(z0)) {
+      : settings_(settings), bounds_(bounds), layout_(layout), rows_(layout, bounds.path.size()), nlp_(model, bounds, layout, z0, true),
+        newton_(model, bounds, layout), sf_(bounds.objective_scale), z_(std::move(z0)) {
     Ipopt::Index nnz_j, nnz_h;
     Ipopt::TNLP::IndexStyleEnum style;
     nlp_.get_nlp_info(n_, m_, nnz_j, nnz_h, style);
@@ -82,6 +150,9 @@ class InteriorPoint {
     J_.structure(nlp_, n_, m_, nnz_j);
     mu_ = settings.mu_init;
     start_inside_bounds();
+    defect_rows_ = nX() * layout.collocation_points;
+    paths_.init(bounds, layout, rows_, evaluate(nlp_, z_, m_).c);
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) lambda_[paths_.rows[r].row] = paths_.y[r];
   }
 
   InteriorPointResult run() {
@@ -151,6 +222,15 @@ class InteriorPoint {
     }
   }
 
+  static constexpr int nX() { return kOcpStates; }
+
+  /// The infeasibility |c|_1 of the defects and of the path rows against their slacks.
+  double theta(const std::vector<double>& c, const std::vector<double>& slack) const {
+    double t = 0.0;
+    for (int r = 0; r < defect_rows_; ++r) t += std::abs(c[r]);
+    return t + paths_.violation(c, slack);
+  }
+
   /// The KKT error of the barrier problem at mu (0: of the NLP): dual infeasibility, defects and
   /// complementarity, the duals' parts scaled down where the multipliers are large (IPOPT's s_d).
   double errors(double mu) const {
@@ -161,8 +241,18 @@ class InteriorPoint {
       if (has_lo_[i]) compl_err = std::max(compl_err, std::abs(zl_[i] * (z_[i] - lo_[i]) - mu));
       if (has_hi_[i]) compl_err = std::max(compl_err, std::abs(zu_[i] * (hi_[i] - z_[i]) - mu));
     }
+    double primal = 0.0;
+    for (int r = 0; r < defect_rows_; ++r) primal = std::max(primal, std::abs(e_.c[r]));
+    double dual_s = 0.0;
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      primal = std::max(primal, std::abs(e_.c[w.row] - paths_.s[r]));
+      dual_s = std::max(dual_s, std::abs(-lambda_[w.row] - paths_.vl[r] + paths_.vu[r]));
+      if (w.has_lo) compl_err = std::max(compl_err, std::abs(paths_.vl[r] * (paths_.s[r] - w.lo) - mu));
+      if (w.has_hi) compl_err = std::max(compl_err, std::abs(paths_.vu[r] * (w.hi - paths_.s[r]) - mu));
+    }
     const double scale_d = std::max(1.0, (sum_abs(lambda_) + sum_abs(zl_) + sum_abs(zu_)) / (100.0 * (m_ + n_)));
-    return std::max({max_abs(e_.c), max_abs(dual) / scale_d, compl_err / scale_d});
+    return std::max({primal, std::max(max_abs(dual), dual_s) / scale_d, compl_err / scale_d});
   }
 
   /// The barrier problem's Newton step, with delta I added while the reduced Hessian is not positive
@@ -186,6 +276,7 @@ class InteriorPoint {
       }
       pt_.grad[i] = g;
     }
+    add_path_terms();
     double delta = 0.0;
     for (int tries = 0; tries < 30; ++tries) {
       pt_.sigma = sigma;
@@ -193,11 +284,47 @@ class InteriorPoint {
       newton_.condense(pt_);
       if (newton_.solve(dz_, &lambda_plus_).convex()) {
         delta_last_ = delta;
+        path_steps(dz_, lambda_plus_);
         return true;
       }
       delta = delta == 0.0 ? (delta_last_ > 0.0 ? std::max(1e-20, delta_last_ / 3.0) : 1e-4) : 8.0 * delta;
     }
     return false;
+  }
+
+  /// The path rows' slacks eliminated: J_d' Sigma_s J_d and the rows' curvature on each point's Hessian
+  /// block, J_d' (Sigma_s (d - s) + grad_s) on its gradient.
+  void add_path_terms() {
+    pt_.extra_hessian.clear();
+    if (paths_.rows.empty()) return;
+    pt_.extra_hessian.assign(layout_.collocation_points, Eigen::Matrix<double, kOcpVars, kOcpVars>::Zero());
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      const PathConstraint& pc = bounds_.path[w.family];
+      const int base = layout_.state_col(w.point);
+      const Vec3 g = PathSlacks::row_gradient(pc, z_.data() + base);
+      const double sig = paths_.sigma(r);
+      auto& H = pt_.extra_hessian[w.point];
+      H.block<3, 3>(pc.col, pc.col) += sig * g * g.transpose();
+      for (int c = 0; c < 3; ++c) H(pc.col + c, pc.col + c) += 2.0 * pc.mask(c) * lambda_[w.row];
+      const double weight = sig * (e_.c[w.row] - paths_.s[r]) + paths_.grad(r, mu_);
+      for (int c = 0; c < 3; ++c) pt_.grad[base + pc.col + c] += g(c) * weight;
+    }
+  }
+
+  /// The slacks' steps and the path rows' new multipliers from a step dz.
+  void path_steps(const std::vector<double>& dz, std::vector<double>& lambda_plus) {
+    paths_.ds.assign(paths_.rows.size(), 0.0);
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      const PathConstraint& pc = bounds_.path[w.family];
+      const int base = layout_.state_col(w.point);
+      const Vec3 g = PathSlacks::row_gradient(pc, z_.data() + base);
+      double jdz = 0.0;
+      for (int c = 0; c < 3; ++c) jdz += g(c) * dz[base + pc.col + c];
+      paths_.ds[r] = jdz + e_.c[w.row] - paths_.s[r];
+      lambda_plus[w.row] = paths_.sigma(r) * paths_.ds[r] + paths_.grad(r, mu_);
+    }
   }
 
   /// The bound multipliers' steps, and the largest steps that keep a fraction tau of every slack.
@@ -221,10 +348,29 @@ class InteriorPoint {
         if (dzu_[i] < 0.0) alpha_z_ = std::min(alpha_z_, -tau_ * zu_[i] / dzu_[i]);
       }
     }
+    const auto P = paths_.rows.size();
+    paths_.dvl.assign(P, 0.0);
+    paths_.dvu.assign(P, 0.0);
+    for (std::size_t r = 0; r < P; ++r) {
+      const auto& w = paths_.rows[r];
+      const double ds = paths_.ds[r];
+      if (w.has_lo) {
+        const double sl = paths_.s[r] - w.lo;
+        paths_.dvl[r] = mu_ / sl - paths_.vl[r] - paths_.vl[r] / sl * ds;
+        if (ds < 0.0) alpha_ = std::min(alpha_, -tau_ * sl / ds);
+        if (paths_.dvl[r] < 0.0) alpha_z_ = std::min(alpha_z_, -tau_ * paths_.vl[r] / paths_.dvl[r]);
+      }
+      if (w.has_hi) {
+        const double sl = w.hi - paths_.s[r];
+        paths_.dvu[r] = mu_ / sl - paths_.vu[r] + paths_.vu[r] / sl * ds;
+        if (ds > 0.0) alpha_ = std::min(alpha_, tau_ * sl / ds);
+        if (paths_.dvu[r] < 0.0) alpha_z_ = std::min(alpha_z_, -tau_ * paths_.vu[r] / paths_.dvu[r]);
+      }
+    }
   }
 
-  double barrier_phi(const std::vector<double>& x, const Evaluation& ex) const {
-    double phi = sf_ * ex.f;
+  double barrier_phi(const std::vector<double>& x, const Evaluation& ex, const std::vector<double>& slack) const {
+    double phi = sf_ * ex.f + paths_.log_barrier(slack, mu_);
     for (int i = 0; i < n_; ++i) {
       if (has_lo_[i]) phi -= mu_ * std::log(x[i] - lo_[i]);
       if (has_hi_[i]) phi -= mu_ * std::log(hi_[i] - x[i]);
@@ -241,6 +387,15 @@ class InteriorPoint {
 
   /// One second-order correction of a rejected full step: the defects at the trial point folded into the
   /// same system's right-hand side. Replaces the trial (and the step) when it lowers the infeasibility.
+  [[nodiscard]] bool slacks_inside(const std::vector<double>& slack) const {
+    for (std::size_t r = 0; r < slack.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      if ((w.has_lo && slack[r] - w.lo < (1.0 - tau_) * (paths_.s[r] - w.lo)) || (w.has_hi && w.hi - slack[r] < (1.0 - tau_) * (w.hi - paths_.s[r])))
+        return false;
+    }
+    return true;
+  }
+
   void second_order_correction(std::vector<double>& trial, Evaluation& et, double& th, double& ph) {
     NewtonPoint soc = pt_;
     for (int r = 0; r < m_; ++r) soc.c[r] = e_.c[r] + et.c[r];
@@ -250,10 +405,18 @@ class InteriorPoint {
     std::vector<double> t2(n_);
     for (int i = 0; i < n_; ++i) t2[i] = z_[i] + dz_soc[i];
     if (!inside(t2)) return;
+    const std::vector<double> ds_keep = paths_.ds;
+    path_steps(dz_soc, lambda_soc);
+    std::vector<double> s2(paths_.s.size());
+    for (std::size_t r = 0; r < s2.size(); ++r) s2[r] = paths_.s[r] + paths_.ds[r];
     const Evaluation e2 = evaluate(nlp_, t2, m_);
-    const double th2 = sum_abs(e2.c), ph2 = barrier_phi(t2, e2);
-    if (!(std::isfinite(ph2) && th2 < th)) return;
+    const double th2 = theta(e2.c, s2), ph2 = barrier_phi(t2, e2, s2);
+    if (!(std::isfinite(ph2) && th2 < th && slacks_inside(s2))) {
+      paths_.ds = ds_keep;
+      return;
+    }
     trial = t2;
+    trial_s_ = s2;
     et = e2;
     th = th2;
     ph = ph2;
@@ -270,7 +433,7 @@ class InteriorPoint {
       filter_.clear();
       filter_mu_ = mu_;
     }
-    const double theta0 = sum_abs(e_.c), phi0 = barrier_phi(z_, e_), theta_max = 1e4 * std::max(1.0, theta0);
+    const double theta0 = theta(e_.c, paths_.s), phi0 = barrier_phi(z_, e_, paths_.s), theta_max = 1e4 * std::max(1.0, theta0);
     double slope = 0.0;
     for (int i = 0; i < n_; ++i) slope += pt_.grad[i] * dz_[i];
     const auto in_filter = [&](double th, double ph) {
@@ -281,8 +444,10 @@ class InteriorPoint {
     trial_.assign(n_, 0.0);
     for (int cut = 0; cut < 40; ++cut, alpha_ *= 0.5) {
       for (int i = 0; i < n_; ++i) trial_[i] = z_[i] + alpha_ * dz_[i];
+      trial_s_.resize(paths_.s.size());
+      for (std::size_t r = 0; r < trial_s_.size(); ++r) trial_s_[r] = paths_.s[r] + alpha_ * paths_.ds[r];
       Evaluation et = evaluate(nlp_, trial_, m_);
-      double th = sum_abs(et.c), ph = barrier_phi(trial_, et);
+      double th = theta(et.c, trial_s_), ph = barrier_phi(trial_, et, trial_s_);
       if (cut == 0 && th >= theta0 && std::isfinite(ph)) second_order_correction(trial_, et, th, ph);
       if (!std::isfinite(ph) || th > theta_max || in_filter(th, ph)) continue;
       const bool switching = slope < 0.0 && alpha_ * std::pow(-slope, 2.3) > std::pow(theta0, 1.1);
@@ -300,6 +465,14 @@ class InteriorPoint {
   /// within a factor 1e10 of mu / slack (IPOPT's kappa_Sigma safeguard).
   void accept() {
     z_ = trial_;
+    paths_.s = trial_s_;
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      paths_.vl[r] += alpha_z_ * paths_.dvl[r];
+      paths_.vu[r] += alpha_z_ * paths_.dvu[r];
+      if (w.has_lo) paths_.vl[r] = std::clamp(paths_.vl[r], mu_ / (1e10 * (paths_.s[r] - w.lo)), 1e10 * mu_ / (paths_.s[r] - w.lo));
+      if (w.has_hi) paths_.vu[r] = std::clamp(paths_.vu[r], mu_ / (1e10 * (w.hi - paths_.s[r])), 1e10 * mu_ / (w.hi - paths_.s[r]));
+    }
     for (int r = 0; r < m_; ++r) lambda_[r] += alpha_ * (lambda_plus_[r] - lambda_[r]);
     for (int i = 0; i < n_; ++i) {
       zl_[i] += alpha_z_ * dzl_[i];
@@ -310,6 +483,12 @@ class InteriorPoint {
   }
 
   const InteriorPointSettings& settings_;
+  const ProblemBounds& bounds_;
+  const Layout& layout_;
+  RowMap rows_;
+  int defect_rows_ = 0;
+  PathSlacks paths_;
+  std::vector<double> trial_s_;
   CollocationNlp nlp_;
   StagedNewton newton_;
   Jacobian J_;

@@ -58,7 +58,6 @@ NodeData node_data(const OcpModel& model, const IntervalLayout& iv, int l, const
 StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout)
     : model_(model), bounds_(bounds), layout_(layout), rows_(layout, bounds.path.size()) {
   if (layout.phases != 1) throw std::invalid_argument("staged Newton step: one phase only so far");
-  if (!bounds.path.empty()) throw std::invalid_argument("staged Newton step: no path constraints so far");
   // reach[r][c]: state r depends on state c, directly or through others (df/dx's pattern, closed).
   const ModelPattern pattern(model);
   std::array<std::array<bool, nX>, nX> reach{};
@@ -114,8 +113,10 @@ IntervalData interval_data(const OcpModel& model, const Layout& layout, const Ro
   d.tau = 0.5 * iv.h;
   d.T = pt.z[layout.duration_col(0)];
   d.A = iv.rule->D.rightCols(d.n).partialPivLu().inverse();
-  for (int l = 0; l < d.n; ++l)
+  for (int l = 0; l < d.n; ++l) {
     d.nodes.push_back(node_data(model, iv, l, pt.z.data() + layout.state_col(iv.first + l), d.T, pt.lambda.data(), rows, pt.obj_factor));
+    if (!pt.extra_hessian.empty()) d.nodes.back().H += pt.extra_hessian[iv.first + l];
+  }
   d.chat = MatrixXd::Zero(nX, d.n);
   for (int j = 0; j < d.n; ++j)
     for (int l = 0; l < d.n; ++l)

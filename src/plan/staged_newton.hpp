@@ -34,11 +34,14 @@ struct NewtonPoint {
   std::vector<double> grad;    ///< right-hand side gradient, per variable
   std::vector<double> c;       ///< defects, rows as in RowMap
   double obj_factor = 1.0;     ///< the objective's weight in the Hessian (its scaling)
+  /// Added to each collocation point's Hessian block (empty: nothing): where path rows have been
+  /// eliminated through their slacks, J' Sigma_s J and the rows' own curvature.
+  std::vector<Eigen::Matrix<double, kOcpVars, kOcpVars>> extra_hessian;
 };
 
 /// The staged QP of the step (one stage per interval) and, after solving it, the step dz in the NLP's
 /// variables. Throws std::invalid_argument for a problem outside what is built so far (more than one
-/// phase, path constraints).
+/// phase).
 class StagedNewton {
  public:
   StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout);
