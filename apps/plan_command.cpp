@@ -23,6 +23,7 @@ struct PlanOptions {
   std::string sweep;
   double csv_dt = 0.01;
   std::string hessian = "exact";
+  std::string solver = "ipopt";
   std::string objective = "energy";
   std::string export_qgc;
   PlannerSettings settings;
@@ -116,6 +117,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--max-mesh-iterations", o.settings.max_mesh_iterations, "NLP solves at most")->capture_default_str()->check(CLI::Range(1, 100));
   cmd->add_option("--max-iterations", o.settings.max_nlp_iterations, "IPOPT iterations per solve")->capture_default_str()->check(CLI::Range(1, 100000));
   cmd->add_option("--hessian", o.hessian, "exact (closed-form Hessian) or lbfgs (limited memory)")->capture_default_str()->check(CLI::IsMember({"exact", "lbfgs"}));
+  cmd->add_option("--solver", o.solver, "NLP solver of each mesh: ipopt, or riccati (quadjoule's own interior point, in progress: one-phase missions; IPOPT where it does not apply or converge; docs/solver.md)")->capture_default_str()->check(CLI::IsMember({"ipopt", "riccati"}));
   cmd->add_option("--objective", o.objective, "energy (least energy) or time (minimum time, the baseline of docs/compare.md: P_hover tf + 0.01 E)")->capture_default_str()->check(CLI::IsMember({"energy", "time"}))->excludes(tf);
   cmd->add_option("--time-limit", o.settings.time_limit, "wall-time limit of the whole solve [s]; past it the best solved mesh is returned (0: none)")->capture_default_str()->check(CLI::Range(0.0, 86400.0));
   cmd->add_option("--yaw-rate-weight", o.settings.yaw_rate_weight, "W s^2/rad^2: k r^2 added to the NLP's running cost, against the free heading's flat direction (the reported energy is the motors'); 0: the problem of docs/ocp.md exactly")->capture_default_str()->check(CLI::Range(0.0, 1e6));
@@ -134,6 +136,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
       if (!o.goal.empty()) m.goal = as_vec3(o.goal);
       if (o.tf > 0.0) m.final_time = o.tf;
       o.settings.hessian = o.hessian == "exact" ? HessianMode::Exact : HessianMode::LimitedMemory;
+      o.settings.solver = o.solver == "riccati" ? PlanSolver::Riccati : PlanSolver::Ipopt;
       o.settings.objective = o.objective == "time" ? PlanObjective::Time : PlanObjective::Energy;
       o.settings.stop = &interrupted();  // Ctrl-C stops the planner at its next IPOPT iteration
       if (!o.sweep.empty()) return run_sweep(common, o, p, m);

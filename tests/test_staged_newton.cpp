@@ -179,3 +179,30 @@ TEST(InteriorPoint, WithPathRowsTheSpeedBoundAndAnObstacleItFindsIpoptsOptimum) 
 
 }  // namespace
 }  // namespace quadjoule::detail
+
+#include "quadjoule/plan/planner.hpp"
+
+namespace quadjoule {
+namespace {
+
+TEST(PlannerSolver, TheRiccatiBackendPlansTheDefaultMissionToIpoptsAnswer) {
+  const Params params;  // built-in model: one phase, the speed bound's path rows
+  PlannerSettings ipopt;
+  PlannerSettings riccati;
+  riccati.solver = PlanSolver::Riccati;
+  const PlanResult a = plan_mission(params, Mission{}, ipopt);
+  const PlanResult b = plan_mission(params, Mission{}, riccati);
+  ASSERT_EQ(a.info.status, PlanStatus::Solved) << a.info.message;
+  ASSERT_EQ(b.info.status, PlanStatus::Solved) << b.info.message;
+  EXPECT_NEAR(b.info.energy, a.info.energy, 1e-6 * a.info.energy);
+  EXPECT_NEAR(b.info.tf, a.info.tf, 1e-5);
+  int by_riccati = 0;
+  for (const MeshIterationInfo& h : b.info.history) by_riccati += h.solver == "riccati";
+  for (const MeshIterationInfo& h : a.info.history) EXPECT_EQ(h.solver, "ipopt");
+  EXPECT_EQ(by_riccati, static_cast<int>(b.info.history.size())) << "every mesh solved by quadjoule's own solver";
+  std::printf("default mission: IPOPT %.6f J, %.7f s, %d meshes; riccati %.6f J, %.7f s, %d meshes, %d by riccati\n", a.info.energy, a.info.tf,
+              static_cast<int>(a.info.history.size()), b.info.energy, b.info.tf, static_cast<int>(b.info.history.size()), by_riccati);
+}
+
+}  // namespace
+}  // namespace quadjoule

@@ -264,6 +264,7 @@ std::vector<FlagSpec> flag_specs() {
       {"--max-mesh-iterations", "plan", "-", A},
       {"--max-iterations", "plan", "-", A},
       {"--hessian", "plan", "-", A},
+      {"--solver", "plan", "-", A},
       {"--objective", "plan", "-", A},
       {"--time-limit", "plan compare", "s", A},
       {"--time-limit", "tune", "s", B},

@@ -153,6 +153,25 @@ class InteriorPoint {
     defect_rows_ = nX() * layout.collocation_points;
     paths_.init(bounds, layout, rows_, evaluate(nlp_, z_, m_).c);
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) lambda_[paths_.rows[r].row] = paths_.y[r];
+    if (settings.start) warm_start(*settings.start);
+  }
+
+  /// Multipliers of the unscaled NLP taken over (times the objective scale), bound multipliers kept
+  /// positive, the path rows' slack multipliers from the sign of the row's multiplier.
+  void warm_start(const Multipliers& w) {
+    if (static_cast<int>(w.lambda.size()) != m_ || static_cast<int>(w.z_lower.size()) != n_) return;
+    const double floor = 1e-3 * mu_;
+    for (int r = 0; r < m_; ++r) lambda_[r] = sf_ * w.lambda[r];
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i]) zl_[i] = std::max(sf_ * w.z_lower[i], floor);
+      if (has_hi_[i]) zu_[i] = std::max(sf_ * w.z_upper[i], floor);
+    }
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const double y = lambda_[paths_.rows[r].row];
+      paths_.y[r] = y;
+      if (paths_.rows[r].has_lo) paths_.vl[r] = std::max(-y, floor);
+      if (paths_.rows[r].has_hi) paths_.vu[r] = std::max(y, floor);
+    }
   }
 
   InteriorPointResult run() {
@@ -166,6 +185,13 @@ class InteriorPoint {
         out.converged = true;
         break;
       }
+      // IPOPT's acceptable level: 10 iterations in a row within max(1e-6, 100 tol) (a round-off floor).
+      acceptable_ = out.kkt_error <= std::max(1e-6, 100.0 * settings_.tolerance) ? acceptable_ + 1 : 0;
+      if (acceptable_ >= 10) {
+        out.converged = true;
+        out.acceptable = true;
+        break;
+      }
       while (mu_ > settings_.tolerance / 10.0 && errors(mu_) <= 10.0 * mu_)
         mu_ = std::max(settings_.tolerance / 10.0, std::min(0.2 * mu_, std::pow(mu_, 1.5)));
       if (!newton_step()) {
@@ -174,6 +200,10 @@ class InteriorPoint {
       }
       fraction_to_boundary();
       if (!line_search()) {
+        if (acceptable_ > 0) {  // stuck at the round-off floor of an acceptable point: IPOPT stops there too
+          out.converged = out.acceptable = true;
+          break;
+        }
         out.message = fmt::format("the line search found no acceptable step at iteration {}", it);
         break;
       }
@@ -185,7 +215,15 @@ class InteriorPoint {
     out.objective = evaluate(nlp_, z_, m_).f;
     out.z = z_;
     out.lambda = lambda_;
-    if (out.converged) out.message = fmt::format("converged in {} iterations", out.iterations);
+    out.multipliers.lambda.resize(m_);
+    out.multipliers.z_lower.assign(n_, 0.0);
+    out.multipliers.z_upper.assign(n_, 0.0);
+    for (int r = 0; r < m_; ++r) out.multipliers.lambda[r] = lambda_[r] / sf_;
+    for (int i = 0; i < n_; ++i) {
+      out.multipliers.z_lower[i] = zl_[i] / sf_;
+      out.multipliers.z_upper[i] = zu_[i] / sf_;
+    }
+    if (out.converged) out.message = fmt::format("converged{} in {} iterations", out.acceptable ? " to the acceptable level" : "", out.iterations);
     return out;
   }
 
@@ -203,7 +241,7 @@ class InteriorPoint {
         z_[i] = lo_[i];
         continue;
       }
-      const double push = 1e-2 * std::max(1.0, std::abs(z_[i]));
+      const double push = (settings_.start ? settings_.warm_push : 1e-2) * std::max(1.0, std::abs(z_[i]));
       if (has_lo_[i] && has_hi_[i]) {
         const double gap = std::min(push, 0.49 * (hi_[i] - lo_[i]));
         z_[i] = std::clamp(z_[i], lo_[i] + gap, hi_[i] - gap);
@@ -231,28 +269,32 @@ class InteriorPoint {
     return t + paths_.violation(c, slack);
   }
 
-  /// The KKT error of the barrier problem at mu (0: of the NLP): dual infeasibility, defects and
-  /// complementarity, the duals' parts scaled down where the multipliers are large (IPOPT's s_d).
+  /// The KKT error of the barrier problem at mu (0: of the NLP): dual infeasibility, the defects over
+  /// their state's scale (as IPOPT measures them with the planner's scaling), complementarity; the duals'
+  /// parts scaled down where the multipliers are large (IPOPT's s_d).
   double errors(double mu) const {
     std::vector<double> dual = J_.transpose_times(lambda_, n_);
-    for (int i = 0; i < n_; ++i) dual[i] = fixed_[i] ? 0.0 : dual[i] + sf_ * e_.grad[i] - zl_[i] + zu_[i];
+    double dual_max = 0.0;
+    for (int i = 0; i < n_; ++i)
+      if (!fixed_[i]) dual_max = std::max(dual_max, std::abs(dual[i] + sf_ * e_.grad[i] - zl_[i] + zu_[i]));
     double compl_err = 0.0;
     for (int i = 0; i < n_; ++i) {
       if (has_lo_[i]) compl_err = std::max(compl_err, std::abs(zl_[i] * (z_[i] - lo_[i]) - mu));
       if (has_hi_[i]) compl_err = std::max(compl_err, std::abs(zu_[i] * (hi_[i] - z_[i]) - mu));
     }
     double primal = 0.0;
-    for (int r = 0; r < defect_rows_; ++r) primal = std::max(primal, std::abs(e_.c[r]));
+    for (int r = 0; r < defect_rows_; ++r) primal = std::max(primal, std::abs(e_.c[r]) / bounds_.scale[r % kOcpStates]);
     double dual_s = 0.0;
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       const auto& w = paths_.rows[r];
-      primal = std::max(primal, std::abs(e_.c[w.row] - paths_.s[r]));
+      const double scale = bounds_.path[w.family].scale;
+      primal = std::max(primal, std::abs(e_.c[w.row] - paths_.s[r]) / scale);
       dual_s = std::max(dual_s, std::abs(-lambda_[w.row] - paths_.vl[r] + paths_.vu[r]));
       if (w.has_lo) compl_err = std::max(compl_err, std::abs(paths_.vl[r] * (paths_.s[r] - w.lo) - mu));
       if (w.has_hi) compl_err = std::max(compl_err, std::abs(paths_.vu[r] * (w.hi - paths_.s[r]) - mu));
     }
     const double scale_d = std::max(1.0, (sum_abs(lambda_) + sum_abs(zl_) + sum_abs(zu_)) / (100.0 * (m_ + n_)));
-    return std::max({primal, std::max(max_abs(dual), dual_s) / scale_d, compl_err / scale_d});
+    return std::max({primal, std::max(dual_max, dual_s) / scale_d, compl_err / scale_d});
   }
 
   /// The barrier problem's Newton step, with delta I added while the reduced Hessian is not positive
@@ -500,6 +542,7 @@ class InteriorPoint {
   Evaluation e_;
   NewtonPoint pt_;
   std::vector<double> dz_, lambda_plus_, dzl_, dzu_, trial_;
+  int acceptable_ = 0;
   double mu_ = 0.1, delta_last_ = 0.0, tau_ = 0.99, alpha_ = 1.0, alpha_z_ = 1.0, filter_mu_ = -1.0;
   std::vector<std::pair<double, double>> filter_;
 };

@@ -21,15 +21,21 @@ struct InteriorPointSettings {
   double tolerance = 1e-8;     ///< on the scaled KKT error (dual infeasibility, defects, complementarity)
   int max_iterations = 200;
   double mu_init = 0.1;
+  /// A warm start: the unscaled NLP's multipliers (IPOPT's layout), null for none; with it the start
+  /// point is pushed into its bounds by `warm_push` relative instead of 1e-2.
+  const Multipliers* start = nullptr;
+  double warm_push = 1e-6;
 };
 
 struct InteriorPointResult {
   bool converged = false;
+  bool acceptable = false;     ///< converged to IPOPT's acceptable level (10 iterations within max(1e-6, 100 tol))
   int iterations = 0;
   double objective = 0.0;      ///< f (unscaled)
   double kkt_error = 0.0;
   std::string message;
   std::vector<double> z, lambda;
+  Multipliers multipliers;     ///< of the unscaled NLP, in IPOPT's layout (lambda, z_lower, z_upper)
 };
 
 InteriorPointResult solve_interior_point(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,

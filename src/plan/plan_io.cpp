@@ -36,7 +36,7 @@ nlohmann::json plan_summary(const PlanInfo& info, const Mission& mission, const 
   for (const auto& h : info.history)
     hist.push_back({{"intervals", h.intervals}, {"nodes", h.points}, {"nlp_iterations", h.nlp_iterations},
                     {"nlp_status", h.nlp_status}, {"mesh_error", h.mesh_error}, {"energy_J", h.energy},
-                    {"tf_s", h.tf}, {"solve_time_s", h.solve_time}});
+                    {"tf_s", h.tf}, {"solve_time_s", h.solve_time}, {"solver", h.solver}});
   j["mesh_history"] = hist;
   return j;
 }

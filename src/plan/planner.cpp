@@ -19,6 +19,7 @@
 #include <optional>
 
 #include "initial_guess.hpp"
+#include "interior_point.hpp"
 #include "ipopt_mesh_solver.hpp"
 #include "mesh_solution.hpp"
 #include "problem_setup.hpp"
@@ -223,6 +224,34 @@ AfterSolve after_solved_mesh(const PlannerSettings& settings, const MeshIteratio
   return AfterSolve::Refine;
 }
 
+/// One mesh's NLP: quadjoule's interior point where asked for and covered (one phase), IPOPT otherwise
+/// or when it does not converge. `used` receives "riccati", "ipopt" or "ipopt (fallback)". The interior
+/// point takes no time limit or stop flag yet: a mesh it solves runs to its iteration limit.
+MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, const OcpModel& model, const ProblemBounds& bounds,
+                     const Layout& layout, const std::vector<double>& z0, const MeshSolveRequest& request, std::string& used) {
+  used = "ipopt";
+  if (settings.solver == PlanSolver::Riccati && layout.phases == 1) {
+    InteriorPointSettings ips;
+    ips.tolerance = std::max(request.tolerance, 1e-9);
+    ips.max_iterations = std::min(settings.max_nlp_iterations, 300);
+    ips.start = request.warm;
+    ips.mu_init = request.warm ? 1e-6 : 0.1;
+    InteriorPointResult r = solve_interior_point(model, bounds, layout, z0, ips);
+    if (r.converged) {
+      MeshSolve s;
+      s.status = r.acceptable ? MeshSolveStatus::Acceptable : MeshSolveStatus::Optimal;
+      s.iterations = r.iterations;
+      s.warm = request.warm != nullptr;
+      s.solution = std::move(r.z);
+      s.multipliers = std::move(r.multipliers);
+      used = "riccati";
+      return s;
+    }
+    used = "ipopt (fallback)";
+  }
+  return ipopt.solve(model, bounds, layout, z0, request);
+}
+
 /// The plan's summary from the last solved mesh (the history's last entry with a mesh error).
 void summarise(const PlannerSettings& settings, const std::string& stop_reason, PlanInfo& info) {
   const MeshIterationInfo* final_it = nullptr;
@@ -288,8 +317,8 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
     request.near_replan = from && from->previous && from->near && !r.last_layout;
     request.near_mu_init = from ? from->mu_init : 0.0;
     const Stopwatch mesh_clock;
-    MeshSolve s = solver.solve(nlp_model, bounds, *layout, z0, request);
     MeshIterationInfo mi;
+    MeshSolve s = solve_mesh(settings, solver, nlp_model, bounds, *layout, z0, request, mi.solver);
     mi.warm = s.warm;
     mi.nlp_iterations = s.iterations;
     mi.intervals = mesh.total_intervals();

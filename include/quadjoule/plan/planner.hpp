@@ -27,6 +27,11 @@ inline bool succeeded(PlanStatus s) { return static_cast<int>(s) >= 0; }
 
 enum class HessianMode { Exact, LimitedMemory };
 
+/// Which NLP solver a mesh is solved with. Ipopt: IPOPT with MUMPS (the default and the reference).
+/// Riccati: quadjoule's own interior point on the staged Riccati solve (docs/solver.md), for what it
+/// covers so far (one phase); a mesh it does not cover or does not solve goes to IPOPT.
+enum class PlanSolver { Ipopt, Riccati };
+
 /// What the planner minimises. Time is the baseline of docs/compare.md: the same problem and bounds with
 /// cost P_hover tf + time_energy_weight E (the small energy term makes the bang-bang rotor accelerations
 /// of a pure minimum-time problem smooth enough for the mesh to converge).
@@ -72,6 +77,7 @@ struct PlannerSettings {
                                   ///< (interpolated) with a small barrier; a failed warm solve is retried cold
   double tf_max_speed = 1.0;      ///< m/s: without a mission tf_max, tf_max = max(60 s, route length / this)
   HessianMode hessian = HessianMode::Exact;
+  PlanSolver solver = PlanSolver::Ipopt;  ///< the NLP solver of each mesh (PlanSolver)
   PlanObjective objective = PlanObjective::Energy;
   double time_energy_weight = 1e-2;  ///< with PlanObjective::Time, the weight of E beside P_hover tf
   /// W s^2/rad^2: the NLP's running cost gets yaw_rate_weight r^2 beside the motors' power (the reported
@@ -97,6 +103,7 @@ struct MeshIterationInfo {
   bool warm = false;              ///< started from the last mesh's primal and dual solution
   double mesh_error = 0.0, energy = 0.0, tf = 0.0, solve_time = 0.0;
   std::string nlp_status;
+  std::string solver = "ipopt";   ///< what solved the mesh: "ipopt", "riccati", or "ipopt (fallback)"
 };
 
 struct PlanInfo {
