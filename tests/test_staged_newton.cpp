@@ -122,33 +122,6 @@ TEST(StagedNewton, TheCondensedRiccatiStepAndItsMultipliersAreThoseOfTheFullKktS
 namespace quadjoule::detail {
 namespace {
 
-TEST(InteriorPoint, OnAFixedMeshItFindsIpoptsOptimum) {
-  const Case c(std::vector<int>(12, 5), 4);
-  const InteriorPointResult ours = solve_interior_point(c.model, c.bounds, *c.layout, c.point.z);
-  std::printf("interior point: %s, %d iterations, f %.9g, tf %.9g, KKT error %.1e\n", ours.message.c_str(), ours.iterations, ours.objective,
-              ours.converged ? ours.z[c.layout->duration_col(0)] : 0.0, ours.kkt_error);
-  ASSERT_TRUE(ours.converged) << ours.message;
-  PlannerSettings settings;
-  IpoptMeshSolver ipopt(settings);
-  ASSERT_TRUE(ipopt.ready());
-  MeshSolveRequest request;
-  request.tolerance = 1e-10;
-  const MeshSolve ref = ipopt.solve(c.model, c.bounds, *c.layout, c.point.z, request);
-  ASSERT_TRUE(ref.ok()) << ref.text();
-  CollocationNlp nlp(c.model, c.bounds, *c.layout, ref.solution, true);
-  double f_ref = 0.0;
-  nlp.eval_f(static_cast<int>(ref.solution.size()), ref.solution.data(), true, f_ref);
-  std::printf("IPOPT: %d iterations, f %.9g, tf %.9g\n", ref.iterations, f_ref, ref.solution[c.layout->duration_col(0)]);
-  EXPECT_NEAR(ours.objective, f_ref, 1e-6 * f_ref);
-  EXPECT_NEAR(ours.z[c.layout->duration_col(0)], ref.solution[c.layout->duration_col(0)], 1e-5);
-}
-
-}  // namespace
-}  // namespace quadjoule::detail
-
-namespace quadjoule::detail {
-namespace {
-
 void expect_ipopts_optimum(const Case& c, const char* what) {
   const InteriorPointResult ours = solve_interior_point(c.model, c.bounds, *c.layout, c.point.z);
   ASSERT_TRUE(ours.converged) << what << ": " << ours.message;
@@ -163,8 +136,10 @@ void expect_ipopts_optimum(const Case& c, const char* what) {
   nlp.eval_f(static_cast<int>(ref.solution.size()), ref.solution.data(), true, f_ref);
   std::printf("%s: interior point %d iterations, f %.9g; IPOPT %d iterations, f %.9g\n", what, ours.iterations, ours.objective, ref.iterations, f_ref);
   EXPECT_NEAR(ours.objective, f_ref, 1e-6 * f_ref) << what;
-  EXPECT_NEAR(ours.z[c.layout->duration_col(0)], ref.solution[c.layout->duration_col(0)], 1e-4) << what;
+  EXPECT_NEAR(ours.z[c.layout->duration_col(0)], ref.solution[c.layout->duration_col(0)], 1e-5) << what;
 }
+
+TEST(InteriorPoint, OnAFixedMeshItFindsIpoptsOptimum) { expect_ipopts_optimum(Case(std::vector<int>(12, 5), 4), "seed model"); }
 
 TEST(InteriorPoint, WithPathRowsTheSpeedBoundAndAnObstacleItFindsIpoptsOptimum) {
   const Params built_in;  // the 15 m/s speed bound: a path row at every point, not active
