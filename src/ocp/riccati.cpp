@@ -94,13 +94,14 @@ ConstraintSplit split(const MatrixXd& Gu, const MatrixXd& Gx, const VectorXd& ga
     Gx_pi.row(i) = Gx.row(out.perm(i));
     gamma_pi(i) = gamma(out.perm(i));
   }
+  // (Eigen's triangular solves take no empty matrix: rank 0 leaves u free and passes every row back.)
   const auto R11t = out.R11.transpose().triangularView<Eigen::Lower>();
-  const MatrixXd A1 = R11t.solve(Gx_pi.topRows(r));   // a = a0 - A1 x
-  const VectorXd a0 = R11t.solve(gamma_pi.head(r));
-  out.U0 = out.Qu1 * a0;
-  out.U1 = -out.Qu1 * A1;
+  const MatrixXd A1 = r > 0 && nx > 0 ? MatrixXd(R11t.solve(Gx_pi.topRows(r))) : MatrixXd::Zero(r, nx);  // a = a0 - A1 x
+  const VectorXd a0 = r > 0 ? VectorXd(R11t.solve(gamma_pi.head(r))) : VectorXd::Zero(0);
+  out.U0 = r > 0 ? VectorXd(out.Qu1 * a0) : VectorXd::Zero(nu);
+  out.U1 = r > 0 && nx > 0 ? MatrixXd(-out.Qu1 * A1) : MatrixXd::Zero(nu, nx);
   // The rest: R12' a = rows_pi[r:], i.e. T = [-R12' R11^-T, I] Pi'.
-  const MatrixXd W = R12.transpose() * R11t.solve(MatrixXd::Identity(r, r));  // R12' R11^-T
+  const MatrixXd W = r > 0 && rows > r ? MatrixXd(R12.transpose() * R11t.solve(MatrixXd::Identity(r, r))) : MatrixXd::Zero(rows - r, r);  // R12' R11^-T
   MatrixXd T_pi(rows - r, rows);
   T_pi << -W, MatrixXd::Identity(rows - r, rows - r);
   out.T = MatrixXd::Zero(rows - r, rows);
