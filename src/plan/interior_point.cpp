@@ -150,7 +150,6 @@ class InteriorPoint {
     J_.structure(nlp_, n_, m_, nnz_j);
     mu_ = settings.mu_init;
     start_inside_bounds();
-    defect_rows_ = nX() * layout.collocation_points;
     paths_.init(bounds, layout, rows_, evaluate(nlp_, z_, m_).c);
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) lambda_[paths_.rows[r].row] = paths_.y[r];
     if (settings.start) warm_start(*settings.start);
@@ -260,12 +259,13 @@ class InteriorPoint {
     }
   }
 
-  static constexpr int nX() { return kOcpStates; }
+  /// The defect rows come first in RowMap's order, one block of 16 per collocation point.
+  [[nodiscard]] int defect_rows() const { return kOcpStates * rows_.points; }
 
   /// The infeasibility |c|_1 of the defects and of the path rows against their slacks.
   double theta(const std::vector<double>& c, const std::vector<double>& slack) const {
     double t = 0.0;
-    for (int r = 0; r < defect_rows_; ++r) t += std::abs(c[r]);
+    for (int r = 0; r < defect_rows(); ++r) t += std::abs(c[r]);
     return t + paths_.violation(c, slack);
   }
 
@@ -283,7 +283,7 @@ class InteriorPoint {
       if (has_hi_[i]) compl_err = std::max(compl_err, std::abs(zu_[i] * (hi_[i] - z_[i]) - mu));
     }
     double primal = 0.0;
-    for (int r = 0; r < defect_rows_; ++r) primal = std::max(primal, std::abs(e_.c[r]) / bounds_.scale[r % kOcpStates]);
+    for (int r = 0; r < defect_rows(); ++r) primal = std::max(primal, std::abs(e_.c[r]) / bounds_.scale[r % kOcpStates]);
     double dual_s = 0.0;
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       const auto& w = paths_.rows[r];
@@ -528,7 +528,6 @@ class InteriorPoint {
   const ProblemBounds& bounds_;
   const Layout& layout_;
   RowMap rows_;
-  int defect_rows_ = 0;
   PathSlacks paths_;
   std::vector<double> trial_s_;
   CollocationNlp nlp_;

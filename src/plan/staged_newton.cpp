@@ -56,7 +56,7 @@ NodeData node_data(const OcpModel& model, const IntervalLayout& iv, int l, const
 }  // namespace
 
 StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout)
-    : model_(model), bounds_(bounds), layout_(layout), rows_(layout, bounds.path.size()) {
+    : model_(model), layout_(layout), rows_(layout, bounds.path.size()) {
   if (layout.phases != 1) throw std::invalid_argument("staged Newton step: one phase only so far");
   // reach[r][c]: state r depends on state c, directly or through others (df/dx's pattern, closed).
   const ModelPattern pattern(model);

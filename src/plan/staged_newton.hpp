@@ -65,7 +65,6 @@ class StagedNewton {
   void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) const;
 
   const OcpModel& model_;
-  const ProblemBounds& bounds_;
   const Layout& layout_;
   RowMap rows_;
   /// The states in groups that depend only on themselves and on earlier groups (the strongly connected
