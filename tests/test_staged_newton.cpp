@@ -181,3 +181,22 @@ TEST(PlannerSolver, TheRiccatiBackendPlansTheDefaultMissionToIpoptsAnswer) {
 
 }  // namespace
 }  // namespace quadjoule
+
+namespace quadjoule {
+namespace {
+
+TEST(PlannerSolver, TheRiccatiBackendKeepsAFixedFinalTime) {
+  const Params params;
+  Mission m;
+  m.final_time = 8.0;
+  PlannerSettings ipopt, riccati;
+  riccati.solver = PlanSolver::Riccati;
+  const PlanResult a = plan_mission(params, m, ipopt);
+  const PlanResult b = plan_mission(params, m, riccati);
+  ASSERT_EQ(b.info.status, PlanStatus::Solved) << b.info.message;
+  EXPECT_NEAR(b.info.tf, 8.0, 1e-12);
+  EXPECT_NEAR(b.info.energy, a.info.energy, 1e-6 * a.info.energy);
+}
+
+}  // namespace
+}  // namespace quadjoule

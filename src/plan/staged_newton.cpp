@@ -56,7 +56,7 @@ NodeData node_data(const OcpModel& model, const IntervalLayout& iv, int l, const
 }  // namespace
 
 StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout)
-    : model_(model), layout_(layout), rows_(layout, bounds.path.size()) {
+    : model_(model), layout_(layout), rows_(layout, bounds.path.size()), duration_held_(bounds.total_lower == bounds.total_upper) {
   if (layout.phases != 1) throw std::invalid_argument("staged Newton step: one phase only so far");
   // reach[r][c]: state r depends on state c, directly or through others (df/dx's pattern, closed).
   const ModelPattern pattern(model);
@@ -288,9 +288,11 @@ void StagedNewton::condense(const NewtonPoint& pt) {
     s.R = H.bottomRightCorner(nu, nu);
     s.q = h.head(nx);
     s.r = h.tail(nu);
-    const int m = k == 0 ? nX : 0;  // the start state held
+    // The start state held, and a fixed final time (one phase: its duration's bounds coincide).
+    const int m = k == 0 ? nX + (duration_held_ ? 1 : 0) : 0;
     s.C = MatrixXd::Zero(m, nx);
-    if (m > 0) s.C.leftCols(nX).setIdentity();
+    if (m > 0) s.C.topLeftCorner(nX, nX).setIdentity();
+    if (k == 0 && duration_held_) s.C(nX, nX) = 1.0;
     s.D = MatrixXd::Zero(m, nu);
     s.e = VectorXd::Zero(m);
   }

@@ -8,7 +8,7 @@
 //                  [J                0 ] [lambda+ ] = - [c   ]
 // where W is the Lagrangian's Hessian at (z, lambda) (CollocationNlp's, obj_factor 1), J the defects'
 // Jacobian, c the defects, grad the objective's gradient (plus whatever the caller adds, a barrier's),
-// with the fixed variables held (dz = 0 there). The new defect multipliers come from the interior rows'
+// with the fixed variables held (dz = 0 there: the start, the goal and a fixed final time). The new defect multipliers come from the interior rows'
 // stationarity, solved after the step, mapped from the integral form back to the differential one.
 //
 // Condensing interval k (N points, tau = h / 2, phase duration T): the defects D X = tau T F, multiplied
@@ -67,6 +67,7 @@ class StagedNewton {
   const OcpModel& model_;
   const Layout& layout_;
   RowMap rows_;
+  bool duration_held_ = false;  ///< a fixed final time: the step holds the duration (dT = 0)
   /// The states in groups that depend only on themselves and on earlier groups (the strongly connected
   /// components of df/dx's pattern, in dependency order): M is block lower triangular in this order.
   std::vector<std::vector<int>> state_groups_;
