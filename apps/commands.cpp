@@ -160,6 +160,13 @@ PlannerSettings flight_planner(double rotor_accel_weight) {
 }
 }  // namespace
 
+Params flight_params(const std::string& params_file, const std::string& plan_dir) {
+  std::optional<Params> given;
+  if (!params_file.empty()) given = load_params(params_file);
+  if (plan_dir.empty()) return given.value_or(Params{});
+  return plan_params(plan_dir, given, "--params " + params_file);
+}
+
 FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command, const std::string& mission_file,
                            double rotor_accel_weight) {
   FlightPlan f;

@@ -39,6 +39,9 @@ struct FlightPlan {
 /// (planned with PlannerSettings::rotor_accel_weight `rotor_accel_weight`, 0: the exact problem).
 FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command,
                            const std::string& mission_file = "", double rotor_accel_weight = 0.0);
+/// The parameters a flight command flies on: --params's (`params_file`, empty: none), or, with --plan, the
+/// ones the plan records (plan_params: a --params that differs from them is an InputError naming the keys).
+Params flight_params(const std::string& params_file, const std::string& plan_dir);
 /// `--rotor-accel-weight` for track and mc: the weight of the plan they make and of their re-plans.
 void add_rotor_accel_weight_option(CLI::App* cmd, double& weight);
 

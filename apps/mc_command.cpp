@@ -282,7 +282,7 @@ int run_mc(const Common& common, McCliOptions& o) {
   McSettings& ms = o.ms;
   if (const SensorSettings* ss = o.sensors.get()) ms.sensors = *ss;
   ms.unmodelled_drag = Vec3::Constant(ms.unmodelled_drag(0));
-  McJob job{common, o, common.params_file.empty() ? Params{} : load_params(common.params_file), preset(o.preset_name), {}, 0.0, common.out_dir};
+  McJob job{common, o, flight_params(common.params_file, o.plan_dir), preset(o.preset_name), {}, 0.0, common.out_dir};
   if (!o.controller_file.empty()) job.settings = load_controller(o.controller_file, job.settings);
   ms.turbulence = parse_turbulence(o.turbulence);
   std::optional<SweepSpec> spec;

@@ -146,7 +146,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
         return plan_mission(p, m, o.settings);
       }();
       if (r.info.status == PlanStatus::Interrupted) return interrupted_exit("before the first mesh was solved");
-      write_plan(files, r, m, o.settings, o.csv_dt);
+      write_plan(files, r, m, o.settings, p, o.csv_dt);
       std::optional<BatteryResult> battery;
       std::string refused;
       if (succeeded(r.info.status)) {

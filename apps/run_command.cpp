@@ -124,7 +124,7 @@ int run_main(const Common& common, RunCliOptions& o) {
   std::string refused;
   {
     OutputSet files(out / "plan");
-    write_plan(files, plan, m, o.settings);
+    write_plan(files, plan, m, o.settings, p);
     if (succeeded(plan.info.status)) {
       const Table rows = plan_table(plan.trajectory, 0.01);
       const BatteryResult battery = plan_battery(p, m, rows);

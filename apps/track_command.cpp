@@ -45,7 +45,7 @@ std::string plans_csv(const std::vector<std::pair<double, std::shared_ptr<const 
 }
 
 int run_track(const Common& common, TrackCliOptions& o) {
-  const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
+  const Params p = flight_params(common.params_file, o.plan_dir);
   ControllerSettings s = preset(o.preset);
   if (!o.controller_file.empty()) s = load_controller(o.controller_file, s);
   const Params plant = flight_plant(p, s, o.actuator);

@@ -25,6 +25,7 @@ py::array_t<double> to_numpy(const Table& t) {
 struct PyPlan {
   PlanInfo info;
   Trajectory trajectory;
+  Params params;  ///< what it was solved on (recorded in the saved files)
 };
 
 }  // namespace
@@ -52,7 +53,7 @@ PYBIND11_MODULE(quadjoule, m) {
            "16 states at t: x y z, xdot ydot zdot, phi theta psi, p q r, O1..O4")
       .def("table", [](const PyPlan& p, double dt) { return to_numpy(plan_table(p.trajectory, dt)); }, py::arg("dt") = 0.01,
            "samples every dt: columns as plan_columns()")
-      .def("save", [](const PyPlan& p, const std::string& dir) { write_plan(dir, PlanResult{p.info, p.trajectory}, Mission{}, PlannerSettings{}); },
+      .def("save", [](const PyPlan& p, const std::string& dir) { write_plan(dir, PlanResult{p.info, p.trajectory}, Mission{}, PlannerSettings{}, p.params); },
            "write plan.json, plan.csv, plan_trajectory.json into dir");
   m.def("plan_columns", &plan_columns);
   m.def("track_columns", &track_columns);
@@ -69,7 +70,7 @@ PYBIND11_MODULE(quadjoule, m) {
         s.mesh_tolerance = tolerance;
         py::gil_scoped_release release;
         const PlanResult r = plan_mission(params, mission, s);
-        return PyPlan{r.info, r.trajectory};
+        return PyPlan{r.info, r.trajectory, params};
       },
       py::arg("params") = Params{}, py::arg("start") = std::vector<double>{}, py::arg("goal") = std::vector<double>{},
       py::arg("final_time") = std::nullopt, py::arg("tolerance") = 1e-6, py::arg("mission_file") = std::nullopt,

@@ -176,3 +176,74 @@ TEST(Cli, McAndTrackPlanWithTheRotorAccelerationWeightTheyAreGiven) {
   EXPECT_EQ(run_quadjoule("mc -n 2 --rotor-accel-weight -1 --out " + (dir.path / "bad").string()).exit_code, 2);
   EXPECT_FALSE(std::filesystem::exists(dir.path / "bad"));
 }
+
+namespace {
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+void write_text(const std::filesystem::path& p, const std::string& text) { std::ofstream(p) << text; }
+}  // namespace
+
+TEST(Cli, APlanCarriesItsParametersAndFlightsUseThemOrRefuseADifferentParamsFile) {
+  // A plan made on the drag model (and a higher rotor-speed bound) records them; track and mc --plan fly on
+  // them without --params, and refuse a --params that differs, naming each key, before writing anything.
+  ScratchDir dir("plan-carries-params");
+  const std::string drag = std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml";
+  const std::string seed = std::string(QUADJOULE_SOURCE_DIR) + "/presets/seed_model.yaml";
+  const auto model = dir.path / "model.yaml";
+  write_text(model, "vehicle: {speed_max: 15, rotor_speed_max: 950}\naero: {linear_drag: [0.1, 0.1, 0.1], quadratic_drag: 0.03}\n");
+  const auto plan = dir.path / "plan";
+  ASSERT_EQ(run_quadjoule("plan --tolerance 1e-3 --params " + model.string() + " --out " + plan.string()).exit_code, 0);
+  const nlohmann::json summary = qjtest::read_json(plan / "plan.json");
+  const nlohmann::json trajectory = qjtest::read_json(plan / "plan_trajectory.json");
+  ASSERT_TRUE(summary.contains("params")) << summary.dump();
+  EXPECT_EQ(summary["params"]["aero"]["linear_drag"], nlohmann::json({0.1, 0.1, 0.1}));
+  EXPECT_EQ(summary["params"]["vehicle"]["rotor_speed_max"].get<double>(), 950.0);
+  EXPECT_EQ(trajectory["params"], summary["params"]);
+  EXPECT_EQ(summary["params_fnv1a64"].get<std::string>().size(), 16u);
+  EXPECT_EQ(trajectory["params_fnv1a64"], summary["params_fnv1a64"]);
+
+  // No --params: the plan's. The drag-free plant would leave 13 cm RMS (completion 6.6 s) on this plan.
+  const auto flown = run_quadjoule("track --json --plan " + plan.string() + " --out " + (dir.path / "t").string());
+  ASSERT_EQ(flown.exit_code, 0) << flown.output;
+  const nlohmann::json t = qjtest::read_json(dir.path / "t" / "track.json");
+  EXPECT_LT(t["rms_pos_err_m"].get<double>(), 0.01) << "m";
+  // The same parameters given: flown alike.
+  const auto same = run_quadjoule("track --plan " + plan.string() + " --params " + model.string() + " --out " + (dir.path / "t2").string());
+  EXPECT_EQ(same.exit_code, 0) << same.output;
+  EXPECT_EQ(qjtest::read_json(dir.path / "t2" / "track.json")["rms_pos_err_m"], t["rms_pos_err_m"]);
+
+  // Different ones: exit 2, one line naming the keys that differ and only those, nothing written.
+  for (const std::string cmd : {"track", "mc -n 2"}) {
+    const auto out = dir.path / "refused";
+    const auto r = run_quadjoule(cmd + " --plan " + plan.string() + " --params " + drag + " --out " + out.string());
+    EXPECT_EQ(r.exit_code, 2) << cmd << ": " << r.output;
+    EXPECT_EQ(r.output.rfind("quadjoule: error: --params " + drag + ": differs from the parameters", 0), 0u) << r.output;
+    EXPECT_NE(r.output.find("(1 key, given vs the plan's): vehicle.rotor_speed_max: 900.589894029074 vs 950.0"), std::string::npos) << r.output;
+    EXPECT_EQ(r.output.find("aero."), std::string::npos) << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+    EXPECT_FALSE(std::filesystem::exists(out)) << cmd;
+  }
+  const auto r = run_quadjoule("track --plan " + plan.string() + " --params " + seed + " --out " + (dir.path / "refused").string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  for (const char* key : {"aero.linear_drag: [0.0,0.0,0.0] vs [0.1,0.1,0.1]", "aero.quadratic_drag: 0.0 vs 0.03", "vehicle.speed_max: 0.0 vs 15.0",
+                          "vehicle.rotor_speed_max"})
+    EXPECT_NE(r.output.find(key), std::string::npos) << key << ": " << r.output;
+
+  // An edited params block no longer matches its checksum: refused, not flown on.
+  std::string text = slurp(plan / "plan_trajectory.json");
+  const auto at = text.find("\"quadratic_drag\":0.03");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 21, "\"quadratic_drag\":0.00");
+  write_text(dir.path / "edited.json", text);
+  std::filesystem::create_directories(dir.path / "edited");
+  std::filesystem::copy_file(dir.path / "edited.json", dir.path / "edited" / "plan_trajectory.json");
+  const auto edited = run_quadjoule("track --plan " + (dir.path / "edited").string() + " --out " + (dir.path / "refused").string());
+  EXPECT_EQ(edited.exit_code, 2) << edited.output;
+  EXPECT_NE(edited.output.find("params_fnv1a64"), std::string::npos) << edited.output;
+
+  // report draws the rotor-speed bounds of the plan's parameters.
+  ASSERT_EQ(run_quadjoule("report " + plan.string()).exit_code, 0);
+  EXPECT_NE(slurp(plan / "report" / "figures.gp").find("first 950 to graph 1"), std::string::npos);
+}

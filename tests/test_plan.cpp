@@ -455,7 +455,7 @@ TEST(Planner, PlanWithDragInWindReplayedThroughThePlantReproducesThePlan) {
 TEST(Planner, APlanReadBackFromItsFilesIsThePlanToTheLastBit) {
   const PlanResult& r = default_plan();
   qjtest::ScratchDir dir("plan-files");
-  write_plan(dir.path, r, Mission{}, PlannerSettings{});
+  write_plan(dir.path, r, Mission{}, PlannerSettings{}, Params{});
   const Trajectory back = load_plan(dir.path, Params{});
   // Exactly: the JSON keeps every double to the last bit, so a plan read back flies the same seeded flight
   // as the plan in memory (the test suite's default-plan fixture relies on it).

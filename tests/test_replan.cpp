@@ -571,7 +571,7 @@ TEST(ReplanCli, TrackReplanWritesItsFilesAndFiguresAndRefusesAPlanWithoutItsMiss
 TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
   qjtest::ScratchDir dir("replan-capi");
   const auto plan_dir = dir.path / "plan";
-  write_plan(plan_dir, qjtest::default_mission_plan(), Mission{}, PlannerSettings{});
+  write_plan(plan_dir, qjtest::default_mission_plan(), Mission{}, PlannerSettings{}, Params{});
   char err[256] = "";
   qj_controller* c = qj_controller_create(plan_dir.c_str(), nullptr, nullptr, err, sizeof err);
   ASSERT_NE(c, nullptr) << err;

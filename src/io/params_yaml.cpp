@@ -2,9 +2,13 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <set>
 
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/io/output.hpp"
 #include "yaml_util.hpp"
 
 namespace quadjoule {
@@ -207,6 +211,58 @@ std::string params_to_yaml(const Params& p) {
   s += fmt::format("#   hover speed = {:.2f} rad/s, hover power = {:.1f} W ({:.2f} W per rotor)\n",
                    p.hover_speed(), p.hover_power(), p.hover_power() / 4.0);
   return s;
+}
+
+nlohmann::json params_to_json(const Params& p) {
+  const VehicleParams& v = p.vehicle;
+  const MotorParams& m = p.motor;
+  const BatteryParams& b = p.battery;
+  nlohmann::json j;
+  j["vehicle"] = {{"mass", v.mass}, {"Ix", v.Ix}, {"Iy", v.Iy}, {"Iz", v.Iz}, {"Jtp", v.Jtp}, {"cT", v.cT}, {"cQ", v.cQ},
+                  {"arm_length", v.arm_length}, {"rotor_speed_min", v.rotor_speed_min}, {"rotor_speed_max", v.rotor_speed_max},
+                  {"gravity", v.gravity}, {"speed_max", v.speed_max}};
+  j["motor"] = {{"resistance", m.resistance}, {"kv", m.kv}, {"friction_torque", m.friction_torque},
+                {"viscous_damping", m.viscous_damping}, {"shaft_inertia", m.shaft_inertia}};
+  if (m.load_torque_coeff) j["motor"]["load_torque_coeff"] = *m.load_torque_coeff;  // unset: vehicle.cQ
+  j["actuator"] = {{"model", p.actuator.model == ActuatorModel::Lag ? "lag" : "ideal"}, {"time_constant", p.actuator.time_constant},
+                   {"accel_max", p.actuator.accel_max}};
+  j["aero"] = {{"linear_drag", p.aero.linear_drag}, {"quadratic_drag", p.aero.quadratic_drag}};
+  j["battery"] = {{"cells", b.cells}, {"capacity", b.capacity}, {"internal_resistance", b.internal_resistance},
+                  {"ocv_curve", b.ocv_curve}, {"cutoff_voltage", b.cutoff_voltage}, {"reserve", b.reserve}};
+  return j;
+}
+
+Params params_from_json(const nlohmann::json& j, const std::string& origin) {
+  if (!j.is_object()) throw InputError(fmt::format("{}: params: expected an object of parameter sections", origin));
+  return parse_params(j.dump(), origin + ": params");
+}
+
+std::string params_fnv1a64(const Params& p) { return fnv1a64_hex(params_to_json(p).dump()); }
+
+std::vector<std::string> params_differences(const nlohmann::json& a, const nlohmann::json& b) {
+  // Compared leaf by leaf ("/vehicle/mass"); a list (aero.linear_drag) is named once, with both lists.
+  const auto leaf_owner = [](const std::string& pointer) {
+    const auto slash = pointer.find_last_of('/');
+    const bool index = slash + 1 < pointer.size() && std::isdigit(static_cast<unsigned char>(pointer[slash + 1]));
+    return index ? pointer.substr(0, slash) : pointer;
+  };
+  std::set<std::string> owners;
+  for (const nlohmann::json* side : {&a, &b}) {
+    const nlohmann::json leaves = side->flatten();  // kept: items() refers to it
+    for (const auto& [pointer, value] : leaves.items()) owners.insert(leaf_owner(pointer));
+  }
+  const auto shown = [](const nlohmann::json& side, const nlohmann::json::json_pointer& ptr) {
+    return side.contains(ptr) ? side[ptr].dump() : std::string("unset");
+  };
+  std::vector<std::string> out;
+  for (const std::string& pointer : owners) {
+    const nlohmann::json::json_pointer ptr(pointer);
+    if (a.contains(ptr) && b.contains(ptr) && a[ptr] == b[ptr]) continue;
+    std::string key = pointer.substr(1);
+    std::replace(key.begin(), key.end(), '/', '.');
+    out.push_back(fmt::format("{}: {} vs {}", key, shown(a, ptr), shown(b, ptr)));
+  }
+  return out;
 }
 
 }  // namespace quadjoule

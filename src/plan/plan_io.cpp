@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/io/params_yaml.hpp"
 
 namespace quadjoule {
 
@@ -42,10 +43,15 @@ nlohmann::json plan_summary(const PlanInfo& info, const Mission& mission, const 
 }
 
 void write_plan(OutputSet& out, const PlanResult& result, const Mission& mission, const PlannerSettings& settings,
-                double csv_dt) {
+                const Params& params, double csv_dt) {
   nlohmann::json summary = plan_summary(result.info, mission, settings);
+  summary["params"] = params_to_json(params);
+  summary["params_fnv1a64"] = params_fnv1a64(params);
   if (succeeded(result.info.status)) {
-    const std::string trajectory = trajectory_to_json(result.trajectory).dump() + "\n";
+    nlohmann::json tj = trajectory_to_json(result.trajectory);
+    tj["params"] = summary["params"];
+    tj["params_fnv1a64"] = summary["params_fnv1a64"];
+    const std::string trajectory = tj.dump() + "\n";
     summary["trajectory_fnv1a64"] = fnv1a64_hex(trajectory);
     out.add("plan.csv", plan_table(result.trajectory, csv_dt).to_csv());
     out.add("plan_trajectory.json", trajectory);
@@ -57,9 +63,9 @@ void write_plan(OutputSet& out, const PlanResult& result, const Mission& mission
 }
 
 void write_plan(const std::filesystem::path& dir, const PlanResult& result, const Mission& mission,
-                const PlannerSettings& settings, double csv_dt) {
+                const PlannerSettings& settings, const Params& params, double csv_dt) {
   OutputSet out(dir);
-  write_plan(out, result, mission, settings, csv_dt);
+  write_plan(out, result, mission, settings, params, csv_dt);
   out.commit();
 }
 
@@ -79,9 +85,41 @@ PlanSummary parse_plan_summary(std::string_view text, const std::string& origin)
   return s;
 }
 
-PlanSet load_plan_set(const std::filesystem::path& dir, const Params& params) {
+std::optional<Params> recorded_params(const nlohmann::json& trajectory, const std::string& origin) {
+  if (!trajectory.is_object() || !trajectory.contains("params")) return std::nullopt;
+  const Params p = params_from_json(trajectory["params"], origin);
+  if (const auto h = trajectory.find("params_fnv1a64"); h != trajectory.end()) {
+    if (!h->is_string() || *h != params_fnv1a64(p))
+      throw InputError(fmt::format("{}: params_fnv1a64: {} does not match the params beside it ({}): the file was edited or damaged; plan again",
+                                   origin, input_excerpt(h->dump()), params_fnv1a64(p)));
+  }
+  return p;
+}
+
+Params plan_params(const std::optional<Params>& recorded, const std::optional<Params>& given, const std::string& plan_origin,
+                   const std::string& given_origin) {
+  if (!recorded) return given.value_or(Params{});
+  if (!given) return *recorded;
+  const std::vector<std::string> differ = params_differences(params_to_json(*given), params_to_json(*recorded));
+  if (differ.empty()) return *given;
+  std::string keys;
+  for (const std::string& d : differ) keys += (keys.empty() ? "" : "; ") + d;
+  throw InputError(fmt::format("{}: differs from the parameters {} was solved on ({} key{}, given vs the plan's): {} "
+                               "(leave out --params to fly on the plan's, or plan again with these)",
+                               given_origin, plan_origin, differ.size(), differ.size() == 1 ? "" : "s", keys));
+}
+
+Params plan_params(const std::filesystem::path& dir, const std::optional<Params>& given, const std::string& given_origin) {
+  const std::string origin = (dir / "plan_trajectory.json").string();
+  return plan_params(recorded_params(parse_json(read_plan_text(dir), origin), origin), given, origin, given_origin);
+}
+
+PlanSet load_plan_set(const std::filesystem::path& dir, const std::optional<Params>& given, const std::string& given_origin) {
   const std::string text = read_plan_text(dir);
-  PlanSet set{parse_plan(text, params, (dir / "plan_trajectory.json").string()), std::nullopt};
+  const std::string origin = (dir / "plan_trajectory.json").string();
+  const nlohmann::json j = parse_json(text, origin);
+  const Params params = plan_params(recorded_params(j, origin), given, origin, given_origin);
+  PlanSet set{trajectory_from_json(j, params, origin), std::nullopt, params};
   // plan.json gives E* for the comparisons; without one the flight is reported without it, but a file that
   // is there must be this trajectory's summary.
   const auto summary = dir / "plan.json";

@@ -17,6 +17,7 @@
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/geodetic.hpp"
 #include "quadjoule/io/output.hpp"
+#include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/model/params.hpp"
 
 namespace quadjoule {
@@ -219,7 +220,9 @@ std::vector<Figure> time_series_figures(const Inputs& in) {
 
 std::vector<Figure> rotor_speed_figure(const Inputs& in) {
   std::vector<Figure> figs;
-  const Params p;  // bounds drawn on the rotor-speed figure are the defaults (the files do not carry them)
+  // The bounds drawn are those of the parameters the plan was solved on (plan.json's `params`), else the defaults.
+  Params p;
+  if (in.plan_summary.contains("params")) p = params_from_json(in.plan_summary["params"], (in.plan_csv.parent_path() / "plan.json").string());
   std::string rotors = panels(in, {{"O1 [rad/s]", "O1_radps", "O1_radps", "", 1.0}, {"O2 [rad/s]", "O2_radps", "O2_radps", "", 1.0}, {"O3 [rad/s]", "O3_radps", "O3_radps", "", 1.0}, {"O4 [rad/s]", "O4_radps", "O4_radps", "", 1.0}}, false);
   const std::string bounds = fmt::format(
       "set arrow 1 from graph 0, first {0} to graph 1, first {0} nohead lc rgb 'black' lw 1.5\n"

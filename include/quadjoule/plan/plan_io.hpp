@@ -18,12 +18,13 @@ nlohmann::json plan_summary(const PlanInfo& info, const Mission& mission, const 
 
 /// Stages plan.json (always) and, for a successful plan, plan.csv and plan_trajectory.json in `out`; after
 /// a failed plan any stale plan.csv / plan_trajectory.json are removed on commit. plan.json carries
-/// `trajectory_fnv1a64`, the checksum of the plan_trajectory.json beside it (check_plan_set).
+/// `trajectory_fnv1a64`, the checksum of the plan_trajectory.json beside it (check_plan_set). Both files
+/// record `params`, the parameters the plan was solved on (params_to_json), and their `params_fnv1a64`.
 void write_plan(OutputSet& out, const PlanResult& result, const Mission& mission, const PlannerSettings& settings,
-                double csv_dt = 0.01);
+                const Params& params, double csv_dt = 0.01);
 /// The same into `dir`, committed at once.
 void write_plan(const std::filesystem::path& dir, const PlanResult& result, const Mission& mission,
-                const PlannerSettings& settings, double csv_dt = 0.01);
+                const PlannerSettings& settings, const Params& params, double csv_dt = 0.01);
 /// What a flight reads from the plan.json beside a plan: the plan's energy and its trajectory's checksum.
 struct PlanSummary {
   double energy = 0.0;              ///< J, positive and finite
@@ -37,8 +38,22 @@ PlanSummary parse_plan_summary(std::string_view text, const std::string& origin)
 struct PlanSet {
   Trajectory trajectory;
   std::optional<double> energy;  ///< J; none without a plan.json
+  Params params;                 ///< what the trajectory is flown on (plan_params)
 };
-PlanSet load_plan_set(const std::filesystem::path& dir, const Params& params);
+/// `given`: the parameters of --params (none: not given), named `given_origin` in messages. The trajectory
+/// is built on plan_params(recorded, given).
+PlanSet load_plan_set(const std::filesystem::path& dir, const std::optional<Params>& given, const std::string& given_origin = "--params");
+/// The parameters a plan_trajectory.json records (`params`, written by write_plan), or none for a file
+/// without them (older files). A `params` that does not read back, or whose `params_fnv1a64` does not match
+/// it, is an InputError naming `origin`.
+std::optional<Params> recorded_params(const nlohmann::json& trajectory, const std::string& origin);
+/// The parameters to fly a plan on: the recorded ones when none are given; the given ones when the plan
+/// records none; otherwise the given ones must equal the recorded ones, or an InputError names every key
+/// that differs ("--params FILE: ... aero.quadratic_drag: 0.0 vs 0.03 ...").
+Params plan_params(const std::optional<Params>& recorded, const std::optional<Params>& given, const std::string& plan_origin,
+                   const std::string& given_origin);
+/// plan_params for a plan output directory (its plan_trajectory.json read for the recorded parameters).
+Params plan_params(const std::filesystem::path& dir, const std::optional<Params>& given, const std::string& given_origin = "--params");
 /// Throws InputError naming `origin` (plan.json) when `summary` names a trajectory checksum that
 /// `trajectory_text` (plan_trajectory.json) does not have: the two files come from different solves.
 void check_plan_set(const PlanSummary& summary, std::string_view trajectory_text, const std::string& origin);
