@@ -69,11 +69,12 @@ void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what
                 "default: the flight waits for it, so seeded flights are the same everywhere");
 }
 
-Mission flight_mission(const std::string& mission_file, const std::string& plan_dir, const Trajectory& plan, bool replan) {
-  if (replan && !plan_dir.empty() && mission_file.empty())
+Mission flight_mission(const std::optional<Mission>& given, const std::string& mission_file, const std::string& plan_dir,
+                       const Trajectory& plan, bool replan) {
+  if (replan && !plan_dir.empty() && !given)
     throw InputError("--replan with --plan needs --mission, the mission the plan was made for (the plan files do not hold its waypoints)");
-  const Mission mission = mission_file.empty() ? Mission{} : load_mission(mission_file);
-  if (!mission_file.empty() && !plan_dir.empty()) {
+  const Mission mission = given.value_or(Mission{});
+  if (given && !plan_dir.empty()) {
     const Vec3 a = plan.state(0.0).segment<3>(os::x), b = plan.state(plan.duration()).segment<3>(os::x);
     if ((a - mission.start).norm() > 0.01 || (b - mission.goal).norm() > 0.01)
       throw InputError(fmt::format("--plan {}: the plan flies ({:.2f}, {:.2f}, {:.2f}) -> ({:.2f}, {:.2f}, {:.2f}) m, not the start and goal of --mission {}",
@@ -111,7 +112,19 @@ const SensorSettings* SensorOptions::get() {
 Mission load_mission_noted(const std::string& path, const Params& params, const std::string& command) {
   const Mission m = load_mission(path);
   for (const std::string& note : mission_notes(m, params)) std::cerr << fmt::format("quadjoule {}: note: {}\n", command, note);
+  if (!m.wind.isZero()) warn_wind_without_drag(params, command, fmt::format("{}: wind [{:g}, {:g}, {:g}] m/s", path, m.wind.x(), m.wind.y(), m.wind.z()));
   return m;
+}
+
+std::optional<Mission> load_flight_mission(const std::string& mission_file, const Params& params, const std::string& command) {
+  if (mission_file.empty()) return std::nullopt;
+  return load_mission_noted(mission_file, params, command);
+}
+
+void warn_wind_without_drag(const Params& params, const std::string& command, const std::string& what) {
+  if (!params.aero.none()) return;
+  std::cerr << fmt::format("quadjoule {}: warning: {} given to a model without drag (aero.linear_drag [0, 0, 0], aero.quadratic_drag 0): "
+                           "it changes nothing; the drag model is --params presets/drag_model.yaml\n", command, what);
 }
 
 BatteryResult plan_battery(const Params& params, const Mission& mission, const Table& rows) {
@@ -167,11 +180,11 @@ Params flight_params(const std::string& params_file, const std::string& plan_dir
   return plan_params(plan_dir, given, "--params " + params_file);
 }
 
-FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command, const std::string& mission_file,
-                           double rotor_accel_weight) {
+FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command, const std::optional<Mission>& given,
+                           const std::string& mission_file, double rotor_accel_weight) {
   FlightPlan f;
-  if (plan_dir.empty() && !mission_file.empty()) {
-    const Mission mission = load_mission_noted(mission_file, params, command);
+  if (plan_dir.empty() && given) {
+    const Mission& mission = *given;
     const PlanResult r = plan_mission(params, mission, flight_planner(rotor_accel_weight));
     if (!succeeded(r.info.status)) {
       std::cerr << fmt::format("quadjoule {}: planning {} failed: {}: {}\n", command, mission_file, to_string(r.info.status), r.info.message);

@@ -37,8 +37,16 @@ struct FlightPlan {
 };
 /// The plan a flight command flies: --plan's files, else --mission planned first, else the default mission
 /// (planned with PlannerSettings::rotor_accel_weight `rotor_accel_weight`, 0: the exact problem).
+/// `mission` is --mission's, read once (load_flight_mission; none without --mission), `mission_file` its name.
 FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, const std::string& command,
-                           const std::string& mission_file = "", double rotor_accel_weight = 0.0);
+                           const std::optional<Mission>& mission = std::nullopt, const std::string& mission_file = "",
+                           double rotor_accel_weight = 0.0);
+/// --mission's mission for track and mc, read once (a pipe or /dev/stdin can be read only once), with its
+/// notes and warnings on stderr; none when `mission_file` is empty.
+std::optional<Mission> load_flight_mission(const std::string& mission_file, const Params& params, const std::string& command);
+/// One line on stderr, `quadjoule COMMAND: warning: WHAT ...`, when wind is given to a model without drag
+/// (aero.linear_drag and aero.quadratic_drag all zero), on which it changes neither plan nor flight.
+void warn_wind_without_drag(const Params& params, const std::string& command, const std::string& what);
 /// The parameters a flight command flies on: --params's (`params_file`, empty: none), or, with --plan, the
 /// ones the plan records (plan_params: a --params that differs from them is an InputError naming the keys).
 Params flight_params(const std::string& params_file, const std::string& plan_dir);
@@ -99,7 +107,8 @@ void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what
 /// The mission a re-planning flight flies: --mission's, or the built-in one; with --plan the plan must
 /// be the mission's (its ends on its start and goal), and --replan with --plan needs --mission (the plan
 /// files do not hold the waypoints). InputError otherwise.
-Mission flight_mission(const std::string& mission_file, const std::string& plan_dir, const Trajectory& plan, bool replan);
+Mission flight_mission(const std::optional<Mission>& mission, const std::string& mission_file, const std::string& plan_dir,
+                       const Trajectory& plan, bool replan);
 
 /// Ctrl-C for the long commands (plan, mc, tune, compare): between catch_sigint() and release_sigint(), SIGINT
 /// raises interrupted() instead of ending the process, and the command stops at its next step. One flag for

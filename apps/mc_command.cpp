@@ -290,11 +290,14 @@ int run_mc(const Common& common, McCliOptions& o) {
     if (o.replay >= 0) throw InputError("mc: --sweep and --replay do not go together (replay one run of one value instead)");
     spec = parse_sweep(o.sweep);
   }
-  FlightPlan fp = plan_for_flight(job.params, o.plan_dir, "mc", o.mission_file, o.rotor_accel_weight);
+  if ((ms.wind_speed > 0 || ms.gust > 0 || ms.turbulence != Turbulence::None) && ms.unmodelled_drag.isZero())
+    warn_wind_without_drag(job.params, "mc", "--wind, --gust or --turbulence (with --unmodelled-drag 0)");
+  const std::optional<Mission> given = load_flight_mission(o.mission_file, job.params, "mc");
+  FlightPlan fp = plan_for_flight(job.params, o.plan_dir, "mc", given, o.mission_file, o.rotor_accel_weight);
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   job.plan = std::move(fp.trajectory);
   job.energy_plan = fp.energy;
-  const Mission mission = flight_mission(o.mission_file, o.plan_dir, job.plan, o.replan.enabled);
+  const Mission mission = flight_mission(given, o.mission_file, o.plan_dir, job.plan, o.replan.enabled);
   if (o.replan.enabled) {
     if (launched_on_ranks()) throw InputError("mc --replan: not on MPI ranks yet (the re-plan figures are not gathered); run it in one process");
     ReplanSettings rs = o.replan.get();

@@ -57,6 +57,7 @@ int run_track(const Common& common, TrackCliOptions& o) {
     w.turbulence = parse_turbulence(o.turbulence);
     w.seed = o.wind_seed;
     topt.wind = w;
+    warn_wind_without_drag(plant, "track", o.turbulence == "none" ? "--wind" : o.wind.empty() ? "--turbulence" : "--wind and --turbulence");
   }
   // Ctrl-C stops the planning or the flight at its next step; nothing is written (exit 130).
   const StopOnSigint on_sigint;
@@ -65,10 +66,11 @@ int run_track(const Common& common, TrackCliOptions& o) {
     std::cerr << "quadjoule track: interrupted; nothing written\n";
     return static_cast<int>(ExitCode::Interrupted);
   };
-  const FlightPlan fp = plan_for_flight(p, o.plan_dir, "track", o.mission_file, o.rotor_accel_weight);
+  const std::optional<Mission> given = load_flight_mission(o.mission_file, p, "track");
+  const FlightPlan fp = plan_for_flight(p, o.plan_dir, "track", given, o.mission_file, o.rotor_accel_weight);
   if (interrupted().load()) return stopped();
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
-  const Mission mission = flight_mission(o.mission_file, o.plan_dir, fp.trajectory, o.replan.enabled);
+  const Mission mission = flight_mission(given, o.mission_file, o.plan_dir, fp.trajectory, o.replan.enabled);
   const std::optional<GeoPoint> origin = o.mission_file.empty() ? plan_origin(o.plan_dir) : mission.origin;
   if (o.replan.enabled) {
     ReplanSettings rs = o.replan.get();

@@ -1,6 +1,10 @@
 // The executable: help, version, parameter validation exit codes, and the open-loop sim outputs.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include <algorithm>
 #include <cctype>
 #include <filesystem>
 #include <fstream>
@@ -246,4 +250,90 @@ TEST(Cli, APlanCarriesItsParametersAndFlightsUseThemOrRefuseADifferentParamsFile
   // report draws the rotor-speed bounds of the plan's parameters.
   ASSERT_EQ(run_quadjoule("report " + plan.string()).exit_code, 0);
   EXPECT_NE(slurp(plan / "report" / "figures.gp").find("first 950 to graph 1"), std::string::npos);
+}
+
+TEST(Cli, WindGivenToAModelWithoutDragIsWarnedAboutOnceOnStderr) {
+  // On the built-in model (no drag) wind changes neither plan nor flight: each command says so in one line.
+  ScratchDir dir("wind-without-drag");
+  const std::string drag = " --params " + std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml";
+  const auto windy = dir.path / "windy.yaml";
+  write_text(windy, "goal: [4, 3, 2]\nwind: [-6, 0, 0]\n");
+  const std::string warning = "given to a model without drag (aero.linear_drag [0, 0, 0], aero.quadratic_drag 0): it changes nothing";
+  const auto count = [&](const std::string& text) {
+    std::size_t n = 0;
+    for (std::size_t at = text.find(warning); at != std::string::npos; at = text.find(warning, at + 1)) ++n;
+    return n;
+  };
+  const auto plan = run_quadjoule("plan --tolerance 1e-3 --mission " + windy.string() + " --out " + (dir.path / "p").string());
+  EXPECT_EQ(plan.exit_code, 0) << plan.output;
+  EXPECT_EQ(count(plan.output), 1u) << plan.output;
+  EXPECT_NE(plan.output.find("quadjoule plan: warning: " + windy.string() + ": wind [-6, 0, 0] m/s " + warning), std::string::npos) << plan.output;
+  const auto with_drag = run_quadjoule("plan --tolerance 1e-3 --mission " + windy.string() + drag + " --out " + (dir.path / "pd").string());
+  EXPECT_EQ(with_drag.exit_code, 0) << with_drag.output;
+  EXPECT_EQ(count(with_drag.output), 0u) << with_drag.output;
+
+  const std::string calm = (dir.path / "pd").string();  // a drag-model plan, flown on the drag model
+  const auto calm_plan = dir.path / "calm";
+  ASSERT_EQ(run_quadjoule("plan --tolerance 1e-3 --mission " + windy.string() + " --out " + calm_plan.string()).exit_code, 0);
+  const auto track = run_quadjoule("track --plan " + calm_plan.string() + " --wind 3 0 0 --turbulence light --max-extra-time 0 --out " + (dir.path / "t").string());
+  EXPECT_EQ(count(track.output), 1u) << track.output;
+  EXPECT_NE(track.output.find("quadjoule track: warning: --wind and --turbulence " + warning), std::string::npos) << track.output;
+  const auto track_drag = run_quadjoule("track --plan " + calm + " --wind 3 0 0 --max-extra-time 0 --out " + (dir.path / "td").string());
+  EXPECT_EQ(count(track_drag.output), 0u) << track_drag.output;
+  const auto mc = run_quadjoule("mc -n 1 --plan " + calm_plan.string() + " --wind 3 --unmodelled-drag 0 --out " + (dir.path / "m").string());
+  EXPECT_EQ(mc.exit_code, 0) << mc.output;
+  EXPECT_EQ(count(mc.output), 1u) << mc.output;
+  // mc's plant has 0.1 N s/m of drag of its own by default: its wind is felt, no warning.
+  const auto mc_felt = run_quadjoule("mc -n 1 --plan " + calm_plan.string() + " --wind 3 --out " + (dir.path / "m2").string());
+  EXPECT_EQ(count(mc_felt.output), 0u) << mc_felt.output;
+}
+
+TEST(Cli, AMissionFromAPipeOrStdinIsReadOnceWithItsEvents) {
+  // track read --mission twice: from /dev/stdin its events vanished (no re-plan), and a FIFO blocked forever.
+  ScratchDir dir("mission-once");
+  const auto mission = dir.path / "events.yaml";
+  write_text(mission, "goal: [10, 25, 15]\nevents:\n  - {t: 1.5, goal: [12, 25, 15]}\n");
+  const auto r = run_quadjoule("track --mission /dev/stdin --replan --out " + (dir.path / "t").string() + " < " + mission.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json j = qjtest::read_json(dir.path / "t" / "track.json");
+  ASSERT_TRUE(j["replan"]["records"].is_array()) << j.dump();
+  ASSERT_EQ(j["replan"]["records"].size(), 1u) << j["replan"].dump();
+  EXPECT_EQ(j["replan"]["records"][0]["trigger"], "event");
+  EXPECT_EQ(j["replan"]["records"][0]["outcome"], "switched");
+
+  const auto fifo = dir.path / "mission.fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  // The writer opens the FIFO once; a second open by the reader would wait for a writer that never comes.
+  const std::string cmd = "(cat " + mission.string() + " > " + fifo.string() + " &) ; timeout 120 " + std::string(QUADJOULE_EXE) +
+                          " track --mission " + fifo.string() + " --out " + (dir.path / "f").string() + " > /dev/null 2>&1";
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "124: the second open of the FIFO blocked";
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "f" / "track.json"));
+}
+
+TEST(Cli, YamlInputsAreCappedAt1MiBAndASecondDocumentIsRefused) {
+  // A 10 MB mission of one unknown key took 2.4 GB and 13 s before "unknown key"; the cap refuses it unread.
+  ScratchDir dir("yaml-caps");
+  const auto big = dir.path / "big.yaml";
+  {
+    std::ofstream out(big);
+    out << "junk: [";
+    for (int i = 0; i < 600000; ++i) out << "1, ";
+    out << "1]\n";
+  }
+  ASSERT_GT(std::filesystem::file_size(big), std::size_t{1} << 20);
+  for (const std::string flag : {"plan --mission", "plan --params", "track --controller"}) {
+    const auto r = run_quadjoule(flag + " " + big.string() + " --out " + (dir.path / "out").string());
+    EXPECT_EQ(r.exit_code, 2) << flag << ": " << r.output;
+    EXPECT_EQ(r.output, "quadjoule: error: " + big.string() + ": larger than the 1 MiB an input file may have\n") << flag;
+    EXPECT_FALSE(std::filesystem::exists(dir.path / "out")) << flag;
+  }
+  const auto two = dir.path / "two.yaml";
+  write_text(two, "vehicle: {mass: 0.7}\n---\nvehicle: {mass: 2}\n");
+  const auto r = run_quadjoule("params --params " + two.string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_EQ(r.output, "quadjoule: error: " + two.string() + ":3: a second YAML document (after `---`): one document per file\n");
+  const auto m = run_quadjoule("plan --mission " + two.string() + " --out " + (dir.path / "out").string());
+  EXPECT_EQ(m.exit_code, 2) << m.output;
 }

@@ -356,7 +356,7 @@ TEST(InputLimits, DeepJsonAndEndlessFilesAreBadInputNotACrash) {
   if (std::filesystem::exists("/dev/zero")) {
     const auto z = qjtest::run_quadjoule("params --params /dev/zero");
     EXPECT_EQ(z.exit_code, 2) << z.output;
-    EXPECT_NE(z.output.find("/dev/zero: larger than the 256 MiB an input file may have"), std::string::npos) << z.output;
+    EXPECT_NE(z.output.find("/dev/zero: larger than the 1 MiB an input file may have"), std::string::npos) << z.output;
   }
 }
 

@@ -151,8 +151,10 @@ Mission read(const YAML::Node& root, const std::string& origin) {
 }  // namespace
 
 Mission load_mission(const std::string& path) {
-  if (is_qgc_plan_file(path)) return load_qgc_mission(path);
-  return read(yamlio::load_file(path), path);
+  // Read once and told apart by its name or text: a pipe or /dev/stdin can be read only once.
+  const std::string text = read_text_file(path, yamlio::kMaxYamlBytes);
+  if (path.ends_with(".plan") || path.ends_with(".waypoints") || is_qgc_plan_text(text)) return parse_qgc_mission(text, path);
+  return read(yamlio::load_string(text, path), path);
 }
 Mission parse_mission(const std::string& text, const std::string& origin) {
   return read(yamlio::load_string(text, origin), origin);

@@ -311,7 +311,8 @@ std::string read_text_file(const std::string& path, std::size_t max_bytes) {
   while (file.read(buf, sizeof buf) || file.gcount() > 0) {
     text.append(buf, static_cast<std::size_t>(file.gcount()));
     if (text.size() > max_bytes)
-      throw InputError(fmt::format("{}: larger than the {} MiB an input file may have", path, max_bytes >> 20));
+      throw InputError(max_bytes >= (std::size_t{1} << 20) ? fmt::format("{}: larger than the {} MiB an input file may have", path, max_bytes >> 20)
+                                                             : fmt::format("{}: larger than the {} KiB an input file may have", path, max_bytes >> 10));
   }
   return text;
 }

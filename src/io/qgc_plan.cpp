@@ -465,8 +465,10 @@ std::string leading_text(const std::string& path) {
 }  // namespace
 
 bool is_qgc_plan_file(const std::string& path) {
-  if (path.ends_with(".plan") || path.ends_with(".waypoints")) return true;
-  const std::string head = leading_text(path);
+  return path.ends_with(".plan") || path.ends_with(".waypoints") || is_qgc_plan_text(leading_text(path));
+}
+
+bool is_qgc_plan_text(std::string_view head) {
   if (head.starts_with("QGC WPL")) return true;
   const std::size_t first = head.find_first_not_of(" \t\r\n");
   return first != std::string::npos && head[first] == '{' && head.find("\"fileType\"") != std::string::npos;

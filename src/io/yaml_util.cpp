@@ -40,7 +40,11 @@ void MapReader::record(const std::string& key) const {
 
 YAML::Node load_string(const std::string& text, const std::string& origin) {
   try {
-    YAML::Node n = YAML::Load(text);
+    // Every document is read, so that a second one (after `---`) is refused rather than silently dropped.
+    const std::vector<YAML::Node> docs = YAML::LoadAll(text);
+    if (docs.size() > 1)
+      throw InputError(fmt::format("{}: a second YAML document (after `---`): one document per file", line_of(origin, docs[1].Mark())));
+    YAML::Node n = docs.empty() ? YAML::Node() : docs.front();
     if (!n.IsDefined() || n.IsNull()) return YAML::Node(YAML::NodeType::Map);
     if (!n.IsMap()) throw InputError(fmt::format("{}:1: expected a YAML map at the top level", origin));
     return n;
@@ -49,7 +53,7 @@ YAML::Node load_string(const std::string& text, const std::string& origin) {
   }
 }
 
-YAML::Node load_file(const std::string& path) { return load_string(read_text_file(path), path); }
+YAML::Node load_file(const std::string& path) { return load_string(read_text_file(path, kMaxYamlBytes), path); }
 
 MapReader::MapReader(const YAML::Node& node, std::string key_path, std::string file)
     : node_(node), path_(std::move(key_path)), file_(std::move(file)) {

@@ -15,7 +15,11 @@
 
 namespace quadjoule::yamlio {
 
-/// Loads a YAML file; a missing file or a syntax error raises InputError naming file:line.
+/// A YAML input (mission, parameters, controller, tuner space) or a mission file is at most this long: they
+/// are a few kB, and yaml-cpp's document takes about 240 bytes of memory for each byte of input.
+inline constexpr std::size_t kMaxYamlBytes = std::size_t{1} << 20;
+/// Loads a YAML file (at most kMaxYamlBytes); a missing file, a larger one or a syntax error raises
+/// InputError naming file:line.
 YAML::Node load_file(const std::string& path);
 /// Parses YAML text (`origin` names it in messages).
 YAML::Node load_string(const std::string& text, const std::string& origin);

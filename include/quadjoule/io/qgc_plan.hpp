@@ -28,6 +28,8 @@ namespace quadjoule {
 /// Whether `path` names a QGroundControl plan: a .plan or .waypoints file, or one whose text starts with
 /// `QGC WPL` or is a JSON object (after white space) with a "fileType" key.
 bool is_qgc_plan_file(const std::string& path);
+/// The same test on a file's text (its start is enough): a file read once is told apart by its contents.
+bool is_qgc_plan_text(std::string_view text);
 /// Reads a QGroundControl plan file (JSON or WPL); InputError naming the file, the item and its command.
 Mission load_qgc_mission(const std::string& path);
 /// The same from text (`origin` names it in messages).
