@@ -121,6 +121,20 @@ std::optional<Mission> load_flight_mission(const std::string& mission_file, cons
   return load_mission_noted(mission_file, params, command);
 }
 
+bool events_refused(const std::optional<Mission>& mission, const std::string& mission_file, const std::string& command) {
+  if (!mission) return false;
+  const std::string why = event_refusal(*mission);
+  if (!why.empty()) std::cerr << fmt::format("quadjoule {}: planning {} failed: infeasible: {}\n", command, mission_file, why);
+  return !why.empty();
+}
+
+void check_event_times(const Mission& mission, const std::string& mission_file, double tf, double max_extra_time) {
+  for (std::size_t i = 0; i < mission.events.size(); ++i)
+    if (mission.events[i].t > tf + max_extra_time)
+      throw InputError(fmt::format("{}: events[{}].t: {:g} s is after the end of the flight, the plan's {:.3f} s + {:g} s of extra time (track --max-extra-time)",
+                                   mission_file, i, mission.events[i].t, tf, max_extra_time));
+}
+
 void warn_wind_without_drag(const Params& params, const std::string& command, const std::string& what) {
   if (!params.aero.none()) return;
   std::cerr << fmt::format("quadjoule {}: warning: {} given to a model without drag (aero.linear_drag [0, 0, 0], aero.quadratic_drag 0): "

@@ -44,6 +44,12 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
 /// --mission's mission for track and mc, read once (a pipe or /dev/stdin can be read only once), with its
 /// notes and warnings on stderr; none when `mission_file` is empty.
 std::optional<Mission> load_flight_mission(const std::string& mission_file, const Params& params, const std::string& command);
+/// A mission's events checked before any solve (event_refusal): when one cannot be flown, prints
+/// `quadjoule COMMAND: planning FILE failed: infeasible: REASON` and returns true (the command exits 3).
+bool events_refused(const std::optional<Mission>& mission, const std::string& mission_file, const std::string& command);
+/// An event after the end of the flight (the plan's `tf` plus `max_extra_time`) would hover until then:
+/// an InputError naming it.
+void check_event_times(const Mission& mission, const std::string& mission_file, double tf, double max_extra_time);
 /// One line on stderr, `quadjoule COMMAND: warning: WHAT ...`, when wind is given to a model without drag
 /// (aero.linear_drag and aero.quadratic_drag all zero), on which it changes neither plan nor flight.
 void warn_wind_without_drag(const Params& params, const std::string& command, const std::string& what);

@@ -293,11 +293,13 @@ int run_mc(const Common& common, McCliOptions& o) {
   if ((ms.wind_speed > 0 || ms.gust > 0 || ms.turbulence != Turbulence::None) && ms.unmodelled_drag.isZero())
     warn_wind_without_drag(job.params, "mc", "--wind, --gust or --turbulence (with --unmodelled-drag 0)");
   const std::optional<Mission> given = load_flight_mission(o.mission_file, job.params, "mc");
+  if (events_refused(given, o.mission_file, "mc")) return static_cast<int>(ExitCode::SolverFailed);
   FlightPlan fp = plan_for_flight(job.params, o.plan_dir, "mc", given, o.mission_file, o.rotor_accel_weight);
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   job.plan = std::move(fp.trajectory);
   job.energy_plan = fp.energy;
   const Mission mission = flight_mission(given, o.mission_file, o.plan_dir, job.plan, o.replan.enabled);
+  check_event_times(mission, o.mission_file, job.plan.duration(), TrackOptions{}.max_extra_time);
   if (o.replan.enabled) {
     if (launched_on_ranks()) throw InputError("mc --replan: not on MPI ranks yet (the re-plan figures are not gathered); run it in one process");
     ReplanSettings rs = o.replan.get();

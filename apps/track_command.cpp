@@ -67,10 +67,12 @@ int run_track(const Common& common, TrackCliOptions& o) {
     return static_cast<int>(ExitCode::Interrupted);
   };
   const std::optional<Mission> given = load_flight_mission(o.mission_file, p, "track");
+  if (events_refused(given, o.mission_file, "track")) return static_cast<int>(ExitCode::SolverFailed);
   const FlightPlan fp = plan_for_flight(p, o.plan_dir, "track", given, o.mission_file, o.rotor_accel_weight);
   if (interrupted().load()) return stopped();
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   const Mission mission = flight_mission(given, o.mission_file, o.plan_dir, fp.trajectory, o.replan.enabled);
+  check_event_times(mission, o.mission_file, fp.trajectory.duration(), topt.max_extra_time);
   const std::optional<GeoPoint> origin = o.mission_file.empty() ? plan_origin(o.plan_dir) : mission.origin;
   if (o.replan.enabled) {
     ReplanSettings rs = o.replan.get();

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -336,4 +337,39 @@ TEST(Cli, YamlInputsAreCappedAt1MiBAndASecondDocumentIsRefused) {
   EXPECT_EQ(r.output, "quadjoule: error: " + two.string() + ":3: a second YAML document (after `---`): one document per file\n");
   const auto m = run_quadjoule("plan --mission " + two.string() + " --out " + (dir.path / "out").string());
   EXPECT_EQ(m.exit_code, 2) << m.output;
+}
+
+TEST(Cli, EventsThatCannotBeFlownAreRefusedBeforeAnySolveOrFlight) {
+  // An event goal inside an obstacle, outside the geofence or below z_min was flown for 18.5 s (exit 4);
+  // an event at 3600 s on a 3.5 s plan hovered for an hour. Now: exit 3 with the reason before any solve,
+  // and exit 2 before any flight; nothing written.
+  ScratchDir dir("event-checks");
+  const std::string base = "goal: [10, 25, 15]\ngeofence: {min: [-5, -5, 0], max: [20, 30, 20]}\nspheres:\n  - {center: [0, 20, 10], radius: 2}\n";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"  - {t: 1.5, goal: [0, 20, 10]}\n", "events[0].goal (0, 20, 10) m is inside sphere obstacle 1"},
+      {"  - {t: 1.5, goal: [40, 20, 10]}\n", "events[0].goal (40, 20, 10) m is outside the geofence"},
+      {"  - {t: 1, goal: [9, 25, 15]}\n  - {t: 2, waypoints: [[1, 2, -3]]}\n", "events[1].waypoints[0] (1, 2, -3) m is below the altitude floor z_min = 0 m"}};
+  int i = 0;
+  for (const auto& [events, why] : cases) {
+    const auto file = dir.path / ("m" + std::to_string(i++) + ".yaml");
+    write_text(file, base + "events:\n" + events);
+    for (const std::string cmd : {"track --replan", "mc -n 1 --replan"}) {
+      const auto out = dir.path / "out";
+      const auto t0 = std::chrono::steady_clock::now();
+      const auto r = run_quadjoule(cmd + " --mission " + file.string() + " --out " + out.string());
+      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      EXPECT_EQ(r.exit_code, 3) << cmd << ": " << r.output;
+      const std::string name = cmd.substr(0, cmd.find(' '));
+      EXPECT_EQ(r.output, "quadjoule " + name + ": planning " + file.string() + " failed: infeasible: " + why + "\n") << cmd;
+      EXPECT_LT(wall, 1.0) << "s: refused before the solve (which takes over a second)";
+      EXPECT_FALSE(std::filesystem::exists(out)) << cmd;
+    }
+  }
+  const auto late = dir.path / "late.yaml";
+  write_text(late, "goal: [10, 25, 15]\nevents:\n  - {t: 3600, goal: [12, 25, 15]}\n");
+  const auto r = run_quadjoule("track --replan --max-extra-time 5 --mission " + late.string() + " --out " + (dir.path / "late").string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("quadjoule: error: " + late.string() + ": events[0].t: 3600 s is after the end of the flight, the plan's 3.548 s + 5 s of extra time"),
+            std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "late"));
 }

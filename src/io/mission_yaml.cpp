@@ -156,6 +156,34 @@ Mission load_mission(const std::string& path) {
   if (path.ends_with(".plan") || path.ends_with(".waypoints") || is_qgc_plan_text(text)) return parse_qgc_mission(text, path);
   return read(yamlio::load_string(text, path), path);
 }
+namespace {
+/// Why the point `p`, named `name`, is not a place the vehicle may be in `m`, or empty.
+std::string point_refusal(const Mission& m, const std::string& name, const Vec3& p) {
+  const std::string at = fmt::format("{} ({:g}, {:g}, {:g}) m", name, p.x(), p.y(), p.z());
+  if (p.z() < m.z_min - 1e-12) return fmt::format("{} is below the altitude floor z_min = {:g} m", at, m.z_min);
+  if (m.geofence && ((p.array() < m.geofence->min.array()).any() || (p.array() > m.geofence->max.array()).any()))
+    return fmt::format("{} is outside the geofence", at);
+  for (std::size_t s = 0; s < m.spheres.size(); ++s)
+    if ((p - m.spheres[s].center).norm() <= m.spheres[s].radius) return fmt::format("{} is inside sphere obstacle {}", at, s + 1);
+  for (std::size_t c = 0; c < m.cylinders.size(); ++c)
+    if (std::hypot(p.x() - m.cylinders[c].x, p.y() - m.cylinders[c].y) <= m.cylinders[c].radius)
+      return fmt::format("{} is inside cylinder obstacle {}", at, c + 1);
+  return {};
+}
+}  // namespace
+
+std::string event_refusal(const Mission& mission) {
+  for (std::size_t i = 0; i < mission.events.size(); ++i) {
+    const MissionEvent& e = mission.events[i];
+    if (e.goal)
+      if (std::string why = point_refusal(mission, fmt::format("events[{}].goal", i), *e.goal); !why.empty()) return why;
+    if (e.waypoints)
+      for (std::size_t w = 0; w < e.waypoints->size(); ++w)
+        if (std::string why = point_refusal(mission, fmt::format("events[{}].waypoints[{}]", i, w), (*e.waypoints)[w]); !why.empty()) return why;
+  }
+  return {};
+}
+
 Mission parse_mission(const std::string& text, const std::string& origin) {
   return read(yamlio::load_string(text, origin), origin);
 }

@@ -106,5 +106,9 @@ struct Mission {
 Mission load_mission(const std::string& path);
 /// A mission YAML text (`origin` names it in messages).
 Mission parse_mission(const std::string& yaml_text, const std::string& origin);
+/// Why the mission's events cannot be flown, or empty: an event goal or waypoint below z_min, outside the
+/// geofence or inside an obstacle ("events[1].goal (3, 4, -1) m is below the altitude floor z_min = 0 m"),
+/// the checks the planner makes of the start, goal and waypoints before any solve.
+std::string event_refusal(const Mission& mission);
 
 }  // namespace quadjoule
