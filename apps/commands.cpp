@@ -34,6 +34,11 @@ std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std
   return out;
 }
 
+void check_csv_rows(double rows, const std::string& file, const std::string& flags) {
+  if (rows > kMaxCsvRows)
+    throw InputError(fmt::format("{}: {} would have {:.0f} rows, more than the {:.0f} a CSV may have; sample it more coarsely", flags, file, rows, kMaxCsvRows));
+}
+
 void add_rotor_accel_weight_option(CLI::App* cmd, double& weight) {
   cmd->add_option("--rotor-accel-weight", weight, "W s^4/rad^4: PlannerSettings::rotor_accel_weight of the plan made here (not of --plan's) "
                   "and of the re-plans; an opt-in setting, smoother rotor commands for a slightly dearer plan (docs/planner.md); 0: the exact problem")
@@ -284,6 +289,8 @@ void add_sim_command(CLI::App& app, Common& common, Runner& run) {
     common.out_dir = out;
     run = [&common] {
       const Params p = effective_params(common);
+      check_csv_rows(std::floor(opt.duration / (opt.dt * std::max(1.0, std::round(opt.record_period / opt.dt)))) + 1, "sim.csv",
+                     fmt::format("--duration {:g} --dt {:g} --record-period {:g}", opt.duration, opt.dt, opt.record_period));
       RotorProfile profile;
       if (!profile_file.empty()) profile = RotorProfile::from_table(read_csv(profile_file), profile_file);
       const OpenLoopResult r = simulate_open_loop(p, profile, opt);

@@ -24,6 +24,12 @@ struct Common {
   bool json = false;        ///< --json: print the summary JSON on stdout
 };
 
+/// A CSV a command writes has at most this many rows (plan --csv-dt with --tf, sim --dt with
+/// --record-period): a plan.csv row is about 400 bytes, so 1,000,000 rows are 0.4 GB of text.
+inline constexpr double kMaxCsvRows = 1e6;
+/// InputError "FLAGS: FILE would have N rows, more than the 1000000 a CSV may have" when `rows` exceeds it.
+void check_csv_rows(double rows, const std::string& file, const std::string& flags);
+
 /// Adds `--out` to `cmd` with its own default; the command's callback copies it into common.out_dir
 /// (one shared variable with per-command defaults would keep only the last command's default).
 std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std::string& help = "output directory");

@@ -2,7 +2,13 @@
 #include <fmt/format.h>
 
 #include <CLI/CLI.hpp>
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <cstdlib>
 #include <iostream>
 #include <string>
@@ -27,6 +33,44 @@ std::string non_finite_flag(const CLI::App& app) {
     if (const std::string inner = non_finite_flag(*sub); !inner.empty()) return inner;
   }
   return {};
+}
+
+/// A CLI11 parse error as the one line every error is: CLI11's own text, its lines joined.
+std::string one_line(std::string text) {
+  while (!text.empty() && text.back() == '\n') text.pop_back();
+  for (std::size_t at = text.find('\n'); at != std::string::npos; at = text.find('\n', at)) text.replace(at, 1, "; ");
+  return text;
+}
+
+/// Runs the chosen command and maps its errors to the exit codes of docs/cli.md.
+int run_command(const quadjoule::cli::Runner& run) {
+  using namespace quadjoule;
+  try {
+    return run ? run() : static_cast<int>(ExitCode::Internal);
+  } catch (const InputError& e) {
+    std::cerr << "quadjoule: error: " << e.what() << "\n";
+    return static_cast<int>(ExitCode::BadInput);
+  } catch (const PlanningError& e) {
+    std::cerr << "quadjoule: error: " << e.what() << "\n";
+    return static_cast<int>(ExitCode::SolverFailed);
+  } catch (const IoError& e) {
+    std::cerr << "quadjoule: error: " << e.what() << "\n";
+    return static_cast<int>(ExitCode::BadInput);
+  } catch (const std::exception& e) {
+    std::cerr << "quadjoule: internal error: " << e.what() << "\n";
+    return static_cast<int>(ExitCode::Internal);
+  }
+}
+
+/// What was printed must have reached stdout: a full disk (> /dev/full) or a failed pipe is exit 2 (the
+/// command's files, if any, are published by then), not a silent 0.
+int check_stdout(int rc) {
+  errno = 0;
+  std::cout.flush();
+  const bool failed = std::cout.fail() || std::fflush(stdout) != 0 || std::ferror(stdout);
+  if (!failed) return rc;
+  std::cerr << "quadjoule: error: stdout: cannot write the output (" << (errno ? std::strerror(errno) : "write error") << ")\n";
+  return rc == 0 ? static_cast<int>(quadjoule::ExitCode::BadInput) : rc;
 }
 }  // namespace
 
@@ -58,29 +102,21 @@ int main(int argc, char** argv) {
   cli::Runner run;
   cli::add_commands(app, common, run);
 
+  // A closed stdout: the first file a command opens would take its descriptor and receive the summary.
+  if (::fcntl(STDOUT_FILENO, F_GETFD) == -1) {
+    std::cerr << "quadjoule: error: stdout is closed; nothing was run\n";
+    return static_cast<int>(ExitCode::BadInput);
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : static_cast<int>(ExitCode::BadInput);
+    if (e.get_exit_code() == 0) return check_stdout(app.exit(e));  // --help, --version
+    std::cerr << "quadjoule: error: " << one_line(e.what()) << " (see quadjoule --help)\n";
+    return static_cast<int>(ExitCode::BadInput);
   }
   if (const std::string bad = non_finite_flag(app); !bad.empty()) {
     std::cerr << "quadjoule: error: " << bad << "\n";
     return static_cast<int>(ExitCode::BadInput);
   }
-  try {
-    return run ? run() : static_cast<int>(ExitCode::Internal);
-  } catch (const InputError& e) {
-    std::cerr << "quadjoule: error: " << e.what() << "\n";
-    return static_cast<int>(ExitCode::BadInput);
-  } catch (const PlanningError& e) {
-    std::cerr << "quadjoule: error: " << e.what() << "\n";
-    return static_cast<int>(ExitCode::SolverFailed);
-  } catch (const IoError& e) {
-    std::cerr << "quadjoule: error: " << e.what() << "\n";
-    return static_cast<int>(ExitCode::BadInput);
-  } catch (const std::exception& e) {
-    std::cerr << "quadjoule: internal error: " << e.what() << "\n";
-    return static_cast<int>(ExitCode::Internal);
-  }
+  return check_stdout(run_command(run));
 }

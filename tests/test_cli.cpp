@@ -373,3 +373,50 @@ TEST(Cli, EventsThatCannotBeFlownAreRefusedBeforeAnySolveOrFlight) {
             std::string::npos) << r.output;
   EXPECT_FALSE(std::filesystem::exists(dir.path / "late"));
 }
+
+TEST(Cli, FlagProductsThatWouldWriteMoreThanAMillionCsvRowsAreRefusedBeforeAnyWork) {
+  // plan --csv-dt 1e-4 --tf 3600 reached 10.5 GB before it was killed; sim --dt 1e-6 --record-period 1e-6
+  // took 428 MB per simulated second.
+  ScratchDir dir("csv-caps");
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto plan = run_quadjoule("plan --tf 3600 --csv-dt 1e-4 --out " + (dir.path / "p").string());
+  EXPECT_EQ(plan.exit_code, 2) << plan.output;
+  EXPECT_EQ(plan.output, "quadjoule: error: --csv-dt 0.0001 (tf 3600 s): plan.csv would have 36000002 rows, more than the 1000000 a CSV may have; sample it more coarsely\n");
+  const auto sim = run_quadjoule("sim --duration 3600 --dt 1e-6 --record-period 1e-6 --out " + (dir.path / "s").string());
+  EXPECT_EQ(sim.exit_code, 2) << sim.output;
+  EXPECT_NE(sim.output.find("sim.csv would have 3600000001 rows, more than the 1000000 a CSV may have"), std::string::npos) << sim.output;
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 2.0) << "s: refused before any work";
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "p"));
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "s"));
+  // Under the cap: written as before.
+  const auto ok = run_quadjoule("sim --duration 1 --dt 1e-5 --record-period 1e-5 --out " + (dir.path / "ok").string());
+  EXPECT_EQ(ok.exit_code, 0) << ok.output;
+}
+
+TEST(Cli, AStdoutThatCannotBeWrittenIsExit2AndParseErrorsAreOneLine) {
+  ScratchDir dir("stdout-errors");
+  // stdout redirected as `redirect`, stderr into a file: the exit code and what stderr said.
+  const auto run = [&](const std::string& args, const std::string& redirect) {
+    const auto err = dir.path / "stderr.txt";
+    const int status = std::system((std::string(QUADJOULE_EXE) + " " + args + " " + redirect + " 2> " + err.string()).c_str());
+    return std::make_pair(WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(err));
+  };
+  if (std::filesystem::exists("/dev/full")) {
+    for (const std::string& args : std::vector<std::string>{"params", "params --json", "plan --tolerance 1e-2 --json --out " + (dir.path / "p").string()}) {
+      const auto [rc, err] = run(args, "> /dev/full");
+      EXPECT_EQ(rc, 2) << args << ": " << err;
+      EXPECT_NE(err.find("quadjoule: error: stdout: cannot write the output (No space left on device)"), std::string::npos) << args << ": " << err;
+    }
+  }
+  const auto [rc, err] = run("params", ">&-");
+  EXPECT_EQ(rc, 2) << err;
+  EXPECT_EQ(err, "quadjoule: error: stdout is closed; nothing was run\n");
+  EXPECT_EQ(run_quadjoule("params > /dev/null").exit_code, 0);
+  // CLI11's errors in the one-line form of every other error.
+  for (const std::string args : {"sim --dt -1", "sim --bogus", "plan --tf", "", "track --preset fast"}) {
+    const auto r = run_quadjoule(args);
+    EXPECT_EQ(r.exit_code, 2) << args << ": " << r.output;
+    EXPECT_EQ(r.output.rfind("quadjoule: error: ", 0), 0u) << args << ": " << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << args << ": " << r.output;
+  }
+}
