@@ -39,6 +39,13 @@ void check_csv_rows(double rows, const std::string& file, const std::string& fla
     throw InputError(fmt::format("{}: {} would have {:.0f} rows, more than the {:.0f} a CSV may have; sample it more coarsely", flags, file, rows, kMaxCsvRows));
 }
 
+void check_sample_time(const ControllerSettings& settings, double plant_dt, const std::string& controller_file) {
+  const long ratio = std::lround(settings.Ts / plant_dt);
+  if (ratio >= 1 && std::abs(static_cast<double>(ratio) * plant_dt - settings.Ts) <= 1e-9) return;
+  throw InputError(fmt::format("{}: Ts: {:g} s is not a whole number of plant steps of {:g} s (track --plant-dt); give a Ts that is, or a finer --plant-dt",
+                               controller_file.empty() ? "preset " + settings.name : controller_file, settings.Ts, plant_dt));
+}
+
 void add_rotor_accel_weight_option(CLI::App* cmd, double& weight) {
   cmd->add_option("--rotor-accel-weight", weight, "W s^4/rad^4: PlannerSettings::rotor_accel_weight of the plan made here (not of --plan's) "
                   "and of the re-plans; an opt-in setting, smoother rotor commands for a slightly dearer plan (docs/planner.md); 0: the exact problem")

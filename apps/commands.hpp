@@ -30,6 +30,10 @@ inline constexpr double kMaxCsvRows = 1e6;
 /// InputError "FLAGS: FILE would have N rows, more than the 1000000 a CSV may have" when `rows` exceeds it.
 void check_csv_rows(double rows, const std::string& file, const std::string& flags);
 
+/// The controller's inner sample time must be a whole number of plant steps: an InputError naming the
+/// controller file (or the preset) and the key, before anything runs.
+void check_sample_time(const ControllerSettings& settings, double plant_dt, const std::string& controller_file);
+
 /// Adds `--out` to `cmd` with its own default; the command's callback copies it into common.out_dir
 /// (one shared variable with per-command defaults would keep only the last command's default).
 std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std::string& help = "output directory");

@@ -77,6 +77,9 @@ void add_compare_command(CLI::App& app, Common& common, Runner& run) {
       const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
       Mission m = o.mission_file.empty() ? Mission{} : load_mission_noted(o.mission_file, p, "compare");
       if (o.yaw_deviation >= 0.0) m.bounds.yaw_deviation_deg = o.yaw_deviation;
+      if (m.route_length() < 1e-2)  // the baselines (minimum snap, the trapezoid) have no route to fly
+        throw InputError(fmt::format("{}: goal: the route from the start has no length ({:.3g} m); compare needs one to fly",
+                                     o.mission_file.empty() ? std::string("mission") : o.mission_file, m.route_length()));
       ControllerSettings cs = preset(o.preset);
       if (!o.controller_file.empty()) cs = load_controller(o.controller_file, cs);
       o.settings.robustness = robustness_case(o.seed);

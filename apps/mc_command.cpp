@@ -284,7 +284,10 @@ int run_mc(const Common& common, McCliOptions& o) {
   ms.unmodelled_drag = Vec3::Constant(ms.unmodelled_drag(0));
   McJob job{common, o, flight_params(common.params_file, o.plan_dir), preset(o.preset_name), {}, 0.0, common.out_dir};
   if (!o.controller_file.empty()) job.settings = load_controller(o.controller_file, job.settings);
+  check_sample_time(job.settings, TrackOptions{}.plant_dt, o.controller_file);
   ms.turbulence = parse_turbulence(o.turbulence);
+  if (o.replay >= ms.runs)
+    throw InputError(fmt::format("mc: --replay {}: the table has runs 0 to {} (-n {})", o.replay, ms.runs - 1, ms.runs));
   std::optional<SweepSpec> spec;
   if (!o.sweep.empty()) {
     if (o.replay >= 0) throw InputError("mc: --sweep and --replay do not go together (replay one run of one value instead)");

@@ -55,7 +55,8 @@ int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const
   int n = 0;
   char c1 = 0, c2 = 0;
   std::istringstream ss(o.sweep);
-  if (!(ss >> a >> c1 >> b >> c2 >> n) || c1 != ':' || c2 != ':' || !(a > 0) || !(b >= a) || n < 1 || n > 1000)
+  const bool read = static_cast<bool>(ss >> a >> c1 >> b >> c2 >> n) && (ss >> std::ws).eof();  // nothing after N (3:4:2:99)
+  if (!read || c1 != ':' || c2 != ':' || !(a > 0) || !(b >= a) || n < 1 || n > 1000)
     throw InputError(fmt::format("--sweep-tf: '{}' is not A:B:N with 0 < A <= B and 1 <= N <= 1000", o.sweep));
   OutputSet files(common.out_dir);
   const StopOnSigint on_sigint;

@@ -48,6 +48,7 @@ int run_track(const Common& common, TrackCliOptions& o) {
   const Params p = flight_params(common.params_file, o.plan_dir);
   ControllerSettings s = preset(o.preset);
   if (!o.controller_file.empty()) s = load_controller(o.controller_file, s);
+  check_sample_time(s, o.track.plant_dt, o.controller_file);
   const Params plant = flight_plant(p, s, o.actuator);
   TrackOptions topt = o.track;
   if (const SensorSettings* ss = o.sensors.get()) topt.sensors = *ss;

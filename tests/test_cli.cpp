@@ -420,3 +420,38 @@ TEST(Cli, AStdoutThatCannotBeWrittenIsExit2AndParseErrorsAreOneLine) {
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << args << ": " << r.output;
   }
 }
+
+TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedInOneLineBeforeAnyWork) {
+  ScratchDir dir("silently-accepted");
+  const auto plan = dir.path / "plan";
+  ASSERT_EQ(run_quadjoule("plan --tolerance 1e-2 --out " + plan.string()).exit_code, 0);
+  const auto ts = dir.path / "ts.yaml";
+  write_text(ts, "Ts: 0.0001\n");  // the documented minimum, but not a multiple of the 1 ms plant step
+  const auto same = dir.path / "same.yaml";
+  write_text(same, "start: [1, 2, 3]\ngoal: [1, 2, 3]\n");
+  // plan_trajectory.json with a wind no mission may have (1e6 m/s flew into NaN in track.csv).
+  std::string text = slurp(plan / "plan_trajectory.json");
+  const auto at = text.find("\"wind_mps\":[0.0,0.0,0.0]");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 24, "\"wind_mps\":[1e6,0.0,0.0]");
+  std::filesystem::create_directories(dir.path / "windy");
+  write_text(dir.path / "windy" / "plan_trajectory.json", text);
+  const auto out = dir.path / "out" / "deep";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"track --plan " + plan.string() + " --controller " + ts.string(), ts.string() + ": Ts: 0.0001 s is not a whole number of plant steps of 0.001 s"},
+      {"mc -n 1 --plan " + plan.string() + " --controller " + ts.string(), ts.string() + ": Ts: 0.0001 s is not a whole number of plant steps"},
+      {"plan --sweep-tf 3:4:2:99", "--sweep-tf: '3:4:2:99' is not A:B:N"},
+      {"mc -n 3 --replay 5 --plan " + plan.string(), "mc: --replay 5: the table has runs 0 to 2 (-n 3)"},
+      {"compare --mission " + same.string(), same.string() + ": goal: the route from the start has no length (0 m)"},
+      {"track --plan " + (dir.path / "windy").string(), "plan_trajectory.json: wind_mps: |wind| = 1e+06 m/s; at most 30 m/s"}};
+  for (const auto& [args, why] : cases) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto r = run_quadjoule(args + " --out " + out.string());
+    EXPECT_EQ(r.exit_code, 2) << args << ": " << r.output;
+    EXPECT_EQ(r.output.rfind("quadjoule: error: ", 0), 0u) << args << ": " << r.output;
+    EXPECT_NE(r.output.find(why), std::string::npos) << args << ": " << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << args << ": " << r.output;
+    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0) << args << ": before any solve or flight";
+    EXPECT_FALSE(std::filesystem::exists(dir.path / "out")) << args << ": nothing written, no parent made";
+  }
+}

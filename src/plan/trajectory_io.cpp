@@ -149,6 +149,8 @@ Trajectory trajectory_from_json(const nlohmann::json& j, const Params& params, c
   if (j.contains("wind_mps")) {
     const Eigen::VectorXd w = vector(j["wind_mps"], "wind_mps");
     if (w.size() != 3) throw fail("wind_mps", fmt::format("expected 3 numbers, got {}", w.size()));
+    // The mission's own bound on the wind (docs/mission.md): 1e6 m/s flew into NaN.
+    if (w.norm() > 30.0) throw fail("wind_mps", fmt::format("|wind| = {:g} m/s; at most 30 m/s", w.norm()));
     wind = w;
   }
   return Trajectory(params, std::move(out), control_limit, wind);
