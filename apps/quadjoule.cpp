@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <cstdlib>
 #include <iostream>
 #include <string>
@@ -55,6 +56,10 @@ int run_command(const quadjoule::cli::Runner& run) {
     return static_cast<int>(ExitCode::SolverFailed);
   } catch (const IoError& e) {
     std::cerr << "quadjoule: error: " << e.what() << "\n";
+    return static_cast<int>(ExitCode::BadInput);
+  } catch (const std::filesystem::filesystem_error& e) {
+    // A path that cannot be read (a symbolic link loop in a report's directory, a permission): bad input.
+    std::cerr << "quadjoule: error: " << (e.path1().empty() ? std::string() : e.path1().string() + ": ") << e.code().message() << "\n";
     return static_cast<int>(ExitCode::BadInput);
   } catch (const std::exception& e) {
     std::cerr << "quadjoule: internal error: " << e.what() << "\n";

@@ -455,3 +455,16 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedInOneLineBeforeAnyWork) {
     EXPECT_FALSE(std::filesystem::exists(dir.path / "out")) << args << ": nothing written, no parent made";
   }
 }
+
+TEST(Cli, AReportDirectoryWithASymbolicLinkLoopIsBadInputNamingTheLink) {
+  // It was exit 1, "internal error: filesystem error: status: Too many levels of symbolic links".
+  ScratchDir dir("report-link-loop");
+  ASSERT_EQ(run_quadjoule("plan --tolerance 1e-2 --out " + (dir.path / "plan").string()).exit_code, 0);
+  std::filesystem::create_symlink("b", dir.path / "a");
+  std::filesystem::create_symlink("a", dir.path / "b");
+  const auto r = run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_EQ(r.output.rfind("quadjoule: error: " + dir.path.string() + "/", 0), 0u) << r.output;
+  EXPECT_NE(r.output.find(": Too many levels of symbolic links\n"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "report"));
+}
