@@ -3,8 +3,11 @@
 // iterations, wall time and peak memory. Each mission is planned in a child process of its own so that its
 // peak resident set size is its own. Usage: bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance
 // TOL] [--initial-end-width S] [--initial-waypoint-width S] [--initial-growth G] [--initial-points N]
-// [--yaw-rate-weight W] [--rotor-accel-weight W] [--refinement-target F] [--params FILE] [--json FILE]. Targets (docs/planner.md): median <= 1 s, each <= 5 s, default <= 0.5 s,
-// <= 200 MB. bench/missions_more holds missions outside the set.
+// [--yaw-rate-weight W] [--rotor-accel-weight W] [--refinement-target F] [--params FILE] [--solver
+// ipopt|riccati|both] [--json FILE]. With --solver both each mission is planned by both backends in the
+// same run and printed side by side with the ratio of their wall times (docs/solver.md). Targets
+// (docs/planner.md): median <= 1 s, each <= 5 s, default <= 0.5 s, <= 200 MB. bench/missions_more holds
+// missions outside the set.
 #include <fmt/format.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -33,7 +36,10 @@ nlohmann::json plan_one(const std::filesystem::path& file, const Params& params,
   const PlanResult r = plan_mission(params, m, settings);
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
-  return {{"mission", file.stem().string()},        {"status", to_string(r.info.status)},
+  int riccati_meshes = 0;
+  for (const auto& h : r.info.history) riccati_meshes += h.solver == "riccati" ? 1 : 0;
+  return {{"riccati_meshes", riccati_meshes},
+          {"mission", file.stem().string()},        {"status", to_string(r.info.status)},
           {"tf_s", r.info.tf},                       {"energy_J", r.info.energy},
           {"intervals", r.info.mesh_intervals},      {"nodes", r.info.nodes},
           {"mesh_iterations", r.info.history.size()}, {"nlp_iterations", r.info.nlp_iterations},
@@ -78,11 +84,56 @@ nlohmann::json plan_in_child(const std::filesystem::path& file, const Params& pa
   return nlohmann::json::parse(text);
 }
 
+double median_of(std::vector<double> w) {
+  std::sort(w.begin(), w.end());
+  return w.size() % 2 ? w[w.size() / 2] : 0.5 * (w[w.size() / 2 - 1] + w[w.size() / 2]);
+}
+
+/// --solver both: each mission by IPOPT and by the Riccati interior point, side by side.
+void compare_backends(const std::vector<std::filesystem::path>& files, const Params& params, PlannerSettings settings, nlohmann::json& all) {
+  std::cout << fmt::format("{:<20} | {:<11} {:>10} {:>8} {:>4} {:>5} {:>6} {:>7} {:>6} | {:<11} {:>10} {:>8} {:>7} {:>5} {:>6} {:>7} {:>6} | {:>8} {:>8} {:>6}\n",
+                           "mission", "ipopt", "E [J]", "tf [s]", "mesh", "its", "ms/it", "wall s", "RSS MB", "riccati", "E [J]", "tf [s]",
+                           "mesh", "its", "ms/it", "wall s", "RSS MB", "dE rel", "dtf [s]", "ratio");
+  std::vector<double> wi, wr, ratios;
+  for (const auto& f : files) {
+    settings.solver = PlanSolver::Ipopt;
+    const nlohmann::json a = plan_in_child(f, params, settings);
+    settings.solver = PlanSolver::Riccati;
+    const nlohmann::json b = plan_in_child(f, params, settings);
+    all.push_back({{"mission", f.stem().string()}, {"ipopt", a}, {"riccati", b}});
+    if (!a.contains("tf_s") || !b.contains("tf_s")) {
+      std::cout << fmt::format("{:<20} | {} {} | {} {}\n", f.stem().string(), a["status"].get<std::string>(), a["message"].get<std::string>(),
+                               b["status"].get<std::string>(), b["message"].get<std::string>());
+      continue;
+    }
+    const auto cols = [](const nlohmann::json& r, bool meshes_by_riccati) {
+      const int its = r["nlp_iterations"].get<int>();
+      const std::string mesh = meshes_by_riccati ? fmt::format("{}/{}", r["riccati_meshes"].get<int>(), r["mesh_iterations"].get<int>())
+                                                 : fmt::format("{}", r["mesh_iterations"].get<int>());
+      return fmt::format("{:<11} {:>10.3f} {:>8.4f} {:>4} {:>5} {:>6.1f} {:>7.3f} {:>6.1f}", r["status"].get<std::string>().substr(0, 11),
+                         r["energy_J"].get<double>(), r["tf_s"].get<double>(), mesh, its,
+                         1e3 * r["wall_s"].get<double>() / std::max(1, its), r["wall_s"].get<double>(), r["peak_rss_MB"].get<double>());
+    };
+    const double ea = a["energy_J"].get<double>(), eb = b["energy_J"].get<double>();
+    const double ratio = a["wall_s"].get<double>() / std::max(1e-9, b["wall_s"].get<double>());
+    wi.push_back(a["wall_s"].get<double>());
+    wr.push_back(b["wall_s"].get<double>());
+    ratios.push_back(ratio);
+    std::cout << fmt::format("{:<20} | {} | {} | {:>8.1e} {:>8.1e} {:>6.2f}\n", f.stem().string(), cols(a, false), cols(b, true),
+                             (eb - ea) / std::abs(ea), b["tf_s"].get<double>() - a["tf_s"].get<double>(), ratio);
+    std::cout.flush();
+  }
+  if (wi.empty()) return;
+  std::cout << fmt::format("median wall: ipopt {:.3f} s, riccati {:.3f} s; max: ipopt {:.3f} s, riccati {:.3f} s; ratio (ipopt / riccati) median {:.2f}, min {:.2f}\n",
+                           median_of(wi), median_of(wr), *std::max_element(wi.begin(), wi.end()), *std::max_element(wr.begin(), wr.end()),
+                           median_of(ratios), *std::min_element(ratios.begin(), ratios.end()));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::filesystem::path dir = QUADJOULE_MISSIONS_DIR;
-  std::string params_file, json_file;
+  std::string params_file, json_file, solver = "ipopt";
   PlannerSettings settings;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -94,7 +145,7 @@ int main(int argc, char** argv) {
       std::cout << "bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance TOL] [--initial-end-width S]\n"
                    "               [--initial-waypoint-width S] [--initial-growth G] [--initial-points N]\n"
                    "               [--yaw-rate-weight W] [--rotor-accel-weight W] [--refinement-target F] [--params FILE]\n"
-                   "               [--json FILE]\n"
+                   "               [--solver ipopt|riccati|both] [--json FILE]\n"
                    "Plans every DIR/*.yaml (default: the repository's bench/missions) on --params (default:\n"
                    "presets/drag_model.yaml) and prints a table. The --initial-* flags set the first mesh\n"
                    "(PlannerSettings, docs/planner.md): its interval at a hover end [s] (default 0.04; 0: the\n"
@@ -102,7 +153,9 @@ int main(int argc, char** argv) {
                    "toward a phase's middle (2) and the points per interval (4). --yaw-rate-weight sets\n"
                    "PlannerSettings::yaw_rate_weight [W s^2/rad^2] (default 0.1; 0: the problem of docs/ocp.md),\n"
                    "--rotor-accel-weight PlannerSettings::rotor_accel_weight [W s^4/rad^4] (default 0),\n"
-                   "--refinement-target PlannerSettings::refinement_target (default 0.1; 1: the published ph rule).\n";
+                   "--refinement-target PlannerSettings::refinement_target (default 0.1; 1: the published ph rule).\n"
+                   "--solver picks the NLP backend (PlannerSettings::solver, default ipopt); both plans each mission\n"
+                   "with each backend in the same run and prints them side by side with the wall-time ratio.\n";
       return 0;
     } else if (a == "--dir") {
       dir = next();
@@ -126,6 +179,10 @@ int main(int argc, char** argv) {
       settings.rotor_accel_weight = std::stod(next());
     } else if (a == "--params") {
       params_file = next();
+    } else if (a == "--solver") {
+      solver = next();
+      if (solver != "ipopt" && solver != "riccati" && solver != "both") throw InputError("bench_missions: --solver must be ipopt, riccati or both");
+      settings.solver = solver == "riccati" ? PlanSolver::Riccati : PlanSolver::Ipopt;
     } else if (a == "--json") {
       json_file = next();
     } else {
@@ -140,6 +197,11 @@ int main(int argc, char** argv) {
     if (e.path().extension() == ".yaml") files.push_back(e.path());
   std::sort(files.begin(), files.end());
   nlohmann::json all = nlohmann::json::array();
+  if (solver == "both") {
+    compare_backends(files, params, settings, all);
+    if (!json_file.empty()) std::ofstream(json_file) << all.dump(2) << "\n";
+    return 0;
+  }
   std::cout << fmt::format("{:<20} {:<22} {:>9} {:>10} {:>5} {:>6} {:>4} {:>5} {:>9} {:>8} {:>7}\n", "mission", "status", "tf [s]",
                            "E [J]", "ivals", "nodes", "mesh", "ipopt", "err", "wall [s]", "RSS MB");
   std::vector<double> walls;
@@ -160,10 +222,8 @@ int main(int argc, char** argv) {
     std::cout.flush();
   }
   if (!walls.empty()) {
-    std::vector<double> w = walls;
-    std::sort(w.begin(), w.end());
-    const double median = w.size() % 2 ? w[w.size() / 2] : 0.5 * (w[w.size() / 2 - 1] + w[w.size() / 2]);
-    std::cout << fmt::format("median wall {:.2f} s, max {:.2f} s over {} missions\n", median, w.back(), w.size());
+    std::cout << fmt::format("median wall {:.2f} s, max {:.2f} s over {} missions\n", median_of(walls),
+                             *std::max_element(walls.begin(), walls.end()), walls.size());
   }
   if (!json_file.empty()) std::ofstream(json_file) << all.dump(2) << "\n";
   return 0;

@@ -160,8 +160,9 @@ TEST(InteriorPoint, WithPathRowsTheSpeedBoundAndAnObstacleItFindsIpoptsOptimum) 
 namespace quadjoule {
 namespace {
 
-TEST(PlannerSolver, TheRiccatiBackendPlansTheDefaultMissionToIpoptsAnswer) {
-  const Params params;  // built-in model: one phase, the speed bound's path rows
+/// The default mission by both backends on `params`: the same answer, every mesh by quadjoule's own
+/// solver, each to its tolerance (not IPOPT's acceptable level, where a step's round-off stalls it).
+void expect_riccati_plans_the_default_mission(const Params& params, const char* label) {
   PlannerSettings ipopt;
   PlannerSettings riccati;
   riccati.solver = PlanSolver::Riccati;
@@ -175,8 +176,22 @@ TEST(PlannerSolver, TheRiccatiBackendPlansTheDefaultMissionToIpoptsAnswer) {
   for (const MeshIterationInfo& h : b.info.history) by_riccati += h.solver == "riccati";
   for (const MeshIterationInfo& h : a.info.history) EXPECT_EQ(h.solver, "ipopt");
   EXPECT_EQ(by_riccati, static_cast<int>(b.info.history.size())) << "every mesh solved by quadjoule's own solver";
-  std::printf("default mission: IPOPT %.6f J, %.7f s, %d meshes; riccati %.6f J, %.7f s, %d meshes, %d by riccati\n", a.info.energy, a.info.tf,
-              static_cast<int>(a.info.history.size()), b.info.energy, b.info.tf, static_cast<int>(b.info.history.size()), by_riccati);
+  int iterations = 0;
+  for (const MeshIterationInfo& h : b.info.history) {
+    EXPECT_EQ(h.nlp_status, "optimal") << label << ": a mesh of " << h.intervals << " intervals";
+    iterations += h.nlp_iterations;
+  }
+  std::printf("default mission, %s: IPOPT %.6f J, %.7f s, %d meshes, %d iterations; riccati %.6f J, %.7f s, %d meshes, %d by riccati, %d iterations\n",
+              label, a.info.energy, a.info.tf, static_cast<int>(a.info.history.size()), a.info.nlp_iterations, b.info.energy, b.info.tf,
+              static_cast<int>(b.info.history.size()), by_riccati, iterations);
+}
+
+TEST(PlannerSolver, TheRiccatiBackendPlansTheDefaultMissionToIpoptsAnswer) {
+  expect_riccati_plans_the_default_mission(Params{}, "built-in model");  // one phase, the speed bound's path rows
+}
+
+TEST(PlannerSolver, TheRiccatiBackendPlansTheDefaultMissionOnTheDragModelToIpoptsAnswer) {
+  expect_riccati_plans_the_default_mission(load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml"), "drag model");
 }
 
 }  // namespace

@@ -4,7 +4,9 @@
 #include <Eigen/Cholesky>
 #include <Eigen/QR>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace quadjoule::ocp {
 
@@ -53,15 +55,15 @@ bool sizes_fit(const StagedQp& qp) {
 /// The rows Gu u + Gx x = gamma split by a column-pivoted QR of Gu' (Gu' Pi = Qu R): u = U0 + U1 x + Z w
 /// meets the r rows it can, with Z = Qu2 an orthonormal basis of Gu's null space (so the reduced Hessian
 /// Z' H Z is as well conditioned as H); the other rows, T (gamma - Gx x) = 0 with T Gu = 0, are passed back
-/// as (T Gx) x = T gamma. Multipliers: pi = Pi [sigma1; 0] + T' nu with R11 sigma1 = -Qu1' rho.
+/// as (T Gx) x = T gamma. Multipliers: pi = Pi [sigma1; 0] + T' nu with R11 sigma1 = -Qu1' rho. The split
+/// keeps the matrices; U0 and T gamma, which depend on gamma alone, come from `particular`.
 struct ConstraintSplit {
   MatrixXd Qu1, R11, T, Z, U1, G_back;
-  VectorXd U0, g_back;
   Eigen::VectorXi perm;  ///< row permutation Pi (row index of each pivot)
   int rank = 0;
 };
 
-ConstraintSplit split(const MatrixXd& Gu, const MatrixXd& Gx, const VectorXd& gamma, double tolerance) {
+ConstraintSplit split(const MatrixXd& Gu, const MatrixXd& Gx, double tolerance) {
   ConstraintSplit out;
   const auto rows = Gu.rows(), nu = Gu.cols(), nx = Gx.cols();
   if (rows == 0 || nu == 0) {  // no rows, or nothing to meet them with (Eigen's QR takes no empty matrix)
@@ -71,9 +73,7 @@ ConstraintSplit split(const MatrixXd& Gu, const MatrixXd& Gx, const VectorXd& ga
     out.perm = Eigen::VectorXi::LinSpaced(rows, 0, static_cast<int>(rows) - 1);
     out.Z = MatrixXd::Identity(nu, nu);
     out.U1 = MatrixXd::Zero(nu, nx);
-    out.U0 = VectorXd::Zero(nu);
     out.G_back = Gx;
-    out.g_back = gamma;
     return out;
   }
   Eigen::ColPivHouseholderQR<MatrixXd> qr(Gu.transpose());
@@ -89,16 +89,10 @@ ConstraintSplit split(const MatrixXd& Gu, const MatrixXd& Gx, const VectorXd& ga
   out.perm = qr.colsPermutation().indices();
   // Rows in pivot order: rows_pi = Pi' (gamma - Gx x). The first r fix a = Qu1' u: R11' a = rows_pi[0:r].
   MatrixXd Gx_pi(rows, nx);
-  VectorXd gamma_pi(rows);
-  for (Eigen::Index i = 0; i < rows; ++i) {
-    Gx_pi.row(i) = Gx.row(out.perm(i));
-    gamma_pi(i) = gamma(out.perm(i));
-  }
+  for (Eigen::Index i = 0; i < rows; ++i) Gx_pi.row(i) = Gx.row(out.perm(i));
   // (Eigen's triangular solves take no empty matrix: rank 0 leaves u free and passes every row back.)
   const auto R11t = out.R11.transpose().triangularView<Eigen::Lower>();
   const MatrixXd A1 = r > 0 && nx > 0 ? MatrixXd(R11t.solve(Gx_pi.topRows(r))) : MatrixXd::Zero(r, nx);  // a = a0 - A1 x
-  const VectorXd a0 = r > 0 ? VectorXd(R11t.solve(gamma_pi.head(r))) : VectorXd::Zero(0);
-  out.U0 = r > 0 ? VectorXd(out.Qu1 * a0) : VectorXd::Zero(nu);
   out.U1 = r > 0 && nx > 0 ? MatrixXd(-out.Qu1 * A1) : MatrixXd::Zero(nu, nx);
   // The rest: R12' a = rows_pi[r:], i.e. T = [-R12' R11^-T, I] Pi'.
   const MatrixXd W = r > 0 && rows > r ? MatrixXd(R12.transpose() * R11t.solve(MatrixXd::Identity(r, r))) : MatrixXd::Zero(rows - r, r);  // R12' R11^-T
@@ -107,8 +101,16 @@ ConstraintSplit split(const MatrixXd& Gu, const MatrixXd& Gx, const VectorXd& ga
   out.T = MatrixXd::Zero(rows - r, rows);
   for (Eigen::Index i = 0; i < rows; ++i) out.T.col(out.perm(i)) = T_pi.col(i);
   out.G_back = out.T * Gx;
-  out.g_back = out.T * gamma;
   return out;
+}
+
+/// U0 of a split for the right-hand side gamma: Qu1 a0 with R11' a0 = (Pi' gamma)[0:r].
+VectorXd particular(const MatrixXd& Qu1, const MatrixXd& R11, const Eigen::VectorXi& perm, const VectorXd& gamma) {
+  const auto r = R11.rows();
+  if (r == 0) return VectorXd::Zero(Qu1.rows());
+  VectorXd head(r);
+  for (Eigen::Index i = 0; i < r; ++i) head(i) = gamma(perm(i));
+  return Qu1 * R11.transpose().triangularView<Eigen::Lower>().solve(head);
 }
 
 /// LDL' of a symmetric block, its inertia added to `inertia`; false when a pivot is (relatively) zero.
@@ -148,80 +150,89 @@ VectorXd row_multipliers(const MatrixXd& Qu1, const MatrixXd& R11, const MatrixX
 
 }  // namespace
 
-RiccatiInfo RiccatiSolver::solve_once(const StagedQp& qp, StagedSolution& out) {
+RiccatiInfo RiccatiSolver::factor(const StagedQp& qp) {
   RiccatiInfo info;
   if (!sizes_fit(qp)) return info;
   info.constraints = qp.constraint_count();
   info.status = RiccatiStatus::Ok;
   const int K = qp.horizon();
   factors_.resize(K);
-  Eigen::LDLT<MatrixXd> ldlt;
 
-  // Backward: the cost-to-go and the constraint-to-go from x_K to x_0.
+  // Backward: the cost-to-go's Hessian and the constraint-to-go's matrix from x_K to x_0.
   MatrixXd P = qp.terminal.Q, G = qp.terminal.C;
-  VectorXd p = qp.terminal.q, g = qp.terminal.e;
   for (int k = K - 1; k >= 0; --k) {
     const Stage& s = qp.stages[k];
     detail::StageFactors& f = factors_[k];
     f.P = P;
-    f.p = p;
     f.G = G;
-    f.g = g;
     const MatrixXd PA = P * s.A, PB = P * s.B;
-    const VectorXd Pb_p = P * s.b + p;
     f.Huu = s.R + s.B.transpose() * PB;
     f.Hux = s.S + s.B.transpose() * PA;
     const MatrixXd Hxx = s.Q + s.A.transpose() * PA;
-    f.hu = s.r + s.B.transpose() * Pb_p;
-    const VectorXd hx = s.q + s.A.transpose() * Pb_p;
     const auto m = s.C.rows(), rho = G.rows(), nx = s.Q.rows(), nu = s.R.rows();
     MatrixXd Gu(m + rho, nu), Gx(m + rho, nx);
-    VectorXd gamma(m + rho);
     Gu << s.D, G * s.B;
     Gx << s.C, G * s.A;
-    gamma << s.e, g - G * s.b;
-    const ConstraintSplit c = split(Gu, Gx, gamma, rank_tolerance_);
+    const ConstraintSplit c = split(Gu, Gx, rank_tolerance_);
     f.Qu1 = c.Qu1;
     f.R11 = c.R11;
     f.T = c.T;
+    f.Z = c.Z;
     f.perm = c.perm;
     f.rank = c.rank;
     f.stage_rows = static_cast<int>(m);
-    const MatrixXd HuuZ = f.Huu * c.Z;
-    const MatrixXd Hww = c.Z.transpose() * HuuZ;
-    if (!factor_block(0.5 * (Hww + Hww.transpose()), ldlt, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
-    const MatrixXd Hwx = c.Z.transpose() * (f.Hux + f.Huu * c.U1);
-    const VectorXd hw = c.Z.transpose() * (f.hu + f.Huu * c.U0);
+    const MatrixXd Hww = c.Z.transpose() * (f.Huu * c.Z);
+    if (!factor_block(0.5 * (Hww + Hww.transpose()), f.Hww, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
     f.L = c.U1;
-    f.l = c.U0;
-    if (Hww.rows() > 0) {
-      f.L.noalias() -= c.Z * ldlt.solve(Hwx);
-      f.l.noalias() -= c.Z * ldlt.solve(hw);
-    }
+    if (Hww.rows() > 0) f.L.noalias() -= c.Z * f.Hww.solve(c.Z.transpose() * (f.Hux + f.Huu * c.U1));
     const MatrixXd HuxT = f.Hux.transpose();
     const MatrixXd Pn = Hxx + HuxT * f.L + f.L.transpose() * f.Hux + f.L.transpose() * f.Huu * f.L;
     P = 0.5 * (Pn + Pn.transpose());
-    p = hx + HuxT * f.l + f.L.transpose() * (f.hu + f.Huu * f.l);
     G = c.G_back;
-    g = c.g_back;
   }
 
-  // x_0: the cost-to-go minimised on the constraint-to-go.
-  const auto nx0 = P.rows();
-  const ConstraintSplit c0 = split(G, MatrixXd::Zero(G.rows(), 0), g, rank_tolerance_);
+  // x_0: the cost-to-go on the constraint-to-go's null space.
+  const ConstraintSplit c0 = split(G, MatrixXd::Zero(G.rows(), 0), rank_tolerance_);
   if (c0.G_back.rows() > 0) info.status = RiccatiStatus::Singular;  // rows nothing can meet: rank deficient
+  P0_ = P;
+  Qu1_0_ = c0.Qu1;
+  R11_0_ = c0.R11;
+  T_0_ = c0.T;
+  Z_0_ = c0.Z;
+  perm_0_ = c0.perm;
   const MatrixXd H0 = c0.Z.transpose() * P * c0.Z;
-  if (!factor_block(0.5 * (H0 + H0.transpose()), ldlt, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
+  if (!factor_block(0.5 * (H0 + H0.transpose()), H0_, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
+  return info;
+}
+
+void RiccatiSolver::solve_vectors(const StagedQp& qp, const Vectors& v, StagedSolution& out) {
+  const int K = qp.horizon();
+  // Backward: the cost-to-go's gradient and the constraint-to-go's right-hand side.
+  VectorXd p = v.qK, g = v.eK;
+  for (int k = K - 1; k >= 0; --k) {
+    const Stage& s = qp.stages[k];
+    detail::StageFactors& f = factors_[k];
+    f.p = p;
+    f.g = g;
+    const VectorXd Pb_p = f.P * v.b[k] + p;
+    f.hu = v.r[k] + s.B.transpose() * Pb_p;
+    const VectorXd hx = v.q[k] + s.A.transpose() * Pb_p;
+    VectorXd gamma(s.C.rows() + f.G.rows());
+    gamma << v.e[k], g - f.G * v.b[k];
+    f.l = particular(f.Qu1, f.R11, f.perm, gamma);
+    if (f.Z.cols() > 0) f.l.noalias() -= f.Z * f.Hww.solve(f.Z.transpose() * (f.hu + f.Huu * f.l));
+    p = hx + f.Hux.transpose() * f.l + f.L.transpose() * (f.hu + f.Huu * f.l);
+    g = f.T * gamma;
+  }
   out.x.assign(K + 1, VectorXd());
   out.u.assign(K, VectorXd());
   out.lambda.assign(K, VectorXd());
   out.mu.assign(K + 1, VectorXd());
-  VectorXd x0 = c0.U0;
-  if (H0.rows() > 0) x0.noalias() -= c0.Z * ldlt.solve(c0.Z.transpose() * (p + P * c0.U0));
+  VectorXd x0 = particular(Qu1_0_, R11_0_, perm_0_, g);
+  if (Z_0_.cols() > 0) x0.noalias() -= Z_0_ * H0_.solve(Z_0_.transpose() * (p + P0_ * x0));
   out.x[0] = x0;
-  (void)nx0;
   // nu_0, the multiplier of G_0 x_0 = g_0: G_0' nu_0 = -(P x_0 + p) on the rows met.
-  VectorXd nu = row_multipliers(c0.Qu1, c0.R11, c0.T, c0.perm, P * x0 + p, VectorXd::Zero(c0.T.rows()));
+  VectorXd nu = row_multipliers(Qu1_0_, R11_0_, T_0_, perm_0_, P0_ * x0 + p, VectorXd::Zero(T_0_.rows()));
 
   // Forward: inputs, states and multipliers.
   for (int k = 0; k < K; ++k) {
@@ -229,7 +240,7 @@ RiccatiInfo RiccatiSolver::solve_once(const StagedQp& qp, StagedSolution& out) {
     const detail::StageFactors& f = factors_[k];
     const VectorXd& x = out.x[k];
     out.u[k] = f.L * x + f.l;
-    out.x[k + 1] = s.A * x + s.B * out.u[k] + s.b;
+    out.x[k + 1] = s.A * x + s.B * out.u[k] + v.b[k];
     const auto rows = f.T.cols();
     const VectorXd pi = row_multipliers(f.Qu1, f.R11, f.T, f.perm, f.Huu * out.u[k] + f.Hux * x + f.hu, nu);
     out.mu[k] = pi.head(f.stage_rows);
@@ -238,6 +249,67 @@ RiccatiInfo RiccatiSolver::solve_once(const StagedQp& qp, StagedSolution& out) {
     if (f.G.rows() > 0) out.lambda[k] += f.G.transpose() * nu;
   }
   out.mu[K] = nu;
+}
+
+namespace {
+double max_abs(const std::vector<VectorXd>& vs) {
+  double m = 0.0;
+  for (const VectorXd& v : vs)
+    if (v.size() > 0) m = std::max(m, v.cwiseAbs().maxCoeff());
+  return m;
+}
+double max_abs(const StagedSolution& s) { return std::max({max_abs(s.x), max_abs(s.u), max_abs(s.lambda), max_abs(s.mu)}); }
+}  // namespace
+
+RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int refinement_steps, double refinement_tolerance) {
+  RiccatiInfo info = factor(qp);
+  if (info.status == RiccatiStatus::InvalidInput) return info;
+  const int K = qp.horizon();
+  Vectors v;
+  for (const Stage& s : qp.stages) {
+    v.q.push_back(s.q);
+    v.r.push_back(s.r);
+    v.b.push_back(s.b);
+    v.e.push_back(s.e);
+  }
+  v.qK = qp.terminal.q;
+  v.eK = qp.terminal.e;
+  solve_vectors(qp, v, out);
+  if (info.status != RiccatiStatus::Ok || refinement_steps <= 0) return info;
+  // Iterative refinement: the same factors with the residual as the vectors give the correction.
+  const double scale = std::max({max_abs(v.q), max_abs(v.r), max_abs(v.b), max_abs(v.e), max_abs({v.qK, v.eK})});
+  double previous = std::numeric_limits<double>::infinity();
+  StagedSolution delta;
+  for (int step = 0; step < refinement_steps; ++step) {
+    const StagedSolution res = kkt_residual(qp, out);
+    info.residual = max_abs(res);
+    if (info.residual <= refinement_tolerance * scale) break;
+    if (step > 0 && info.residual > 0.5 * previous) {  // no longer converging: keep the better of the last two
+      if (info.residual > previous) {
+        for (std::size_t i = 0; i < out.x.size(); ++i) out.x[i] -= delta.x[i];
+        for (std::size_t i = 0; i < out.u.size(); ++i) out.u[i] -= delta.u[i];
+        for (std::size_t i = 0; i < out.lambda.size(); ++i) out.lambda[i] -= delta.lambda[i];
+        for (std::size_t i = 0; i < out.mu.size(); ++i) out.mu[i] -= delta.mu[i];
+        info.residual = previous;
+      }
+      break;
+    }
+    previous = info.residual;
+    for (int k = 0; k < K; ++k) {
+      v.q[k] = res.x[k];
+      v.r[k] = res.u[k];
+      v.b[k] = res.lambda[k];
+      v.e[k] = -res.mu[k];
+    }
+    v.qK = res.x[K];
+    v.eK = -res.mu[K];
+    solve_vectors(qp, v, delta);
+    for (std::size_t i = 0; i < out.x.size(); ++i) out.x[i] += delta.x[i];
+    for (std::size_t i = 0; i < out.u.size(); ++i) out.u[i] += delta.u[i];
+    for (std::size_t i = 0; i < out.lambda.size(); ++i) out.lambda[i] += delta.lambda[i];
+    for (std::size_t i = 0; i < out.mu.size(); ++i) out.mu[i] += delta.mu[i];
+    ++info.refinement_steps;
+  }
   return info;
 }
 
@@ -261,32 +333,6 @@ StagedSolution kkt_residual(const StagedQp& qp, const StagedSolution& v) {
   if (K > 0) r.x[K] -= v.lambda[K - 1];
   r.mu[K] = t.C * v.x[K] - t.e;
   return r;
-}
-
-RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
-  RiccatiInfo info = solve_once(qp, out);
-  if (info.status != RiccatiStatus::Ok || refinement_steps <= 0) return info;
-  // Iterative refinement: the same matrices with the residual as the vectors give the correction.
-  StagedQp correction = qp;
-  StagedSolution delta;
-  for (int step = 0; step < refinement_steps; ++step) {
-    const StagedSolution res = kkt_residual(qp, out);
-    for (int k = 0; k < qp.horizon(); ++k) {
-      Stage& c = correction.stages[k];
-      c.q = res.x[k];
-      c.r = res.u[k];
-      c.b = res.lambda[k];
-      c.e = -res.mu[k];
-    }
-    correction.terminal.q = res.x[qp.horizon()];
-    correction.terminal.e = -res.mu[qp.horizon()];
-    if (solve_once(correction, delta).status != RiccatiStatus::Ok) break;
-    for (std::size_t i = 0; i < out.x.size(); ++i) out.x[i] += delta.x[i];
-    for (std::size_t i = 0; i < out.u.size(); ++i) out.u[i] += delta.u[i];
-    for (std::size_t i = 0; i < out.lambda.size(); ++i) out.lambda[i] += delta.lambda[i];
-    for (std::size_t i = 0; i < out.mu.size(); ++i) out.mu[i] += delta.mu[i];
-  }
-  return info;
 }
 
 // --- the dense reference ------------------------------------------------------------------------------

@@ -185,8 +185,12 @@ class InteriorPoint {
         break;
       }
       // IPOPT's acceptable level: 10 iterations in a row within max(1e-6, 100 tol) (a round-off floor).
-      acceptable_ = out.kkt_error <= std::max(1e-6, 100.0 * settings_.tolerance) ? acceptable_ + 1 : 0;
-      if (acceptable_ >= 10) {
+      const bool acceptable = out.kkt_error <= std::max(1e-6, 100.0 * settings_.tolerance);
+      acceptable_ = acceptable ? acceptable_ + 1 : 0;
+      // At the final barrier a point that no longer moves (two steps in a row below 1e-9 of each variable)
+      // has reached the round-off floor of the step's accuracy: further iterations only repeat it.
+      tiny_steps_ = acceptable && mu_ <= settings_.tolerance / 10.0 && tiny_step_ ? tiny_steps_ + 1 : 0;
+      if (acceptable_ >= 10 || tiny_steps_ >= 2) {
         out.converged = true;
         out.acceptable = true;
         break;
@@ -206,9 +210,8 @@ class InteriorPoint {
         out.message = fmt::format("the line search found no acceptable step at iteration {}", it);
         break;
       }
-      if (std::getenv("QUADJOULE_IPM_TRACE"))
-        fmt::print("it {:3d} mu {:.1e} f {:.6e} KKT {:.2e} delta {:.1e} alpha {:.2e} alpha_z {:.2e} |dz| {:.2e}\n", it, mu_, e_.f, out.kkt_error,
-                   delta_last_, alpha_, alpha_z_, max_abs(dz_));
+      if (std::getenv("QUADJOULE_IPM_TRACE")) trace(it, out.kkt_error);
+      tiny_step_ = relative_step() <= 1e-9;
       accept();
     }
     out.objective = evaluate(nlp_, z_, m_).f;
@@ -259,6 +262,21 @@ class InteriorPoint {
     }
   }
 
+  /// One line of QUADJOULE_IPM_TRACE: the iteration, the barrier, the objective, the KKT error and its
+  /// parts (primal, dual, complementarity), the regularization, the step lengths and the step's size.
+  void trace(int it, double kkt) const {
+    const ErrorParts p = error_parts(0.0);
+    fmt::print("it {:3d} mu {:.1e} f {:.6e} KKT {:.2e} (pr {:.1e} du {:.1e} co {:.1e}) delta {:.1e} alpha {:.2e} alpha_z {:.2e} |dz| {:.2e}\n", it, mu_,
+               e_.f, kkt, p.primal, p.dual, p.complementarity, delta_last_, alpha_, alpha_z_, max_abs(dz_));
+  }
+
+  /// The primal step's largest part relative to its variable, max |dz_i| / (1 + |z_i|).
+  [[nodiscard]] double relative_step() const {
+    double r = 0.0;
+    for (int i = 0; i < n_; ++i) r = std::max(r, std::abs(dz_[i]) / (1.0 + std::abs(z_[i])));
+    return r;
+  }
+
   /// The defect rows come first in RowMap's order, one block of 16 per collocation point.
   [[nodiscard]] int defect_rows() const { return kOcpStates * rows_.points; }
 
@@ -273,6 +291,15 @@ class InteriorPoint {
   /// their state's scale (as IPOPT measures them with the planner's scaling), complementarity; the duals'
   /// parts scaled down where the multipliers are large (IPOPT's s_d).
   double errors(double mu) const {
+    const ErrorParts e = error_parts(mu);
+    return std::max({e.primal, e.dual, e.complementarity});
+  }
+
+  struct ErrorParts {
+    double primal = 0.0, dual = 0.0, complementarity = 0.0;
+  };
+
+  ErrorParts error_parts(double mu) const {
     std::vector<double> dual = J_.transpose_times(lambda_, n_);
     double dual_max = 0.0;
     for (int i = 0; i < n_; ++i)
@@ -294,7 +321,7 @@ class InteriorPoint {
       if (w.has_hi) compl_err = std::max(compl_err, std::abs(paths_.vu[r] * (w.hi - paths_.s[r]) - mu));
     }
     const double scale_d = std::max(1.0, (sum_abs(lambda_) + sum_abs(zl_) + sum_abs(zu_)) / (100.0 * (m_ + n_)));
-    return std::max({primal, std::max(dual_max, dual_s) / scale_d, compl_err / scale_d});
+    return {primal, std::max(dual_max, dual_s) / scale_d, compl_err / scale_d};
   }
 
   /// The barrier problem's Newton step, with delta I added while the reduced Hessian is not positive
@@ -478,6 +505,8 @@ class InteriorPoint {
     const double theta0 = theta(e_.c, paths_.s), phi0 = barrier_phi(z_, e_, paths_.s), theta_max = 1e4 * std::max(1.0, theta0);
     double slope = 0.0;
     for (int i = 0; i < n_; ++i) slope += pt_.grad[i] * dz_[i];
+    // IPOPT's comparisons with a round-off margin: a is below b where a - b <= 10 eps |basis|.
+    const auto le = [](double a, double b, double basis) { return a - b <= 10.0 * std::numeric_limits<double>::epsilon() * std::abs(basis); };
     const auto in_filter = [&](double th, double ph) {
       for (const auto& [ft, fp] : filter_)
         if (th >= ft && ph >= fp) return true;
@@ -494,8 +523,8 @@ class InteriorPoint {
       if (!std::isfinite(ph) || th > theta_max || in_filter(th, ph)) continue;
       const bool switching = slope < 0.0 && alpha_ * std::pow(-slope, 2.3) > std::pow(theta0, 1.1);
       if (switching && theta0 <= 1e-4 * theta_max) {
-        if (ph <= phi0 + 1e-4 * alpha_ * slope) return true;
-      } else if (th <= (1.0 - 1e-5) * theta0 || ph <= phi0 - 1e-5 * theta0) {
+        if (le(ph - phi0, 1e-4 * alpha_ * slope, phi0)) return true;
+      } else if (le(th, (1.0 - 1e-5) * theta0, theta0) || le(ph - phi0, -1e-5 * theta0, phi0)) {
         filter_.emplace_back((1.0 - 1e-5) * theta0, phi0 - 1e-5 * theta0);
         return true;
       }
@@ -541,7 +570,8 @@ class InteriorPoint {
   Evaluation e_;
   NewtonPoint pt_;
   std::vector<double> dz_, lambda_plus_, dzl_, dzu_, trial_;
-  int acceptable_ = 0;
+  int acceptable_ = 0, tiny_steps_ = 0;
+  bool tiny_step_ = false;
   double mu_ = 0.1, delta_last_ = 0.0, tau_ = 0.99, alpha_ = 1.0, alpha_z_ = 1.0, filter_mu_ = -1.0;
   std::vector<std::pair<double, double>> filter_;
 };

@@ -235,7 +235,7 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, co
     ips.tolerance = std::max(request.tolerance, 1e-9);
     ips.max_iterations = std::min(settings.max_nlp_iterations, 300);
     ips.start = request.warm;
-    ips.mu_init = request.warm ? 1e-6 : 0.1;
+    ips.mu_init = request.warm ? ips.tolerance / 10.0 : 0.1;  // warm: at the final barrier (docs/solver.md)
     InteriorPointResult r = solve_interior_point(model, bounds, layout, z0, ips);
     if (r.converged) {
       MeshSolve s;

@@ -1,6 +1,7 @@
 // One Newton step of the collocation NLP through the staged Riccati solve (staged_newton.hpp).
 #include "staged_newton.hpp"
 
+
 #include <unsupported/Eigen/AutoDiff>
 #include <Eigen/LU>
 
@@ -306,7 +307,8 @@ void StagedNewton::condense(const NewtonPoint& pt) {
 }
 
 ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double>* lambda_plus) {
-  const ocp::RiccatiInfo info = solver_.solve(qp_, solution_);
+  // Refined until the residual stops halving: each step gains about two digits on these QPs.
+  const ocp::RiccatiInfo info = solver_.solve(qp_, solution_, 10);
   dz.assign(layout_.variables(), 0.0);
   if (lambda_plus) lambda_plus->assign(rows_.count(), 0.0);
   if (info.status != ocp::RiccatiStatus::Ok) return info;
@@ -332,6 +334,27 @@ ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double
   return info;
 }
 
+Eigen::VectorXd StagedNewton::interior_multipliers(const Eigen::MatrixXd& M, int n, const Eigen::VectorXd& b) const {
+  // M' is block upper triangular in the groups' order: the last group first, each from its own block
+  // (the identity where the group does not depend on itself). Solving it densely instead mixes the
+  // round-off of the large rows (rotor speeds) into the small ones (position), whose multipliers then
+  // miss the stationarity of the states they do not touch by 1e-6 of their size.
+  const auto G = state_groups_.size();
+  std::vector<std::vector<int>> rows(G);
+  for (std::size_t g = 0; g < G; ++g)
+    for (int j = 1; j < n; ++j)
+      for (int r : state_groups_[g]) rows[g].push_back(nX * (j - 1) + r);
+  Eigen::VectorXd pi(b.size());
+  for (std::size_t g = G; g-- > 0;) {
+    Eigen::VectorXd r = b(rows[g]);
+    for (std::size_t h = g + 1; h < G; ++h)
+      if (group_depends_[h][g]) r.noalias() -= M(rows[h], rows[g]).transpose() * pi(rows[h]);
+    if (group_depends_[g][g]) r = M(rows[g], rows[g]).transpose().partialPivLu().solve(r);
+    pi(rows[g]) = r;
+  }
+  return pi;
+}
+
 void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) const {
   // Stationarity in Y: g_Y - M' pi + FA' lambda_end = 0, with g_Y the nodes' gradient at the step; the
   // QP's rows are the integral rows' negatives, which are A times the differential rows.
@@ -348,7 +371,7 @@ void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const 
       zl << Y.segment(nX * (l - 1), nX), xi.segment(nx + nU * l, nU), xi(nX);
       gY.segment(nX * (l - 1), nX) = map.HnX[l - 1] * zl + map.gX[l - 1];
     }
-    const Eigen::VectorXd pi = map.M.transpose().partialPivLu().solve(gY + map.FA.transpose() * lambda_end);
+    const Eigen::VectorXd pi = interior_multipliers(map.M, n, gY + map.FA.transpose() * lambda_end);
     for (int j = 1; j < n; ++j) rho.col(j - 1) = -pi.segment(nX * (j - 1), nX);
   }
   for (int l = 0; l < n; ++l) {

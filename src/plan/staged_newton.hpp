@@ -62,6 +62,8 @@ class StagedNewton {
     std::vector<Eigen::MatrixXd> HnX;  ///< nodes 1..N-1: the X rows of the node's Hessian over (z, dT), 16 x 21
     std::vector<Eigen::VectorXd> gX;   ///< nodes 1..N-1: the X part of the gradient
   };
+  /// pi from M' pi = b, group by group of states (M block lower triangular in their order).
+  Eigen::VectorXd interior_multipliers(const Eigen::MatrixXd& M, int n, const Eigen::VectorXd& b) const;
   void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) const;
 
   const OcpModel& model_;
@@ -74,7 +76,10 @@ class StagedNewton {
   std::vector<std::vector<bool>> group_depends_;  ///< [g][h]: a state of g depends on one of h (h <= g)
   ocp::StagedQp qp_;
   std::vector<IntervalMap> maps_;
-  ocp::RiccatiSolver solver_;
+  /// A row counts as met by a stage's inputs above 1e-9 of the largest pivot: near the goal the position
+  /// rows reach the inputs of short intervals only through pivots of 1e-8 and less, and passing those
+  /// back (the library's 1e-7) left the position multipliers 1e-4 off (docs/solver.md).
+  ocp::RiccatiSolver solver_{1e-9};
   ocp::StagedSolution solution_;
 };
 

@@ -22,6 +22,7 @@
 // its inertia; with constraints of full row rank m the KKT matrix has inertia (pos + m, neg + m, 0).
 // Parameters constant over stages (a phase duration) are states with identity dynamics.
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include <vector>
@@ -75,6 +76,8 @@ struct RiccatiInfo {
   RiccatiStatus status = RiccatiStatus::InvalidInput;
   Inertia reduced_hessian;  ///< inertia of the Hessian on the null space of all constraints
   int constraints = 0;      ///< m: rows of all equality constraints (dynamics included)
+  int refinement_steps = 0; ///< steps of iterative refinement taken
+  double residual = 0.0;    ///< the KKT residual's largest entry after them (0 when none was computed)
   /// The KKT matrix's inertia, (pos + m, neg + m, 0), when the constraints have full row rank.
   [[nodiscard]] Inertia kkt() const { return {reduced_hessian.positive + constraints, reduced_hessian.negative + constraints, 0}; }
   /// True when the reduced Hessian is positive definite: the step is a descent direction (IPOPT's test).
@@ -91,6 +94,8 @@ struct StageFactors {
   Eigen::MatrixXd Qu1;        ///< range of the stacked rows' Jacobian on u (nu x r, orthonormal)
   Eigen::MatrixXd R11;        ///< its r x r triangular factor
   Eigen::MatrixXd T;          ///< rows passed back: T (gamma - Gx x) = 0, T Gu = 0
+  Eigen::MatrixXd Z;          ///< orthonormal basis of the rows' null space on u (nu x (nu - r))
+  Eigen::LDLT<Eigen::MatrixXd> Hww;  ///< LDL' of the reduced Hessian Z' Huu Z
   Eigen::VectorXi perm;       ///< the rows' pivot order
   int rank = 0;               ///< r: rows u can meet
   int stage_rows = 0;         ///< m_k, the stage's own rows first in the stack
@@ -107,15 +112,29 @@ class RiccatiSolver {
  public:
   explicit RiccatiSolver(double rank_tolerance = 1e-7, double pivot_tolerance = 1e-13)
       : rank_tolerance_(rank_tolerance), pivot_tolerance_(pivot_tolerance) {}
-  /// Solves, then improves the answer by `refinement_steps` steps of iterative refinement (each one more
-  /// backward and forward pass on the residual): the recursion's own error grows with the conditioning of
-  /// the constraint splits, measured up to 1e-8 backward error on random QPs, 1e-14 after one step.
-  RiccatiInfo solve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1);
+  /// Factors and solves, then improves the answer by at most `refinement_steps` steps of iterative
+  /// refinement, each a backward and forward pass of the residual's vectors on the same factors: the
+  /// recursion's own error grows with the conditioning of the constraint splits (measured up to 1e-8
+  /// backward error on random QPs, 1e-14 after one step; on the collocation NLP's QPs, where the rows
+  /// passed back are nearly dependent, each step gains about two digits). Refinement stops early once
+  /// the residual's largest entry is below `refinement_tolerance` times the largest entry of the QP's
+  /// vectors, or when a step no longer halves it.
+  RiccatiInfo solve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1, double refinement_tolerance = 0.0);
 
  private:
-  RiccatiInfo solve_once(const StagedQp& qp, StagedSolution& out);
+  /// The vectors of a QP (q, r, b, e per stage; q and e at the end), the QP's own or a residual's.
+  struct Vectors {
+    std::vector<Eigen::VectorXd> q, r, b, e;
+    Eigen::VectorXd qK, eK;
+  };
+  RiccatiInfo factor(const StagedQp& qp);
+  void solve_vectors(const StagedQp& qp, const Vectors& v, StagedSolution& out);
   double rank_tolerance_, pivot_tolerance_;
   std::vector<detail::StageFactors> factors_;  ///< kept between solves (sizes reused)
+  /// x_0's split of the constraint-to-go and its reduced cost-to-go, from the last factor().
+  Eigen::MatrixXd P0_, Qu1_0_, R11_0_, T_0_, Z_0_;
+  Eigen::VectorXi perm_0_;
+  Eigen::LDLT<Eigen::MatrixXd> H0_;
 };
 
 /// The KKT residual of `v` in the layout of a StagedSolution: x and u hold the stationarity in x_k and
