@@ -64,6 +64,9 @@ void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what
   cmd->add_option("--replan-wind-dwell", rs.wind_dwell, "a wind re-plan waits until the settled departure has lasted this long [s]")->capture_default_str()->check(CLI::Range(0.0, 60.0));
   cmd->add_option("--replan-error", rs.error_threshold, "re-plan when the position error exceeds this [m]; 0: never")->capture_default_str()->check(CLI::Range(0.0, 100.0));
   cmd->add_option("--replan-tolerance", o.tolerance, "mesh tolerance of a re-plan")->capture_default_str()->check(CLI::Range(1e-9, 1e-1));
+  cmd->add_option("--replan-solver", o.solver, "NLP solver of a re-plan's meshes: ipopt, or riccati (quadjoule's own interior point, "
+                  "as plan --solver; docs/solver.md)")
+      ->capture_default_str()->check(CLI::IsMember({"ipopt", "riccati"}));
   cmd->add_flag("--replan-after-recovery", rs.after_recovery, "after a recovery, hold the hover and re-plan the rest of the flight from there, "
                 "roll and pitch within --replan-recovery-angle (default: blend back into the old plan)");
   cmd->add_option("--replan-recovery-angle", rs.recovery_angle_max_deg, "roll and pitch bound of the plans after a recovery [deg]")

@@ -112,10 +112,12 @@ struct ReplanOptions {
   bool enabled = false;
   ReplanSettings settings;
   double tolerance = ReplanSettings::default_planner().mesh_tolerance;
-  /// The settings to fly with (the tolerance applied).
+  std::string solver = "ipopt";  ///< the re-plans' NLP backend (PlannerSettings::solver)
+  /// The settings to fly with (the tolerance and the solver applied).
   [[nodiscard]] ReplanSettings get() const {
     ReplanSettings s = settings;
     s.planner.mesh_tolerance = tolerance;
+    s.planner.solver = solver == "riccati" ? PlanSolver::Riccati : PlanSolver::Ipopt;
     return s;
   }
 };

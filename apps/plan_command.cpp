@@ -136,7 +136,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
       if (!o.start.empty()) m.start = as_vec3(o.start);
       if (!o.goal.empty()) m.goal = as_vec3(o.goal);
       if (o.tf > 0.0) m.final_time = o.tf;
-      const auto csv_rows = [&](double tf) { check_csv_rows(std::floor(tf / o.csv_dt) + 2, "plan.csv", fmt::format("--csv-dt {:g} (tf {:g} s)", o.csv_dt, tf)); };
+      const auto csv_rows = [&](double duration) { check_csv_rows(std::floor(duration / o.csv_dt) + 2, "plan.csv", fmt::format("--csv-dt {:g} (tf {:g} s)", o.csv_dt, duration)); };
       if (m.final_time) csv_rows(*m.final_time);  // before the solve; a free final time is checked on the plan
       o.settings.hessian = o.hessian == "exact" ? HessianMode::Exact : HessianMode::LimitedMemory;
       o.settings.solver = o.solver == "riccati" ? PlanSolver::Riccati : PlanSolver::Ipopt;

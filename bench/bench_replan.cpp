@@ -3,7 +3,7 @@
 // planner's request and settings, docs/replan.md), a moved goal too, and prints each solve and the p50 /
 // p95 / max latency. Usage: bench_replan [--params FILE] [--mission FILE] [--tolerance TOL] [--shift M]
 // [--wind VX] (the re-plan made in a wind the first plan did not know) [--near 0|1] (force the barrier
-// choice) [--matching 0|1] (PlannerSettings::kkt_matching of the re-plans) [--mu MU] [--verbose] (every mesh of every solve)
+// choice) [--matching 0|1] (PlannerSettings::kkt_matching of the re-plans) [--mu MU] [--solver ipopt|riccati] (the re-plans' backend) [--verbose] (every mesh of every solve)
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -42,6 +42,7 @@ int main(int argc, char** argv) {
     else if (a == "--near") near = value() == "1";
     else if (a == "--matching") rs.kkt_matching = value() == "1";
     else if (a == "--verbose") verbose = true;
+    else if (a == "--solver") rs.solver = value() == "riccati" ? PlanSolver::Riccati : PlanSolver::Ipopt;
     else if (a == "--help") {
       std::cout << "bench_replan [--params FILE] [--mission FILE] [--tolerance TOL] [--shift M] [--wind VX] [--near 0|1] [--matching 0|1] [--mu MU] [--verbose]: re-plan latency from mid-flight\n";
       return 0;

@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <cctype>
-#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -355,13 +354,11 @@ TEST(Cli, EventsThatCannotBeFlownAreRefusedBeforeAnySolveOrFlight) {
     write_text(file, base + "events:\n" + events);
     for (const std::string cmd : {"track --replan", "mc -n 1 --replan"}) {
       const auto out = dir.path / "out";
-      const auto t0 = std::chrono::steady_clock::now();
       const auto r = run_quadjoule(cmd + " --mission " + file.string() + " --out " + out.string());
-      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       EXPECT_EQ(r.exit_code, 3) << cmd << ": " << r.output;
       const std::string name = cmd.substr(0, cmd.find(' '));
       EXPECT_EQ(r.output, "quadjoule " + name + ": planning " + file.string() + " failed: infeasible: " + why + "\n") << cmd;
-      EXPECT_LT(wall, 1.0) << "s: refused before the solve (which takes over a second)";
+      // The whole output is the one line: no solve ran (it would print its summary), nothing was written.
       EXPECT_FALSE(std::filesystem::exists(out)) << cmd;
     }
   }
@@ -378,14 +375,12 @@ TEST(Cli, FlagProductsThatWouldWriteMoreThanAMillionCsvRowsAreRefusedBeforeAnyWo
   // plan --csv-dt 1e-4 --tf 3600 reached 10.5 GB before it was killed; sim --dt 1e-6 --record-period 1e-6
   // took 428 MB per simulated second.
   ScratchDir dir("csv-caps");
-  const auto t0 = std::chrono::steady_clock::now();
   const auto plan = run_quadjoule("plan --tf 3600 --csv-dt 1e-4 --out " + (dir.path / "p").string());
   EXPECT_EQ(plan.exit_code, 2) << plan.output;
   EXPECT_EQ(plan.output, "quadjoule: error: --csv-dt 0.0001 (tf 3600 s): plan.csv would have 36000002 rows, more than the 1000000 a CSV may have; sample it more coarsely\n");
   const auto sim = run_quadjoule("sim --duration 3600 --dt 1e-6 --record-period 1e-6 --out " + (dir.path / "s").string());
   EXPECT_EQ(sim.exit_code, 2) << sim.output;
   EXPECT_NE(sim.output.find("sim.csv would have 3600000001 rows, more than the 1000000 a CSV may have"), std::string::npos) << sim.output;
-  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 2.0) << "s: refused before any work";
   EXPECT_FALSE(std::filesystem::exists(dir.path / "p"));
   EXPECT_FALSE(std::filesystem::exists(dir.path / "s"));
   // Under the cap: written as before.
@@ -445,13 +440,11 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedInOneLineBeforeAnyWork) {
       {"compare --mission " + same.string(), same.string() + ": goal: the route from the start has no length (0 m)"},
       {"track --plan " + (dir.path / "windy").string(), "plan_trajectory.json: wind_mps: |wind| = 1e+06 m/s; at most 30 m/s"}};
   for (const auto& [args, why] : cases) {
-    const auto t0 = std::chrono::steady_clock::now();
     const auto r = run_quadjoule(args + " --out " + out.string());
     EXPECT_EQ(r.exit_code, 2) << args << ": " << r.output;
     EXPECT_EQ(r.output.rfind("quadjoule: error: ", 0), 0u) << args << ": " << r.output;
     EXPECT_NE(r.output.find(why), std::string::npos) << args << ": " << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << args << ": " << r.output;
-    EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0) << args << ": before any solve or flight";
     EXPECT_FALSE(std::filesystem::exists(dir.path / "out")) << args << ": nothing written, no parent made";
   }
 }

@@ -5,6 +5,7 @@
 
 #include <Eigen/LU>
 
+#include <atomic>
 #include <cstdio>
 #include <cstdio>
 #include <random>
@@ -199,6 +200,18 @@ TEST(PlannerSolver, TheRiccatiBackendPlansTheDefaultMissionOnTheDragModelToIpopt
 
 namespace quadjoule {
 namespace {
+
+TEST(PlannerSolver, TheRiccatiBackendStopsAtTheStopFlagWithoutFallingBackToIpopt) {
+  std::atomic<bool> stop{true};
+  PlannerSettings riccati;
+  riccati.solver = PlanSolver::Riccati;
+  riccati.stop = &stop;
+  const PlanResult r = plan_mission(Params{}, Mission{}, riccati);
+  EXPECT_EQ(r.info.status, PlanStatus::Interrupted) << r.info.message;
+  ASSERT_FALSE(r.info.history.empty());
+  EXPECT_EQ(r.info.history.front().solver, "riccati");
+  EXPECT_EQ(r.info.history.front().nlp_iterations, 0);
+}
 
 TEST(PlannerSolver, TheRiccatiBackendKeepsAFixedFinalTime) {
   const Params params;

@@ -298,6 +298,7 @@ std::vector<FlagSpec> flag_specs() {
       {"--replan-wind-dwell", flights, "s", A},
       {"--replan-error", flights, "m", A},
       {"--replan-tolerance", flights, "-", A},
+      {"--replan-solver", flights, "-", A},
       {"--replan-after-recovery", flights, "-", A},
       {"--replan-recovery-angle", flights, "deg", A},
       {"--replan-wind-angle", flights, "deg", A},

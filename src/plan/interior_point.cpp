@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdlib>
 #include <cmath>
 #include <limits>
@@ -175,8 +176,15 @@ class InteriorPoint {
 
   InteriorPointResult run() {
     InteriorPointResult out;
+    const auto t0 = std::chrono::steady_clock::now();
     for (int it = 0; it < settings_.max_iterations; ++it) {
       out.iterations = it;
+      if ((settings_.stop && settings_.stop->load()) ||
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() > settings_.time_limit) {
+        out.timed_out = true;
+        out.message = fmt::format("stopped (the stop flag or the time limit) at iteration {}", it);
+        break;
+      }
       e_ = evaluate(nlp_, z_, m_);
       J_.at(nlp_, z_, m_);
       out.kkt_error = errors(0.0);

@@ -10,6 +10,7 @@
 // takes (one phase, no path constraints, fixed start and goal); no feasibility restoration. With the
 // environment variable QUADJOULE_IPM_TRACE set, each iteration prints one line.
 
+#include <atomic>
 #include <string>
 #include <vector>
 
@@ -25,10 +26,13 @@ struct InteriorPointSettings {
   /// point is pushed into its bounds by `warm_push` relative instead of 1e-2.
   const Multipliers* start = nullptr;
   double warm_push = 1e-6;
+  const std::atomic<bool>* stop = nullptr;  ///< raised: the solve ends at the next iteration, timed out
+  double time_limit = 1e20;                 ///< s of wall time; past it the solve ends, timed out
 };
 
 struct InteriorPointResult {
   bool converged = false;
+  bool timed_out = false;      ///< the stop flag or the time limit ended it
   bool acceptable = false;     ///< converged to IPOPT's acceptable level (10 iterations within max(1e-6, 100 tol))
   int iterations = 0;
   double objective = 0.0;      ///< f (unscaled)

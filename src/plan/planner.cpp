@@ -226,7 +226,7 @@ AfterSolve after_solved_mesh(const PlannerSettings& settings, const MeshIteratio
 
 /// One mesh's NLP: quadjoule's interior point where asked for and covered (one phase), IPOPT otherwise
 /// or when it does not converge. `used` receives "riccati", "ipopt" or "ipopt (fallback)". The interior
-/// point takes no time limit or stop flag yet: a mesh it solves runs to its iteration limit.
+/// point stops at the stop flag and the mesh's time budget as IPOPT does, with no fallback.
 MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, const OcpModel& model, const ProblemBounds& bounds,
                      const Layout& layout, const std::vector<double>& z0, const MeshSolveRequest& request, std::string& used) {
   used = "ipopt";
@@ -235,8 +235,19 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, co
     ips.tolerance = std::max(request.tolerance, 1e-9);
     ips.max_iterations = std::min(settings.max_nlp_iterations, 300);
     ips.start = request.warm;
-    ips.mu_init = request.warm ? ips.tolerance / 10.0 : 0.1;  // warm: at the final barrier (docs/solver.md)
+    // Warm: at the final barrier (docs/solver.md); a re-plan's first mesh from a guess that is nearly its
+    // answer: from the re-plan's small barrier, as IPOPT is.
+    ips.mu_init = request.warm ? ips.tolerance / 10.0 : request.near_replan ? std::max(request.near_mu_init, ips.tolerance / 10.0) : 0.1;
+    ips.stop = settings.stop;
+    ips.time_limit = std::min(settings.max_cpu_seconds, request.budget());
     InteriorPointResult r = solve_interior_point(model, bounds, layout, z0, ips);
+    if (r.timed_out) {  // as IPOPT's time limit: no fallback, the planner keeps its best mesh
+      MeshSolve s;
+      s.status = MeshSolveStatus::TimedOut;
+      s.iterations = r.iterations;
+      used = "riccati";
+      return s;
+    }
     if (r.converged) {
       MeshSolve s;
       s.status = r.acceptable ? MeshSolveStatus::Acceptable : MeshSolveStatus::Optimal;
