@@ -175,6 +175,8 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
       }
       const nlohmann::json j = plan_summary(r.info, m, o.settings);
       if (common.json) std::cout << j.dump(2) << "\n";
+      // A plan returned short of the tolerance (or with another note) says so in one line on stderr, with --json too.
+      if (succeeded(r.info.status) && !r.info.message.empty()) std::cerr << fmt::format("quadjoule plan: note: {}\n", r.info.message);
       if (!succeeded(r.info.status)) {
         std::cerr << fmt::format("quadjoule plan: {}: {}\n", to_string(r.info.status), r.info.message);
         return static_cast<int>(ExitCode::SolverFailed);
@@ -183,7 +185,6 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
         std::cout << fmt::format("plan: {}  tf* = {:.4f} s  E* = {:.2f} J  ({} phase{}, {} intervals, {} nodes, mesh error {:.1e}, {} NLP iterations, {:.2f} s)\n",
                                  to_string(r.info.status), r.info.tf, r.info.energy, r.info.phases, r.info.phases > 1 ? "s" : "",
                                  r.info.mesh_intervals, r.info.nodes, r.info.mesh_error, r.info.nlp_iterations, r.info.solve_time);
-        if (!r.info.message.empty()) std::cout << "note: " << r.info.message << "\n";
         std::cout << battery_line(*battery) << "\n";
         std::cout << fmt::format("wrote {0}/plan.json, {0}/plan.csv, {0}/plan_trajectory.json, {0}/battery.csv\n", common.out_dir);
       }

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -447,6 +448,24 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedInOneLineBeforeAnyWork) {
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << args << ": " << r.output;
     EXPECT_FALSE(std::filesystem::exists(dir.path / "out")) << args << ": nothing written, no parent made";
   }
+}
+
+TEST(Cli, APlanShortOfTheMeshToleranceSaysSoInOneStderrLineWithJsonToo) {
+  // The note went to stdout, and with --json there was none.
+  ScratchDir dir("plan-note");
+  const auto out = dir.path / "out.json", err = dir.path / "err.txt";
+  const std::string cmd = std::string(QUADJOULE_EXE) + " plan --max-mesh-iterations 1 --json --out " + (dir.path / "p").string() + " > " +
+                          out.string() + " 2> " + err.string();
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+  const nlohmann::json j = qjtest::read_json(out);
+  ASSERT_FALSE(j.is_null()) << "stdout is the summary JSON alone";
+  EXPECT_EQ(j.value("status", ""), "mesh_tolerance_not_met");
+  std::ifstream in(err);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(text.rfind("quadjoule plan: note: mesh error ", 0), 0u) << text;
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << text;
 }
 
 TEST(Cli, AReportDirectoryWithASymbolicLinkLoopIsBadInputNamingTheLink) {

@@ -378,6 +378,16 @@ TEST(Qgc, ASpeedAboveTheVehiclesBoundGetsANote) {
   EXPECT_NE(notes[0].find("up to 20 m/s, above the vehicle's 15 m/s"), std::string::npos) << notes[0];
 }
 
+TEST(Qgc, AMissionFileSpeedBoundAboveTheVehiclesGetsANote) {
+  const Mission m = parse_mission("goal: [10, 25, 15]\nbounds: {speed_max: 20}\n", "m.yaml");
+  const std::vector<std::string> notes = mission_notes(m, Params{});
+  ASSERT_EQ(notes.size(), 1u);
+  EXPECT_EQ(notes[0], "bounds.speed_max: 20 m/s is above the vehicle's 15 m/s (vehicle.speed_max), which holds");
+  Mission below = m;
+  below.bounds.speed_max = 8.0;
+  EXPECT_TRUE(mission_notes(below, Params{}).empty());
+}
+
 TEST(Qgc, AMissionFileMayGiveAnOriginAndABatteryReserve) {
   const Mission m = parse_mission("origin: [47.4, 8.5, 500]\nbounds: {battery_reserve: 30}\n", "m.yaml");
   ASSERT_TRUE(m.origin);

@@ -201,7 +201,7 @@ std::string params_to_yaml(const Params& p) {
   s += fmt::format("  capacity: {:.10g}         # mAh\n", b.capacity);
   s += fmt::format("  internal_resistance: {:.10g} # ohm, the pack's\n", b.internal_resistance);
   std::string curve;
-  for (const double v : b.ocv_curve) curve += fmt::format("{}{:.10g}", curve.empty() ? "" : ", ", v);
+  for (const double volts : b.ocv_curve) curve += fmt::format("{}{:.10g}", curve.empty() ? "" : ", ", volts);
   s += fmt::format("  ocv_curve: [{}]   # V per cell at state of charge 0, 10, ..., 100 %\n", curve);
   s += fmt::format("  cutoff_voltage: {:.10g}   # V per cell, under load\n", b.cutoff_voltage);
   s += fmt::format("  reserve: {:.10g}          # % of the capacity\n", b.reserve);

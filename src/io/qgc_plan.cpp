@@ -490,6 +490,9 @@ std::vector<std::string> mission_notes(const Mission& mission, const Params& par
   if (vehicle > 0.0 && fastest > vehicle)
     notes.push_back(fmt::format("DO_CHANGE_SPEED asks for up to {:g} m/s, above the vehicle's {:g} m/s (vehicle.speed_max), which holds", fastest,
                                 vehicle));
+  else if (vehicle > 0.0 && mission.bounds.speed_max && *mission.bounds.speed_max > vehicle)  // a mission file's bound
+    notes.push_back(fmt::format("bounds.speed_max: {:g} m/s is above the vehicle's {:g} m/s (vehicle.speed_max), which holds",
+                                *mission.bounds.speed_max, vehicle));
   return notes;
 }
 
