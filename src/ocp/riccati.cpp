@@ -259,9 +259,16 @@ double max_abs(const std::vector<VectorXd>& vs) {
   return m;
 }
 double max_abs(const StagedSolution& s) { return std::max({max_abs(s.x), max_abs(s.u), max_abs(s.lambda), max_abs(s.mu)}); }
+/// out += sign * delta, part by part.
+void add(StagedSolution& out, const StagedSolution& delta, double sign) {
+  for (std::size_t i = 0; i < out.x.size(); ++i) out.x[i] += sign * delta.x[i];
+  for (std::size_t i = 0; i < out.u.size(); ++i) out.u[i] += sign * delta.u[i];
+  for (std::size_t i = 0; i < out.lambda.size(); ++i) out.lambda[i] += sign * delta.lambda[i];
+  for (std::size_t i = 0; i < out.mu.size(); ++i) out.mu[i] += sign * delta.mu[i];
+}
 }  // namespace
 
-RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int refinement_steps, double refinement_tolerance) {
+RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
   RiccatiInfo info = factor(qp);
   if (info.status == RiccatiStatus::InvalidInput) return info;
   const int K = qp.horizon();
@@ -277,19 +284,14 @@ RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int re
   solve_vectors(qp, v, out);
   if (info.status != RiccatiStatus::Ok || refinement_steps <= 0) return info;
   // Iterative refinement: the same factors with the residual as the vectors give the correction.
-  const double scale = std::max({max_abs(v.q), max_abs(v.r), max_abs(v.b), max_abs(v.e), max_abs({v.qK, v.eK})});
   double previous = std::numeric_limits<double>::infinity();
   StagedSolution delta;
   for (int step = 0; step < refinement_steps; ++step) {
     const StagedSolution res = kkt_residual(qp, out);
     info.residual = max_abs(res);
-    if (info.residual <= refinement_tolerance * scale) break;
     if (step > 0 && info.residual > 0.5 * previous) {  // no longer converging: keep the better of the last two
       if (info.residual > previous) {
-        for (std::size_t i = 0; i < out.x.size(); ++i) out.x[i] -= delta.x[i];
-        for (std::size_t i = 0; i < out.u.size(); ++i) out.u[i] -= delta.u[i];
-        for (std::size_t i = 0; i < out.lambda.size(); ++i) out.lambda[i] -= delta.lambda[i];
-        for (std::size_t i = 0; i < out.mu.size(); ++i) out.mu[i] -= delta.mu[i];
+        add(out, delta, -1.0);
         info.residual = previous;
       }
       break;
@@ -304,10 +306,7 @@ RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int re
     v.qK = res.x[K];
     v.eK = -res.mu[K];
     solve_vectors(qp, v, delta);
-    for (std::size_t i = 0; i < out.x.size(); ++i) out.x[i] += delta.x[i];
-    for (std::size_t i = 0; i < out.u.size(); ++i) out.u[i] += delta.u[i];
-    for (std::size_t i = 0; i < out.lambda.size(); ++i) out.lambda[i] += delta.lambda[i];
-    for (std::size_t i = 0; i < out.mu.size(); ++i) out.mu[i] += delta.mu[i];
+    add(out, delta, 1.0);
     ++info.refinement_steps;
   }
   return info;

@@ -7,7 +7,7 @@
 // multipliers over the slacks and delta > 0 only while the reduced Hessian is not positive definite
 // (inertia correction); the step is cut to the fraction-to-boundary rule and then by backtracking on
 // IPOPT's filter (with one second-order correction of a rejected full step). So far: what StagedNewton
-// takes (one phase, no path constraints, fixed start and goal); no feasibility restoration. With the
+// takes (one phase, fixed start and goal); no feasibility restoration. With the
 // environment variable QUADJOULE_IPM_TRACE set, each iteration prints one line.
 
 #include <atomic>

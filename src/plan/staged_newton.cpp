@@ -1,7 +1,6 @@
 // One Newton step of the collocation NLP through the staged Riccati solve (staged_newton.hpp).
 #include "staged_newton.hpp"
 
-
 #include <unsupported/Eigen/AutoDiff>
 #include <Eigen/LU>
 
@@ -138,6 +137,16 @@ void integral_row(const IntervalData& d, int j, MatrixXd& E, VectorXd& e) {
   }
 }
 
+/// Y's rows of each group of states, for an interval of n points: state r of group g at every interior
+/// node, row nX (j - 1) + r.
+std::vector<std::vector<int>> group_rows(const std::vector<std::vector<int>>& groups, int n) {
+  std::vector<std::vector<int>> rows(groups.size());
+  for (std::size_t g = 0; g < groups.size(); ++g)
+    for (int j = 1; j < n; ++j)
+      for (int r : groups[g]) rows[g].push_back(nX * (j - 1) + r);
+  return rows;
+}
+
 /// The interior states Y = (dX_1 .. dX_{n-1}) as affine functions of xi: M Y = E xi + e, solved group
 /// by group of states in dependency order (M is block lower triangular that way).
 void interior_map(const IntervalData& d, const std::vector<std::vector<int>>& groups, const std::vector<std::vector<bool>>& depends,
@@ -156,10 +165,7 @@ void interior_map(const IntervalData& d, const std::vector<std::vector<int>>& gr
     rhs.block(nX * (j - 1), nxi, nX, 1) = ej;
   }
   // Y's rows of each group: state r of group g at every interior node.
-  std::vector<std::vector<int>> rows(groups.size());
-  for (std::size_t g = 0; g < groups.size(); ++g)
-    for (int j = 1; j < d.n; ++j)
-      for (int r : groups[g]) rows[g].push_back(nX * (j - 1) + r);
+  const std::vector<std::vector<int>> rows = group_rows(groups, d.n);
   // M's block between groups g and h: delta_jl delta_rc - tau T A_{j-1,l} Fx_l(r, c), nodes j, l >= 1.
   const auto block = [&](std::size_t g, std::size_t h) {
     const auto& gr = groups[g];
@@ -340,10 +346,7 @@ Eigen::VectorXd StagedNewton::interior_multipliers(const Eigen::MatrixXd& M, int
   // round-off of the large rows (rotor speeds) into the small ones (position), whose multipliers then
   // miss the stationarity of the states they do not touch by 1e-6 of their size.
   const auto G = state_groups_.size();
-  std::vector<std::vector<int>> rows(G);
-  for (std::size_t g = 0; g < G; ++g)
-    for (int j = 1; j < n; ++j)
-      for (int r : state_groups_[g]) rows[g].push_back(nX * (j - 1) + r);
+  const std::vector<std::vector<int>> rows = group_rows(state_groups_, n);
   Eigen::VectorXd pi(b.size());
   for (std::size_t g = G; g-- > 0;) {
     Eigen::VectorXd r = b(rows[g]);

@@ -77,7 +77,7 @@ struct RiccatiInfo {
   Inertia reduced_hessian;  ///< inertia of the Hessian on the null space of all constraints
   int constraints = 0;      ///< m: rows of all equality constraints (dynamics included)
   int refinement_steps = 0; ///< steps of iterative refinement taken
-  double residual = 0.0;    ///< the KKT residual's largest entry after them (0 when none was computed)
+  double residual = 0.0;    ///< the KKT residual's largest entry before the last step taken (0: no refinement)
   /// The KKT matrix's inertia, (pos + m, neg + m, 0), when the constraints have full row rank.
   [[nodiscard]] Inertia kkt() const { return {reduced_hessian.positive + constraints, reduced_hessian.negative + constraints, 0}; }
   /// True when the reduced Hessian is positive definite: the step is a descent direction (IPOPT's test).
@@ -116,10 +116,9 @@ class RiccatiSolver {
   /// refinement, each a backward and forward pass of the residual's vectors on the same factors: the
   /// recursion's own error grows with the conditioning of the constraint splits (measured up to 1e-8
   /// backward error on random QPs, 1e-14 after one step; on the collocation NLP's QPs, where the rows
-  /// passed back are nearly dependent, each step gains about two digits). Refinement stops early once
-  /// the residual's largest entry is below `refinement_tolerance` times the largest entry of the QP's
-  /// vectors, or when a step no longer halves it.
-  RiccatiInfo solve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1, double refinement_tolerance = 0.0);
+  /// passed back are nearly dependent, each step gains about two digits). Refinement stops early when a
+  /// step no longer halves the residual (the worse of the last two answers is then dropped).
+  RiccatiInfo solve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1);
 
  private:
   /// The vectors of a QP (q, r, b, e per stage; q and e at the end), the QP's own or a residual's.
