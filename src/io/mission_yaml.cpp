@@ -156,8 +156,6 @@ Mission load_mission(const std::string& path) {
   if (path.ends_with(".plan") || path.ends_with(".waypoints") || is_qgc_plan_text(text)) return parse_qgc_mission(text, path);
   return read(yamlio::load_string(text, path), path);
 }
-namespace {
-/// Why the point `p`, named `name`, is not a place the vehicle may be in `m`, or empty.
 std::string point_refusal(const Mission& m, const std::string& name, const Vec3& p) {
   const std::string at = fmt::format("{} ({:g}, {:g}, {:g}) m", name, p.x(), p.y(), p.z());
   if (p.z() < m.z_min - 1e-12) return fmt::format("{} is below the altitude floor z_min = {:g} m", at, m.z_min);
@@ -170,7 +168,6 @@ std::string point_refusal(const Mission& m, const std::string& name, const Vec3&
       return fmt::format("{} is inside cylinder obstacle {}", at, c + 1);
   return {};
 }
-}  // namespace
 
 std::string event_refusal(const Mission& mission) {
   for (std::size_t i = 0; i < mission.events.size(); ++i) {

@@ -50,17 +50,8 @@ std::string precheck(const Params& params, const Mission& m) {
   if (!(h > lo && h < hi)) return fmt::format("hover speed {:.1f} rad/s is outside the planner's rotor-speed range [{:.1f}, {:.1f}]", h, lo, hi);
   std::vector<std::pair<std::string, Vec3>> points = {{"start", m.start}, {"goal", m.goal}};
   for (std::size_t i = 0; i < m.waypoints.size(); ++i) points.emplace_back(fmt::format("waypoint {}", i + 1), m.waypoints[i]);
-  for (const auto& [name, p] : points) {
-    if (p.z() < m.z_min - 1e-12) return fmt::format("{} ({:g}, {:g}, {:g}) m is below the altitude floor z_min = {:g} m", name, p.x(), p.y(), p.z(), m.z_min);
-    if (m.geofence && ((p.array() < m.geofence->min.array()).any() || (p.array() > m.geofence->max.array()).any()))
-      return fmt::format("{} ({:g}, {:g}, {:g}) m is outside the geofence", name, p.x(), p.y(), p.z());
-    for (std::size_t s = 0; s < m.spheres.size(); ++s)
-      if ((p - m.spheres[s].center).norm() <= m.spheres[s].radius)
-        return fmt::format("{} ({:g}, {:g}, {:g}) m is inside sphere obstacle {}", name, p.x(), p.y(), p.z(), s + 1);
-    for (std::size_t c = 0; c < m.cylinders.size(); ++c)
-      if (std::hypot(p.x() - m.cylinders[c].x, p.y() - m.cylinders[c].y) <= m.cylinders[c].radius)
-        return fmt::format("{} ({:g}, {:g}, {:g}) m is inside cylinder obstacle {}", name, p.x(), p.y(), p.z(), c + 1);
-  }
+  for (const auto& [name, p] : points)
+    if (std::string why = point_refusal(m, name, p); !why.empty()) return why;
   if (m.final_time && (*m.final_time < m.tf_min || *m.final_time > m.tf_max))
     return fmt::format("final_time {:g} s is outside [tf_min, tf_max] = [{:g}, {:g}] s", *m.final_time, m.tf_min, m.tf_max);
   // A leg of (almost) no length makes a phase of zero duration, which the collocation cannot solve well

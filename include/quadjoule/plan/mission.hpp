@@ -110,5 +110,8 @@ Mission parse_mission(const std::string& yaml_text, const std::string& origin);
 /// geofence or inside an obstacle ("events[1].goal (3, 4, -1) m is below the altitude floor z_min = 0 m"),
 /// the checks the planner makes of the start, goal and waypoints before any solve.
 std::string event_refusal(const Mission& mission);
+/// Why the point `p`, named `name`, is not a place the vehicle may be in `m` (below z_min, outside the
+/// geofence, inside an obstacle), or empty. The planner checks the start, goal and waypoints with it.
+std::string point_refusal(const Mission& m, const std::string& name, const Vec3& p);
 
 }  // namespace quadjoule
