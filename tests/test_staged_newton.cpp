@@ -30,20 +30,28 @@ struct Case {
   Mesh mesh;
   std::unique_ptr<Layout> layout;
   NewtonPoint point;
-  Case(const std::vector<int>& points_per_interval, unsigned seed, const Params* p = nullptr, const Mission* m = nullptr) {
+  Case(const std::vector<int>& points_per_interval, unsigned seed, const Params* p = nullptr, const Mission* m = nullptr)
+      : Case(std::vector<std::vector<int>>{points_per_interval}, seed, p, m) {}
+  /// One phase per entry of `phase_points` (the mission's waypoints one fewer), each of evenly spaced
+  /// intervals of the given points.
+  Case(const std::vector<std::vector<int>>& phase_points, unsigned seed, const Params* p, const Mission* m) {
     if (p) params = *p;
     if (m) mission = *m;
     model = OcpModel(params, mission.wind);
-    const double tf = 3.6;
-    mission.tf_max = 60.0;  // the planner's own default when the mission leaves it to the route
-    bounds = make_bounds(params, mission, tf, effective_speed_max(params, mission));
-    std::vector<MeshInterval> ivs;
-    const int K = static_cast<int>(points_per_interval.size());
-    for (int k = 0; k < K; ++k) ivs.push_back({double(k) / K, double(k + 1) / K, points_per_interval[k]});
-    mesh.phases.push_back(ivs);
-    layout = std::make_unique<Layout>(mesh, rules);
+    if (mission.tf_max == 0.0) mission.tf_max = 60.0;  // the planner's own default when the mission leaves it to the route
     const RouteGuess route = route_guess(mission, 10.0, 4.0);
-    point.z = sample_guess(*layout, flat_route_guess(params, mission, route, {tf}), {tf});
+    double tf = 3.6;
+    std::vector<double> durations{tf};
+    if (phase_points.size() > 1) durations = initial_durations(mission, route, nullptr, tf);
+    bounds = make_bounds(params, mission, tf, effective_speed_max(params, mission));
+    for (const std::vector<int>& points_per_interval : phase_points) {
+      std::vector<MeshInterval> ivs;
+      const int K = static_cast<int>(points_per_interval.size());
+      for (int k = 0; k < K; ++k) ivs.push_back({double(k) / K, double(k + 1) / K, points_per_interval[k]});
+      mesh.phases.push_back(ivs);
+    }
+    layout = std::make_unique<Layout>(mesh, rules);
+    point.z = sample_guess(*layout, flat_route_guess(params, mission, route, durations), durations);
     const RowMap rows(*layout, bounds.path.size());
     std::mt19937 rng(seed);
     std::normal_distribution<double> n01(0.0, 1.0);
@@ -56,6 +64,11 @@ struct Case {
     for (double& g : point.grad) g += 0.1 * n01(rng);
     point.c.resize(rows.count());
     nlp.eval_g(layout->variables(), point.z.data(), true, rows.count(), point.c.data());
+    if (rows.total_time) {  // the total-time row's residual against a value 0.3 s off the guess, or its slack's curvature
+      point.c[rows.total_time_row()] = 0.3;
+      point.total_time_held = bounds.total_lower == bounds.total_upper;
+      if (!point.total_time_held) point.total_time_sigma = u(rng);
+    }
   }
 
   /// The same step from the dense KKT matrix of CollocationNlp's triplets, fixed variables held by rows.
@@ -87,6 +100,16 @@ struct Case {
     }
     for (int k = 0; k < nj; ++k) W(n + jr[k], jc[k]) = W(jc[k], n + jr[k]) = jv[k];
     for (int r = 0; r < m; ++r) rhs(n + r) = -point.c[r];
+    const RowMap rows(*layout, bounds.path.size());
+    if (rows.total_time && !point.total_time_held) {  // the row eliminated through its slack: sigma e e' instead
+      const int t = n + rows.total_time_row();
+      W.row(t).setZero();
+      W.col(t).setZero();
+      W(t, t) = 1.0;
+      rhs(t) = 0.0;
+      for (int a = 0; a < layout->phases; ++a)
+        for (int b = 0; b < layout->phases; ++b) W(layout->duration_col(a), layout->duration_col(b)) += point.total_time_sigma;
+    }
     for (int f = 0; f < F; ++f) W(n + m + f, fixed[f]) = W(fixed[f], n + m + f) = 1.0;
     return Eigen::PartialPivLU<MatrixXd>(W).solve(rhs).head(n + m);
   }
@@ -112,6 +135,42 @@ TEST(StagedNewton, TheCondensedRiccatiStepAndItsMultipliersAreThoseOfTheFullKktS
                 seed, dz.size(), ref.cwiseAbs().maxCoeff(), (ours - ref).cwiseAbs().maxCoeff(), ref_lambda.cwiseAbs().maxCoeff(),
                 (our_lambda - ref_lambda).cwiseAbs().maxCoeff());
   }
+}
+
+/// The step of a mission through waypoints (one phase each leg) against the dense solve: the stage
+/// state carries the time before the phase, the next duration enters as the last interval's input, the
+/// waypoints' positions are held rows; the total-time row held (a fixed final time) or through its slack.
+void expect_multi_phase_step(const Case& c, const char* what) {
+  StagedNewton staged(c.model, c.bounds, *c.layout);
+  staged.condense(c.point);
+  std::vector<double> dz, lambda;
+  const ocp::RiccatiInfo info = staged.solve(dz, &lambda);
+  ASSERT_EQ(info.status, ocp::RiccatiStatus::Ok) << what;
+  const VectorXd full = c.dense_step();
+  const VectorXd ref = full.head(static_cast<Eigen::Index>(dz.size()));
+  VectorXd ref_lambda = full.tail(static_cast<Eigen::Index>(lambda.size()));
+  Eigen::Map<VectorXd> our_lambda(lambda.data(), static_cast<Eigen::Index>(lambda.size()));
+  const RowMap rows(*c.layout, c.bounds.path.size());
+  if (!c.point.total_time_held) ref_lambda(rows.total_time_row()) = our_lambda(rows.total_time_row()) = 0.0;  // the caller's, from the slack
+  const Eigen::Map<const VectorXd> ours(dz.data(), static_cast<Eigen::Index>(dz.size()));
+  EXPECT_LT((ours - ref).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + ref.cwiseAbs().maxCoeff())) << what;
+  EXPECT_LT((our_lambda - ref_lambda).cwiseAbs().maxCoeff(), 1e-8 * (1.0 + ref_lambda.cwiseAbs().maxCoeff())) << what;
+  double total = 0.0;
+  for (int p = 0; p < c.layout->phases; ++p) total += dz[c.layout->duration_col(p)];
+  if (c.point.total_time_held) EXPECT_NEAR(total, -0.3, 1e-10) << what << ": the durations' steps meet the held total";
+  for (int p = 1; p < c.layout->phases; ++p)
+    for (int a = 0; a < 3; ++a) EXPECT_EQ(dz[c.layout->state_col(c.layout->phase_first_point[p]) + a], 0.0) << what << ": waypoint " << p;
+  std::printf("%s: %zu variables, largest |dz| %.3g, difference %.2e; largest |lambda+| %.3g, difference %.2e\n", what, dz.size(),
+              ref.cwiseAbs().maxCoeff(), (ours - ref).cwiseAbs().maxCoeff(), ref_lambda.cwiseAbs().maxCoeff(),
+              (our_lambda - ref_lambda).cwiseAbs().maxCoeff());
+}
+
+TEST(StagedNewton, ThroughWaypointsTheStepIsThatOfTheFullKktSystem) {
+  Mission m;
+  m.waypoints = {Vec3(4.0, 10.0, 8.0), Vec3(8.0, 18.0, 12.0)};
+  expect_multi_phase_step(Case({{4, 4, 5}, {5, 4}, {4, 6, 4}}, 7, nullptr, &m), "two waypoints, free final time");
+  m.final_time = 6.0;
+  expect_multi_phase_step(Case({{4, 5}, {5, 4, 4}, {4, 4}}, 8, nullptr, &m), "two waypoints, final time held");
 }
 
 }  // namespace
@@ -161,14 +220,14 @@ TEST(InteriorPoint, WithPathRowsTheSpeedBoundAndAnObstacleItFindsIpoptsOptimum) 
 namespace quadjoule {
 namespace {
 
-/// The default mission by both backends on `params`: the same answer, every mesh by quadjoule's own
-/// solver, each to its tolerance (not IPOPT's acceptable level, where a step's round-off stalls it).
-void expect_riccati_plans_the_default_mission(const Params& params, const char* label) {
+/// A mission by both backends on `params`: the same answer, every mesh by quadjoule's own solver, each
+/// to its tolerance (not IPOPT's acceptable level, where a step's round-off stalls it).
+void expect_riccati_plans_like_ipopt(const Params& params, const Mission& mission, const char* label) {
   PlannerSettings ipopt;
   PlannerSettings riccati;
   riccati.solver = PlanSolver::Riccati;
-  const PlanResult a = plan_mission(params, Mission{}, ipopt);
-  const PlanResult b = plan_mission(params, Mission{}, riccati);
+  const PlanResult a = plan_mission(params, mission, ipopt);
+  const PlanResult b = plan_mission(params, mission, riccati);
   ASSERT_EQ(a.info.status, PlanStatus::Solved) << a.info.message;
   ASSERT_EQ(b.info.status, PlanStatus::Solved) << b.info.message;
   EXPECT_NEAR(b.info.energy, a.info.energy, 1e-6 * a.info.energy);
@@ -182,17 +241,25 @@ void expect_riccati_plans_the_default_mission(const Params& params, const char* 
     EXPECT_EQ(h.nlp_status, "optimal") << label << ": a mesh of " << h.intervals << " intervals";
     iterations += h.nlp_iterations;
   }
-  std::printf("default mission, %s: IPOPT %.6f J, %.7f s, %d meshes, %d iterations; riccati %.6f J, %.7f s, %d meshes, %d by riccati, %d iterations\n",
+  std::printf("%s: IPOPT %.6f J, %.7f s, %d meshes, %d iterations; riccati %.6f J, %.7f s, %d meshes, %d by riccati, %d iterations\n",
               label, a.info.energy, a.info.tf, static_cast<int>(a.info.history.size()), a.info.nlp_iterations, b.info.energy, b.info.tf,
               static_cast<int>(b.info.history.size()), by_riccati, iterations);
 }
 
 TEST(PlannerSolver, TheRiccatiBackendPlansTheDefaultMissionToIpoptsAnswer) {
-  expect_riccati_plans_the_default_mission(Params{}, "built-in model");  // one phase, the speed bound's path rows
+  expect_riccati_plans_like_ipopt(Params{}, Mission{}, "default mission, built-in model");  // one phase, the speed bound's path rows
 }
 
 TEST(PlannerSolver, TheRiccatiBackendPlansTheDefaultMissionOnTheDragModelToIpoptsAnswer) {
-  expect_riccati_plans_the_default_mission(load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml"), "drag model");
+  expect_riccati_plans_like_ipopt(load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml"), Mission{}, "default mission, drag model");
+}
+
+TEST(PlannerSolver, TheRiccatiBackendPlansThroughWaypointsToIpoptsAnswer) {
+  Mission m;  // three phases: the total time through its slack, each phase's duration a stage input
+  m.waypoints = {Vec3(4.0, 10.0, 8.0), Vec3(8.0, 18.0, 12.0)};
+  expect_riccati_plans_like_ipopt(Params{}, m, "two waypoints, free final time");
+  m.final_time = 7.0;  // the total-time row held
+  expect_riccati_plans_like_ipopt(Params{}, m, "two waypoints, final time 7 s");
 }
 
 }  // namespace

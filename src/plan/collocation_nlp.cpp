@@ -240,32 +240,36 @@ bool CollocationNlp::get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index
   return true;
 }
 
-bool CollocationNlp::get_bounds_info(Ipopt::Index n, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index m,
-                                     Ipopt::Number* g_l, Ipopt::Number* g_u) {
-  const int N = layout_.collocation_points;
+void variable_bounds(const ProblemBounds& bounds, const Layout& layout, double* x_l, double* x_u) {
+  const int N = layout.collocation_points;
   for (int i = 0; i <= N; ++i) {
     const int nv = i < N ? kOcpVars : kOcpStates;
     for (int c = 0; c < nv; ++c) {
-      x_l[kOcpVars * i + c] = bounds_.lower[c];
-      x_u[kOcpVars * i + c] = bounds_.upper[c];
+      x_l[kOcpVars * i + c] = bounds.lower[c];
+      x_u[kOcpVars * i + c] = bounds.upper[c];
     }
   }
   for (int c = 0; c < kOcpStates; ++c) {
-    x_l[layout_.state_col(0) + c] = x_u[layout_.state_col(0) + c] = bounds_.start[c];
-    x_l[layout_.state_col(N) + c] = x_u[layout_.state_col(N) + c] = bounds_.goal[c];
+    x_l[layout.state_col(0) + c] = x_u[layout.state_col(0) + c] = bounds.start[c];
+    x_l[layout.state_col(N) + c] = x_u[layout.state_col(N) + c] = bounds.goal[c];
   }
-  for (int w = 0; w < static_cast<int>(bounds_.waypoints.size()); ++w) {
-    const int point = layout_.phase_first_point[w + 1];
-    for (int c = 0; c < 3; ++c) x_l[layout_.state_col(point) + c] = x_u[layout_.state_col(point) + c] = bounds_.waypoints[w](c);
+  for (int w = 0; w < static_cast<int>(bounds.waypoints.size()); ++w) {
+    const int point = layout.phase_first_point[w + 1];
+    for (int c = 0; c < 3; ++c) x_l[layout.state_col(point) + c] = x_u[layout.state_col(point) + c] = bounds.waypoints[w](c);
   }
-  for (int p = 0; p < layout_.phases; ++p) {
-    x_l[layout_.duration_col(p)] = bounds_.duration_lower;
-    x_u[layout_.duration_col(p)] = bounds_.duration_upper;
+  for (int p = 0; p < layout.phases; ++p) {
+    x_l[layout.duration_col(p)] = bounds.duration_lower;
+    x_u[layout.duration_col(p)] = bounds.duration_upper;
   }
-  if (layout_.phases == 1) {
-    x_l[layout_.duration_col(0)] = bounds_.total_lower;
-    x_u[layout_.duration_col(0)] = bounds_.total_upper;
+  if (layout.phases == 1) {
+    x_l[layout.duration_col(0)] = bounds.total_lower;
+    x_u[layout.duration_col(0)] = bounds.total_upper;
   }
+}
+
+bool CollocationNlp::get_bounds_info(Ipopt::Index n, Ipopt::Number* x_l, Ipopt::Number* x_u, Ipopt::Index m,
+                                     Ipopt::Number* g_l, Ipopt::Number* g_u) {
+  variable_bounds(bounds_, layout_, x_l, x_u);
   (void)n;
   DefectBlock{layout_, rows_, bounds_, pattern_}.bounds(g_l, g_u);
   for (std::size_t k = 0; k < bounds_.path.size(); ++k) PathBlock{layout_, rows_, bounds_.path[k], static_cast<int>(k)}.bounds(g_l, g_u);

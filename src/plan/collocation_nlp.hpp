@@ -49,6 +49,10 @@ struct ProblemBounds {
   double duration_scale = 5.0, objective_scale = 1e-3;
 };
 
+/// The variables' bounds (x_l, x_u: layout.variables() each): the states' and controls' own, the start
+/// and the goal held (lower = upper), the waypoints' positions held, the phase durations'.
+void variable_bounds(const ProblemBounds& bounds, const Layout& layout, double* x_l, double* x_u);
+
 /// Where each constraint row lives: defects (16 per collocation point), then one block of N - 1 rows per
 /// path-constraint family (interior state points 1..N-1), then (P > 1) the total time. The only place row
 /// offsets are computed; the NLP's blocks and the planner's multiplier warm start both use it.

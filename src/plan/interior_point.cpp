@@ -66,13 +66,14 @@ double max_abs(const std::vector<double>& v) {
   return s;
 }
 
-/// The path rows (obstacles, the speed bound) as d(z) - s = 0 with the slack s inside the row's bounds.
+/// The path rows (obstacles, the speed bound) and the total-time row of more than one phase (unless
+/// it is held: a fixed final time) as d(z) - s = 0 with the slack s inside the row's bounds.
 /// Eliminated from the Newton system: the row's multiplier is y+ = Sigma_s (J_d dz + d - s) + grad_s, which
 /// leaves J_d' Sigma_s J_d (and the row's own curvature y d^2 d) on the node's Hessian block and
 /// J_d' (Sigma_s (d - s) + grad_s) on its gradient. grad_s = -mu / (s - lo) + mu / (hi - s).
 struct PathSlacks {
   struct Row {
-    int row, point, family;
+    int row, point, family;  ///< family -1: the total-time row (point -1)
     double lo, hi;
     bool has_lo, has_hi;
   };
@@ -85,6 +86,8 @@ struct PathSlacks {
         const PathConstraint& pc = bounds.path[k];
         rows.push_back({map.path(static_cast<int>(k), i), i, static_cast<int>(k), pc.lower, pc.upper, pc.lower > -kBig, pc.upper < kBig});
       }
+    if (map.total_time && bounds.total_lower < bounds.total_upper)
+      rows.push_back({map.total_time_row(), -1, -1, bounds.total_lower, bounds.total_upper, true, bounds.total_upper < kBig});
     const auto P = rows.size();
     s.resize(P);
     y.assign(P, 0.0);
@@ -139,7 +142,8 @@ class InteriorPoint {
  public:
   InteriorPoint(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout, std::vector<double> z0,
                 const InteriorPointSettings& settings)
-      : settings_(settings), bounds_(bounds), layout_(layout), rows_(layout, bounds.path.size()), nlp_(model, bounds, layout, z0, true),
+      : settings_(settings), bounds_(bounds), layout_(layout), rows_(layout, bounds.path.size()),
+        total_held_(rows_.total_time && bounds.total_lower == bounds.total_upper), nlp_(model, bounds, layout, z0, true),
         newton_(model, bounds, layout), sf_(bounds.objective_scale), z_(std::move(z0)) {
     Ipopt::Index nnz_j, nnz_h;
     Ipopt::TNLP::IndexStyleEnum style;
@@ -149,6 +153,13 @@ class InteriorPoint {
     std::vector<double> glo(m_), ghi(m_);
     nlp_.get_bounds_info(n_, lo_.data(), hi_.data(), m_, glo.data(), ghi.data());
     J_.structure(nlp_, n_, m_, nnz_j);
+    {  // the variables' scaling (IPOPT's x_scaling): the regularization delta I is IPOPT's in the scaled NLP
+      double obj_scaling = 1.0;
+      bool use_x = false, use_g = false;
+      std::vector<double> gs(m_);
+      scaling_.assign(n_, 1.0);
+      nlp_.get_scaling_parameters(obj_scaling, use_x, n_, scaling_.data(), use_g, m_, gs.data());
+    }
     mu_ = settings.mu_init;
     start_inside_bounds();
     paths_.init(bounds, layout, rows_, evaluate(nlp_, z_, m_).c);
@@ -210,11 +221,15 @@ class InteriorPoint {
         break;
       }
       fraction_to_boundary();
-      if (!line_search()) {
-        if (acceptable_ > 0) {  // stuck at the round-off floor of an acceptable point: IPOPT stops there too
-          out.converged = out.acceptable = true;
-          break;
-        }
+      const bool found = line_search();
+      // An acceptable point whose step the line search must cut below 1 % (or refuse) has reached what the
+      // step can do: a nearly flat direction (a yaw drift over many points, measured on long legs) whose
+      // defects bend too fast for the step's size. Further iterations crawl; IPOPT stops there too.
+      if (acceptable_ > 0 && (!found || alpha_ < 1e-2)) {
+        out.converged = out.acceptable = true;
+        break;
+      }
+      if (!found) {
         out.message = fmt::format("the line search found no acceptable step at iteration {}", it);
         break;
       }
@@ -234,6 +249,7 @@ class InteriorPoint {
       out.multipliers.z_upper[i] = zu_[i] / sf_;
     }
     if (out.converged) out.message = fmt::format("converged{} in {} iterations", out.acceptable ? " to the acceptable level" : "", out.iterations);
+    if (std::getenv("QUADJOULE_IPM_TRACE")) fmt::print("interior point: {}\n", out.message);
     return out;
   }
 
@@ -274,8 +290,8 @@ class InteriorPoint {
   /// parts (primal, dual, complementarity), the regularization, the step lengths and the step's size.
   void trace(int it, double kkt) const {
     const ErrorParts p = error_parts(0.0);
-    fmt::print("it {:3d} mu {:.1e} f {:.6e} KKT {:.2e} (pr {:.1e} du {:.1e} co {:.1e}) delta {:.1e} alpha {:.2e} alpha_z {:.2e} |dz| {:.2e}\n", it, mu_,
-               e_.f, kkt, p.primal, p.dual, p.complementarity, delta_last_, alpha_, alpha_z_, max_abs(dz_));
+    fmt::print("it {:3d} mu {:.1e} f {:.6e} KKT {:.2e} (pr {:.1e} du {:.1e} co {:.1e}) delta {:.1e} alpha {:.2e} alpha_z {:.2e} |dz| {:.2e} ref {} res {:.1e}\n", it, mu_,
+               e_.f, kkt, p.primal, p.dual, p.complementarity, delta_last_, alpha_, alpha_z_, max_abs(dz_), info_.refinement_steps, info_.residual);
   }
 
   /// The primal step's largest part relative to its variable, max |dz_i| / (1 + |z_i|).
@@ -285,6 +301,14 @@ class InteriorPoint {
     return r;
   }
 
+  /// The held total-time row's residual (0 where there is none).
+  [[nodiscard]] double held_total_residual(const std::vector<double>& c) const {
+    return total_held_ ? c[rows_.total_time_row()] - bounds_.total_lower : 0.0;
+  }
+
+  /// A slack row's typical size: its path family's, or the durations' for the total time.
+  [[nodiscard]] double row_scale(const PathSlacks::Row& w) const { return w.family < 0 ? bounds_.duration_scale : bounds_.path[w.family].scale; }
+
   /// The defect rows come first in RowMap's order, one block of 16 per collocation point.
   [[nodiscard]] int defect_rows() const { return kOcpStates * rows_.points; }
 
@@ -292,7 +316,7 @@ class InteriorPoint {
   double theta(const std::vector<double>& c, const std::vector<double>& slack) const {
     double t = 0.0;
     for (int r = 0; r < defect_rows(); ++r) t += std::abs(c[r]);
-    return t + paths_.violation(c, slack);
+    return t + paths_.violation(c, slack) + std::abs(held_total_residual(c));
   }
 
   /// The KKT error of the barrier problem at mu (0: of the NLP): dual infeasibility, the defects over
@@ -319,10 +343,11 @@ class InteriorPoint {
     }
     double primal = 0.0;
     for (int r = 0; r < defect_rows(); ++r) primal = std::max(primal, std::abs(e_.c[r]) / bounds_.scale[r % kOcpStates]);
+    primal = std::max(primal, std::abs(held_total_residual(e_.c)) / bounds_.duration_scale);
     double dual_s = 0.0;
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       const auto& w = paths_.rows[r];
-      const double scale = bounds_.path[w.family].scale;
+      const double scale = row_scale(w);
       primal = std::max(primal, std::abs(e_.c[w.row] - paths_.s[r]) / scale);
       dual_s = std::max(dual_s, std::abs(-lambda_[w.row] - paths_.vl[r] + paths_.vu[r]));
       if (w.has_lo) compl_err = std::max(compl_err, std::abs(paths_.vl[r] * (paths_.s[r] - w.lo) - mu));
@@ -338,6 +363,8 @@ class InteriorPoint {
     pt_.z = z_;
     pt_.lambda = lambda_;
     pt_.c = e_.c;
+    if (total_held_) pt_.c[rows_.total_time_row()] = held_total_residual(e_.c);
+    pt_.total_time_held = total_held_;
     pt_.obj_factor = sf_;
     pt_.grad.resize(n_);
     std::vector<double> sigma(n_, 0.0);
@@ -357,9 +384,10 @@ class InteriorPoint {
     double delta = 0.0;
     for (int tries = 0; tries < 30; ++tries) {
       pt_.sigma = sigma;
-      for (double& v : pt_.sigma) v += delta;
+      for (int i = 0; i < n_; ++i) pt_.sigma[i] += delta * scaling_[i] * scaling_[i];
       newton_.condense(pt_);
-      if (newton_.solve(dz_, &lambda_plus_).convex()) {
+      info_ = newton_.solve(dz_, &lambda_plus_);
+      if (info_.convex()) {
         delta_last_ = delta;
         path_steps(dz_, lambda_plus_);
         return true;
@@ -369,36 +397,46 @@ class InteriorPoint {
     return false;
   }
 
-  /// The path rows' slacks eliminated: J_d' Sigma_s J_d and the rows' curvature on each point's Hessian
-  /// block, J_d' (Sigma_s (d - s) + grad_s) on its gradient.
+  /// The slack rows eliminated: J_d' Sigma_s J_d and the rows' curvature on each point's Hessian block
+  /// (the total time's Sigma_s on the step's own term), J_d' (Sigma_s (d - s) + grad_s) on the gradient.
   void add_path_terms() {
     pt_.extra_hessian.clear();
+    pt_.total_time_sigma = 0.0;
     if (paths_.rows.empty()) return;
     pt_.extra_hessian.assign(layout_.collocation_points, Eigen::Matrix<double, kOcpVars, kOcpVars>::Zero());
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       const auto& w = paths_.rows[r];
+      const double sig = paths_.sigma(r);
+      const double weight = sig * (e_.c[w.row] - paths_.s[r]) + paths_.grad(r, mu_);
+      if (w.family < 0) {  // the total time, sum_p T_p: linear, the same gradient on every duration
+        pt_.total_time_sigma = sig;
+        for (int p = 0; p < layout_.phases; ++p) pt_.grad[layout_.duration_col(p)] += weight;
+        continue;
+      }
       const PathConstraint& pc = bounds_.path[w.family];
       const int base = layout_.state_col(w.point);
       const Vec3 g = PathSlacks::row_gradient(pc, z_.data() + base);
-      const double sig = paths_.sigma(r);
       auto& H = pt_.extra_hessian[w.point];
       H.block<3, 3>(pc.col, pc.col) += sig * g * g.transpose();
       for (int c = 0; c < 3; ++c) H(pc.col + c, pc.col + c) += 2.0 * pc.mask(c) * lambda_[w.row];
-      const double weight = sig * (e_.c[w.row] - paths_.s[r]) + paths_.grad(r, mu_);
       for (int c = 0; c < 3; ++c) pt_.grad[base + pc.col + c] += g(c) * weight;
     }
   }
 
-  /// The slacks' steps and the path rows' new multipliers from a step dz.
+  /// The slacks' steps and the slack rows' new multipliers from a step dz.
   void path_steps(const std::vector<double>& dz, std::vector<double>& lambda_plus) {
     paths_.ds.assign(paths_.rows.size(), 0.0);
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       const auto& w = paths_.rows[r];
-      const PathConstraint& pc = bounds_.path[w.family];
-      const int base = layout_.state_col(w.point);
-      const Vec3 g = PathSlacks::row_gradient(pc, z_.data() + base);
       double jdz = 0.0;
-      for (int c = 0; c < 3; ++c) jdz += g(c) * dz[base + pc.col + c];
+      if (w.family < 0) {
+        for (int p = 0; p < layout_.phases; ++p) jdz += dz[layout_.duration_col(p)];
+      } else {
+        const PathConstraint& pc = bounds_.path[w.family];
+        const int base = layout_.state_col(w.point);
+        const Vec3 g = PathSlacks::row_gradient(pc, z_.data() + base);
+        for (int c = 0; c < 3; ++c) jdz += g(c) * dz[base + pc.col + c];
+      }
       paths_.ds[r] = jdz + e_.c[w.row] - paths_.s[r];
       lambda_plus[w.row] = paths_.sigma(r) * paths_.ds[r] + paths_.grad(r, mu_);
     }
@@ -462,8 +500,6 @@ class InteriorPoint {
     return true;
   }
 
-  /// One second-order correction of a rejected full step: the defects at the trial point folded into the
-  /// same system's right-hand side. Replaces the trial (and the step) when it lowers the infeasibility.
   [[nodiscard]] bool slacks_inside(const std::vector<double>& slack) const {
     for (std::size_t r = 0; r < slack.size(); ++r) {
       const auto& w = paths_.rows[r];
@@ -473,38 +509,54 @@ class InteriorPoint {
     return true;
   }
 
-  void second_order_correction(std::vector<double>& trial, Evaluation& et, double& th, double& ph) {
+  /// A trial of the line search: the point, its slacks, its functions, theta and phi there.
+  struct Trial {
+    std::vector<double> z, s;
+    Evaluation e;
+    double theta = 0.0, phi = 0.0;
+  };
+
+  /// IPOPT's second-order correction of a rejected first trial (step length alpha): the same system with
+  /// the defects alpha c(z) + c(z + alpha dz) on its right-hand side, the corrected point z + dz_soc kept
+  /// inside the bounds. Fills `t` and the step (`dz`, `lambda`, paths_.ds); false where there is none.
+  bool second_order_correction(const Evaluation& et, Trial& t, std::vector<double>& dz, std::vector<double>& lambda) {
     NewtonPoint soc = pt_;
-    for (int r = 0; r < m_; ++r) soc.c[r] = e_.c[r] + et.c[r];
+    for (int r = 0; r < m_; ++r) soc.c[r] = alpha_ * e_.c[r] + et.c[r];
+    if (total_held_) soc.c[rows_.total_time_row()] = alpha_ * held_total_residual(e_.c) + held_total_residual(et.c);
     newton_.condense(soc);
-    std::vector<double> dz_soc, lambda_soc;
-    if (newton_.solve(dz_soc, &lambda_soc).status != ocp::RiccatiStatus::Ok) return;
-    std::vector<double> t2(n_);
-    for (int i = 0; i < n_; ++i) t2[i] = z_[i] + dz_soc[i];
-    if (!inside(t2)) return;
-    const std::vector<double> ds_keep = paths_.ds;
-    path_steps(dz_soc, lambda_soc);
-    std::vector<double> s2(paths_.s.size());
-    for (std::size_t r = 0; r < s2.size(); ++r) s2[r] = paths_.s[r] + paths_.ds[r];
-    const Evaluation e2 = evaluate(nlp_, t2, m_);
-    const double th2 = theta(e2.c, s2), ph2 = barrier_phi(t2, e2, s2);
-    if (!(std::isfinite(ph2) && th2 < th && slacks_inside(s2))) {
-      paths_.ds = ds_keep;
-      return;
+    if (newton_.solve(dz, &lambda).status != ocp::RiccatiStatus::Ok) return false;
+    path_steps(dz, lambda);
+    // The corrected step cut to the fraction-to-boundary rule.
+    double a = 1.0;
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i] && dz[i] < 0.0) a = std::min(a, -tau_ * (z_[i] - lo_[i]) / dz[i]);
+      if (has_hi_[i] && dz[i] > 0.0) a = std::min(a, tau_ * (hi_[i] - z_[i]) / dz[i]);
     }
-    trial = t2;
-    trial_s_ = s2;
-    et = e2;
-    th = th2;
-    ph = ph2;
-    dz_ = dz_soc;
-    lambda_plus_ = lambda_soc;
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      const double ds = paths_.ds[r];
+      if (w.has_lo && ds < 0.0) a = std::min(a, -tau_ * (paths_.s[r] - w.lo) / ds);
+      if (w.has_hi && ds > 0.0) a = std::min(a, tau_ * (w.hi - paths_.s[r]) / ds);
+    }
+    for (double& v : dz) v *= a;
+    for (double& v : paths_.ds) v *= a;
+    for (int r = 0; r < m_; ++r) lambda[r] = lambda_[r] + a * (lambda[r] - lambda_[r]);
+    t.z.resize(n_);
+    for (int i = 0; i < n_; ++i) t.z[i] = z_[i] + dz[i];
+    t.s.resize(paths_.s.size());
+    for (std::size_t r = 0; r < t.s.size(); ++r) t.s[r] = paths_.s[r] + paths_.ds[r];
+    t.e = evaluate(nlp_, t.z, m_);
+    t.theta = theta(t.e.c, t.s);
+    t.phi = barrier_phi(t.z, t.e, t.s);
+    return std::isfinite(t.phi);
   }
 
   /// IPOPT's filter line search, without restoration: a trial point must not be dominated by the
   /// filter's (theta, phi) pairs, theta = |c|_1, phi the barrier objective. Where the step descends phi
   /// and the infeasibility is small against it (the switching condition), phi must fall by Armijo's
-  /// rule; otherwise theta or phi must fall by a margin, and the filter grows.
+  /// rule; otherwise theta or phi must fall by a margin, and the filter grows. A rejected first trial
+  /// gets one second-order correction, taken only where it passes the same test; the backtracking
+  /// otherwise goes on along the uncorrected step.
   bool line_search() {
     if (mu_ != filter_mu_) {
       filter_.clear();
@@ -520,21 +572,36 @@ class InteriorPoint {
         if (th >= ft && ph >= fp) return true;
       return false;
     };
+    const auto accepts = [&](double th, double ph) {
+      if (!std::isfinite(ph) || th > theta_max || in_filter(th, ph)) return false;
+      const bool switching = slope < 0.0 && alpha_ * std::pow(-slope, 2.3) > std::pow(theta0, 1.1);
+      if (switching && theta0 <= 1e-4 * theta_max) return le(ph - phi0, 1e-4 * alpha_ * slope, phi0);
+      if (le(th, (1.0 - 1e-5) * theta0, theta0) || le(ph - phi0, -1e-5 * theta0, phi0)) {
+        filter_.emplace_back((1.0 - 1e-5) * theta0, phi0 - 1e-5 * theta0);
+        return true;
+      }
+      return false;
+    };
     trial_.assign(n_, 0.0);
     for (int cut = 0; cut < 40; ++cut, alpha_ *= 0.5) {
       for (int i = 0; i < n_; ++i) trial_[i] = z_[i] + alpha_ * dz_[i];
       trial_s_.resize(paths_.s.size());
       for (std::size_t r = 0; r < trial_s_.size(); ++r) trial_s_[r] = paths_.s[r] + alpha_ * paths_.ds[r];
-      Evaluation et = evaluate(nlp_, trial_, m_);
-      double th = theta(et.c, trial_s_), ph = barrier_phi(trial_, et, trial_s_);
-      if (cut == 0 && th >= theta0 && std::isfinite(ph)) second_order_correction(trial_, et, th, ph);
-      if (!std::isfinite(ph) || th > theta_max || in_filter(th, ph)) continue;
-      const bool switching = slope < 0.0 && alpha_ * std::pow(-slope, 2.3) > std::pow(theta0, 1.1);
-      if (switching && theta0 <= 1e-4 * theta_max) {
-        if (le(ph - phi0, 1e-4 * alpha_ * slope, phi0)) return true;
-      } else if (le(th, (1.0 - 1e-5) * theta0, theta0) || le(ph - phi0, -1e-5 * theta0, phi0)) {
-        filter_.emplace_back((1.0 - 1e-5) * theta0, phi0 - 1e-5 * theta0);
-        return true;
+      const Evaluation et = evaluate(nlp_, trial_, m_);
+      const double th = theta(et.c, trial_s_), ph = barrier_phi(trial_, et, trial_s_);
+      if (accepts(th, ph)) return true;
+      if (cut == 0 && th >= theta0 && std::isfinite(ph)) {
+        const std::vector<double> ds_keep = paths_.ds;
+        Trial t;
+        std::vector<double> dz_soc, lambda_soc;
+        if (second_order_correction(et, t, dz_soc, lambda_soc) && accepts(t.theta, t.phi)) {
+          trial_ = std::move(t.z);
+          trial_s_ = std::move(t.s);
+          dz_ = std::move(dz_soc);
+          lambda_plus_ = std::move(lambda_soc);
+          return true;
+        }
+        paths_.ds = ds_keep;
       }
     }
     return false;
@@ -565,6 +632,7 @@ class InteriorPoint {
   const ProblemBounds& bounds_;
   const Layout& layout_;
   RowMap rows_;
+  bool total_held_ = false;  ///< more than one phase and a fixed final time: the total-time row is an equality
   PathSlacks paths_;
   std::vector<double> trial_s_;
   CollocationNlp nlp_;
@@ -573,10 +641,12 @@ class InteriorPoint {
   double sf_ = 1.0;
   Ipopt::Index n_ = 0, m_ = 0;
   std::vector<double> lo_, hi_;
+  std::vector<double> scaling_;  ///< per variable: IPOPT's x_scaling (the scaled variable is scaling_ z)
   std::vector<bool> fixed_, has_lo_, has_hi_;
   std::vector<double> z_, lambda_, zl_, zu_;
   Evaluation e_;
   NewtonPoint pt_;
+  ocp::RiccatiInfo info_;  ///< the last step's solve
   std::vector<double> dz_, lambda_plus_, dzl_, dzu_, trial_;
   int acceptable_ = 0, tiny_steps_ = 0;
   bool tiny_step_ = false;

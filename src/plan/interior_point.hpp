@@ -5,10 +5,13 @@
 // is solved for a falling mu (monotone: mu <- max(tol / 10, min(0.2 mu, mu^1.5)) once its own error is
 // below 10 mu), each step [W + Sigma + delta I, J'; J, 0] (dz, lambda+) = -(grad, c) with Sigma the bound
 // multipliers over the slacks and delta > 0 only while the reduced Hessian is not positive definite
-// (inertia correction); the step is cut to the fraction-to-boundary rule and then by backtracking on
-// IPOPT's filter (with one second-order correction of a rejected full step). So far: what StagedNewton
-// takes (one phase, fixed start and goal); no feasibility restoration. With the
-// environment variable QUADJOULE_IPM_TRACE set, each iteration prints one line.
+// (inertia correction; delta I in IPOPT's scaled variables, so delta / scale^2 on each); the step is cut
+// to the fraction-to-boundary rule and then by backtracking on IPOPT's filter (with one second-order
+// correction of a rejected first trial, taken only where it passes the filter). An acceptable point
+// whose step must be cut below 1 % ends the solve, acceptable. Any number of
+// phases (waypoints); the total-time row of more than one phase through a slack, or held for a fixed
+// final time; no feasibility restoration. With the environment variable QUADJOULE_IPM_TRACE set, each
+// iteration prints one line.
 
 #include <atomic>
 #include <string>

@@ -224,13 +224,13 @@ AfterSolve after_solved_mesh(const PlannerSettings& settings, const MeshIteratio
   return AfterSolve::Refine;
 }
 
-/// One mesh's NLP: quadjoule's interior point where asked for and covered (one phase), IPOPT otherwise
+/// One mesh's NLP: quadjoule's interior point where asked for, IPOPT otherwise
 /// or when it does not converge. `used` receives "riccati", "ipopt" or "ipopt (fallback)". The interior
 /// point stops at the stop flag and the mesh's time budget as IPOPT does, with no fallback.
 MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, const OcpModel& model, const ProblemBounds& bounds,
                      const Layout& layout, const std::vector<double>& z0, const MeshSolveRequest& request, std::string& used) {
   used = "ipopt";
-  if (settings.solver == PlanSolver::Riccati && layout.phases == 1) {
+  if (settings.solver == PlanSolver::Riccati) {
     InteriorPointSettings ips;
     ips.tolerance = std::max(request.tolerance, 1e-9);
     ips.max_iterations = std::min(settings.max_nlp_iterations, 300);

@@ -16,7 +16,7 @@ namespace {
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 constexpr int nX = kOcpStates, nU = kOcpControls, nZ = kOcpVars;
-constexpr int nx = nX + 1;  // stage state: the 16 states and the phase duration
+constexpr int nx = nX + 1;  // an interval's own state: the 16 states and its phase's duration (S follows in more phases)
 
 /// f, df/dz and the node's Hessian blocks at point i.
 struct NodeData {
@@ -56,8 +56,18 @@ NodeData node_data(const OcpModel& model, const IntervalLayout& iv, int l, const
 }  // namespace
 
 StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout)
-    : model_(model), layout_(layout), rows_(layout, bounds.path.size()), duration_held_(bounds.total_lower == bounds.total_upper) {
-  if (layout.phases != 1) throw std::invalid_argument("staged Newton step: one phase only so far");
+    : model_(model), layout_(layout), rows_(layout, bounds.path.size()), nxs_(layout.phases > 1 ? nx + 1 : nx) {
+  std::vector<double> lo(layout.variables()), hi(layout.variables());
+  variable_bounds(bounds, layout, lo.data(), hi.data());
+  held_.resize(lo.size());
+  for (std::size_t i = 0; i < lo.size(); ++i) held_[i] = lo[i] == hi[i];
+  const auto K = layout.intervals.size();
+  phase_start_.assign(K, false);
+  phase_end_.assign(K, false);
+  for (std::size_t k = 0; k < K; ++k) {
+    phase_start_[k] = k == 0 || layout.intervals[k - 1].phase != layout.intervals[k].phase;
+    phase_end_[k] = k + 1 < K && layout.intervals[k + 1].phase != layout.intervals[k].phase;
+  }
   // reach[r][c]: state r depends on state c, directly or through others (df/dx's pattern, closed).
   const ModelPattern pattern(model);
   std::array<std::array<bool, nX>, nX> reach{};
@@ -111,7 +121,7 @@ IntervalData interval_data(const OcpModel& model, const Layout& layout, const Ro
   IntervalData d(iv);
   d.n = iv.points;
   d.tau = 0.5 * iv.h;
-  d.T = pt.z[layout.duration_col(0)];
+  d.T = pt.z[layout.duration_col(iv.phase)];
   d.A = iv.rule->D.rightCols(d.n).partialPivLu().inverse();
   for (int l = 0; l < d.n; ++l) {
     d.nodes.push_back(node_data(model, iv, l, pt.z.data() + layout.state_col(iv.first + l), d.T, pt.lambda.data(), rows, pt.obj_factor));
@@ -209,8 +219,10 @@ MatrixXd interior_matrix(const IntervalData& d) {
   return M;
 }
 
-/// The stage's dynamics: dX_n = E_n xi + e_n + FA Y, FA_l = tau T A_{n-1,l} Fx_l; dT carried on.
-void stage_dynamics(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0, ocp::Stage& s, MatrixXd& FA) {
+/// The stage's dynamics: dX_n = E_n xi + e_n + FA Y, FA_l = tau T A_{n-1,l} Fx_l; dT carried on, or
+/// (`next_phase`, the last interval of a phase) the next phase's duration taken from the stage's last
+/// input and S + T passed on; the stage state has `nxs` components (S the 18th, where there is one).
+void stage_dynamics(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0, int nxs, bool next_phase, ocp::Stage& s, MatrixXd& FA) {
   MatrixXd En;
   VectorXd en;
   integral_row(d, d.n, En, en);
@@ -221,12 +233,18 @@ void stage_dynamics(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd&
     en += FA.middleCols(nX * (l - 1), nX) * Y0.segment(nX * (l - 1), nX);
   }
   const int nu = nU * d.n;
-  s.A = MatrixXd::Zero(nx, nx);
-  s.A.topRows(nX) = En.leftCols(nx);
-  s.A(nX, nX) = 1.0;
-  s.B = MatrixXd::Zero(nx, nu);
-  s.B.topRows(nX) = En.rightCols(nu);
-  s.b = VectorXd::Zero(nx);
+  s.A = MatrixXd::Zero(nxs, nxs);
+  s.A.topLeftCorner(nX, nx) = En.leftCols(nx);
+  s.B = MatrixXd::Zero(nxs, nu + (next_phase ? 1 : 0));
+  s.B.topLeftCorner(nX, nu) = En.rightCols(nu);
+  if (next_phase) {
+    s.B(nX, nu) = 1.0;    // T_{p+1}: the stage's last input
+    s.A(nx, nX) = 1.0;    // S_{p+1} = S_p + T_p
+  } else {
+    s.A(nX, nX) = 1.0;
+  }
+  if (nxs > nx) s.A(nx, nx) = 1.0;
+  s.b = VectorXd::Zero(nxs);
   s.b.head(nX) = en;
 }
 
@@ -269,47 +287,73 @@ void stage_cost(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0,
 
 }  // namespace
 
+std::vector<int> StagedNewton::held_rows(int k) const {
+  const IntervalLayout& iv = layout_.intervals[k];
+  std::vector<int> rows;
+  for (int c = 0; c < nX; ++c)
+    if (held_[layout_.state_col(iv.first) + c]) rows.push_back(c);
+  if (phase_start_[k] && held_[layout_.duration_col(iv.phase)]) rows.push_back(nX);
+  if (k == 0 && nxs_ > nx) rows.push_back(nx);  // S_0 = 0: no time before the first phase
+  return rows;
+}
+
 void StagedNewton::condense(const NewtonPoint& pt) {
   const int K = static_cast<int>(layout_.intervals.size());
-  const int tcol = layout_.duration_col(0);
   qp_.stages.assign(K, ocp::Stage{});
   maps_.assign(K, IntervalMap{});
   for (int k = 0; k < K; ++k) {
-    const IntervalData d = interval_data(model_, layout_, rows_, layout_.intervals[k], pt);
+    const IntervalLayout& iv = layout_.intervals[k];
+    const IntervalData d = interval_data(model_, layout_, rows_, iv, pt);
     IntervalMap& map = maps_[k];
     interior_map(d, state_groups_, group_depends_, map.interior, map.interior0);
     ocp::Stage& s = qp_.stages[k];
-    stage_dynamics(d, map.interior, map.interior0, s, map.FA);
+    stage_dynamics(d, map.interior, map.interior0, nxs_, phase_end_[k], s, map.FA);
     map.M = interior_matrix(d);
     map.A = d.A;
     MatrixXd H;
     VectorXd h;
     stage_cost(d, map.interior, map.interior0, layout_, pt, H, h, map.HnX, map.gX);
-    if (k == 0) {  // the duration's own diagonal and gradient, once
+    if (phase_start_[k]) {  // the duration's own diagonal and gradient, once, where it is first a state
+      const int tcol = layout_.duration_col(iv.phase);
       H(nX, nX) += pt.sigma[tcol];
       h(nX) += pt.grad[tcol];
     }
-    const int nu = nU * d.n;
-    s.Q = H.topLeftCorner(nx, nx);
-    s.S = H.bottomLeftCorner(nu, nx);
-    s.R = H.bottomRightCorner(nu, nu);
-    s.q = h.head(nx);
-    s.r = h.tail(nu);
-    // The start state held, and a fixed final time (one phase: its duration's bounds coincide).
-    const int m = k == 0 ? nX + (duration_held_ ? 1 : 0) : 0;
-    s.C = MatrixXd::Zero(m, nx);
-    if (m > 0) s.C.topLeftCorner(nX, nX).setIdentity();
-    if (k == 0 && duration_held_) s.C(nX, nX) = 1.0;
-    s.D = MatrixXd::Zero(m, nu);
+    const int nu = nU * d.n, nus = static_cast<int>(s.B.cols());
+    s.Q = MatrixXd::Zero(nxs_, nxs_);
+    s.Q.topLeftCorner(nx, nx) = H.topLeftCorner(nx, nx);
+    s.S = MatrixXd::Zero(nus, nxs_);
+    s.S.topLeftCorner(nu, nx) = H.bottomLeftCorner(nu, nx);
+    s.R = MatrixXd::Zero(nus, nus);
+    s.R.topLeftCorner(nu, nu) = H.bottomRightCorner(nu, nu);
+    s.q = VectorXd::Zero(nxs_);
+    s.q.head(nx) = h.head(nx);
+    s.r = VectorXd::Zero(nus);
+    s.r.head(nu) = h.tail(nu);
+    const std::vector<int> held = held_rows(k);
+    const auto m = static_cast<Eigen::Index>(held.size());
+    s.C = MatrixXd::Zero(m, nxs_);
+    for (Eigen::Index r = 0; r < m; ++r) s.C(r, held[r]) = 1.0;
+    s.D = MatrixXd::Zero(m, nus);
     s.e = VectorXd::Zero(m);
   }
-  // The final point: the goal held; no node of its own.
+  // The final point: its held states (the goal), the total time held or its slack's curvature; no node
+  // of its own.
   ocp::Terminal& t = qp_.terminal;
-  t.Q = MatrixXd::Zero(nx, nx);
-  t.q = VectorXd::Zero(nx);
-  t.C = MatrixXd::Zero(nX, nx);
-  t.C.leftCols(nX).setIdentity();
-  t.e = VectorXd::Zero(nX);
+  t.Q = MatrixXd::Zero(nxs_, nxs_);
+  t.q = VectorXd::Zero(nxs_);
+  if (nxs_ > nx) t.Q.bottomRightCorner(2, 2).setConstant(pt.total_time_sigma);
+  std::vector<int> held;
+  for (int c = 0; c < nX; ++c)
+    if (held_[layout_.state_col(layout_.final_point()) + c]) held.push_back(c);
+  total_time_held_ = nxs_ > nx && pt.total_time_held;
+  const auto m = static_cast<Eigen::Index>(held.size()) + (total_time_held_ ? 1 : 0);
+  t.C = MatrixXd::Zero(m, nxs_);
+  t.e = VectorXd::Zero(m);
+  for (std::size_t r = 0; r < held.size(); ++r) t.C(static_cast<Eigen::Index>(r), held[r]) = 1.0;
+  if (total_time_held_) {
+    t.C(m - 1, nX) = t.C(m - 1, nx) = 1.0;
+    t.e(m - 1) = -pt.c[rows_.total_time_row()];
+  }
 }
 
 ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double>* lambda_plus) {
@@ -325,8 +369,9 @@ ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double
     const Eigen::VectorXd& x = solution_.x[k];
     const Eigen::VectorXd& u = solution_.u[k];
     Eigen::VectorXd xi(nx + nU * n);
-    xi << x, u;
+    xi << x.head(nx), u.head(nU * n);
     for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first) + c] = x(c);
+    if (phase_start_[k]) dz[layout_.duration_col(iv.phase)] = x(nX);
     for (int l = 0; l < n; ++l)
       for (int c = 0; c < nU; ++c) dz[layout_.control_col(iv.first + l) + c] = u(nU * l + c);
     const Eigen::VectorXd Y = maps_[k].interior * xi + maps_[k].interior0;
@@ -336,7 +381,10 @@ ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double
   }
   const Eigen::VectorXd& xK = solution_.x[K];
   for (int c = 0; c < nX; ++c) dz[layout_.state_col(layout_.final_point()) + c] = xK(c);
-  dz[layout_.duration_col(0)] = xK(nX);
+  dz[layout_.duration_col(layout_.phases - 1)] = xK(nX);
+  if (lambda_plus && total_time_held_) (*lambda_plus)[rows_.total_time_row()] = solution_.mu[K](qp_.terminal.C.rows() - 1);
+  for (std::size_t i = 0; i < dz.size(); ++i)
+    if (held_[i]) dz[i] = 0.0;  // met by the rows to round-off (1e-32), held exactly
   return info;
 }
 

@@ -1,8 +1,9 @@
 #pragma once
 // Private: one Newton step of a mesh's collocation NLP through quadjoule's own structured solver
 // (docs/solver.md): each interval condensed to a stage of the staged QP (include/quadjoule/ocp/riccati.hpp)
-// and the stages solved by the Riccati recursion. So far for a single phase without path constraints,
-// with the start and the goal fixed; the primal step only.
+// and the stages solved by the Riccati recursion. Any number of phases (waypoints); path rows come in
+// eliminated through their slacks (NewtonPoint::extra_hessian), the total-time row of a multi-phase
+// problem either so (total_time_sigma) or held (total_time_held).
 //
 // The step solves  [W + diag(sigma)  J'] [dz      ]     [grad]
 //                  [J                0 ] [lambda+ ] = - [c   ]
@@ -19,6 +20,12 @@
 // rotor accelerations; its Hessian is the nodes' blocks pulled back through that map. M is solved group
 // by group of states (rotor speeds, body rates, attitude, velocity, position for this model): in that
 // order df/dx is block lower triangular, so only the groups' own blocks are factored.
+//
+// Phases: the stage state is (dX, dT_p) in one phase and (dX, dT_p, dS_p) in more, S_p = T_0 + .. +
+// T_{p-1} the time elapsed before phase p (so the total time is S + T at the end). The last interval
+// of a phase takes the next phase's duration as one more input and passes S + T on; the variables held
+// (lower = upper: the start, the goal, a waypoint's position, a fixed duration) are equality rows of
+// the stage whose state they are, and S_0 = 0 one of the first stage's.
 
 #include <vector>
 
@@ -37,11 +44,16 @@ struct NewtonPoint {
   /// Added to each collocation point's Hessian block (empty: nothing): where path rows have been
   /// eliminated through their slacks, J' Sigma_s J and the rows' own curvature.
   std::vector<Eigen::Matrix<double, kOcpVars, kOcpVars>> extra_hessian;
+  /// The total-time row of more than one phase, eliminated through its slack: sigma (sum dT_p)^2 / 2 on
+  /// the step's Hessian (its gradient the caller's, on the durations).
+  double total_time_sigma = 0.0;
+  /// ... or held: sum dT_p = -c[total-time row] (c then holds the row's residual against its value), its
+  /// new multiplier in lambda+.
+  bool total_time_held = false;
 };
 
 /// The staged QP of the step (one stage per interval) and, after solving it, the step dz in the NLP's
-/// variables. Throws std::invalid_argument for a problem outside what is built so far (more than one
-/// phase).
+/// variables.
 class StagedNewton {
  public:
   StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout);
@@ -66,10 +78,18 @@ class StagedNewton {
   Eigen::VectorXd interior_multipliers(const Eigen::MatrixXd& M, int n, const Eigen::VectorXd& b) const;
   void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) const;
 
+  /// Stage k's equality rows: the held components of its state (0..15: X, 16: the duration; at k = 0
+  /// in more than one phase, 17: S).
+  [[nodiscard]] std::vector<int> held_rows(int k) const;
+
   const OcpModel& model_;
   const Layout& layout_;
   RowMap rows_;
-  bool duration_held_ = false;  ///< a fixed final time: the step holds the duration (dT = 0)
+  int nxs_ = kOcpStates + 1;        ///< the stage state's size: 17 in one phase, 18 in more
+  std::vector<bool> held_;          ///< per NLP variable: lower = upper (the step holds it)
+  std::vector<bool> phase_start_;   ///< per interval: the first of its phase
+  std::vector<bool> phase_end_;     ///< per interval: the last of its phase, another after it
+  bool total_time_held_ = false;    ///< the last condense held the total-time row (its mu last at the end)
   /// The states in groups that depend only on themselves and on earlier groups (the strongly connected
   /// components of df/dx's pattern, in dependency order): M is block lower triangular in this order.
   std::vector<std::vector<int>> state_groups_;
