@@ -221,7 +221,23 @@ class InteriorPoint {
         break;
       }
       fraction_to_boundary();
+      if (short_steps_ >= kWatchdogTrigger) {
+        short_steps_ = 0;
+        if (watchdog_step()) {  // the full step taken: its KKT error fell
+          if (std::getenv("QUADJOULE_IPM_TRACE")) trace(it, out.kkt_error);
+          failed_watchdogs_ = 0;
+          continue;
+        }
+        // Steps that stay short after three tries of the full one: the solve crawls (measured: 100
+        // iterations at 1 % steps on survey_20's second mesh); IPOPT is handed the mesh instead.
+        if (++failed_watchdogs_ >= 3) {
+          out.message = fmt::format("the steps stay short (three watchdog tries failed) at iteration {}", it);
+          break;
+        }
+      }
+      const double alpha_max = alpha_;
       const bool found = line_search();
+      short_steps_ = found && alpha_ < alpha_max ? short_steps_ + 1 : 0;
       // An acceptable point whose step the line search must cut below 1 % (or refuse) has reached what the
       // step can do: a nearly flat direction (a yaw drift over many points, measured on long legs) whose
       // defects bend too fast for the step's size. Further iterations crawl; IPOPT stops there too.
@@ -442,6 +458,38 @@ class InteriorPoint {
     }
   }
 
+  /// After kWatchdogTrigger steps in a row that the line search cut, the full step (to the fraction to
+  /// the boundary) tried without it, as IPOPT's watchdog does: kept where the KKT error of the barrier
+  /// problem falls below 0.9 of the current point's, the filter then reset; otherwise everything is put
+  /// back and the line search runs. Measured on long legs' warm meshes: a dual error of 10-40 held for
+  /// 50 iterations of steps cut to 1e-3 while the infeasibility was 1e-6, ended by the first full step.
+  bool watchdog_step() {
+    const double before = errors(mu_);
+    const std::vector<double> z = z_, lambda = lambda_, zl = zl_, zu = zu_;
+    const PathSlacks paths = paths_;
+    trial_.resize(n_);
+    for (int i = 0; i < n_; ++i) trial_[i] = z_[i] + alpha_ * dz_[i];
+    trial_s_.resize(paths_.s.size());
+    for (std::size_t r = 0; r < trial_s_.size(); ++r) trial_s_[r] = paths_.s[r] + alpha_ * paths_.ds[r];
+    accept();
+    e_ = evaluate(nlp_, z_, m_);
+    if (std::isfinite(e_.f)) {
+      J_.at(nlp_, z_, m_);
+      if (errors(mu_) < 0.9 * before) {
+        filter_.clear();
+        return true;
+      }
+    }
+    z_ = z;
+    lambda_ = lambda;
+    zl_ = zl;
+    zu_ = zu;
+    paths_ = paths;
+    e_ = evaluate(nlp_, z_, m_);
+    J_.at(nlp_, z_, m_);
+    return false;
+  }
+
   /// The bound multipliers' steps, and the largest steps that keep a fraction tau of every slack.
   void fraction_to_boundary() {
     tau_ = std::max(0.99, 1.0 - mu_);
@@ -648,7 +696,8 @@ class InteriorPoint {
   NewtonPoint pt_;
   ocp::RiccatiInfo info_;  ///< the last step's solve
   std::vector<double> dz_, lambda_plus_, dzl_, dzu_, trial_;
-  int acceptable_ = 0, tiny_steps_ = 0;
+  static constexpr int kWatchdogTrigger = 5;
+  int acceptable_ = 0, tiny_steps_ = 0, short_steps_ = 0, failed_watchdogs_ = 0;
   bool tiny_step_ = false;
   double mu_ = 0.1, delta_last_ = 0.0, tau_ = 0.99, alpha_ = 1.0, alpha_z_ = 1.0, filter_mu_ = -1.0;
   std::vector<std::pair<double, double>> filter_;

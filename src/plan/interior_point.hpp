@@ -7,8 +7,10 @@
 // multipliers over the slacks and delta > 0 only while the reduced Hessian is not positive definite
 // (inertia correction; delta I in IPOPT's scaled variables, so delta / scale^2 on each); the step is cut
 // to the fraction-to-boundary rule and then by backtracking on IPOPT's filter (with one second-order
-// correction of a rejected first trial, taken only where it passes the filter). An acceptable point
-// whose step must be cut below 1 % ends the solve, acceptable. Any number of
+// correction of a rejected first trial, taken only where it passes the filter). After 5 cut steps in a
+// row the full step is tried without the line search (IPOPT's watchdog), kept where the barrier
+// problem's KKT error falls; three failed tries end the solve (it crawls). An acceptable point whose
+// step must be cut below 1 % ends the solve, acceptable. Any number of
 // phases (waypoints); the total-time row of more than one phase through a slack, or held for a fixed
 // final time; no feasibility restoration. With the environment variable QUADJOULE_IPM_TRACE set, each
 // iteration prints one line.
