@@ -181,6 +181,31 @@ TEST(Replan, AGoalMovedEarlyIsSolvedInAFewIterations) {
   EXPECT_LT((r.trajectory.state(r.info.tf).segment<3>(os::x) - m.goal).norm(), 1e-6);
 }
 
+TEST(Replan, TheOwnSolverReplansInAWindThePlanDidNotKnowToIpoptsAnswer) {
+  // The first mesh of such a re-plan starts cold from the flown plan's remainder (mu = 0.1; its
+  // multipliers are not known): the same answer as IPOPT's adaptive barrier.
+  const Params p = drag_model();
+  const PlanResult first = plan_mission(p, Mission{}, PlannerSettings{});
+  ASSERT_EQ(first.info.status, PlanStatus::Solved) << first.info.message;
+  const auto plan = std::make_shared<const Trajectory>(first.trajectory);
+  const ReplanRequest req = make_replan_request(Mission{}, plan, 1.0, 1.0, plan->state(1.0), Vec3(5.0, 0.0, 0.0));
+  EXPECT_FALSE(req.start.near);  // a new wind: the old plan's remainder is a guess, not the answer
+  PlannerSettings ipopt = ReplanSettings::default_planner();
+  ipopt.time_limit = 0.0;  // iterations, not the machine's speed, decide
+  PlannerSettings riccati = ipopt;
+  riccati.solver = PlanSolver::Riccati;
+  const PlanResult a = plan_mission(p, req.mission, ipopt, req.start);
+  const PlanResult b = plan_mission(p, req.mission, riccati, req.start);
+  ASSERT_EQ(a.info.status, PlanStatus::Solved) << a.info.message;
+  ASSERT_EQ(b.info.status, PlanStatus::Solved) << b.info.message;
+  ASSERT_FALSE(b.info.history.empty());
+  EXPECT_EQ(b.info.history.front().solver, "riccati");
+  EXPECT_NEAR(b.info.energy, a.info.energy, 1e-5 * a.info.energy);
+  EXPECT_NEAR(b.info.tf, a.info.tf, 1e-3);
+  fmt::print("wind re-plan at 1 s: IPOPT {:.4f} J, {:.5f} s, {} iterations; riccati {:.4f} J, {:.5f} s, {} iterations ({} on the first mesh)\n",
+             a.info.energy, a.info.tf, a.info.nlp_iterations, b.info.energy, b.info.tf, b.info.nlp_iterations, b.info.history.front().nlp_iterations);
+}
+
 TEST(Replan, TheWindEstimateInvertsTheDragModel) {
   const Params p = drag_model();
   const Vec3 v(8, 2, 1), assumed(0, 0, 0), truth(3, -4, 0);
