@@ -184,7 +184,7 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--controller", o.controller_file, "controller YAML overriding the preset (docs/tracker.md)")->check(CLI::ExistingFile);
   cmd->add_option("--actuator", o.actuator, "plant actuators: lag or ideal (default: lag; ideal for --preset seed)")->check(CLI::IsMember({"lag", "ideal"}));
   cmd->add_option("--plant-dt", o.track.plant_dt, "plant RK4 step [s]")->capture_default_str()->check(CLI::Range(1e-5, 0.1));
-  cmd->add_option("--max-extra-time", o.track.max_extra_time, "fly at most tf + this long waiting for completion [s]")->capture_default_str()->check(CLI::Range(0.0, 600.0));
+  cmd->add_option("--max-extra-time", o.track.max_extra_time, "fly at most this long past the end of the plan flown (a re-plan's, where one switched) waiting for completion [s]")->capture_default_str()->check(CLI::Range(0.0, 600.0));
   cmd->add_option("--mission", o.mission_file, "mission file (YAML or a QGroundControl plan, docs/qgc.md): planned first unless --plan is given (then the plan must be its); "
                   "its events happen in flight with --replan")->check(CLI::ExistingFile);
   cmd->add_option("--wind", o.wind, "steady wind on the plant that the plan does not know, VX VY VZ [m/s]")->expected(3)->check(CLI::Range(-30.0, 30.0));

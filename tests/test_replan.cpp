@@ -349,6 +349,28 @@ TEST(ReplanFlight, AGoalMovedInFlightIsReached) {
   EXPECT_LT((Vec3(cell(tr, last, "x_m"), cell(tr, last, "y_m"), cell(tr, last, "z_m")) - Vec3(14, 22, 15)).norm(), 0.05);
 }
 
+// A goal moved 100 m farther in flight: the re-plan is longer than the first plan and its extra time,
+// and the flight ends after the plan flown (plus --max-extra-time), not after the first plan.
+TEST(ReplanFlight, AFarGoalMovedInFlightIsFlownToItsEnd) {
+  const auto plan = default_plan();
+  const Mission m = parse_mission("events:\n  - {t: 1.0, goal: [10, 125, 15]}\n", "m.yaml");
+  TrackOptions o = quiet();
+  o.max_extra_time = 5.0;
+  const ReplanFlight f = track_replan(Params{}, Params{}, default_preset(), plan, m, 3293.5, o, ReplanSettings{});
+  ASSERT_EQ(f.replan.records.size(), 1u);
+  EXPECT_EQ(f.replan.records[0].outcome, "switched");
+  ASSERT_EQ(f.plans.size(), 2u);
+  const double end = f.plans[1].first + f.plans[1].second->duration();
+  EXPECT_GT(end, plan->duration() + 1.0 + o.max_extra_time);  // past what the first plan's limit allowed
+  EXPECT_GE(f.track.metrics.completion_time, 0.0) << "completed";
+  EXPECT_LE(f.track.metrics.completion_time, end + o.max_extra_time);
+  const Table& tr = f.track.series;
+  const std::size_t last = tr.rows() - 1;
+  EXPECT_LT((Vec3(cell(tr, last, "x_m"), cell(tr, last, "y_m"), cell(tr, last, "z_m")) - Vec3(10, 125, 15)).norm(), 0.05);
+  fmt::print("far goal: first plan {:.2f} s, re-plan ends at {:.2f} s, completion {:.2f} s\n", plan->duration(), end,
+             f.track.metrics.completion_time);
+}
+
 /// `mission` planned on the drag model at 1e-5, and the options of a flight in a steady `wind` [m/s] that
 /// the plan does not know.
 struct WindyCase {

@@ -592,7 +592,8 @@ ReplanFlight track_replan(const Params& plant_params, const Params& controller_p
   ReplanningController controller(controller_params, settings, plan, mission, replan);
   std::optional<FlightRecorder> recorder;
   if (opt.record) recorder.emplace();
-  const long steps = fly(vehicle, navigation, controller, measures, recorder ? &*recorder : nullptr, settings.Ts, ratio, max_steps, opt.stop);
+  const long steps = fly(vehicle, navigation, controller, measures, recorder ? &*recorder : nullptr, settings.Ts, ratio, max_steps, opt.stop,
+                         opt.max_extra_time);
   ReplanFlight out;
   out.track.metrics = measures.finish(steps, settings.Ts, vehicle, navigation.finish(steps));
   out.track.metrics.interrupted = opt.stop && opt.stop->load();

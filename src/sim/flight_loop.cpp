@@ -207,9 +207,9 @@ TrackMetrics FlightMeasures::finish(long steps, double Ts, const FlightVehicle& 
 // --- the loop ----------------------------------------------------------------------------------------------
 
 long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& controller, FlightMeasures& measures,
-         FlightRecorder* recorder, double Ts, long substeps, long max_steps, const std::atomic<bool>* stop) {
-  long k = 0;
-  for (; k < max_steps; ++k) {
+         FlightRecorder* recorder, double Ts, long substeps, long max_steps, const std::atomic<bool>* stop, double extra_time) {
+  long k = 0, horizon = max_steps;
+  for (; k < horizon; ++k) {
     if (stop && stop->load(std::memory_order_relaxed)) return k;
     const double t = static_cast<double>(k) * Ts;
     const PlantState& x = vehicle.state();
@@ -227,8 +227,10 @@ long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& contr
     }
     if ((measures.settled(t) && !controller.holds_flight()) || measures.diverged(x, err)) break;
     vehicle.hold(out.rotor_speed_cmd, t, substeps, navigation);
+    // A re-plan that lengthens the flight (a goal moved farther) moves its end with it.
+    if (const double end = controller.plan_end(); end > 0.0) horizon = std::max(horizon, static_cast<long>(std::ceil((end + extra_time) / Ts)));
   }
-  return std::min(k + 1, max_steps);
+  return std::min(k + 1, horizon);
 }
 
 // --- FlightRecorder --------------------------------------------------------------------------------------

@@ -246,6 +246,7 @@ class ReplanningController final : public FlightController {
   [[nodiscard]] std::optional<Vec3> goal() const override { return mission_.goal; }
   /// A mission event still to come, or a re-plan in flight: the flight goes on.
   [[nodiscard]] bool holds_flight() const override { return next_event_ < mission_.events.size() || switch_step_ >= 0; }
+  [[nodiscard]] double plan_end() const override { return plans_.back().first + plans_.back().second->duration(); }
   /// Ends the flight: a solve in progress is cancelled, and the metrics are final.
   [[nodiscard]] ReplanMetrics finish();
   /// The plans flown, each with the flight time at which it started.

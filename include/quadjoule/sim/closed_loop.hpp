@@ -19,7 +19,7 @@ ReferenceTable make_reference(const ReferenceTrajectory& plan, double Ts, int ex
 
 struct TrackOptions {
   double plant_dt = 1e-3;            ///< plant RK4 step [s]; the inner sample time must be a multiple
-  double max_extra_time = 15.0;      ///< fly at most tf + this long [s] waiting for completion
+  double max_extra_time = 15.0;      ///< fly at most this long past the plan flown [s] (a re-plan's end, where one switched), waiting for completion
   double goal_radius = 0.05;         ///< completion: within this distance of the goal [m] ...
   double goal_speed = 0.1;           ///< ... slower than this [m/s] ...
   double settle_time = 1.0;          ///< ... for at least this long [s]

@@ -102,6 +102,9 @@ class FlightController {
   /// True while the flight must go on even if the vehicle has settled at the goal (a mission event, or a
   /// re-plan, is still to come).
   [[nodiscard]] virtual bool holds_flight() const { return false; }
+  /// When the plan being flown ends [s] (a re-plan's end may lie past the first plan's); 0: the first
+  /// plan's, which the caller's step limit already covers.
+  [[nodiscard]] virtual double plan_end() const { return 0.0; }
 };
 
 /// The MPC cascade (Controller) on a reference table.
@@ -167,11 +170,13 @@ class FlightRecorder {
 
 /// The loop itself: one control step of Ts every iteration (navigation, controller, measures, recorder,
 /// then the vehicle for `substeps` plant steps), until the vehicle has settled at the goal, diverged, or
-/// `max_steps` steps have passed, or `stop` (may be null) is set. Returns the control steps flown.
+/// `max_steps` steps have passed (or, later, `extra_time` [s] past the controller's plan_end()), or `stop`
+/// (may be null) is set. Returns the control steps flown.
 /// `recorder` may be null. Any FlightController flies here: the MPC cascade, a re-planner's, a baseline
 /// trajectory's.
 long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& controller, FlightMeasures& measures,
-         FlightRecorder* recorder, double Ts, long substeps, long max_steps, const std::atomic<bool>* stop = nullptr);
+         FlightRecorder* recorder, double Ts, long substeps, long max_steps, const std::atomic<bool>* stop = nullptr,
+         double extra_time = 0.0);
 
 template <typename ImuSink>
 void FlightVehicle::hold(const Vec4& rotor_speed_cmd, double t, long substeps, ImuSink&& imu) {
