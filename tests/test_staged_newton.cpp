@@ -7,7 +7,6 @@
 
 #include <atomic>
 #include <cstdio>
-#include <cstdio>
 #include <random>
 
 #include "initial_guess.hpp"

@@ -490,10 +490,26 @@ class InteriorPoint {
     return false;
   }
 
+  /// The largest primal step along (dz, ds), at most 1, that keeps a fraction tau of every bound's and
+  /// every row slack's distance to its bound.
+  [[nodiscard]] double primal_step_bound(const std::vector<double>& dz, const std::vector<double>& ds) const {
+    double a = 1.0;
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i] && dz[i] < 0.0) a = std::min(a, -tau_ * (z_[i] - lo_[i]) / dz[i]);
+      if (has_hi_[i] && dz[i] > 0.0) a = std::min(a, tau_ * (hi_[i] - z_[i]) / dz[i]);
+    }
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      if (w.has_lo && ds[r] < 0.0) a = std::min(a, -tau_ * (paths_.s[r] - w.lo) / ds[r]);
+      if (w.has_hi && ds[r] > 0.0) a = std::min(a, tau_ * (w.hi - paths_.s[r]) / ds[r]);
+    }
+    return a;
+  }
+
   /// The bound multipliers' steps, and the largest steps that keep a fraction tau of every slack.
   void fraction_to_boundary() {
     tau_ = std::max(0.99, 1.0 - mu_);
-    alpha_ = 1.0;
+    alpha_ = primal_step_bound(dz_, paths_.ds);
     alpha_z_ = 1.0;
     dzl_.assign(n_, 0.0);
     dzu_.assign(n_, 0.0);
@@ -501,13 +517,11 @@ class InteriorPoint {
       if (has_lo_[i]) {
         const double s = z_[i] - lo_[i];
         dzl_[i] = mu_ / s - zl_[i] - zl_[i] / s * dz_[i];
-        if (dz_[i] < 0.0) alpha_ = std::min(alpha_, -tau_ * s / dz_[i]);
         if (dzl_[i] < 0.0) alpha_z_ = std::min(alpha_z_, -tau_ * zl_[i] / dzl_[i]);
       }
       if (has_hi_[i]) {
         const double s = hi_[i] - z_[i];
         dzu_[i] = mu_ / s - zu_[i] + zu_[i] / s * dz_[i];
-        if (dz_[i] > 0.0) alpha_ = std::min(alpha_, tau_ * s / dz_[i]);
         if (dzu_[i] < 0.0) alpha_z_ = std::min(alpha_z_, -tau_ * zu_[i] / dzu_[i]);
       }
     }
@@ -520,13 +534,11 @@ class InteriorPoint {
       if (w.has_lo) {
         const double sl = paths_.s[r] - w.lo;
         paths_.dvl[r] = mu_ / sl - paths_.vl[r] - paths_.vl[r] / sl * ds;
-        if (ds < 0.0) alpha_ = std::min(alpha_, -tau_ * sl / ds);
         if (paths_.dvl[r] < 0.0) alpha_z_ = std::min(alpha_z_, -tau_ * paths_.vl[r] / paths_.dvl[r]);
       }
       if (w.has_hi) {
         const double sl = w.hi - paths_.s[r];
         paths_.dvu[r] = mu_ / sl - paths_.vu[r] + paths_.vu[r] / sl * ds;
-        if (ds > 0.0) alpha_ = std::min(alpha_, tau_ * sl / ds);
         if (paths_.dvu[r] < 0.0) alpha_z_ = std::min(alpha_z_, -tau_ * paths_.vu[r] / paths_.dvu[r]);
       }
     }
@@ -539,22 +551,6 @@ class InteriorPoint {
       if (has_hi_[i]) phi -= mu_ * std::log(hi_[i] - x[i]);
     }
     return phi;
-  }
-
-  [[nodiscard]] bool inside(const std::vector<double>& x) const {
-    for (int i = 0; i < n_; ++i)
-      if ((has_lo_[i] && x[i] - lo_[i] < (1.0 - tau_) * (z_[i] - lo_[i])) || (has_hi_[i] && hi_[i] - x[i] < (1.0 - tau_) * (hi_[i] - z_[i])))
-        return false;
-    return true;
-  }
-
-  [[nodiscard]] bool slacks_inside(const std::vector<double>& slack) const {
-    for (std::size_t r = 0; r < slack.size(); ++r) {
-      const auto& w = paths_.rows[r];
-      if ((w.has_lo && slack[r] - w.lo < (1.0 - tau_) * (paths_.s[r] - w.lo)) || (w.has_hi && w.hi - slack[r] < (1.0 - tau_) * (w.hi - paths_.s[r])))
-        return false;
-    }
-    return true;
   }
 
   /// A trial of the line search: the point, its slacks, its functions, theta and phi there.
@@ -574,18 +570,7 @@ class InteriorPoint {
     newton_.condense(soc);
     if (newton_.solve(dz, &lambda).status != ocp::RiccatiStatus::Ok) return false;
     path_steps(dz, lambda);
-    // The corrected step cut to the fraction-to-boundary rule.
-    double a = 1.0;
-    for (int i = 0; i < n_; ++i) {
-      if (has_lo_[i] && dz[i] < 0.0) a = std::min(a, -tau_ * (z_[i] - lo_[i]) / dz[i]);
-      if (has_hi_[i] && dz[i] > 0.0) a = std::min(a, tau_ * (hi_[i] - z_[i]) / dz[i]);
-    }
-    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
-      const auto& w = paths_.rows[r];
-      const double ds = paths_.ds[r];
-      if (w.has_lo && ds < 0.0) a = std::min(a, -tau_ * (paths_.s[r] - w.lo) / ds);
-      if (w.has_hi && ds > 0.0) a = std::min(a, tau_ * (w.hi - paths_.s[r]) / ds);
-    }
+    const double a = primal_step_bound(dz, paths_.ds);  // the corrected step cut to the fraction to the boundary
     for (double& v : dz) v *= a;
     for (double& v : paths_.ds) v *= a;
     for (int r = 0; r < m_; ++r) lambda[r] = lambda_[r] + a * (lambda[r] - lambda_[r]);

@@ -287,11 +287,16 @@ void stage_cost(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0,
 
 }  // namespace
 
-std::vector<int> StagedNewton::held_rows(int k) const {
-  const IntervalLayout& iv = layout_.intervals[k];
+std::vector<int> StagedNewton::held_states(int point) const {
   std::vector<int> rows;
   for (int c = 0; c < nX; ++c)
-    if (held_[layout_.state_col(iv.first) + c]) rows.push_back(c);
+    if (held_[layout_.state_col(point) + c]) rows.push_back(c);
+  return rows;
+}
+
+std::vector<int> StagedNewton::held_rows(int k) const {
+  const IntervalLayout& iv = layout_.intervals[k];
+  std::vector<int> rows = held_states(iv.first);
   if (phase_start_[k] && held_[layout_.duration_col(iv.phase)]) rows.push_back(nX);
   if (k == 0 && nxs_ > nx) rows.push_back(nx);  // S_0 = 0: no time before the first phase
   return rows;
@@ -342,9 +347,7 @@ void StagedNewton::condense(const NewtonPoint& pt) {
   t.Q = MatrixXd::Zero(nxs_, nxs_);
   t.q = VectorXd::Zero(nxs_);
   if (nxs_ > nx) t.Q.bottomRightCorner(2, 2).setConstant(pt.total_time_sigma);
-  std::vector<int> held;
-  for (int c = 0; c < nX; ++c)
-    if (held_[layout_.state_col(layout_.final_point()) + c]) held.push_back(c);
+  const std::vector<int> held = held_states(layout_.final_point());
   total_time_held_ = nxs_ > nx && pt.total_time_held;
   const auto m = static_cast<Eigen::Index>(held.size()) + (total_time_held_ ? 1 : 0);
   t.C = MatrixXd::Zero(m, nxs_);

@@ -81,6 +81,8 @@ class StagedNewton {
   /// Stage k's equality rows: the held components of its state (0..15: X, 16: the duration; at k = 0
   /// in more than one phase, 17: S).
   [[nodiscard]] std::vector<int> held_rows(int k) const;
+  /// The held states (0..15) of state point `point`.
+  [[nodiscard]] std::vector<int> held_states(int point) const;
 
   const OcpModel& model_;
   const Layout& layout_;

@@ -558,9 +558,9 @@ ReplanMetrics ReplanningController::finish() {
     ++metrics_.dropped;
   }
   ReplanMetrics out = metrics_;
-  const auto& [plan_t0, current] = plans_.back();
+  const std::shared_ptr<const Trajectory>& current = plans_.back().second;
   out.planned_energy += energy_between(*current, 0.0, current->duration());
-  out.plan_end = plan_t0 + current->duration();
+  out.plan_end = plan_end();
   if (!latencies_.empty()) {
     std::vector<double> sorted = latencies_;
     std::sort(sorted.begin(), sorted.end());
