@@ -143,6 +143,17 @@ bool events_refused(const std::optional<Mission>& mission, const std::string& mi
   return !why.empty();
 }
 
+std::string deviation_line(const TrackMetrics& m) {
+  return fmt::format("maximum deviation from the plan: {:.3f} m at t = {:.3f} s (limit {:g} m)", m.max_deviation, m.max_deviation_time,
+                     m.deviation_limit);
+}
+
+void warn_deviation(const TrackMetrics& m, const char* command) {
+  if (m.deviation_exceeded())
+    std::cerr << fmt::format("quadjoule {}: warning: the flight strayed {:.2f} m from its plan at t = {:.2f} s, more than the deviation limit of {:g} m\n",
+                             command, m.max_deviation, m.max_deviation_time, m.deviation_limit);
+}
+
 void check_event_times(const Mission& mission, const std::string& mission_file, double tf, double max_extra_time) {
   for (std::size_t i = 0; i < mission.events.size(); ++i)
     if (mission.events[i].t > tf + max_extra_time)

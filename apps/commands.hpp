@@ -57,6 +57,10 @@ std::optional<Mission> load_flight_mission(const std::string& mission_file, cons
 /// A mission's events checked before any solve (event_refusal): when one cannot be flown, prints
 /// `quadjoule COMMAND: planning FILE failed: infeasible: REASON` and returns true (the command exits 3).
 bool events_refused(const std::optional<Mission>& mission, const std::string& mission_file, const std::string& command);
+/// "maximum deviation from the plan: 0.123 m at t = 3.810 s (limit 1 m)", for the summaries of track and mc --replay.
+std::string deviation_line(const TrackMetrics& m);
+/// One stderr warning line when the flight strayed beyond its deviation limit (docs/tracker.md); nothing otherwise.
+void warn_deviation(const TrackMetrics& m, const char* command);
 /// An event after the end of the flight (the plan's `tf` plus `max_extra_time`) would hover until then:
 /// an InputError naming it.
 void check_event_times(const Mission& mission, const std::string& mission_file, double tf, double max_extra_time);

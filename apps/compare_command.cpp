@@ -29,18 +29,18 @@ struct CompareOptions {
 std::string energy_text(const CompareRow& r, double value) { return r.planned ? fmt::format("{:.1f}", value) : std::string("-"); }
 
 void print_table(const CompareResult& res) {
-  std::cout << fmt::format("{:<28} {:>8} {:>11} {:>9} {:>9} {:>10} {:>10} {:>11} {:>9} {:>11}\n", "trajectory", "T [s]", "planned [J]",
-                           "tilt [deg]", "v [m/s]", "rotors", "flown", "flown [J]", "RMS [cm]", "MC fail/n");
+  std::cout << fmt::format("{:<28} {:>8} {:>11} {:>9} {:>9} {:>10} {:>10} {:>11} {:>9} {:>9} {:>11}\n", "trajectory", "T [s]", "planned [J]",
+                           "tilt [deg]", "v [m/s]", "rotors", "flown", "flown [J]", "RMS [cm]", "dev [cm]", "MC fail/n");
   for (const CompareRow& r : res.rows) {
     const ReferenceStats& st = r.stats;
     const bool done = r.flown && r.nominal.completion_time >= 0.0;
-    std::cout << fmt::format("{:<28} {:>8} {:>11} {:>9} {:>9} {:>10} {:>10} {:>11} {:>9} {:>11}\n", r.name,
+    std::cout << fmt::format("{:<28} {:>8} {:>11} {:>9} {:>9} {:>10} {:>10} {:>11} {:>9} {:>9} {:>11}\n", r.name,
                              r.planned ? fmt::format("{:.3f}", st.duration) : "-", energy_text(r, r.planned_energy),
                              r.planned ? fmt::format("{:.1f}", st.peak_tilt_deg) : "-", r.planned ? fmt::format("{:.2f}", st.peak_speed) : "-",
                              !r.planned ? "-" : st.within_rotor_limits() ? "ok" : fmt::format("over {:.0f}ms", 1e3 * st.rotor_violation_time),
                              !r.flown ? "-" : r.nominal.diverged ? "diverged" : done ? fmt::format("{:.2f}s", r.nominal.completion_time) : "late",
                              r.flown ? fmt::format("{:.1f}", r.flown_energy()) : "-", r.flown ? fmt::format("{:.2f}", 100 * r.nominal.rms_pos_err) : "-",
-                             r.mc.runs.empty() ? "-" : fmt::format("{}/{}", r.mc.failures, r.mc.runs.size()));
+                             r.flown ? fmt::format("{:.1f}", 100 * r.nominal.max_deviation) : "-", r.mc.runs.empty() ? "-" : fmt::format("{}/{}", r.mc.failures, r.mc.runs.size()));
     if (!r.note.empty()) std::cout << "  note: " << r.note << "\n";
   }
   const nlohmann::json sv = res.savings();

@@ -53,6 +53,7 @@ void add_mc_options(CLI::App* cmd, McCliOptions& o) {
   cmd->add_option("--cQ-scale", ms.cQ_scale, "plant drag-torque coefficient / the controller's")->capture_default_str()->check(CLI::Range(0.5, 2.0));
   cmd->add_option("--unmodelled-drag", ms.unmodelled_drag(0), "linear drag the plant has beyond the model's aero.linear_drag [N s/m], every axis")->capture_default_str()->check(CLI::Range(0.0, 10.0));
   cmd->add_option("--motor-lag", ms.motor_lag, "plant rotor time constant [s] (default: the nominal)")->check(CLI::Range(1e-4, 0.2));
+  cmd->add_option("--deviation-limit", ms.deviation_limit, "a run farther than this from its plan at any time counts as straying (mc.json max_deviation_over) [m]")->capture_default_str()->check(CLI::Range(0.001, 1000.0));
   cmd->add_option("--seed", ms.seed, "seed; run i uses seed and i")->capture_default_str();
   cmd->add_option("--threads", ms.threads, "threads, 0 = all hardware threads")->capture_default_str()->check(CLI::Range(0, 256));
   cmd->add_option("--plan", o.plan_dir, "a plan output directory (default: plan the default mission)")->check(CLI::ExistingDirectory);
@@ -98,6 +99,7 @@ int replay_run(const McJob& job) {
                            m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
                            m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"),
                            100 * m.rms_pos_err, 100 * m.max_pos_err);
+  std::cout << deviation_line(m) << "\n";
   if (m.recovery_entries > 0)
     std::cout << fmt::format("recovery: {} entr{}, {:.2f} s in the recovery mode{}\n", m.recovery_entries, m.recovery_entries == 1 ? "y" : "ies",
                              m.recovery_time, m.recovering_at_end ? ", still recovering at the end" : "");
@@ -164,7 +166,7 @@ nlohmann::json mc_settings_json(const McJob& job, int mpi_ranks) {
   nlohmann::json s = {{"wind_mps", ms.wind_speed}, {"turbulence", to_string(ms.turbulence)}, {"gust_mps", ms.gust},
                       {"mass_scale", ms.mass_scale}, {"inertia_scale", ms.inertia_scale}, {"cT_scale", ms.cT_scale},
                       {"cQ_scale", ms.cQ_scale}, {"motor_lag_s", ms.motor_lag > 0 ? ms.motor_lag : job.params.actuator.time_constant},
-                      {"seed", ms.seed}, {"interrupted", interrupted().load()},
+                      {"seed", ms.seed}, {"deviation_limit_m", ms.deviation_limit}, {"interrupted", interrupted().load()},
                       {"rotor_accel_weight_W_s4_per_rad4", job.o.plan_dir.empty() ? nlohmann::json(job.o.rotor_accel_weight) : nlohmann::json()}};
   s["mpi_ranks"] = mpi_ranks;
   if (ms.sensors) {
@@ -184,10 +186,14 @@ nlohmann::json mc_settings_json(const McJob& job, int mpi_ranks) {
 void print_mc_summary(const McResult& r, const nlohmann::json& j, const std::filesystem::path& dir) {
   std::cout << fmt::format("mc: {} runs, {} failures, {} divergences, {} with a recovery ({:.1f} s)\n", r.run_count(), r.failures,
                            r.divergences, r.recovered, r.wall_time);
-  for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "completion_time_s", "energy_J", "estimation_rms_position_error_m", "estimation_nis_mean"})
+  for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "max_deviation_m", "completion_time_s", "energy_J", "estimation_rms_position_error_m", "estimation_nis_mean"})
     if (j.contains(key))
       std::cout << fmt::format("  {:<18} p50 {:10.4f}  p95 {:10.4f}  max {:10.4f}\n", key, j[key]["p50"].get<double>(),
                                j[key]["p95"].get<double>(), j[key]["max"].get<double>());
+  if (const auto d = j.find("max_deviation_over"); d != j.end())
+    std::cout << fmt::format("  max deviation from the plan: {} runs over 0.25 m, {} over 0.5 m, {} over 1 m; {} over the limit of {:g} m\n",
+                             (*d)["0.25_m"].get<int>(), (*d)["0.5_m"].get<int>(), (*d)["1_m"].get<int>(), (*d)["over_limit"].get<int>(),
+                             (*d)["limit_m"].get<double>());
   if (j.contains("replan")) {
     const nlohmann::json& rp = j["replan"];
     const auto ms_of = [&](const char* q) { return rp["latency_s"][q].is_null() ? 0.0 : 1e3 * rp["latency_s"][q].get<double>(); };

@@ -111,8 +111,10 @@ int run_track(const Common& common, TrackCliOptions& o) {
                                once.metrics.diverged ? "DIVERGED" : (once.metrics.completion_time >= 0 ? "completed" : "not completed"),
                                once.metrics.completion_time >= 0 ? fmt::format("{:.3f} s", once.metrics.completion_time) : std::string("-"),
                                once.metrics.energy_at_completion, 100 * (m.energy_at_completion / once.metrics.energy_at_completion - 1.0));
+      std::cout << deviation_line(m) << "\n";
       std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv, {0}/replan_plans.csv, {0}/controller.yaml\n", common.out_dir);
     }
+    warn_deviation(m, "track");
     if (m.diverged || m.completion_time < 0) return static_cast<int>(ExitCode::TrackFailed);
     return 0;
   }
@@ -136,9 +138,11 @@ int run_track(const Common& common, TrackCliOptions& o) {
                                100 * m.estimation.rms_position_error, 100 * m.estimation.rms_velocity_error,
                                m.estimation.rms_attitude_error * 180 / 3.141592653589793, m.estimation.nis_mean,
                                m.estimation.fixes_fused, m.estimation.fixes_refused, m.estimation.imu_refused);
+    std::cout << deviation_line(r.metrics) << "\n";
     std::cout << battery_line(discharge(plant.battery, r.series, plant.battery.reserve)) << "\n";
     std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv, {0}/battery.csv, {0}/controller.yaml\n", common.out_dir);
   }
+  warn_deviation(r.metrics, "track");
   if (r.metrics.diverged || r.metrics.completion_time < 0) return static_cast<int>(ExitCode::TrackFailed);
   return 0;
 }
@@ -184,6 +188,7 @@ void add_track_command(CLI::App& app, Common& common, Runner& run) {
   cmd->add_option("--controller", o.controller_file, "controller YAML overriding the preset (docs/tracker.md)")->check(CLI::ExistingFile);
   cmd->add_option("--actuator", o.actuator, "plant actuators: lag or ideal (default: lag; ideal for --preset seed)")->check(CLI::IsMember({"lag", "ideal"}));
   cmd->add_option("--plant-dt", o.track.plant_dt, "plant RK4 step [s]")->capture_default_str()->check(CLI::Range(1e-5, 0.1));
+  cmd->add_option("--deviation-limit", o.track.deviation_limit, "a flight farther than this from its plan at any time is reported as straying (a warning on stderr; docs/tracker.md) [m]")->capture_default_str()->check(CLI::Range(0.001, 1000.0));
   cmd->add_option("--max-extra-time", o.track.max_extra_time, "fly at most this long past the end of the plan flown (a re-plan's, where one switched) waiting for completion [s]")->capture_default_str()->check(CLI::Range(0.0, 600.0));
   cmd->add_option("--mission", o.mission_file, "mission file (YAML or a QGroundControl plan, docs/qgc.md): planned first unless --plan is given (then the plan must be its); "
                   "its events happen in flight with --replan")->check(CLI::ExistingFile);

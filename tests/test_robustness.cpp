@@ -609,6 +609,43 @@ TEST(RegressionHoverLimits, WithTheShapedHoverLoopTheHoverAtTheGoalDoesNotSwingA
   EXPECT_LT(shaped_done, 6.0) << "s";
 }
 
+// The maximum deviation in the 5 m/s unknown-wind case (seed 2412, 60 runs): mc.json's counts over
+// 0.25 / 0.5 / 1 m and over the limit are those of mc.csv's per-run column, its percentiles are that
+// column's, and the case has runs over each level of 0.25 and 0.5 m (so the counts are not vacuous).
+TEST(MaxDeviation, MonteCarloCountsAndPercentilesAreThoseOfTheRunsTable) {
+  qjtest::ScratchDir dir("max-deviation-mc");
+  const qjtest::McSummary r = qjtest::unknown_wind_summary(2412, 60, dir.path / "mc", " --deviation-limit 0.4");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const Table t = read_csv((dir.path / "mc" / "mc.csv").string());
+  ASSERT_EQ(t.rows(), 60u);
+  std::size_t c = 0, tc = 0;
+  while (c < t.columns().size() && t.columns()[c] != "max_deviation_m") ++c;
+  while (tc < t.columns().size() && t.columns()[tc] != "max_deviation_t_s") ++tc;
+  ASSERT_LT(c, t.columns().size());
+  ASSERT_LT(tc, t.columns().size());
+  std::vector<double> d;
+  int over[3] = {0, 0, 0}, over_limit = 0;
+  for (std::size_t i = 0; i < t.rows(); ++i) {
+    d.push_back(t.at(i, c));
+    EXPECT_GE(t.at(i, tc), 0.0);
+    for (int k = 0; k < 3; ++k) over[k] += t.at(i, c) > McTally::kDeviationLevels[k] ? 1 : 0;
+    over_limit += t.at(i, c) > 0.4 ? 1 : 0;
+  }
+  const nlohmann::json& o = r.mc.at("max_deviation_over");
+  EXPECT_EQ(o.at("0.25_m").get<int>(), over[0]);
+  EXPECT_EQ(o.at("0.5_m").get<int>(), over[1]);
+  EXPECT_EQ(o.at("1_m").get<int>(), over[2]);
+  EXPECT_EQ(o.at("over_limit").get<int>(), over_limit);
+  EXPECT_EQ(o.at("limit_m").get<double>(), 0.4);
+  EXPECT_GT(over[0], over[1]) << r.output;
+  EXPECT_GT(over[1], 0) << r.output;
+  std::sort(d.begin(), d.end());
+  // mc.csv holds 10 significant digits.
+  EXPECT_NEAR(r.mc.at("max_deviation_m").at("p95").get<double>(), nearest_rank(d, 0.95), 1e-9);
+  EXPECT_NEAR(r.mc.at("max_deviation_m").at("max").get<double>(), d.back(), 1e-9);
+  EXPECT_NE(r.output.find("max deviation from the plan:"), std::string::npos) << r.output;
+}
+
 TEST(Recovery, EntersFarOffHoldsThePlansClockAndRejoinsWithoutAJump) {
   const PlanResult& plan = qjtest::default_mission_plan();
   for (const bool resume : {true, false}) {
@@ -633,6 +670,8 @@ TEST(Recovery, EntersFarOffHoldsThePlansClockAndRejoinsWithoutAJump) {
       }
       if (out.recovering) {
         EXPECT_EQ(c.plan_clock(), 0.0) << "the plan's clock stands while recovering";
+        // The deviation is measured against the plan where its clock stands, not the hover point.
+        EXPECT_EQ(c.planned_position(), c.reference().at(0).position);
         EXPECT_EQ(c.tracked().velocity.norm(), 0.0);
         EXPECT_DOUBLE_EQ(c.tracked().euler(0), 0.0);
       } else if (was_recovering) {

@@ -577,6 +577,19 @@ TEST(TrackCli, WritesOutputsAndRejectsBadControllerFiles) {
     EXPECT_TRUE(j.contains(key)) << key;
   for (const char* key : {"solves", "failures", "median_us", "p99_us", "max_us"}) EXPECT_TRUE(j["qp"].contains(key)) << key;
   EXPECT_TRUE(std::filesystem::exists(dir.path / "t" / "track.csv"));
+  // The maximum deviation from the plan, when, and whether it passed the limit: the nominal flight stays
+  // within 2 cm (1.01 cm, at the final hover); a limit below what it reached gives one warning line on
+  // stderr and exit 0.
+  const nlohmann::json& dev = j["max_deviation"];
+  EXPECT_LT(dev["distance_m"].get<double>(), 0.02);
+  EXPECT_GE(dev["distance_m"].get<double>(), j["max_pos_err_m"].get<double>()) << "the deviation is over the whole flight";
+  EXPECT_FALSE(dev["exceeded"].get<bool>());
+  EXPECT_EQ(dev["limit_m"].get<double>(), 1.0);
+  const auto strict = qjtest::run_quadjoule("track --deviation-limit 0.005 --plan " + plan_dir.string() + " --out " + (dir.path / "s").string());
+  EXPECT_EQ(strict.exit_code, 0) << strict.output;
+  EXPECT_NE(strict.output.find("quadjoule track: warning: the flight strayed "), std::string::npos) << strict.output;
+  EXPECT_NE(strict.output.find("more than the deviation limit of 0.005 m"), std::string::npos) << strict.output;
+  EXPECT_TRUE(qjtest::read_json(dir.path / "s" / "track.json")["max_deviation"]["exceeded"].get<bool>());
   const std::string bad = dir.file("c.yaml", "horizon: -3\n");
   const auto b = qjtest::run_quadjoule("track --plan " + plan_dir.string() + " --controller " + bad + " --out " + (dir.path / "b").string());
   EXPECT_EQ(b.exit_code, 2);

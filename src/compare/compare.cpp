@@ -15,17 +15,19 @@ struct McDigest {
   double energy_p50 = 0.0;      ///< energy at completion [J]
   double rms_p95 = 0.0;         ///< RMS position error [m]
   double completion_p95 = 0.0;  ///< completion time, the whole flight for a run that never completed [s]
+  double deviation_p95 = 0.0, deviation_max = 0.0;  ///< maximum deviation from the plan [m]
 };
 McDigest digest(const McResult& mc) {
   if (mc.runs.empty()) return {};
-  std::vector<double> energy, rms, completion;
+  std::vector<double> energy, rms, completion, deviation;
   for (const McRun& run : mc.runs) {
     energy.push_back(run.metrics.energy_at_completion);
     rms.push_back(run.metrics.rms_pos_err);
+    deviation.push_back(run.metrics.max_deviation);
     completion.push_back(run.metrics.completion_time >= 0.0 ? run.metrics.completion_time : run.metrics.flight_time);
   }
-  for (auto* v : {&energy, &rms, &completion}) std::sort(v->begin(), v->end());
-  return {nearest_rank(energy, 0.5), nearest_rank(rms, 0.95), nearest_rank(completion, 0.95)};
+  for (auto* v : {&energy, &rms, &completion, &deviation}) std::sort(v->begin(), v->end());
+  return {nearest_rank(energy, 0.5), nearest_rank(rms, 0.95), nearest_rank(completion, 0.95), nearest_rank(deviation, 0.95), deviation.back()};
 }
 
 /// Plans the least-energy problem (or minimum time) and wraps the result as a row.
@@ -215,12 +217,14 @@ nlohmann::json CompareResult::to_json() const {
       e["nominal"] = {{"completed", m.completion_time >= 0.0}, {"diverged", m.diverged},
                       {"completion_time_s", m.completion_time}, {"energy_at_completion_J", m.energy_at_completion},
                       {"energy_over_plan_J", m.energy}, {"rms_pos_err_m", m.rms_pos_err}, {"max_pos_err_m", m.max_pos_err},
+                      {"max_deviation_m", m.max_deviation}, {"max_deviation_t_s", m.max_deviation_time},
                       {"saturation_fraction", m.saturation_fraction}, {"recovery_entries", m.recovery_entries}};
       if (!r.mc.runs.empty()) {
         const McDigest d = digest(r.mc);
         e["monte_carlo"] = {{"runs", r.mc.runs.size()}, {"failures", r.mc.failures}, {"divergences", r.mc.divergences},
                             {"runs_with_recovery", r.mc.recovered}, {"energy_at_completion_p50_J", d.energy_p50},
-                            {"rms_pos_err_p95_m", d.rms_p95}, {"completion_time_p95_s", d.completion_p95}};
+                            {"rms_pos_err_p95_m", d.rms_p95}, {"completion_time_p95_s", d.completion_p95},
+                            {"max_deviation_p95_m", d.deviation_p95}, {"max_deviation_max_m", d.deviation_max}};
       }
     }
     j["rows"].push_back(e);

@@ -137,6 +137,7 @@ void Controller::reset() {
   clock_ = 0.0;
   clock_rate_ = 1.0;
   tracked_ = r0;
+  planned_position_ = r0.position;
   recovering_ = holding_ = false;
   entries_ = 0;
   calm_time_ = unhealthy_time_ = recovery_time_ = 0.0;
@@ -167,6 +168,7 @@ ControlOutput Controller::step(const Measurement& m) noexcept {
   const Eigen::Matrix3d R = attitude_of(m);  // for the envelope, the recovery law and the observer
   if (s.recovery.enabled) supervise_recovery(m, R);
   const double clk = clock_;  // the plan's clock this step
+  planned_position_ = sample(clk).position;
   const bool recovering = recovering_;
   const bool rejoining = !recovering && clock_rate_ < 1.0;
   if (!recovering) advance_reference(rejoining);

@@ -279,6 +279,7 @@ std::vector<FlagSpec> flag_specs() {
       {"--actuator", "track", "-", A, "lag; ideal for --preset seed"},
       {"--plant-dt", "track", "s", A},
       {"--max-extra-time", "track", "s", A},
+      {"--deviation-limit", "track mc", "m", A},
       {"--wind", flights, "m/s", B, "calm"},
       {"--turbulence", flights, "-", B},
       {"--wind-seed", "track", "-", A},

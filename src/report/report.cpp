@@ -351,13 +351,25 @@ std::vector<Figure> energy_per_metre_figure(const Inputs& in) {
 
 std::vector<Figure> mc_histogram_figure(const Inputs& in) {
   std::vector<Figure> figs;
-  // Histograms of the Monte Carlo measures, 20 bins between each column's min and max.
+  // Histograms of the Monte Carlo measures, 20 bins between each column's min and max; the maximum
+  // deviation from the plan (the safety measure) with its 0.25 / 0.5 / 1 m levels, where mc.csv has it.
   const Table t = read_csv(in.mc_csv.string());
-  std::string body = "set multiplot layout 3,1 title TITLE\nunset title\nset style fill solid 0.6 border -1\nset ylabel 'runs'\n";
-  for (const auto& [col, label, scale] : std::vector<std::tuple<std::string, std::string, double>>{
-           {"rms_pos_err_m", "RMS position error [cm]", 100.0}, {"completion_time_s", "completion time [s]", 1.0}, {"energy_J", "energy [J]", 1.0}}) {
+  const auto column = [&t](const std::string& name) {
     std::size_t c = 0;
-    while (c < t.columns().size() && t.columns()[c] != col) ++c;
+    while (c < t.columns().size() && t.columns()[c] != name) ++c;
+    return c;
+  };
+  const bool deviation = column("max_deviation_m") < t.columns().size();
+  std::vector<std::tuple<std::string, std::string, double>> panels = {
+      {"rms_pos_err_m", "RMS position error [cm]", 100.0}, {"completion_time_s", "completion time [s]", 1.0}, {"energy_J", "energy [J]", 1.0}};
+  if (deviation) {
+    const auto m = in.mc_summary.find("margin_wind_mps");
+    const double margin = m != in.mc_summary.end() && m->is_number() ? m->get<double>() : 0.0;
+    panels.emplace_back("max_deviation_m", fmt::format("maximum deviation from the plan [m] (dashed: 0.25, 0.5, 1 m; plan margin for unknown wind: {:g} m/s)", margin), 1.0);
+  }
+  std::string body = fmt::format("set multiplot layout {},1 title TITLE\nunset title\nset style fill solid 0.6 border -1\nset ylabel 'runs'\n", panels.size());
+  for (const auto& [col, label, scale] : panels) {
+    const std::size_t c = column(col);
     double lo = 1e300, hi = -1e300;
     for (std::size_t r = 0; r < t.rows(); ++r)
       if (c < t.columns().size() && t.at(r, c) >= 0.0) {
@@ -366,12 +378,20 @@ std::vector<Figure> mc_histogram_figure(const Inputs& in) {
       }
     if (!(hi > lo)) hi = lo + 1.0;
     const double width = (hi - lo) / 20.0;
+    const bool levels = col == "max_deviation_m";
+    if (levels)
+      for (const double level : {0.25, 0.5, 1.0})  // McTally's counts
+        body += fmt::format("set arrow {0} from first {1}, graph 0 to first {1}, graph 1 nohead dt 2 lc rgb '#d62728'\n",
+                            level == 0.25 ? 10 : level == 0.5 ? 11 : 12, level);
     // A run without the value (a completion time of -1) counts 0 in the first bin: a NaN there would
     // split the data, and gnuplot's smooth frequency sums each piece apart (overlaid bars, wrong counts).
     body += fmt::format("set xlabel '{0}'\nset boxwidth {1}\nplot {2} using (column(\"{3}\") < 0 ? {5}+{6}/2 : floor((column(\"{3}\")*{4}-{5})/{6})*{6}+{5}+{6}/2):(column(\"{3}\") < 0 ? 0.0 : 1.0) smooth frequency with boxes lc rgb '#1f77b4' title 'runs'\n",
                         label, 0.9 * width, q(in.mc_csv), col, scale, lo, width);
+    if (levels) body += "unset arrow 10\nunset arrow 11\nunset arrow 12\n";
   }
-  figs.push_back({"mc_histograms", "Monte Carlo: RMS position error, completion time (runs that never completed left out) and energy", body + "unset multiplot\n"});
+  figs.push_back({"mc_histograms", deviation ? "Monte Carlo: RMS position error, completion time (runs that never completed left out), energy, maximum deviation"
+                                             : "Monte Carlo: RMS position error, completion time (runs that never completed left out) and energy",
+                  body + "unset multiplot\n"});
   return figs;
 }
 
@@ -648,6 +668,10 @@ std::string mc_summary_html(const nlohmann::json& j) {
   std::string s = "<h2>Monte Carlo</h2>\n<table class='summary'>\n";
   s += fmt::format("<tr><th>flights</th><td>{} ({} did not complete, {} lost)</td></tr>\n", get_or(j, "runs", 0), get_or(j, "failures", 0), get_or(j, "divergences", 0));
   s += fmt::format("<tr><th>RMS error, median / 95 % / worst</th><td>{}</td></tr>\n", pct("rms_pos_err_m", 100.0, "{:.2f} / {:.2f} / {:.2f} cm"));
+  s += fmt::format("<tr><th>maximum deviation from the plan, median / 95 % / worst</th><td>{}</td></tr>\n", pct("max_deviation_m", 1.0, "{:.3f} / {:.3f} / {:.3f} m"));
+  if (const auto d = j.find("max_deviation_over"); d != j.end() && d->is_object())
+    s += fmt::format("<tr><th>flights farther than 0.25 / 0.5 / 1 m from the plan</th><td>{} / {} / {}</td></tr>\n", get_or(*d, "0.25_m", 0),
+                     get_or(*d, "0.5_m", 0), get_or(*d, "1_m", 0));
   s += fmt::format("<tr><th>finished at, median / 95 % / worst</th><td>{}</td></tr>\n", pct("completion_time_s", 1.0, "{:.3f} / {:.3f} / {:.3f} s"));
   s += fmt::format("<tr><th>energy, median / 95 % / worst</th><td>{} (plan {:.1f} J)</td></tr>\n", pct("energy_J", 1.0, "{:.1f} / {:.1f} / {:.1f} J"), num(j, "energy_plan_J"));
   return s + "</table>\n";

@@ -110,12 +110,13 @@ FlightMeasures::FlightMeasures(const TrackOptions& opt, double plan_duration, do
     : opt_(opt), vehicle_(plant_vehicle), goal_(goal) {
   M_.tf_plan = plan_duration;
   M_.energy_plan = energy_plan;
+  M_.deviation_limit = opt.deviation_limit;
   qp_us_.reserve(static_cast<std::size_t>(max_steps));
   step_us_.reserve(static_cast<std::size_t>(max_steps));
 }
 
 double FlightMeasures::control_step(double t, const Measurement& truth, const PlantState& x, const ReferencePoint& ref,
-                                    const ControlOutput& out, double step_us, double energy) {
+                                    const Vec3& plan_position, const ControlOutput& out, double step_us, double energy) {
   step_us_.push_back(step_us);
   ++M_.qp_solves;
   if (out.status == ControlStatus::QpFallback) ++M_.qp_failures;
@@ -139,6 +140,10 @@ double FlightMeasures::control_step(double t, const Measurement& truth, const Pl
   }
   recovering_ = out.recovering;
   M_.max_pos_err_all = std::max(M_.max_pos_err_all, err);
+  if (const double deviation = (truth.position - plan_position).norm(); deviation > M_.max_deviation) {
+    M_.max_deviation = deviation;
+    M_.max_deviation_time = t;
+  }
   // Arrival: the first time within the completion radius. Completion: the first time after which the
   // vehicle stays near the goal, slowly, for settle_time.
   const bool within = (truth.position - goal_).norm() < opt_.goal_radius;
@@ -220,7 +225,7 @@ long fly(FlightVehicle& vehicle, Navigation& navigation, FlightController& contr
     const auto c1 = std::chrono::steady_clock::now();
     const ReferencePoint& ref = controller.reference();
     if (const std::optional<Vec3> goal = controller.goal()) measures.set_goal(*goal);
-    const double err = measures.control_step(t, truth, x, ref, out, std::chrono::duration<double, std::micro>(c1 - c0).count(), vehicle.energy());
+    const double err = measures.control_step(t, truth, x, ref, controller.plan_position(), out, std::chrono::duration<double, std::micro>(c1 - c0).count(), vehicle.energy());
     if (recorder) {
       const double power = vehicle.plant().rate(x, PlantInput{out.rotor_speed_cmd, Vec3::Zero(), Vec3::Zero()}).power;
       recorder->add(t, ref, truth, meas, out, power, vehicle.energy(), err);

@@ -59,6 +59,7 @@ std::pair<McRun, TrackResult> mc_run(const Params& plant, const Params& params, 
   }
   TrackOptions opt;
   opt.record = record;
+  opt.deviation_limit = s.deviation_limit;
   opt.wind = w;
   opt.sensors = s.sensors;
   if (opt.sensors) opt.sensors->seed = rng();
@@ -140,6 +141,10 @@ void McTally::add(const McRun& r) {
   }
   rms_.push_back(r.metrics.rms_pos_err);
   maxerr_.push_back(r.metrics.max_pos_err);
+  deviation_.push_back(r.metrics.max_deviation);
+  for (int i = 0; i < 3; ++i) deviation_over[i] += r.metrics.max_deviation > kDeviationLevels[i] ? 1 : 0;
+  deviation_exceeded += r.metrics.deviation_exceeded() ? 1 : 0;
+  deviation_limit_ = r.metrics.deviation_limit;
   energy_.push_back(r.metrics.energy);
   // A run that never completed counts with its whole flight time (a lower bound on its completion).
   completion_.push_back(r.metrics.completion_time >= 0.0 ? r.metrics.completion_time : r.metrics.flight_time);
@@ -175,6 +180,10 @@ nlohmann::json McTally::summary(double wall_time) const {
   j["runs_with_recovery"] = recovered;
   j["rms_pos_err_m"] = percentiles(rms_);
   j["max_pos_err_m"] = percentiles(maxerr_);
+  // The safety measure: each run's largest distance from its plan over the whole flight (docs/robustness.md).
+  j["max_deviation_m"] = percentiles(deviation_);
+  j["max_deviation_over"] = {{"0.25_m", deviation_over[0]}, {"0.5_m", deviation_over[1]}, {"1_m", deviation_over[2]},
+                             {"limit_m", deviation_limit_}, {"over_limit", deviation_exceeded}};
   j["completion_time_s"] = percentiles(completion_);
   j["energy_J"] = percentiles(energy_);
   if (!est_.empty()) {
@@ -201,7 +210,7 @@ nlohmann::json McTally::summary(double wall_time) const {
 std::vector<std::string> mc_columns(bool replan) {
   std::vector<std::string> columns = {"run", "seed", "wind_direction_rad", "completed", "diverged", "completion_time_s", "rms_pos_err_m",
                                       "max_pos_err_m", "energy_J", "saturation_fraction", "qp_failures", "est_rms_pos_err_m", "nis_mean",
-                                      "recovery_entries", "recovery_time_s"};
+                                      "recovery_entries", "recovery_time_s", "max_deviation_m", "max_deviation_t_s"};
   // Re-planning runs (mc --replan) carry their re-plans and the plan made once as extra columns.
   if (replan)
     columns.insert(columns.end(), {"energy_at_completion_J", "replans_requested", "replans_switched", "replans_dropped",
@@ -215,7 +224,7 @@ std::vector<double> mc_row(const McRun& r) {
                              r.metrics.diverged ? 1.0 : 0.0, r.metrics.completion_time, r.metrics.rms_pos_err, r.metrics.max_pos_err,
                              r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
                              r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean, double(r.metrics.recovery_entries),
-                             r.metrics.recovery_time};
+                             r.metrics.recovery_time, r.metrics.max_deviation, r.metrics.max_deviation_time};
   if (r.replan) {
     const McReplanStats& x = *r.replan;
     const double lmax = x.latencies.empty() ? 0.0 : *std::max_element(x.latencies.begin(), x.latencies.end());

@@ -200,6 +200,9 @@ class Controller {
   /// The reference the last step tracked: the plan at its clock (blended back into after a recovery),
   /// or the hover point while recovering.
   [[nodiscard]] const ReferencePoint& tracked() const { return tracked_; }
+  /// The plan's position at the clock of the last step, without a rejoin's blend, and held where the
+  /// clock stands while recovering: what the flight's deviation from its plan is measured against.
+  [[nodiscard]] const Vec3& planned_position() const { return planned_position_; }
   /// The plan's clock in reference-table steps (it stands still while recovering and runs slower while
   /// rejoining; a whole number unless a recovery happened).
   [[nodiscard]] double plan_clock() const { return clock_; }
@@ -244,6 +247,7 @@ class Controller {
   double clock_ = 0.0;        ///< plan index this step tracks (fractional after a rejoin)
   double clock_rate_ = 1.0;   ///< plan steps per control step: ramps from 0 to 1 on a rejoin
   ReferencePoint tracked_;
+  Vec3 planned_position_ = Vec3::Zero();
   bool recovering_ = false, holding_ = false;
   int entries_ = 0;
   double calm_time_ = 0.0, unhealthy_time_ = 0.0, recovery_time_ = 0.0;

@@ -243,6 +243,7 @@ class ReplanningController final : public FlightController {
                        const Mission& mission, const ReplanSettings& replan);
   ControlOutput step(const Measurement& m) noexcept override;
   [[nodiscard]] const ReferencePoint& reference() const override { return c_.tracked(); }
+  [[nodiscard]] Vec3 plan_position() const override { return c_.planned_position(); }
   [[nodiscard]] std::optional<Vec3> goal() const override { return mission_.goal; }
   /// A mission event still to come, or a re-plan in flight: the flight goes on.
   [[nodiscard]] bool holds_flight() const override { return next_event_ < mission_.events.size() || switch_step_ >= 0; }

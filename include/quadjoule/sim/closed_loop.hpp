@@ -24,6 +24,9 @@ struct TrackOptions {
   double goal_speed = 0.1;           ///< ... slower than this [m/s] ...
   double settle_time = 1.0;          ///< ... for at least this long [s]
   double divergence_distance = 50.0; ///< stop and flag divergence beyond this position error [m]
+  /// A flight whose maximum deviation from the plan it flies exceeds this is reported as straying
+  /// (TrackMetrics::deviation_exceeded: a warning, the exit code unchanged; docs/tracker.md) [m]
+  double deviation_limit = 1.0;
   bool record = true;                ///< keep the per-step table
   std::optional<WindSettings> wind;  ///< turbulence, gusts and steady wind on the plant (none when empty)
   /// Sensors and the error-state Kalman filter between plant and controller; empty: the controller
@@ -52,6 +55,14 @@ struct TrackMetrics {
   double flight_time = 0.0;          ///< s simulated
   double rms_pos_err = 0.0, max_pos_err = 0.0;            ///< over [0, tf_plan] [m]
   double rms_pos_err_all = 0.0, max_pos_err_all = 0.0;    ///< over the whole flight [m]
+  /// The maximum deviation, the safety measure: the largest distance over the whole flight from the plan
+  /// flown (a re-plan's once switched, the hover at the goal past its end) at the plan's clock. Unlike
+  /// the position error it is not measured against the recovery's hover point or a rejoin's blend: a
+  /// flight the recovery caught still counts its distance from the plan (docs/tracker.md).
+  double max_deviation = 0.0;        ///< m
+  double max_deviation_time = 0.0;   ///< flight time it happened [s]
+  double deviation_limit = 1.0;      ///< TrackOptions::deviation_limit [m]
+  [[nodiscard]] bool deviation_exceeded() const { return max_deviation > deviation_limit; }
   double energy = 0.0;               ///< drawn over [0, tf_plan] [J]
   double energy_to_completion = 0.0; ///< drawn until the flight stopped: completion plus the settle time, or the end [J]
   double energy_at_completion = 0.0; ///< drawn until the completion time (the end of the flight if it never completed) [J]

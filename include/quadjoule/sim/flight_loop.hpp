@@ -105,6 +105,9 @@ class FlightController {
   /// When the plan being flown ends [s] (a re-plan's end may lie past the first plan's); 0: the first
   /// plan's, which the caller's step limit already covers.
   [[nodiscard]] virtual double plan_end() const { return 0.0; }
+  /// Where the plan flown puts the vehicle at its own clock, which the recovery holds and a rejoin
+  /// blends away from (the maximum deviation is measured against it); by default the tracked reference.
+  [[nodiscard]] virtual Vec3 plan_position() const { return reference().position; }
 };
 
 /// The MPC cascade (Controller) on a reference table.
@@ -114,6 +117,7 @@ class CascadeController final : public FlightController {
       : c_(params, settings, std::move(reference)) {}
   ControlOutput step(const Measurement& m) noexcept override { return c_.step(m); }
   [[nodiscard]] const ReferencePoint& reference() const override { return c_.tracked(); }
+  [[nodiscard]] Vec3 plan_position() const override { return c_.planned_position(); }
   [[nodiscard]] const Controller& controller() const { return c_; }
 
  private:
@@ -126,9 +130,10 @@ class FlightMeasures {
   FlightMeasures(const TrackOptions& opt, double plan_duration, double energy_plan, const Vec3& goal,
                  const VehicleParams& plant_vehicle, long max_steps);
   /// After the controller's step at time t, with `energy` [J] drawn so far; returns the position error
-  /// against the reference [m].
+  /// against the reference [m]. `plan_position` (FlightController::plan_position) is what the maximum
+  /// deviation is measured against.
   double control_step(double t, const Measurement& truth, const PlantState& x, const ReferencePoint& ref,
-                      const ControlOutput& out, double step_us, double energy);
+                      const Vec3& plan_position, const ControlOutput& out, double step_us, double energy);
   /// True once the vehicle has stayed at the goal for the settle time (sets the completion time).
   bool settled(double t);
   /// The goal moved (a mission event in flight): completion is measured against the new one from now, and

@@ -30,6 +30,8 @@ struct McSettings {
   double motor_lag = -1.0;            ///< plant rotor time constant [s]; < 0: the nominal one
   /// Linear drag the plant has beyond the model's aero.linear_drag (unmodelled drag) [N s/m]
   Vec3 unmodelled_drag = Vec3::Constant(0.1);
+  /// A run whose maximum deviation from its plan exceeds this counts as straying (TrackOptions) [m]
+  double deviation_limit = 1.0;
   unsigned seed = 1;
   int threads = 0;                    ///< 0: hardware threads
   int rank = 0, ranks = 1;            ///< fly only the runs i with i mod ranks == rank (MPI; the table keeps run order)
@@ -73,12 +75,18 @@ class McTally {
   int failures = 0;     ///< never completed (includes divergences)
   int divergences = 0;
   int recovered = 0;    ///< runs whose controller entered its recovery mode at least once
-  /// runs, failures, divergences, p50/p95/max of the RMS and max error, completion, energy, estimation;
-  /// the re-planning figures when the runs re-planned.
+  /// Runs whose maximum deviation from the plan exceeded 0.25, 0.5 and 1 m, and their limit
+  /// (McSettings::deviation_limit).
+  int deviation_over[3] = {0, 0, 0};
+  int deviation_exceeded = 0;
+  static constexpr double kDeviationLevels[3] = {0.25, 0.5, 1.0};  ///< m
+  /// runs, failures, divergences, p50/p95/max of the RMS and max error, the maximum deviation with its
+  /// counts, completion, energy, estimation; the re-planning figures when the runs re-planned.
   [[nodiscard]] nlohmann::json summary(double wall_time) const;
 
  private:
-  std::vector<double> rms_, completion_, energy_, maxerr_, est_, nis_;
+  std::vector<double> rms_, completion_, energy_, maxerr_, deviation_, est_, nis_;
+  double deviation_limit_ = 1.0;  ///< m, of the last run added
   bool replan_ = false;
   int requested_ = 0, switched_ = 0, failed_ = 0, late_ = 0, dropped_ = 0, once_failures_ = 0, once_divergences_ = 0;
   std::vector<double> latency_, ratio_;
