@@ -209,7 +209,18 @@ PlannerSettings flight_planner(double rotor_accel_weight) {
   PlannerSettings s;
   s.stop = &interrupted();
   s.rotor_accel_weight = rotor_accel_weight;
+  s.margin_cost = false;  // a flight needs the plan, not what its margin cost
   return s;
+}
+
+/// The margin for an unknown wind a plan directory's plan.json records [m/s] (0: none).
+double plan_margin_wind(const std::string& plan_dir) {
+  const std::filesystem::path path = std::filesystem::path(plan_dir) / "plan.json";
+  if (!std::filesystem::exists(path)) return 0.0;
+  const nlohmann::json j = read_json_file(path.string());
+  if (!j.is_object() || !j.contains("margin") || !j["margin"].is_object() || !j["margin"].contains("wind_mps") || !j["margin"]["wind_mps"].is_number())
+    return 0.0;
+  return j["margin"]["wind_mps"].get<double>();
 }
 }  // namespace
 
@@ -236,6 +247,7 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
     }
     f.trajectory = r.trajectory;
     f.energy = r.info.energy;
+    f.margin_wind = r.info.margin ? r.info.margin->wind : 0.0;
     f.ok = true;
     return f;
   }
@@ -243,6 +255,7 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
     PlanSet set = load_plan_set(plan_dir, params);
     f.trajectory = std::move(set.trajectory);
     f.energy = set.energy.value_or(f.energy);
+    f.margin_wind = plan_margin_wind(plan_dir);
     f.ok = true;
     return f;
   }

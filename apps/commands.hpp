@@ -44,6 +44,7 @@ struct FlightPlan {
   bool ok = false;
   Trajectory trajectory;
   double energy = 0.0;  ///< E* [J]
+  double margin_wind = 0.0;  ///< the plan's margin for an unknown wind [m/s] (plan.json `margin`; 0: none)
 };
 /// The plan a flight command flies: --plan's files, else --mission planned first, else the default mission
 /// (planned with PlannerSettings::rotor_accel_weight `rotor_accel_weight`, 0: the exact problem).

@@ -78,6 +78,7 @@ struct McJob {
   Trajectory plan;
   double energy_plan = 0.0;  ///< J
   std::filesystem::path dir;
+  double margin_wind = 0.0;  ///< the plan's margin for an unknown wind [m/s]
 };
 
 /// --replay I: run I flown alone, its track files written.
@@ -265,6 +266,7 @@ int run_table(McJob& job, MaybeMpi& mpi, bool root, std::chrono::steady_clock::t
   j["preset"] = job.settings.name;
   j["tf_plan_s"] = job.plan.duration();
   j["energy_plan_J"] = job.energy_plan;
+  j["margin_wind_mps"] = job.margin_wind;  // the plan's margin for an unknown wind (docs/ocp.md)
   j["settings"] = mc_settings_json(job, ranks);
   if (!soc_left.empty()) {
     std::sort(soc_left.begin(), soc_left.end());
@@ -307,6 +309,7 @@ int run_mc(const Common& common, McCliOptions& o) {
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   job.plan = std::move(fp.trajectory);
   job.energy_plan = fp.energy;
+  job.margin_wind = fp.margin_wind;
   const Mission mission = flight_mission(given, o.mission_file, o.plan_dir, job.plan, o.replan.enabled);
   check_event_times(mission, o.mission_file, job.plan.duration(), TrackOptions{}.max_extra_time);
   if (o.replan.enabled) {

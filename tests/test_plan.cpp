@@ -13,6 +13,7 @@
 
 #include "collocation_nlp.hpp"
 #include "model_hessian.hpp"
+#include "problem_setup.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
@@ -93,7 +94,11 @@ struct SmallProblem {
       bounds.upper[c] = 1e19;
       bounds.scale[c] = 1.0;
     }
-    bounds.path = detail::path_constraints(mission, 4.0, 1.0);  // spheres, cylinders and |v| <= 4 m/s
+    // Spheres, cylinders, |v| <= 4 m/s and the thrust reserve of a 3 m/s margin on a model with drag (a
+    // row in the rotor speeds and the airspeed), their derivatives checked with the rest.
+    mission.uncertainty.wind = 3.0;
+    mission.wind = wind;  // the reserve's airspeed is against the wind the plan knows
+    bounds.path = detail::path_constraints(mission, params, 4.0, 1.0, 10.0);
     model.yaw_rate_weight = 0.3;  // the planner's regularization term in the cost, checked with the rest
   }
 };
@@ -104,14 +109,174 @@ TEST(PathConstraints, TheSpeedRowIsBoundedAboveOnlyAndObstaclesBelowOnly) {
   // (a degenerate pair; 16 benchmark missions took 12 % more iterations with it, docs/planner.md).
   Mission m;
   m.spheres.push_back({Vec3(1.0, 2.0, 3.0), 0.5});
-  const auto rows = detail::path_constraints(m, 8.0, 10.0);
+  const auto rows = detail::path_constraints(m, Params{}, 8.0, 10.0, 5.0);
   ASSERT_EQ(rows.size(), 2u);
   EXPECT_DOUBLE_EQ(rows[0].lower, 0.25);
   EXPECT_GE(rows[0].upper, 1e19);           // IPOPT's infinity
-  EXPECT_EQ(rows[1].col, os::vx);
+  ASSERT_EQ(rows[1].n_terms, 3);
+  EXPECT_EQ(rows[1].terms[0].col, os::vx);
   EXPECT_LE(rows[1].lower, -1e19);
   EXPECT_DOUBLE_EQ(rows[1].upper, 64.0);
-  EXPECT_EQ(detail::path_constraints(m, std::numeric_limits<double>::infinity(), 10.0).size(), 1u);  // no speed bound
+  EXPECT_EQ(detail::path_constraints(m, Params{}, std::numeric_limits<double>::infinity(), 10.0, 5.0).size(), 1u);  // no speed bound
+}
+
+// The margin for an unknown wind W (docs/ocp.md) on the drag model (D = 0.1 N s/m, c = 0.03 N s^2/m^2),
+// against a hand calculation: the tilt its drag at rest takes off the roll and pitch bound, and a thrust
+// row whose reserve is the exact worst-case change of the drag, D W + c ((u + W)^2 - u^2), at the cruise
+// airspeed u and more than that at any other airspeed.
+TEST(WindMargin, TheTiltAndThrustReserveAreTheDragOfTheUnknownWindByHand) {
+  const Params p = drag_model();
+  Mission m;
+  m.uncertainty.wind = 5.0;
+  m.wind = Vec3(1.0, -2.0, 0.0);  // the reserve's airspeed is against the wind the plan knows
+  const double W = 5.0, D = 0.1, c = 0.03, weight = p.vehicle.mass * p.vehicle.gravity;
+  const detail::WindMargin w = detail::wind_margin(m, p);
+  EXPECT_NEAR(w.drag_at_rest, D * W + c * W * W, 1e-12);  // 1.25 N
+  EXPECT_NEAR(w.tilt, std::atan(1.25 / weight), 1e-12);
+  EXPECT_DOUBLE_EQ(w.clearance, 0.5);  // 0.1 s x W
+  const double speed_max = detail::effective_speed_max(p, m);
+  const detail::ProblemBounds b = detail::make_bounds(p, m, 4.0, speed_max);
+  EXPECT_NEAR(b.upper[os::phi], 60.0 * std::numbers::pi / 180.0 - std::atan(1.25 / weight), 1e-12);
+  EXPECT_NEAR(b.lower[os::theta], -b.upper[os::phi], 1e-15);
+  const double cruise = detail::cruise_speed(p, speed_max);
+  ASSERT_GT(cruise, W);
+  const auto rows = detail::path_constraints(m, p, speed_max, 10.0, cruise);
+  ASSERT_EQ(rows.size(), 2u);  // the speed bound and the thrust reserve
+  const detail::PathConstraint& r = rows[1];
+  ASSERT_EQ(r.n_terms, 7);
+  const double hi = 0.9 * p.vehicle.rotor_speed_max, full = 4.0 * p.vehicle.cT * hi * hi;
+  std::array<double, kOcpVars> x{};
+  for (int i = 0; i < 4; ++i) x[os::O1 + i] = 600.0 + 10.0 * i;
+  double thrust = 0.0;
+  for (int i = 0; i < 4; ++i) thrust += p.vehicle.cT * x[os::O1 + i] * x[os::O1 + i];
+  for (const double u : {0.0, 3.0, cruise, 14.0}) {
+    const Vec3 dir = Vec3(0.6, 0.8, 0.0);
+    for (int i = 0; i < 3; ++i) x[os::vx + i] = m.wind(i) + u * dir(i);
+    const double exact = D * W + c * ((u + W) * (u + W) - u * u);  // the headwind's extra drag at airspeed u
+    // The row: thrust + (value - thrust) <= upper, so the thrust kept in reserve below the rotor bound is
+    // full - (upper - (value - thrust)).
+    const double kept = full - (r.upper - (r.value(x.data()) - thrust));
+    if (u == cruise)
+      EXPECT_NEAR(kept, exact, 1e-9) << "exact at the cruise airspeed";
+    else
+      EXPECT_GT(kept, exact) << "conservative at " << u << " m/s";
+  }
+  EXPECT_DOUBLE_EQ(r.scale, full);
+  // No margin, or a model without drag: no thrust row and the whole tilt bound.
+  EXPECT_EQ(detail::path_constraints(Mission{}, p, speed_max, 10.0, cruise).size(), 1u);
+  EXPECT_EQ(detail::path_constraints(m, Params{}, speed_max, 10.0, cruise).size(), 1u);
+  EXPECT_DOUBLE_EQ(detail::make_bounds(Params{}, m, 4.0, speed_max).upper[os::phi], 60.0 * std::numbers::pi / 180.0);
+}
+
+TEST(WindMargin, ObstaclesGrowAndTheGeofenceShrinksByTheClearance) {
+  const Params p = drag_model();
+  Mission m;
+  m.spheres = {{Vec3(5.0, 12.0, 8.0), 1.0}};
+  m.cylinders = {{3.0, 20.0, 0.8}};
+  m.geofence = Geofence{Vec3(-5.0, -5.0, -1.0), Vec3(20.0, 30.0, 25.0)};
+  m.uncertainty.wind = 5.0;
+  auto rows = detail::path_constraints(m, p, 15.0, 10.0, 10.0);
+  EXPECT_DOUBLE_EQ(rows[0].lower, 1.5 * 1.5);  // 0.5 m: 0.1 s x 5 m/s
+  EXPECT_DOUBLE_EQ(rows[1].lower, 1.3 * 1.3);
+  m.uncertainty.clearance = 0.2;
+  rows = detail::path_constraints(m, p, 15.0, 10.0, 10.0);
+  EXPECT_DOUBLE_EQ(rows[0].lower, 1.2 * 1.2);
+  EXPECT_DOUBLE_EQ(rows[1].lower, 1.0 * 1.0);
+  const detail::ProblemBounds b = detail::make_bounds(p, m, 4.0, 15.0);
+  EXPECT_DOUBLE_EQ(b.lower[os::x], -4.8);
+  EXPECT_DOUBLE_EQ(b.upper[os::y], 29.8);
+  EXPECT_DOUBLE_EQ(b.upper[os::z], 24.8);
+  // A goal within the clearance of an obstacle cannot keep the margin: infeasible before any solve.
+  m.goal = Vec3(5.0, 13.1, 8.0);
+  const std::string why = detail::margin_refusal(p, m);
+  EXPECT_NE(why.find("with the clearance of 0.2 m for an unknown wind (uncertainty.clearance): goal"), std::string::npos) << why;
+  const PlanResult r = plan_mission(p, m);
+  EXPECT_EQ(r.info.status, PlanStatus::Infeasible);
+  EXPECT_EQ(r.info.message, why);
+}
+
+// wind 0 is no margin: the plan is the exact problem's to the last bit, and reports no margin.
+TEST(WindMargin, AZeroMarginGivesTheExactProblemsPlanBitForBit) {
+  const Params p = drag_model();
+  PlannerSettings s;
+  s.mesh_tolerance = 1e-3;
+  Mission zero;
+  zero.uncertainty.wind = 0.0;
+  zero.uncertainty.clearance = 0.0;
+  const PlanResult a = plan_mission(p, Mission{}, s), b = plan_mission(p, zero, s);
+  ASSERT_TRUE(succeeded(a.info.status));
+  EXPECT_FALSE(b.info.margin.has_value());
+  EXPECT_EQ(a.info.energy, b.info.energy);
+  EXPECT_EQ(a.info.tf, b.info.tf);
+  ASSERT_EQ(a.trajectory.intervals().size(), b.trajectory.intervals().size());
+  for (std::size_t k = 0; k < a.trajectory.intervals().size(); ++k)
+    EXPECT_EQ(a.trajectory.intervals()[k].states, b.trajectory.intervals()[k].states) << k;
+}
+
+// A 5 m/s margin on the default mission: the plan keeps its reserves (the tilt within the tightened
+// bound, the thrust row held at every node) and reports what it cost against the plan without it.
+TEST(WindMargin, TheMarginedPlanKeepsItsReservesAndReportsItsCost) {
+  const Params p = drag_model();
+  PlannerSettings s;
+  s.mesh_tolerance = 1e-4;
+  Mission m;
+  m.uncertainty.wind = 5.0;
+  const PlanResult r = plan_mission(p, m, s);
+  ASSERT_TRUE(succeeded(r.info.status)) << r.info.message;
+  ASSERT_TRUE(r.info.margin.has_value());
+  const MarginInfo& mg = *r.info.margin;
+  EXPECT_TRUE(mg.compared);
+  EXPECT_EQ(mg.unmargined_status, "solved");
+  EXPECT_GT(r.info.energy, mg.unmargined_energy) << "a margin costs energy";
+  EXPECT_LT(r.info.energy, 1.02 * mg.unmargined_energy);
+  const double bound = 60.0 * std::numbers::pi / 180.0 - mg.tilt_reserve;
+  const double cruise = detail::cruise_speed(p, detail::effective_speed_max(p, m));
+  const auto rows = detail::path_constraints(m, p, detail::effective_speed_max(p, m), 10.0, cruise);
+  const auto peak_thrust = [&p](const Trajectory& t) {
+    double peak = 0.0;
+    for (const TrajectoryInterval& iv : t.intervals())
+      for (Eigen::Index k = 0; k < iv.states.rows(); ++k) {
+        double thrust = 0.0;
+        for (int i = 0; i < 4; ++i) thrust += p.vehicle.cT * iv.states(k, os::O1 + i) * iv.states(k, os::O1 + i);
+        peak = std::max(peak, thrust);
+      }
+    return peak;
+  };
+  double peak_tilt = 0.0, worst_row = -1e9;
+  for (const TrajectoryInterval& iv : r.trajectory.intervals())
+    for (Eigen::Index k = 0; k < iv.states.rows(); ++k) {
+      peak_tilt = std::max({peak_tilt, std::abs(iv.states(k, os::phi)), std::abs(iv.states(k, os::theta))});
+      std::array<double, kOcpVars> z{};
+      for (int c = 0; c < kOcpStates; ++c) z[c] = iv.states(k, c);
+      worst_row = std::max(worst_row, rows.back().value(z.data()) - rows.back().upper);
+    }
+  EXPECT_LE(peak_tilt, bound + 1e-6);
+  EXPECT_LE(worst_row, 1e-4 * rows.back().scale);
+  const PlanResult u = plan_mission(p, Mission{}, s);
+  EXPECT_EQ(u.info.energy, mg.unmargined_energy);
+  EXPECT_LT(peak_thrust(r.trajectory), peak_thrust(u.trajectory) - 1.0) << "N: the margin keeps thrust in reserve";
+}
+
+// The thrust-reserve row (seven states: rotor speeds and airspeed) in quadjoule's own solver: the same
+// margined plan as IPOPT's.
+TEST(WindMargin, TheRiccatiBackendPlansTheMarginToIpoptsAnswer) {
+  const Params p = drag_model();
+  PlannerSettings s;
+  s.mesh_tolerance = 1e-5;
+  s.margin_cost = false;
+  Mission m;
+  m.uncertainty.wind = 5.0;
+  const PlanResult ipopt = plan_mission(p, m, s);
+  s.solver = PlanSolver::Riccati;
+  const PlanResult own = plan_mission(p, m, s);
+  ASSERT_TRUE(succeeded(ipopt.info.status)) << ipopt.info.message;
+  ASSERT_TRUE(succeeded(own.info.status)) << own.info.message;
+  EXPECT_FALSE(own.info.margin->compared);
+  int by_riccati = 0;
+  for (const MeshIterationInfo& h : own.info.history) by_riccati += h.solver == "riccati" ? 1 : 0;
+  EXPECT_GT(by_riccati, 0);
+  EXPECT_NEAR(own.info.energy, ipopt.info.energy, 1e-6 * ipopt.info.energy);
+  EXPECT_NEAR(own.info.tf, ipopt.info.tf, 1e-3);
 }
 
 TEST(Mesh, RefinementRaisesOrSplitsOnlyTheIntervalsAboveTheToleranceForATenthOfIt) {
@@ -209,7 +374,8 @@ TEST(PlannerNlp, DerivativesMatchFiniteDifferences) {
   Params seed = sp.params;
   seed.aero.quadratic_drag = 0.0;
   EXPECT_EQ(detail::ModelPattern(OcpModel(seed)).nonlinear.size(), 14u);
-  ASSERT_EQ(sp.bounds.path.size(), 3u);
+  ASSERT_EQ(sp.bounds.path.size(), 4u);
+  ASSERT_EQ(sp.bounds.path[3].n_terms, 7);  // the thrust reserve: four rotor speeds, three airspeed components
   const detail::Layout& L = *sp.layout;
   const int n = L.variables();
   std::mt19937 rng(7);

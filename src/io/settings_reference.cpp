@@ -98,10 +98,13 @@ std::vector<YamlSpec> mission_specs() {
       {"bounds.rotor_margin", "-", "[0, 0.49]", B, "plan rotor speeds in [(1 + margin) O_min, (1 - margin) O_max], room for the tracker; 0: on the limits"},
       {"bounds.accel_fraction", "-", "[0.01, 1]", B, "plan rotor accelerations within this share of actuator.accel_max"},
       {"bounds.angle_max_deg", "deg", "[1, 89]", B, "bound on the planned roll and pitch"},
+      {"bounds.rate_max", "rad/s", "[0.1, 100]", B, "bound on the planned roll and pitch body rates p, q", "free", "3"},
       {"bounds.speed_max", "m/s", "[0.1, 100]", B, "bound on the planned inertial speed; it only tightens vehicle.speed_max", "vehicle.speed_max", "8"},
       {"bounds.yaw_deviation_deg", "deg", "[0, 180]", B, "hold the planned yaw within this of [min, max] of the start and goal yaw", "free", "1"},
       {"bounds.battery_reserve", "%", "[0, 100]", B, "a plan that leaves less of the battery than this is infeasible (exit 3; docs/battery.md)",
        "none: the battery is reported, not enforced", "20"},
+      {"uncertainty.wind", "m/s", "[0, 20]", B, "margin for a wind the plan does not know, from any direction: the tilt and thrust its drag asks for stay inside the bounds, obstacles and the geofence keep the clearance (docs/ocp.md)"},
+      {"uncertainty.clearance", "m", "[0, 100]", B, "obstacles grow and the geofence shrinks by this", "0.1 s x uncertainty.wind", "0.5"},
   };
 }
 
@@ -193,8 +196,11 @@ std::string mission_to_yaml(const Mission& m) {
   const PlanBounds& b = m.bounds;
   s += fmt::format("bounds:\n  rotor_margin: {:.10g}\n  accel_fraction: {:.10g}\n  angle_max_deg: {:.10g}\n", b.rotor_margin,
                    b.accel_fraction, b.angle_max_deg);
+  if (b.rate_max) s += fmt::format("  rate_max: {:.10g}\n", *b.rate_max);
   if (b.speed_max) s += fmt::format("  speed_max: {:.10g}\n", *b.speed_max);
   if (b.yaw_deviation_deg) s += fmt::format("  yaw_deviation_deg: {:.10g}\n", *b.yaw_deviation_deg);
+  s += fmt::format("uncertainty:\n  wind: {:.10g}\n", m.uncertainty.wind);
+  if (m.uncertainty.clearance) s += fmt::format("  clearance: {:.10g}\n", *m.uncertainty.clearance);
   return s;
 }
 

@@ -99,7 +99,7 @@ struct DefectBlock {
   }
 };
 
-/// One path-constraint family: lower <= sum_c mask_c (X_i[col + c] - center_c)^2 <= upper, i = 1..N-1.
+/// One path-constraint family: lower <= sum_t weight_t (X_i[col_t] - center_t)^2 <= upper, i = 1..N-1.
 struct PathBlock {
   const Layout& L;
   const RowMap& rows;
@@ -115,25 +115,23 @@ struct PathBlock {
     for (int i = 1; i < L.collocation_points; ++i) g[rows.path(family, i)] = 1.0 / pc.scale;
   }
   void values(const double* z, double* g) const {
-    for (int i = 1; i < L.collocation_points; ++i) {
-      const double* p = z + L.state_col(i) + pc.col;
-      double v = 0.0;
-      for (int c = 0; c < 3; ++c) v += pc.mask(c) * (p[c] - pc.center(c)) * (p[c] - pc.center(c));
-      g[rows.path(family, i)] = v;
-    }
+    for (int i = 1; i < L.collocation_points; ++i) g[rows.path(family, i)] = pc.value(z + L.state_col(i));
   }
   void jacobian(const double* z, bool want, Triplets& emit) const {
     for (int i = 1; i < L.collocation_points; ++i)
-      for (int c = 0; c < 3; ++c) {
-        if (pc.mask(c) == 0.0) continue;
-        const int col = L.state_col(i) + pc.col + c;
-        emit(rows.path(family, i), col, want ? 2.0 * pc.mask(c) * (z[col] - pc.center(c)) : 0.0);
+      for (int t = 0; t < pc.n_terms; ++t) {
+        const PathConstraint::Term& w = pc.terms[static_cast<std::size_t>(t)];
+        const int col = L.state_col(i) + w.col;
+        emit(rows.path(family, i), col, want ? 2.0 * w.weight * (z[col] - w.center) : 0.0);
       }
   }
-  /// Adds this family's Hessian at point i (the constant diagonal 2 lambda mask) to `diag`.
+  /// Adds this family's Hessian at point i (the constant diagonal 2 lambda weight) to `diag`.
   void add_diagonal(int i, const double* lambda, std::array<double, kOcpVars>& diag) const {
     if (i == 0) return;
-    for (int c = 0; c < 3; ++c) diag[pc.col + c] += 2.0 * pc.mask(c) * lambda[rows.path(family, i)];
+    for (int t = 0; t < pc.n_terms; ++t) {
+      const PathConstraint::Term& w = pc.terms[static_cast<std::size_t>(t)];
+      diag[w.col] += 2.0 * w.weight * lambda[rows.path(family, i)];
+    }
   }
 };
 
@@ -163,18 +161,59 @@ struct TotalTimeBlock {
 };
 }  // namespace
 
-std::vector<PathConstraint> path_constraints(const Mission& mission, double speed_max, double position_scale) {
+PathConstraint PathConstraint::of_vector(int col, const Vec3& center, const Vec3& mask, double lower, double upper, double scale) {
+  PathConstraint pc;
+  for (int c = 0; c < 3; ++c)
+    if (mask(c) != 0.0) pc.add(col + c, center(c), mask(c));
+  pc.lower = lower;
+  pc.upper = upper;
+  pc.scale = scale;
+  return pc;
+}
+
+WindMargin wind_margin(const Mission& mission, const Params& params) {
+  WindMargin w;
+  if (!(mission.uncertainty.wind > 0.0)) return w;
+  w.wind = mission.uncertainty.wind;
+  const AeroParams& a = params.aero;
+  w.drag_at_rest = *std::max_element(a.linear_drag.begin(), a.linear_drag.end()) * w.wind + a.quadratic_drag * w.wind * w.wind;
+  w.tilt = std::atan(w.drag_at_rest / (params.vehicle.mass * params.vehicle.gravity));
+  w.clearance = mission.uncertainty.clearance.value_or(kClearancePerWind * w.wind);
+  return w;
+}
+
+std::vector<PathConstraint> path_constraints(const Mission& mission, const Params& params, double speed_max, double position_scale,
+                                             double cruise) {
   std::vector<PathConstraint> out;
   const double big = 2e19;
+  const WindMargin margin = wind_margin(mission, params);
+  const auto keep_out = [&](double radius) { return (radius + margin.clearance) * (radius + margin.clearance); };
   for (const auto& s : mission.spheres)
-    out.push_back({os::x, s.center, Vec3::Ones(), s.radius * s.radius, big, position_scale * position_scale});
+    out.push_back(PathConstraint::of_vector(os::x, s.center, Vec3::Ones(), keep_out(s.radius), big, position_scale * position_scale));
   for (const auto& c : mission.cylinders)
-    out.push_back({os::x, Vec3(c.x, c.y, 0.0), Vec3(1.0, 1.0, 0.0), c.radius * c.radius, big, position_scale * position_scale});
+    out.push_back(PathConstraint::of_vector(os::x, Vec3(c.x, c.y, 0.0), Vec3(1.0, 1.0, 0.0), keep_out(c.radius), big, position_scale * position_scale));
   // |v|^2 has no lower bound: a lower bound of 0, vacuous as it is, gave IPOPT a slack that is nearly zero
   // at every point near a hover, a degenerate complementarity pair (over 16 missions: 2093 -> 1866 IPOPT
   // iterations without it, docs/planner.md, "Why these defaults").
   if (speed_max > 0.0 && std::isfinite(speed_max))
-    out.push_back({os::vx, Vec3::Zero(), Vec3::Ones(), -big, speed_max * speed_max, speed_max * speed_max});
+    out.push_back(PathConstraint::of_vector(os::vx, Vec3::Zero(), Vec3::Ones(), -big, speed_max * speed_max, speed_max * speed_max));
+  if (margin.active() && !params.aero.none()) {
+    // The thrust reserve (docs/ocp.md): an unknown wind W changes the drag at airspeed u by at most
+    // D W + c (2 |u| W + W^2), and 2 |u| W <= eps |u|^2 + W^2 / eps (exact at |u| = W / eps, the cruise).
+    // So cT sum O_i^2 + c eps |v - w|^2 <= 4 cT O_hi^2 - D W - c W^2 - c W^2 / eps leaves that much thrust.
+    const double W = margin.wind, c = params.aero.quadratic_drag, cT = params.vehicle.cT;
+    const double eps = W / std::max(cruise, W);
+    const double hi = (1.0 - mission.bounds.rotor_margin) * params.vehicle.rotor_speed_max;
+    const double full = 4.0 * cT * hi * hi;
+    PathConstraint pc;
+    for (int i = 0; i < 4; ++i) pc.add(os::O1 + i, 0.0, cT);
+    if (c > 0.0)
+      for (int i = 0; i < 3; ++i) pc.add(os::vx + i, mission.wind(i), c * eps);
+    pc.lower = -big;
+    pc.upper = full - *std::max_element(params.aero.linear_drag.begin(), params.aero.linear_drag.end()) * W - c * W * W - (c > 0.0 ? c * W * W / eps : 0.0);
+    pc.scale = full;
+    out.push_back(pc);
+  }
   return out;
 }
 
@@ -219,7 +258,7 @@ CollocationNlp::CollocationNlp(const OcpModel& model, const ProblemBounds& bound
       exact_hessian_(exact_hessian) {
   const int N = layout_.collocation_points;
   for (const PathConstraint& pc : bounds_.path)
-    for (int c = 0; c < 3; ++c) path_diag_[pc.col + c] = path_diag_[pc.col + c] || pc.mask(c) != 0.0;
+    for (int t = 0; t < pc.n_terms; ++t) path_diag_[pc.terms[static_cast<std::size_t>(t)].col] = true;
   nodes_.f.resize(N);
   nodes_.df.resize(N);
   nodes_.cost.resize(N);

@@ -17,20 +17,54 @@
 
 namespace quadjoule::detail {
 
-/// One family of path constraints, imposed at every interior state point i = 1..N-1:
-///   lower <= sum_c mask_c (X_i[col + c] - center_c)^2 <= upper
-/// Spheres (position, |p - c|^2 >= r^2), vertical cylinders (x, y only) and the speed bound (velocity,
-/// |v|^2 <= v_max^2) are all of this form; its Hessian is the constant diagonal 2 lambda mask.
+/// One family of path constraints, imposed at every interior state point i = 1..N-1: a diagonal quadratic
+/// in at most kMaxTerms of the point's states,
+///   lower <= sum_t weight_t (X_i[col_t] - center_t)^2 <= upper.
+/// Spheres (position, |p - c|^2 >= r^2), vertical cylinders (x, y only), the speed bound (velocity,
+/// |v|^2 <= v_max^2) and the thrust reserve for an unknown wind (rotor speeds and airspeed,
+/// docs/ocp.md) are all of this form; its Hessian is the constant diagonal 2 lambda weight.
 struct PathConstraint {
-  int col = 0;                       ///< first of the three state components (os::x or os::vx)
-  Vec3 center = Vec3::Zero();
-  Vec3 mask = Vec3::Ones();          ///< 1 for the components that enter, 0 otherwise
+  struct Term {
+    int col = 0;          ///< the state's column (os::)
+    double center = 0.0;
+    double weight = 1.0;
+  };
+  static constexpr int kMaxTerms = 8;
+  std::array<Term, kMaxTerms> terms{};
+  int n_terms = 0;
   double lower = 0.0, upper = 2e19;
   double scale = 1.0;                ///< typical magnitude of the row (for IPOPT's scaling)
+
+  /// sum_c mask_c (X[col + c] - center_c)^2 over the components with mask_c != 0.
+  static PathConstraint of_vector(int col, const Vec3& center, const Vec3& mask, double lower, double upper, double scale);
+  void add(int col, double center, double weight) { terms[static_cast<std::size_t>(n_terms++)] = {col, center, weight}; }
+  /// The row at the point whose states start at x.
+  [[nodiscard]] double value(const double* x) const {
+    double v = 0.0;
+    for (int t = 0; t < n_terms; ++t) {
+      const Term& w = terms[static_cast<std::size_t>(t)];
+      v += w.weight * (x[w.col] - w.center) * (x[w.col] - w.center);
+    }
+    return v;
+  }
 };
 
-/// The mission's obstacles and the speed bound (speed_max <= 0 or infinite: none) as path constraints.
-std::vector<PathConstraint> path_constraints(const Mission& mission, double speed_max, double position_scale);
+/// The mission's obstacles (inflated by its clearance for an unknown wind), the speed bound (speed_max <= 0
+/// or infinite: none) and the thrust reserve for an unknown wind (when the mission asks for a margin on a
+/// model with drag) as path constraints. `cruise` [m/s] is the airspeed where the reserve's bound on the
+/// drag is exact (docs/ocp.md, margins for an unknown wind).
+std::vector<PathConstraint> path_constraints(const Mission& mission, const Params& params, double speed_max, double position_scale,
+                                             double cruise);
+/// The margin for an unknown wind of `mission.uncertainty` on this model (docs/ocp.md): zero when the
+/// mission asks for none or the model has no drag.
+struct WindMargin {
+  double wind = 0.0;            ///< W [m/s]
+  double drag_at_rest = 0.0;    ///< |F| of W on the vehicle at rest, D W + c W^2 [N]
+  double tilt = 0.0;            ///< the tilt that force takes at hover, atan(F / (m g)) [rad]
+  double clearance = 0.0;       ///< obstacles grow and the geofence shrinks by this [m]
+  [[nodiscard]] bool active() const { return wind > 0.0; }
+};
+WindMargin wind_margin(const Mission& mission, const Params& params);
 
 /// Multipliers of a solved NLP, or the starting multipliers of the next (IPOPT's warm start).
 struct Multipliers {

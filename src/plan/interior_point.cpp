@@ -116,10 +116,13 @@ struct PathSlacks {
     if (rows[r].has_hi) v += mu / (rows[r].hi - s[r]);
     return v;
   }
-  /// The row's gradient in the point's 3 state components (from pc.col).
-  static Vec3 row_gradient(const PathConstraint& pc, const double* x) {
-    Vec3 g;
-    for (int c = 0; c < 3; ++c) g(c) = 2.0 * pc.mask(c) * (x[pc.col + c] - pc.center(c));
+  /// The row's gradient in the point's states of its terms (term t: column pc.terms[t].col).
+  static std::array<double, PathConstraint::kMaxTerms> row_gradient(const PathConstraint& pc, const double* x) {
+    std::array<double, PathConstraint::kMaxTerms> g{};
+    for (int t = 0; t < pc.n_terms; ++t) {
+      const PathConstraint::Term& w = pc.terms[static_cast<std::size_t>(t)];
+      g[static_cast<std::size_t>(t)] = 2.0 * w.weight * (x[w.col] - w.center);
+    }
     return g;
   }
   double log_barrier(const std::vector<double>& slack, double mu) const {
@@ -431,11 +434,15 @@ class InteriorPoint {
       }
       const PathConstraint& pc = bounds_.path[w.family];
       const int base = layout_.state_col(w.point);
-      const Vec3 g = PathSlacks::row_gradient(pc, z_.data() + base);
+      const auto g = PathSlacks::row_gradient(pc, z_.data() + base);
       auto& H = pt_.extra_hessian[w.point];
-      H.block<3, 3>(pc.col, pc.col) += sig * g * g.transpose();
-      for (int c = 0; c < 3; ++c) H(pc.col + c, pc.col + c) += 2.0 * pc.mask(c) * lambda_[w.row];
-      for (int c = 0; c < 3; ++c) pt_.grad[base + pc.col + c] += g(c) * weight;
+      for (int a = 0; a < pc.n_terms; ++a) {
+        const auto ua = static_cast<std::size_t>(a);
+        const int ca = pc.terms[ua].col;
+        for (int b = 0; b < pc.n_terms; ++b) H(ca, pc.terms[static_cast<std::size_t>(b)].col) += sig * g[ua] * g[static_cast<std::size_t>(b)];
+        H(ca, ca) += 2.0 * pc.terms[ua].weight * lambda_[w.row];
+        pt_.grad[base + ca] += g[ua] * weight;
+      }
     }
   }
 
@@ -450,8 +457,8 @@ class InteriorPoint {
       } else {
         const PathConstraint& pc = bounds_.path[w.family];
         const int base = layout_.state_col(w.point);
-        const Vec3 g = PathSlacks::row_gradient(pc, z_.data() + base);
-        for (int c = 0; c < 3; ++c) jdz += g(c) * dz[base + pc.col + c];
+        const auto g = PathSlacks::row_gradient(pc, z_.data() + base);
+        for (int t = 0; t < pc.n_terms; ++t) jdz += g[static_cast<std::size_t>(t)] * dz[base + pc.terms[static_cast<std::size_t>(t)].col];
       }
       paths_.ds[r] = jdz + e_.c[w.row] - paths_.s[r];
       lambda_plus[w.row] = paths_.sigma(r) * paths_.ds[r] + paths_.grad(r, mu_);

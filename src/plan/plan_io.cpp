@@ -39,6 +39,20 @@ nlohmann::json plan_summary(const PlanInfo& info, const Mission& mission, const 
                     {"nlp_status", h.nlp_status}, {"mesh_error", h.mesh_error}, {"energy_J", h.energy},
                     {"tf_s", h.tf}, {"solve_time_s", h.solve_time}, {"solver", h.solver}});
   j["mesh_history"] = hist;
+  if (const auto& m = info.margin) {
+    // The margin for an unknown wind (docs/ocp.md) and what it cost against the plan without it.
+    nlohmann::json mj = {{"wind_mps", m->wind}, {"clearance_m", m->clearance}, {"tilt_reserve_deg", m->tilt_reserve * 180.0 / 3.141592653589793},
+                         {"drag_at_rest_N", m->drag_at_rest}, {"compared", m->compared}};
+    if (m->compared) {
+      mj["unmargined_status"] = m->unmargined_status;
+      mj["unmargined_energy_J"] = m->unmargined_energy;
+      mj["unmargined_tf_s"] = m->unmargined_tf;
+      const bool ok = m->unmargined_energy > 0.0;
+      mj["energy_cost_J"] = ok ? nlohmann::json(info.energy - m->unmargined_energy) : nlohmann::json(nullptr);
+      mj["energy_cost_pct"] = ok ? nlohmann::json(100.0 * (info.energy / m->unmargined_energy - 1.0)) : nlohmann::json(nullptr);
+    }
+    j["margin"] = mj;
+  }
   return j;
 }
 

@@ -279,6 +279,17 @@ void summarise(const PlannerSettings& settings, const std::string& stop_reason, 
                                info.mesh_error, settings.mesh_tolerance, stop_reason.empty() ? "refinement stopped" : stop_reason);
 }
 
+std::optional<MarginInfo> margin_info(const Params& params, const Mission& mission) {
+  const WindMargin w = wind_margin(mission, params);
+  if (!w.active()) return std::nullopt;
+  MarginInfo m;
+  m.wind = w.wind;
+  m.clearance = w.clearance;
+  m.tilt_reserve = w.tilt;
+  m.drag_at_rest = w.drag_at_rest;
+  return m;
+}
+
 PlanResult plan_mission_from(const Params& params, const Mission& mission_in, const PlannerSettings& settings,
                              const PlanStart* from) {
   keep_workspaces_in_heap();
@@ -287,6 +298,7 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
   PlanResult result;
   PlanInfo& info = result.info;
   info.phases = mission_in.phases();
+  info.margin = margin_info(params, mission_in);
 
   // The problem: checks, the NLP's cost, the first guess and mesh.
   const PlanProblem pb = prepare(params, mission_in, settings, from);
@@ -362,7 +374,18 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
 }  // namespace
 
 PlanResult plan_mission(const Params& params, const Mission& mission, const PlannerSettings& settings) {
-  return plan_mission_from(params, mission, settings, nullptr);
+  PlanResult r = plan_mission_from(params, mission, settings, nullptr);
+  if (!r.info.margin || !settings.margin_cost || !succeeded(r.info.status)) return r;
+  // What the margin cost: the same mission without it.
+  Mission exact = mission;
+  exact.uncertainty = Uncertainty{};
+  const PlanResult u = plan_mission_from(params, exact, settings, nullptr);
+  MarginInfo& m = *r.info.margin;
+  m.compared = true;
+  m.unmargined_status = to_string(u.info.status);
+  m.unmargined_energy = u.info.energy;
+  m.unmargined_tf = u.info.tf;
+  return r;
 }
 
 PlanResult plan_mission(const Params& params, const Mission& mission, const PlannerSettings& settings,

@@ -33,6 +33,46 @@ double level_thrust(const Params& params, const Vec3& v, const Vec3& wind) {
 
 }  // namespace
 
+Mission with_clearance(const Mission& m, double clearance) {
+  Mission out = m;
+  for (auto& s : out.spheres) s.radius += clearance;
+  for (auto& c : out.cylinders) c.radius += clearance;
+  if (out.geofence) {
+    out.geofence->min += Vec3::Constant(clearance);
+    out.geofence->max -= Vec3::Constant(clearance);
+  }
+  return out;
+}
+
+std::string margin_refusal(const Params& params, const Mission& m) {
+  const WindMargin w = wind_margin(m, params);
+  if (!w.active()) return {};
+  const double deg = 180.0 / std::numbers::pi;
+  if (m.bounds.angle_max_deg - w.tilt * deg < 5.0)
+    return fmt::format("the margin for {:g} m/s of unknown wind takes {:.1f} deg of the {:g} deg tilt bound (bounds.angle_max_deg): less than 5 deg is left",
+                       w.wind, w.tilt * deg, m.bounds.angle_max_deg);
+  const double hi = (1.0 - m.bounds.rotor_margin) * params.vehicle.rotor_speed_max;
+  const double full = 4.0 * params.vehicle.cT * hi * hi;
+  // The thrust row's reserve at rest (collocation_nlp.cpp, path_constraints): D W + c W^2 + c W cruise.
+  const double cruise = std::max(cruise_speed(params, effective_speed_max(params, m)), w.wind);
+  const double reserve = w.drag_at_rest + params.aero.quadratic_drag * w.wind * cruise;
+  const double weight = params.vehicle.mass * params.vehicle.gravity;
+  if (!params.aero.none() && weight + reserve > full)
+    return fmt::format("the margin for {:g} m/s of unknown wind leaves no thrust to hover on: {:.2f} N of reserve and a {:.2f} N weight, {:.2f} N at the rotor bound",
+                       w.wind, reserve, weight, full);
+  if (w.clearance > 0.0) {
+    const Mission inflated = with_clearance(m, w.clearance);
+    if (inflated.geofence && !(inflated.geofence->max.array() > inflated.geofence->min.array()).all())
+      return fmt::format("the geofence is narrower than twice the clearance of {:g} m (uncertainty.clearance)", w.clearance);
+    std::vector<std::pair<std::string, Vec3>> points = {{"start", m.start}, {"goal", m.goal}};
+    for (std::size_t i = 0; i < m.waypoints.size(); ++i) points.emplace_back(fmt::format("waypoint {}", i + 1), m.waypoints[i]);
+    for (const auto& [name, p] : points)
+      if (std::string why = point_refusal(inflated, name, p); !why.empty())
+        return fmt::format("with the clearance of {:g} m for an unknown wind (uncertainty.clearance): {}", w.clearance, why);
+  }
+  return {};
+}
+
 std::string precheck(const Params& params, const Mission& m) {
   const auto finite = [](const Vec3& v) { return v.allFinite(); };
   if (!finite(m.start) || !finite(m.goal)) throw InputError("mission: start and goal must be finite");
@@ -52,6 +92,7 @@ std::string precheck(const Params& params, const Mission& m) {
   for (std::size_t i = 0; i < m.waypoints.size(); ++i) points.emplace_back(fmt::format("waypoint {}", i + 1), m.waypoints[i]);
   for (const auto& [name, p] : points)
     if (std::string why = point_refusal(m, name, p); !why.empty()) return why;
+  if (std::string why = margin_refusal(params, m); !why.empty()) return why;
   if (m.final_time && (*m.final_time < m.tf_min || *m.final_time > m.tf_max))
     return fmt::format("final_time {:g} s is outside [tf_min, tf_max] = [{:g}, {:g}] s", *m.final_time, m.tf_min, m.tf_max);
   // A leg of (almost) no length makes a phase of zero duration, which the collocation cannot solve well
@@ -146,7 +187,10 @@ OcpModel objective_model(const OcpModel& energy_model, const Params& params, con
 ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_guess, double speed_max) {
   ProblemBounds b;
   const PlanBounds& pb = m.bounds;
-  const double angle = pb.angle_max_deg * std::numbers::pi / 180.0;
+  // The margin for an unknown wind (docs/ocp.md): roll and pitch keep the tilt its drag takes at hover in
+  // reserve, and the geofence shrinks by its clearance.
+  const WindMargin margin = wind_margin(m, params);
+  const double angle = pb.angle_max_deg * std::numbers::pi / 180.0 - margin.tilt;
   for (int c = 0; c < kOcpVars; ++c) {
     b.lower[c] = -kInf;
     b.upper[c] = kInf;
@@ -154,8 +198,8 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
   b.lower[os::z] = m.z_min;
   if (m.geofence)
     for (int i = 0; i < 3; ++i) {
-      b.lower[os::x + i] = std::max(b.lower[os::x + i], m.geofence->min(i));
-      b.upper[os::x + i] = m.geofence->max(i);
+      b.lower[os::x + i] = std::max(b.lower[os::x + i], m.geofence->min(i) + margin.clearance);
+      b.upper[os::x + i] = m.geofence->max(i) - margin.clearance;
     }
   if (std::isfinite(speed_max))
     for (int i = 0; i < 3; ++i) {  // implied by the speed bound; as simple bounds they help IPOPT
@@ -164,6 +208,10 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
     }
   b.lower[os::phi] = b.lower[os::theta] = -angle;
   b.upper[os::phi] = b.upper[os::theta] = angle;
+  if (pb.rate_max) {
+    b.lower[os::p] = b.lower[os::q] = -*pb.rate_max;
+    b.upper[os::p] = b.upper[os::q] = *pb.rate_max;
+  }
   if (pb.yaw_deviation_deg) {
     const double dev = *pb.yaw_deviation_deg * std::numbers::pi / 180.0;
     b.lower[os::psi] = std::min(m.start_yaw, m.goal_yaw) - dev;
@@ -203,7 +251,7 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
   const double scales[kOcpVars] = {extent, extent, extent, speed, speed, speed, 1, 1, 1, 5, 5, 5,
                                    h, h, h, h, accel, accel, accel, accel};
   std::copy(std::begin(scales), std::end(scales), b.scale.begin());
-  b.path = detail::path_constraints(m, speed_max, extent);
+  b.path = detail::path_constraints(m, params, speed_max, extent, cruise_speed(params, speed_max));
   const int phases = m.phases();
   if (m.final_time) {
     b.total_lower = b.total_upper = *m.final_time;

@@ -15,6 +15,12 @@ namespace quadjoule::detail {
 /// The mission's reason to be infeasible (empty: none), checked before any solve; bounds that make no
 /// sense raise InputError.
 std::string precheck(const Params& params, const Mission& mission);
+/// `m` with its obstacles grown and its geofence shrunk by `clearance` [m].
+Mission with_clearance(const Mission& m, double clearance);
+/// Why the margin for an unknown wind (mission.uncertainty, docs/ocp.md) cannot be kept (empty: it can):
+/// it takes the whole tilt bound or the thrust to hover, or the clearance puts the start, goal or a
+/// waypoint inside an obstacle or outside the geofence.
+std::string margin_refusal(const Params& params, const Mission& m);
 
 /// The reason a route of `route_length` m cannot be flown within the mission's time at the speed bound
 /// (empty: it can, or there is no bound).

@@ -31,6 +31,8 @@ struct PlanBounds {
   double rotor_margin = 0.1;     ///< plan rotor speeds in [(1 + margin) O_min, (1 - margin) O_max]; 0 plans on the limits
   double accel_fraction = 0.8;   ///< |alpha| <= accel_fraction * alpha_max
   double angle_max_deg = 60.0;   ///< |phi|, |theta| <= angle_max
+  /// |p|, |q| <= rate_max [rad/s] on the planned roll and pitch body rates (unset: free).
+  std::optional<double> rate_max;
   /// |v| <= speed_max [m/s] on the inertial speed; it can only tighten the vehicle's `speed_max`
   /// (the smaller of the two holds). Unset: the vehicle's.
   std::optional<double> speed_max;
@@ -41,6 +43,17 @@ struct PlanBounds {
   /// infeasible [%]. Unset: the battery is reported, never a reason to refuse.
   std::optional<double> battery_reserve;
 };
+
+/// Margins for what the plan does not know (docs/ocp.md, "Margins for an unknown wind"): the plan keeps
+/// the tilt and thrust that `wind` m/s of drag from any direction asks for inside its bounds, and keeps
+/// `clearance` farther from the obstacles and the geofence. wind 0: no margin (the plan of the exact problem).
+struct Uncertainty {
+  double wind = 0.0;                 ///< W [m/s], horizontal, from any direction, beyond the mission's `wind`
+  std::optional<double> clearance;   ///< m; unset: kClearancePerWind W
+};
+/// The default clearance per m/s of unknown wind [s]: 0.5 m at 5 m/s, the deviation that the flights in
+/// that wind are to stay within (docs/robustness.md).
+inline constexpr double kClearancePerWind = 0.1;
 
 /// Something that changes in flight (docs/replan.md): at flight time t the operator moves the goal, gives
 /// new waypoints for the rest of the route, or both. `plan` ignores events; `track --replan` re-plans on them.
@@ -71,6 +84,7 @@ struct Mission {
   std::vector<CylinderObstacle> cylinders;
   PlanBounds bounds;
   Vec3 wind = Vec3::Zero();              ///< steady wind the plan knows [m/s], inertial (docs/model.md, aerodynamics and wind)
+  Uncertainty uncertainty;               ///< the margin for the wind it does not know
   std::vector<MissionEvent> events;      ///< in flight, by increasing t (docs/replan.md)
   /// WGS84 position of the local frame's origin (x east, y north, z up; io/geodetic.hpp): a QGC plan's home,
   /// or a mission file's `origin`. Unset: the mission has no place on the Earth.

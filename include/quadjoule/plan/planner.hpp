@@ -74,6 +74,9 @@ struct PlannerSettings {
   /// docs/replan.md, "Why these defaults").
   bool kkt_matching = true;
   bool warm_start = true;         ///< start each mesh's NLP from the last one's primal and dual solution
+  /// With a margin for an unknown wind (Mission::uncertainty): also plan without it, so that PlanInfo::margin
+  /// says what the margin cost (a second solve; plan_mission without a PlanStart only)
+  bool margin_cost = true;
                                   ///< (interpolated) with a small barrier; a failed warm solve is retried cold
   double tf_max_speed = 1.0;      ///< m/s: without a mission tf_max, tf_max = max(60 s, route length / this)
   HessianMode hessian = HessianMode::Exact;
@@ -106,6 +109,19 @@ struct MeshIterationInfo {
   std::string solver = "ipopt";   ///< what solved the mesh: "ipopt", "riccati", or "ipopt (fallback)"
 };
 
+/// What the margin for an unknown wind (Mission::uncertainty, docs/ocp.md) took: its reserves and the
+/// energy against the plan without it.
+struct MarginInfo {
+  double wind = 0.0;                ///< W [m/s]
+  double clearance = 0.0;           ///< m
+  double tilt_reserve = 0.0;        ///< rad, off the roll and pitch bound
+  double drag_at_rest = 0.0;        ///< N, of W on the vehicle at rest
+  bool compared = false;            ///< the plan without the margin was made (PlannerSettings::margin_cost)
+  std::string unmargined_status;    ///< its status
+  double unmargined_energy = 0.0;   ///< J
+  double unmargined_tf = 0.0;       ///< s
+};
+
 struct PlanInfo {
   PlanStatus status = PlanStatus::SolverFailed;
   std::string message;            ///< one line, the reason on failure
@@ -119,6 +135,7 @@ struct PlanInfo {
   double solve_time = 0.0;        ///< s, wall
   bool interrupted = false;       ///< PlannerSettings::stop ended the solve
   std::vector<MeshIterationInfo> history;
+  std::optional<MarginInfo> margin;  ///< with a margin for an unknown wind
 };
 
 struct PlanResult {
