@@ -546,6 +546,22 @@ TEST(ControllerYaml, KeysOverrideThePresetBadValuesNameTheirLineAndPrintedFilesR
 // Ctrl-C stops a long flight at its next control step: exit 130, nothing written. The flight is held
 // in the air by a mission event 590 s away and flown on a fine plant step with sensors (about a minute of
 // wall time); track once ignored SIGINT until the flight ended.
+// hover_jerk_max is 0 (linear) or at least 10 m/s^3: the square-root law's demand falls with the square
+// root of the bound, and in the 5 m/s unknown-wind case 1 m/s^3 left 111 of 200 flights never completed.
+TEST(ControllerYaml, TheHoverJerkBoundIsZeroOrWhereTheHoverHolds) {
+  EXPECT_EQ(parse_controller("hover_jerk_max: 0\n", "c.yaml", default_preset()).hover_jerk_max, 0.0);
+  EXPECT_EQ(parse_controller("hover_jerk_max: 10\n", "c.yaml", default_preset()).hover_jerk_max, 10.0);
+  for (const char* bad : {"hover_jerk_max: 0.01\n", "hover_jerk_max: 9.9\n", "hover_jerk_max: -1\n", "hover_jerk_max: 10001\n"}) {
+    try {
+      parse_controller(bad, "c.yaml", default_preset());
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("c.yaml:1: hover_jerk_max: value"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("must be 0 (linear) or in [10, 10000]"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(TrackCli, CtrlCStopsALongFlightAndWritesNothing) {
   qjtest::ScratchDir dir("track-sigint");
   const auto plan_dir = dir.path / "plan";

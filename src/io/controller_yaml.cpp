@@ -56,7 +56,12 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
   top.number("offset_rate_growth", s.offset_rate_growth, yamlio::in_range(0.0, 1e6));
   top.number("offset_rate_hover_max", s.offset_rate_hover_max, yamlio::in_range(0.0, 1000.0));
   top.number("hover_tilt_limit", s.hover_tilt_limit, yamlio::in_range(0.0, 1.2));
-  top.number("hover_jerk_max", s.hover_jerk_max, yamlio::in_range(0.0, 10000.0));
+  // 0 (linear) or at least 10: the square-root law's demand falls with sqrt(jerk), so a small bound is
+  // almost no feedback at all (in the 5 m/s unknown-wind case, 200 flights: 1 m/s^3 left 111 never
+  // completed, 5 left 8; 10 and above fly as the default 40).
+  top.number("hover_jerk_max", s.hover_jerk_max, [](double v) {
+    return v == 0.0 || (v >= 10.0 && v <= 10000.0) ? std::string() : std::string("must be 0 (linear) or in [10, 10000]");
+  });
   top.integer("qp_max_iterations", s.qp_max_iterations, 0, 100000);
   top.boolean("warm_start", s.warm_start);
   if (auto rm = top.map("recovery")) {
