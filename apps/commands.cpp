@@ -74,6 +74,13 @@ void add_replan_options(CLI::App* cmd, ReplanOptions& o, const std::string& what
   cmd->add_option("--replan-wind-angle", rs.wind_angle_max_deg, "roll and pitch bound of the re-plans made in a new wind estimate "
                   "(at least the tilt at the switch + 5) [deg]; 0: the mission's")
       ->capture_default_str()->check(CLI::Range(0.0, 60.0));
+  cmd->add_option("--replan-rate-max", rs.rate_max, "body-rate bound of the re-plans for mission events and after a recovery (at least the rate at the switch + 0.5) [rad/s]; 0: the mission's")
+      ->capture_default_str()->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--replan-event-angle", rs.event_angle_max_deg, "roll and pitch bound of the re-plans for mission events and after a recovery (at least the tilt at the switch + 5) [deg]; 0: the mission's")
+      ->capture_default_str()->check(CLI::Range(0.0, 89.0));
+  cmd->add_option("--replan-rotor-floor", rs.rotor_floor, "rotor speeds of the re-plans for mission events and after a recovery at or above this share of the hover speed (at most the slowest rotor at the switch); 0: the mission's")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  cmd->add_flag("!--replan-predict-plan-change", rs.predict_loop, "predict a re-plan's start as the measured state moved on by the plan's own change over the lead (default: the plan there, off by the tracking error the position loop leaves)");
   cmd->add_option("--replan-start-error", rs.start_speed_error_max, "drop a re-plan whose start velocity is off the measured one by more "
                   "than this at the switch [m/s] (the old plan is kept); 0: never")
       ->capture_default_str()->check(CLI::Range(0.0, 100.0));

@@ -669,6 +669,88 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
   qj_controller_destroy(c);
 }
 
+// Re-planning every 0.3 s (the lead) on the nominal default mission: each re-plan starts where the position
+// loop will have the vehicle, so the flight stays on its plans. With the start taken from the measured
+// state moved on by the plan's change alone, the starts swung by 0.5 m/s around the vehicle and this
+// flight strayed 16 m into the recovery (7.4 m RMS, +247 % energy).
+TEST(ReplanFlight, PeriodicReplanningAtTheLeadStaysOnItsPlans) {
+  qjtest::ScratchDir dir("replan-period");
+  const auto r = qjtest::run_quadjoule("track --json --replan --replan-period 0.3 --out " + (dir.path / "t").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json j = qjtest::read_json(dir.path / "t" / "track.json");
+  EXPECT_LT(j["max_deviation"]["distance_m"].get<double>(), 0.02) << r.output;
+  EXPECT_EQ(j["recovery"]["entries"].get<int>(), 0);
+  EXPECT_GE(j["replan"]["switched"].get<int>(), 5);
+  EXPECT_LT(std::abs(j["rms_pos_err_m"].get<double>() - j["replan"]["once"]["rms_pos_err_m"].get<double>()), 0.01);
+  const auto old = qjtest::run_quadjoule("track --json --replan --replan-period 0.3 --replan-predict-plan-change --out " + (dir.path / "old").string());
+  EXPECT_GT(qjtest::read_json(dir.path / "old" / "track.json")["max_deviation"]["distance_m"].get<double>(), 1.0) << old.output;
+}
+
+// Goals moved in flight that the least-energy re-plan could not be flown to (docs/replan.md, "Re-plans the
+// cascade can fly"): 5 m down while climbing, back and sideways. Shaped (roll and pitch within 50 deg,
+// body rates within 2 rad/s, rotors at half the hover speed or more) every flight keeps within 0.5 m of
+// its plan without the recovery; unshaped, the first two strayed 10 and 16 m.
+TEST(ReplanFlight, AGoalMovedDownBackOrSidewaysIsFlownOnItsShapedReplan) {
+  qjtest::ScratchDir dir("replan-shaped");
+  int i = 0;
+  for (const char* event : {"{t: 1.5, goal: [10, 25, 10]}", "{t: 1.2, goal: [12, 20, 14]}", "{t: 1.0, goal: [10, 17, 15]}", "{t: 2.0, goal: [5, 25, 15]}"}) {
+    const std::string mission = dir.file("m" + std::to_string(i) + ".yaml", std::string("goal: [10, 25, 15]\nevents:\n  - ") + event + "\n");
+    const auto out = dir.path / ("t" + std::to_string(i++));
+    const auto r = qjtest::run_quadjoule("track --json --replan --mission " + mission + " --out " + out.string());
+    ASSERT_EQ(r.exit_code, 0) << event << ": " << r.output;
+    const nlohmann::json j = qjtest::read_json(out / "track.json");
+    EXPECT_LT(j["max_deviation"]["distance_m"].get<double>(), 0.5) << event;
+    EXPECT_EQ(j["recovery"]["entries"].get<int>(), 0) << event;
+    EXPECT_EQ(j["replan"]["switched"].get<int>(), 1) << event;
+  }
+  // The first unshaped: into the recovery, metres from its plan.
+  const auto u = qjtest::run_quadjoule("track --json --replan --replan-event-angle 0 --replan-rate-max 0 --replan-rotor-floor 0 --mission " +
+                                       (dir.path / "m0.yaml").string() + " --out " + (dir.path / "unshaped").string());
+  const nlohmann::json j = qjtest::read_json(dir.path / "unshaped" / "track.json");
+  EXPECT_GT(j["max_deviation"]["distance_m"].get<double>(), 1.0) << u.output;
+  EXPECT_GT(j["recovery"]["entries"].get<int>(), 0);
+}
+
+TEST(ReplanShape, AnEventReplansBoundsAreNeverTighterThanItsStart) {
+  Mission m;
+  OcpState x = OcpState::Zero();
+  x.segment<4>(os::O1).setConstant(200.0);
+  x(os::phi) = 55.0 * std::numbers::pi / 180.0;
+  x(os::r) = 3.0;
+  ReplanSettings rs;
+  shape_event_replan(m, x, rs, 496.0);
+  EXPECT_NEAR(m.bounds.angle_max_deg, 60.0, 1e-9);     // min(60, max(50, 55 + 5))
+  EXPECT_DOUBLE_EQ(*m.bounds.rate_max, 3.5);            // the start's yaw rate + 0.5
+  EXPECT_DOUBLE_EQ(*m.bounds.rotor_speed_min, 199.0);   // below the start's slowest rotor
+  Mission calm;
+  OcpState h = OcpState::Zero();
+  h.segment<4>(os::O1).setConstant(496.0);
+  shape_event_replan(calm, h, rs, 496.0);
+  EXPECT_DOUBLE_EQ(calm.bounds.angle_max_deg, 50.0);
+  EXPECT_DOUBLE_EQ(*calm.bounds.rate_max, 2.0);
+  EXPECT_DOUBLE_EQ(*calm.bounds.rotor_speed_min, 248.0);
+  rs.event_angle_max_deg = rs.rate_max = rs.rotor_floor = 0.0;
+  Mission off;
+  shape_event_replan(off, h, rs, 496.0);
+  EXPECT_DOUBLE_EQ(off.bounds.angle_max_deg, 60.0);
+  EXPECT_FALSE(off.bounds.rate_max.has_value());
+  EXPECT_FALSE(off.bounds.rotor_speed_min.has_value());
+}
+
+TEST(ReplanShape, TheLoopsErrorTransitionIsTheClosedLoopsExponential) {
+  // e'' = -kd e' - kp e: against a fine Euler integration, distinct and double poles.
+  for (const auto& [p1, p2] : std::vector<std::pair<double, double>>{{-6.379461762, -4.9094544}, {-3.0, -3.0}}) {
+    const Eigen::Matrix2d P = error_after(p1, p2, 0.3);
+    for (const Eigen::Vector2d e0 : {Eigen::Vector2d(1.0, 0.0), Eigen::Vector2d(0.0, 1.0)}) {
+      Eigen::Vector2d e = e0;
+      const double kp = p1 * p2, kd = -(p1 + p2), h = 1e-6;
+      for (int k = 0; k < 300000; ++k) e += h * Eigen::Vector2d(e(1), -kd * e(1) - kp * e(0));
+      EXPECT_NEAR((P * e0 - e).norm(), 0.0, 1e-5) << p1 << " " << p2;
+    }
+  }
+  EXPECT_NEAR(error_after(-6.379461762, -4.9094544, 0.3)(0, 0), 0.502, 1e-3);  // half of a position error left after the lead
+}
+
 // --- Single runs of the 5 m/s unknown-wind case, replayed (label `regression`) --------------------------
 // Each pins a mechanism on one run of `mc --replan` of qjtest::unknown_wind_mc and checks the fields of
 // the track.json it writes. No seeded Monte Carlo of these mechanisms sits beside them: their rates
@@ -703,10 +785,12 @@ TEST(RegressionReplan, ARecoveryEndsInAReplanFromTheHover) {
 // flown without the hover limits past the plan's end (kWithoutHoverLimits: with them the flip enters the
 // recovery more gently and 0.9 rad no longer tips it over), with the re-plan switched in whatever its start
 // (--replan-start-error 0: by default this one is dropped, its start more than 1 m/s off the vehicle's
-// velocity) and asked for by the late wind trigger. The defaults complete it too.
+// velocity) and asked for by the late wind trigger. The defaults complete it too. The re-plan's start is
+// predicted as it was when this run was found (--replan-predict-plan-change): with the position loop's
+// prediction (the default) the flip no longer enters the recovery (0 entries, completed).
 TEST(RegressionReplan, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   qjtest::ScratchDir dir("replan-staged-tilt");
-  const std::string flags = kTightSettleTestShortCutoff + " --replan-start-error 0 --controller ";
+  const std::string flags = kTightSettleTestShortCutoff + " --replan-predict-plan-change --replan-start-error 0 --controller ";
   const qjtest::Replay staged = replanning_replay(1717, 577, dir.path / "staged", flags + dir.file("staged.yaml", qjtest::kWithoutHoverLimits));
   ASSERT_EQ(staged.exit_code, 0) << staged.output;
   EXPECT_EQ(staged.outcome(), "completed") << staged.output;
@@ -725,11 +809,14 @@ TEST(RegressionReplan, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
 // ReplanSettings::start_speed_error_max (1 m/s by default) the re-plan is dropped, the old plan is kept,
 // and the flight completes (docs/replan.md). Measured with the default trigger, not asserted: its re-plan
 // is still dropped, and switched in (0) it does not lose the flight (completed at 13.095 s, as the plan
-// made once).
+// made once). Both with the start predicted as when the run was found (--replan-predict-plan-change): the
+// position loop's prediction (the default) misses by less, the re-plan is switched in and the flight
+// completes.
 TEST(RegressionReplan, AReplanThatMissesItsStartIsDropped) {
   EXPECT_EQ(ReplanSettings{}.start_speed_error_max, 1.0);
   qjtest::ScratchDir dir("replan-start-error");
-  const qjtest::Replay kept = replanning_replay(1818, 930, dir.path / "kept", kTightSettleTestShortCutoff);
+  const std::string kOld = kTightSettleTestShortCutoff + " --replan-predict-plan-change";
+  const qjtest::Replay kept = replanning_replay(1818, 930, dir.path / "kept", kOld);
   ASSERT_EQ(kept.exit_code, 0) << kept.output;
   EXPECT_EQ(kept.outcome(), "completed") << kept.output;
   EXPECT_EQ(kept.replans("requested"), 1) << kept.output;
@@ -737,7 +824,7 @@ TEST(RegressionReplan, AReplanThatMissesItsStartIsDropped) {
   EXPECT_EQ(kept.replans("failed"), 0) << kept.output;
   EXPECT_EQ(kept.replans("late"), 0) << kept.output;
   EXPECT_EQ(kept.replans("dropped"), 1) << kept.output;
-  const qjtest::Replay switched = replanning_replay(1818, 930, dir.path / "switched", kTightSettleTestShortCutoff + " --replan-start-error 0");
+  const qjtest::Replay switched = replanning_replay(1818, 930, dir.path / "switched", kOld + " --replan-start-error 0");
   EXPECT_EQ(switched.outcome(), "diverged") << switched.output;
   EXPECT_EQ(switched.replans("requested"), 1) << switched.output;
   EXPECT_EQ(switched.replans("switched"), 1) << switched.output;
@@ -748,7 +835,9 @@ TEST(RegressionReplan, AReplanThatMissesItsStartIsDropped) {
 // final flip, whose new shape, in a gust, tips the vehicle into the recovery 0.1 s later (completed at
 // 8.37 s; the plan made once at 4.335 s). With the default trigger (0.6 m/s, 0.3 s, and 1.3 s left at the
 // least) the wind is planned for earlier, the flip is not re-made, and the flight completes before the
-// plan made once without a recovery (docs/replan.md).
+// plan made once without a recovery (docs/replan.md). The late trigger's flight with the start predicted
+// as when the run was found (--replan-predict-plan-change); with the position loop's prediction (the
+// default) its reshaped flip no longer enters the recovery (completed at 3.945 s).
 TEST(RegressionReplan, NoReplanReshapesTheFinalFlip) {
   EXPECT_EQ(ReplanSettings{}.min_remaining, 1.3);
   qjtest::ScratchDir dir("replan-final-flip");
@@ -761,7 +850,7 @@ TEST(RegressionReplan, NoReplanReshapesTheFinalFlip) {
   const double once = defaults.completion_time_once();
   ASSERT_GT(once, 0.0) << defaults.output;
   EXPECT_LT(defaults.completion_time(), once) << defaults.output;
-  const qjtest::Replay late = replanning_replay(1616, 187, dir.path / "late", kTightSettleTestShortCutoff);
+  const qjtest::Replay late = replanning_replay(1616, 187, dir.path / "late", kTightSettleTestShortCutoff + " --replan-predict-plan-change");
   ASSERT_EQ(late.exit_code, 0) << late.output;
   EXPECT_EQ(late.recovery_entries(), 1) << late.output;
   EXPECT_GT(late.completion_time(), once + 3.0) << late.output;

@@ -144,6 +144,8 @@ Mission read(const YAML::Node& root, const std::string& origin) {
     b->number("angle_max_deg", m.bounds.angle_max_deg, yamlio::in_range(1.0, 89.0));
     double rate = 0.0;
     if (b->number("rate_max", rate, yamlio::in_range(0.1, 100.0))) m.bounds.rate_max = rate;
+    double floor = 0.0;
+    if (b->number("rotor_speed_min", floor, yamlio::in_range(0.0, 10000.0))) m.bounds.rotor_speed_min = floor;
     double vmax = 0.0;
     if (b->number("speed_max", vmax, yamlio::in_range(0.1, 100.0))) m.bounds.speed_max = vmax;
     double yaw_dev = 0.0;

@@ -98,7 +98,8 @@ std::vector<YamlSpec> mission_specs() {
       {"bounds.rotor_margin", "-", "[0, 0.49]", B, "plan rotor speeds in [(1 + margin) O_min, (1 - margin) O_max], room for the tracker; 0: on the limits"},
       {"bounds.accel_fraction", "-", "[0.01, 1]", B, "plan rotor accelerations within this share of actuator.accel_max"},
       {"bounds.angle_max_deg", "deg", "[1, 89]", B, "bound on the planned roll and pitch"},
-      {"bounds.rate_max", "rad/s", "[0.1, 100]", B, "bound on the planned roll and pitch body rates p, q", "free", "3"},
+      {"bounds.rate_max", "rad/s", "[0.1, 100]", B, "bound on the planned body rates p, q, r", "free", "3"},
+      {"bounds.rotor_speed_min", "rad/s", "[0, 10000]", A, "floor on the planned rotor speeds where above (1 + rotor_margin) O_min: thrust and room for moments kept in a descent", "(1 + rotor_margin) O_min", "250"},
       {"bounds.speed_max", "m/s", "[0.1, 100]", B, "bound on the planned inertial speed; it only tightens vehicle.speed_max", "vehicle.speed_max", "8"},
       {"bounds.yaw_deviation_deg", "deg", "[0, 180]", B, "hold the planned yaw within this of [min, max] of the start and goal yaw", "free", "1"},
       {"bounds.battery_reserve", "%", "[0, 100]", B, "a plan that leaves less of the battery than this is infeasible (exit 3; docs/battery.md)",
@@ -197,6 +198,7 @@ std::string mission_to_yaml(const Mission& m) {
   s += fmt::format("bounds:\n  rotor_margin: {:.10g}\n  accel_fraction: {:.10g}\n  angle_max_deg: {:.10g}\n", b.rotor_margin,
                    b.accel_fraction, b.angle_max_deg);
   if (b.rate_max) s += fmt::format("  rate_max: {:.10g}\n", *b.rate_max);
+  if (b.rotor_speed_min) s += fmt::format("  rotor_speed_min: {:.10g}\n", *b.rotor_speed_min);
   if (b.speed_max) s += fmt::format("  speed_max: {:.10g}\n", *b.speed_max);
   if (b.yaw_deviation_deg) s += fmt::format("  yaw_deviation_deg: {:.10g}\n", *b.yaw_deviation_deg);
   s += fmt::format("uncertainty:\n  wind: {:.10g}\n", m.uncertainty.wind);
@@ -309,6 +311,10 @@ std::vector<FlagSpec> flag_specs() {
       {"--replan-after-recovery", flights, "-", A},
       {"--replan-recovery-angle", flights, "deg", A},
       {"--replan-wind-angle", flights, "deg", A},
+      {"--replan-rate-max", flights, "rad/s", A},
+      {"--replan-rotor-floor", flights, "-", A},
+      {"--replan-event-angle", flights, "deg", A},
+      {"--replan-predict-plan-change", flights, "-", A, "the loop's prediction"},
       {"--replan-start-error", flights, "m/s", A},
       {"--replan-min-remaining", flights, "s", A},
       {"--replan-wall-clock", flights, "-", A},

@@ -84,7 +84,7 @@ std::string precheck(const Params& params, const Mission& m) {
   if (!(b.rotor_margin >= 0.0 && b.rotor_margin < 0.5)) throw InputError(fmt::format("mission: bounds.rotor_margin {} must be in [0, 0.5)", b.rotor_margin));
   if (!(b.accel_fraction > 0.0 && b.accel_fraction <= 1.0)) throw InputError(fmt::format("mission: bounds.accel_fraction {} must be in (0, 1]", b.accel_fraction));
   if (!(b.angle_max_deg > 0.0 && b.angle_max_deg < 89.0)) throw InputError(fmt::format("mission: bounds.angle_max_deg {} must be in (0, 89)", b.angle_max_deg));
-  const double lo = (1.0 + b.rotor_margin) * params.vehicle.rotor_speed_min;
+  const double lo = std::max((1.0 + b.rotor_margin) * params.vehicle.rotor_speed_min, b.rotor_speed_min.value_or(0.0));
   const double hi = (1.0 - b.rotor_margin) * params.vehicle.rotor_speed_max;
   const double h = params.hover_speed();
   if (!(h > lo && h < hi)) return fmt::format("hover speed {:.1f} rad/s is outside the planner's rotor-speed range [{:.1f}, {:.1f}]", h, lo, hi);
@@ -209,8 +209,8 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
   b.lower[os::phi] = b.lower[os::theta] = -angle;
   b.upper[os::phi] = b.upper[os::theta] = angle;
   if (pb.rate_max) {
-    b.lower[os::p] = b.lower[os::q] = -*pb.rate_max;
-    b.upper[os::p] = b.upper[os::q] = *pb.rate_max;
+    b.lower[os::p] = b.lower[os::q] = b.lower[os::r] = -*pb.rate_max;
+    b.upper[os::p] = b.upper[os::q] = b.upper[os::r] = *pb.rate_max;
   }
   if (pb.yaw_deviation_deg) {
     const double dev = *pb.yaw_deviation_deg * std::numbers::pi / 180.0;
@@ -218,7 +218,7 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
     b.upper[os::psi] = std::max(m.start_yaw, m.goal_yaw) + dev;
   }
   for (int i = 0; i < 4; ++i) {
-    b.lower[os::O1 + i] = (1.0 + pb.rotor_margin) * params.vehicle.rotor_speed_min;
+    b.lower[os::O1 + i] = std::max((1.0 + pb.rotor_margin) * params.vehicle.rotor_speed_min, pb.rotor_speed_min.value_or(0.0));
     b.upper[os::O1 + i] = (1.0 - pb.rotor_margin) * params.vehicle.rotor_speed_max;
     b.lower[kOcpStates + i] = -pb.accel_fraction * params.actuator.accel_max;
     b.upper[kOcpStates + i] = pb.accel_fraction * params.actuator.accel_max;

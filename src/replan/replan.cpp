@@ -226,7 +226,7 @@ bool FlightReplanner::request(const Measurement& m, double tau, double tau_switc
   if (!(tau_switch > tau)) throw InputError(fmt::format("replan: tau_switch {} s must come after tau {} s", tau_switch, tau));
   if (planner_.busy() || ready_) return false;
   const Vec3 w = wind.value_or(current_->wind());
-  const OcpState x = predicted_state(m, *current_, tau, tau_switch, params_, w, mission_.bounds);
+  const OcpState x = predicted_state(m, *current_, tau, tau_switch, params_, w, mission_.bounds, controller_, replan_.predict_loop);
   return planner_.start(make_replan_request(mission_, current_, tau_switch, tau_switch, x, w), replan_.planner, controller_.Ts,
                         controller_.horizon + 2);
 }
@@ -321,14 +321,33 @@ void fly_thrust(OcpState& x, const Vec3& T, const Vec4& rotors, const Params& pa
 }
 }  // namespace
 
+Eigen::Matrix2d error_after(double p1, double p2, double dt) {
+  const double kp = p1 * p2, kd = -(p1 + p2);
+  Eigen::Matrix2d A;
+  A << 0.0, 1.0, -kp, -kd;
+  const Eigen::Matrix2d I = Eigen::Matrix2d::Identity();
+  // exp(A dt) by Sylvester's formula for distinct poles, and its limit for a double pole.
+  if (std::abs(p1 - p2) < 1e-6 * std::max(1.0, std::abs(p1))) {
+    const double l = 0.5 * (p1 + p2);
+    return std::exp(l * dt) * ((1.0 - l * dt) * I + dt * A);
+  }
+  const double e1 = std::exp(p1 * dt), e2 = std::exp(p2 * dt);
+  return ((p1 * e2 - p2 * e1) / (p1 - p2)) * I + ((e1 - e2) / (p1 - p2)) * A;
+}
+
 OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, const Params& params,
-                         const Vec3& wind, const PlanBounds& bounds) {
+                         const Vec3& wind, const PlanBounds& bounds, const ControllerSettings& loop, bool predict_loop) {
   const OcpState now = plan.state(tau);
   const TrajectorySample then = plan.sample(tau_switch);
   OcpState x = then.state;
-  // Where the vehicle is and how fast it goes, moved on by the plan's own change over the lead.
-  x.segment<3>(os::x) = m.position + (then.state.segment<3>(os::x) - now.segment<3>(os::x));
-  x.segment<3>(os::vx) = m.velocity + (then.state.segment<3>(os::vx) - now.segment<3>(os::vx));
+  // The plan there, off by what the position loop leaves over the lead of the error it tracks now (or,
+  // without predict_loop, all of that error).
+  for (int i = 0; i < 3; ++i) {
+    const Eigen::Vector2d e0(now(os::x + i) - m.position(i), now(os::vx + i) - m.velocity(i));
+    const Eigen::Vector2d e = predict_loop ? Eigen::Vector2d(error_after(loop.pole1(i), loop.pole2(i), tau_switch - tau) * e0) : e0;
+    x(os::x + i) = then.state(os::x + i) - e(0);
+    x(os::vx + i) = then.state(os::vx + i) - e(1);
+  }
   // The thrust with which the model, in the new plan's wind, flies the old plan's acceleration there: the
   // new plan starts on the same acceleration (no jump in the reference the position loop feeds forward),
   // and the controller's disturbance estimate goes on compensating what no plan models.
@@ -336,6 +355,22 @@ OcpState predicted_state(const Measurement& m, const Trajectory& plan, double ta
   const Vec3 T = v.mass * (then.acceleration + Vec3(0.0, 0.0, v.gravity)) - aero_force(params.aero, Vec3(x.segment<3>(os::vx)), wind);
   if (then.acceleration.allFinite()) fly_thrust(x, T, then.state.segment<4>(os::O1), params, bounds);
   return x;
+}
+
+void shape_event_replan(Mission& mission, const OcpState& start, const ReplanSettings& replan, double hover_speed) {
+  PlanBounds& b = mission.bounds;
+  if (replan.event_angle_max_deg > 0.0) {
+    const double tilt = std::max(std::abs(start(os::phi)), std::abs(start(os::theta))) * 180.0 / std::numbers::pi;
+    b.angle_max_deg = std::min(b.angle_max_deg, std::max(replan.event_angle_max_deg, tilt + 5.0));
+  }
+  if (replan.rate_max > 0.0) {
+    const double bound = std::min(replan.rate_max, b.rate_max.value_or(replan.rate_max));
+    b.rate_max = std::max(bound, start.segment<3>(os::p).cwiseAbs().maxCoeff() + 0.5);
+  }
+  if (replan.rotor_floor > 0.0) {
+    const double floor = std::max(replan.rotor_floor * hover_speed, b.rotor_speed_min.value_or(0.0));
+    b.rotor_speed_min = std::min(floor, start.segment<4>(os::O1).minCoeff() - 1.0);
+  }
 }
 
 OcpState hover_state(const Measurement& m, const Params& params, const Vec3& wind, const PlanBounds& bounds) {
@@ -431,6 +466,7 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
     // From the hover the old plan's remainder is no guess (it flies on at speed, at the old bounds): the
     // route's guess to the waypoints still ahead.
     Mission ahead = mission_;
+    shape_event_replan(ahead, x, replan_, params_.hover_speed());
     ahead.waypoints = make_replan_request(mission_, current, tau, t_switch, x, w, waypoints_changed_).mission.waypoints;
     start_request(make_replan_request(ahead, current, tau, t_switch, x, w, true), ReplanTrigger::Recovery, t, lead_steps, tau, w);
     return;
@@ -452,8 +488,9 @@ void ReplanningController::maybe_request(const Measurement& m, double t) {
   const Vec3 plan_wind = current->wind();
   const bool new_wind = wind || estimate_departs_from(plan_wind);
   const Vec3 w = new_wind ? wind_estimate_ : plan_wind;
-  const OcpState state = predicted_state(m, *current, tau, tau_switch, params_, w, mission_.bounds);
+  const OcpState state = predicted_state(m, *current, tau, tau_switch, params_, w, mission_.bounds, settings_, replan_.predict_loop);
   Mission ahead = mission_;
+  if (*trigger == ReplanTrigger::Event) shape_event_replan(ahead, state, replan_, params_.hover_speed());
   if (new_wind && replan_.wind_angle_max_deg > 0.0) {
     const double tilt = std::max(std::abs(state(os::phi)), std::abs(state(os::theta))) * 180.0 / std::numbers::pi;
     ahead.bounds.angle_max_deg = std::min(ahead.bounds.angle_max_deg, std::max(replan_.wind_angle_max_deg, tilt + 5.0));

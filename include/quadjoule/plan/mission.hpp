@@ -31,8 +31,11 @@ struct PlanBounds {
   double rotor_margin = 0.1;     ///< plan rotor speeds in [(1 + margin) O_min, (1 - margin) O_max]; 0 plans on the limits
   double accel_fraction = 0.8;   ///< |alpha| <= accel_fraction * alpha_max
   double angle_max_deg = 60.0;   ///< |phi|, |theta| <= angle_max
-  /// |p|, |q| <= rate_max [rad/s] on the planned roll and pitch body rates (unset: free).
+  /// |p|, |q|, |r| <= rate_max [rad/s] on the planned body rates (unset: free).
   std::optional<double> rate_max;
+  /// Planned rotor speeds at or above this [rad/s], where it is above (1 + rotor_margin) O_min (unset:
+  /// that). A floor keeps collective thrust, and with it the rotors' room for moments, in a descent.
+  std::optional<double> rotor_speed_min;
   /// |v| <= speed_max [m/s] on the inertial speed; it can only tighten the vehicle's `speed_max`
   /// (the smaller of the two holds). Unset: the vehicle's.
   std::optional<double> speed_max;

@@ -68,6 +68,29 @@ struct ReplanSettings {
   /// tighter), leaving the controller margin against the wind's gusts; 0: the mission's bound. Smaller:
   /// gentler re-plans that arrive later (docs/replan.md, "Why these defaults").
   double wind_angle_max_deg = 40.0;
+  /// rad/s: a re-plan for a mission event (and one after a recovery) plans its body rates (roll, pitch, yaw)
+  /// within this (at least the rate at the switch + 0.5, so that the start is inside; or the mission's
+  /// bound, if tighter); 0: the mission's. Periodic, wind and tracking-error re-plans keep the mission's
+  /// (at 2 rad/s a periodic re-plan of the nominal flight cost 2.6 % more energy for nothing).
+  /// The least-energy re-plan of a goal moved in flight flips at 4-5 rad/s in roll and pitch at once, which
+  /// the cascade does not follow: `{t: 1.2, goal: [12, 20, 14]}` on the default mission strayed 16 m into
+  /// the recovery, and flies within 1 cm at 2 rad/s (docs/replan.md, "Why these defaults").
+  double rate_max = 2.0;
+  /// The same re-plans keep their rotor speeds at or above this share of the hover speed (at most the
+  /// slowest rotor at the switch; or the mission's floor, if higher); 0: the mission's. The least-energy
+  /// re-plan of a goal moved 5 m down while climbing coasts with the rotors at their lower bound, where
+  /// no moment is left for the attitude: 10 m astray into the recovery, within 1 cm with a floor of 0.5.
+  double rotor_floor = 0.5;
+  /// deg: the same re-plans plan roll and pitch within this (at least the tilt at the switch + 5; or the
+  /// mission's bound, if tighter); 0: the mission's. Each Euler angle at 60 deg is a 75 deg tilt when both
+  /// are: the re-plan of a goal moved 8 m back flew there and the recovery took it 8 m astray; within
+  /// 1 cm at 50 deg.
+  double event_angle_max_deg = 50.0;
+  /// How a re-plan's start is predicted over the lead (predicted_state): true, the plan there off by the
+  /// tracking error the position loop leaves of today's; false, the measured state moved on by the plan's
+  /// own change (the loop's correction over the lead ignored: periodic re-plans at 0.3 s swung the starts
+  /// by 0.5 m/s and lost the nominal flight; kept for the regression flights measured with it).
+  bool predict_loop = true;
   /// m/s: at the switch, a wind, tracking-error or periodic re-plan whose start velocity (the one
   /// predicted at the request) differs from the measured velocity by more than this is dropped, outcome
   /// "dropped: off its start", and the old plan kept. Switched in, the position loop would see the miss as
@@ -116,8 +139,9 @@ ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const 
                                   double tau, double t_switch, const OcpState& state, const Vec3& wind,
                                   bool waypoints_changed = false);
 
-/// Where the vehicle will be at `tau_switch` on `plan`'s clock, measured `m` at `tau`: the measured
-/// position and velocity moved on by the plan's own change over the lead; the plan's yaw and body rates
+/// Where the vehicle will be at `tau_switch` on `plan`'s clock, measured `m` at `tau`: the plan's position
+/// and velocity there, off by the tracking error the position loop of `loop` (its poles, per axis) has
+/// left of the measured one after the lead (error_after); the plan's yaw and body rates
 /// there; and the roll, pitch and rotor speeds with which the model in `wind` flies the plan's
 /// acceleration there (the plan's rotor speeds scaled to that thrust, kept within the planner's band
 /// [(1 + m) O_min, (1 - m) O_max] of `bounds.rotor_margin` m). The new plan starts where the vehicle is and on the acceleration it flies, so the
@@ -125,7 +149,23 @@ ReplanRequest make_replan_request(const Mission& mission, std::shared_ptr<const 
 /// goes on compensating what no plan models (a mass error, unmodelled drag). In an unchanged wind the
 /// attitude and rotor speeds are the plan's own.
 OcpState predicted_state(const Measurement& m, const Trajectory& plan, double tau, double tau_switch, const Params& params,
-                         const Vec3& wind, const PlanBounds& bounds);
+                         const Vec3& wind, const PlanBounds& bounds, const ControllerSettings& loop, bool predict_loop = true);
+
+/// The transition over `dt` [s] of one axis's tracking error (e, e') = (p_ref - p, v_ref - v) under the
+/// position loop e'' = -kd e' - kp e with poles p1, p2 < 0 (kp = p1 p2, kd = -(p1 + p2)): exp(A dt).
+/// Re-planning every 0.3 s with the plan's change alone added to the measured state started each plan
+/// from an error the loop was already closing: the starts swung by 0.5 m/s around the vehicle, and the
+/// switch that was 0.5 m/s slower than the vehicle put the roll reference 0.8 rad off (docs/replan.md).
+Eigen::Matrix2d error_after(double p1, double p2, double dt);
+
+/// The shape of a re-plan for a mission event (ReplanSettings::rate_max, rotor_floor, event_angle_max_deg):
+/// roll and pitch within `event_angle_max_deg` (or the mission's bound if tighter, but at least the start's
+/// tilt + 5 deg), the body rates within `rate_max` (or the mission's bound if tighter, but at least the start's rate + 0.5 rad/s),
+/// its rotor speeds at or above `rotor_floor` x `hover_speed` (or the mission's floor if higher, but at
+/// most the start's slowest rotor). A setting of 0 leaves the mission's. ReplanningController applies it;
+/// a flight stack that re-plans through FlightReplanner for a moved goal applies it to the mission it
+/// constructs the FlightReplanner with.
+void shape_event_replan(Mission& mission, const OcpState& start, const ReplanSettings& replan, double hover_speed);
 
 /// The state of a vehicle hovering (or drifting slowly) as `m` measures it, in `wind`: its position,
 /// velocity and heading, no body rates, and the roll, pitch and equal rotor speeds (within the planner's
