@@ -100,6 +100,15 @@ int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const
   }
   return 0;
 }
+/// "margin for 5 m/s of unknown wind: ...; without it 4180.68 J, tf 3.9198 s: the margin costs +13.95 J (+0.33 %)".
+std::string margin_line(const MarginInfo& mg, double energy) {
+  std::string s = fmt::format("margin for {:g} m/s of unknown wind: {:.1f} deg of tilt and the thrust its drag asks for kept in reserve, obstacles {:g} m farther",
+                              mg.wind, mg.tilt_reserve * 180.0 / 3.141592653589793, mg.clearance);
+  if (!mg.compared) return s;
+  return s + (mg.unmargined_energy > 0.0 ? fmt::format("; without it {:.2f} J, tf {:.4f} s: the margin costs {:+.2f} J ({:+.2f} %)", mg.unmargined_energy,
+                                                       mg.unmargined_tf, energy - mg.unmargined_energy, 100.0 * (energy / mg.unmargined_energy - 1.0))
+                                         : fmt::format("; without it: {}", mg.unmargined_status));
+}
 }  // namespace
 
 void add_plan_command(CLI::App& app, Common& common, Runner& run) {
@@ -185,15 +194,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
         std::cout << fmt::format("plan: {}  tf* = {:.4f} s  E* = {:.2f} J  ({} phase{}, {} intervals, {} nodes, mesh error {:.1e}, {} NLP iterations, {:.2f} s)\n",
                                  to_string(r.info.status), r.info.tf, r.info.energy, r.info.phases, r.info.phases > 1 ? "s" : "",
                                  r.info.mesh_intervals, r.info.nodes, r.info.mesh_error, r.info.nlp_iterations, r.info.solve_time);
-        if (const auto& mg = r.info.margin) {
-          std::cout << fmt::format("margin for {:g} m/s of unknown wind: {:.1f} deg of tilt and the thrust its drag asks for kept in reserve, obstacles {:g} m farther", mg->wind,
-                                   mg->tilt_reserve * 180.0 / 3.141592653589793, mg->clearance);
-          if (mg->compared)
-            std::cout << (mg->unmargined_energy > 0.0 ? fmt::format("; without it {:.2f} J, tf {:.4f} s: the margin costs {:+.2f} J ({:+.2f} %)", mg->unmargined_energy, mg->unmargined_tf,
-                                                                    r.info.energy - mg->unmargined_energy, 100.0 * (r.info.energy / mg->unmargined_energy - 1.0))
-                                                        : fmt::format("; without it: {}", mg->unmargined_status));
-          std::cout << "\n";
-        }
+        if (r.info.margin) std::cout << margin_line(*r.info.margin, r.info.energy) << "\n";
         std::cout << battery_line(*battery) << "\n";
         std::cout << fmt::format("wrote {0}/plan.json, {0}/plan.csv, {0}/plan_trajectory.json, {0}/battery.csv\n", common.out_dir);
       }

@@ -44,6 +44,26 @@ std::string plans_csv(const std::vector<std::pair<double, std::shared_ptr<const 
   return out;
 }
 
+/// The one flight's summary on stdout (without --json).
+void print_track_summary(const TrackResult& r, const ControllerSettings& s, const Params& plant) {
+  const TrackMetrics& m = r.metrics;
+  std::cout << fmt::format("track ({}): {}  completion {} (plan tf {:.3f} s)  RMS {:.3f} cm  max {:.3f} cm over [0, tf]  energy {:.1f} J ({:+.2f}% vs plan)  saturation {:.1f}%  QP median {:.1f} us, failures {}\n",
+                           s.name, m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
+                           m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"), m.tf_plan,
+                           100 * m.rms_pos_err, 100 * m.max_pos_err, m.energy, 100 * (m.energy / m.energy_plan - 1.0),
+                           100 * m.saturation_fraction, m.qp_median_us, m.qp_failures);
+  if (m.recovery_entries > 0)
+    std::cout << fmt::format("recovery: {} entr{}, {:.2f} s in the recovery mode (the plan's clock held){}\n", m.recovery_entries,
+                             m.recovery_entries == 1 ? "y" : "ies", m.recovery_time, m.recovering_at_end ? ", still recovering at the end" : "");
+  if (m.estimation.used)
+    std::cout << fmt::format("estimation: RMS position {:.2f} cm, velocity {:.2f} cm/s, attitude {:.3f} deg; mean NIS {:.2f} (4 if consistent); {} fixes fused, {} refused, {} IMU samples refused\n",
+                             100 * m.estimation.rms_position_error, 100 * m.estimation.rms_velocity_error,
+                             m.estimation.rms_attitude_error * 180 / 3.141592653589793, m.estimation.nis_mean,
+                             m.estimation.fixes_fused, m.estimation.fixes_refused, m.estimation.imu_refused);
+  std::cout << deviation_line(r.metrics) << "\n";
+  std::cout << battery_line(discharge(plant.battery, r.series, plant.battery.reserve)) << "\n";
+}
+
 int run_track(const Common& common, TrackCliOptions& o) {
   const Params p = flight_params(common.params_file, o.plan_dir);
   ControllerSettings s = preset(o.preset);
@@ -124,22 +144,7 @@ int run_track(const Common& common, TrackCliOptions& o) {
   if (common.json) {
     std::cout << j.dump(2) << "\n";
   } else {
-    const TrackMetrics& m = r.metrics;
-    std::cout << fmt::format("track ({}): {}  completion {} (plan tf {:.3f} s)  RMS {:.3f} cm  max {:.3f} cm over [0, tf]  energy {:.1f} J ({:+.2f}% vs plan)  saturation {:.1f}%  QP median {:.1f} us, failures {}\n",
-                             s.name, m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
-                             m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"), m.tf_plan,
-                             100 * m.rms_pos_err, 100 * m.max_pos_err, m.energy, 100 * (m.energy / m.energy_plan - 1.0),
-                             100 * m.saturation_fraction, m.qp_median_us, m.qp_failures);
-    if (m.recovery_entries > 0)
-      std::cout << fmt::format("recovery: {} entr{}, {:.2f} s in the recovery mode (the plan's clock held){}\n", m.recovery_entries,
-                               m.recovery_entries == 1 ? "y" : "ies", m.recovery_time, m.recovering_at_end ? ", still recovering at the end" : "");
-    if (m.estimation.used)
-      std::cout << fmt::format("estimation: RMS position {:.2f} cm, velocity {:.2f} cm/s, attitude {:.3f} deg; mean NIS {:.2f} (4 if consistent); {} fixes fused, {} refused, {} IMU samples refused\n",
-                               100 * m.estimation.rms_position_error, 100 * m.estimation.rms_velocity_error,
-                               m.estimation.rms_attitude_error * 180 / 3.141592653589793, m.estimation.nis_mean,
-                               m.estimation.fixes_fused, m.estimation.fixes_refused, m.estimation.imu_refused);
-    std::cout << deviation_line(r.metrics) << "\n";
-    std::cout << battery_line(discharge(plant.battery, r.series, plant.battery.reserve)) << "\n";
+    print_track_summary(r, s, plant);
     std::cout << fmt::format("wrote {0}/track.json, {0}/track.csv, {0}/battery.csv, {0}/controller.yaml\n", common.out_dir);
   }
   warn_deviation(r.metrics, "track");

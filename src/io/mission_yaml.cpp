@@ -52,6 +52,32 @@ void read_points(MapReader& r, const std::string& key, std::vector<Vec3>& out) {
   }
 }
 
+/// The planner's bounds and its margin for an unknown wind (docs/mission.md).
+void read_bounds(MapReader& top, Mission& m) {
+  if (auto u = top.map("uncertainty")) {
+    u->number("wind", m.uncertainty.wind, yamlio::in_range(0.0, 20.0));
+    double clearance = 0.0;
+    if (u->number("clearance", clearance, yamlio::in_range(0.0, 100.0))) m.uncertainty.clearance = clearance;
+    u->finish();
+  }
+  if (auto b = top.map("bounds")) {
+    b->number("rotor_margin", m.bounds.rotor_margin, yamlio::in_range(0.0, 0.49));
+    b->number("accel_fraction", m.bounds.accel_fraction, yamlio::in_range(0.01, 1.0));
+    b->number("angle_max_deg", m.bounds.angle_max_deg, yamlio::in_range(1.0, 89.0));
+    double rate = 0.0;
+    if (b->number("rate_max", rate, yamlio::in_range(0.1, 100.0))) m.bounds.rate_max = rate;
+    double floor = 0.0;
+    if (b->number("rotor_speed_min", floor, yamlio::in_range(0.0, 10000.0))) m.bounds.rotor_speed_min = floor;
+    double vmax = 0.0;
+    if (b->number("speed_max", vmax, yamlio::in_range(0.1, 100.0))) m.bounds.speed_max = vmax;
+    double yaw_dev = 0.0;
+    if (b->number("yaw_deviation_deg", yaw_dev, yamlio::in_range(0.0, 180.0))) m.bounds.yaw_deviation_deg = yaw_dev;
+    double reserve = 0.0;
+    if (b->number("battery_reserve", reserve, yamlio::in_range(0.0, 100.0))) m.bounds.battery_reserve = reserve;
+    b->finish();
+  }
+}
+
 Mission read(const YAML::Node& root, const std::string& origin) {
   Mission m;
   MapReader top(root, "", origin);
@@ -132,28 +158,7 @@ Mission read(const YAML::Node& root, const std::string& origin) {
       m.events.push_back(std::move(e));
     }
   }
-  if (auto u = top.map("uncertainty")) {
-    u->number("wind", m.uncertainty.wind, yamlio::in_range(0.0, 20.0));
-    double clearance = 0.0;
-    if (u->number("clearance", clearance, yamlio::in_range(0.0, 100.0))) m.uncertainty.clearance = clearance;
-    u->finish();
-  }
-  if (auto b = top.map("bounds")) {
-    b->number("rotor_margin", m.bounds.rotor_margin, yamlio::in_range(0.0, 0.49));
-    b->number("accel_fraction", m.bounds.accel_fraction, yamlio::in_range(0.01, 1.0));
-    b->number("angle_max_deg", m.bounds.angle_max_deg, yamlio::in_range(1.0, 89.0));
-    double rate = 0.0;
-    if (b->number("rate_max", rate, yamlio::in_range(0.1, 100.0))) m.bounds.rate_max = rate;
-    double floor = 0.0;
-    if (b->number("rotor_speed_min", floor, yamlio::in_range(0.0, 10000.0))) m.bounds.rotor_speed_min = floor;
-    double vmax = 0.0;
-    if (b->number("speed_max", vmax, yamlio::in_range(0.1, 100.0))) m.bounds.speed_max = vmax;
-    double yaw_dev = 0.0;
-    if (b->number("yaw_deviation_deg", yaw_dev, yamlio::in_range(0.0, 180.0))) m.bounds.yaw_deviation_deg = yaw_dev;
-    double reserve = 0.0;
-    if (b->number("battery_reserve", reserve, yamlio::in_range(0.0, 100.0))) m.bounds.battery_reserve = reserve;
-    b->finish();
-  }
+  read_bounds(top, m);
   top.finish();
   return m;
 }
