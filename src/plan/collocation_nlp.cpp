@@ -197,24 +197,27 @@ std::vector<PathConstraint> path_constraints(const Mission& mission, const Param
   // iterations without it, docs/planner.md, "Why these defaults").
   if (speed_max > 0.0 && std::isfinite(speed_max))
     out.push_back(PathConstraint::of_vector(os::vx, Vec3::Zero(), Vec3::Ones(), -big, speed_max * speed_max, speed_max * speed_max));
-  if (margin.active() && !params.aero.none()) {
-    // The thrust reserve (docs/ocp.md): an unknown wind W changes the drag at airspeed u by at most
-    // D W + c (2 |u| W + W^2), and 2 |u| W <= eps |u|^2 + W^2 / eps (exact at |u| = W / eps, the cruise).
-    // So cT sum O_i^2 + c eps |v - w|^2 <= 4 cT O_hi^2 - D W - c W^2 - c W^2 / eps leaves that much thrust.
-    const double W = margin.wind, c = params.aero.quadratic_drag, cT = params.vehicle.cT;
-    const double eps = W / std::max(cruise, W);
-    const double hi = (1.0 - mission.bounds.rotor_margin) * params.vehicle.rotor_speed_max;
-    const double full = 4.0 * cT * hi * hi;
-    PathConstraint pc;
-    for (int i = 0; i < 4; ++i) pc.add(os::O1 + i, 0.0, cT);
-    if (c > 0.0)
-      for (int i = 0; i < 3; ++i) pc.add(os::vx + i, mission.wind(i), c * eps);
-    pc.lower = -big;
-    pc.upper = full - *std::max_element(params.aero.linear_drag.begin(), params.aero.linear_drag.end()) * W - c * W * W - (c > 0.0 ? c * W * W / eps : 0.0);
-    pc.scale = full;
-    out.push_back(pc);
-  }
+  if (std::optional<PathConstraint> row = thrust_reserve_row(mission, params, margin, cruise)) out.push_back(*row);
   return out;
+}
+
+std::optional<PathConstraint> thrust_reserve_row(const Mission& mission, const Params& params, const WindMargin& margin, double cruise) {
+  if (!margin.active() || params.aero.none()) return std::nullopt;
+  // The thrust reserve (docs/ocp.md): an unknown wind W changes the drag at airspeed u by at most
+  // D W + c (2 |u| W + W^2), and 2 |u| W <= eps |u|^2 + W^2 / eps (exact at |u| = W / eps, the cruise).
+  // So cT sum O_i^2 + c eps |v - w|^2 <= 4 cT O_hi^2 - D W - c W^2 - c W^2 / eps leaves that much thrust.
+  const double W = margin.wind, c = params.aero.quadratic_drag, cT = params.vehicle.cT;
+  const double eps = W / std::max(cruise, W);
+  const double hi = (1.0 - mission.bounds.rotor_margin) * params.vehicle.rotor_speed_max;
+  const double full = 4.0 * cT * hi * hi;
+  PathConstraint pc;
+  for (int i = 0; i < 4; ++i) pc.add(os::O1 + i, 0.0, cT);
+  if (c > 0.0)
+    for (int i = 0; i < 3; ++i) pc.add(os::vx + i, mission.wind(i), c * eps);
+  pc.lower = -2e19;
+  pc.upper = full - *std::max_element(params.aero.linear_drag.begin(), params.aero.linear_drag.end()) * W - c * W * W - (c > 0.0 ? c * W * W / eps : 0.0);
+  pc.scale = full;
+  return pc;
 }
 
 ModelPattern::ModelPattern(const OcpModel& model) {

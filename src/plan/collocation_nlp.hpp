@@ -9,6 +9,7 @@
 #include <array>
 #include <atomic>
 #include <chrono>
+#include <optional>
 #include <vector>
 
 #include "quadjoule/plan/mission.hpp"
@@ -65,6 +66,9 @@ struct WindMargin {
   [[nodiscard]] bool active() const { return wind > 0.0; }
 };
 WindMargin wind_margin(const Mission& mission, const Params& params);
+/// The margin's thrust-reserve row (path_constraints; scale: the thrust at the rotor bound, 4 cT O_hi^2
+/// [N]), none without a margin or drag. `cruise` [m/s]: the airspeed where its bound on the drag is exact.
+std::optional<PathConstraint> thrust_reserve_row(const Mission& mission, const Params& params, const WindMargin& margin, double cruise);
 
 /// Multipliers of a solved NLP, or the starting multipliers of the next (IPOPT's warm start).
 struct Multipliers {

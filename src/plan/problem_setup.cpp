@@ -33,6 +33,13 @@ double level_thrust(const Params& params, const Vec3& v, const Vec3& wind) {
 
 }  // namespace
 
+/// The points the vehicle must be able to stand at: start, goal and the waypoints, each with its name.
+std::vector<std::pair<std::string, Vec3>> named_points(const Mission& m) {
+  std::vector<std::pair<std::string, Vec3>> points = {{"start", m.start}, {"goal", m.goal}};
+  for (std::size_t i = 0; i < m.waypoints.size(); ++i) points.emplace_back(fmt::format("waypoint {}", i + 1), m.waypoints[i]);
+  return points;
+}
+
 Mission with_clearance(const Mission& m, double clearance) {
   Mission out = m;
   for (auto& s : out.spheres) s.radius += clearance;
@@ -51,22 +58,17 @@ std::string margin_refusal(const Params& params, const Mission& m) {
   if (m.bounds.angle_max_deg - w.tilt * deg < 5.0)
     return fmt::format("the margin for {:g} m/s of unknown wind takes {:.1f} deg of the {:g} deg tilt bound (bounds.angle_max_deg): less than 5 deg is left",
                        w.wind, w.tilt * deg, m.bounds.angle_max_deg);
-  const double hi = (1.0 - m.bounds.rotor_margin) * params.vehicle.rotor_speed_max;
-  const double full = 4.0 * params.vehicle.cT * hi * hi;
-  // The thrust row's reserve at rest (collocation_nlp.cpp, path_constraints): D W + c W^2 + c W cruise.
-  const double cruise = std::max(cruise_speed(params, effective_speed_max(params, m)), w.wind);
-  const double reserve = w.drag_at_rest + params.aero.quadratic_drag * w.wind * cruise;
+  // The thrust row at a hover in the mission's wind (its airspeed term 0): the weight must fit under it.
   const double weight = params.vehicle.mass * params.vehicle.gravity;
-  if (!params.aero.none() && weight + reserve > full)
+  if (const std::optional<PathConstraint> row = thrust_reserve_row(m, params, w, cruise_speed(params, effective_speed_max(params, m)));
+      row && weight > row->upper)
     return fmt::format("the margin for {:g} m/s of unknown wind leaves no thrust to hover on: {:.2f} N of reserve and a {:.2f} N weight, {:.2f} N at the rotor bound",
-                       w.wind, reserve, weight, full);
+                       w.wind, row->scale - row->upper, weight, row->scale);
   if (w.clearance > 0.0) {
     const Mission inflated = with_clearance(m, w.clearance);
     if (inflated.geofence && !(inflated.geofence->max.array() > inflated.geofence->min.array()).all())
       return fmt::format("the geofence is narrower than twice the clearance of {:g} m (uncertainty.clearance)", w.clearance);
-    std::vector<std::pair<std::string, Vec3>> points = {{"start", m.start}, {"goal", m.goal}};
-    for (std::size_t i = 0; i < m.waypoints.size(); ++i) points.emplace_back(fmt::format("waypoint {}", i + 1), m.waypoints[i]);
-    for (const auto& [name, p] : points)
+    for (const auto& [name, p] : named_points(m))
       if (std::string why = point_refusal(inflated, name, p); !why.empty())
         return fmt::format("with the clearance of {:g} m for an unknown wind (uncertainty.clearance): {}", w.clearance, why);
   }
@@ -88,9 +90,7 @@ std::string precheck(const Params& params, const Mission& m) {
   const double hi = (1.0 - b.rotor_margin) * params.vehicle.rotor_speed_max;
   const double h = params.hover_speed();
   if (!(h > lo && h < hi)) return fmt::format("hover speed {:.1f} rad/s is outside the planner's rotor-speed range [{:.1f}, {:.1f}]", h, lo, hi);
-  std::vector<std::pair<std::string, Vec3>> points = {{"start", m.start}, {"goal", m.goal}};
-  for (std::size_t i = 0; i < m.waypoints.size(); ++i) points.emplace_back(fmt::format("waypoint {}", i + 1), m.waypoints[i]);
-  for (const auto& [name, p] : points)
+  for (const auto& [name, p] : named_points(m))
     if (std::string why = point_refusal(m, name, p); !why.empty()) return why;
   if (std::string why = margin_refusal(params, m); !why.empty()) return why;
   if (m.final_time && (*m.final_time < m.tf_min || *m.final_time > m.tf_max))
