@@ -155,6 +155,7 @@ class InteriorPoint {
     hi_.resize(n_);
     std::vector<double> glo(m_), ghi(m_);
     nlp_.get_bounds_info(n_, lo_.data(), hi_.data(), m_, glo.data(), ghi.data());
+    relax_bounds();
     J_.structure(nlp_, n_, m_, nnz_j);
     {  // the variables' scaling (IPOPT's x_scaling): the regularization delta I is IPOPT's in the scaled NLP
       double obj_scaling = 1.0;
@@ -168,6 +169,33 @@ class InteriorPoint {
     paths_.init(bounds, layout, rows_, evaluate(nlp_, z_, m_).c);
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) lambda_[paths_.rows[r].row] = paths_.y[r];
     if (settings.start) warm_start(*settings.start);
+  }
+
+  /// IPOPT's bound_relax_factor: each bound of a free variable moved out by 1e-8 of its size (at least
+  /// 1e-8), so that a variable on its bound at a small barrier keeps a slack that round-off cannot zero.
+  void relax_bounds() {
+    constexpr double f = 1e-8;
+    for (int i = 0; i < n_; ++i) {
+      if (lo_[i] == hi_[i]) continue;
+      if (lo_[i] > -kBig) lo_[i] -= f * std::max(1.0, std::abs(lo_[i]));
+      if (hi_[i] < kBig) hi_[i] += f * std::max(1.0, std::abs(hi_[i]));
+    }
+  }
+
+  /// IPOPT's slack move: a slack that the fraction to the boundary (tau = 1 - mu) left below eps^0.75 of
+  /// its bound's size, where round-off would zero it, has its bound moved out to that distance.
+  void keep_slacks() {
+    const double move = std::pow(std::numeric_limits<double>::epsilon(), 0.75);
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i] && z_[i] - lo_[i] < move * std::max(1.0, std::abs(lo_[i]))) lo_[i] = z_[i] - move * std::max(1.0, std::abs(lo_[i]));
+      if (has_hi_[i] && hi_[i] - z_[i] < move * std::max(1.0, std::abs(hi_[i]))) hi_[i] = z_[i] + move * std::max(1.0, std::abs(hi_[i]));
+    }
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      auto& w = paths_.rows[r];
+      const double s = paths_.s[r];
+      if (w.has_lo && s - w.lo < move * std::max(1.0, std::abs(w.lo))) w.lo = s - move * std::max(1.0, std::abs(w.lo));
+      if (w.has_hi && w.hi - s < move * std::max(1.0, std::abs(w.hi))) w.hi = s + move * std::max(1.0, std::abs(w.hi));
+    }
   }
 
   /// Multipliers of the unscaled NLP taken over (times the objective scale), bound multipliers kept
@@ -211,14 +239,14 @@ class InteriorPoint {
       acceptable_ = acceptable ? acceptable_ + 1 : 0;
       // At the final barrier a point that no longer moves (two steps in a row below 1e-9 of each variable)
       // has reached the round-off floor of the step's accuracy: further iterations only repeat it.
-      tiny_steps_ = acceptable && mu_ <= settings_.tolerance / 10.0 && tiny_step_ ? tiny_steps_ + 1 : 0;
+      tiny_steps_ = acceptable && mu_ <= mu_min() && tiny_step_ ? tiny_steps_ + 1 : 0;
       if (acceptable_ >= 10 || tiny_steps_ >= 2) {
         out.converged = true;
         out.acceptable = true;
         break;
       }
-      while (mu_ > settings_.tolerance / 10.0 && errors(mu_) <= 10.0 * mu_)
-        mu_ = std::max(settings_.tolerance / 10.0, std::min(0.2 * mu_, std::pow(mu_, 1.5)));
+      while (mu_ > mu_min() && errors(mu_) <= 10.0 * mu_)
+        mu_ = std::max(mu_min(), std::min(0.2 * mu_, std::pow(mu_, 1.5)));
       if (!newton_step()) {
         out.message = fmt::format("no step with a positive definite reduced Hessian at iteration {}", it);
         break;
@@ -346,6 +374,9 @@ class InteriorPoint {
     return std::max({e.primal, e.dual, e.complementarity});
   }
 
+  double mu_min() const {
+    return settings_.mu_min > 0.0 ? settings_.mu_min : settings_.tolerance / 10.0;
+  }
   struct ErrorParts {
     double primal = 0.0, dual = 0.0, complementarity = 0.0;
   };
@@ -652,6 +683,7 @@ class InteriorPoint {
   void accept() {
     z_ = trial_;
     paths_.s = trial_s_;
+    keep_slacks();
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       const auto& w = paths_.rows[r];
       paths_.vl[r] += alpha_z_ * paths_.dvl[r];

@@ -2,18 +2,20 @@
 // Private: a primal-dual interior-point method for one mesh's collocation NLP whose Newton steps come
 // from the staged Riccati solve (staged_newton.hpp; docs/solver.md). The barrier problem
 //   min s_f f(z) - mu sum log(z - lo) - mu sum log(hi - z)   s.t.  c(z) = 0
-// is solved for a falling mu (monotone: mu <- max(tol / 10, min(0.2 mu, mu^1.5)) once its own error is
-// below 10 mu), each step [W + Sigma + delta I, J'; J, 0] (dz, lambda+) = -(grad, c) with Sigma the bound
-// multipliers over the slacks and delta > 0 only while the reduced Hessian is not positive definite
-// (inertia correction; delta I in IPOPT's scaled variables, so delta / scale^2 on each); the step is cut
-// to the fraction-to-boundary rule and then by backtracking on IPOPT's filter (with one second-order
-// correction of a rejected first trial, taken only where it passes the filter). After 5 cut steps in a
-// row the full step is tried without the line search (IPOPT's watchdog), kept where the barrier
-// problem's KKT error falls; three failed tries end the solve (it crawls). An acceptable point whose
-// step must be cut below 1 % ends the solve, acceptable. Any number of
-// phases (waypoints); the total-time row of more than one phase through a slack, or held for a fixed
-// final time; no feasibility restoration. With the environment variable QUADJOULE_IPM_TRACE set, each
-// iteration prints one line.
+// is solved for a falling mu (monotone: mu <- max(mu_min, min(0.2 mu, mu^1.5)) once its own error is
+// below 10 mu; mu_min is tol / 10 unless set), each step [W + Sigma + delta I, J'; J, 0] (dz, lambda+) =
+// -(grad, c) with Sigma the bound multipliers over the slacks and delta > 0 only while the reduced
+// Hessian is not positive definite (inertia correction; delta I in IPOPT's scaled variables, so
+// delta / scale^2 on each); the step is cut to the fraction-to-boundary rule and then by backtracking on
+// IPOPT's filter (with one second-order correction of a rejected first trial, taken only where it passes
+// the filter). After 5 cut steps in a row the full step is tried without the line search (IPOPT's
+// watchdog), kept where the barrier problem's KKT error falls; three failed tries end the solve (it
+// crawls). An acceptable point whose step must be cut below 1 % ends the solve, acceptable. Any number
+// of phases (waypoints); the total-time row of more than one phase through a slack, or held for a fixed
+// final time; no feasibility restoration. The bounds are relaxed by 1e-8 of their size, and a slack that
+// falls below eps^0.75 of its bound's size has the bound moved out to that distance (IPOPT's
+// bound_relax_factor and slack move: at a small barrier, tau = 1 - mu otherwise rounds slacks to zero).
+// With the environment variable QUADJOULE_IPM_TRACE set, each iteration prints one line.
 
 #include <atomic>
 #include <string>
@@ -27,6 +29,7 @@ struct InteriorPointSettings {
   double tolerance = 1e-8;     ///< on the scaled KKT error (dual infeasibility, defects, complementarity)
   int max_iterations = 200;
   double mu_init = 0.1;
+  double mu_min = 0.0;         ///< the final barrier (0: tolerance / 10)
   /// A warm start: the unscaled NLP's multipliers (IPOPT's layout), null for none; with it the start
   /// point is pushed into its bounds by `warm_push` relative instead of 1e-2.
   const Multipliers* start = nullptr;

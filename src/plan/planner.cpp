@@ -235,9 +235,12 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, co
     ips.tolerance = std::max(request.tolerance, 1e-9);
     ips.max_iterations = std::min(settings.max_nlp_iterations, 300);
     ips.start = request.warm;
-    // Warm: at the final barrier (docs/solver.md); a re-plan's first mesh from a guess that is nearly its
-    // answer: from the re-plan's small barrier, as IPOPT is.
-    ips.mu_init = request.warm ? ips.tolerance / 10.0 : request.near_replan ? std::max(request.near_mu_init, ips.tolerance / 10.0) : 0.1;
+    // Warm: at the final barrier, tol / 1000 (docs/solver.md: at tol / 10 the barrier's pull off the
+    // bounds held long_1km's warm meshes 0.5-1.5 J above the optimum, growing with the nodes, and the
+    // refinement chased that error to 471 intervals against IPOPT's 100); a re-plan's first mesh from a
+    // guess that is nearly its answer: from the re-plan's small barrier, as IPOPT is.
+    ips.mu_min = request.warm ? ips.tolerance / 1000.0 : 0.0;
+    ips.mu_init = request.warm ? ips.mu_min : request.near_replan ? std::max(request.near_mu_init, ips.tolerance / 10.0) : 0.1;
     ips.stop = settings.stop;
     ips.time_limit = std::min(settings.max_cpu_seconds, request.budget());
     InteriorPointResult r = solve_interior_point(model, bounds, layout, z0, ips);
