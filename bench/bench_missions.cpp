@@ -203,7 +203,7 @@ int main(int argc, char** argv) {
     return 0;
   }
   std::cout << fmt::format("{:<20} {:<22} {:>9} {:>10} {:>5} {:>6} {:>4} {:>5} {:>9} {:>8} {:>7}\n", "mission", "status", "tf [s]",
-                           "E [J]", "ivals", "nodes", "mesh", "ipopt", "err", "wall [s]", "RSS MB");
+                           "E [J]", "ivals", "nodes", "mesh", "its", "err", "wall [s]", "RSS MB");
   std::vector<double> walls;
   for (const auto& f : files) {
     const nlohmann::json r = plan_in_child(f, params, settings);
