@@ -431,12 +431,14 @@ class InteriorPoint {
       pt_.grad[i] = g;
     }
     add_path_terms();
-    // On a warm mesh, after a step the line search cut below 10 %, the next steps start damped: delta
-    // 1e-4, ten times more for each further cut step in a row. A nearly flat direction (the heading
-    // around ring_12's loop: full steps of 0.1 rad in yaw at a primal error of 5e-5, whose defects
-    // bend to 17 times the infeasibility) otherwise has every step cut to a few percent until the
-    // solve ends at the acceptable level, and the refinement chases that point's error.
-    double delta = settings_.start && short_steps_ > 0 && alpha_ < 0.1 ? 1e-4 * std::pow(10.0, short_steps_ - 1) : 0.0;
+    // After a step the line search cut below 10 % (on a cold mesh, after three in a row), the next
+    // steps start damped: delta 1e-4, ten times more for each further cut step in a row. A nearly flat
+    // direction (the heading around ring_12's loop: full steps of 0.1 rad in yaw at a primal error of
+    // 5e-5, whose defects bend to 17 times the infeasibility) otherwise has every step cut to a few
+    // percent until the solve ends at the acceptable level or crawls and goes to IPOPT. A cold mesh
+    // waits longer: damped from its first short step, survey_20's first mesh took 82 iterations.
+    const int cut_steps = settings_.start ? 1 : 3;
+    double delta = short_steps_ >= cut_steps && alpha_ < 0.1 ? 1e-4 * std::pow(10.0, short_steps_ - cut_steps) : 0.0;
     for (int tries = 0; tries < 30; ++tries) {
       pt_.sigma = sigma;
       for (int i = 0; i < n_; ++i) pt_.sigma[i] += delta * scaling_[i] * scaling_[i];
