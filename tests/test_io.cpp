@@ -1,4 +1,5 @@
 // Parameter files, CSV reading/writing and atomic output; regressions found by fuzzing the readers.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -139,6 +140,26 @@ TEST(Output, AStreamedFileIsPublishedWithTheSetOrNotAtAll) {
   EXPECT_FALSE(std::filesystem::exists(d / "full.csv"));
   for (const auto& e : std::filesystem::directory_iterator(d))
     EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << "the temporary is removed: " << e.path();
+}
+
+TEST(Output, AnOutputSetSweepsTheTemporariesADeadWriterLeft) {
+  qjtest::ScratchDir dir("output-sweep");
+  const auto d = dir.path / "out";
+  std::filesystem::create_directories(d);
+  // A writer killed between its writes and its renames: its process id above any pid_max, so it
+  // cannot run. Beside it, a temporary of this (live) process, a file merely named alike, and a set file.
+  write_file_atomic(d / "plan.csv", "t_s\n0\n");
+  write_file_atomic(d / "plan.csv.tmp.4194305", "t_s\n0\n0.01\n");
+  const std::string own = fmt::format("plan.json.tmp.{}", static_cast<long>(::getpid()));
+  write_file_atomic(d / own, "{}");
+  write_file_atomic(d / "notes.tmp.txt", "kept");
+  {
+    OutputSet set(d);
+    EXPECT_FALSE(std::filesystem::exists(d / "plan.csv.tmp.4194305")) << "the dead writer's temporary is swept";
+    EXPECT_TRUE(std::filesystem::exists(d / own)) << "a live process's temporary is left alone";
+    EXPECT_TRUE(std::filesystem::exists(d / "notes.tmp.txt"));
+    EXPECT_TRUE(std::filesystem::exists(d / "plan.csv"));
+  }
 }
 
 TEST(Output, AnOutputSetIsPublishedWholeOrNotAtAll) {

@@ -126,7 +126,42 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
   }
 }
 
-OutputSet::OutputSet(std::filesystem::path dir) : dir_(std::move(dir)) { lock_fd_ = create_and_lock(dir_, created_); }
+namespace {
+
+/// The writer's process id of a temporary named `<target>.tmp.<pid>` (temporary_for), or 0 for any
+/// other name.
+long temporary_owner(const std::string& name) {
+  const auto at = name.rfind(".tmp.");
+  if (at == std::string::npos || at == 0) return 0;
+  long pid = 0;
+  const char* first = name.data() + at + 5;
+  const char* last = name.data() + name.size();
+  const auto [end, ec] = std::from_chars(first, last, pid);
+  return ec == std::errc() && end == last && pid > 0 ? pid : 0;
+}
+
+/// Removes the temporaries a writer that no longer runs left in `dir` (a kill -9 between its writes and
+/// its renames). Called with the directory's lock held, so no live set is writing there; a temporary whose
+/// process still runs (a single file written without the lock) is left alone.
+void sweep_stale_temporaries(const std::filesystem::path& dir) {
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+    std::error_code kind;
+    if (!e.is_regular_file(kind)) continue;
+    const long pid = temporary_owner(e.path().filename().string());
+    if (pid == 0 || pid == static_cast<long>(::getpid())) continue;
+    if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive, or not ours to judge
+    std::error_code ignore;
+    std::filesystem::remove(e.path(), ignore);
+  }
+}
+
+}  // namespace
+
+OutputSet::OutputSet(std::filesystem::path dir) : dir_(std::move(dir)) {
+  lock_fd_ = create_and_lock(dir_, created_);
+  sweep_stale_temporaries(dir_);
+}
 
 void OutputSet::remove_temporaries() const {
   for (const auto& [tmp, target] : staged_) {

@@ -21,7 +21,9 @@ void ensure_directory(const std::filesystem::path& dir);
 /// its target; `commit` renames every staged file into place and deletes the files marked `remove` (those an
 /// earlier run left that this one does not write), with SIGINT and SIGTERM held back meanwhile. A set that
 /// is not committed, because a write failed or the command stopped, removes its temporaries: the directory
-/// keeps the files it had (a directory the set created is removed again if it stayed empty). (Only a kill -9 in the middle of `commit` can mix two runs' files; the plan
+/// keeps the files it had (a directory the set created is removed again if it stayed empty). Taking the
+/// lock also removes the temporaries (`NAME.tmp.PID`) that a writer killed before its renames left there,
+/// where that process no longer runs. (Only a kill -9 in the middle of `commit` can mix two runs' files; the plan
 /// files carry a checksum that the loader compares for that.)
 class OutputSet {
  public:
