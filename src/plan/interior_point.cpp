@@ -374,9 +374,9 @@ class InteriorPoint {
     return std::max({e.primal, e.dual, e.complementarity});
   }
 
-  double mu_min() const {
-    return settings_.mu_min > 0.0 ? settings_.mu_min : settings_.tolerance / 10.0;
-  }
+  /// The final barrier: settings_.mu_min, or tol / 10.
+  [[nodiscard]] double mu_min() const { return settings_.mu_min > 0.0 ? settings_.mu_min : settings_.tolerance / 10.0; }
+
   struct ErrorParts {
     double primal = 0.0, dual = 0.0, complementarity = 0.0;
   };

@@ -11,9 +11,9 @@
 // the filter). After 5 cut steps in a row the full step is tried without the line search (IPOPT's
 // watchdog), kept where the barrier problem's KKT error falls; three failed tries end the solve (it
 // crawls). Steps after a cut one (on a cold mesh, after three) are damped (delta from 1e-4, growing
-// while the steps stay cut). An acceptable point whose step must be cut below 1 % ends the solve, acceptable. Any number
-// of phases (waypoints); the total-time row of more than one phase through a slack, or held for a fixed
-// final time; no feasibility restoration. The bounds are relaxed by 1e-8 of their size, and a slack that
+// while the steps stay cut). An acceptable point whose step must be cut below 1 % ends the solve,
+// acceptable. Any number of phases (waypoints); the total-time row of more than one phase through a
+// slack, or held for a fixed final time; no feasibility restoration. The bounds are relaxed by 1e-8 of their size, and a slack that
 // falls below eps^0.75 of its bound's size has the bound moved out to that distance (IPOPT's
 // bound_relax_factor and slack move: at a small barrier, tau = 1 - mu otherwise rounds slacks to zero).
 // With the environment variable QUADJOULE_IPM_TRACE set, each iteration prints one line.
