@@ -269,8 +269,18 @@ void add(StagedSolution& out, const StagedSolution& delta, double sign) {
 }  // namespace
 
 RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
-  RiccatiInfo info = factor(qp);
-  if (info.status == RiccatiStatus::InvalidInput) return info;
+  factored_ = factor(qp);
+  if (factored_.status == RiccatiStatus::InvalidInput) return factored_;
+  return solve_factored(qp, out, refinement_steps);
+}
+
+RiccatiInfo RiccatiSolver::resolve(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
+  if (factored_.status == RiccatiStatus::InvalidInput || static_cast<int>(factors_.size()) != qp.horizon()) return factored_;
+  return solve_factored(qp, out, refinement_steps);
+}
+
+RiccatiInfo RiccatiSolver::solve_factored(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
+  RiccatiInfo info = factored_;
   const int K = qp.horizon();
   Vectors v;
   for (const Stage& s : qp.stages) {

@@ -442,7 +442,11 @@ class InteriorPoint {
     for (int tries = 0; tries < 30; ++tries) {
       pt_.sigma = sigma;
       for (int i = 0; i < n_; ++i) pt_.sigma[i] += delta * scaling_[i] * scaling_[i];
-      newton_.condense(pt_);
+      if (tries == 0) {
+        newton_.condense(pt_);
+      } else {
+        newton_.recondense_sigma(pt_);  // only delta changed: the intervals' maps are kept
+      }
       info_ = newton_.solve(dz_, &lambda_plus_);
       if (info_.convex()) {
         delta_last_ = delta;
@@ -612,7 +616,7 @@ class InteriorPoint {
     NewtonPoint soc = pt_;
     for (int r = 0; r < m_; ++r) soc.c[r] = alpha_ * e_.c[r] + et.c[r];
     if (total_held_) soc.c[rows_.total_time_row()] = alpha_ * held_total_residual(e_.c) + held_total_residual(et.c);
-    newton_.condense(soc);
+    newton_.recondense_vectors(soc);  // the step's matrices, its factors reused
     if (newton_.solve(dz, &lambda).status != ocp::RiccatiStatus::Ok) return false;
     path_steps(dz, lambda);
     const double a = primal_step_bound(dz, paths_.ds);  // the corrected step cut to the fraction to the boundary

@@ -103,7 +103,7 @@ StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, c
 
 namespace {
 
-/// What condensing interval k needs: its nodes' derivatives, the integral form's matrix and residuals.
+/// What condensing interval k needs: its nodes' derivatives and the integral form's matrix.
 struct IntervalData {
   explicit IntervalData(const IntervalLayout& layout) : iv(layout) {}
   const IntervalLayout& iv;
@@ -111,7 +111,6 @@ struct IntervalData {
   double tau = 0.0;      ///< h / 2
   double T = 0.0;        ///< phase duration [s]
   Eigen::MatrixXd A;     ///< inv(D without its first column)
-  Eigen::MatrixXd chat;  ///< 16 x n: the defects in integral form, column j-1 for X_j
   std::vector<NodeData> nodes;
   [[nodiscard]] int nxi() const { return nx + nU * n; }
 };
@@ -123,28 +122,26 @@ IntervalData interval_data(const OcpModel& model, const Layout& layout, const Ro
   d.tau = 0.5 * iv.h;
   d.T = pt.z[layout.duration_col(iv.phase)];
   d.A = iv.rule->D.rightCols(d.n).partialPivLu().inverse();
+  d.nodes.reserve(static_cast<std::size_t>(d.n));
   for (int l = 0; l < d.n; ++l) {
     d.nodes.push_back(node_data(model, iv, l, pt.z.data() + layout.state_col(iv.first + l), d.T, pt.lambda.data(), rows, pt.obj_factor));
     if (!pt.extra_hessian.empty()) d.nodes.back().H += pt.extra_hessian[iv.first + l];
   }
-  d.chat = MatrixXd::Zero(nX, d.n);
-  for (int j = 0; j < d.n; ++j)
-    for (int l = 0; l < d.n; ++l)
-      for (int r = 0; r < nX; ++r) d.chat(r, j) += d.A(j, l) * pt.c[rows.defect(iv.first + l, r)];
   return d;
 }
 
-/// Row j (1..n) of the linearised integral form as  dX_j - tau T sum_{l>=1} A Fx_l dX_l = E xi + e,
-/// xi = (dX_0 [0, 16), dT [16], dU_l [17 + 4 l, ...)).
-void integral_row(const IntervalData& d, int j, MatrixXd& E, VectorXd& e) {
-  E = MatrixXd::Zero(nX, d.nxi());
-  e = -d.chat.col(j - 1);
+/// The matrix of row j (1..n) of the linearised integral form  dX_j - tau T sum_{l>=1} A Fx_l dX_l =
+/// E xi - chat_j,  xi = (dX_0 [0, 16), dT [16], dU_l [17 + 4 l, ...)); chat_j, the defects in integral
+/// form, is the vectors' part (StagedNewton::assemble_vectors).
+MatrixXd integral_row(const IntervalData& d, int j) {
+  MatrixXd E = MatrixXd::Zero(nX, d.nxi());
   E.leftCols(nX).setIdentity();
   E.leftCols(nX) += d.tau * d.T * d.A(j - 1, 0) * d.nodes[0].df.leftCols(nX);
   for (int l = 0; l < d.n; ++l) {
     E.middleCols(nx + nU * l, nU) += d.tau * d.T * d.A(j - 1, l) * d.nodes[l].df.rightCols(nU);
     E.col(nX) += d.tau * d.A(j - 1, l) * d.nodes[l].f;
   }
+  return E;
 }
 
 /// Y's rows of each group of states, for an interval of n points: state r of group g at every interior
@@ -157,132 +154,61 @@ std::vector<std::vector<int>> group_rows(const std::vector<std::vector<int>>& gr
   return rows;
 }
 
-/// The interior states Y = (dX_1 .. dX_{n-1}) as affine functions of xi: M Y = E xi + e, solved group
-/// by group of states in dependency order (M is block lower triangular that way).
-void interior_map(const IntervalData& d, const std::vector<std::vector<int>>& groups, const std::vector<std::vector<bool>>& depends,
-                  MatrixXd& Y_xi, VectorXd& Y0) {
-  const int ni = nX * (d.n - 1), nxi = d.nxi();
-  Y_xi = MatrixXd::Zero(ni, nxi);
-  Y0 = VectorXd::Zero(ni);
-  if (ni == 0) return;
-  // The right-hand side [E e], row nX (j - 1) + r for state r at X_j.
-  MatrixXd rhs(ni, nxi + 1);
-  for (int j = 1; j < d.n; ++j) {
-    MatrixXd Ej;
-    VectorXd ej;
-    integral_row(d, j, Ej, ej);
-    rhs.block(nX * (j - 1), 0, nX, nxi) = Ej;
-    rhs.block(nX * (j - 1), nxi, nX, 1) = ej;
-  }
-  // Y's rows of each group: state r of group g at every interior node.
-  const std::vector<std::vector<int>> rows = group_rows(groups, d.n);
-  // M's block between groups g and h: delta_jl delta_rc - tau T A_{j-1,l} Fx_l(r, c), nodes j, l >= 1.
-  const auto block = [&](std::size_t g, std::size_t h) {
-    const auto& gr = groups[g];
-    const auto& hc = groups[h];
-    MatrixXd B = MatrixXd::Zero(static_cast<Eigen::Index>(gr.size()) * (d.n - 1), static_cast<Eigen::Index>(hc.size()) * (d.n - 1));
-    for (int j = 1; j < d.n; ++j)
-      for (int l = 1; l < d.n; ++l) {
-        const double a = d.tau * d.T * d.A(j - 1, l);
-        for (std::size_t ri = 0; ri < gr.size(); ++ri)
-          for (std::size_t ci = 0; ci < hc.size(); ++ci) {
-            double v = -a * d.nodes[l].df(gr[ri], hc[ci]);
-            if (g == h && j == l && ri == ci) v += 1.0;
-            B((j - 1) * gr.size() + ri, (l - 1) * hc.size() + ci) = v;
-          }
-      }
-    return B;
-  };
-  MatrixXd solved(ni, nxi + 1);  // [Y_xi Y0] in Y's row order
-  for (std::size_t g = 0; g < groups.size(); ++g) {
-    MatrixXd r = rhs(rows[g], Eigen::all);
-    for (std::size_t h = 0; h < g; ++h)
-      if (depends[g][h]) r.noalias() -= block(g, h) * solved(rows[h], Eigen::all);
-    MatrixXd x;
-    if (depends[g][g]) {
-      x = block(g, g).partialPivLu().solve(r);
-    } else {
-      x = r;  // no state of the group depends on the group: its block is the identity
-    }
-    solved(rows[g], Eigen::all) = x;
-  }
-  Y_xi = solved.leftCols(nxi);
-  Y0 = solved.col(nxi);
-}
-
-/// M in full (for the multipliers): blocks delta_jl I - tau T A_{j-1,l} Fx_l, nodes j, l = 1..n-1.
-MatrixXd interior_matrix(const IntervalData& d) {
-  const int ni = nX * (d.n - 1);
-  MatrixXd M = MatrixXd::Identity(ni, ni);
+/// M's block between groups g and h: delta_jl delta_rc - tau T A_{j-1,l} Fx_l(r, c), nodes j, l >= 1.
+MatrixXd interior_block(const IntervalData& d, const std::vector<int>& gr, const std::vector<int>& hc, bool diagonal) {
+  const auto ng = static_cast<Eigen::Index>(gr.size()), nh = static_cast<Eigen::Index>(hc.size());
+  MatrixXd B(ng * (d.n - 1), nh * (d.n - 1));
   for (int j = 1; j < d.n; ++j)
-    for (int l = 1; l < d.n; ++l) M.block(nX * (j - 1), nX * (l - 1), nX, nX) -= d.tau * d.T * d.A(j - 1, l) * d.nodes[l].df.leftCols(nX);
-  return M;
+    for (int l = 1; l < d.n; ++l) {
+      const double a = d.tau * d.T * d.A(j - 1, l);
+      for (Eigen::Index ri = 0; ri < ng; ++ri)
+        for (Eigen::Index ci = 0; ci < nh; ++ci) {
+          double v = -a * d.nodes[l].df(gr[ri], hc[ci]);
+          if (diagonal && j == l && ri == ci) v += 1.0;
+          B((j - 1) * ng + ri, (l - 1) * nh + ci) = v;
+        }
+    }
+  return B;
 }
 
-/// The stage's dynamics: dX_n = E_n xi + e_n + FA Y, FA_l = tau T A_{n-1,l} Fx_l; dT carried on, or
-/// (`next_phase`, the last interval of a phase) the next phase's duration taken from the stage's last
-/// input and S + T passed on; the stage state has `nxs` components (S the 18th, where there is one).
-void stage_dynamics(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0, int nxs, bool next_phase, ocp::Stage& s, MatrixXd& FA) {
-  MatrixXd En;
-  VectorXd en;
-  integral_row(d, d.n, En, en);
-  FA = MatrixXd::Zero(nX, nX * (d.n - 1));
-  for (int l = 1; l < d.n; ++l) {
-    FA.middleCols(nX * (l - 1), nX) = d.tau * d.T * d.A(d.n - 1, l) * d.nodes[l].df.leftCols(nX);
-    En += FA.middleCols(nX * (l - 1), nX) * Y_xi.middleRows(nX * (l - 1), nX);
-    en += FA.middleCols(nX * (l - 1), nX) * Y0.segment(nX * (l - 1), nX);
-  }
-  const int nu = nU * d.n;
-  s.A = MatrixXd::Zero(nxs, nxs);
-  s.A.topLeftCorner(nX, nx) = En.leftCols(nx);
-  s.B = MatrixXd::Zero(nxs, nu + (next_phase ? 1 : 0));
-  s.B.topLeftCorner(nX, nu) = En.rightCols(nu);
-  if (next_phase) {
-    s.B(nX, nu) = 1.0;    // T_{p+1}: the stage's last input
-    s.A(nx, nX) = 1.0;    // S_{p+1} = S_p + T_p
-  } else {
-    s.A(nX, nX) = 1.0;
-  }
-  if (nxs > nx) s.A(nx, nx) = 1.0;
-  s.b = VectorXd::Zero(nxs);
-  s.b.head(nX) = en;
-}
-
-/// The stage's Hessian and gradient: each node's (z_l, dT) = K_l xi + k_l pulled back.
-void stage_cost(const IntervalData& d, const MatrixXd& Y_xi, const VectorXd& Y0, const Layout& layout, const NewtonPoint& pt,
-                MatrixXd& H, VectorXd& h, std::vector<MatrixXd>& HnX, std::vector<VectorXd>& gX) {
-  HnX.clear();
-  gX.clear();
-  H = MatrixXd::Zero(d.nxi(), d.nxi());
-  h = VectorXd::Zero(d.nxi());
-  for (int l = 0; l < d.n; ++l) {
-    MatrixXd Kl = MatrixXd::Zero(nZ + 1, d.nxi());
-    VectorXd kl = VectorXd::Zero(nZ + 1);
-    if (l == 0) {
-      Kl.topLeftCorner(nX, nX).setIdentity();
-    } else {
-      Kl.topRows(nX) = Y_xi.middleRows(nX * (l - 1), nX);
-      kl.head(nX) = Y0.segment(nX * (l - 1), nX);
-    }
-    Kl.block(nX, nx + nU * l, nU, nU).setIdentity();
-    Kl(nZ, nX) = 1.0;
-    Eigen::Matrix<double, nZ + 1, nZ + 1> Hn = Eigen::Matrix<double, nZ + 1, nZ + 1>::Zero();
-    Hn.topLeftCorner<nZ, nZ>() = d.nodes[l].H;
-    Hn.topRightCorner<nZ, 1>() = d.nodes[l].HT;
-    Hn.bottomLeftCorner<1, nZ>() = d.nodes[l].HT.transpose();
-    const int base = layout.state_col(d.iv.first + l);
-    VectorXd gn = VectorXd::Zero(nZ + 1);
-    for (int c = 0; c < nZ; ++c) {
-      Hn(c, c) += pt.sigma[base + c];
-      gn(c) = pt.grad[base + c];
-    }
-    H.noalias() += Kl.transpose() * Hn * Kl;
-    h.noalias() += Kl.transpose() * (Hn * kl + gn);
-    if (l > 0) {
-      HnX.push_back(Hn.topRows<nX>());
-      gX.push_back(gn.head(nX));
+/// The stage's Hessian over xi: each node's (z_l, dT) = K_l xi + k_l pulled back, K_l' Hn_l K_l, with
+/// K_l the identity on (dX_0, dU_0, dT) at the first node and (Y_l, dU_l, dT) at the others. The
+/// interior nodes' states go through one product of the stacked Y: H += Y' blockdiag(Hxx_l) Y.
+MatrixXd stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<Eigen::Matrix<double, nZ + 1, nZ + 1>>& Hn) {
+  const int nxi = nx + nU * n, ni = nX * (n - 1);
+  MatrixXd H = MatrixXd::Zero(nxi, nxi);
+  // The others of node l: its inputs and the duration, columns of xi.
+  const auto others = [&](int l) {
+    std::array<int, nU + 1> c{};
+    for (int t = 0; t < nU; ++t) c[static_cast<std::size_t>(t)] = nx + nU * l + t;
+    c[nU] = nX;
+    return c;
+  };
+  {  // the first node: the identity
+    const auto c = others(0);
+    H.topLeftCorner<nX, nX>() += Hn[0].topLeftCorner<nX, nX>();
+    for (int a = 0; a <= nU; ++a) {
+      const int ca = c[static_cast<std::size_t>(a)];
+      H.col(ca).head<nX>() += Hn[0].col(nX + a).head<nX>();
+      H.row(ca).head<nX>() += Hn[0].row(nX + a).head<nX>();
+      for (int b = 0; b <= nU; ++b) H(ca, c[static_cast<std::size_t>(b)]) += Hn[0](nX + a, nX + b);
     }
   }
+  if (ni == 0) return H;
+  MatrixXd P(ni, nxi);  // blockdiag(Hxx_l) Y
+  for (int l = 1; l < n; ++l) P.middleRows(nX * (l - 1), nX).noalias() = Hn[l].topLeftCorner<nX, nX>() * Y_xi.middleRows(nX * (l - 1), nX);
+  H.noalias() += Y_xi.transpose() * P;
+  for (int l = 1; l < n; ++l) {
+    const auto c = others(l);
+    const Eigen::Matrix<double, Eigen::Dynamic, nU + 1> W = Y_xi.middleRows(nX * (l - 1), nX).transpose() * Hn[l].topRightCorner<nX, nU + 1>();
+    for (int a = 0; a <= nU; ++a) {
+      const int ca = c[static_cast<std::size_t>(a)];
+      H.col(ca) += W.col(a);
+      H.row(ca) += W.col(a).transpose();
+      for (int b = 0; b <= nU; ++b) H(ca, c[static_cast<std::size_t>(b)]) += Hn[l](nX + a, nX + b);
+    }
+  }
+  return H;
 }
 
 }  // namespace
@@ -302,66 +228,198 @@ std::vector<int> StagedNewton::held_rows(int k) const {
   return rows;
 }
 
-void StagedNewton::condense(const NewtonPoint& pt) {
+const std::vector<std::vector<int>>& StagedNewton::rows_of_groups(int n) {
+  if (static_cast<int>(group_rows_.size()) <= n) group_rows_.resize(static_cast<std::size_t>(n) + 1);
+  auto& rows = group_rows_[static_cast<std::size_t>(n)];
+  if (rows.empty()) rows = group_rows(state_groups_, n);
+  return rows;
+}
+
+void StagedNewton::linearize_interval(int k, const NewtonPoint& pt) {
+  const IntervalLayout& iv = layout_.intervals[k];
+  const IntervalData d = interval_data(model_, layout_, rows_, iv, pt);
+  IntervalMap& map = maps_[k];
+  map.A = d.A;
+  const int n = d.n, ni = nX * (n - 1), nxi = d.nxi(), nu = nU * n;
+  // The interior states as functions of xi: M Y_xi = E, group by group of states in dependency order
+  // (M is block lower triangular that way); M's blocks and its diagonal blocks' factors are kept for
+  // the vectors and the multipliers.
+  const auto G = state_groups_.size();
+  map.interior = MatrixXd::Zero(ni, nxi);
+  map.blocks.assign(G * G, MatrixXd());
+  map.lu.assign(G, Eigen::PartialPivLU<MatrixXd>());
+  if (ni > 0) {
+    MatrixXd E(ni, nxi);
+    for (int j = 1; j < n; ++j) E.middleRows(nX * (j - 1), nX) = integral_row(d, j);
+    const std::vector<std::vector<int>>& rows = rows_of_groups(n);
+    for (std::size_t g = 0; g < G; ++g) {
+      MatrixXd r = E(rows[g], Eigen::all);
+      for (std::size_t h = 0; h < g; ++h)
+        if (group_depends_[g][h]) {
+          map.blocks[g * G + h] = interior_block(d, state_groups_[g], state_groups_[h], false);
+          r.noalias() -= map.blocks[g * G + h] * map.interior(rows[h], Eigen::all);
+        }
+      if (group_depends_[g][g]) {  // otherwise no state of the group depends on the group: its block is the identity
+        map.blocks[g * G + g] = interior_block(d, state_groups_[g], state_groups_[g], true);
+        map.lu[g].compute(map.blocks[g * G + g]);
+        r = map.lu[g].solve(r);
+      }
+      map.interior(rows[g], Eigen::all) = r;
+    }
+  }
+  // The stage's dynamics: dX_n = E_n xi + e_n + FA Y, FA_l = tau T A_{n-1,l} Fx_l; dT carried on, or (the
+  // last interval of a phase) the next phase's duration taken from the stage's last input and S + T
+  // passed on; the stage state has nxs_ components (S the 18th, where there is one).
+  MatrixXd En = integral_row(d, n);
+  map.FA = MatrixXd::Zero(nX, ni);
+  for (int l = 1; l < n; ++l) map.FA.middleCols(nX * (l - 1), nX) = d.tau * d.T * d.A(n - 1, l) * d.nodes[l].df.leftCols(nX);
+  if (ni > 0) En.noalias() += map.FA * map.interior;
+  const bool next_phase = phase_end_[k];
+  ocp::Stage& s = qp_.stages[k];
+  s.A = MatrixXd::Zero(nxs_, nxs_);
+  s.A.topLeftCorner(nX, nx) = En.leftCols(nx);
+  s.B = MatrixXd::Zero(nxs_, nu + (next_phase ? 1 : 0));
+  s.B.topLeftCorner(nX, nu) = En.rightCols(nu);
+  if (next_phase) {
+    s.B(nX, nu) = 1.0;  // T_{p+1}: the stage's last input
+    s.A(nx, nX) = 1.0;  // S_{p+1} = S_p + T_p
+  } else {
+    s.A(nX, nX) = 1.0;
+  }
+  if (nxs_ > nx) s.A(nx, nx) = 1.0;
+  map.H0.resize(static_cast<std::size_t>(n));
+  for (int l = 0; l < n; ++l) {
+    auto& Hn = map.H0[static_cast<std::size_t>(l)];
+    Hn.topLeftCorner<nZ, nZ>() = d.nodes[l].H;
+    Hn.topRightCorner<nZ, 1>() = d.nodes[l].HT;
+    Hn.bottomLeftCorner<1, nZ>() = d.nodes[l].HT.transpose();
+    Hn(nZ, nZ) = 0.0;
+  }
+  const std::vector<int> held = held_rows(k);
+  const auto m = static_cast<Eigen::Index>(held.size());
+  s.C = MatrixXd::Zero(m, nxs_);
+  for (Eigen::Index r = 0; r < m; ++r) s.C(r, held[r]) = 1.0;
+  s.D = MatrixXd::Zero(m, s.B.cols());
+  s.e = VectorXd::Zero(m);
+}
+
+void StagedNewton::assemble_cost(const NewtonPoint& pt) {
   const int K = static_cast<int>(layout_.intervals.size());
-  qp_.stages.assign(K, ocp::Stage{});
-  maps_.assign(K, IntervalMap{});
   for (int k = 0; k < K; ++k) {
     const IntervalLayout& iv = layout_.intervals[k];
-    const IntervalData d = interval_data(model_, layout_, rows_, iv, pt);
     IntervalMap& map = maps_[k];
-    interior_map(d, state_groups_, group_depends_, map.interior, map.interior0);
-    ocp::Stage& s = qp_.stages[k];
-    stage_dynamics(d, map.interior, map.interior0, nxs_, phase_end_[k], s, map.FA);
-    map.M = interior_matrix(d);
-    map.A = d.A;
-    MatrixXd H;
-    VectorXd h;
-    stage_cost(d, map.interior, map.interior0, layout_, pt, H, h, map.HnX, map.gX);
-    if (phase_start_[k]) {  // the duration's own diagonal and gradient, once, where it is first a state
-      const int tcol = layout_.duration_col(iv.phase);
-      H(nX, nX) += pt.sigma[tcol];
-      h(nX) += pt.grad[tcol];
+    const int n = iv.points, nu = nU * n;
+    map.Hn = map.H0;
+    for (int l = 0; l < n; ++l) {
+      const int base = layout_.state_col(iv.first + l);
+      for (int c = 0; c < nZ; ++c) map.Hn[static_cast<std::size_t>(l)](c, c) += pt.sigma[base + c];
     }
-    const int nu = nU * d.n, nus = static_cast<int>(s.B.cols());
+    MatrixXd H = stage_hessian(n, map.interior, map.Hn);
+    if (phase_start_[k]) H(nX, nX) += pt.sigma[layout_.duration_col(iv.phase)];  // the duration's own diagonal, once, where it is first a state
+    ocp::Stage& s = qp_.stages[k];
+    const auto nus = s.B.cols();
     s.Q = MatrixXd::Zero(nxs_, nxs_);
     s.Q.topLeftCorner(nx, nx) = H.topLeftCorner(nx, nx);
     s.S = MatrixXd::Zero(nus, nxs_);
     s.S.topLeftCorner(nu, nx) = H.bottomLeftCorner(nu, nx);
     s.R = MatrixXd::Zero(nus, nus);
     s.R.topLeftCorner(nu, nu) = H.bottomRightCorner(nu, nu);
+  }
+  ocp::Terminal& t = qp_.terminal;
+  t.Q = MatrixXd::Zero(nxs_, nxs_);
+  if (nxs_ > nx) t.Q.bottomRightCorner(2, 2).setConstant(pt.total_time_sigma);
+}
+
+void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
+  const int K = static_cast<int>(layout_.intervals.size());
+  const auto G = state_groups_.size();
+  for (int k = 0; k < K; ++k) {
+    const IntervalLayout& iv = layout_.intervals[k];
+    IntervalMap& map = maps_[k];
+    const int n = iv.points, ni = nX * (n - 1), nxi = nx + nU * n, nu = nU * n;
+    MatrixXd chat = MatrixXd::Zero(nX, n);  // the defects in integral form, column j-1 for X_j
+    for (int l = 0; l < n; ++l) {
+      const Eigen::Map<const VectorXd> cl(pt.c.data() + rows_.defect(iv.first + l, 0), nX);
+      chat.noalias() += cl * map.A.col(l).transpose();
+    }
+    // Y0 from M Y0 = -chat (interior rows), on M's kept blocks.
+    map.interior0 = VectorXd::Zero(ni);
+    if (ni > 0) {
+      const VectorXd e = -Eigen::Map<const VectorXd>(chat.data(), ni);
+      const std::vector<std::vector<int>>& rows = rows_of_groups(n);
+      for (std::size_t g = 0; g < G; ++g) {
+        VectorXd r = e(rows[g]);
+        for (std::size_t h = 0; h < g; ++h)
+          if (group_depends_[g][h]) r.noalias() -= map.blocks[g * G + h] * map.interior0(rows[h]);
+        if (group_depends_[g][g]) r = map.lu[g].solve(r);
+        map.interior0(rows[g]) = r;
+      }
+    }
+    ocp::Stage& s = qp_.stages[k];
+    s.b = VectorXd::Zero(nxs_);
+    s.b.head(nX) = -chat.col(n - 1);
+    if (ni > 0) s.b.head(nX).noalias() += map.FA * map.interior0;
+    // The gradient over xi: sum_l K_l' (Hn_l k_l + g_l), k_l = (Y0_l, 0, 0).
+    VectorXd h = VectorXd::Zero(nxi);
+    map.gn.resize(static_cast<std::size_t>(n));
+    for (int l = 0; l < n; ++l) {
+      const int base = layout_.state_col(iv.first + l);
+      auto& gn = map.gn[static_cast<std::size_t>(l)];
+      for (int c = 0; c < nZ; ++c) gn(c) = pt.grad[base + c];
+      gn(nZ) = 0.0;
+      Eigen::Matrix<double, nZ + 1, 1> v = gn;
+      if (l > 0) {
+        v.noalias() += map.Hn[static_cast<std::size_t>(l)].leftCols<nX>() * map.interior0.segment<nX>(nX * (l - 1));
+        h.noalias() += map.interior.middleRows(nX * (l - 1), nX).transpose() * v.head<nX>();
+      } else {
+        h.head<nX>() += v.head<nX>();
+      }
+      h.segment<nU>(nx + nU * l) += v.segment<nU>(nX);
+      h(nX) += v(nZ);
+    }
+    if (phase_start_[k]) h(nX) += pt.grad[layout_.duration_col(iv.phase)];
     s.q = VectorXd::Zero(nxs_);
     s.q.head(nx) = h.head(nx);
-    s.r = VectorXd::Zero(nus);
+    s.r = VectorXd::Zero(s.B.cols());
     s.r.head(nu) = h.tail(nu);
-    const std::vector<int> held = held_rows(k);
-    const auto m = static_cast<Eigen::Index>(held.size());
-    s.C = MatrixXd::Zero(m, nxs_);
-    for (Eigen::Index r = 0; r < m; ++r) s.C(r, held[r]) = 1.0;
-    s.D = MatrixXd::Zero(m, nus);
-    s.e = VectorXd::Zero(m);
   }
+  ocp::Terminal& t = qp_.terminal;
+  t.q = VectorXd::Zero(nxs_);
+  t.e = VectorXd::Zero(t.C.rows());
+  if (total_time_held_) t.e(t.C.rows() - 1) = -pt.c[rows_.total_time_row()];
+}
+
+void StagedNewton::condense(const NewtonPoint& pt) {
+  const int K = static_cast<int>(layout_.intervals.size());
+  qp_.stages.resize(K);
+  maps_.resize(K);
+  for (int k = 0; k < K; ++k) linearize_interval(k, pt);
   // The final point: its held states (the goal), the total time held or its slack's curvature; no node
   // of its own.
   ocp::Terminal& t = qp_.terminal;
-  t.Q = MatrixXd::Zero(nxs_, nxs_);
-  t.q = VectorXd::Zero(nxs_);
-  if (nxs_ > nx) t.Q.bottomRightCorner(2, 2).setConstant(pt.total_time_sigma);
   const std::vector<int> held = held_states(layout_.final_point());
   total_time_held_ = nxs_ > nx && pt.total_time_held;
   const auto m = static_cast<Eigen::Index>(held.size()) + (total_time_held_ ? 1 : 0);
   t.C = MatrixXd::Zero(m, nxs_);
-  t.e = VectorXd::Zero(m);
   for (std::size_t r = 0; r < held.size(); ++r) t.C(static_cast<Eigen::Index>(r), held[r]) = 1.0;
-  if (total_time_held_) {
-    t.C(m - 1, nX) = t.C(m - 1, nx) = 1.0;
-    t.e(m - 1) = -pt.c[rows_.total_time_row()];
-  }
+  if (total_time_held_) t.C(m - 1, nX) = t.C(m - 1, nx) = 1.0;
+  assemble_cost(pt);
+  assemble_vectors(pt);
+  factored_ = false;
 }
+
+void StagedNewton::recondense_sigma(const NewtonPoint& pt) {
+  assemble_cost(pt);
+  assemble_vectors(pt);
+  factored_ = false;
+}
+
+void StagedNewton::recondense_vectors(const NewtonPoint& pt) { assemble_vectors(pt); }
 
 ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double>* lambda_plus) {
   // Refined until the residual stops halving: each step gains about two digits on these QPs.
-  const ocp::RiccatiInfo info = solver_.solve(qp_, solution_, 10);
+  const ocp::RiccatiInfo info = factored_ ? solver_.resolve(qp_, solution_, 10) : solver_.solve(qp_, solution_, 10);
+  factored_ = true;
   dz.assign(layout_.variables(), 0.0);
   if (lambda_plus) lambda_plus->assign(rows_.count(), 0.0);
   if (info.status != ocp::RiccatiStatus::Ok) return info;
@@ -391,25 +449,25 @@ ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double
   return info;
 }
 
-Eigen::VectorXd StagedNewton::interior_multipliers(const Eigen::MatrixXd& M, int n, const Eigen::VectorXd& b) const {
+Eigen::VectorXd StagedNewton::interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b) {
   // M' is block upper triangular in the groups' order: the last group first, each from its own block
   // (the identity where the group does not depend on itself). Solving it densely instead mixes the
   // round-off of the large rows (rotor speeds) into the small ones (position), whose multipliers then
   // miss the stationarity of the states they do not touch by 1e-6 of their size.
   const auto G = state_groups_.size();
-  const std::vector<std::vector<int>> rows = group_rows(state_groups_, n);
+  const std::vector<std::vector<int>>& rows = rows_of_groups(n);
   Eigen::VectorXd pi(b.size());
   for (std::size_t g = G; g-- > 0;) {
     Eigen::VectorXd r = b(rows[g]);
     for (std::size_t h = g + 1; h < G; ++h)
-      if (group_depends_[h][g]) r.noalias() -= M(rows[h], rows[g]).transpose() * pi(rows[h]);
-    if (group_depends_[g][g]) r = M(rows[g], rows[g]).transpose().partialPivLu().solve(r);
+      if (group_depends_[h][g]) r.noalias() -= map.blocks[h * G + g].transpose() * pi(rows[h]);
+    if (group_depends_[g][g]) r = map.lu[g].transpose().solve(r);
     pi(rows[g]) = r;
   }
   return pi;
 }
 
-void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) const {
+void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) {
   // Stationarity in Y: g_Y - M' pi + FA' lambda_end = 0, with g_Y the nodes' gradient at the step; the
   // QP's rows are the integral rows' negatives, which are A times the differential rows.
   const IntervalLayout& iv = layout_.intervals[k];
@@ -423,9 +481,10 @@ void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const 
     for (int l = 1; l < n; ++l) {
       Eigen::VectorXd zl(nZ + 1);
       zl << Y.segment(nX * (l - 1), nX), xi.segment(nx + nU * l, nU), xi(nX);
-      gY.segment(nX * (l - 1), nX) = map.HnX[l - 1] * zl + map.gX[l - 1];
+      const auto ul = static_cast<std::size_t>(l);
+      gY.segment(nX * (l - 1), nX) = map.Hn[ul].topRows<nX>() * zl + map.gn[ul].head<nX>();
     }
-    const Eigen::VectorXd pi = interior_multipliers(map.M, n, gY + map.FA.transpose() * lambda_end);
+    const Eigen::VectorXd pi = interior_multipliers(map, n, gY + map.FA.transpose() * lambda_end);
     for (int j = 1; j < n; ++j) rho.col(j - 1) = -pi.segment(nX * (j - 1), nX);
   }
   for (int l = 0; l < n; ++l) {

@@ -27,6 +27,8 @@
 // (lower = upper: the start, the goal, a waypoint's position, a fixed duration) are equality rows of
 // the stage whose state they are, and S_0 = 0 one of the first stage's.
 
+#include <Eigen/LU>
+
 #include <vector>
 
 #include "collocation_nlp.hpp"
@@ -59,24 +61,41 @@ class StagedNewton {
   StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout);
   /// Builds the staged QP at `point` (condensing every interval).
   void condense(const NewtonPoint& point);
+  /// The same after only `point.sigma` changed since condense() (an inertia correction's delta): the
+  /// intervals' maps and dynamics are kept, their Hessians and the vectors rebuilt.
+  void recondense_sigma(const NewtonPoint& point);
+  /// The same after only `point.grad` and `point.c` changed since the last solve (a second-order
+  /// correction): the vectors rebuilt, and the next solve() reuses that solve's factors.
+  void recondense_vectors(const NewtonPoint& point);
   /// Solves it and writes dz (size layout.variables()) and, when not null, the new defect multipliers
   /// lambda+ (rows as in RowMap: the differential form's, recovered from the integral rows').
   ocp::RiccatiInfo solve(std::vector<double>& dz, std::vector<double>* lambda_plus = nullptr);
   [[nodiscard]] const ocp::StagedQp& qp() const { return qp_; }
 
  private:
-  struct IntervalMap {  // node variables as affine functions of xi = (dX_0, dT, dU), and what the multipliers need
-    Eigen::MatrixXd interior;  ///< 16 (N-1) x (17 + 4N)
-    Eigen::VectorXd interior0;
-    Eigen::MatrixXd M;         ///< the interior rows' matrix, 16 (N-1) square
+  struct IntervalMap {  // node variables as affine functions of xi = (dX_0, dT, dU), and what the vectors and multipliers need
+    Eigen::MatrixXd interior;  ///< Y_xi: 16 (N-1) x (17 + 4N)
+    Eigen::VectorXd interior0; ///< Y0
+    std::vector<Eigen::MatrixXd> blocks;  ///< M's blocks between groups of states, [g * groups + h] (empty: none)
+    std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>> lu;  ///< M's diagonal blocks' factors (where a group depends on itself)
     Eigen::MatrixXd FA;        ///< the end state's dependence on the interior states, 16 x 16 (N-1)
     Eigen::MatrixXd A;         ///< the integral form's matrix, N x N
-    std::vector<Eigen::MatrixXd> HnX;  ///< nodes 1..N-1: the X rows of the node's Hessian over (z, dT), 16 x 21
-    std::vector<Eigen::VectorXd> gX;   ///< nodes 1..N-1: the X part of the gradient
+    using NodeHessian = Eigen::Matrix<double, kOcpVars + 1, kOcpVars + 1>;
+    std::vector<NodeHessian> H0;  ///< nodes 0..N-1: the node's Hessian over (z, dT), without sigma
+    std::vector<NodeHessian> Hn;  ///< ... with sigma
+    std::vector<Eigen::Matrix<double, kOcpVars + 1, 1>> gn;  ///< nodes 0..N-1: the gradient over (z, dT)
   };
   /// pi from M' pi = b, group by group of states (M block lower triangular in their order).
-  Eigen::VectorXd interior_multipliers(const Eigen::MatrixXd& M, int n, const Eigen::VectorXd& b) const;
-  void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) const;
+  Eigen::VectorXd interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b);
+  void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus);
+  /// Interval k's map, dynamics and node Hessians at `point` (the matrices that do not depend on sigma).
+  void linearize_interval(int k, const NewtonPoint& point);
+  /// The stages' Hessians (Q, S, R) and the terminal's, from the node Hessians and `point.sigma`.
+  void assemble_cost(const NewtonPoint& point);
+  /// The stages' vectors (q, r, b, the terminal's e) from `point.grad` and `point.c`.
+  void assemble_vectors(const NewtonPoint& point);
+  /// Y's rows of each group of states for an interval of n points (cached per n).
+  const std::vector<std::vector<int>>& rows_of_groups(int n);
 
   /// Stage k's equality rows: the held components of its state (0..15: X, 16: the duration; at k = 0
   /// in more than one phase, 17: S).
@@ -103,6 +122,8 @@ class StagedNewton {
   /// back (the library's 1e-7) left the position multipliers 1e-4 off (docs/solver.md).
   ocp::RiccatiSolver solver_{1e-9};
   ocp::StagedSolution solution_;
+  bool factored_ = false;  ///< the solver holds the factors of qp_'s matrices (only vectors changed since)
+  std::vector<std::vector<std::vector<int>>> group_rows_;  ///< rows_of_groups' cache, by n
 };
 
 }  // namespace quadjoule::detail

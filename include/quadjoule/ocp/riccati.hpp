@@ -119,6 +119,11 @@ class RiccatiSolver {
   /// passed back are nearly dependent, each step gains about two digits). Refinement stops early when a
   /// step no longer halves the residual (the worse of the last two answers is then dropped).
   RiccatiInfo solve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1);
+  /// Solves a QP whose matrices are those of the last solve() and whose vectors (q, r, b, e) may differ,
+  /// on the factors that solve kept: a backward and a forward pass of vectors, the refinement as in
+  /// solve(). The result's inertia and status are the last factorization's; with no factorization
+  /// before (or another horizon), the status is InvalidInput and nothing is solved.
+  RiccatiInfo resolve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1);
 
  private:
   /// The vectors of a QP (q, r, b, e per stage; q and e at the end), the QP's own or a residual's.
@@ -127,6 +132,8 @@ class RiccatiSolver {
     Eigen::VectorXd qK, eK;
   };
   RiccatiInfo factor(const StagedQp& qp);
+  RiccatiInfo solve_factored(const StagedQp& qp, StagedSolution& out, int refinement_steps);
+  RiccatiInfo factored_;  ///< the last factor()'s status and inertia
   void solve_vectors(const StagedQp& qp, const Vectors& v, StagedSolution& out);
   double rank_tolerance_, pivot_tolerance_;
   std::vector<detail::StageFactors> factors_;  ///< kept between solves (sizes reused)
