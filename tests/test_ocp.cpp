@@ -196,6 +196,38 @@ TEST(Riccati, ConstraintsNoStageCanMeetAlonePassBackToEarlierStages) {
   EXPECT_EQ(info.kkt(), eigen_inertia(W));
 }
 
+TEST(Riccati, ResolvingNewVectorsOnTheKeptFactorsGivesTheDenseSolution) {
+  Generator gen(21);
+  RiccatiSolver solver;
+  StagedSolution s;
+  EXPECT_EQ(solver.resolve(gen.qp(true, false), s).status, RiccatiStatus::InvalidInput) << "nothing factored yet";
+  int compared = 0;
+  for (int c = 0; c < 40; ++c) {
+    StagedQp qp = gen.qp(true, c % 2 == 0);
+    if (solver.solve(qp, s).status != RiccatiStatus::Ok) continue;  // the generator's singular cases
+    for (Stage& st : qp.stages) {  // new vectors, the same matrices
+      st.q = VectorXd::Random(st.q.size());
+      st.r = VectorXd::Random(st.r.size());
+      st.b = VectorXd::Random(st.b.size());
+      st.e = VectorXd::Random(st.e.size());
+    }
+    qp.terminal.q = VectorXd::Random(qp.terminal.q.size());
+    qp.terminal.e = VectorXd::Random(qp.terminal.e.size());
+    const RiccatiInfo info = solver.resolve(qp, s);
+    ASSERT_EQ(info.status, RiccatiStatus::Ok) << "case " << c;
+    VectorXd rhs;
+    const MatrixXd W = dense_kkt(qp, rhs);
+    const Eigen::FullPivLU<MatrixXd> lu(W);
+    const VectorXd sv = Eigen::BDCSVD<MatrixXd>(W).singularValues();
+    if (!lu.isInvertible() || !(sv(0) / sv(sv.size() - 1) < 1e4)) continue;
+    const VectorXd dense = lu.solve(rhs);
+    EXPECT_LT(largest_difference(s, unpack(qp, dense)), 1e-10 * (1.0 + dense.cwiseAbs().maxCoeff())) << "case " << c;
+    EXPECT_EQ(info.kkt(), eigen_inertia(W)) << "case " << c;
+    ++compared;
+  }
+  EXPECT_GT(compared, 10);
+}
+
 TEST(Riccati, RowsNothingCanMeetAreSingularAndMisSizedDataIsInvalid) {
   // x_0 (1 state, no input) asked to equal two different values: rank-deficient constraints.
   StagedQp qp;

@@ -136,6 +136,50 @@ TEST(StagedNewton, TheCondensedRiccatiStepAndItsMultipliersAreThoseOfTheFullKktS
   }
 }
 
+TEST(StagedNewton, RecondensingASigmaOrTheVectorsAloneGivesTheStepOfAFullCondense) {
+  Case c({5, 4, 6, 3, 5}, 4);
+  StagedNewton staged(c.model, c.bounds, *c.layout);
+  staged.condense(c.point);
+  std::vector<double> dz0, lambda0;
+  ASSERT_EQ(staged.solve(dz0, &lambda0).status, ocp::RiccatiStatus::Ok);
+  // A second-order correction's kind of change: new defects and gradient on the same matrices.
+  for (double& v : c.point.c) v *= -0.7;
+  for (double& v : c.point.grad) v += 0.05;
+  staged.recondense_vectors(c.point);
+  std::vector<double> dz1, lambda1;
+  ASSERT_EQ(staged.solve(dz1, &lambda1).status, ocp::RiccatiStatus::Ok);
+  // An inertia correction's: sigma up by delta.
+  for (double& v : c.point.sigma) v += 0.3;
+  staged.recondense_sigma(c.point);
+  std::vector<double> dz2, lambda2;
+  ASSERT_EQ(staged.solve(dz2, &lambda2).status, ocp::RiccatiStatus::Ok);
+  const auto same = [](const std::vector<double>& a, const std::vector<double>& b) {
+    double d = 0.0, m = 0.0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      d = std::max(d, std::abs(a[i] - b[i]));
+      m = std::max(m, std::abs(b[i]));
+    }
+    return d <= 1e-10 * (1.0 + m);
+  };
+  StagedNewton fresh(c.model, c.bounds, *c.layout);
+  fresh.condense(c.point);
+  std::vector<double> dz_ref, lambda_ref;
+  ASSERT_EQ(fresh.solve(dz_ref, &lambda_ref).status, ocp::RiccatiStatus::Ok);
+  EXPECT_TRUE(same(dz2, dz_ref));
+  EXPECT_TRUE(same(lambda2, lambda_ref));
+  const VectorXd full = c.dense_step();
+  std::vector<double> dense(full.data(), full.data() + dz2.size());
+  EXPECT_TRUE(same(dz2, dense)) << "against the dense KKT solve";
+  // The vectors' step differs from the first (the check is not vacuous) and matches its own fresh solve.
+  EXPECT_FALSE(same(dz1, dz0));
+  for (double& v : c.point.sigma) v -= 0.3;
+  StagedNewton fresh1(c.model, c.bounds, *c.layout);
+  fresh1.condense(c.point);
+  ASSERT_EQ(fresh1.solve(dz_ref, &lambda_ref).status, ocp::RiccatiStatus::Ok);
+  EXPECT_TRUE(same(dz1, dz_ref));
+  EXPECT_TRUE(same(lambda1, lambda_ref));
+}
+
 /// The step of a mission through waypoints (one phase each leg) against the dense solve: the stage
 /// state carries the time before the phase, the next duration enters as the last interval's input, the
 /// waypoints' positions are held rows; the total-time row held (a fixed final time) or through its slack.
