@@ -20,12 +20,32 @@ namespace quadjoule::cli {
 
 namespace {
 std::atomic<bool> g_interrupted{false};
-extern "C" void on_sigint(int) { g_interrupted.store(true); }
+std::atomic<int> g_signal{0};
+/// The first SIGINT or SIGTERM raises the stop flag; a second one (the command did not stop soon
+/// enough for whoever sent it) ends the process as the signal's default would.
+extern "C" void on_stop_signal(int sig) {
+  if (g_interrupted.load()) {
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+    return;
+  }
+  g_signal.store(sig);
+  g_interrupted.store(true);
+}
 }  // namespace
 
 const std::atomic<bool>& interrupted() { return g_interrupted; }
-void catch_sigint() { std::signal(SIGINT, on_sigint); }
-void release_sigint() { std::signal(SIGINT, SIG_DFL); }
+void catch_sigint() {
+  std::signal(SIGINT, on_stop_signal);
+  std::signal(SIGTERM, on_stop_signal);
+}
+void release_sigint() {
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+}
+int interrupted_exit_code() {
+  return static_cast<int>(g_signal.load() == SIGTERM ? ExitCode::Terminated : ExitCode::Interrupted);
+}
 
 std::string& out_option(CLI::App* cmd, const std::string& default_dir, const std::string& help) {
   static std::list<std::string> storage;  // one per command, alive as long as the app

@@ -134,11 +134,13 @@ Mission flight_mission(const std::optional<Mission>& mission, const std::string&
                        const Trajectory& plan, bool replan);
 
 /// Ctrl-C for the long commands (plan, mc, tune, compare): between catch_sigint() and release_sigint(), SIGINT
-/// raises interrupted() instead of ending the process, and the command stops at its next step. One flag for
-/// the process (one command runs per process).
+/// or SIGTERM raises interrupted() instead of ending the process, and the command stops at its next step;
+/// a second signal ends the process. One flag for the process (one command runs per process).
 const std::atomic<bool>& interrupted();
 void catch_sigint();
 void release_sigint();
+/// The exit code of a command stopped before it wrote anything: 130 after SIGINT, 143 after SIGTERM.
+int interrupted_exit_code();
 /// catch_sigint() for as long as it lives.
 struct StopOnSigint {
   StopOnSigint() { catch_sigint(); }

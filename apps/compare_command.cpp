@@ -93,7 +93,7 @@ void add_compare_command(CLI::App& app, Common& common, Runner& run) {
       }();
       if (res.interrupted) {
         std::cerr << "quadjoule compare: interrupted; nothing written\n";
-        return static_cast<int>(ExitCode::Interrupted);
+        return interrupted_exit_code();
       }
       add_compare_outputs(files, res);
       files.commit();

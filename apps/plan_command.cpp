@@ -47,7 +47,7 @@ Vec3 as_vec3(const std::vector<double>& v) { return Vec3(v[0], v[1], v[2]); }
 
 int interrupted_exit(const std::string& what) {
   std::cerr << fmt::format("quadjoule plan: interrupted {}; nothing written\n", what);
-  return static_cast<int>(ExitCode::Interrupted);
+  return interrupted_exit_code();
 }
 
 int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const Mission& m) {

@@ -101,7 +101,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.footer(
       "Exit codes: 0 ok, 1 internal error, 2 bad input (nothing written), 3 planner failed,\n"
-      "            4 tracking failed (diverged or never settled), 130 interrupted before anything was written.");
+      "            4 tracking failed (diverged or never settled), 130 (SIGINT) or 143 (SIGTERM) interrupted\n"
+      "            before anything was written; a second signal ends the process at once.");
 
   cli::Common common;
   cli::Runner run;

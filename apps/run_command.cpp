@@ -27,7 +27,7 @@ struct RunCliOptions {
 
 int stopped() {
   std::cerr << "quadjoule run: interrupted; nothing written\n";
-  return static_cast<int>(ExitCode::Interrupted);
+  return interrupted_exit_code();
 }
 
 /// The plan flown with the default preset, the seed preset (on the original study's ideal plant) and the

@@ -85,7 +85,7 @@ int run_track(const Common& common, TrackCliOptions& o) {
   topt.stop = &interrupted();
   const auto stopped = [] {
     std::cerr << "quadjoule track: interrupted; nothing written\n";
-    return static_cast<int>(ExitCode::Interrupted);
+    return interrupted_exit_code();
   };
   const std::optional<Mission> given = load_flight_mission(o.mission_file, p, "track");
   if (events_refused(given, o.mission_file, "track")) return static_cast<int>(ExitCode::SolverFailed);

@@ -543,9 +543,6 @@ TEST(ControllerYaml, KeysOverrideThePresetBadValuesNameTheirLineAndPrintedFilesR
   EXPECT_EQ(d_back.recovery.hold_tilt_limit, 0.85);
 }
 
-// Ctrl-C stops a long flight at its next control step: exit 130, nothing written. The flight is held
-// in the air by a mission event 590 s away and flown on a fine plant step with sensors (about a minute of
-// wall time); track once ignored SIGINT until the flight ended.
 // hover_jerk_max is 0 (linear) or at least 10 m/s^3: the square-root law's demand falls with the square
 // root of the bound, and in the 5 m/s unknown-wind case 1 m/s^3 left 111 of 200 flights never completed.
 TEST(ControllerYaml, TheHoverJerkBoundIsZeroOrWhereTheHoverHolds) {
@@ -562,24 +559,30 @@ TEST(ControllerYaml, TheHoverJerkBoundIsZeroOrWhereTheHoverHolds) {
   }
 }
 
-TEST(TrackCli, CtrlCStopsALongFlightAndWritesNothing) {
+// Ctrl-C (SIGINT) or SIGTERM stops a long flight at its next control step: exit 130 or 143, nothing
+// written. The flight is held in the air by a mission event 590 s away and flown on a fine plant step
+// with sensors (about a minute of wall time); track once ignored SIGINT until the flight ended, and
+// SIGTERM ended it at once with an empty --out.
+TEST(TrackCli, CtrlCOrSigtermStopsALongFlightAndWritesNothing) {
   qjtest::ScratchDir dir("track-sigint");
   const auto plan_dir = dir.path / "plan";
   ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-4 --out " + plan_dir.string()).exit_code, 0);
   const std::string mission = dir.file("hold.yaml", "events:\n  - {t: 590, goal: [10, 25, 15]}\n");
-  const auto out = dir.path / "t";
-  const std::string cmd = "(" + std::string(QUADJOULE_EXE) + " track --plan " + plan_dir.string() + " --mission " + mission +
-                          " --replan --max-extra-time 600 --plant-dt 1e-5 --sensors --out " + out.string() + " > " +
-                          (dir.path / "log.txt").string() + " 2>&1 & pid=$!; sleep 3; kill -INT $pid; wait $pid; echo $? > " +
-                          (dir.path / "rc").string() + ")";
-  ASSERT_EQ(std::system(cmd.c_str()), 0);
-  std::ifstream rc(dir.path / "rc"), log(dir.path / "log.txt");
-  int code = -1;
-  rc >> code;
-  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
-  EXPECT_EQ(code, 130) << text;
-  EXPECT_NE(text.find("quadjoule track: interrupted; nothing written"), std::string::npos) << text;
-  EXPECT_FALSE(std::filesystem::exists(out));
+  for (const auto& [signal, expected] : {std::pair<std::string, int>{"INT", 130}, {"TERM", 143}}) {
+    const auto out = dir.path / ("t_" + signal);
+    const auto log_file = dir.path / ("log_" + signal + ".txt"), rc_file = dir.path / ("rc_" + signal);
+    const std::string cmd = "(" + std::string(QUADJOULE_EXE) + " track --plan " + plan_dir.string() + " --mission " + mission +
+                            " --replan --max-extra-time 600 --plant-dt 1e-5 --sensors --out " + out.string() + " > " + log_file.string() +
+                            " 2>&1 & pid=$!; sleep 3; kill -" + signal + " $pid; wait $pid; echo $? > " + rc_file.string() + ")";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+    std::ifstream rc(rc_file), log(log_file);
+    int code = -1;
+    rc >> code;
+    const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(code, expected) << signal << ": " << text;
+    EXPECT_NE(text.find("quadjoule track: interrupted; nothing written"), std::string::npos) << signal << ": " << text;
+    EXPECT_FALSE(std::filesystem::exists(out)) << signal;
+  }
 }
 
 TEST(TrackCli, WritesOutputsAndRejectsBadControllerFiles) {

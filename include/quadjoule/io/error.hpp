@@ -13,7 +13,8 @@ enum class ExitCode : int {
   BadInput = 2,       ///< a file, key, value or flag is wrong; nothing was written
   SolverFailed = 3,   ///< the planner found no acceptable solution (infeasible, IPOPT failure, limits)
   TrackFailed = 4,    ///< the closed loop diverged or never completed the mission
-  Interrupted = 130,  ///< Ctrl-C before there was anything to publish; nothing was written
+  Interrupted = 130,  ///< Ctrl-C (SIGINT) before there was anything to publish; nothing was written
+  Terminated = 143,   ///< the same after SIGTERM
 };
 
 /// Bad input: the message is one line naming what is wrong and where (file:line: key: ...). Control
