@@ -458,6 +458,22 @@ class InteriorPoint {
     return false;
   }
 
+  /// The barrier objective's directional derivative along the step (dz, ds): its gradient in z (the
+  /// scaled objective's and the bounds' barrier terms) and in the row slacks (their barrier terms). Not
+  /// pt_.grad's: that holds the eliminated rows' Sigma_s (d - s) too, which with a violated obstacle row
+  /// made the slope -4.6e6 against changes of 1e-4 in phi, and Armijo's rule refused every step.
+  [[nodiscard]] double barrier_slope() const {
+    double slope = 0.0;
+    for (int i = 0; i < n_; ++i) {
+      double g = sf_ * e_.grad[i];
+      if (has_lo_[i]) g -= mu_ / (z_[i] - lo_[i]);
+      if (has_hi_[i]) g += mu_ / (hi_[i] - z_[i]);
+      slope += g * dz_[i];
+    }
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) slope += paths_.grad(r, mu_) * paths_.ds[r];
+    return slope;
+  }
+
   /// The slack rows eliminated: J_d' Sigma_s J_d and the rows' curvature on each point's Hessian block
   /// (the total time's Sigma_s on the step's own term), J_d' (Sigma_s (d - s) + grad_s) on the gradient.
   void add_path_terms() {
@@ -645,8 +661,7 @@ class InteriorPoint {
       filter_mu_ = mu_;
     }
     const double theta0 = theta(e_.c, paths_.s), phi0 = barrier_phi(z_, e_, paths_.s), theta_max = 1e4 * std::max(1.0, theta0);
-    double slope = 0.0;
-    for (int i = 0; i < n_; ++i) slope += pt_.grad[i] * dz_[i];
+    const double slope = barrier_slope();
     // IPOPT's comparisons with a round-off margin: a is below b where a - b <= 10 eps |basis|.
     const auto le = [](double a, double b, double basis) { return a - b <= 10.0 * std::numeric_limits<double>::epsilon() * std::abs(basis); };
     const auto in_filter = [&](double th, double ph) {
