@@ -165,6 +165,7 @@ class InteriorPoint {
       nlp_.get_scaling_parameters(obj_scaling, use_x, n_, scaling_.data(), use_g, m_, gs.data());
     }
     mu_ = settings.mu_init;
+    free_mode_ = settings.adaptive_mu;
     start_inside_bounds();
     paths_.init(bounds, layout, rows_, evaluate(nlp_, z_, m_).c);
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) lambda_[paths_.rows[r].row] = paths_.y[r];
@@ -245,8 +246,8 @@ class InteriorPoint {
         out.acceptable = true;
         break;
       }
-      while (mu_ > mu_min() && errors(mu_) <= 10.0 * mu_)
-        mu_ = std::max(mu_min(), std::min(0.2 * mu_, std::pow(mu_, 1.5)));
+      if (free_mode_) free_mode_ = free_progress(out.kkt_error);
+      if (!free_mode_) monotone_update(out.kkt_error);
       if (!newton_step()) {
         out.message = fmt::format("no step with a positive definite reduced Hessian at iteration {}", it);
         break;
@@ -276,6 +277,11 @@ class InteriorPoint {
         out.converged = out.acceptable = true;
         break;
       }
+      if (!found && free_mode_) {  // the free barrier went too low for the step: the monotone one from here
+        leave_free_mode(out.kkt_error);
+        continue;
+      }
+
       if (!found) {
         out.message = fmt::format("the line search found no acceptable step at iteration {}", it);
         break;
@@ -408,7 +414,9 @@ class InteriorPoint {
   }
 
   /// The barrier problem's Newton step, with delta I added while the reduced Hessian is not positive
-  /// definite (first 1e-4, or a third of the last delta, then 8 times more each try).
+  /// definite (first 1e-4, or a third of the last delta, then 8 times more each try). In the free mode
+  /// the matrix is factored once for two steps: the affine one (mu = 0) that chooses the barrier, and
+  /// the step at that barrier.
   bool newton_step() {
     pt_.z = z_;
     pt_.lambda = lambda_;
@@ -416,20 +424,14 @@ class InteriorPoint {
     if (total_held_) pt_.c[rows_.total_time_row()] = held_total_residual(e_.c);
     pt_.total_time_held = total_held_;
     pt_.obj_factor = sf_;
-    pt_.grad.resize(n_);
     std::vector<double> sigma(n_, 0.0);
     for (int i = 0; i < n_; ++i) {
-      double g = sf_ * e_.grad[i];
-      if (has_lo_[i]) {
-        sigma[i] += zl_[i] / (z_[i] - lo_[i]);
-        g -= mu_ / (z_[i] - lo_[i]);
-      }
-      if (has_hi_[i]) {
-        sigma[i] += zu_[i] / (hi_[i] - z_[i]);
-        g += mu_ / (hi_[i] - z_[i]);
-      }
-      pt_.grad[i] = g;
+      if (has_lo_[i]) sigma[i] += zl_[i] / (z_[i] - lo_[i]);
+      if (has_hi_[i]) sigma[i] += zu_[i] / (hi_[i] - z_[i]);
     }
+    const double mu_kept = mu_;
+    if (free_mode_) mu_ = 0.0;  // the affine step first
+    barrier_gradient();
     add_path_terms();
     // After a step the line search cut below 10 % (on a cold mesh, after three in a row), the next
     // steps start damped: delta 1e-4, ten times more for each further cut step in a row. A nearly flat
@@ -439,7 +441,8 @@ class InteriorPoint {
     // waits longer: damped from its first short step, survey_20's first mesh took 82 iterations.
     const int cut_steps = settings_.start ? 1 : 3;
     double delta = short_steps_ >= cut_steps && alpha_ < 0.1 ? 1e-4 * std::pow(10.0, short_steps_ - cut_steps) : 0.0;
-    for (int tries = 0; tries < 30; ++tries) {
+    bool found = false;
+    for (int tries = 0; tries < 30 && !found; ++tries) {
       pt_.sigma = sigma;
       for (int i = 0; i < n_; ++i) pt_.sigma[i] += delta * scaling_[i] * scaling_[i];
       if (tries == 0) {
@@ -450,12 +453,26 @@ class InteriorPoint {
       info_ = newton_.solve(dz_, &lambda_plus_);
       if (info_.convex()) {
         delta_last_ = delta;
-        path_steps(dz_, lambda_plus_);
-        return true;
+        found = true;
+      } else {
+        delta = delta == 0.0 ? (delta_last_ > 0.0 ? std::max(1e-20, delta_last_ / 3.0) : 1e-4) : 8.0 * delta;
       }
-      delta = delta == 0.0 ? (delta_last_ > 0.0 ? std::max(1e-20, delta_last_ / 3.0) : 1e-4) : 8.0 * delta;
     }
-    return false;
+    if (!found) {
+      mu_ = mu_kept;
+      return false;
+    }
+    path_steps(dz_, lambda_plus_);
+    if (free_mode_) {  // the barrier from the affine step, then the step at it on the same factors
+      mu_ = probed_mu();
+      barrier_gradient();
+      add_path_terms();
+      newton_.recondense_vectors(pt_);
+      info_ = newton_.solve(dz_, &lambda_plus_);
+      if (info_.status != ocp::RiccatiStatus::Ok) return false;
+      path_steps(dz_, lambda_plus_);
+    }
+    return true;
   }
 
   /// The barrier objective's directional derivative along the step (dz, ds): its gradient in z (the
@@ -472,6 +489,120 @@ class InteriorPoint {
     }
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) slope += paths_.grad(r, mu_) * paths_.ds[r];
     return slope;
+  }
+
+  /// pt_.grad: the objective's gradient and the bounds' barrier terms at mu_.
+  void barrier_gradient() {
+    pt_.grad.resize(n_);
+    for (int i = 0; i < n_; ++i) {
+      double g = sf_ * e_.grad[i];
+      if (has_lo_[i]) g -= mu_ / (z_[i] - lo_[i]);
+      if (has_hi_[i]) g += mu_ / (hi_[i] - z_[i]);
+      pt_.grad[i] = g;
+    }
+  }
+
+  /// The average complementarity of the bounds and the row slacks at the step (alpha_p, alpha_d) along
+  /// (dz, ds) and the multipliers' affine steps (0, 0: at the current point).
+  [[nodiscard]] double average_complementarity(double alpha_p, double alpha_d) const {
+    double sum = 0.0;
+    int count = 0;
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i]) {
+        const double sl = z_[i] - lo_[i], d = -zl_[i] - zl_[i] / sl * dz_[i];
+        sum += (sl + alpha_p * dz_[i]) * (zl_[i] + alpha_d * d);
+        ++count;
+      }
+      if (has_hi_[i]) {
+        const double sl = hi_[i] - z_[i], d = -zu_[i] + zu_[i] / sl * dz_[i];
+        sum += (sl - alpha_p * dz_[i]) * (zu_[i] + alpha_d * d);
+        ++count;
+      }
+    }
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      const double ds = paths_.ds[r];
+      if (w.has_lo) {
+        const double sl = paths_.s[r] - w.lo, d = -paths_.vl[r] - paths_.vl[r] / sl * ds;
+        sum += (sl + alpha_p * ds) * (paths_.vl[r] + alpha_d * d);
+        ++count;
+      }
+      if (w.has_hi) {
+        const double sl = w.hi - paths_.s[r], d = -paths_.vu[r] + paths_.vu[r] / sl * ds;
+        sum += (sl - alpha_p * ds) * (paths_.vu[r] + alpha_d * d);
+        ++count;
+      }
+    }
+    return count > 0 ? sum / count : 0.0;
+  }
+
+  /// Mehrotra's probing (IPOPT's mu_oracle probing): from the affine step in dz_ (mu = 0), the largest
+  /// steps to the bounds (primal and dual, tau = 1) and the complementarity they would reach, mu_aff;
+  /// the barrier is sigma mu_avg with sigma = (mu_aff / mu_avg)^3, within [mu_min, mu_max].
+  [[nodiscard]] double probed_mu() {
+    const double keep_tau = tau_;
+    tau_ = 1.0;
+    const double ap = primal_step_bound(dz_, paths_.ds);
+    tau_ = keep_tau;
+    double ad = 1.0;
+    const auto dual_bound = [&](double v, double d) {
+      if (d < 0.0) ad = std::min(ad, -v / d);
+    };
+    for (int i = 0; i < n_; ++i) {
+      if (has_lo_[i]) dual_bound(zl_[i], -zl_[i] - zl_[i] / (z_[i] - lo_[i]) * dz_[i]);
+      if (has_hi_[i]) dual_bound(zu_[i], -zu_[i] + zu_[i] / (hi_[i] - z_[i]) * dz_[i]);
+    }
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      if (w.has_lo) dual_bound(paths_.vl[r], -paths_.vl[r] - paths_.vl[r] / (paths_.s[r] - w.lo) * paths_.ds[r]);
+      if (w.has_hi) dual_bound(paths_.vu[r], -paths_.vu[r] + paths_.vu[r] / (w.hi - paths_.s[r]) * paths_.ds[r]);
+    }
+    const double avg = average_complementarity(0.0, 0.0);
+    if (!(avg > 0.0)) return mu_min();
+    const double ratio = std::clamp(average_complementarity(ap, ad) / avg, 0.0, 1.0);
+    return std::clamp(ratio * ratio * ratio * avg, mu_min(), mu_max());
+  }
+
+  /// The free mode goes on while the NLP's KKT error falls: below 0.9999 of the largest of the last 4
+  /// iterations' (IPOPT's kkt-error globalization of its adaptive barrier). Otherwise the monotone mode
+  /// takes over from 0.8 times the average complementarity.
+  bool free_progress(double kkt) {
+    const bool progress = free_refs_.size() < 4 || kkt <= 0.9999 * *std::max_element(free_refs_.begin(), free_refs_.end());
+    if (!progress) {
+      leave_free_mode(kkt);
+      return false;
+    }
+    free_refs_.push_back(kkt);
+    if (free_refs_.size() > 4) free_refs_.erase(free_refs_.begin());
+    return true;
+  }
+
+  /// The free mode's largest barrier: the starting one. (IPOPT's, 1000 times the first average
+  /// complementarity, took the default mission's first mesh to mu 34-310, steps regularized by delta
+  /// up to 7e4, and a line search that failed at the 21st iteration.)
+  [[nodiscard]] double mu_max() const { return settings_.mu_init; }
+
+  /// To the monotone mode, from 10 times the average complementarity (IPOPT's 0.8 left forest's first
+  /// mesh at a barrier too small for its steps: the line search failed there and IPOPT took the mesh).
+  void leave_free_mode(double kkt) {
+    mu_ = std::clamp(10.0 * average_complementarity(0.0, 0.0), mu_min(), mu_max());
+    monotone_ref_ = kkt;
+    free_refs_.clear();
+    free_mode_ = false;
+  }
+
+  /// The monotone barrier: mu <- max(mu_min, min(0.2 mu, mu^1.5)) while the barrier problem is solved
+  /// to 10 mu. A solve that began adaptive goes back to the free mode once a barrier problem is solved
+  /// with the NLP's KKT error below 0.9999 of its value at the switch.
+  void monotone_update(double kkt) {
+    while (mu_ > mu_min() && errors(mu_) <= 10.0 * mu_) {
+      if (settings_.adaptive_mu && kkt <= 0.9999 * monotone_ref_) {
+        free_mode_ = true;
+        free_refs_.assign(1, kkt);
+        return;
+      }
+      mu_ = std::max(mu_min(), std::min(0.2 * mu_, std::pow(mu_, 1.5)));
+    }
   }
 
   /// The slack rows eliminated: J_d' Sigma_s J_d and the rows' curvature on each point's Hessian block
@@ -750,6 +881,9 @@ class InteriorPoint {
   int acceptable_ = 0, tiny_steps_ = 0, short_steps_ = 0, failed_watchdogs_ = 0;
   bool tiny_step_ = false;
   double mu_ = 0.1, delta_last_ = 0.0, tau_ = 0.99, alpha_ = 1.0, alpha_z_ = 1.0, filter_mu_ = -1.0;
+  bool free_mode_ = false;          ///< the adaptive barrier's free mode: mu from probing each iteration
+  std::vector<double> free_refs_;   ///< the free mode's last KKT errors
+  double monotone_ref_ = 0.0;       ///< the KKT error when the monotone mode took over
   std::vector<std::pair<double, double>> filter_;
 };
 

@@ -3,7 +3,8 @@
 // from the staged Riccati solve (staged_newton.hpp; docs/solver.md). The barrier problem
 //   min s_f f(z) - mu sum log(z - lo) - mu sum log(hi - z)   s.t.  c(z) = 0
 // is solved for a falling mu (monotone: mu <- max(mu_min, min(0.2 mu, mu^1.5)) once its own error is
-// below 10 mu; mu_min is tol / 10 unless set), each step [W + Sigma + delta I, J'; J, 0] (dz, lambda+) =
+// below 10 mu; mu_min is tol / 10 unless set; or adaptive, settings.adaptive_mu: Mehrotra's probing
+// while the KKT error falls, the monotone rule otherwise), each step [W + Sigma + delta I, J'; J, 0] (dz, lambda+) =
 // -(grad, c) with Sigma the bound multipliers over the slacks and delta > 0 only while the reduced
 // Hessian is not positive definite (inertia correction; delta I in IPOPT's scaled variables, so
 // delta / scale^2 on each); the step is cut to the fraction-to-boundary rule and then by backtracking on
@@ -31,6 +32,9 @@ struct InteriorPointSettings {
   int max_iterations = 200;
   double mu_init = 0.1;
   double mu_min = 0.0;         ///< the final barrier (0: tolerance / 10)
+  /// The adaptive barrier: mu chosen each iteration by Mehrotra's probing while the KKT error falls,
+  /// the monotone barrier otherwise (IPOPT's mu_strategy adaptive with mu_oracle probing).
+  bool adaptive_mu = false;
   /// A warm start: the unscaled NLP's multipliers (IPOPT's layout), null for none; with it the start
   /// point is pushed into its bounds by `warm_push` relative instead of 1e-2.
   const Multipliers* start = nullptr;

@@ -43,7 +43,8 @@ struct MeshSolveRequest {
   /// s of wall time left, asked at the start of each attempt (a cold retry gets what the warm try left)
   std::function<double()> budget = [] { return 1e20; };
   const Multipliers* warm = nullptr;  ///< start multipliers (warm start), or null for a cold start
-  bool near_replan = false;       ///< a re-plan's first mesh from a guess that is nearly the answer
+  bool replan = false;            ///< a re-plan's first mesh (its guess the previous plan's remainder)
+  bool near_replan = false;       ///< ... from a guess that is nearly the answer
   double near_mu_init = 1e-8;     ///< its monotone barrier's starting mu
 };
 

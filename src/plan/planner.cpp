@@ -224,6 +224,30 @@ AfterSolve after_solved_mesh(const PlannerSettings& settings, const MeshIteratio
   return AfterSolve::Refine;
 }
 
+/// quadjoule's interior point on one mesh: warm from the request's multipliers, or cold.
+InteriorPointResult riccati_attempt(const PlannerSettings& settings, const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,
+                                    const std::vector<double>& z0, const MeshSolveRequest& request, bool warm) {
+  InteriorPointSettings ips;
+  ips.tolerance = std::max(request.tolerance, 1e-9);
+  ips.max_iterations = std::min(settings.max_nlp_iterations, 300);
+  ips.start = warm ? request.warm : nullptr;
+  // Warm: at the final barrier, tol / 1000 (docs/solver.md: at tol / 10 the barrier's pull off the
+  // bounds held long_1km's warm meshes 0.5-1.5 J above the optimum, growing with the nodes, and the
+  // refinement chased that error to 471 intervals against IPOPT's 100); a re-plan's first mesh from a
+  // guess that is nearly its answer: from the re-plan's small barrier, as IPOPT is.
+  ips.mu_min = warm ? ips.tolerance / 1000.0 : 0.0;
+  ips.mu_init = warm ? ips.mu_min : request.near_replan ? std::max(request.near_mu_init, ips.tolerance / 10.0) : 0.1;
+  // A re-plan's first mesh from a guess that is not nearly its answer (a new wind, a moved goal): the
+  // adaptive barrier (docs/solver.md: bench_replan in a 5 m/s wind p50 70 -> 54 ms, p95 175 -> 152 ms).
+  // The plan's own first mesh keeps the monotone one: adaptive there was faster on most missions but
+  // sent survey_20 from 5 to 24 s and long_2km from 1 to 2.9 s (a later warm mesh failed and went to
+  // IPOPT), and the random missions' median from 0.59 to 0.63 s.
+  ips.adaptive_mu = !warm && request.replan && !request.near_replan;
+  ips.stop = settings.stop;
+  ips.time_limit = std::min(settings.max_cpu_seconds, request.budget());
+  return solve_interior_point(model, bounds, layout, z0, ips);
+}
+
 /// One mesh's NLP: quadjoule's interior point where asked for, IPOPT otherwise
 /// or when it does not converge. `used` receives "riccati", "ipopt" or "ipopt (fallback)". The interior
 /// point stops at the stop flag and the mesh's time budget as IPOPT does, with no fallback.
@@ -231,19 +255,7 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, co
                      const Layout& layout, const std::vector<double>& z0, const MeshSolveRequest& request, std::string& used) {
   used = "ipopt";
   if (settings.solver == PlanSolver::Riccati) {
-    InteriorPointSettings ips;
-    ips.tolerance = std::max(request.tolerance, 1e-9);
-    ips.max_iterations = std::min(settings.max_nlp_iterations, 300);
-    ips.start = request.warm;
-    // Warm: at the final barrier, tol / 1000 (docs/solver.md: at tol / 10 the barrier's pull off the
-    // bounds held long_1km's warm meshes 0.5-1.5 J above the optimum, growing with the nodes, and the
-    // refinement chased that error to 471 intervals against IPOPT's 100); a re-plan's first mesh from a
-    // guess that is nearly its answer: from the re-plan's small barrier, as IPOPT is.
-    ips.mu_min = request.warm ? ips.tolerance / 1000.0 : 0.0;
-    ips.mu_init = request.warm ? ips.mu_min : request.near_replan ? std::max(request.near_mu_init, ips.tolerance / 10.0) : 0.1;
-    ips.stop = settings.stop;
-    ips.time_limit = std::min(settings.max_cpu_seconds, request.budget());
-    InteriorPointResult r = solve_interior_point(model, bounds, layout, z0, ips);
+    InteriorPointResult r = riccati_attempt(settings, model, bounds, layout, z0, request, request.warm != nullptr);
     if (r.timed_out) {  // as IPOPT's time limit: no fallback, the planner keeps its best mesh
       MeshSolve s;
       s.status = MeshSolveStatus::TimedOut;
@@ -340,7 +352,8 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
     request.tolerance = tol;
     request.budget = [&] { return settings.time_limit > 0.0 ? std::max(1e-3, settings.time_limit - clock.elapsed()) : 1e20; };
     request.warm = settings.warm_start && r.density ? &warm_start : nullptr;
-    request.near_replan = from && from->previous && from->near && !r.last_layout;
+    request.replan = from && from->previous && !r.last_layout;
+    request.near_replan = request.replan && from->near;
     request.near_mu_init = from ? from->mu_init : 0.0;
     const Stopwatch mesh_clock;
     MeshIterationInfo mi;
