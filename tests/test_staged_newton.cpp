@@ -225,8 +225,8 @@ TEST(StagedNewton, ThroughWaypointsTheStepIsThatOfTheFullKktSystem) {
 namespace quadjoule::detail {
 namespace {
 
-void expect_ipopts_optimum(const Case& c, const char* what) {
-  const InteriorPointResult ours = solve_interior_point(c.model, c.bounds, *c.layout, c.point.z);
+void expect_ipopts_optimum(const Case& c, const char* what, const InteriorPointSettings& ours_settings = {}) {
+  const InteriorPointResult ours = solve_interior_point(c.model, c.bounds, *c.layout, c.point.z, ours_settings);
   ASSERT_TRUE(ours.converged) << what << ": " << ours.message;
   PlannerSettings settings;
   IpoptMeshSolver ipopt(settings);
@@ -243,6 +243,14 @@ void expect_ipopts_optimum(const Case& c, const char* what) {
 }
 
 TEST(InteriorPoint, OnAFixedMeshItFindsIpoptsOptimum) { expect_ipopts_optimum(Case(std::vector<int>(12, 5), 4), "seed model"); }
+
+TEST(InteriorPoint, WithTheAdaptiveBarrierItFindsIpoptsOptimum) {
+  InteriorPointSettings adaptive;
+  adaptive.adaptive_mu = true;
+  expect_ipopts_optimum(Case(std::vector<int>(12, 5), 4), "seed model, adaptive barrier", adaptive);
+  const Params drag = load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml");
+  expect_ipopts_optimum(Case(std::vector<int>(12, 5), 5, &drag), "drag model, adaptive barrier", adaptive);
+}
 
 TEST(InteriorPoint, WithPathRowsTheSpeedBoundAndAnObstacleItFindsIpoptsOptimum) {
   const Params built_in;  // the 15 m/s speed bound: a path row at every point, not active
