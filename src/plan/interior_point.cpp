@@ -249,7 +249,8 @@ class InteriorPoint {
       if (free_mode_) free_mode_ = free_progress(out.kkt_error);
       if (!free_mode_) monotone_update(out.kkt_error);
       if (!newton_step()) {
-        out.message = fmt::format("no step with a positive definite reduced Hessian at iteration {}", it);
+        out.message = fmt::format("no step with a positive definite reduced Hessian at iteration {} (the last solve: {}, {} negative, {} zero)", it,
+                                  ocp::to_string(info_.status), info_.reduced_hessian.negative, info_.reduced_hessian.zero);
         break;
       }
       fraction_to_boundary();
@@ -636,7 +637,7 @@ class InteriorPoint {
   }
 
   /// The slacks' steps and the slack rows' new multipliers from a step dz.
-  void path_steps(const std::vector<double>& dz, std::vector<double>& lambda_plus) {
+  void path_steps(const std::vector<double>& dz, std::vector<double>& lambda_plus, const std::vector<double>* residual = nullptr) {
     paths_.ds.assign(paths_.rows.size(), 0.0);
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       const auto& w = paths_.rows[r];
@@ -649,7 +650,7 @@ class InteriorPoint {
         const auto g = PathSlacks::row_gradient(pc, z_.data() + base);
         for (int t = 0; t < pc.n_terms; ++t) jdz += g[static_cast<std::size_t>(t)] * dz[base + pc.terms[static_cast<std::size_t>(t)].col];
       }
-      paths_.ds[r] = jdz + e_.c[w.row] - paths_.s[r];
+      paths_.ds[r] = jdz + (residual ? (*residual)[r] : e_.c[w.row] - paths_.s[r]);
       lambda_plus[w.row] = paths_.sigma(r) * paths_.ds[r] + paths_.grad(r, mu_);
     }
   }
@@ -763,9 +764,25 @@ class InteriorPoint {
     NewtonPoint soc = pt_;
     for (int r = 0; r < m_; ++r) soc.c[r] = alpha_ * e_.c[r] + et.c[r];
     if (total_held_) soc.c[rows_.total_time_row()] = alpha_ * held_total_residual(e_.c) + held_total_residual(et.c);
+    // The slack rows' residuals corrected likewise, alpha (d - s) + (d - s) at the trial, through the
+    // gradient terms that eliminated them (their Sigma_s times the residual's change).
+    std::vector<double> residual(paths_.rows.size());
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      residual[r] = alpha_ * (e_.c[w.row] - paths_.s[r]) + et.c[w.row] - trial_s_[r];
+      const double change = paths_.sigma(r) * (residual[r] - (e_.c[w.row] - paths_.s[r]));
+      if (w.family < 0) {
+        for (int p = 0; p < layout_.phases; ++p) soc.grad[layout_.duration_col(p)] += change;
+        continue;
+      }
+      const PathConstraint& pc = bounds_.path[w.family];
+      const int base = layout_.state_col(w.point);
+      const auto g = PathSlacks::row_gradient(pc, z_.data() + base);
+      for (int a = 0; a < pc.n_terms; ++a) soc.grad[base + pc.terms[static_cast<std::size_t>(a)].col] += g[static_cast<std::size_t>(a)] * change;
+    }
     newton_.recondense_vectors(soc);  // the step's matrices, its factors reused
     if (newton_.solve(dz, &lambda).status != ocp::RiccatiStatus::Ok) return false;
-    path_steps(dz, lambda);
+    path_steps(dz, lambda, &residual);
     const double a = primal_step_bound(dz, paths_.ds);  // the corrected step cut to the fraction to the boundary
     for (double& v : dz) v *= a;
     for (double& v : paths_.ds) v *= a;
