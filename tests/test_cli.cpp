@@ -51,7 +51,7 @@ TEST(Cli, DocsCliListsEverySubcommandAndEveryExitCode) {
     EXPECT_NE(doc.find("| `" + name), std::string::npos) << "docs/cli.md has no row for " << name;
   }
   EXPECT_EQ(listed, 10);
-  for (const char* code : {"| 0 | `Ok`", "| 1 | `Internal`", "| 2 | `BadInput`", "| 3 | `SolverFailed`", "| 4 | `TrackFailed`", "| 130 | `Interrupted`"})
+  for (const char* code : {"| 0 | `Ok`", "| 1 | `Internal`", "| 2 | `BadInput`", "| 3 | `SolverFailed`", "| 4 | `TrackFailed`", "| 130 | `Interrupted`", "| 143 | `Terminated`"})
     EXPECT_NE(doc.find(code), std::string::npos) << code;
 }
 
