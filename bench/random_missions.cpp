@@ -10,6 +10,7 @@
 // draws use only the 64-bit Mersenne Twister's raw output, so a seed gives the same files everywhere.
 #include <fmt/format.h>
 
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -111,10 +112,19 @@ int main(int argc, char** argv) {
     }
     if (a == "--out" && has_value) {
       out = argv[++i];
-    } else if (a == "--seed" && has_value) {
-      seed = std::strtoull(argv[++i], nullptr, 10);
-    } else if (a == "--count" && has_value) {
-      count = std::atoi(argv[++i]);
+    } else if ((a == "--seed" || a == "--count") && has_value) {
+      const std::string v = argv[++i];
+      unsigned long long n = 0;
+      const auto [end, err] = std::from_chars(v.data(), v.data() + v.size(), n);
+      if (err != std::errc() || end != v.data() + v.size()) {
+        std::cerr << "random_missions: " << a << ": '" << v << "' is not a whole number\n";
+        return 2;
+      }
+      if (a == "--seed") {
+        seed = n;
+      } else {
+        count = n > 10000 ? 10001 : static_cast<int>(n);
+      }
     } else {
       std::cerr << "random_missions: unknown or incomplete argument '" << a << "'\n";
       usage(std::cerr);
@@ -125,7 +135,12 @@ int main(int argc, char** argv) {
     std::cerr << "random_missions: --out DIR is required and --count must be 1-10000\n";
     return 2;
   }
-  std::filesystem::create_directories(out);
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec) {
+    std::cerr << "random_missions: --out " << out << ": cannot create the directory (" << ec.message() << ")\n";
+    return 2;
+  }
   Draw d{std::mt19937_64(seed)};
   for (int k = 0; k < count; ++k) {
     const std::filesystem::path file = std::filesystem::path(out) / fmt::format("random_{:03d}_{:03d}.yaml", seed, k);
@@ -138,7 +153,11 @@ int main(int argc, char** argv) {
         return 2;
       }
     }
-    std::filesystem::rename(tmp, file);
+    std::filesystem::rename(tmp, file, ec);
+    if (ec) {
+      std::cerr << "random_missions: cannot rename " << tmp.string() << " to " << file.string() << " (" << ec.message() << ")\n";
+      return 2;
+    }
   }
   std::cout << fmt::format("wrote {} missions to {}\n", count, out);
   return 0;
