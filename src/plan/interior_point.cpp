@@ -186,16 +186,16 @@ class InteriorPoint {
   /// IPOPT's slack move: a slack that the fraction to the boundary (tau = 1 - mu) left below eps^0.75 of
   /// its bound's size, where round-off would zero it, has its bound moved out to that distance.
   void keep_slacks() {
-    const double move = std::pow(std::numeric_limits<double>::epsilon(), 0.75);
-    for (int i = 0; i < n_; ++i) {
-      if (has_lo_[i] && z_[i] - lo_[i] < move * std::max(1.0, std::abs(lo_[i]))) lo_[i] = z_[i] - move * std::max(1.0, std::abs(lo_[i]));
-      if (has_hi_[i] && hi_[i] - z_[i] < move * std::max(1.0, std::abs(hi_[i]))) hi_[i] = z_[i] + move * std::max(1.0, std::abs(hi_[i]));
-    }
+    // The bounds of x (those it has) moved out to keep x at least eps^0.75 of their size away.
+    const auto keep_off = [](double x, bool has_lo, double& lo, bool has_hi, double& hi) {
+      const double move = std::pow(std::numeric_limits<double>::epsilon(), 0.75);
+      if (has_lo && x - lo < move * std::max(1.0, std::abs(lo))) lo = x - move * std::max(1.0, std::abs(lo));
+      if (has_hi && hi - x < move * std::max(1.0, std::abs(hi))) hi = x + move * std::max(1.0, std::abs(hi));
+    };
+    for (int i = 0; i < n_; ++i) keep_off(z_[i], has_lo_[i], lo_[i], has_hi_[i], hi_[i]);
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       auto& w = paths_.rows[r];
-      const double s = paths_.s[r];
-      if (w.has_lo && s - w.lo < move * std::max(1.0, std::abs(w.lo))) w.lo = s - move * std::max(1.0, std::abs(w.lo));
-      if (w.has_hi && w.hi - s < move * std::max(1.0, std::abs(w.hi))) w.hi = s + move * std::max(1.0, std::abs(w.hi));
+      keep_off(paths_.s[r], w.has_lo, w.lo, w.has_hi, w.hi);
     }
   }
 
