@@ -566,7 +566,7 @@ class InteriorPoint {
 
   /// The free mode goes on while the NLP's KKT error falls: below 0.9999 of the largest of the last 4
   /// iterations' (IPOPT's kkt-error globalization of its adaptive barrier). Otherwise the monotone mode
-  /// takes over from 0.8 times the average complementarity.
+  /// takes over (leave_free_mode).
   bool free_progress(double kkt) {
     const bool progress = free_refs_.size() < 4 || kkt <= 0.9999 * *std::max_element(free_refs_.begin(), free_refs_.end());
     if (!progress) {
