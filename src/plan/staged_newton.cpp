@@ -235,6 +235,21 @@ const std::vector<std::vector<int>>& StagedNewton::rows_of_groups(int n) {
   return rows;
 }
 
+template <typename Rhs>
+Rhs StagedNewton::interior_solve(const IntervalMap& map, int n, const Rhs& rhs) {
+  const auto G = state_groups_.size();
+  const std::vector<std::vector<int>>& rows = rows_of_groups(n);
+  Rhs Y(rhs.rows(), rhs.cols());
+  for (std::size_t g = 0; g < G; ++g) {
+    Rhs r = rhs(rows[g], Eigen::all);
+    for (std::size_t h = 0; h < g; ++h)
+      if (group_depends_[g][h]) r.noalias() -= map.blocks[g * G + h] * Y(rows[h], Eigen::all);
+    if (group_depends_[g][g]) r = map.lu[g].solve(r);
+    Y(rows[g], Eigen::all) = r;
+  }
+  return Y;
+}
+
 void StagedNewton::linearize_interval(int k, const NewtonPoint& pt) {
   const IntervalLayout& iv = layout_.intervals[k];
   const IntervalData d = interval_data(model_, layout_, rows_, iv, pt);
@@ -249,23 +264,17 @@ void StagedNewton::linearize_interval(int k, const NewtonPoint& pt) {
   map.blocks.assign(G * G, MatrixXd());
   map.lu.assign(G, Eigen::PartialPivLU<MatrixXd>());
   if (ni > 0) {
-    MatrixXd E(ni, nxi);
-    for (int j = 1; j < n; ++j) E.middleRows(nX * (j - 1), nX) = integral_row(d, j);
-    const std::vector<std::vector<int>>& rows = rows_of_groups(n);
     for (std::size_t g = 0; g < G; ++g) {
-      MatrixXd r = E(rows[g], Eigen::all);
       for (std::size_t h = 0; h < g; ++h)
-        if (group_depends_[g][h]) {
-          map.blocks[g * G + h] = interior_block(d, state_groups_[g], state_groups_[h], false);
-          r.noalias() -= map.blocks[g * G + h] * map.interior(rows[h], Eigen::all);
-        }
+        if (group_depends_[g][h]) map.blocks[g * G + h] = interior_block(d, state_groups_[g], state_groups_[h], false);
       if (group_depends_[g][g]) {  // otherwise no state of the group depends on the group: its block is the identity
         map.blocks[g * G + g] = interior_block(d, state_groups_[g], state_groups_[g], true);
         map.lu[g].compute(map.blocks[g * G + g]);
-        r = map.lu[g].solve(r);
       }
-      map.interior(rows[g], Eigen::all) = r;
     }
+    MatrixXd E(ni, nxi);
+    for (int j = 1; j < n; ++j) E.middleRows(nX * (j - 1), nX) = integral_row(d, j);
+    map.interior = interior_solve<MatrixXd>(map, n, E);
   }
   // The stage's dynamics: dX_n = E_n xi + e_n + FA Y, FA_l = tau T A_{n-1,l} Fx_l; dT carried on, or (the
   // last interval of a phase) the next phase's duration taken from the stage's last input and S + T
@@ -332,7 +341,6 @@ void StagedNewton::assemble_cost(const NewtonPoint& pt) {
 
 void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
   const int K = static_cast<int>(layout_.intervals.size());
-  const auto G = state_groups_.size();
   for (int k = 0; k < K; ++k) {
     const IntervalLayout& iv = layout_.intervals[k];
     IntervalMap& map = maps_[k];
@@ -344,17 +352,7 @@ void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
     }
     // Y0 from M Y0 = -chat (interior rows), on M's kept blocks.
     map.interior0 = VectorXd::Zero(ni);
-    if (ni > 0) {
-      const VectorXd e = -Eigen::Map<const VectorXd>(chat.data(), ni);
-      const std::vector<std::vector<int>>& rows = rows_of_groups(n);
-      for (std::size_t g = 0; g < G; ++g) {
-        VectorXd r = e(rows[g]);
-        for (std::size_t h = 0; h < g; ++h)
-          if (group_depends_[g][h]) r.noalias() -= map.blocks[g * G + h] * map.interior0(rows[h]);
-        if (group_depends_[g][g]) r = map.lu[g].solve(r);
-        map.interior0(rows[g]) = r;
-      }
-    }
+    if (ni > 0) map.interior0 = interior_solve<VectorXd>(map, n, -Eigen::Map<const VectorXd>(chat.data(), ni));
     ocp::Stage& s = qp_.stages[k];
     s.b = VectorXd::Zero(nxs_);
     s.b.head(nX) = -chat.col(n - 1);
@@ -403,9 +401,7 @@ void StagedNewton::condense(const NewtonPoint& pt) {
   t.C = MatrixXd::Zero(m, nxs_);
   for (std::size_t r = 0; r < held.size(); ++r) t.C(static_cast<Eigen::Index>(r), held[r]) = 1.0;
   if (total_time_held_) t.C(m - 1, nX) = t.C(m - 1, nx) = 1.0;
-  assemble_cost(pt);
-  assemble_vectors(pt);
-  factored_ = false;
+  recondense_sigma(pt);
 }
 
 void StagedNewton::recondense_sigma(const NewtonPoint& pt) {

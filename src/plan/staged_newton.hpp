@@ -65,7 +65,8 @@ class StagedNewton {
   /// intervals' maps and dynamics are kept, their Hessians and the vectors rebuilt.
   void recondense_sigma(const NewtonPoint& point);
   /// The same after only `point.grad` and `point.c` changed since the last solve (a second-order
-  /// correction): the vectors rebuilt, and the next solve() reuses that solve's factors.
+  /// correction): the vectors rebuilt from those two alone (the point's other fields are not read), and
+  /// the next solve() reuses that solve's factors.
   void recondense_vectors(const NewtonPoint& point);
   /// Solves it and writes dz (size layout.variables()) and, when not null, the new defect multipliers
   /// lambda+ (rows as in RowMap: the differential form's, recovered from the integral rows').
@@ -85,6 +86,11 @@ class StagedNewton {
     std::vector<NodeHessian> Hn;  ///< ... with sigma
     std::vector<Eigen::Matrix<double, kOcpVars + 1, 1>> gn;  ///< nodes 0..N-1: the gradient over (z, dT)
   };
+  /// Y from M Y = rhs, group by group of states in dependency order (M is block lower triangular that
+  /// way), on the interval's kept blocks and factors.
+  /// (Rhs: Eigen::MatrixXd for the map, Eigen::VectorXd for the vectors.)
+  template <typename Rhs>
+  Rhs interior_solve(const IntervalMap& map, int n, const Rhs& rhs);
   /// pi from M' pi = b, group by group of states (M block lower triangular in their order).
   Eigen::VectorXd interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b);
   void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus);
