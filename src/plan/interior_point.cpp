@@ -482,25 +482,23 @@ class InteriorPoint {
   /// made the slope -4.6e6 against changes of 1e-4 in phi, and Armijo's rule refused every step.
   [[nodiscard]] double barrier_slope() const {
     double slope = 0.0;
-    for (int i = 0; i < n_; ++i) {
-      double g = sf_ * e_.grad[i];
-      if (has_lo_[i]) g -= mu_ / (z_[i] - lo_[i]);
-      if (has_hi_[i]) g += mu_ / (hi_[i] - z_[i]);
-      slope += g * dz_[i];
-    }
+    for (int i = 0; i < n_; ++i) slope += phi_gradient(i) * dz_[i];
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) slope += paths_.grad(r, mu_) * paths_.ds[r];
     return slope;
   }
 
-  /// pt_.grad: the objective's gradient and the bounds' barrier terms at mu_.
+  /// The barrier objective's gradient in variable i at mu_: the scaled objective's and the bounds' terms.
+  [[nodiscard]] double phi_gradient(int i) const {
+    double g = sf_ * e_.grad[i];
+    if (has_lo_[i]) g -= mu_ / (z_[i] - lo_[i]);
+    if (has_hi_[i]) g += mu_ / (hi_[i] - z_[i]);
+    return g;
+  }
+
+  /// pt_.grad: phi's gradient in z at mu_ (the slack rows' terms are added by add_path_terms).
   void barrier_gradient() {
     pt_.grad.resize(n_);
-    for (int i = 0; i < n_; ++i) {
-      double g = sf_ * e_.grad[i];
-      if (has_lo_[i]) g -= mu_ / (z_[i] - lo_[i]);
-      if (has_hi_[i]) g += mu_ / (hi_[i] - z_[i]);
-      pt_.grad[i] = g;
-    }
+    for (int i = 0; i < n_; ++i) pt_.grad[i] = phi_gradient(i);
   }
 
   /// The average complementarity of the bounds and the row slacks at the step (alpha_p, alpha_d) along
@@ -617,23 +615,35 @@ class InteriorPoint {
       const auto& w = paths_.rows[r];
       const double sig = paths_.sigma(r);
       const double weight = sig * (e_.c[w.row] - paths_.s[r]) + paths_.grad(r, mu_);
-      if (w.family < 0) {  // the total time, sum_p T_p: linear, the same gradient on every duration
+      add_row_gradient(r, weight, pt_.grad);
+      if (w.family < 0) {  // the total time, sum_p T_p: linear
         pt_.total_time_sigma = sig;
-        for (int p = 0; p < layout_.phases; ++p) pt_.grad[layout_.duration_col(p)] += weight;
         continue;
       }
       const PathConstraint& pc = bounds_.path[w.family];
-      const int base = layout_.state_col(w.point);
-      const auto g = PathSlacks::row_gradient(pc, z_.data() + base);
+      const auto g = PathSlacks::row_gradient(pc, z_.data() + layout_.state_col(w.point));
       auto& H = pt_.extra_hessian[w.point];
       for (int a = 0; a < pc.n_terms; ++a) {
         const auto ua = static_cast<std::size_t>(a);
         const int ca = pc.terms[ua].col;
         for (int b = 0; b < pc.n_terms; ++b) H(ca, pc.terms[static_cast<std::size_t>(b)].col) += sig * g[ua] * g[static_cast<std::size_t>(b)];
         H(ca, ca) += 2.0 * pc.terms[ua].weight * lambda_[w.row];
-        pt_.grad[base + ca] += g[ua] * weight;
       }
     }
+  }
+
+  /// grad += weight times slack row r's gradient in z: the same on every duration for the total time
+  /// (sum_p T_p), on its point's terms for a path row.
+  void add_row_gradient(std::size_t r, double weight, std::vector<double>& grad) const {
+    const auto& w = paths_.rows[r];
+    if (w.family < 0) {
+      for (int p = 0; p < layout_.phases; ++p) grad[layout_.duration_col(p)] += weight;
+      return;
+    }
+    const PathConstraint& pc = bounds_.path[w.family];
+    const int base = layout_.state_col(w.point);
+    const auto g = PathSlacks::row_gradient(pc, z_.data() + base);
+    for (int a = 0; a < pc.n_terms; ++a) grad[base + pc.terms[static_cast<std::size_t>(a)].col] += g[static_cast<std::size_t>(a)] * weight;
   }
 
   /// The slacks' steps and the slack rows' new multipliers from a step dz.
@@ -761,24 +771,18 @@ class InteriorPoint {
   /// the defects alpha c(z) + c(z + alpha dz) on its right-hand side, the corrected point z + dz_soc kept
   /// inside the bounds. Fills `t` and the step (`dz`, `lambda`, paths_.ds); false where there is none.
   bool second_order_correction(const Evaluation& et, Trial& t, std::vector<double>& dz, std::vector<double>& lambda) {
-    NewtonPoint soc = pt_;
+    NewtonPoint soc;  // what recondense_vectors reads: the defects and the gradient
+    soc.c.resize(m_);
     for (int r = 0; r < m_; ++r) soc.c[r] = alpha_ * e_.c[r] + et.c[r];
     if (total_held_) soc.c[rows_.total_time_row()] = alpha_ * held_total_residual(e_.c) + held_total_residual(et.c);
+    soc.grad = pt_.grad;
     // The slack rows' residuals corrected likewise, alpha (d - s) + (d - s) at the trial, through the
     // gradient terms that eliminated them (their Sigma_s times the residual's change).
     std::vector<double> residual(paths_.rows.size());
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       const auto& w = paths_.rows[r];
       residual[r] = alpha_ * (e_.c[w.row] - paths_.s[r]) + et.c[w.row] - trial_s_[r];
-      const double change = paths_.sigma(r) * (residual[r] - (e_.c[w.row] - paths_.s[r]));
-      if (w.family < 0) {
-        for (int p = 0; p < layout_.phases; ++p) soc.grad[layout_.duration_col(p)] += change;
-        continue;
-      }
-      const PathConstraint& pc = bounds_.path[w.family];
-      const int base = layout_.state_col(w.point);
-      const auto g = PathSlacks::row_gradient(pc, z_.data() + base);
-      for (int a = 0; a < pc.n_terms; ++a) soc.grad[base + pc.terms[static_cast<std::size_t>(a)].col] += g[static_cast<std::size_t>(a)] * change;
+      add_row_gradient(r, paths_.sigma(r) * (residual[r] - (e_.c[w.row] - paths_.s[r])), soc.grad);
     }
     newton_.recondense_vectors(soc);  // the step's matrices, its factors reused
     if (newton_.solve(dz, &lambda).status != ocp::RiccatiStatus::Ok) return false;

@@ -224,13 +224,14 @@ AfterSolve after_solved_mesh(const PlannerSettings& settings, const MeshIteratio
   return AfterSolve::Refine;
 }
 
-/// quadjoule's interior point on one mesh: warm from the request's multipliers, or cold.
+/// quadjoule's interior point on one mesh: warm from the request's multipliers where it has them.
 InteriorPointResult riccati_attempt(const PlannerSettings& settings, const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,
-                                    const std::vector<double>& z0, const MeshSolveRequest& request, bool warm) {
+                                    const std::vector<double>& z0, const MeshSolveRequest& request) {
+  const bool warm = request.warm != nullptr;
   InteriorPointSettings ips;
   ips.tolerance = std::max(request.tolerance, 1e-9);
   ips.max_iterations = std::min(settings.max_nlp_iterations, 300);
-  ips.start = warm ? request.warm : nullptr;
+  ips.start = request.warm;
   // Warm: at the final barrier, tol / 1000 (docs/solver.md: at tol / 10 the barrier's pull off the
   // bounds held long_1km's warm meshes 0.5-1.5 J above the optimum, growing with the nodes, and the
   // refinement chased that error to 471 intervals against IPOPT's 100); a re-plan's first mesh from a
@@ -238,7 +239,7 @@ InteriorPointResult riccati_attempt(const PlannerSettings& settings, const OcpMo
   ips.mu_min = warm ? ips.tolerance / 1000.0 : 0.0;
   ips.mu_init = warm ? ips.mu_min : request.near_replan ? std::max(request.near_mu_init, ips.tolerance / 10.0) : 0.1;
   // A re-plan's first mesh from a guess that is not nearly its answer (a new wind, a moved goal): the
-  // adaptive barrier (docs/solver.md: bench_replan in a 5 m/s wind p50 70 -> 54 ms, p95 175 -> 152 ms).
+  // adaptive barrier (docs/solver.md: bench_replan in a 5 m/s wind p50 70 -> 52 ms, p95 175 -> 154 ms).
   // The plan's own first mesh keeps the monotone one: adaptive there was faster on most missions but
   // sent survey_20 from 5 to 24 s and long_2km from 1 to 2.9 s (a later warm mesh failed and went to
   // IPOPT), and the random missions' median from 0.59 to 0.63 s.
@@ -255,7 +256,7 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, co
                      const Layout& layout, const std::vector<double>& z0, const MeshSolveRequest& request, std::string& used) {
   used = "ipopt";
   if (settings.solver == PlanSolver::Riccati) {
-    InteriorPointResult r = riccati_attempt(settings, model, bounds, layout, z0, request, request.warm != nullptr);
+    InteriorPointResult r = riccati_attempt(settings, model, bounds, layout, z0, request);
     if (r.timed_out) {  // as IPOPT's time limit: no fallback, the planner keeps its best mesh
       MeshSolve s;
       s.status = MeshSolveStatus::TimedOut;
