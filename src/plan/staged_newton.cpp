@@ -55,6 +55,143 @@ NodeData node_data(const OcpModel& model, const IntervalLayout& iv, int l, const
 
 }  // namespace
 
+namespace {
+
+/// What condensing interval k needs: its nodes' derivatives and the integral form's matrix.
+struct IntervalData {
+  IntervalData(const IntervalLayout& layout, const MatrixXd& a, std::vector<NodeData>& buffer) : iv(layout), A(a), nodes(buffer) {}
+  const IntervalLayout& iv;
+  int n = 0;             ///< points
+  double tau = 0.0;      ///< h / 2
+  double T = 0.0;        ///< phase duration [s]
+  const MatrixXd& A;     ///< inv(D without its first column)
+  std::vector<NodeData>& nodes;  ///< the first n are this interval's
+  [[nodiscard]] int nxi() const { return nx + nU * n; }
+};
+
+void fill_interval(IntervalData& d, const OcpModel& model, const Layout& layout, const RowMap& rows, const NewtonPoint& pt) {
+  const IntervalLayout& iv = d.iv;
+  d.n = iv.points;
+  d.tau = 0.5 * iv.h;
+  d.T = pt.z[layout.duration_col(iv.phase)];
+  if (d.nodes.size() < static_cast<std::size_t>(d.n)) d.nodes.resize(static_cast<std::size_t>(d.n));
+  for (int l = 0; l < d.n; ++l) {
+    NodeData& nd = d.nodes[static_cast<std::size_t>(l)];
+    nd = node_data(model, iv, l, pt.z.data() + layout.state_col(iv.first + l), d.T, pt.lambda.data(), rows, pt.obj_factor);
+    if (!pt.extra_hessian.empty()) nd.H += pt.extra_hessian[iv.first + l];
+  }
+}
+
+/// The matrix of row j (1..n) of the linearised integral form  dX_j - tau T sum_{l>=1} A Fx_l dX_l =
+/// E xi - chat_j,  xi = (dX_0 [0, 16), dT [16], dU_l [17 + 4 l, ...)); chat_j, the defects in integral
+/// form, is the vectors' part (StagedNewton::assemble_vectors). Written into E (16 x nxi).
+void integral_row(const IntervalData& d, int j, Eigen::Ref<MatrixXd> E) {
+  E.setZero();
+  E.leftCols(nX).setIdentity();
+  E.leftCols(nX) += d.tau * d.T * d.A(j - 1, 0) * d.nodes[0].df.leftCols(nX);
+  for (int l = 0; l < d.n; ++l) {
+    E.middleCols(nx + nU * l, nU) += d.tau * d.T * d.A(j - 1, l) * d.nodes[l].df.rightCols(nU);
+    E.col(nX) += d.tau * d.A(j - 1, l) * d.nodes[l].f;
+  }
+}
+
+/// Y's rows of each group of states, for an interval of n points: state r of group g at every interior
+/// node, row nX (j - 1) + r.
+std::vector<std::vector<int>> group_rows(const std::vector<std::vector<int>>& groups, int n) {
+  std::vector<std::vector<int>> rows(groups.size());
+  for (std::size_t g = 0; g < groups.size(); ++g)
+    for (int j = 1; j < n; ++j)
+      for (int r : groups[g]) rows[g].push_back(nX * (j - 1) + r);
+  return rows;
+}
+
+/// M's block between groups g and h: delta_jl delta_rc - tau T A_{j-1,l} Fx_l(r, c), nodes j, l >= 1.
+void interior_block(const IntervalData& d, const std::vector<int>& gr, const std::vector<int>& hc, bool diagonal, MatrixXd& B) {
+  const auto ng = static_cast<Eigen::Index>(gr.size()), nh = static_cast<Eigen::Index>(hc.size());
+  B.resize(ng * (d.n - 1), nh * (d.n - 1));
+  for (int j = 1; j < d.n; ++j)
+    for (int l = 1; l < d.n; ++l) {
+      const double a = d.tau * d.T * d.A(j - 1, l);
+      for (Eigen::Index ri = 0; ri < ng; ++ri)
+        for (Eigen::Index ci = 0; ci < nh; ++ci) {
+          double v = -a * d.nodes[l].df(gr[ri], hc[ci]);
+          if (diagonal && j == l && ri == ci) v += 1.0;
+          B((j - 1) * ng + ri, (l - 1) * nh + ci) = v;
+        }
+    }
+}
+
+/// The stage's Hessian over xi: each node's (z_l, dT) = K_l xi + k_l pulled back, K_l' Hn_l K_l, with
+/// K_l the identity on (dX_0, dU_0, dT) at the first node and (Y_l, dU_l, dT) at the others. The
+/// interior nodes' states go through one product of the stacked Y: H += Y' blockdiag(Hxx_l) Y.
+/// H receives it; P and W are scratch.
+void stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<Eigen::Matrix<double, nZ + 1, nZ + 1>>& Hn, MatrixXd& H, MatrixXd& P,
+                   Eigen::Matrix<double, Eigen::Dynamic, nU + 1>& W) {
+  const int nxi = nx + nU * n, ni = nX * (n - 1);
+  H.setZero(nxi, nxi);
+  // The others of node l: its inputs and the duration, columns of xi.
+  const auto others = [&](int l) {
+    std::array<int, nU + 1> c{};
+    for (int t = 0; t < nU; ++t) c[static_cast<std::size_t>(t)] = nx + nU * l + t;
+    c[nU] = nX;
+    return c;
+  };
+  {  // the first node: the identity
+    const auto c = others(0);
+    H.topLeftCorner<nX, nX>() += Hn[0].topLeftCorner<nX, nX>();
+    for (int a = 0; a <= nU; ++a) {
+      const int ca = c[static_cast<std::size_t>(a)];
+      H.col(ca).head<nX>() += Hn[0].col(nX + a).head<nX>();
+      H.row(ca).head<nX>() += Hn[0].row(nX + a).head<nX>();
+      for (int b = 0; b <= nU; ++b) H(ca, c[static_cast<std::size_t>(b)]) += Hn[0](nX + a, nX + b);
+    }
+  }
+  if (ni == 0) return;
+  P.resize(ni, nxi);  // blockdiag(Hxx_l) Y
+  for (int l = 1; l < n; ++l) P.middleRows(nX * (l - 1), nX).noalias() = Hn[l].topLeftCorner<nX, nX>() * Y_xi.middleRows(nX * (l - 1), nX);
+  H.noalias() += Y_xi.transpose() * P;
+  for (int l = 1; l < n; ++l) {
+    const auto c = others(l);
+    W.noalias() = Y_xi.middleRows(nX * (l - 1), nX).transpose() * Hn[l].topRightCorner<nX, nU + 1>();
+    for (int a = 0; a <= nU; ++a) {
+      const int ca = c[static_cast<std::size_t>(a)];
+      H.col(ca) += W.col(a);
+      H.row(ca) += W.col(a).transpose();
+      for (int b = 0; b <= nU; ++b) H(ca, c[static_cast<std::size_t>(b)]) += Hn[l](nX + a, nX + b);
+    }
+  }
+}
+
+/// Views of a given size on buffers that only grow, aligned as Eigen's own matrices: scratch that
+/// allocates nothing once its sizes have settled.
+class Scratch {
+ public:
+  template <typename Plain>
+  Eigen::Map<Plain> view(Eigen::Index rows, Eigen::Index cols) {
+    const auto size = static_cast<std::size_t>(rows * cols);
+    if (buffer_.size() < size) buffer_.resize(size);
+    return Eigen::Map<Plain>(buffer_.data(), rows, cols);
+  }
+
+ private:
+  std::vector<double, Eigen::aligned_allocator<double>> buffer_;
+};
+
+}  // namespace
+
+/// Scratch of a step (StagedNewton's): everything a step builds and drops, kept between intervals and
+/// calls.
+struct StagedNewton::Workspace {
+  std::vector<NodeData> nodes;                          ///< an interval's nodes' derivatives
+  MatrixXd E, En, H, P, chat;                           ///< the map's right-hand side, the end row, the stage Hessian, ...
+  Eigen::Matrix<double, Eigen::Dynamic, nU + 1> W;      ///< a node's cross terms pulled back
+  VectorXd rhs, h, xi, Y, zl, gY, pi, lambda_end, lam;  ///< vectors of the same
+  MatrixXd rho;                                         ///< the integral rows' multipliers
+  Scratch r, t;                                         ///< interior_solve's group rows
+};
+
+StagedNewton::~StagedNewton() = default;
+
 StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout)
     : model_(model), layout_(layout), rows_(layout, bounds.path.size()), nxs_(layout.phases > 1 ? nx + 1 : nx) {
   std::vector<double> lo(layout.variables()), hi(layout.variables());
@@ -99,119 +236,17 @@ StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, c
     for (std::size_t h = 0; h < G; ++h)
       for (int r : state_groups_[g])
         for (int c : state_groups_[h]) group_depends_[g][h] = group_depends_[g][h] || pattern.jac[r][c];
-}
-
-namespace {
-
-/// What condensing interval k needs: its nodes' derivatives and the integral form's matrix.
-struct IntervalData {
-  explicit IntervalData(const IntervalLayout& layout) : iv(layout) {}
-  const IntervalLayout& iv;
-  int n = 0;             ///< points
-  double tau = 0.0;      ///< h / 2
-  double T = 0.0;        ///< phase duration [s]
-  Eigen::MatrixXd A;     ///< inv(D without its first column)
-  std::vector<NodeData> nodes;
-  [[nodiscard]] int nxi() const { return nx + nU * n; }
-};
-
-IntervalData interval_data(const OcpModel& model, const Layout& layout, const RowMap& rows, const IntervalLayout& iv,
-                           const NewtonPoint& pt) {
-  IntervalData d(iv);
-  d.n = iv.points;
-  d.tau = 0.5 * iv.h;
-  d.T = pt.z[layout.duration_col(iv.phase)];
-  d.A = iv.rule->D.rightCols(d.n).partialPivLu().inverse();
-  d.nodes.reserve(static_cast<std::size_t>(d.n));
-  for (int l = 0; l < d.n; ++l) {
-    d.nodes.push_back(node_data(model, iv, l, pt.z.data() + layout.state_col(iv.first + l), d.T, pt.lambda.data(), rows, pt.obj_factor));
-    if (!pt.extra_hessian.empty()) d.nodes.back().H += pt.extra_hessian[iv.first + l];
+  // What no condensing changes: each interval's integral-form matrix and held rows.
+  ws_ = std::make_unique<Workspace>();
+  maps_.resize(K);
+  qp_.stages.resize(K);
+  held_rows_.resize(K);
+  for (std::size_t k = 0; k < K; ++k) {
+    const IntervalLayout& iv = layout.intervals[k];
+    maps_[k].A = iv.rule->D.rightCols(iv.points).partialPivLu().inverse();
+    held_rows_[k] = held_rows(static_cast<int>(k));
   }
-  return d;
 }
-
-/// The matrix of row j (1..n) of the linearised integral form  dX_j - tau T sum_{l>=1} A Fx_l dX_l =
-/// E xi - chat_j,  xi = (dX_0 [0, 16), dT [16], dU_l [17 + 4 l, ...)); chat_j, the defects in integral
-/// form, is the vectors' part (StagedNewton::assemble_vectors).
-MatrixXd integral_row(const IntervalData& d, int j) {
-  MatrixXd E = MatrixXd::Zero(nX, d.nxi());
-  E.leftCols(nX).setIdentity();
-  E.leftCols(nX) += d.tau * d.T * d.A(j - 1, 0) * d.nodes[0].df.leftCols(nX);
-  for (int l = 0; l < d.n; ++l) {
-    E.middleCols(nx + nU * l, nU) += d.tau * d.T * d.A(j - 1, l) * d.nodes[l].df.rightCols(nU);
-    E.col(nX) += d.tau * d.A(j - 1, l) * d.nodes[l].f;
-  }
-  return E;
-}
-
-/// Y's rows of each group of states, for an interval of n points: state r of group g at every interior
-/// node, row nX (j - 1) + r.
-std::vector<std::vector<int>> group_rows(const std::vector<std::vector<int>>& groups, int n) {
-  std::vector<std::vector<int>> rows(groups.size());
-  for (std::size_t g = 0; g < groups.size(); ++g)
-    for (int j = 1; j < n; ++j)
-      for (int r : groups[g]) rows[g].push_back(nX * (j - 1) + r);
-  return rows;
-}
-
-/// M's block between groups g and h: delta_jl delta_rc - tau T A_{j-1,l} Fx_l(r, c), nodes j, l >= 1.
-MatrixXd interior_block(const IntervalData& d, const std::vector<int>& gr, const std::vector<int>& hc, bool diagonal) {
-  const auto ng = static_cast<Eigen::Index>(gr.size()), nh = static_cast<Eigen::Index>(hc.size());
-  MatrixXd B(ng * (d.n - 1), nh * (d.n - 1));
-  for (int j = 1; j < d.n; ++j)
-    for (int l = 1; l < d.n; ++l) {
-      const double a = d.tau * d.T * d.A(j - 1, l);
-      for (Eigen::Index ri = 0; ri < ng; ++ri)
-        for (Eigen::Index ci = 0; ci < nh; ++ci) {
-          double v = -a * d.nodes[l].df(gr[ri], hc[ci]);
-          if (diagonal && j == l && ri == ci) v += 1.0;
-          B((j - 1) * ng + ri, (l - 1) * nh + ci) = v;
-        }
-    }
-  return B;
-}
-
-/// The stage's Hessian over xi: each node's (z_l, dT) = K_l xi + k_l pulled back, K_l' Hn_l K_l, with
-/// K_l the identity on (dX_0, dU_0, dT) at the first node and (Y_l, dU_l, dT) at the others. The
-/// interior nodes' states go through one product of the stacked Y: H += Y' blockdiag(Hxx_l) Y.
-MatrixXd stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<Eigen::Matrix<double, nZ + 1, nZ + 1>>& Hn) {
-  const int nxi = nx + nU * n, ni = nX * (n - 1);
-  MatrixXd H = MatrixXd::Zero(nxi, nxi);
-  // The others of node l: its inputs and the duration, columns of xi.
-  const auto others = [&](int l) {
-    std::array<int, nU + 1> c{};
-    for (int t = 0; t < nU; ++t) c[static_cast<std::size_t>(t)] = nx + nU * l + t;
-    c[nU] = nX;
-    return c;
-  };
-  {  // the first node: the identity
-    const auto c = others(0);
-    H.topLeftCorner<nX, nX>() += Hn[0].topLeftCorner<nX, nX>();
-    for (int a = 0; a <= nU; ++a) {
-      const int ca = c[static_cast<std::size_t>(a)];
-      H.col(ca).head<nX>() += Hn[0].col(nX + a).head<nX>();
-      H.row(ca).head<nX>() += Hn[0].row(nX + a).head<nX>();
-      for (int b = 0; b <= nU; ++b) H(ca, c[static_cast<std::size_t>(b)]) += Hn[0](nX + a, nX + b);
-    }
-  }
-  if (ni == 0) return H;
-  MatrixXd P(ni, nxi);  // blockdiag(Hxx_l) Y
-  for (int l = 1; l < n; ++l) P.middleRows(nX * (l - 1), nX).noalias() = Hn[l].topLeftCorner<nX, nX>() * Y_xi.middleRows(nX * (l - 1), nX);
-  H.noalias() += Y_xi.transpose() * P;
-  for (int l = 1; l < n; ++l) {
-    const auto c = others(l);
-    const Eigen::Matrix<double, Eigen::Dynamic, nU + 1> W = Y_xi.middleRows(nX * (l - 1), nX).transpose() * Hn[l].topRightCorner<nX, nU + 1>();
-    for (int a = 0; a <= nU; ++a) {
-      const int ca = c[static_cast<std::size_t>(a)];
-      H.col(ca) += W.col(a);
-      H.row(ca) += W.col(a).transpose();
-      for (int b = 0; b <= nU; ++b) H(ca, c[static_cast<std::size_t>(b)]) += Hn[l](nX + a, nX + b);
-    }
-  }
-  return H;
-}
-
-}  // namespace
 
 std::vector<int> StagedNewton::held_states(int point) const {
   std::vector<int> rows;
@@ -236,58 +271,73 @@ const std::vector<std::vector<int>>& StagedNewton::rows_of_groups(int n) {
 }
 
 template <typename Rhs>
-Rhs StagedNewton::interior_solve(const IntervalMap& map, int n, const Rhs& rhs) {
+void StagedNewton::interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y) {
   const auto G = state_groups_.size();
   const std::vector<std::vector<int>>& rows = rows_of_groups(n);
-  Rhs Y(rhs.rows(), rhs.cols());
+  const Eigen::Index cols = rhs.cols();
+  Y.resize(rhs.rows(), cols);
   for (std::size_t g = 0; g < G; ++g) {
-    Rhs r = rhs(rows[g], Eigen::all);
+    const auto ng = static_cast<Eigen::Index>(rows[g].size());
+    Eigen::Map<Rhs> r = ws_->r.view<Rhs>(ng, cols);
+    r = rhs(rows[g], Eigen::all);
     for (std::size_t h = 0; h < g; ++h)
-      if (group_depends_[g][h]) r.noalias() -= map.blocks[g * G + h] * Y(rows[h], Eigen::all);
-    if (group_depends_[g][g]) r = map.lu[g].solve(r);
-    Y(rows[g], Eigen::all) = r;
+      if (group_depends_[g][h]) {
+        Eigen::Map<Rhs> yh = ws_->t.view<Rhs>(static_cast<Eigen::Index>(rows[h].size()), cols);
+        yh = Y(rows[h], Eigen::all);
+        r.noalias() -= map.blocks[g * G + h] * yh;
+      }
+    if (group_depends_[g][g]) {
+      Eigen::Map<Rhs> solved = ws_->t.view<Rhs>(ng, cols);
+      solved = map.lu[g].solve(r);
+      Y(rows[g], Eigen::all) = solved;
+    } else {
+      Y(rows[g], Eigen::all) = r;
+    }
   }
-  return Y;
 }
 
 void StagedNewton::linearize_interval(int k, const NewtonPoint& pt) {
   const IntervalLayout& iv = layout_.intervals[k];
-  const IntervalData d = interval_data(model_, layout_, rows_, iv, pt);
   IntervalMap& map = maps_[k];
-  map.A = d.A;
+  IntervalData d(iv, map.A, ws_->nodes);
+  fill_interval(d, model_, layout_, rows_, pt);
   const int n = d.n, ni = nX * (n - 1), nxi = d.nxi(), nu = nU * n;
   // The interior states as functions of xi: M Y_xi = E, group by group of states in dependency order
   // (M is block lower triangular that way); M's blocks and its diagonal blocks' factors are kept for
   // the vectors and the multipliers.
   const auto G = state_groups_.size();
-  map.interior = MatrixXd::Zero(ni, nxi);
-  map.blocks.assign(G * G, MatrixXd());
-  map.lu.assign(G, Eigen::PartialPivLU<MatrixXd>());
+  map.blocks.resize(G * G);
+  map.lu.resize(G);
   if (ni > 0) {
     for (std::size_t g = 0; g < G; ++g) {
       for (std::size_t h = 0; h < g; ++h)
-        if (group_depends_[g][h]) map.blocks[g * G + h] = interior_block(d, state_groups_[g], state_groups_[h], false);
+        if (group_depends_[g][h]) interior_block(d, state_groups_[g], state_groups_[h], false, map.blocks[g * G + h]);
       if (group_depends_[g][g]) {  // otherwise no state of the group depends on the group: its block is the identity
-        map.blocks[g * G + g] = interior_block(d, state_groups_[g], state_groups_[g], true);
+        interior_block(d, state_groups_[g], state_groups_[g], true, map.blocks[g * G + g]);
         map.lu[g].compute(map.blocks[g * G + g]);
       }
     }
-    MatrixXd E(ni, nxi);
-    for (int j = 1; j < n; ++j) E.middleRows(nX * (j - 1), nX) = integral_row(d, j);
-    map.interior = interior_solve<MatrixXd>(map, n, E);
+    MatrixXd& E = ws_->E;
+    E.resize(ni, nxi);
+    for (int j = 1; j < n; ++j) integral_row(d, j, E.middleRows(nX * (j - 1), nX));
+    interior_solve<MatrixXd>(map, n, E, map.interior);
+  } else {
+    map.interior.resize(0, nxi);
   }
   // The stage's dynamics: dX_n = E_n xi + e_n + FA Y, FA_l = tau T A_{n-1,l} Fx_l; dT carried on, or (the
   // last interval of a phase) the next phase's duration taken from the stage's last input and S + T
   // passed on; the stage state has nxs_ components (S the 18th, where there is one).
-  MatrixXd En = integral_row(d, n);
-  map.FA = MatrixXd::Zero(nX, ni);
+  MatrixXd& En = ws_->En;
+  En.resize(nX, nxi);
+  integral_row(d, n, En);
+  map.FA.setZero(nX, ni);
   for (int l = 1; l < n; ++l) map.FA.middleCols(nX * (l - 1), nX) = d.tau * d.T * d.A(n - 1, l) * d.nodes[l].df.leftCols(nX);
   if (ni > 0) En.noalias() += map.FA * map.interior;
   const bool next_phase = phase_end_[k];
   ocp::Stage& s = qp_.stages[k];
-  s.A = MatrixXd::Zero(nxs_, nxs_);
+  s.A.setZero(nxs_, nxs_);
   s.A.topLeftCorner(nX, nx) = En.leftCols(nx);
-  s.B = MatrixXd::Zero(nxs_, nu + (next_phase ? 1 : 0));
+  s.B.setZero(nxs_, nu + (next_phase ? 1 : 0));
   s.B.topLeftCorner(nX, nu) = En.rightCols(nu);
   if (next_phase) {
     s.B(nX, nu) = 1.0;  // T_{p+1}: the stage's last input
@@ -304,12 +354,12 @@ void StagedNewton::linearize_interval(int k, const NewtonPoint& pt) {
     Hn.bottomLeftCorner<1, nZ>() = d.nodes[l].HT.transpose();
     Hn(nZ, nZ) = 0.0;
   }
-  const std::vector<int> held = held_rows(k);
+  const std::vector<int>& held = held_rows_[static_cast<std::size_t>(k)];
   const auto m = static_cast<Eigen::Index>(held.size());
-  s.C = MatrixXd::Zero(m, nxs_);
+  s.C.setZero(m, nxs_);
   for (Eigen::Index r = 0; r < m; ++r) s.C(r, held[r]) = 1.0;
-  s.D = MatrixXd::Zero(m, s.B.cols());
-  s.e = VectorXd::Zero(m);
+  s.D.setZero(m, s.B.cols());
+  s.e.setZero(m);
 }
 
 void StagedNewton::assemble_cost(const NewtonPoint& pt) {
@@ -323,19 +373,20 @@ void StagedNewton::assemble_cost(const NewtonPoint& pt) {
       const int base = layout_.state_col(iv.first + l);
       for (int c = 0; c < nZ; ++c) map.Hn[static_cast<std::size_t>(l)](c, c) += pt.sigma[base + c];
     }
-    MatrixXd H = stage_hessian(n, map.interior, map.Hn);
+    MatrixXd& H = ws_->H;
+    stage_hessian(n, map.interior, map.Hn, H, ws_->P, ws_->W);
     if (phase_start_[k]) H(nX, nX) += pt.sigma[layout_.duration_col(iv.phase)];  // the duration's own diagonal, once, where it is first a state
     ocp::Stage& s = qp_.stages[k];
     const auto nus = s.B.cols();
-    s.Q = MatrixXd::Zero(nxs_, nxs_);
+    s.Q.setZero(nxs_, nxs_);
     s.Q.topLeftCorner(nx, nx) = H.topLeftCorner(nx, nx);
-    s.S = MatrixXd::Zero(nus, nxs_);
+    s.S.setZero(nus, nxs_);
     s.S.topLeftCorner(nu, nx) = H.bottomLeftCorner(nu, nx);
-    s.R = MatrixXd::Zero(nus, nus);
+    s.R.setZero(nus, nus);
     s.R.topLeftCorner(nu, nu) = H.bottomRightCorner(nu, nu);
   }
   ocp::Terminal& t = qp_.terminal;
-  t.Q = MatrixXd::Zero(nxs_, nxs_);
+  t.Q.setZero(nxs_, nxs_);
   if (nxs_ > nx) t.Q.bottomRightCorner(2, 2).setConstant(pt.total_time_sigma);
 }
 
@@ -345,20 +396,26 @@ void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
     const IntervalLayout& iv = layout_.intervals[k];
     IntervalMap& map = maps_[k];
     const int n = iv.points, ni = nX * (n - 1), nxi = nx + nU * n, nu = nU * n;
-    MatrixXd chat = MatrixXd::Zero(nX, n);  // the defects in integral form, column j-1 for X_j
+    MatrixXd& chat = ws_->chat;  // the defects in integral form, column j-1 for X_j
+    chat.setZero(nX, n);
     for (int l = 0; l < n; ++l) {
       const Eigen::Map<const VectorXd> cl(pt.c.data() + rows_.defect(iv.first + l, 0), nX);
       chat.noalias() += cl * map.A.col(l).transpose();
     }
     // Y0 from M Y0 = -chat (interior rows), on M's kept blocks.
-    map.interior0 = VectorXd::Zero(ni);
-    if (ni > 0) map.interior0 = interior_solve<VectorXd>(map, n, -Eigen::Map<const VectorXd>(chat.data(), ni));
+    if (ni > 0) {
+      ws_->rhs = -Eigen::Map<const VectorXd>(chat.data(), ni);
+      interior_solve<VectorXd>(map, n, ws_->rhs, map.interior0);
+    } else {
+      map.interior0.resize(0);
+    }
     ocp::Stage& s = qp_.stages[k];
-    s.b = VectorXd::Zero(nxs_);
+    s.b.setZero(nxs_);
     s.b.head(nX) = -chat.col(n - 1);
     if (ni > 0) s.b.head(nX).noalias() += map.FA * map.interior0;
     // The gradient over xi: sum_l K_l' (Hn_l k_l + g_l), k_l = (Y0_l, 0, 0).
-    VectorXd h = VectorXd::Zero(nxi);
+    VectorXd& h = ws_->h;
+    h.setZero(nxi);
     map.gn.resize(static_cast<std::size_t>(n));
     for (int l = 0; l < n; ++l) {
       const int base = layout_.state_col(iv.first + l);
@@ -376,14 +433,14 @@ void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
       h(nX) += v(nZ);
     }
     if (phase_start_[k]) h(nX) += pt.grad[layout_.duration_col(iv.phase)];
-    s.q = VectorXd::Zero(nxs_);
+    s.q.setZero(nxs_);
     s.q.head(nx) = h.head(nx);
-    s.r = VectorXd::Zero(s.B.cols());
+    s.r.setZero(s.B.cols());
     s.r.head(nu) = h.tail(nu);
   }
   ocp::Terminal& t = qp_.terminal;
-  t.q = VectorXd::Zero(nxs_);
-  t.e = VectorXd::Zero(t.C.rows());
+  t.q.setZero(nxs_);
+  t.e.setZero(t.C.rows());
   if (total_time_held_) t.e(t.C.rows() - 1) = -pt.c[rows_.total_time_row()];
 }
 
@@ -425,13 +482,16 @@ ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double
     const int n = iv.points;
     const Eigen::VectorXd& x = solution_.x[k];
     const Eigen::VectorXd& u = solution_.u[k];
-    Eigen::VectorXd xi(nx + nU * n);
+    Eigen::VectorXd& xi = ws_->xi;
+    xi.resize(nx + nU * n);
     xi << x.head(nx), u.head(nU * n);
     for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first) + c] = x(c);
     if (phase_start_[k]) dz[layout_.duration_col(iv.phase)] = x(nX);
     for (int l = 0; l < n; ++l)
       for (int c = 0; c < nU; ++c) dz[layout_.control_col(iv.first + l) + c] = u(nU * l + c);
-    const Eigen::VectorXd Y = maps_[k].interior * xi + maps_[k].interior0;
+    Eigen::VectorXd& Y = ws_->Y;
+    Y.noalias() = maps_[k].interior * xi;
+    Y += maps_[k].interior0;
     for (int l = 1; l < n; ++l)
       for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first + l) + c] = Y(nX * (l - 1) + c);
     if (lambda_plus) interval_multipliers(k, xi, Y, *lambda_plus);
@@ -445,46 +505,62 @@ ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double
   return info;
 }
 
-Eigen::VectorXd StagedNewton::interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b) {
+void StagedNewton::interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b, Eigen::VectorXd& pi) {
   // M' is block upper triangular in the groups' order: the last group first, each from its own block
   // (the identity where the group does not depend on itself). Solving it densely instead mixes the
   // round-off of the large rows (rotor speeds) into the small ones (position), whose multipliers then
   // miss the stationarity of the states they do not touch by 1e-6 of their size.
   const auto G = state_groups_.size();
   const std::vector<std::vector<int>>& rows = rows_of_groups(n);
-  Eigen::VectorXd pi(b.size());
+  pi.resize(b.size());
   for (std::size_t g = G; g-- > 0;) {
-    Eigen::VectorXd r = b(rows[g]);
+    const auto ng = static_cast<Eigen::Index>(rows[g].size());
+    Eigen::Map<Eigen::VectorXd> r = ws_->r.view<Eigen::VectorXd>(ng, 1);
+    r = b(rows[g]);
     for (std::size_t h = g + 1; h < G; ++h)
-      if (group_depends_[h][g]) r.noalias() -= map.blocks[h * G + g].transpose() * pi(rows[h]);
-    if (group_depends_[g][g]) r = map.lu[g].transpose().solve(r);
-    pi(rows[g]) = r;
+      if (group_depends_[h][g]) {
+        Eigen::Map<Eigen::VectorXd> ph = ws_->t.view<Eigen::VectorXd>(static_cast<Eigen::Index>(rows[h].size()), 1);
+        ph = pi(rows[h]);
+        r.noalias() -= map.blocks[h * G + g].transpose() * ph;
+      }
+    if (group_depends_[g][g]) {
+      Eigen::Map<Eigen::VectorXd> solved = ws_->t.view<Eigen::VectorXd>(ng, 1);
+      solved = map.lu[g].transpose().solve(r);
+      pi(rows[g]) = solved;
+    } else {
+      pi(rows[g]) = r;
+    }
   }
-  return pi;
 }
 
 void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) {
   // Stationarity in Y: g_Y - M' pi + FA' lambda_end = 0, with g_Y the nodes' gradient at the step; the
-  // QP's rows are the integral rows' negatives, which are A times the differential rows.
+  // QP's rows are the integral rows' negatives, which are A times the differential ones.
   const IntervalLayout& iv = layout_.intervals[k];
   const IntervalMap& map = maps_[k];
   const int n = iv.points, ni = nX * (n - 1);
-  const Eigen::VectorXd lambda_end = solution_.lambda[k].head(nX);
-  Eigen::MatrixXd rho(nX, n);  // the integral rows' multipliers, column j-1 for row j
+  Eigen::VectorXd& lambda_end = ws_->lambda_end;
+  lambda_end = solution_.lambda[k].head(nX);
+  Eigen::MatrixXd& rho = ws_->rho;  // the integral rows' multipliers, column j-1 for row j
+  rho.resize(nX, n);
   rho.col(n - 1) = -lambda_end;
   if (ni > 0) {
-    Eigen::VectorXd gY(ni);
+    Eigen::VectorXd& gY = ws_->gY;
+    gY.resize(ni);
     for (int l = 1; l < n; ++l) {
-      Eigen::VectorXd zl(nZ + 1);
+      Eigen::VectorXd& zl = ws_->zl;
+      zl.resize(nZ + 1);
       zl << Y.segment(nX * (l - 1), nX), xi.segment(nx + nU * l, nU), xi(nX);
       const auto ul = static_cast<std::size_t>(l);
       gY.segment(nX * (l - 1), nX) = map.Hn[ul].topRows<nX>() * zl + map.gn[ul].head<nX>();
     }
-    const Eigen::VectorXd pi = interior_multipliers(map, n, gY + map.FA.transpose() * lambda_end);
-    for (int j = 1; j < n; ++j) rho.col(j - 1) = -pi.segment(nX * (j - 1), nX);
+    gY.noalias() += map.FA.transpose() * lambda_end;
+    interior_multipliers(map, n, gY, ws_->pi);
+    for (int j = 1; j < n; ++j) rho.col(j - 1) = -ws_->pi.segment(nX * (j - 1), nX);
   }
+  Eigen::VectorXd& lam = ws_->lam;
   for (int l = 0; l < n; ++l) {
-    const Eigen::VectorXd lam = rho * map.A.col(l);  // sum_j A(j-1, l) rho_j
+    lam.noalias() = rho * map.A.col(l);  // sum_j A(j-1, l) rho_j
     for (int r = 0; r < nX; ++r) lambda_plus[rows_.defect(iv.first + l, r)] = lam(r);
   }
 }

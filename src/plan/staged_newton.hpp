@@ -29,6 +29,7 @@
 
 #include <Eigen/LU>
 
+#include <memory>
 #include <vector>
 
 #include "collocation_nlp.hpp"
@@ -90,9 +91,9 @@ class StagedNewton {
   /// way), on the interval's kept blocks and factors.
   /// (Rhs: Eigen::MatrixXd for the map, Eigen::VectorXd for the vectors.)
   template <typename Rhs>
-  Rhs interior_solve(const IntervalMap& map, int n, const Rhs& rhs);
+  void interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y);
   /// pi from M' pi = b, group by group of states (M block lower triangular in their order).
-  Eigen::VectorXd interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b);
+  void interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b, Eigen::VectorXd& pi);
   void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus);
   /// Interval k's map, dynamics and node Hessians at `point` (the matrices that do not depend on sigma).
   void linearize_interval(int k, const NewtonPoint& point);
@@ -130,6 +131,14 @@ class StagedNewton {
   ocp::StagedSolution solution_;
   bool factored_ = false;  ///< the solver holds the factors of qp_'s matrices (only vectors changed since)
   std::vector<std::vector<std::vector<int>>> group_rows_;  ///< rows_of_groups' cache, by n
+  std::vector<std::vector<int>> held_rows_;  ///< held_rows(k), by k (the layout and its bounds are fixed)
+  /// Scratch reused across intervals and calls, so that a step allocates nothing once its sizes have
+  /// settled (staged_newton.cpp).
+  struct Workspace;
+  std::unique_ptr<Workspace> ws_;
+
+ public:
+  ~StagedNewton();
 };
 
 }  // namespace quadjoule::detail
