@@ -130,6 +130,25 @@ TEST(Report, ACsvWithoutTheColumnsAFigurePlotsIsBadInputNamingFileAndColumn) {
   EXPECT_FALSE(std::filesystem::exists(dir.path / "report")) << "nothing written";
 }
 
+TEST(Report, ACsvCutShortIsBadInputNamingFileAndLine) {
+  // A real plan.csv cut inside its last row (its writer killed, a full disk): gnuplot drew it as it was.
+  qjtest::ScratchDir dir("report-cut");
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-3 --out " + dir.path.string()).exit_code, 0);
+  std::string text = slurp(dir.path / "plan.csv");
+  const std::size_t lines = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
+  text.resize(text.size() - 7);  // into the last row's last field
+  (void)dir.file("plan.csv", text);
+  const auto rep = qjtest::run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(rep.exit_code, 2) << rep.output;
+  EXPECT_NE(rep.output.find("plan.csv:" + std::to_string(lines) + ": the last row does not end"), std::string::npos) << rep.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "report")) << "nothing written";
+  // Cut at a row's end, the table is whole: the report is drawn.
+  text.resize(text.rfind('\n') + 1);
+  (void)dir.file("plan.csv", text);
+  const auto whole = qjtest::run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(whole.exit_code, 0) << whole.output;
+}
+
 TEST(Report, NothingToReportIsBadInput) {
   qjtest::ScratchDir dir("report-empty");
   const auto rep = qjtest::run_quadjoule("report " + dir.path.string());

@@ -58,6 +58,30 @@ std::string flight_label(std::string name) {
   return name;
 }
 
+/// A CSV the report draws, read whole before any figure is made: a table, every row as wide as its
+/// header, that ends with a row's end. A file cut short (its writer killed, a full disk) ends inside a
+/// row, and gnuplot would draw what is there without a word.
+void check_complete_csv(const fs::path& csv) {
+  const std::string text = read_text_file(csv.string());
+  if (!text.empty() && text.back() != '\n') {
+    const auto line = std::count(text.begin(), text.end(), '\n') + 1;
+    throw InputError(fmt::format("{}:{}: the last row does not end: the file was cut short", csv.string(), line));
+  }
+  (void)parse_csv(text, csv.string());
+}
+
+/// Every CSV that discover() found and the figures read.
+void check_inputs(const Inputs& in) {
+  for (const fs::path& p : {in.plan_csv, in.sweep_csv, in.convergence_csv, in.mc_csv, in.envelope_csv, in.replan_csv})
+    if (!p.empty()) check_complete_csv(p);
+  for (const auto& f : in.flights) check_complete_csv(f.csv);
+  if (in.compare_dir.empty()) return;
+  for (const auto& e : fs::directory_iterator(in.compare_dir)) {
+    const std::string name = e.path().filename().string();
+    if (e.is_regular_file() && name.rfind("compare", 0) == 0 && e.path().extension() == ".csv") check_complete_csv(e.path());
+  }
+}
+
 Inputs discover(const fs::path& dir) {
   Inputs in;
   for (const fs::path& d : {dir, dir / "plan"}) {
@@ -104,6 +128,7 @@ Inputs discover(const fs::path& dir) {
   if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty() && in.convergence_csv.empty() && in.mc_csv.empty() &&
       in.envelope_csv.empty() && in.compare_dir.empty())
     throw InputError(fmt::format("{}: no plan.csv, track.csv, sweep.csv, convergence.csv, mc.csv, mc_sweep.csv or compare.json here or in plan/, track-*/, compare/", dir.string()));
+  check_inputs(in);
   return in;
 }
 
