@@ -149,6 +149,29 @@ TEST(Report, ACsvCutShortIsBadInputNamingFileAndLine) {
   EXPECT_EQ(whole.exit_code, 0) << whole.output;
 }
 
+TEST(Report, AGnuplotFailureNamesTheInputDirectoryNotTheRemovedStagedScript) {
+  // gnuplot failing on inputs that pass every check (here a stand-in gnuplot first on PATH that fails the
+  // way gnuplot does, naming its script and a line): the message used to name the staged figures.gp,
+  // which the failed report removes.
+  qjtest::ScratchDir dir("report-gnuplot-fails");
+  ASSERT_EQ(qjtest::run_quadjoule("plan --tolerance 1e-3 --out " + (dir.path / "in").string()).exit_code, 0);
+  std::filesystem::create_directories(dir.path / "bin");
+  const std::string fake = dir.file("bin/gnuplot", "#!/bin/sh\necho \"\\\"$1\\\" line 3: undefined variable: x\"\nexit 1\n");
+  std::filesystem::permissions(fake, std::filesystem::perms::owner_all);
+  const std::string cmd = "PATH=" + (dir.path / "bin").string() + ":$PATH " + std::string(QUADJOULE_EXE) + " report " + (dir.path / "in").string() + " 2>&1";
+  FILE* pipe = ::popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, pipe)) out += buf;
+  const int status = ::pclose(pipe);
+  EXPECT_EQ(WIFEXITED(status) ? WEXITSTATUS(status) : -1, 2) << out;
+  EXPECT_NE(out.find("report " + (dir.path / "in").string() + ": gnuplot failed on the figures of its inputs: \"figures.gp\" line 3: undefined variable: x"),
+            std::string::npos) << out;
+  EXPECT_EQ(out.find(".staging"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "in" / "report")) << "nothing written";
+}
+
 TEST(Report, NothingToReportIsBadInput) {
   qjtest::ScratchDir dir("report-empty");
   const auto rep = qjtest::run_quadjoule("report " + dir.path.string());

@@ -577,7 +577,9 @@ std::vector<Figure> figures(const Inputs& in, const fs::path& out) {
   return figs;
 }
 
-void run_gnuplot(const fs::path& script) {
+/// Runs the staged script; a failure names the report's input directory and gnuplot's last line, with
+/// the staged script (removed when the report fails) named as figures.gp.
+void run_gnuplot(const fs::path& script, const fs::path& dir) {
   const std::string cmd = fmt::format("gnuplot {} 2>&1", q(script));
   std::string output;
   FILE* pipe = ::popen(cmd.c_str(), "r");
@@ -592,7 +594,9 @@ void run_gnuplot(const fs::path& script) {
     std::string line, last;
     while (std::getline(ss, line))
       if (line.find_first_not_of(" ^") != std::string::npos) last = line;
-    throw IoError(fmt::format("report: gnuplot failed on {}: {}", script.string(), last));
+    for (std::size_t at = last.find(script.string()); at != std::string::npos; at = last.find(script.string()))
+      last.replace(at, script.string().size(), "figures.gp");
+    throw IoError(fmt::format("report {}: gnuplot failed on the figures of its inputs: {}", dir.string(), last));
   }
 }
 
@@ -833,7 +837,7 @@ ReportResult write_report_whole(const fs::path& dir, const fs::path& out, const 
   }
   const fs::path script_path = work / "figures.gp";
   write_file_atomic(script_path, script);
-  run_gnuplot(script_path);
+  run_gnuplot(script_path, dir);
   // The published figures.gp names the files where they will be, so that it can be run again.
   const fs::path final_dir = published_dir.empty() ? dir : published_dir;
   const fs::path final_out = published_dir.empty() ? out : published_dir / out.lexically_relative(dir);
