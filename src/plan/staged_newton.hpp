@@ -60,6 +60,7 @@ struct NewtonPoint {
 class StagedNewton {
  public:
   StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout);
+  ~StagedNewton();
   /// Builds the staged QP at `point` (condensing every interval).
   void condense(const NewtonPoint& point);
   /// The same after only `point.sigma` changed since condense() (an inertia correction's delta): the
@@ -81,14 +82,14 @@ class StagedNewton {
     std::vector<Eigen::MatrixXd> blocks;  ///< M's blocks between groups of states, [g * groups + h] (empty: none)
     std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>> lu;  ///< M's diagonal blocks' factors (where a group depends on itself)
     Eigen::MatrixXd FA;        ///< the end state's dependence on the interior states, 16 x 16 (N-1)
-    Eigen::MatrixXd A;         ///< the integral form's matrix, N x N
+    Eigen::MatrixXd A;         ///< the integral form's matrix, N x N (computed once, with the layout)
     using NodeHessian = Eigen::Matrix<double, kOcpVars + 1, kOcpVars + 1>;
     std::vector<NodeHessian> H0;  ///< nodes 0..N-1: the node's Hessian over (z, dT), without sigma
     std::vector<NodeHessian> Hn;  ///< ... with sigma
     std::vector<Eigen::Matrix<double, kOcpVars + 1, 1>> gn;  ///< nodes 0..N-1: the gradient over (z, dT)
   };
-  /// Y from M Y = rhs, group by group of states in dependency order (M is block lower triangular that
-  /// way), on the interval's kept blocks and factors.
+  /// Y (resized) from M Y = rhs, group by group of states in dependency order (M is block lower
+  /// triangular that way), on the interval's kept blocks and factors.
   /// (Rhs: Eigen::MatrixXd for the map, Eigen::VectorXd for the vectors.)
   template <typename Rhs>
   void interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y);
@@ -136,9 +137,6 @@ class StagedNewton {
   /// settled (staged_newton.cpp).
   struct Workspace;
   std::unique_ptr<Workspace> ws_;
-
- public:
-  ~StagedNewton();
 };
 
 }  // namespace quadjoule::detail
