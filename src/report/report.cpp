@@ -70,18 +70,6 @@ void check_complete_csv(const fs::path& csv) {
   (void)parse_csv(text, csv.string());
 }
 
-/// Every CSV that discover() found and the figures read.
-void check_inputs(const Inputs& in) {
-  for (const fs::path& p : {in.plan_csv, in.sweep_csv, in.convergence_csv, in.mc_csv, in.envelope_csv, in.replan_csv})
-    if (!p.empty()) check_complete_csv(p);
-  for (const auto& f : in.flights) check_complete_csv(f.csv);
-  if (in.compare_dir.empty()) return;
-  for (const auto& e : fs::directory_iterator(in.compare_dir)) {
-    const std::string name = e.path().filename().string();
-    if (e.is_regular_file() && name.rfind("compare", 0) == 0 && e.path().extension() == ".csv") check_complete_csv(e.path());
-  }
-}
-
 Inputs discover(const fs::path& dir) {
   Inputs in;
   for (const fs::path& d : {dir, dir / "plan"}) {
@@ -128,7 +116,6 @@ Inputs discover(const fs::path& dir) {
   if (in.plan_csv.empty() && in.flights.empty() && in.sweep_csv.empty() && in.convergence_csv.empty() && in.mc_csv.empty() &&
       in.envelope_csv.empty() && in.compare_dir.empty())
     throw InputError(fmt::format("{}: no plan.csv, track.csv, sweep.csv, convergence.csv, mc.csv, mc_sweep.csv or compare.json here or in plan/, track-*/, compare/", dir.string()));
-  check_inputs(in);
   return in;
 }
 
@@ -460,6 +447,18 @@ std::vector<std::pair<std::string, nlohmann::json>> compared_rows(const Inputs& 
         rows.emplace_back(name, r["plan"]);
       }
   return rows;
+}
+
+/// Every CSV that discover() found and the figures read, the compared rows' own series among them (by
+/// their names in compare.json, as the figures name them: a stray file beside them is not read).
+void check_inputs(const Inputs& in) {
+  for (const fs::path& p : {in.plan_csv, in.sweep_csv, in.convergence_csv, in.mc_csv, in.envelope_csv, in.replan_csv})
+    if (!p.empty()) check_complete_csv(p);
+  for (const auto& f : in.flights) check_complete_csv(f.csv);
+  if (in.compare_dir.empty()) return;
+  check_complete_csv(in.compare_dir / "compare.csv");
+  if (fs::exists(in.compare_dir / "compare_front.csv")) check_complete_csv(in.compare_dir / "compare_front.csv");
+  for (const auto& [name, plan] : compared_rows(in)) check_complete_csv(in.compare_dir / ("compare_" + name + ".csv"));
 }
 
 std::vector<Figure> compare_front_figure(const Inputs& in, const std::vector<std::pair<std::string, nlohmann::json>>& rows) {
@@ -815,6 +814,7 @@ std::string report_summary_html(const std::string& file_name, std::string_view t
 namespace {
 ReportResult write_report_whole(const fs::path& dir, const fs::path& out, const fs::path& published_dir) {
   const Inputs in = discover(dir);
+  check_inputs(in);
   // Everything is made in the tree's staging directory and published at the end: a failed or stopped
   // report leaves the output directory as it was, and a second report on it is refused while one runs.
   OutputTree tree(out);
