@@ -445,9 +445,7 @@ void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
 }
 
 void StagedNewton::condense(const NewtonPoint& pt) {
-  const int K = static_cast<int>(layout_.intervals.size());
-  qp_.stages.resize(K);
-  maps_.resize(K);
+  const int K = static_cast<int>(layout_.intervals.size());  // stages and maps sized by the constructor
   for (int k = 0; k < K; ++k) linearize_interval(k, pt);
   // The final point: its held states (the goal), the total time held or its slack's curvature; no node
   // of its own.
