@@ -55,26 +55,26 @@ bool sizes_fit(const StagedQp& qp) {
 /// The rows Gu u + Gx x = gamma split by a column-pivoted QR of Gu' (Gu' Pi = Qu R): u = U0 + U1 x + Z w
 /// meets the r rows it can, with Z = Qu2 an orthonormal basis of Gu's null space (so the reduced Hessian
 /// Z' H Z is as well conditioned as H); the other rows, T (gamma - Gx x) = 0 with T Gu = 0, are passed back
-/// as (T Gx) x = T gamma. Multipliers: pi = Pi [sigma1; 0] + T' nu with R11 sigma1 = -Qu1' rho. The split
-/// keeps the matrices; U0 and T gamma, which depend on gamma alone, come from `particular`.
-struct ConstraintSplit {
-  MatrixXd Qu1, R11, T, Z, U1, G_back;
-  Eigen::VectorXi perm;  ///< row permutation Pi (row index of each pivot)
-  int rank = 0;
-};
-
-ConstraintSplit split(const MatrixXd& Gu, const MatrixXd& Gx, double tolerance) {
-  ConstraintSplit out;
+/// as G_back x = T gamma with G_back = T Gx. Multipliers: pi = Pi [sigma1; 0] + T' nu with R11 sigma1 =
+/// -Qu1' rho. The split keeps the matrices (U1 in `U1`, unless `none`); U0 and T gamma, which depend on gamma alone,
+/// come from `particular`. No rows at all (most stages): `none`, and nothing else is stored.
+void split(const MatrixXd& Gu, const MatrixXd& Gx, double tolerance, detail::RowSplit& out, MatrixXd& U1, MatrixXd& G_back) {
   const auto rows = Gu.rows(), nu = Gu.cols(), nx = Gx.cols();
-  if (rows == 0 || nu == 0) {  // no rows, or nothing to meet them with (Eigen's QR takes no empty matrix)
+  out.none = rows == 0;
+  out.rank = 0;
+  if (rows == 0) {  // U1 = 0 is not written: the caller does not read it
+    G_back.resize(0, nx);
+    return;
+  }
+  if (nu == 0) {  // nothing to meet the rows with (Eigen's QR takes no empty matrix)
     out.Qu1 = MatrixXd::Zero(nu, 0);
     out.R11 = MatrixXd::Zero(0, 0);
     out.T = MatrixXd::Identity(rows, rows);
     out.perm = Eigen::VectorXi::LinSpaced(rows, 0, static_cast<int>(rows) - 1);
     out.Z = MatrixXd::Identity(nu, nu);
-    out.U1 = MatrixXd::Zero(nu, nx);
-    out.G_back = Gx;
-    return out;
+    U1.setZero(nu, nx);
+    G_back = Gx;
+    return;
   }
   Eigen::ColPivHouseholderQR<MatrixXd> qr(Gu.transpose());
   qr.setThreshold(tolerance);
@@ -93,24 +93,26 @@ ConstraintSplit split(const MatrixXd& Gu, const MatrixXd& Gx, double tolerance) 
   // (Eigen's triangular solves take no empty matrix: rank 0 leaves u free and passes every row back.)
   const auto R11t = out.R11.transpose().triangularView<Eigen::Lower>();
   const MatrixXd A1 = r > 0 && nx > 0 ? MatrixXd(R11t.solve(Gx_pi.topRows(r))) : MatrixXd::Zero(r, nx);  // a = a0 - A1 x
-  out.U1 = r > 0 && nx > 0 ? MatrixXd(-out.Qu1 * A1) : MatrixXd::Zero(nu, nx);
+  U1 = r > 0 && nx > 0 ? MatrixXd(-out.Qu1 * A1) : MatrixXd::Zero(nu, nx);
   // The rest: R12' a = rows_pi[r:], i.e. T = [-R12' R11^-T, I] Pi'.
   const MatrixXd W = r > 0 && rows > r ? MatrixXd(R12.transpose() * R11t.solve(MatrixXd::Identity(r, r))) : MatrixXd::Zero(rows - r, r);  // R12' R11^-T
   MatrixXd T_pi(rows - r, rows);
   T_pi << -W, MatrixXd::Identity(rows - r, rows - r);
   out.T = MatrixXd::Zero(rows - r, rows);
   for (Eigen::Index i = 0; i < rows; ++i) out.T.col(out.perm(i)) = T_pi.col(i);
-  out.G_back = out.T * Gx;
-  return out;
+  G_back = out.T * Gx;
 }
 
-/// U0 of a split for the right-hand side gamma: Qu1 a0 with R11' a0 = (Pi' gamma)[0:r].
-VectorXd particular(const MatrixXd& Qu1, const MatrixXd& R11, const Eigen::VectorXi& perm, const VectorXd& gamma) {
-  const auto r = R11.rows();
-  if (r == 0) return VectorXd::Zero(Qu1.rows());
+/// U0 of a split for the right-hand side gamma into `u0` (size nu): Qu1 a0 with R11' a0 = (Pi' gamma)[0:r].
+void particular(const detail::RowSplit& sp, Eigen::Index nu, const VectorXd& gamma, VectorXd& u0) {
+  const auto r = sp.rank;
+  if (r == 0) {
+    u0.setZero(nu);
+    return;
+  }
   VectorXd head(r);
-  for (Eigen::Index i = 0; i < r; ++i) head(i) = gamma(perm(i));
-  return Qu1 * R11.transpose().triangularView<Eigen::Lower>().solve(head);
+  for (Eigen::Index i = 0; i < r; ++i) head(i) = gamma(sp.perm(i));
+  u0.noalias() = sp.Qu1 * sp.R11.transpose().triangularView<Eigen::Lower>().solve(head);
 }
 
 /// LDL' of a symmetric block, its inertia added to `inertia`; false when a pivot is (relatively) zero.
@@ -118,7 +120,7 @@ bool factor_block(const MatrixXd& H, Eigen::LDLT<MatrixXd>& ldlt, Inertia& inert
   if (H.rows() == 0) return true;
   ldlt.compute(H);
   if (ldlt.info() != Eigen::Success) return false;
-  const VectorXd d = ldlt.vectorD();
+  const auto d = ldlt.vectorD();
   const double scale = std::max(d.cwiseAbs().maxCoeff(), H.cwiseAbs().maxCoeff());
   bool ok = true;
   for (Eigen::Index i = 0; i < d.size(); ++i) {
@@ -134,18 +136,21 @@ bool factor_block(const MatrixXd& H, Eigen::LDLT<MatrixXd>& ldlt, Inertia& inert
   return ok;
 }
 
-/// The multipliers pi of the stacked rows, from Gu' pi = -rho and the passed-back rows' multipliers nu.
-VectorXd row_multipliers(const MatrixXd& Qu1, const MatrixXd& R11, const MatrixXd& T, const Eigen::VectorXi& perm, const VectorXd& rho,
-                         const VectorXd& nu) {
-  const auto rows = T.cols();
-  VectorXd pi = VectorXd::Zero(rows);
-  const int r = static_cast<int>(R11.rows());
-  if (r > 0) {
-    const VectorXd sigma1 = -R11.triangularView<Eigen::Upper>().solve(Qu1.transpose() * rho);
-    for (int i = 0; i < r; ++i) pi(perm(i)) = sigma1(i);
+/// The multipliers pi of the stacked rows into `pi`, from Gu' pi = -rho and the passed-back rows'
+/// multipliers nu.
+void row_multipliers(const detail::RowSplit& sp, const VectorXd& rho, const VectorXd& nu, VectorXd& pi) {
+  if (sp.none) {
+    pi.resize(0);
+    return;
   }
-  if (T.rows() > 0) pi.noalias() += T.transpose() * nu;
-  return pi;
+  const auto rows = sp.T.cols();
+  pi.setZero(rows);
+  const int r = sp.rank;
+  if (r > 0) {
+    const VectorXd sigma1 = -sp.R11.triangularView<Eigen::Upper>().solve(sp.Qu1.transpose() * rho);
+    for (int i = 0; i < r; ++i) pi(sp.perm(i)) = sigma1(i);
+  }
+  if (sp.T.rows() > 0) pi.noalias() += sp.T.transpose() * nu;
 }
 
 }  // namespace
@@ -157,56 +162,92 @@ RiccatiInfo RiccatiSolver::factor(const StagedQp& qp) {
   info.status = RiccatiStatus::Ok;
   const int K = qp.horizon();
   factors_.resize(K);
+  Scratch& w = ws_;
+  MatrixXd U1;
 
   // Backward: the cost-to-go's Hessian and the constraint-to-go's matrix from x_K to x_0.
-  MatrixXd P = qp.terminal.Q, G = qp.terminal.C;
+  w.P = qp.terminal.Q;
+  w.G = qp.terminal.C;
   for (int k = K - 1; k >= 0; --k) {
     const Stage& s = qp.stages[k];
     detail::StageFactors& f = factors_[k];
-    f.P = P;
-    f.G = G;
-    const MatrixXd PA = P * s.A, PB = P * s.B;
-    f.Huu = s.R + s.B.transpose() * PB;
-    f.Hux = s.S + s.B.transpose() * PA;
-    const MatrixXd Hxx = s.Q + s.A.transpose() * PA;
-    const auto m = s.C.rows(), rho = G.rows(), nx = s.Q.rows(), nu = s.R.rows();
-    MatrixXd Gu(m + rho, nu), Gx(m + rho, nx);
-    Gu << s.D, G * s.B;
-    Gx << s.C, G * s.A;
-    const ConstraintSplit c = split(Gu, Gx, rank_tolerance_);
-    f.Qu1 = c.Qu1;
-    f.R11 = c.R11;
-    f.T = c.T;
-    f.Z = c.Z;
-    f.perm = c.perm;
-    f.rank = c.rank;
+    f.P = w.P;
+    f.G = w.G;
+    w.PA.noalias() = w.P * s.A;
+    w.PB.noalias() = w.P * s.B;
+    f.Huu = s.R;
+    f.Huu.noalias() += s.B.transpose() * w.PB;
+    f.Hux = s.S;
+    f.Hux.noalias() += s.B.transpose() * w.PA;
+    w.Hxx = s.Q;
+    w.Hxx.noalias() += s.A.transpose() * w.PA;
+    const auto m = s.C.rows(), rho = w.G.rows(), nx = s.Q.rows(), nu = s.R.rows();
+    w.Gu.resize(m + rho, nu);
+    w.Gx.resize(m + rho, nx);
+    if (m + rho > 0) {
+      w.Gu << s.D, w.G * s.B;
+      w.Gx << s.C, w.G * s.A;
+    }
+    split(w.Gu, w.Gx, rank_tolerance_, f.split, U1, w.G_back);
     f.stage_rows = static_cast<int>(m);
-    const MatrixXd Hww = c.Z.transpose() * (f.Huu * c.Z);
-    if (!factor_block(0.5 * (Hww + Hww.transpose()), f.Hww, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
-    f.L = c.U1;
-    if (Hww.rows() > 0) f.L.noalias() -= c.Z * f.Hww.solve(c.Z.transpose() * (f.Hux + f.Huu * c.U1));
-    const MatrixXd HuxT = f.Hux.transpose();
-    const MatrixXd Pn = Hxx + HuxT * f.L + f.L.transpose() * f.Hux + f.L.transpose() * f.Huu * f.L;
-    P = 0.5 * (Pn + Pn.transpose());
-    G = c.G_back;
+    const detail::RowSplit& c = f.split;
+    if (c.none) {  // Z = I: the reduced Hessian is Huu itself, and L = -Huu^-1 Hux
+      w.Hww = 0.5 * (f.Huu + f.Huu.transpose());
+      if (!factor_block(w.Hww, f.Hww, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
+      if (nu > 0) {
+        f.L = f.Hww.solve(f.Hux);
+        f.L *= -1.0;
+      } else {
+        f.L.resize(0, nx);
+      }
+    } else {
+      const MatrixXd Hww = c.Z.transpose() * (f.Huu * c.Z);
+      w.Hww = 0.5 * (Hww + Hww.transpose());
+      if (!factor_block(w.Hww, f.Hww, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
+      f.L = U1;
+      if (Hww.rows() > 0) f.L.noalias() -= c.Z * f.Hww.solve(c.Z.transpose() * (f.Hux + f.Huu * U1));
+    }
+    // P_k = Hxx + Hux' L + L' Hux + L' Huu L
+    w.Pn = w.Hxx;
+    w.Pn.noalias() += f.Hux.transpose() * f.L;
+    w.Pn.noalias() += f.L.transpose() * f.Hux;
+    w.HL.noalias() = f.L.transpose() * f.Huu;
+    w.Pn.noalias() += w.HL * f.L;
+    w.P = 0.5 * (w.Pn + w.Pn.transpose());
+    w.G.swap(w.G_back);
   }
 
   // x_0: the cost-to-go on the constraint-to-go's null space.
-  const ConstraintSplit c0 = split(G, MatrixXd::Zero(G.rows(), 0), rank_tolerance_);
-  if (c0.G_back.rows() > 0) info.status = RiccatiStatus::Singular;  // rows nothing can meet: rank deficient
-  P0_ = P;
-  Qu1_0_ = c0.Qu1;
-  R11_0_ = c0.R11;
-  T_0_ = c0.T;
-  Z_0_ = c0.Z;
-  perm_0_ = c0.perm;
-  const MatrixXd H0 = c0.Z.transpose() * P * c0.Z;
-  if (!factor_block(0.5 * (H0 + H0.transpose()), H0_, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
+  split(w.G, MatrixXd::Zero(w.G.rows(), 0), rank_tolerance_, split0_, U1, w.G_back);
+  if (w.G_back.rows() > 0) info.status = RiccatiStatus::Singular;  // rows nothing can meet: rank deficient
+  P0_ = w.P;
+  if (split0_.none) {
+    w.Hww = 0.5 * (w.P + w.P.transpose());
+  } else {
+    const MatrixXd H0 = split0_.Z.transpose() * w.P * split0_.Z;
+    w.Hww = 0.5 * (H0 + H0.transpose());
+  }
+  if (!factor_block(w.Hww, H0_, info.reduced_hessian, pivot_tolerance_)) info.status = RiccatiStatus::Singular;
   return info;
 }
 
+namespace {
+/// u's component in the null space of a split's rows: u -= Z Hww^-1 Z' (h + H u) (Z = I when no rows).
+void reduce(const detail::RowSplit& sp, const Eigen::LDLT<MatrixXd>& Hww, const MatrixXd& H, const VectorXd& h, VectorXd& u, VectorXd& t) {
+  if ((sp.none ? u.size() : sp.Z.cols()) == 0) return;  // (an unused LDLT may keep an old size)
+  t = h;
+  t.noalias() += H * u;
+  if (sp.none) {
+    u -= Hww.solve(t);
+  } else {
+    u.noalias() -= sp.Z * Hww.solve(sp.Z.transpose() * t);
+  }
+}
+}  // namespace
+
 void RiccatiSolver::solve_vectors(const StagedQp& qp, const Vectors& v, StagedSolution& out) {
   const int K = qp.horizon();
+  Scratch& w = ws_;
   // Backward: the cost-to-go's gradient and the constraint-to-go's right-hand side.
   VectorXd p = v.qK, g = v.eK;
   for (int k = K - 1; k >= 0; --k) {
@@ -214,41 +255,66 @@ void RiccatiSolver::solve_vectors(const StagedQp& qp, const Vectors& v, StagedSo
     detail::StageFactors& f = factors_[k];
     f.p = p;
     f.g = g;
-    const VectorXd Pb_p = f.P * v.b[k] + p;
-    f.hu = v.r[k] + s.B.transpose() * Pb_p;
-    const VectorXd hx = v.q[k] + s.A.transpose() * Pb_p;
-    VectorXd gamma(s.C.rows() + f.G.rows());
-    gamma << v.e[k], g - f.G * v.b[k];
-    f.l = particular(f.Qu1, f.R11, f.perm, gamma);
-    if (f.Z.cols() > 0) f.l.noalias() -= f.Z * f.Hww.solve(f.Z.transpose() * (f.hu + f.Huu * f.l));
-    p = hx + f.Hux.transpose() * f.l + f.L.transpose() * (f.hu + f.Huu * f.l);
-    g = f.T * gamma;
+    w.Pb_p = p;
+    w.Pb_p.noalias() += f.P * v.b[k];
+    f.hu = v.r[k];
+    f.hu.noalias() += s.B.transpose() * w.Pb_p;
+    w.hx = v.q[k];
+    w.hx.noalias() += s.A.transpose() * w.Pb_p;
+    if (f.split.none) {
+      f.l.setZero(s.R.rows());
+      g.resize(0);
+    } else {
+      w.gamma.resize(s.C.rows() + f.G.rows());
+      w.gamma << v.e[k], g - f.G * v.b[k];
+      particular(f.split, s.R.rows(), w.gamma, f.l);
+      g.noalias() = f.split.T * w.gamma;
+    }
+    reduce(f.split, f.Hww, f.Huu, f.hu, f.l, w.t);
+    // p_k = hx + Hux' l + L' (hu + Huu l)
+    w.t = f.hu;
+    w.t.noalias() += f.Huu * f.l;
+    p = w.hx;
+    p.noalias() += f.Hux.transpose() * f.l;
+    p.noalias() += f.L.transpose() * w.t;
   }
-  out.x.assign(K + 1, VectorXd());
-  out.u.assign(K, VectorXd());
-  out.lambda.assign(K, VectorXd());
-  out.mu.assign(K + 1, VectorXd());
-  VectorXd x0 = particular(Qu1_0_, R11_0_, perm_0_, g);
-  if (Z_0_.cols() > 0) x0.noalias() -= Z_0_ * H0_.solve(Z_0_.transpose() * (p + P0_ * x0));
-  out.x[0] = x0;
+  out.x.resize(K + 1);
+  out.u.resize(K);
+  out.lambda.resize(K);
+  out.mu.resize(K + 1);
+  VectorXd& x0 = out.x[0];
+  particular(split0_, P0_.rows(), g, x0);
+  reduce(split0_, H0_, P0_, p, x0, w.t);
   // nu_0, the multiplier of G_0 x_0 = g_0: G_0' nu_0 = -(P x_0 + p) on the rows met.
-  VectorXd nu = row_multipliers(Qu1_0_, R11_0_, T_0_, perm_0_, P0_ * x0 + p, VectorXd::Zero(T_0_.rows()));
+  w.t = p;
+  w.t.noalias() += P0_ * x0;
+  w.nu.setZero(split0_.none ? 0 : split0_.T.rows());
+  row_multipliers(split0_, w.t, w.nu, w.pi);
+  w.nu = w.pi;
 
   // Forward: inputs, states and multipliers.
   for (int k = 0; k < K; ++k) {
     const Stage& s = qp.stages[k];
     const detail::StageFactors& f = factors_[k];
     const VectorXd& x = out.x[k];
-    out.u[k] = f.L * x + f.l;
-    out.x[k + 1] = s.A * x + s.B * out.u[k] + v.b[k];
-    const auto rows = f.T.cols();
-    const VectorXd pi = row_multipliers(f.Qu1, f.R11, f.T, f.perm, f.Huu * out.u[k] + f.Hux * x + f.hu, nu);
-    out.mu[k] = pi.head(f.stage_rows);
-    nu = pi.tail(rows - f.stage_rows);
-    out.lambda[k] = f.P * out.x[k + 1] + f.p;
-    if (f.G.rows() > 0) out.lambda[k] += f.G.transpose() * nu;
+    VectorXd& u = out.u[k];
+    u = f.l;
+    u.noalias() += f.L * x;
+    VectorXd& x1 = out.x[k + 1];
+    x1 = v.b[k];
+    x1.noalias() += s.A * x;
+    x1.noalias() += s.B * u;
+    w.t = f.hu;
+    w.t.noalias() += f.Huu * u;
+    w.t.noalias() += f.Hux * x;
+    row_multipliers(f.split, w.t, w.nu, w.pi);
+    out.mu[k] = w.pi.head(f.stage_rows);
+    w.nu = w.pi.tail(w.pi.size() - f.stage_rows);
+    out.lambda[k] = f.p;
+    out.lambda[k].noalias() += f.P * x1;
+    if (f.G.rows() > 0) out.lambda[k].noalias() += f.G.transpose() * w.nu;
   }
-  out.mu[K] = nu;
+  out.mu[K] = w.nu;
 }
 
 namespace {
@@ -282,12 +348,17 @@ RiccatiInfo RiccatiSolver::resolve(const StagedQp& qp, StagedSolution& out, int 
 RiccatiInfo RiccatiSolver::solve_factored(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
   RiccatiInfo info = factored_;
   const int K = qp.horizon();
-  Vectors v;
-  for (const Stage& s : qp.stages) {
-    v.q.push_back(s.q);
-    v.r.push_back(s.r);
-    v.b.push_back(s.b);
-    v.e.push_back(s.e);
+  Vectors& v = ws_.v;
+  v.q.resize(K);
+  v.r.resize(K);
+  v.b.resize(K);
+  v.e.resize(K);
+  for (int k = 0; k < K; ++k) {
+    const Stage& s = qp.stages[k];
+    v.q[k] = s.q;
+    v.r[k] = s.r;
+    v.b[k] = s.b;
+    v.e[k] = s.e;
   }
   v.qK = qp.terminal.q;
   v.eK = qp.terminal.e;
@@ -295,9 +366,10 @@ RiccatiInfo RiccatiSolver::solve_factored(const StagedQp& qp, StagedSolution& ou
   if (info.status != RiccatiStatus::Ok || refinement_steps <= 0) return info;
   // Iterative refinement: the same factors with the residual as the vectors give the correction.
   double previous = std::numeric_limits<double>::infinity();
-  StagedSolution delta;
+  StagedSolution& res = ws_.residual;
+  StagedSolution& delta = ws_.delta;
   for (int step = 0; step < refinement_steps; ++step) {
-    const StagedSolution res = kkt_residual(qp, out);
+    kkt_residual(qp, out, res);
     info.residual = max_abs(res);
     if (step > 0 && info.residual > 0.5 * previous) {  // no longer converging: keep the better of the last two
       if (info.residual > previous) {
@@ -323,25 +395,53 @@ RiccatiInfo RiccatiSolver::solve_factored(const StagedQp& qp, StagedSolution& ou
 }
 
 StagedSolution kkt_residual(const StagedQp& qp, const StagedSolution& v) {
+  StagedSolution r;
+  kkt_residual(qp, v, r);
+  return r;
+}
+
+void kkt_residual(const StagedQp& qp, const StagedSolution& v, StagedSolution& r) {
   const int K = qp.horizon();
-  StagedSolution r;  // x: stationarity in x_k, u: in u_k, lambda: dynamics rows, mu: equality rows
+  // x: stationarity in x_k, u: in u_k, lambda: dynamics rows, mu: equality rows
   r.x.resize(K + 1);
   r.u.resize(K);
   r.lambda.resize(K);
   r.mu.resize(K + 1);
   for (int k = 0; k < K; ++k) {
     const Stage& s = qp.stages[k];
-    r.x[k] = s.Q * v.x[k] + s.S.transpose() * v.u[k] + s.q + s.A.transpose() * v.lambda[k] + s.C.transpose() * v.mu[k];
-    if (k > 0) r.x[k] -= v.lambda[k - 1];
-    r.u[k] = s.R * v.u[k] + s.S * v.x[k] + s.r + s.B.transpose() * v.lambda[k] + s.D.transpose() * v.mu[k];
-    r.lambda[k] = s.A * v.x[k] + s.B * v.u[k] + s.b - v.x[k + 1];
-    r.mu[k] = s.C * v.x[k] + s.D * v.u[k] - s.e;
+    VectorXd& rx = r.x[k];
+    rx = s.q;
+    rx.noalias() += s.Q * v.x[k];
+    rx.noalias() += s.S.transpose() * v.u[k];
+    rx.noalias() += s.A.transpose() * v.lambda[k];
+    if (s.C.rows() > 0) rx.noalias() += s.C.transpose() * v.mu[k];
+    if (k > 0) rx -= v.lambda[k - 1];
+    VectorXd& ru = r.u[k];
+    ru = s.r;
+    ru.noalias() += s.R * v.u[k];
+    ru.noalias() += s.S * v.x[k];
+    ru.noalias() += s.B.transpose() * v.lambda[k];
+    if (s.D.rows() > 0) ru.noalias() += s.D.transpose() * v.mu[k];
+    VectorXd& rl = r.lambda[k];
+    rl = s.b;
+    rl.noalias() += s.A * v.x[k];
+    rl.noalias() += s.B * v.u[k];
+    rl -= v.x[k + 1];
+    VectorXd& rm = r.mu[k];
+    rm = -s.e;
+    if (s.C.rows() > 0) {
+      rm.noalias() += s.C * v.x[k];
+      rm.noalias() += s.D * v.u[k];
+    }
   }
   const Terminal& t = qp.terminal;
-  r.x[K] = t.Q * v.x[K] + t.q + t.C.transpose() * v.mu[K];
-  if (K > 0) r.x[K] -= v.lambda[K - 1];
-  r.mu[K] = t.C * v.x[K] - t.e;
-  return r;
+  VectorXd& rx = r.x[K];
+  rx = t.q;
+  rx.noalias() += t.Q * v.x[K];
+  if (t.C.rows() > 0) rx.noalias() += t.C.transpose() * v.mu[K];
+  if (K > 0) rx -= v.lambda[K - 1];
+  r.mu[K] = -t.e;
+  if (t.C.rows() > 0) r.mu[K].noalias() += t.C * v.x[K];
 }
 
 // --- the dense reference ------------------------------------------------------------------------------

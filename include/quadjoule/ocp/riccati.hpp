@@ -85,19 +85,27 @@ struct RiccatiInfo {
 };
 
 namespace detail {
+/// Stacked rows Gu u + Gx x = gamma split by a column-pivoted QR of Gu' (riccati.cpp's split).
+struct RowSplit {
+  Eigen::MatrixXd Qu1;        ///< range of Gu' (nu x r, orthonormal)
+  Eigen::MatrixXd R11;        ///< its r x r triangular factor
+  Eigen::MatrixXd T;          ///< rows passed back: T (gamma - Gx x) = 0, T Gu = 0
+  Eigen::MatrixXd Z;          ///< orthonormal basis of Gu's null space (nu x (nu - r))
+  Eigen::VectorXi perm;       ///< the rows' pivot order
+  int rank = 0;               ///< r: rows u can meet
+  /// No rows at all (most stages): Z is the identity and Qu1, R11, T are empty; none of them is stored,
+  /// and the products with Z are skipped (they are exact with the identity, so the answer is the same).
+  bool none = false;
+};
+
 /// What the backward pass keeps of stage k for the forward pass.
 struct StageFactors {
   Eigen::MatrixXd L;          ///< u_k = L x_k + l
   Eigen::VectorXd l;
   Eigen::MatrixXd Huu, Hux;   ///< the stage's Hessian with the cost-to-go substituted
   Eigen::VectorXd hu;
-  Eigen::MatrixXd Qu1;        ///< range of the stacked rows' Jacobian on u (nu x r, orthonormal)
-  Eigen::MatrixXd R11;        ///< its r x r triangular factor
-  Eigen::MatrixXd T;          ///< rows passed back: T (gamma - Gx x) = 0, T Gu = 0
-  Eigen::MatrixXd Z;          ///< orthonormal basis of the rows' null space on u (nu x (nu - r))
+  RowSplit split;             ///< the stacked rows [D_k; G_{k+1} B_k]
   Eigen::LDLT<Eigen::MatrixXd> Hww;  ///< LDL' of the reduced Hessian Z' Huu Z
-  Eigen::VectorXi perm;       ///< the rows' pivot order
-  int rank = 0;               ///< r: rows u can meet
   int stage_rows = 0;         ///< m_k, the stage's own rows first in the stack
   Eigen::MatrixXd P, G;       ///< cost-to-go and constraint-to-go at x_{k+1}
   Eigen::VectorXd p, g;
@@ -131,6 +139,14 @@ class RiccatiSolver {
     std::vector<Eigen::VectorXd> q, r, b, e;
     Eigen::VectorXd qK, eK;
   };
+  /// Scratch of a factorization and of the vectors' passes, kept so that a solve of the same sizes
+  /// allocates little.
+  struct Scratch {
+    Eigen::MatrixXd P, G, PA, PB, Hxx, Gu, Gx, G_back, Hww, HL, Pn;
+    Eigen::VectorXd Pb_p, hx, gamma, t, pi, nu;
+    Vectors v;
+    StagedSolution residual, delta;
+  };
   RiccatiInfo factor(const StagedQp& qp);
   RiccatiInfo solve_factored(const StagedQp& qp, StagedSolution& out, int refinement_steps);
   RiccatiInfo factored_;  ///< the last factor()'s status and inertia
@@ -138,14 +154,17 @@ class RiccatiSolver {
   double rank_tolerance_, pivot_tolerance_;
   std::vector<detail::StageFactors> factors_;  ///< kept between solves (sizes reused)
   /// x_0's split of the constraint-to-go and its reduced cost-to-go, from the last factor().
-  Eigen::MatrixXd P0_, Qu1_0_, R11_0_, T_0_, Z_0_;
-  Eigen::VectorXi perm_0_;
+  Eigen::MatrixXd P0_;
+  detail::RowSplit split0_;
   Eigen::LDLT<Eigen::MatrixXd> H0_;
+  Scratch ws_;
 };
 
 /// The KKT residual of `v` in the layout of a StagedSolution: x and u hold the stationarity in x_k and
 /// u_k, lambda the dynamics rows, mu the equality rows (zero at the exact solution).
 StagedSolution kkt_residual(const StagedQp& qp, const StagedSolution& v);
+/// The same into `r` (its vectors reused where their sizes fit).
+void kkt_residual(const StagedQp& qp, const StagedSolution& v, StagedSolution& r);
 
 /// The same KKT system written out densely, for tests and as a reference: the unknowns in the order
 /// [x_0 u_0 x_1 u_1 ... x_K | lambda_1 .. lambda_K mu_0 .. mu_K]; `rhs` receives the right-hand side.
