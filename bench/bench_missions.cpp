@@ -37,7 +37,7 @@ nlohmann::json plan_one(const std::filesystem::path& file, const Params& params,
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
   int riccati_meshes = 0;
-  for (const auto& h : r.info.history) riccati_meshes += h.solver == "riccati" ? 1 : 0;
+  for (const auto& h : r.info.history) riccati_meshes += h.solver.rfind("riccati", 0) == 0 ? 1 : 0;  // "riccati" or "riccati (retry)"
   return {{"riccati_meshes", riccati_meshes},
           {"mission", file.stem().string()},        {"status", to_string(r.info.status)},
           {"tf_s", r.info.tf},                       {"energy_J", r.info.energy},

@@ -273,7 +273,7 @@ TEST(WindMargin, TheRiccatiBackendPlansTheMarginToIpoptsAnswer) {
   ASSERT_TRUE(succeeded(own.info.status)) << own.info.message;
   EXPECT_FALSE(own.info.margin->compared);
   int by_riccati = 0;
-  for (const MeshIterationInfo& h : own.info.history) by_riccati += h.solver == "riccati" ? 1 : 0;
+  for (const MeshIterationInfo& h : own.info.history) by_riccati += h.solver.rfind("riccati", 0) == 0 ? 1 : 0;
   EXPECT_GT(by_riccati, 0);
   EXPECT_NEAR(own.info.energy, ipopt.info.energy, 1e-6 * ipopt.info.energy);
   EXPECT_NEAR(own.info.tf, ipopt.info.tf, 1e-3);

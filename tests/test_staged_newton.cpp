@@ -284,7 +284,7 @@ void expect_riccati_plans_like_ipopt(const Params& params, const Mission& missio
   EXPECT_NEAR(b.info.energy, a.info.energy, 1e-6 * a.info.energy);
   EXPECT_NEAR(b.info.tf, a.info.tf, 1e-5);
   int by_riccati = 0;
-  for (const MeshIterationInfo& h : b.info.history) by_riccati += h.solver == "riccati";
+  for (const MeshIterationInfo& h : b.info.history) by_riccati += h.solver.rfind("riccati", 0) == 0;  // a retry counts
   for (const MeshIterationInfo& h : a.info.history) EXPECT_EQ(h.solver, "ipopt");
   EXPECT_EQ(by_riccati, static_cast<int>(b.info.history.size())) << "every mesh solved by quadjoule's own solver";
   int iterations = 0;
@@ -329,6 +329,26 @@ TEST(PlannerSolver, TheRiccatiBackendStopsAtTheStopFlagWithoutFallingBackToIpopt
   ASSERT_FALSE(r.info.history.empty());
   EXPECT_EQ(r.info.history.front().solver, "riccati");
   EXPECT_EQ(r.info.history.front().nlp_iterations, 0);
+}
+
+TEST(PlannerSolver, AWarmMeshTheFirstTryDoesNotSolveIsRetriedFromIpoptsWarmBarrierNotHandedToIpopt) {
+  // tests/data/README.md: the fifth mesh of this mission stalls from the final barrier (the steps stay
+  // short), and went to IPOPT (2.8 s there) before the retry.
+  const Params params = load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml");
+  const Mission mission = load_mission(std::string(QUADJOULE_SOURCE_DIR) + "/tests/data/warm_mesh_retry.yaml");
+  PlannerSettings riccati;
+  riccati.solver = PlanSolver::Riccati;
+  const PlanResult r = plan_mission(params, mission, riccati);
+  ASSERT_EQ(r.info.status, PlanStatus::Solved) << r.info.message;
+  int retried = 0;
+  for (const MeshIterationInfo& h : r.info.history) {
+    EXPECT_NE(h.solver, "ipopt (fallback)") << "a mesh of " << h.intervals << " intervals";
+    if (h.solver == "riccati (retry)") {
+      ++retried;
+      EXPECT_TRUE(h.nlp_status == "optimal" || h.nlp_status == "acceptable") << h.nlp_status;
+    }
+  }
+  EXPECT_GE(retried, 1);
 }
 
 TEST(PlannerSolver, TheRiccatiBackendKeepsAFixedFinalTime) {

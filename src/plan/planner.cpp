@@ -225,8 +225,10 @@ AfterSolve after_solved_mesh(const PlannerSettings& settings, const MeshIteratio
 }
 
 /// quadjoule's interior point on one mesh: warm from the request's multipliers where it has them.
+/// `retry`: a warm mesh's second try after the first failed, from IPOPT's warm barrier (adaptive from
+/// 1e-6, at most 100 iterations) instead of the final one.
 InteriorPointResult riccati_attempt(const PlannerSettings& settings, const OcpModel& model, const ProblemBounds& bounds, const Layout& layout,
-                                    const std::vector<double>& z0, const MeshSolveRequest& request) {
+                                    const std::vector<double>& z0, const MeshSolveRequest& request, bool retry = false) {
   const bool warm = request.warm != nullptr;
   InteriorPointSettings ips;
   ips.tolerance = std::max(request.tolerance, 1e-9);
@@ -244,19 +246,35 @@ InteriorPointResult riccati_attempt(const PlannerSettings& settings, const OcpMo
   // sent survey_20 from 5 to 24 s and long_2km from 1 to 2.9 s (a later warm mesh failed and went to
   // IPOPT), and the random missions' median from 0.59 to 0.63 s.
   ips.adaptive_mu = !warm && request.replan && !request.near_replan;
+  if (retry) {
+    ips.mu_init = std::max(1e-6, ips.mu_min);
+    ips.adaptive_mu = true;
+    ips.max_iterations = std::min(ips.max_iterations, 100);
+  }
   ips.stop = settings.stop;
   ips.time_limit = std::min(settings.max_cpu_seconds, request.budget());
   return solve_interior_point(model, bounds, layout, z0, ips);
 }
 
-/// One mesh's NLP: quadjoule's interior point where asked for, IPOPT otherwise
-/// or when it does not converge. `used` receives "riccati", "ipopt" or "ipopt (fallback)". The interior
-/// point stops at the stop flag and the mesh's time budget as IPOPT does, with no fallback.
+/// One mesh's NLP: quadjoule's interior point where asked for, IPOPT otherwise or when it does not
+/// converge. A warm mesh that the interior point does not solve from the final barrier is tried once
+/// more from IPOPT's warm barrier before IPOPT gets it (docs/solver.md: the steps there stay short when
+/// the interpolated point is far from the new mesh's answer; IPOPT cost 1.9-6.8 s on those meshes).
+/// `used` receives "riccati", "riccati (retry)", "ipopt" or "ipopt (fallback)". The interior point stops
+/// at the stop flag and the mesh's time budget as IPOPT does, with no fallback.
 MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, const OcpModel& model, const ProblemBounds& bounds,
                      const Layout& layout, const std::vector<double>& z0, const MeshSolveRequest& request, std::string& used) {
   used = "ipopt";
   if (settings.solver == PlanSolver::Riccati) {
     InteriorPointResult r = riccati_attempt(settings, model, bounds, layout, z0, request);
+    bool retried = false;
+    int first_try = 0;  // iterations of the first try, counted with the retry's
+    if (!r.converged && !r.timed_out && request.warm != nullptr) {
+      first_try = r.iterations;
+      r = riccati_attempt(settings, model, bounds, layout, z0, request, true);
+      r.iterations += first_try;
+      retried = true;
+    }
     if (r.timed_out) {  // as IPOPT's time limit: no fallback, the planner keeps its best mesh
       MeshSolve s;
       s.status = MeshSolveStatus::TimedOut;
@@ -271,7 +289,7 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, co
       s.warm = request.warm != nullptr;
       s.solution = std::move(r.z);
       s.multipliers = std::move(r.multipliers);
-      used = "riccati";
+      used = retried ? "riccati (retry)" : "riccati";
       return s;
     }
     used = "ipopt (fallback)";

@@ -106,7 +106,7 @@ struct MeshIterationInfo {
   bool warm = false;              ///< started from the last mesh's primal and dual solution
   double mesh_error = 0.0, energy = 0.0, tf = 0.0, solve_time = 0.0;
   std::string nlp_status;
-  std::string solver = "ipopt";   ///< what solved the mesh: "ipopt", "riccati", or "ipopt (fallback)"
+  std::string solver = "ipopt";   ///< what solved the mesh: "ipopt", "riccati", "riccati (retry)" (docs/solver.md) or "ipopt (fallback)"
 };
 
 /// What the margin for an unknown wind (Mission::uncertainty, docs/ocp.md) took: its reserves and the
