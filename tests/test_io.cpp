@@ -1,6 +1,7 @@
 // Parameter files, CSV reading/writing and atomic output; regressions found by fuzzing the readers.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -258,6 +259,61 @@ TEST(Output, ASecondRunOnTheSameDirectoryIsRefusedWhileTheFirstHoldsIt) {
   first.add("x.txt", "x");
   first.commit();
   EXPECT_TRUE(std::filesystem::exists(dir.path / "out" / "x.txt"));
+}
+
+/// What opening an output set (tree: an output tree) on `dir` throws, "" when it opens.
+std::string output_refusal(const std::filesystem::path& dir, bool tree = false) {
+  try {
+    if (tree) {
+      OutputTree t(dir);
+    } else {
+      OutputSet s(dir);
+    }
+  } catch (const IoError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Output, WhileAnotherProcessWritesADirectoryARunInsideOrAboveItIsRefusedAndASiblingIsNot) {
+  qjtest::ScratchDir dir("output-tree-lock");
+  const std::filesystem::path held = dir.path / "run";
+  int ready[2], done[2];
+  ASSERT_EQ(::pipe(ready), 0);
+  ASSERT_EQ(::pipe(done), 0);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {  // another run: holds `held` until told to stop
+    int rc = 1;
+    try {
+      OutputSet other(held);
+      char c = 'r';
+      if (::write(ready[1], &c, 1) == 1 && ::read(done[0], &c, 1) == 1) rc = 0;
+    } catch (...) {
+    }
+    ::_exit(rc);
+  }
+  char c = 0;
+  ASSERT_EQ(::read(ready[0], &c, 1), 1);
+  const std::string inside = output_refusal(held / "plan");
+  EXPECT_NE(inside.find("another quadjoule run is writing to " + std::filesystem::canonical(held).string() + ", which holds this directory"),
+            std::string::npos)
+      << inside;
+  EXPECT_NE(output_refusal(held / "a" / "b", true).find("which holds this directory"), std::string::npos);
+  const std::string above = output_refusal(dir.path, true);
+  EXPECT_NE(above.find("another quadjoule run is writing to this directory or inside it"), std::string::npos) << above;
+  EXPECT_EQ(output_refusal(dir.path / "sibling"), "");
+  EXPECT_FALSE(std::filesystem::exists(held / "plan")) << "a refused set removes the directory it created";
+  ASSERT_EQ(::write(done[1], &c, 1), 1);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  EXPECT_EQ(output_refusal(held / "plan"), "") << "free once the other run has ended";
+  EXPECT_EQ(output_refusal(dir.path, true), "");
+  // In one process a set below a tree it holds is its own nesting (`run`'s stages), not a conflict.
+  OutputTree tree(dir.path / "mine");
+  EXPECT_EQ(output_refusal(tree.staging() / "plan"), "");
+  for (const int fd : {ready[0], ready[1], done[0], done[1]}) ::close(fd);
 }
 
 TEST(Output, AWriteThatFailsInASetLeavesTheEarlierFilesAsTheyWere) {

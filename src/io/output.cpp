@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <mutex>
 #include <sstream>
 
 #include "quadjoule/io/error.hpp"
@@ -71,27 +72,87 @@ std::filesystem::path temporary_for(const std::filesystem::path& path) {
   return path.string() + fmt::format(".tmp.{}", static_cast<long>(::getpid()));
 }
 
-/// Opens `dir` and takes an exclusive, non-blocking flock on it; throws IoError naming the directory.
-int lock_directory(const std::filesystem::path& dir) {
+/// The canonical paths of the directories this process holds (TreeLock): a lock below one of them is
+/// its own nesting, not another run's.
+std::mutex& held_mutex() {
+  static std::mutex m;
+  return m;
+}
+std::vector<std::filesystem::path>& held_directories() {
+  static std::vector<std::filesystem::path> held;
+  return held;
+}
+
+}  // namespace
+
+TreeLock::TreeLock(const std::filesystem::path& dir) {
   const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (fd < 0) throw IoError(fmt::format("{}: cannot open the output directory: {}", dir.string(), std::strerror(errno)));
   if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
     const int err = errno;
     ::close(fd);
-    throw IoError(err == EWOULDBLOCK
-                      ? fmt::format("{}: another quadjoule run is writing to this directory (choose another --out, or wait)", dir.string())
-                      : fmt::format("{}: cannot lock the output directory: {}", dir.string(), std::strerror(err)));
+    throw IoError(err == EWOULDBLOCK ? fmt::format("{}: another quadjoule run is writing to this directory or inside it (choose another --out, or wait)",
+                                                   dir.string())
+                                     : fmt::format("{}: cannot lock the output directory: {}", dir.string(), std::strerror(err)));
   }
-  return fd;
+  fds_.push_back(fd);
+  std::error_code ec;
+  held_ = std::filesystem::canonical(dir, ec);
+  if (ec) held_ = std::filesystem::absolute(dir, ec);
+  const std::lock_guard<std::mutex> guard(held_mutex());
+  const std::vector<std::filesystem::path>& mine = held_directories();
+  for (std::filesystem::path up = held_.parent_path(); !up.empty(); up = up.parent_path()) {
+    if (std::find(mine.begin(), mine.end(), up) == mine.end()) {
+      const int ufd = ::open(up.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+      if (ufd >= 0) {  // a directory above that cannot be opened (no read permission) is not one a run writes to
+        if (::flock(ufd, LOCK_SH | LOCK_NB) != 0) {
+          const int err = errno;
+          ::close(ufd);
+          if (err == EWOULDBLOCK) {
+            for (const int f : fds_) ::close(f);
+            fds_.clear();
+            throw IoError(fmt::format("{}: another quadjoule run is writing to {}, which holds this directory (choose an --out outside it, or wait)",
+                                      dir.string(), up.string()));
+          }
+        } else {
+          fds_.push_back(ufd);
+        }
+      }
+    }
+    if (up == up.root_path()) break;
+  }
+  held_directories().push_back(held_);
 }
 
-/// Creates `dir` if needed (`created`: it did not exist) and locks it (lock_directory).
-int create_and_lock(const std::filesystem::path& dir, bool& created) {
+void TreeLock::release() {
+  if (fds_.empty()) return;
+  for (const int f : fds_) ::close(f);  // releases the locks
+  fds_.clear();
+  const std::lock_guard<std::mutex> guard(held_mutex());
+  std::vector<std::filesystem::path>& mine = held_directories();
+  const auto it = std::find(mine.begin(), mine.end(), held_);
+  if (it != mine.end()) mine.erase(it);
+}
+
+TreeLock::~TreeLock() { release(); }
+
+namespace {
+/// Creates `dir` if needed (`created`: it did not exist) and takes its tree lock; a refused lock removes
+/// the directory it created.
+TreeLock lock_output_directory(const std::filesystem::path& dir, bool& created) {
   std::error_code ec;
   created = !std::filesystem::exists(dir, ec);
   ensure_directory(dir);
-  return lock_directory(dir);
+  try {
+    return TreeLock(dir);
+  } catch (...) {
+    if (created) ::rmdir(dir.c_str());
+    throw;
+  }
 }
+}  // namespace
+
+namespace {
 
 /// SIGINT and SIGTERM held back (not ignored) for the object's life: a Ctrl-C during a publication takes
 /// effect once it is done.
@@ -158,8 +219,7 @@ void sweep_stale_temporaries(const std::filesystem::path& dir) {
 
 }  // namespace
 
-OutputSet::OutputSet(std::filesystem::path dir) : dir_(std::move(dir)) {
-  lock_fd_ = create_and_lock(dir_, created_);
+OutputSet::OutputSet(std::filesystem::path dir) : dir_(std::move(dir)), lock_(lock_output_directory(dir_, created_)) {
   sweep_stale_temporaries(dir_);
 }
 
@@ -174,7 +234,7 @@ OutputSet::~OutputSet() {
   for (Stream& f : streams_)
     if (f.fd >= 0) ::close(f.fd);
   if (!committed_) remove_temporaries();
-  if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the lock
+  lock_.release();
   if (!committed_ && created_) ::rmdir(dir_.c_str());  // only if empty; failure is harmless
 }
 
@@ -244,8 +304,7 @@ void OutputSet::commit() {
   if (!error.empty()) throw IoError(error);
 }
 
-OutputTree::OutputTree(std::filesystem::path dir) : dir_(std::move(dir)) {
-  lock_fd_ = create_and_lock(dir_, created_);
+OutputTree::OutputTree(std::filesystem::path dir) : dir_(std::move(dir)), lock_(lock_output_directory(dir_, created_)) {
   std::error_code ec;
   // With the lock held no other run writes here: a staging or set-aside entry is what a killed run left.
   for (const auto& e : std::filesystem::directory_iterator(dir_, ec)) {
@@ -255,7 +314,7 @@ OutputTree::OutputTree(std::filesystem::path dir) : dir_(std::move(dir)) {
   staging_ = dir_ / fmt::format(".staging.{}", static_cast<long>(::getpid()));
   std::filesystem::create_directory(staging_, ec);
   if (ec) {
-    ::close(lock_fd_);
+    lock_.release();
     throw IoError(fmt::format("{}: cannot create the staging directory: {}", staging_.string(), ec.message()));
   }
 }
@@ -263,7 +322,7 @@ OutputTree::OutputTree(std::filesystem::path dir) : dir_(std::move(dir)) {
 OutputTree::~OutputTree() {
   std::error_code ignore;
   if (!committed_) std::filesystem::remove_all(staging_, ignore);
-  if (lock_fd_ >= 0) ::close(lock_fd_);
+  lock_.release();
   if (!committed_ && created_) ::rmdir(dir_.c_str());  // only if empty
 }
 

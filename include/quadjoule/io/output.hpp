@@ -15,8 +15,26 @@ void write_file_atomic(const std::filesystem::path& path, std::string_view conte
 /// Creates `dir` and its parents if needed. Throws IoError.
 void ensure_directory(const std::filesystem::path& dir);
 
-/// A command's output files, published together. The constructor creates `dir` and takes an exclusive
-/// lock on it (flock on the directory itself), so a second run on the same `--out` fails at once with an
+/// The lock an output set or tree holds: an exclusive flock on its directory and a shared one on every
+/// directory above it, so that while one run writes to DIR no other run writes to DIR, inside it or
+/// above it (a run on an ancestor would replace or remove what this one writes). The directories above
+/// that this process itself holds are skipped (`run`'s stages write below its own staging directory).
+/// Throws IoError naming the directory and, where the conflict is above it, the directory that holds it.
+class TreeLock {
+ public:
+  explicit TreeLock(const std::filesystem::path& dir);
+  ~TreeLock();
+  TreeLock(const TreeLock&) = delete;
+  TreeLock& operator=(const TreeLock&) = delete;
+  void release();
+
+ private:
+  std::vector<int> fds_;          // the directory's own first, then those above it
+  std::filesystem::path held_;    // its canonical path, registered as this process's while held
+};
+
+/// A command's output files, published together. The constructor creates `dir` and takes the tree lock
+/// on it (TreeLock), so a second run on the same `--out`, inside it or above it fails at once with an
 /// IoError instead of interleaving its files with this one's. `add` writes a file to a temporary name beside
 /// its target; `commit` renames every staged file into place and deletes the files marked `remove` (those an
 /// earlier run left that this one does not write), with SIGINT and SIGTERM held back meanwhile. A set that
@@ -54,8 +72,8 @@ class OutputSet {
   void remove_temporaries() const;
 
   std::filesystem::path dir_;
-  int lock_fd_ = -1;
   bool created_ = false;  // the directory did not exist before: an abandoned set removes it if empty
+  TreeLock lock_;
   std::vector<std::pair<std::filesystem::path, std::filesystem::path>> staged_;  // temporary, target
   std::vector<std::filesystem::path> removals_;
   std::vector<Stream> streams_;
@@ -82,8 +100,8 @@ class OutputTree {
 
  private:
   std::filesystem::path dir_, staging_;
-  int lock_fd_ = -1;
   bool created_ = false;
+  TreeLock lock_;
   std::vector<std::string> removals_;
   bool committed_ = false;
 };
