@@ -1,6 +1,7 @@
 // Parameter files, CSV reading/writing and atomic output; regressions found by fuzzing the readers.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -182,7 +183,7 @@ TEST(Output, AnOutputSetIsPublishedWholeOrNotAtAll) {
   }
   EXPECT_EQ(read(d / "a.txt"), "a1");
   EXPECT_EQ(read(d / "b.txt"), "b1");
-  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d), std::filesystem::directory_iterator()), 2);
+  EXPECT_EQ(std::distance(std::filesystem::directory_iterator(d), std::filesystem::directory_iterator()), 3) << "a.txt, b.txt, manifest.json";
   {
     OutputSet third(d);
     third.add("a.txt", "a3");
@@ -273,6 +274,46 @@ std::string output_refusal(const std::filesystem::path& dir, bool tree = false) 
     return e.what();
   }
   return "";
+}
+
+TEST(Output, AFileOfAnotherRunBesideASetsManifestIsRefusedAndOneItDoesNotListPasses) {
+  qjtest::ScratchDir dir("output-manifest");
+  const auto d = dir.path / "out";
+  {
+    OutputSet set(d);
+    set.add("a.csv", "t_s\n1\n");
+    const std::size_t s = set.open("b.csv");
+    set.append(s, "t_s\n");
+    set.append(s, "2\n");
+    set.commit();
+  }
+  const nlohmann::json m = nlohmann::json::parse(read_text_file((d / "manifest.json").string()));
+  EXPECT_EQ(m["files"]["a.csv"], fnv1a64_hex("t_s\n1\n"));
+  EXPECT_EQ(m["files"]["b.csv"], fnv1a64_hex("t_s\n2\n")) << "a streamed file's checksum is that of all it appended";
+  EXPECT_EQ(m["set_id"].get<std::string>().size(), 16u);
+  EXPECT_NO_THROW(check_in_set(d / "a.csv", "t_s\n1\n"));
+  // What a kill -9 between the renames leaves: a new a.csv beside the old manifest.
+  try {
+    check_in_set(d / "a.csv", "t_s\n3\n");
+    FAIL() << "a file of another run accepted";
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("a.csv: its checksum"), std::string::npos) << what;
+    EXPECT_NE(what.find("files of two runs are mixed"), std::string::npos) << what;
+  }
+  EXPECT_NO_THROW(check_in_set(d / "notes.txt", "anything")) << "a file the manifest does not list";
+  EXPECT_NO_THROW(check_in_set(dir.path / "loose.csv", "x")) << "a directory without a manifest";
+  {  // a second set in the same directory keeps the entries of the files it leaves alone
+    OutputSet set(d);
+    set.add("c.csv", "t_s\n4\n");
+    set.remove("b.csv");
+    set.commit();
+  }
+  const nlohmann::json m2 = nlohmann::json::parse(read_text_file((d / "manifest.json").string()));
+  EXPECT_EQ(m2["files"].size(), 2u);
+  EXPECT_EQ(m2["files"]["a.csv"], fnv1a64_hex("t_s\n1\n"));
+  EXPECT_TRUE(m2["files"].contains("c.csv"));
+  EXPECT_NE(m2["set_id"], m["set_id"]);
 }
 
 TEST(Output, WhileAnotherProcessWritesADirectoryARunInsideOrAboveItIsRefusedAndASiblingIsNot) {

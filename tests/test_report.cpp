@@ -142,9 +142,17 @@ TEST(Report, ACsvCutShortIsBadInputNamingFileAndLine) {
   EXPECT_EQ(rep.exit_code, 2) << rep.output;
   EXPECT_NE(rep.output.find("plan.csv:" + std::to_string(lines) + ": the last row does not end"), std::string::npos) << rep.output;
   EXPECT_FALSE(std::filesystem::exists(dir.path / "report")) << "nothing written";
-  // Cut at a row's end, the table is whole: the report is drawn.
+  // Cut at a row's end, the table is whole, but it is not the plan.csv of the set manifest.json lists
+  // (what a kill -9 between two renames leaves, or an edit): refused, naming it.
   text.resize(text.rfind('\n') + 1);
   (void)dir.file("plan.csv", text);
+  const auto mixed = qjtest::run_quadjoule("report " + dir.path.string());
+  EXPECT_EQ(mixed.exit_code, 2) << mixed.output;
+  EXPECT_NE(mixed.output.find("plan.csv: its checksum"), std::string::npos) << mixed.output;
+  EXPECT_NE(mixed.output.find("files of two runs are mixed"), std::string::npos) << mixed.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "report")) << "nothing written";
+  // Without the manifest (files from before it, or put together by hand) the whole table is drawn.
+  std::filesystem::remove(dir.path / "manifest.json");
   const auto whole = qjtest::run_quadjoule("report " + dir.path.string());
   EXPECT_EQ(whole.exit_code, 0) << whole.output;
 }
@@ -249,6 +257,7 @@ TEST(Report, TheCompletionHistogramCountsEveryCompletedRunOnce) {
     std::ofstream out(mc / "mc.csv");
     for (const auto& l : lines) out << l << "\n";
   }
+  std::filesystem::remove(mc / "manifest.json");  // an edited table: not the set the manifest lists
   ASSERT_EQ(qjtest::run_quadjoule("report " + mc.string()).exit_code, 0);
   std::ifstream gp(mc / "report" / "figures.gp");
   std::string plot;

@@ -10,6 +10,7 @@
 #include <cerrno>
 #include <cstdint>
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -243,8 +244,10 @@ void OutputSet::add(const std::string& name, std::string_view contents) {
   const std::filesystem::path tmp = temporary_for(target);
   write_temporary(tmp, contents);
   std::erase_if(staged_, [&](const auto& s) { return s.second == target; });  // the same temporary, rewritten
+  std::erase_if(checksums_, [&](const auto& c) { return c.first == name; });
   std::erase(removals_, target);
   staged_.emplace_back(tmp, target);
+  checksums_.emplace_back(name, fnv1a64_hex(contents));
 }
 
 std::string OutputSet::staged(const std::string& name) const {
@@ -263,11 +266,16 @@ std::size_t OutputSet::open(const std::string& name) {
   f.fd = open_temporary(f.tmp);
   staged_.emplace_back(f.tmp, target);
   streams_.push_back(std::move(f));
+  checksums_.emplace_back(name, "");  // the stream's, at commit
   return streams_.size() - 1;
 }
 
 void OutputSet::append(std::size_t stream, std::string_view data) {
   Stream& f = streams_.at(stream);
+  for (const char c : data) {
+    f.fnv ^= static_cast<unsigned char>(c);
+    f.fnv *= 0x100000001b3ULL;
+  }
   f.buffer += data;
   if (f.buffer.size() >= (std::size_t{1} << 16)) flush(f);
 }
@@ -282,12 +290,16 @@ void OutputSet::flush(Stream& f) {
 }
 
 void OutputSet::commit() {
+  std::size_t next_stream = 0;
+  for (auto& [name, sum] : checksums_)
+    if (sum.empty() && next_stream < streams_.size()) sum = fmt::format("{:016x}", streams_[next_stream++].fnv);
   for (Stream& f : streams_) {
     flush(f);
     const int fd = f.fd;
     f.fd = -1;
     close_temporary(fd, f.tmp);
   }
+  write_manifest();  // staged last, so renamed last
   const SignalsHeld held;  // a Ctrl-C during the renames takes effect once they are done
   std::string error;
   for (const auto& [tmp, target] : staged_) {
@@ -302,6 +314,55 @@ void OutputSet::commit() {
   committed_ = true;
   remove_temporaries();  // what a failed rename left
   if (!error.empty()) throw IoError(error);
+}
+
+void OutputSet::write_manifest() {
+  nlohmann::json files = nlohmann::json::object();
+  const std::filesystem::path manifest = dir_ / kManifestName;
+  // An earlier set's files that this one neither writes nor removes keep their entries (two commands
+  // writing into one directory), where that manifest can be read and the file is still there.
+  try {
+    const nlohmann::json old = nlohmann::json::parse(read_text_file(manifest.string()));
+    for (const auto& [name, sum] : old.at("files").items()) {
+      const std::filesystem::path path = dir_ / name;
+      if (std::find(removals_.begin(), removals_.end(), path) == removals_.end() && std::filesystem::exists(path)) files[name] = sum;
+    }
+  } catch (const std::exception&) {
+  }
+  for (const auto& [name, sum] : checksums_) files[name] = sum;
+  const std::string id =
+      fnv1a64_hex(fmt::format("{} {} {}", static_cast<long>(::getpid()), std::chrono::system_clock::now().time_since_epoch().count(), dir_.string()));
+  nlohmann::json j;
+  j["description"] = "quadjoule output set: the FNV-1a 64-bit checksum of each file, written after them (docs/cli.md)";
+  j["set_id"] = id;
+  j["files"] = files;
+  const std::string text = j.dump(2) + "\n";
+  const std::filesystem::path tmp = temporary_for(manifest);
+  write_temporary(tmp, text);
+  std::erase_if(staged_, [&](const auto& st) { return st.second == manifest; });
+  staged_.emplace_back(tmp, manifest);
+}
+
+void check_in_set(const std::filesystem::path& file, std::string_view contents) {
+  const std::filesystem::path manifest = file.parent_path() / kManifestName;
+  std::error_code ec;
+  if (!std::filesystem::exists(manifest, ec)) return;
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(read_text_file(manifest.string()));
+  } catch (const std::exception& e) {
+    throw InputError(fmt::format("{}: cannot be read, so {} cannot be checked against it: {}", manifest.string(), file.filename().string(), e.what()));
+  }
+  const auto files = j.find("files");
+  if (files == j.end() || !files->is_object()) throw InputError(fmt::format("{}: files: expected an object of checksums", manifest.string()));
+  const auto entry = files->find(file.filename().string());
+  if (entry == files->end()) return;
+  const std::string actual = fnv1a64_hex(contents);
+  if (!entry->is_string() || entry->get<std::string>() != actual)
+    throw InputError(fmt::format("{}: its checksum {} is not the {} that {} (set {}) lists: files of two runs are mixed (a run killed while it "
+                                 "published, a copy or an edit); run the command again",
+                                 file.string(), actual, entry->is_string() ? entry->get<std::string>() : std::string("entry"), manifest.string(),
+                                 j.value("set_id", std::string("?"))));
 }
 
 OutputTree::OutputTree(std::filesystem::path dir) : dir_(std::move(dir)), lock_(lock_output_directory(dir_, created_)) {

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/io/output.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 
 namespace quadjoule {
@@ -131,6 +132,7 @@ Params plan_params(const std::filesystem::path& dir, const std::optional<Params>
 PlanSet load_plan_set(const std::filesystem::path& dir, const std::optional<Params>& given, const std::string& given_origin) {
   const std::string text = read_plan_text(dir);
   const std::string origin = (dir / "plan_trajectory.json").string();
+  check_in_set(dir / "plan_trajectory.json", text);
   const nlohmann::json j = parse_json(text, origin);
   const Params params = plan_params(recorded_params(j, origin), given, origin, given_origin);
   PlanSet set{trajectory_from_json(j, params, origin), std::nullopt, params};
@@ -138,8 +140,10 @@ PlanSet load_plan_set(const std::filesystem::path& dir, const std::optional<Para
   // is there must be this trajectory's summary.
   const auto summary = dir / "plan.json";
   if (std::ifstream(summary)) {
-    const PlanSummary s = parse_plan_summary(read_text_file(summary.string()), summary.string());
-    check_plan_set(s, text, summary.string());
+    const std::string summary_text = read_text_file(summary.string());
+    const PlanSummary s = parse_plan_summary(summary_text, summary.string());
+    check_plan_set(s, text, summary.string());  // the pair's own checksum first: its message names the pair
+    check_in_set(summary, summary_text);
     set.energy = s.energy;
   }
   return set;

@@ -44,6 +44,7 @@ struct Inputs {
 
 nlohmann::json read_json(const fs::path& p) {
   if (!std::ifstream(p)) return nlohmann::json::object();
+  check_in_set(p, read_text_file(p.string()));
   nlohmann::json j = read_json_file(p.string());
   if (!j.is_object()) throw InputError(fmt::format("{}: not a quadjoule summary: expected a JSON object", p.string()));
   return j;
@@ -68,6 +69,7 @@ void check_complete_csv(const fs::path& csv) {
     throw InputError(fmt::format("{}:{}: the last row does not end: the file was cut short", csv.string(), line));
   }
   (void)parse_csv(text, csv.string());
+  check_in_set(csv, text);  // of the set its directory's manifest lists, not beside another run's files
 }
 
 Inputs discover(const fs::path& dir) {

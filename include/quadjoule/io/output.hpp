@@ -2,6 +2,7 @@
 // Output files: every file is written to a temporary name beside its target and renamed into place, so a
 // failed run never leaves a half-written file. CSV files start with a header row of `name_unit` columns.
 
+#include <cstdint>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -41,8 +42,10 @@ class TreeLock {
 /// is not committed, because a write failed or the command stopped, removes its temporaries: the directory
 /// keeps the files it had (a directory the set created is removed again if it stayed empty). Taking the
 /// lock also removes the temporaries (`NAME.tmp.PID`) that a writer killed before its renames left there,
-/// where that process no longer runs. (Only a kill -9 in the middle of `commit` can mix two runs' files; the plan
-/// files carry a checksum that the loader compares for that.)
+/// where that process no longer runs. `commit` also writes `manifest.json`, renamed last: the set's id and
+/// every file's checksum (kept for the files of an earlier set there that this one neither writes nor
+/// removes), so that the files two runs mixed (a kill -9 in the middle of `commit`) are refused by the
+/// readers that call `check_in_set`.
 class OutputSet {
  public:
   explicit OutputSet(std::filesystem::path dir);
@@ -67,7 +70,9 @@ class OutputSet {
     std::filesystem::path tmp;
     int fd = -1;
     std::string buffer;
+    std::uint64_t fnv = 0xcbf29ce484222325ULL;  // FNV-1a of what was appended
   };
+  void write_manifest();
   void flush(Stream& f);
   void remove_temporaries() const;
 
@@ -75,6 +80,7 @@ class OutputSet {
   bool created_ = false;  // the directory did not exist before: an abandoned set removes it if empty
   TreeLock lock_;
   std::vector<std::pair<std::filesystem::path, std::filesystem::path>> staged_;  // temporary, target
+  std::vector<std::pair<std::string, std::string>> checksums_;  // file name, FNV-1a hex (streams' at commit)
   std::vector<std::filesystem::path> removals_;
   std::vector<Stream> streams_;
   bool committed_ = false;
@@ -108,6 +114,14 @@ class OutputTree {
 
 /// FNV-1a (64 bit) of `bytes` as 16 hex digits: the checksum that ties plan.json to its trajectory file.
 std::string fnv1a64_hex(std::string_view bytes);
+
+/// The name of the manifest an OutputSet writes beside its files.
+inline constexpr const char* kManifestName = "manifest.json";
+/// Checks `contents`, read from `file`, against the manifest.json beside it: throws InputError (naming
+/// the file, the set and the cause) when the manifest lists the file with another checksum, or the
+/// manifest cannot be read. A directory without a manifest (files from before it, or made by hand) and a
+/// file the manifest does not list pass.
+void check_in_set(const std::filesystem::path& file, std::string_view contents);
 
 /// A column-major-by-row table of doubles with named columns ("t_s", "x_m", ...).
 class Table {
