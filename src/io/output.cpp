@@ -262,20 +262,17 @@ void OutputSet::remove(const std::string& name) { removals_.push_back(dir_ / nam
 std::size_t OutputSet::open(const std::string& name) {
   const std::filesystem::path target = dir_ / name;
   Stream f;
+  f.name = name;
   f.tmp = temporary_for(target);
   f.fd = open_temporary(f.tmp);
   staged_.emplace_back(f.tmp, target);
   streams_.push_back(std::move(f));
-  checksums_.emplace_back(name, "");  // the stream's, at commit
   return streams_.size() - 1;
 }
 
 void OutputSet::append(std::size_t stream, std::string_view data) {
   Stream& f = streams_.at(stream);
-  for (const char c : data) {
-    f.fnv ^= static_cast<unsigned char>(c);
-    f.fnv *= 0x100000001b3ULL;
-  }
+  f.fnv = fnv1a64_update(f.fnv, data);
   f.buffer += data;
   if (f.buffer.size() >= (std::size_t{1} << 16)) flush(f);
 }
@@ -290,9 +287,6 @@ void OutputSet::flush(Stream& f) {
 }
 
 void OutputSet::commit() {
-  std::size_t next_stream = 0;
-  for (auto& [name, sum] : checksums_)
-    if (sum.empty() && next_stream < streams_.size()) sum = fmt::format("{:016x}", streams_[next_stream++].fnv);
   for (Stream& f : streams_) {
     flush(f);
     const int fd = f.fd;
@@ -322,7 +316,7 @@ void OutputSet::write_manifest() {
   // An earlier set's files that this one neither writes nor removes keep their entries (two commands
   // writing into one directory), where that manifest can be read and the file is still there.
   try {
-    const nlohmann::json old = nlohmann::json::parse(read_text_file(manifest.string()));
+    const nlohmann::json old = read_json_file(manifest.string());
     for (const auto& [name, sum] : old.at("files").items()) {
       const std::filesystem::path path = dir_ / name;
       if (std::find(removals_.begin(), removals_.end(), path) == removals_.end() && std::filesystem::exists(path)) files[name] = sum;
@@ -330,6 +324,7 @@ void OutputSet::write_manifest() {
   } catch (const std::exception&) {
   }
   for (const auto& [name, sum] : checksums_) files[name] = sum;
+  for (const Stream& f : streams_) files[f.name] = fnv1a64_state_hex(f.fnv);
   const std::string id =
       fnv1a64_hex(fmt::format("{} {} {}", static_cast<long>(::getpid()), std::chrono::system_clock::now().time_since_epoch().count(), dir_.string()));
   nlohmann::json j;
@@ -349,7 +344,7 @@ void check_in_set(const std::filesystem::path& file, std::string_view contents) 
   if (!std::filesystem::exists(manifest, ec)) return;
   nlohmann::json j;
   try {
-    j = nlohmann::json::parse(read_text_file(manifest.string()));
+    j = read_json_file(manifest.string());
   } catch (const std::exception& e) {
     throw InputError(fmt::format("{}: cannot be read, so {} cannot be checked against it: {}", manifest.string(), file.filename().string(), e.what()));
   }
@@ -421,14 +416,17 @@ void OutputTree::commit() {
   if (!error.empty()) throw IoError(error);
 }
 
-std::string fnv1a64_hex(std::string_view bytes) {
-  std::uint64_t h = 0xcbf29ce484222325ULL;
+std::uint64_t fnv1a64_update(std::uint64_t h, std::string_view bytes) {
   for (const char c : bytes) {
     h ^= static_cast<unsigned char>(c);
     h *= 0x100000001b3ULL;
   }
-  return fmt::format("{:016x}", h);
+  return h;
 }
+
+std::string fnv1a64_state_hex(std::uint64_t h) { return fmt::format("{:016x}", h); }
+
+std::string fnv1a64_hex(std::string_view bytes) { return fnv1a64_state_hex(fnv1a64_update(kFnv1a64Basis, bytes)); }
 
 void Table::add_row(const std::vector<double>& row) {
   if (row.size() != columns_.size())

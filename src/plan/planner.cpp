@@ -267,13 +267,11 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, co
   used = "ipopt";
   if (settings.solver == PlanSolver::Riccati) {
     InteriorPointResult r = riccati_attempt(settings, model, bounds, layout, z0, request);
-    bool retried = false;
-    int first_try = 0;  // iterations of the first try, counted with the retry's
-    if (!r.converged && !r.timed_out && request.warm != nullptr) {
-      first_try = r.iterations;
+    const bool retried = !r.converged && !r.timed_out && request.warm != nullptr;
+    if (retried) {
+      const int first_try = r.iterations;  // counted with the retry's
       r = riccati_attempt(settings, model, bounds, layout, z0, request, true);
       r.iterations += first_try;
-      retried = true;
     }
     if (r.timed_out) {  // as IPOPT's time limit: no fallback, the planner keeps its best mesh
       MeshSolve s;

@@ -44,8 +44,9 @@ struct Inputs {
 
 nlohmann::json read_json(const fs::path& p) {
   if (!std::ifstream(p)) return nlohmann::json::object();
-  check_in_set(p, read_text_file(p.string()));
-  nlohmann::json j = read_json_file(p.string());
+  const std::string text = read_text_file(p.string());
+  check_in_set(p, text);
+  nlohmann::json j = parse_json(text, p.string());
   if (!j.is_object()) throw InputError(fmt::format("{}: not a quadjoule summary: expected a JSON object", p.string()));
   return j;
 }

@@ -34,6 +34,9 @@ class TreeLock {
   std::filesystem::path held_;    // its canonical path, registered as this process's while held
 };
 
+/// FNV-1a (64 bit)'s starting state (fnv1a64_update).
+inline constexpr std::uint64_t kFnv1a64Basis = 0xcbf29ce484222325ULL;
+
 /// A command's output files, published together. The constructor creates `dir` and takes the tree lock
 /// on it (TreeLock), so a second run on the same `--out`, inside it or above it fails at once with an
 /// IoError instead of interleaving its files with this one's. `add` writes a file to a temporary name beside
@@ -67,10 +70,11 @@ class OutputSet {
 
  private:
   struct Stream {
+    std::string name;
     std::filesystem::path tmp;
     int fd = -1;
     std::string buffer;
-    std::uint64_t fnv = 0xcbf29ce484222325ULL;  // FNV-1a of what was appended
+    std::uint64_t fnv = kFnv1a64Basis;  // FNV-1a of what was appended
   };
   void write_manifest();
   void flush(Stream& f);
@@ -80,7 +84,7 @@ class OutputSet {
   bool created_ = false;  // the directory did not exist before: an abandoned set removes it if empty
   TreeLock lock_;
   std::vector<std::pair<std::filesystem::path, std::filesystem::path>> staged_;  // temporary, target
-  std::vector<std::pair<std::string, std::string>> checksums_;  // file name, FNV-1a hex (streams' at commit)
+  std::vector<std::pair<std::string, std::string>> checksums_;  // file name, FNV-1a hex, of add's files
   std::vector<std::filesystem::path> removals_;
   std::vector<Stream> streams_;
   bool committed_ = false;
@@ -114,6 +118,9 @@ class OutputTree {
 
 /// FNV-1a (64 bit) of `bytes` as 16 hex digits: the checksum that ties plan.json to its trajectory file.
 std::string fnv1a64_hex(std::string_view bytes);
+/// The same piece by piece: start from kFnv1a64Basis, update with each piece, format the state.
+std::uint64_t fnv1a64_update(std::uint64_t state, std::string_view bytes);
+std::string fnv1a64_state_hex(std::uint64_t state);
 
 /// The name of the manifest an OutputSet writes beside its files.
 inline constexpr const char* kManifestName = "manifest.json";
