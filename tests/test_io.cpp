@@ -219,14 +219,14 @@ TEST(Output, AnOutputTreeIsPublishedWholeOrNotAtAll) {
     write_file_atomic(first.staging() / "extra.txt", "e1");
     first.commit();
   }
-  EXPECT_EQ(entries(d), (std::vector<std::string>{"extra.txt", "plan", "run.json"}));
+  EXPECT_EQ(entries(d), (std::vector<std::string>{"extra.txt", "manifest.json", "plan", "run.json"}));
   EXPECT_EQ(read(d / "plan" / "plan.json"), "p1");
   {
     // Abandoned after writing (the command failed or was stopped): nothing of it shows.
     OutputTree second(d);
     write_file_atomic(second.staging() / "run.json", "r2");
   }
-  EXPECT_EQ(entries(d), (std::vector<std::string>{"extra.txt", "plan", "run.json"}));
+  EXPECT_EQ(entries(d), (std::vector<std::string>{"extra.txt", "manifest.json", "plan", "run.json"}));
   EXPECT_EQ(read(d / "run.json"), "r1");
   // What a kill -9 leaves (a staging directory, an entry set aside) goes with the next run that holds the lock.
   std::filesystem::create_directories(d / ".staging.99999999" / "plan");
@@ -241,7 +241,7 @@ TEST(Output, AnOutputTreeIsPublishedWholeOrNotAtAll) {
     EXPECT_THROW(OutputTree fourth(d), IoError);  // locked while the third one writes
     third.commit();
   }
-  EXPECT_EQ(entries(d), (std::vector<std::string>{"plan", "run.json"}));
+  EXPECT_EQ(entries(d), (std::vector<std::string>{"manifest.json", "plan", "run.json"}));
   EXPECT_EQ(entries(d / "plan"), (std::vector<std::string>{"other.json"})) << "an entry is replaced whole";
   EXPECT_EQ(read(d / "run.json"), "r3");
   { OutputTree abandoned(dir.path / "never"); }
@@ -314,6 +314,54 @@ TEST(Output, AFileOfAnotherRunBesideASetsManifestIsRefusedAndOneItDoesNotListPas
   EXPECT_EQ(m2["files"]["a.csv"], fnv1a64_hex("t_s\n1\n"));
   EXPECT_TRUE(m2["files"].contains("c.csv"));
   EXPECT_NE(m2["set_id"], m["set_id"]);
+}
+
+TEST(Output, ATreeWhoseEntriesAreMissingOrAnotherRunsIsRefusedForTheEntriesTheReaderReads) {
+  qjtest::ScratchDir dir("output-tree-manifest");
+  const auto d = dir.path / "run";
+  const auto set_in = [](const std::filesystem::path& p, const std::string& text) {
+    OutputSet set(p);
+    set.add("track.csv", text);
+    set.commit();
+  };
+  {
+    OutputTree tree(d);
+    set_in(tree.staging() / "plan", "p1");
+    set_in(tree.staging() / "track-default", "t1");
+    ensure_directory(tree.staging() / "notes");  // a directory without a manifest of its own
+    write_file_atomic(tree.staging() / "run.json", "r1");
+    tree.commit();
+  }
+  const nlohmann::json m = nlohmann::json::parse(read_text_file((d / "manifest.json").string()));
+  EXPECT_EQ(m["sets"]["plan"], nlohmann::json::parse(read_text_file((d / "plan" / "manifest.json").string()))["set_id"]);
+  EXPECT_EQ(m["sets"]["notes"], "");
+  EXPECT_EQ(m["files"]["run.json"], fnv1a64_hex("r1"));
+  EXPECT_NO_THROW(check_in_set(d / "run.json", "r1")) << "the tree's files are checked as a set's are";
+  const auto tracks = [](const std::string& name) { return name == "plan" || name.rfind("track", 0) == 0; };
+  EXPECT_NO_THROW(check_tree(d, tracks));
+  const auto refusal = [&] {
+    try {
+      check_tree(d, tracks);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  // What a kill -9 during a later run's commit leaves: its track beside this run's manifest...
+  std::filesystem::rename(d / "track-default", dir.path / "kept");
+  set_in(d / "track-default", "t2");
+  EXPECT_NE(refusal().find("track-default: holds set"), std::string::npos) << refusal();
+  EXPECT_NE(refusal().find("the outputs of two runs are mixed"), std::string::npos) << refusal();
+  std::filesystem::remove_all(d / "track-default");
+  // ... an entry not yet in place, and one the earlier run left that the manifest does not list.
+  EXPECT_NE(refusal().find("track-default: missing, and the tree's manifest lists it"), std::string::npos) << refusal();
+  std::filesystem::rename(dir.path / "kept", d / "track-default");
+  EXPECT_NO_THROW(check_tree(d, tracks));
+  set_in(d / "track-seed", "t0");
+  EXPECT_NE(refusal().find("track-seed: not in the tree's manifest"), std::string::npos) << refusal();
+  EXPECT_NO_THROW(check_tree(d, [](const std::string& name) { return name == "plan"; })) << "only what the reader reads";
+  EXPECT_NO_THROW(check_tree(d / "plan", tracks)) << "an output set's manifest is not a tree's";
+  EXPECT_NO_THROW(check_tree(dir.path, tracks)) << "no manifest";
 }
 
 TEST(Output, WhileAnotherProcessWritesADirectoryARunInsideOrAboveItIsRefusedAndASiblingIsNot) {

@@ -90,6 +90,12 @@ TEST(Report, RunWritesEveryFigureAsPngAndSvgAndThePageShowsThem) {
   EXPECT_NE(log.find("quadjoule run: interrupted; nothing written"), std::string::npos) << log;
   EXPECT_EQ(slurp(out / "run.json"), before);
   for (const auto& e : std::filesystem::directory_iterator(out)) EXPECT_EQ(e.path().string().find(".staging."), std::string::npos) << e.path();
+  // A run killed while it published its tree, before its plan/ was in place: its manifest lists a plan
+  // that is not there, and the report says so rather than draw the flights without it.
+  std::filesystem::rename(out / "plan", dir.path / "plan-aside");
+  const auto cut = qjtest::run_quadjoule("report " + out.string());
+  EXPECT_EQ(cut.exit_code, 2) << cut.output;
+  EXPECT_NE(cut.output.find("plan: missing, and the tree's manifest lists it"), std::string::npos) << cut.output;
 }
 
 // A report that fails leaves the earlier report as it was (it used to be written figure by figure).

@@ -310,6 +310,44 @@ void OutputSet::commit() {
   if (!error.empty()) throw IoError(error);
 }
 
+namespace {
+
+/// A manifest's set id for a new set or tree in `dir`: unique to this process, this moment and `dir`.
+std::string new_set_id(const std::filesystem::path& dir) {
+  return fnv1a64_hex(fmt::format("{} {} {}", static_cast<long>(::getpid()), std::chrono::system_clock::now().time_since_epoch().count(), dir.string()));
+}
+
+/// The set id in `dir`'s manifest.json, empty where it has none or it cannot be read.
+std::string set_id_of(const std::filesystem::path& dir) {
+  try {
+    return read_json_file((dir / kManifestName).string()).at("set_id").get<std::string>();
+  } catch (const std::exception&) {
+    return {};
+  }
+}
+
+/// The tree's manifest of the staged entries `names` (below `staging`): each file's checksum, and each
+/// directory's set id (empty for one without a manifest of its own).
+std::string tree_manifest(const std::filesystem::path& staging, const std::filesystem::path& dir, const std::vector<std::string>& names) {
+  nlohmann::json files = nlohmann::json::object(), sets = nlohmann::json::object();
+  for (const std::string& name : names) {
+    const std::filesystem::path path = staging / name;
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec))
+      sets[name] = set_id_of(path);
+    else if (std::filesystem::is_regular_file(path, ec))
+      files[name] = fnv1a64_hex(read_text_file(path.string()));
+  }
+  nlohmann::json j;
+  j["description"] = "quadjoule output tree: each directory's set id and each file's FNV-1a 64-bit checksum, published before them (docs/cli.md)";
+  j["set_id"] = new_set_id(dir);
+  j["sets"] = sets;
+  j["files"] = files;
+  return j.dump(2) + "\n";
+}
+
+}  // namespace
+
 void OutputSet::write_manifest() {
   nlohmann::json files = nlohmann::json::object();
   const std::filesystem::path manifest = dir_ / kManifestName;
@@ -325,8 +363,7 @@ void OutputSet::write_manifest() {
   }
   for (const auto& [name, sum] : checksums_) files[name] = sum;
   for (const Stream& f : streams_) files[f.name] = fnv1a64_state_hex(f.fnv);
-  const std::string id =
-      fnv1a64_hex(fmt::format("{} {} {}", static_cast<long>(::getpid()), std::chrono::system_clock::now().time_since_epoch().count(), dir_.string()));
+  const std::string id = new_set_id(dir_);
   nlohmann::json j;
   j["description"] = "quadjoule output set: the FNV-1a 64-bit checksum of each file, written after them (docs/cli.md)";
   j["set_id"] = id;
@@ -384,14 +421,20 @@ OutputTree::~OutputTree() {
 
 void OutputTree::remove(const std::string& name) { removals_.push_back(name); }
 
+
 void OutputTree::commit() {
-  const SignalsHeld held;
-  const std::string pid = std::to_string(static_cast<long>(::getpid()));
   std::vector<std::string> names;
   std::error_code ec;
-  for (const auto& e : std::filesystem::directory_iterator(staging_, ec)) names.push_back(e.path().filename().string());
+  for (const auto& e : std::filesystem::directory_iterator(staging_, ec))
+    if (e.path().filename() != kManifestName) names.push_back(e.path().filename().string());
   if (ec) throw IoError(fmt::format("{}: cannot list the staging directory: {}", staging_.string(), ec.message()));
   std::sort(names.begin(), names.end());
+  // The tree's manifest goes into place first: a run killed during the renames leaves a manifest that
+  // names entries still missing or still the earlier run's, which readers refuse (check_tree_entries).
+  write_temporary(staging_ / kManifestName, tree_manifest(staging_, dir_, names));
+  names.insert(names.begin(), kManifestName);
+  const SignalsHeld held;
+  const std::string pid = std::to_string(static_cast<long>(::getpid()));
   std::string error;
   std::vector<std::filesystem::path> old;  // what this run replaces, deleted once everything is in place
   for (const std::string& name : names) {
@@ -414,6 +457,42 @@ void OutputTree::commit() {
   std::filesystem::remove_all(staging_, ec);
   committed_ = true;
   if (!error.empty()) throw IoError(error);
+}
+
+void check_tree(const std::filesystem::path& dir, const std::function<bool(const std::string&)>& reads) {
+  const std::filesystem::path manifest = dir / kManifestName;
+  std::error_code ec;
+  if (!std::filesystem::exists(manifest, ec)) return;
+  nlohmann::json j;
+  try {
+    j = read_json_file(manifest.string());
+  } catch (const std::exception& e) {
+    throw InputError(fmt::format("{}: cannot be read, so the tree cannot be checked against it: {}", manifest.string(), e.what()));
+  }
+  const auto sets = j.find("sets");
+  if (sets == j.end()) return;  // an output set's manifest, not a tree's
+  const auto files = j.find("files");
+  if (!sets->is_object() || files == j.end() || !files->is_object())
+    throw InputError(fmt::format("{}: sets, files: expected objects", manifest.string()));
+  const std::string tree = j.value("set_id", std::string("?"));
+  const auto refuse = [&](const std::string& entry, const std::string& what) {
+    return InputError(fmt::format("{}: {} (tree {} in {}): the outputs of two runs are mixed (a run killed while it published); run the command again",
+                                  (dir / entry).string(), what, tree, manifest.string()));
+  };
+  for (const auto& [name, id] : sets->items()) {
+    if (!reads(name)) continue;
+    if (!std::filesystem::is_directory(dir / name, ec)) throw refuse(name, "missing, and the tree's manifest lists it");
+    const std::string actual = set_id_of(dir / name);
+    if (!id.is_string() || actual != id.get<std::string>())
+      throw refuse(name, fmt::format("holds set {}, not the {} that the tree's manifest lists", actual.empty() ? "(none)" : actual,
+                                     id.is_string() ? id.get<std::string>() : std::string("entry")));
+  }
+  for (const auto& [name, sum] : files->items())
+    if (reads(name) && !std::filesystem::is_regular_file(dir / name, ec)) throw refuse(name, "missing, and the tree's manifest lists it");
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (reads(name) && !sets->contains(name) && !files->contains(name)) throw refuse(name, "not in the tree's manifest: an earlier run's");
+  }
 }
 
 std::uint64_t fnv1a64_update(std::uint64_t h, std::string_view bytes) {

@@ -75,6 +75,8 @@ void check_complete_csv(const fs::path& csv) {
 
 Inputs discover(const fs::path& dir) {
   Inputs in;
+  // A run tree (`run --out`): the plan, the flights and the comparison must all be the last run's.
+  check_tree(dir, [](const std::string& name) { return name == "plan" || name == "compare" || name.rfind("track", 0) == 0; });
   for (const fs::path& d : {dir, dir / "plan"}) {
     if (in.plan_csv.empty() && fs::exists(d / "plan.csv")) {
       in.plan_csv = fs::absolute(d / "plan.csv");

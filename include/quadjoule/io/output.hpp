@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
@@ -129,6 +130,13 @@ inline constexpr const char* kManifestName = "manifest.json";
 /// manifest cannot be read. A directory without a manifest (files from before it, or made by hand) and a
 /// file the manifest does not list pass.
 void check_in_set(const std::filesystem::path& file, std::string_view contents);
+
+/// Checks the output tree `dir` against the manifest OutputTree::commit writes (a manifest.json with a
+/// "sets" object), for the entries the caller reads (`reads(name)`): throws InputError (naming the entry,
+/// the manifest and the tree's set) when one the manifest lists is missing or holds another set (its own
+/// manifest's set id differs), or one that exists is not listed (an earlier run's, that a killed run did
+/// not remove). A directory without a tree's manifest passes.
+void check_tree(const std::filesystem::path& dir, const std::function<bool(const std::string&)>& reads);
 
 /// A column-major-by-row table of doubles with named columns ("t_s", "x_m", ...).
 class Table {
