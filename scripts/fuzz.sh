@@ -4,7 +4,7 @@
 # after the other, from its seed corpus fuzz/corpus/TARGET/ with the dictionary fuzz/dict/TARGET.dict.
 #
 #   bash scripts/fuzz.sh [SECONDS] [TARGET...]     TARGET: params_yaml controller_yaml mission_yaml
-#                                                   tune_space_yaml csv plan_json plan_summary
+#                                                   qgc_plan tune_space_yaml csv plan_json plan_summary
 #                                                   tune_checkpoint report_json (default: all)
 #
 # New corpus entries go to build-fuzz/corpus/TARGET/ (the seeds in fuzz/ are not touched), each run's log to
@@ -14,7 +14,7 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 seconds="${1:-60}"
 [ $# -gt 0 ] && shift
-all=(params_yaml controller_yaml mission_yaml tune_space_yaml csv plan_json plan_summary tune_checkpoint report_json)
+all=(params_yaml controller_yaml mission_yaml qgc_plan tune_space_yaml csv plan_json plan_summary tune_checkpoint report_json)
 targets=("$@")
 [ ${#targets[@]} -eq 0 ] && targets=("${all[@]}")
 

@@ -8,6 +8,7 @@
 
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/geodetic.hpp"
+#include "quadjoule/io/output.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/io/qgc_plan.hpp"
 #include "quadjoule/model/battery.hpp"
@@ -369,6 +370,11 @@ TEST(Qgc, TheLegacyWplFormatIsRead) {
   EXPECT_NE(message("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47\t8\t400\t1\n1\t0\t10\t16\t0\t0\t0\t0\t47\t8\t20\t1\n")
                 .find("t.waypoints:3: item 1: command 16 (NAV_WAYPOINT): frame 10 is terrain-relative"),
             std::string::npos);
+  // A frame or command that no int holds (found by fuzz_qgc_plan: the cast was undefined behaviour).
+  EXPECT_NE(message("QGC WPL 110\n0\t1\t1e38\t16\t0\t0\t0\t0\t47\t8\t400\t1\n").find("t.waypoints:2: field 3 (frame): 1e+38 is not a whole number in [0, 255]"),
+            std::string::npos);
+  EXPECT_NE(message("QGC WPL 110\n0\t1\t0\t16.5\t0\t0\t0\t0\t47\t8\t400\t1\n").find("t.waypoints:2: field 4 (command): 16.5 is not a whole number"),
+            std::string::npos);
 }
 
 TEST(Qgc, ASpeedAboveTheVehiclesBoundGetsANote) {
@@ -524,4 +530,28 @@ TEST(QgcCli, ABadPlanExitsTwoWithNothingWritten) {
   const auto no_origin = qjtest::run_quadjoule("plan --export-qgc " + (dir.path / "x.plan").string() + " --out " + (dir.path / "q").string());
   EXPECT_EQ(no_origin.exit_code, 2) << no_origin.output;
   EXPECT_FALSE(std::filesystem::exists(dir.path / "q"));
+}
+
+// The seed corpus of fuzz_qgc_plan (fuzz/corpus/qgc_plan): the valid_* plans read, and what quadjoule
+// exports for each reads back as the same route; the crash_* inputs (undefined behaviour before their fix)
+// are refused as bad input.
+TEST(FuzzRegressions, TheQgcSeedCorpusKeepsTheReadersContract) {
+  int valid = 0, crash = 0;
+  for (const auto& e : std::filesystem::directory_iterator(std::filesystem::path(QUADJOULE_SOURCE_DIR) / "fuzz" / "corpus" / "qgc_plan")) {
+    const std::string name = e.path().filename().string();
+    const std::string text = read_text_file(e.path().string());
+    if (name.rfind("valid_", 0) == 0) {
+      const Mission m = parse_qgc_mission(text, name);
+      ASSERT_TRUE(m.origin.has_value()) << name;
+      const Mission back = parse_qgc_mission(qgc_plan_text(m, std::vector<double>(static_cast<std::size_t>(m.phases()), 2.0), {}), name);
+      EXPECT_EQ(back.waypoints.size(), m.waypoints.size()) << name;
+      expect_near(back.goal, m.goal, 1e-6);
+      ++valid;
+    } else if (name.rfind("crash_", 0) == 0) {
+      EXPECT_THROW(parse_qgc_mission(text, name), InputError) << name;
+      ++crash;
+    }
+  }
+  EXPECT_GE(valid, 5);
+  EXPECT_GE(crash, 1);
 }

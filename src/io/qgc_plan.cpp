@@ -11,6 +11,7 @@
 #include <optional>
 #include <map>
 #include <sstream>
+#include <tuple>
 
 #include "quadjoule/io/error.hpp"
 #include "quadjoule/io/output.hpp"
@@ -437,6 +438,10 @@ Mission parse_wpl(const std::string& text, const std::string& origin) {
       throw InputError(fmt::format("{}:{}: {} fields; a QGC WPL 110 line has 12 (index, current, frame, command, param1..7, autocontinue)",
                                    origin, number, v.size()));
     if (v[0] != expected) throw InputError(fmt::format("{}:{}: index {} where {} was due", origin, number, v[0], expected));
+    // MAVLink's frame is a uint8 and its command a uint16: a whole number in range, before the cast.
+    for (const auto& [field, name, top] : {std::tuple{2, "frame", 255.0}, std::tuple{3, "command", 65535.0}})
+      if (!(v[field] >= 0.0 && v[field] <= top && v[field] == std::floor(v[field])))
+        throw InputError(fmt::format("{}:{}: field {} ({}): {} is not a whole number in [0, {}]", origin, number, field + 1, name, v[field], top));
     Item item;
     item.where = fmt::format("{}:{}: item {}", origin, number, expected);
     item.frame = static_cast<int>(v[2]);
