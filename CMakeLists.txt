@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(quadjoule VERSION 0.10.4 DESCRIPTION "Least-energy quadrotor missions: plan, track, tune" LANGUAGES C CXX)
+project(quadjoule VERSION 0.10.5 DESCRIPTION "Least-energy quadrotor missions: plan, track, tune" LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -49,6 +49,7 @@ add_library(quadjoule_trajectory
   src/plan/lgr.cpp
   src/plan/trajectory.cpp
   src/plan/trajectory_io.cpp
+  src/plan/plan_set.cpp
   src/plan/baselines.cpp
 )
 add_library(quadjoule::trajectory ALIAS quadjoule_trajectory)

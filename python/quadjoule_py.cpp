@@ -28,6 +28,11 @@ struct PyPlan {
   Params params;  ///< what it was solved on (recorded in the saved files)
 };
 
+/// The parameters to fly `plan` on: its own, or `given`, which must equal them (as track --plan --params).
+Params flown_on(const PyPlan& plan, const std::optional<Params>& given) {
+  return plan_params(std::optional<Params>(plan.params), given, "the plan", "params");
+}
+
 }  // namespace
 
 PYBIND11_MODULE(quadjoule, m) {
@@ -78,8 +83,9 @@ PYBIND11_MODULE(quadjoule, m) {
 
   m.def(
       "track",
-      [](const PyPlan& plan, const std::string& preset_name, std::optional<std::string> controller_file, const Params& params,
+      [](const PyPlan& plan, const std::string& preset_name, std::optional<std::string> controller_file, std::optional<Params> given,
          std::optional<Params> plant) {
+        const Params params = flown_on(plan, given);
         ControllerSettings s = preset(preset_name);
         if (controller_file) s = load_controller(*controller_file, s);
         TrackResult r;
@@ -93,16 +99,17 @@ PYBIND11_MODULE(quadjoule, m) {
         out["columns"] = r.series.columns();
         return out;
       },
-      py::arg("plan"), py::arg("preset") = "default", py::arg("controller_file") = std::nullopt, py::arg("params") = Params{},
-      py::arg("plant") = std::nullopt, "fly the plan in closed loop; returns metrics and the per-step series");
+      py::arg("plan"), py::arg("preset") = "default", py::arg("controller_file") = std::nullopt, py::arg("params") = std::nullopt,
+      py::arg("plant") = std::nullopt,
+      "fly the plan in closed loop (on the parameters it was solved on; params, if given, must equal them); returns metrics and the per-step series");
 
   py::class_<FlightReplanner>(m, "Replanner", "Re-planning in flight on a worker thread: request, poll, switch (docs/replan.md)")
-      .def(py::init([](const PyPlan& plan, const Params& params, std::optional<std::string> mission_file) {
+      .def(py::init([](const PyPlan& plan, std::optional<Params> given, std::optional<std::string> mission_file) {
              auto current = std::make_shared<const Trajectory>(plan.trajectory);
              Mission mission = mission_file ? load_mission(*mission_file) : FlightReplanner::mission_of(*current);
-             return std::make_unique<FlightReplanner>(params, std::move(current), std::move(mission));
+             return std::make_unique<FlightReplanner>(flown_on(plan, given), std::move(current), std::move(mission));
            }),
-           py::arg("plan"), py::arg("params") = Params{}, py::arg("mission_file") = std::nullopt)
+           py::arg("plan"), py::arg("params") = std::nullopt, py::arg("mission_file") = std::nullopt)
       .def(
           "request",
           [](FlightReplanner& r, const Eigen::Vector3d& position, const Eigen::Vector3d& velocity, const Eigen::Vector3d& euler,
@@ -132,11 +139,11 @@ PYBIND11_MODULE(quadjoule, m) {
       .def_property_readonly("plan_duration", [](const FlightReplanner& r) { return r.current().duration(); });
 
   py::class_<Controller>(m, "Controller", "The cascade controller, stepped by hand")
-      .def(py::init([](const PyPlan& plan, const std::string& preset_name, const Params& params) {
+      .def(py::init([](const PyPlan& plan, const std::string& preset_name, std::optional<Params> given) {
              const ControllerSettings s = preset(preset_name);
-             return Controller(params, s, make_reference(plan.trajectory, s.Ts, s.horizon + 2));
+             return Controller(flown_on(plan, given), s, make_reference(plan.trajectory, s.Ts, s.horizon + 2));
            }),
-           py::arg("plan"), py::arg("preset") = "default", py::arg("params") = Params{})
+           py::arg("plan"), py::arg("preset") = "default", py::arg("params") = std::nullopt)
       .def_property_readonly("sample_time", [](const Controller& c) { return c.settings().Ts; })
       .def("reset", &Controller::reset)
       .def(

@@ -669,6 +669,43 @@ TEST(ReplanCapi, AFlightLoopRequestsPollsAndSwitches) {
   qj_controller_destroy(c);
 }
 
+// The C API reads a plan as track --plan does: it flies on the parameters the plan records (its model), and
+// a params file that differs from them is refused, naming the key. It used to fly every plan on the
+// built-in model unless told otherwise.
+TEST(ReplanCapi, APlanIsFlownOnTheParametersItRecordsAndADifferentParamsFileIsRefused) {
+  qjtest::ScratchDir dir("capi-params");
+  Params heavy;
+  heavy.vehicle.mass *= 1.2;
+  const auto nominal_dir = dir.path / "nominal", heavy_dir = dir.path / "heavy";
+  write_plan(nominal_dir, qjtest::default_mission_plan(), Mission{}, PlannerSettings{}, Params{});
+  write_plan(heavy_dir, qjtest::default_mission_plan(), Mission{}, PlannerSettings{}, heavy);
+  const auto first_command = [](const std::filesystem::path& plan_dir) {
+    char err[256] = "";
+    qj_controller* c = qj_controller_create(plan_dir.c_str(), nullptr, nullptr, err, sizeof err);
+    EXPECT_NE(c, nullptr) << err;
+    if (!c) return 0.0;
+    qj_measurement m{};  // hovering 0.5 m below the plan's start: the position loop asks for m (g + a)
+    m.position[2] = -0.05;
+    for (int i = 0; i < 4; ++i) m.rotor_speed[i] = Params{}.hover_speed();
+    qj_command cmd{};
+    for (int k = 0; k < 5; ++k) EXPECT_GE(qj_controller_step(c, &m, &cmd), 0);
+    qj_controller_destroy(c);
+    return cmd.rotor_speed_cmd[0] + cmd.rotor_speed_cmd[1] + cmd.rotor_speed_cmd[2] + cmd.rotor_speed_cmd[3];
+  };
+  EXPECT_GT(first_command(heavy_dir), first_command(nominal_dir) + 10.0) << "the heavier recorded vehicle needs more thrust";
+  const std::string built_in = dir.file("built_in.yaml", params_to_yaml(Params{}));
+  char err[512] = "";
+  EXPECT_EQ(qj_controller_create(heavy_dir.c_str(), nullptr, built_in.c_str(), err, sizeof err), nullptr);
+  EXPECT_NE(std::string(err).find("differs from the parameters"), std::string::npos) << err;
+  EXPECT_NE(std::string(err).find("vehicle.mass"), std::string::npos) << err;
+  err[0] = '\0';
+  EXPECT_EQ(qj_replanner_create(heavy_dir.c_str(), nullptr, built_in.c_str(), err, sizeof err), nullptr);
+  EXPECT_NE(std::string(err).find("vehicle.mass"), std::string::npos) << err;
+  qj_replanner* r = qj_replanner_create(heavy_dir.c_str(), nullptr, nullptr, err, sizeof err);
+  EXPECT_NE(r, nullptr) << err;
+  qj_replanner_destroy(r);
+}
+
 // Re-planning every 0.3 s (the lead) on the nominal default mission: each re-plan starts where the position
 // loop will have the vehicle, so the flight stays on its plans. With the start taken from the measured
 // state moved on by the plan's change alone, the starts swung by 0.5 m/s around the vehicle and this

@@ -7,6 +7,7 @@
 #include "capi_impl.hpp"
 #include "quadjoule/io/controller_yaml.hpp"
 #include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/plan_set.hpp"
 #include "quadjoule/plan/trajectory_io.hpp"
 #include "quadjoule/sim/closed_loop.hpp"
 
@@ -19,11 +20,12 @@ qj_controller* qj_controller_create(const char* plan_dir, const char* controller
   using namespace quadjoule;
   try {
     if (!plan_dir) throw std::invalid_argument("plan_dir is NULL");
-    const Params params = params_yaml ? load_params(params_yaml) : Params{};
+    // The plan's own parameters (the model it was solved on) unless a file is given, which must equal them.
+    const std::optional<Params> given = params_yaml ? std::optional<Params>(load_params(params_yaml)) : std::nullopt;
     ControllerSettings s = default_preset();
     if (controller_yaml) s = load_controller(controller_yaml, s);
-    const Trajectory plan = load_plan(plan_dir, params);
-    return new qj_controller{Controller(params, s, make_reference(plan, s.Ts, s.horizon + 2)), plan.duration()};
+    const PlanSet set = load_plan_set(plan_dir, given, params_yaml ? params_yaml : "params_yaml");
+    return new qj_controller{Controller(set.params, s, make_reference(set.trajectory, s.Ts, s.horizon + 2)), set.trajectory.duration()};
   } catch (const std::exception& e) {
     set_error(error, error_size, e.what());
     return nullptr;

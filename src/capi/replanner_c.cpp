@@ -9,6 +9,7 @@
 
 #include "capi_impl.hpp"
 #include "quadjoule/io/params_yaml.hpp"
+#include "quadjoule/plan/plan_set.hpp"
 #include "quadjoule/plan/trajectory_io.hpp"
 #include "quadjoule/replan/replan.hpp"
 
@@ -25,10 +26,12 @@ qj_replanner* qj_replanner_create(const char* plan_dir, const char* mission_yaml
   using namespace quadjoule;
   try {
     if (!plan_dir) throw std::invalid_argument("plan_dir is NULL");
-    const Params params = params_yaml ? load_params(params_yaml) : Params{};
-    auto plan = std::make_shared<const Trajectory>(load_plan(plan_dir, params));
+    // As qj_controller_create: the plan's own parameters unless a file is given, which must equal them.
+    const std::optional<Params> given = params_yaml ? std::optional<Params>(load_params(params_yaml)) : std::nullopt;
+    PlanSet set = load_plan_set(plan_dir, given, params_yaml ? params_yaml : "params_yaml");
+    auto plan = std::make_shared<const Trajectory>(std::move(set.trajectory));
     Mission mission = mission_yaml ? load_mission(mission_yaml) : FlightReplanner::mission_of(*plan);
-    return new qj_replanner{FlightReplanner(params, std::move(plan), std::move(mission))};
+    return new qj_replanner{FlightReplanner(set.params, std::move(plan), std::move(mission))};
   } catch (const std::exception& e) {
     set_error(error, error_size, e.what());
     return nullptr;

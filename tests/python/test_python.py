@@ -41,6 +41,16 @@ def main() -> int:
     c2 = qj.Controller(plan)
     assert rp.switch(c2) and rp.poll() == "idle"
     assert abs(rp.plan_duration - (plan.tf - 1.8)) < 0.01, rp.plan_duration
+    # A plan is flown on the parameters it was solved on; other ones given are refused, naming the key.
+    heavy = qj.Params()
+    heavy.mass = 0.8
+    hp = qj.plan(heavy, tolerance=1e-3)
+    qj.Controller(hp)
+    try:
+        qj.Controller(hp, params=p)
+        raise AssertionError("a controller on other parameters than the plan's was made")
+    except RuntimeError as e:
+        assert "vehicle.mass" in str(e), str(e)
     print(f"python: tf {plan.tf:.4f} s, E {plan.energy:.2f} J, tracked RMS {m['rms_pos_err_m'] * 100:.4f} cm")
     print("1 passed, 0 failed")
     return 0

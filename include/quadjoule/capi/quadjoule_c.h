@@ -39,8 +39,11 @@ typedef struct {
 } qj_command;
 
 /* Creates a controller for the plan in `plan_dir` (a `quadjoule plan` output directory), with the default
- * preset or the settings file `controller_yaml` (may be NULL) and the parameters file `params_yaml` (may be
- * NULL). Returns NULL on failure with a one-line reason in `error` (if not NULL, `error_size` bytes). */
+ * preset or the settings file `controller_yaml` (may be NULL), on the parameters the plan records (the
+ * model it was solved on; the built-in ones for a plan file that records none). `params_yaml` (may be
+ * NULL) must then hold the same parameters: one that differs is refused, naming each key, as
+ * `track --plan DIR --params FILE` is. Returns NULL on failure with a one-line reason in `error` (if not
+ * NULL, `error_size` bytes). */
 qj_controller* qj_controller_create(const char* plan_dir, const char* controller_yaml, const char* params_yaml,
                                     char* error, size_t error_size);
 /* One step at t = k Ts, k counting the steps since create or reset. */

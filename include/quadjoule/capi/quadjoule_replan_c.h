@@ -27,7 +27,8 @@ typedef enum {
 
 /* A re-planner for the plan in `plan_dir` (the one the flight's qj_controller flies), the mission file
  * `mission_yaml` (NULL: the plan's own start and goal, no waypoints) and the parameters file
- * `params_yaml` (NULL: the built-in ones). NULL on failure with a one-line reason in `error`. */
+ * `params_yaml` (NULL: the parameters the plan records, as for qj_controller_create; a file given must
+ * equal them). NULL on failure with a one-line reason in `error`. */
 qj_replanner* qj_replanner_create(const char* plan_dir, const char* mission_yaml, const char* params_yaml, char* error,
                                   size_t error_size);
 /* Starts a re-plan and returns at once: from measurement `m` taken at `tau` on the current plan's clock
