@@ -122,10 +122,12 @@ void interior_block(const IntervalData& d, const std::vector<int>& gr, const std
 }
 
 /// The stage's Hessian over xi: each node's (z_l, dT) = K_l xi + k_l pulled back, K_l' Hn_l K_l, with
-/// K_l the identity on (dX_0, dU_0, dT) at the first node and (Y_l, dU_l, dT) at the others. The
-/// interior nodes' states go through one product of the stacked Y: H += Y' blockdiag(Hxx_l) Y.
-/// H receives it; P and W are scratch.
-void stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<Eigen::Matrix<double, nZ + 1, nZ + 1>>& Hn, MatrixXd& H, MatrixXd& P,
+/// Hn_l = H0_l + diag(sn_l) (sigma only on the diagonal, added where it falls, never formed) and K_l the
+/// identity on (dX_0, dU_0, dT) at the first node and (Y_l, dU_l, dT) at the others. The interior nodes'
+/// states go through one product of the stacked Y: H += Y' blockdiag(Hxx_l) Y. H receives it; P and W are
+/// scratch.
+void stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<Eigen::Matrix<double, nZ + 1, nZ + 1>>& H0,
+                   const std::vector<Eigen::Matrix<double, nZ + 1, 1>>& sn, MatrixXd& H, MatrixXd& P,
                    Eigen::Matrix<double, Eigen::Dynamic, nU + 1>& W) {
   const int nxi = nx + nU * n, ni = nX * (n - 1);
   H.setZero(nxi, nxi);
@@ -136,29 +138,44 @@ void stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<Eigen::Matrix<
     c[nU] = nX;
     return c;
   };
-  {  // the first node: the identity
-    const auto c = others(0);
-    H.topLeftCorner<nX, nX>() += Hn[0].topLeftCorner<nX, nX>();
+  // The others' own block of node l, sigma on its diagonal.
+  const auto add_others = [&](int l, const std::array<int, nU + 1>& c) {
+    const auto ul = static_cast<std::size_t>(l);
     for (int a = 0; a <= nU; ++a) {
       const int ca = c[static_cast<std::size_t>(a)];
-      H.col(ca).head<nX>() += Hn[0].col(nX + a).head<nX>();
-      H.row(ca).head<nX>() += Hn[0].row(nX + a).head<nX>();
-      for (int b = 0; b <= nU; ++b) H(ca, c[static_cast<std::size_t>(b)]) += Hn[0](nX + a, nX + b);
+      for (int b = 0; b <= nU; ++b) H(ca, c[static_cast<std::size_t>(b)]) += H0[ul](nX + a, nX + b);
+      H(ca, ca) += sn[ul](nX + a);
     }
+  };
+  {  // the first node: the identity
+    const auto c = others(0);
+    H.topLeftCorner<nX, nX>() += H0[0].topLeftCorner<nX, nX>();
+    H.diagonal().head<nX>() += sn[0].head<nX>();
+    for (int a = 0; a <= nU; ++a) {
+      const int ca = c[static_cast<std::size_t>(a)];
+      H.col(ca).head<nX>() += H0[0].col(nX + a).head<nX>();
+      H.row(ca).head<nX>() += H0[0].row(nX + a).head<nX>();
+    }
+    add_others(0, c);
   }
   if (ni == 0) return;
   P.resize(ni, nxi);  // blockdiag(Hxx_l) Y
-  for (int l = 1; l < n; ++l) P.middleRows(nX * (l - 1), nX).noalias() = Hn[l].topLeftCorner<nX, nX>() * Y_xi.middleRows(nX * (l - 1), nX);
+  for (int l = 1; l < n; ++l) {
+    const auto ul = static_cast<std::size_t>(l);
+    Eigen::Matrix<double, nX, nX> Hxx = H0[ul].topLeftCorner<nX, nX>();
+    Hxx.diagonal() += sn[ul].head<nX>();
+    P.middleRows(nX * (l - 1), nX).noalias() = Hxx * Y_xi.middleRows(nX * (l - 1), nX);
+  }
   H.noalias() += Y_xi.transpose() * P;
   for (int l = 1; l < n; ++l) {
     const auto c = others(l);
-    W.noalias() = Y_xi.middleRows(nX * (l - 1), nX).transpose() * Hn[l].topRightCorner<nX, nU + 1>();
+    W.noalias() = Y_xi.middleRows(nX * (l - 1), nX).transpose() * H0[static_cast<std::size_t>(l)].topRightCorner<nX, nU + 1>();
     for (int a = 0; a <= nU; ++a) {
       const int ca = c[static_cast<std::size_t>(a)];
       H.col(ca) += W.col(a);
       H.row(ca) += W.col(a).transpose();
-      for (int b = 0; b <= nU; ++b) H(ca, c[static_cast<std::size_t>(b)]) += Hn[l](nX + a, nX + b);
     }
+    add_others(l, c);
   }
 }
 
@@ -368,13 +385,15 @@ void StagedNewton::assemble_cost(const NewtonPoint& pt) {
     const IntervalLayout& iv = layout_.intervals[k];
     IntervalMap& map = maps_[k];
     const int n = iv.points, nu = nU * n;
-    map.Hn = map.H0;
+    map.sn.resize(static_cast<std::size_t>(n));
     for (int l = 0; l < n; ++l) {
+      const auto ul = static_cast<std::size_t>(l);
       const int base = layout_.state_col(iv.first + l);
-      for (int c = 0; c < nZ; ++c) map.Hn[static_cast<std::size_t>(l)](c, c) += pt.sigma[base + c];
+      for (int c = 0; c < nZ; ++c) map.sn[ul](c) = pt.sigma[base + c];
+      map.sn[ul](nZ) = 0.0;
     }
     MatrixXd& H = ws_->H;
-    stage_hessian(n, map.interior, map.Hn, H, ws_->P, ws_->W);
+    stage_hessian(n, map.interior, map.H0, map.sn, H, ws_->P, ws_->W);
     if (phase_start_[k]) H(nX, nX) += pt.sigma[layout_.duration_col(iv.phase)];  // the duration's own diagonal, once, where it is first a state
     ocp::Stage& s = qp_.stages[k];
     const auto nus = s.B.cols();
@@ -413,7 +432,7 @@ void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
     s.b.setZero(nxs_);
     s.b.head(nX) = -chat.col(n - 1);
     if (ni > 0) s.b.head(nX).noalias() += map.FA * map.interior0;
-    // The gradient over xi: sum_l K_l' (Hn_l k_l + g_l), k_l = (Y0_l, 0, 0).
+    // The gradient over xi: sum_l K_l' (Hn_l k_l + g_l), k_l = (Y0_l, 0, 0), Hn_l = H0_l + diag(sn_l).
     VectorXd& h = ws_->h;
     h.setZero(nxi);
     map.gn.resize(static_cast<std::size_t>(n));
@@ -424,7 +443,10 @@ void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
       gn(nZ) = 0.0;
       Eigen::Matrix<double, nZ + 1, 1> v = gn;
       if (l > 0) {
-        v.noalias() += map.Hn[static_cast<std::size_t>(l)].leftCols<nX>() * map.interior0.segment<nX>(nX * (l - 1));
+        const auto ul = static_cast<std::size_t>(l);
+        const auto y = map.interior0.segment<nX>(nX * (l - 1));
+        v.noalias() += map.H0[ul].leftCols<nX>() * y;
+        v.head<nX>() += map.sn[ul].head<nX>().cwiseProduct(y);
         h.noalias() += map.interior.middleRows(nX * (l - 1), nX).transpose() * v.head<nX>();
       } else {
         h.head<nX>() += v.head<nX>();
@@ -550,7 +572,7 @@ void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const 
       zl.resize(nZ + 1);
       zl << Y.segment(nX * (l - 1), nX), xi.segment(nx + nU * l, nU), xi(nX);
       const auto ul = static_cast<std::size_t>(l);
-      gY.segment(nX * (l - 1), nX) = map.Hn[ul].topRows<nX>() * zl + map.gn[ul].head<nX>();
+      gY.segment(nX * (l - 1), nX) = map.H0[ul].topRows<nX>() * zl + map.sn[ul].head<nX>().cwiseProduct(zl.head<nX>()) + map.gn[ul].head<nX>();
     }
     gY.noalias() += map.FA.transpose() * lambda_end;
     interior_multipliers(map, n, gY, ws_->pi);

@@ -85,7 +85,9 @@ class StagedNewton {
     Eigen::MatrixXd A;         ///< the integral form's matrix, N x N (computed once, with the layout)
     using NodeHessian = Eigen::Matrix<double, kOcpVars + 1, kOcpVars + 1>;
     std::vector<NodeHessian> H0;  ///< nodes 0..N-1: the node's Hessian over (z, dT), without sigma
-    std::vector<NodeHessian> Hn;  ///< ... with sigma
+    /// ... and sigma on its diagonal (0 for dT): the Hessian with it is H0 + diag(sn), never formed (a
+    /// second copy of every node Hessian was 9 MB of survey_20's 105 MB peak).
+    std::vector<Eigen::Matrix<double, kOcpVars + 1, 1>> sn;
     std::vector<Eigen::Matrix<double, kOcpVars + 1, 1>> gn;  ///< nodes 0..N-1: the gradient over (z, dT)
   };
   /// Y (resized) from M Y = rhs, group by group of states in dependency order (M is block lower
