@@ -1047,6 +1047,25 @@ TEST(Planner, AMeshBudgetThatRunsOutReturnsTheBestSolvedMesh) {
   EXPECT_LT((r.trajectory.state(r.info.tf).segment<3>(os::x) - Mission{}.goal).norm(), 1e-9);
 }
 
+// Past a mesh error of 10 % the best solved mesh is no plan to fly: a failure with its reason, not a
+// plan returned above the tolerance (a vehicle of 1e6 kg used to end at 8.3 with exit 0).
+TEST(Planner, ABestMeshWithAnErrorAboveTenPercentIsAFailureNotAPlan) {
+  PlannerSettings s;
+  s.initial_end_width = 0.0;
+  s.initial_intervals = 1;  // one interval of 5 points for the whole flight
+  s.max_mesh_iterations = 1;
+  const PlanResult r = plan_mission(Params{}, Mission{}, s);
+  ASSERT_GT(r.info.mesh_error, kMeshErrorUnflyable) << r.info.message;
+  EXPECT_EQ(r.info.status, PlanStatus::SolverFailed) << r.info.message;
+  EXPECT_FALSE(succeeded(r.info.status));
+  EXPECT_NE(r.info.message.find("not accurate enough to fly"), std::string::npos) << r.info.message;
+  EXPECT_NE(r.info.message.find("max_mesh_iterations"), std::string::npos) << r.info.message;
+  s.initial_intervals = 8;  // the same budget on a mesh fine enough: a plan, above the tolerance
+  const PlanResult fine = plan_mission(Params{}, Mission{}, s);
+  EXPECT_LT(fine.info.mesh_error, kMeshErrorUnflyable);
+  EXPECT_EQ(fine.info.status, PlanStatus::MeshToleranceNotMet) << fine.info.message;
+}
+
 TEST(Planner, ATimeLimitBeforeTheFirstMeshIsAStatusWithItsReason) {
   PlannerSettings s;
   s.time_limit = 1e-6;  // s: IPOPT's first iteration callback already lies past it

@@ -306,9 +306,19 @@ void summarise(const PlannerSettings& settings, const std::string& stop_reason, 
   info.mesh_intervals = final_it->intervals;
   info.nodes = final_it->points;
   info.status = final_it->mesh_error <= settings.mesh_tolerance ? PlanStatus::Solved : PlanStatus::MeshToleranceNotMet;
-  if (info.status == PlanStatus::MeshToleranceNotMet)
-    info.message = fmt::format("mesh error {:.2e} above the tolerance {:.1e}: {}; the best solved mesh is returned",
-                               info.mesh_error, settings.mesh_tolerance, stop_reason.empty() ? "refinement stopped" : stop_reason);
+  if (info.status != PlanStatus::MeshToleranceNotMet) return;
+  const std::string why = stop_reason.empty() ? "refinement stopped" : stop_reason;
+  // Past a relative error of 10 % the best mesh is no trajectory to fly, whatever the tolerance asked
+  // (a vehicle of 1e6 kg ended at 8.3 with exit 0): a failure, unless the user stopped the solve.
+  if (info.mesh_error > kMeshErrorUnflyable && !info.interrupted) {
+    info.status = PlanStatus::SolverFailed;
+    info.message = fmt::format("mesh error {:.2e} above {:g}, far above the tolerance {:.1e}: {}; the best solved mesh is not accurate enough "
+                               "to fly",
+                               info.mesh_error, kMeshErrorUnflyable, settings.mesh_tolerance, why);
+    return;
+  }
+  info.message = fmt::format("mesh error {:.2e} above the tolerance {:.1e}: {}; the best solved mesh is returned", info.mesh_error,
+                             settings.mesh_tolerance, why);
 }
 
 std::optional<MarginInfo> margin_info(const Params& params, const Mission& mission) {

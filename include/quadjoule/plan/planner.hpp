@@ -19,9 +19,12 @@ enum class PlanStatus : int {
                              ///< ran out, or a later mesh's NLP failed (the message says which)
   Infeasible = -1,           ///< no trajectory satisfies the bounds (IPOPT or the mission's own check)
   IterationLimit = -2,       ///< IPOPT stopped at its iteration or time limit
-  SolverFailed = -3,         ///< any other IPOPT failure
+  SolverFailed = -3,         ///< any other IPOPT failure; or the best solved mesh's error is above
+                             ///< kMeshErrorUnflyable (not accurate enough to fly)
   Interrupted = -4,          ///< PlannerSettings::stop was raised before any mesh was solved
 };
+/// The mesh error (relative) past which the best solved mesh is a failure, not mesh_tolerance_not_met.
+inline constexpr double kMeshErrorUnflyable = 0.1;
 const char* to_string(PlanStatus s);
 inline bool succeeded(PlanStatus s) { return static_cast<int>(s) >= 0; }
 
