@@ -105,6 +105,7 @@ struct Refinement {
   std::vector<double> last_z;
   std::optional<MultiplierDensity> density;
   std::string stop_reason;              ///< why refinement ended above the tolerance
+  bool time_ran_out = false;            ///< ... because PlannerSettings::time_limit ran out
   bool polish = false;                  ///< solving the last mesh again, from its own solution, to nlp_tolerance
   bool retried_first = false;           ///< the first mesh failed once and is being solved again on halved intervals
   double last_error = 1.0;
@@ -150,10 +151,10 @@ AfterFailure after_failed_mesh(const PlannerSettings& settings, const MeshSolve&
   }
   info.interrupted = stopped;
   if (r.last_layout) {
-    r.stop_reason = stopped ? fmt::format("interrupted on mesh iteration {}", it + 1)
-                    : time_out && settings.time_limit > 0.0 && clock.elapsed() >= settings.time_limit - 0.05
-                        ? fmt::format("the time limit of {:g} s ran out on mesh iteration {}", settings.time_limit, it + 1)
-                        : fmt::format("the NLP of mesh iteration {} failed ({})", it + 1, s.text());
+    r.time_ran_out = !stopped && time_out && settings.time_limit > 0.0 && clock.elapsed() >= settings.time_limit - 0.05;
+    r.stop_reason = stopped         ? fmt::format("interrupted on mesh iteration {}", it + 1)
+                    : r.time_ran_out ? fmt::format("the time limit of {:g} s ran out on mesh iteration {}", settings.time_limit, it + 1)
+                                     : fmt::format("the NLP of mesh iteration {} failed ({})", it + 1, s.text());
     return AfterFailure::KeepBest;
   }
   if (stopped) {
@@ -213,6 +214,7 @@ AfterSolve after_solved_mesh(const PlannerSettings& settings, const MeshIteratio
   }
   if (settings.time_limit > 0.0 && clock.elapsed() >= settings.time_limit) {
     r.stop_reason = fmt::format("the time limit of {:g} s ran out after mesh iteration {}", settings.time_limit, it + 1);
+    r.time_ran_out = true;
     return AfterSolve::Done;
   }
   Mesh next = refine(mesh, errors, settings.mesh_tolerance, settings.refinement_target, settings.min_points, settings.max_points);
@@ -296,7 +298,7 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, co
 }
 
 /// The plan's summary from the last solved mesh (the history's last entry with a mesh error).
-void summarise(const PlannerSettings& settings, const std::string& stop_reason, PlanInfo& info) {
+void summarise(const PlannerSettings& settings, const Refinement& r, PlanInfo& info) {
   const MeshIterationInfo* final_it = nullptr;
   for (const auto& h : info.history)
     if (h.nlp_status == "optimal" || h.nlp_status == "acceptable") final_it = &h;
@@ -307,18 +309,20 @@ void summarise(const PlannerSettings& settings, const std::string& stop_reason, 
   info.nodes = final_it->points;
   info.status = final_it->mesh_error <= settings.mesh_tolerance ? PlanStatus::Solved : PlanStatus::MeshToleranceNotMet;
   if (info.status != PlanStatus::MeshToleranceNotMet) return;
-  const std::string why = stop_reason.empty() ? "refinement stopped" : stop_reason;
+  const std::string why = r.stop_reason.empty() ? "refinement stopped" : r.stop_reason;
   // Past a relative error of 10 % the best mesh is no trajectory to fly, whatever the tolerance asked
-  // (a vehicle of 1e6 kg ended at 8.3 with exit 0): a failure, unless the user stopped the solve.
-  if (info.mesh_error > kMeshErrorUnflyable && !info.interrupted) {
+  // (a vehicle of 1e6 kg ended at 8.3 with exit 0): a failure, unless the user stopped the solve or its
+  // time limit ran out (then the best mesh is what was asked for, and the note says what it is).
+  const bool unflyable = info.mesh_error > kMeshErrorUnflyable;
+  if (unflyable && !info.interrupted && !r.time_ran_out) {
     info.status = PlanStatus::SolverFailed;
     info.message = fmt::format("mesh error {:.2e} above {:g}, far above the tolerance {:.1e}: {}; the best solved mesh is not accurate enough "
                                "to fly",
                                info.mesh_error, kMeshErrorUnflyable, settings.mesh_tolerance, why);
     return;
   }
-  info.message = fmt::format("mesh error {:.2e} above the tolerance {:.1e}: {}; the best solved mesh is returned", info.mesh_error,
-                             settings.mesh_tolerance, why);
+  info.message = fmt::format("mesh error {:.2e} above the tolerance {:.1e}: {}; the best solved mesh is returned{}", info.mesh_error,
+                             settings.mesh_tolerance, why, unflyable ? ", not accurate enough to fly" : "");
 }
 
 std::optional<MarginInfo> margin_info(const Params& params, const Mission& mission) {
@@ -408,7 +412,7 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
     if (next == AfterSolve::Done) break;
     if (next == AfterSolve::Refine) guess = trajectory_guess(&r.last, durations);
   }
-  summarise(settings, r.stop_reason, info);
+  summarise(settings, r, info);
   result.trajectory = std::move(r.last);
   info.solve_time = clock.elapsed();
   return result;

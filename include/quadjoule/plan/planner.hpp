@@ -20,7 +20,8 @@ enum class PlanStatus : int {
   Infeasible = -1,           ///< no trajectory satisfies the bounds (IPOPT or the mission's own check)
   IterationLimit = -2,       ///< IPOPT stopped at its iteration or time limit
   SolverFailed = -3,         ///< any other IPOPT failure; or the best solved mesh's error is above
-                             ///< kMeshErrorUnflyable (not accurate enough to fly)
+                             ///< kMeshErrorUnflyable (not accurate enough to fly), unless the time limit
+                             ///< or the stop flag ended the solve
   Interrupted = -4,          ///< PlannerSettings::stop was raised before any mesh was solved
 };
 /// The mesh error (relative) past which the best solved mesh is a failure, not mesh_tolerance_not_met.
