@@ -15,6 +15,7 @@
 #include <cstring>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "quadjoule/io/error.hpp"
@@ -375,16 +376,27 @@ void OutputSet::write_manifest() {
   staged_.emplace_back(tmp, manifest);
 }
 
+namespace {
+
+/// The manifest at `manifest`, none where there is none; one that cannot be read is an InputError
+/// naming `what` it was to check.
+std::optional<nlohmann::json> read_manifest(const std::filesystem::path& manifest, const std::string& what) {
+  std::error_code ec;
+  if (!std::filesystem::exists(manifest, ec)) return std::nullopt;
+  try {
+    return read_json_file(manifest.string());
+  } catch (const std::exception& e) {
+    throw InputError(fmt::format("{}: cannot be read, so {} cannot be checked against it: {}", manifest.string(), what, e.what()));
+  }
+}
+
+}  // namespace
+
 void check_in_set(const std::filesystem::path& file, std::string_view contents) {
   const std::filesystem::path manifest = file.parent_path() / kManifestName;
-  std::error_code ec;
-  if (!std::filesystem::exists(manifest, ec)) return;
-  nlohmann::json j;
-  try {
-    j = read_json_file(manifest.string());
-  } catch (const std::exception& e) {
-    throw InputError(fmt::format("{}: cannot be read, so {} cannot be checked against it: {}", manifest.string(), file.filename().string(), e.what()));
-  }
+  const std::optional<nlohmann::json> read = read_manifest(manifest, file.filename().string());
+  if (!read) return;
+  const nlohmann::json& j = *read;
   const auto files = j.find("files");
   if (files == j.end() || !files->is_object()) throw InputError(fmt::format("{}: files: expected an object of checksums", manifest.string()));
   const auto entry = files->find(file.filename().string());
@@ -461,14 +473,10 @@ void OutputTree::commit() {
 
 void check_tree(const std::filesystem::path& dir, const std::function<bool(const std::string&)>& reads) {
   const std::filesystem::path manifest = dir / kManifestName;
+  const std::optional<nlohmann::json> read = read_manifest(manifest, "the tree");
+  if (!read) return;
+  const nlohmann::json& j = *read;
   std::error_code ec;
-  if (!std::filesystem::exists(manifest, ec)) return;
-  nlohmann::json j;
-  try {
-    j = read_json_file(manifest.string());
-  } catch (const std::exception& e) {
-    throw InputError(fmt::format("{}: cannot be read, so the tree cannot be checked against it: {}", manifest.string(), e.what()));
-  }
   const auto sets = j.find("sets");
   if (sets == j.end()) return;  // an output set's manifest, not a tree's
   const auto files = j.find("files");
