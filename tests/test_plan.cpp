@@ -168,6 +168,31 @@ TEST(WindMargin, TheTiltAndThrustReserveAreTheDragOfTheUnknownWindByHand) {
   EXPECT_DOUBLE_EQ(detail::make_bounds(Params{}, m, 4.0, speed_max).upper[os::phi], 60.0 * std::numbers::pi / 180.0);
 }
 
+// A re-plan starts where the flight is: in a gusty wind beyond the margin's tightened tilt bound or thrust
+// reserve, which its first nodes could not leave at once (the re-plans of a 5 m/s margin failed or took
+// 30 s). It keeps the largest margin its start fits, with 2 % of room, by hand against the tilt reserve.
+TEST(WindMargin, AReplanKeepsTheLargestMarginItsStartFits) {
+  const Params p = drag_model();
+  Mission m;
+  m.uncertainty.wind = 5.0;
+  const double D = 0.1, c = 0.03, weight = p.vehicle.mass * p.vehicle.gravity, bound = 60.0 * std::numbers::pi / 180.0;
+  OcpState hover = OcpState::Zero();
+  for (int i = 0; i < 4; ++i) hover[os::O1 + i] = p.hover_speed();
+  EXPECT_DOUBLE_EQ(detail::margin_the_start_fits(p, m, hover), 5.0) << "a level hover fits the whole margin";
+  OcpState tilted = hover;
+  tilted[os::theta] = -55.0 * std::numbers::pi / 180.0;  // beyond 60 - 10.3 deg
+  const double w = detail::margin_the_start_fits(p, m, tilted);
+  ASSERT_GT(w, 0.0);
+  ASSERT_LT(w, 5.0);
+  // The tilt reserve of w leaves just the 55 deg and its 2 % of room: tilt = 0.98 (bound - atan(drag / weight)).
+  const auto reserve = [&](double v) { return std::atan((D * v + c * v * v) / weight); };
+  EXPECT_NEAR(0.98 * (bound - reserve(w)), 55.0 * std::numbers::pi / 180.0, 1e-5);
+  OcpState flat_out = hover;  // the rotors at the planner's bound: no thrust to keep in reserve
+  for (int i = 0; i < 4; ++i) flat_out[os::O1 + i] = 0.9 * p.vehicle.rotor_speed_max;
+  EXPECT_LT(detail::margin_the_start_fits(p, m, flat_out), 1e-5);
+  EXPECT_EQ(detail::margin_the_start_fits(p, Mission{}, tilted), 0.0) << "no margin asked for";
+}
+
 TEST(WindMargin, ObstaclesGrowAndTheGeofenceShrinksByTheClearance) {
   const Params p = drag_model();
   Mission m;

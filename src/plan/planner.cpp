@@ -344,10 +344,13 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
   PlanResult result;
   PlanInfo& info = result.info;
   info.phases = mission_in.phases();
-  info.margin = margin_info(params, mission_in);
+  // A re-plan keeps the margin for an unknown wind that its start (as flown) fits.
+  Mission fitted = mission_in;
+  if (from) fitted.uncertainty.wind = margin_the_start_fits(params, mission_in, from->state);
+  info.margin = margin_info(params, fitted);
 
   // The problem: checks, the NLP's cost, the first guess and mesh.
-  const PlanProblem pb = prepare(params, mission_in, settings, from);
+  const PlanProblem pb = prepare(params, fitted, settings, from);
   std::string why = precheck(params, pb.mission);
   if (why.empty()) why = route_time_check(pb.mission, pb.route.length(), pb.speed_max);
   if (!why.empty()) {

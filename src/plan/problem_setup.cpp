@@ -184,6 +184,28 @@ OcpModel objective_model(const OcpModel& energy_model, const Params& params, con
   return nlp_model;
 }
 
+double margin_the_start_fits(const Params& params, const Mission& m, const OcpState& start) {
+  const double W = m.uncertainty.wind;
+  if (!(W > 0.0)) return W;
+  const double cruise = cruise_speed(params, effective_speed_max(params, m));
+  const double tilt = std::max(std::abs(start[os::phi]), std::abs(start[os::theta]));
+  const auto fits = [&](double w) {
+    Mission t = m;
+    t.uncertainty.wind = w;
+    const WindMargin margin = wind_margin(t, params);
+    if (tilt > 0.98 * (m.bounds.angle_max_deg * std::numbers::pi / 180.0 - margin.tilt)) return false;
+    const std::optional<PathConstraint> row = thrust_reserve_row(t, params, margin, cruise);
+    return !row || row->value(start.data()) <= row->upper - 0.02 * row->scale;
+  };
+  if (fits(W)) return W;
+  double lo = 0.0, hi = W;  // fits(lo) or lo = 0
+  for (int i = 0; i < 20; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (fits(mid) ? lo : hi) = mid;
+  }
+  return lo;
+}
+
 ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_guess, double speed_max) {
   ProblemBounds b;
   const PlanBounds& pb = m.bounds;

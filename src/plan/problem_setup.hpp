@@ -43,6 +43,12 @@ double cruise_speed(const Params& params, double speed_max);
 OcpModel objective_model(const OcpModel& energy_model, const Params& params, const Mission& mission,
                          const PlannerSettings& settings);
 
+/// The margin for an unknown wind (Mission::uncertainty.wind, m/s) that a start state fits: the mission's,
+/// or where the start (a re-plan's, as flown in a wind) lies beyond its tightened tilt bound or its thrust
+/// reserve, the largest smaller one it meets with 2 % of room (0 when none does). A re-plan's first nodes
+/// cannot leave a start that breaks the margin at once: its steps were cut to 1e-3 and its solves failed.
+double margin_the_start_fits(const Params& params, const Mission& mission, const OcpState& start);
+
 /// Bounds on states and controls, the boundary conditions (hover at both ends, the goal's hover leaning
 /// into a steady wind), path constraints and scales for a guess of duration `tf_guess` [s].
 ProblemBounds make_bounds(const Params& params, const Mission& mission, double tf_guess, double speed_max);
