@@ -42,12 +42,18 @@ void print_table(const CompareResult& res) {
                              r.flown ? fmt::format("{:.1f}", r.flown_energy()) : "-", r.flown ? fmt::format("{:.2f}", 100 * r.nominal.rms_pos_err) : "-",
                              r.flown ? fmt::format("{:.1f}", 100 * r.nominal.max_deviation) : "-", r.mc.runs.empty() ? "-" : fmt::format("{}/{}", r.mc.failures, r.mc.runs.size()));
     if (!r.note.empty()) std::cout << "  note: " << r.note << "\n";
+    if (!r.breaks.empty()) std::cout << "  breaks the mission's bounds: " << r.breaks << "\n";
   }
   const nlohmann::json sv = res.savings();
-  std::cout << "\nleast energy's saving over each baseline (planned / flown to completion):\n";
-  for (const auto& [key, e] : sv.items())
-    std::cout << fmt::format("  vs {:<22} {:>7.2f} % / {}\n", key, e["planned_saving_pct"].get<double>(),
-                             e["flown_saving_pct"].is_null() ? std::string("-") : fmt::format("{:.2f} %", e["flown_saving_pct"].get<double>()));
+  std::cout << "\nleast energy's saving over each baseline, by the rows above (planned / flown to completion):\n";
+  for (const auto& [key, e] : sv.items()) {
+    const std::string base = e["baseline_row"].get<std::string>();
+    const CompareRow* b = res.find(base);
+    std::cout << fmt::format("  {:<28} vs {:<20} {:>7.2f} % / {}{}\n", e["least_energy_row"].get<std::string>(), base,
+                             e["planned_saving_pct"].get<double>(),
+                             e["flown_saving_pct"].is_null() ? std::string("-") : fmt::format("{:.2f} %", e["flown_saving_pct"].get<double>()),
+                             b && !b->breaks.empty() ? fmt::format("  ({} breaks the bounds)", base) : std::string());
+  }
 }
 }  // namespace
 
@@ -102,8 +108,9 @@ void add_compare_command(CLI::App& app, Common& common, Runner& run) {
       } else {
         print_table(res);
         std::cout << fmt::format("\n(planned energy metered on each reference; flown: the default preset on the nominal plant, energy until it\n"
-                                 " settled at the goal; MC: {} flights of the robustness case per row; {:.1f} s)\nwrote {}/compare.json, compare.csv\n",
-                                 o.settings.mc_runs, res.wall_time, common.out_dir);
+                                 " settled at the goal; MC: {} flights of the robustness case per row; {:.1f} s)\nwrote {}/compare.json, {}/compare.csv and "
+                                 "the rows' compare_ROW.csv\n",
+                                 o.settings.mc_runs, res.wall_time, common.out_dir, common.out_dir);
       }
       return 0;
     };

@@ -117,6 +117,25 @@ TEST(Compare, EveryRowIsPlannedMeteredAndFlownOnTheDefaultMission) {
   EXPECT_EQ(j["front"].size(), 3u);
 }
 
+// Under a mission speed bound of 8 m/s minimum snap at the optimum's duration peaks at 14 m/s: a point
+// outside the least-energy problem, said in its row, in compare.json and beside its saving (it was
+// flown and compared without a word). The savings name the rows of the table.
+TEST(Compare, ABaselineFasterThanTheMissionsSpeedBoundIsFlaggedInItsRowAndSaving) {
+  qjtest::ScratchDir dir("compare-speed");
+  const std::string mission = dir.file("m.yaml", "goal: [10, 25, 15]\nbounds: {speed_max: 8}\n");
+  const auto r = qjtest::run_quadjoule("compare --mission " + mission + " --runs 0 --front 0 --quiet --out " + (dir.path / "out").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("breaks the mission's bounds: peak speed 1"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("least_energy                 vs min_snap_at_T_star"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("(min_snap_at_T_star breaks the bounds)"), std::string::npos) << r.output;
+  const nlohmann::json j = read_json_file((dir.path / "out" / "compare.json").string());
+  for (const auto& row : j["rows"]) {
+    const std::string name = row["name"].get<std::string>();
+    if (name.rfind("least_energy", 0) == 0) EXPECT_EQ(row["breaks"], "") << name;
+    if (name == "min_snap_at_T_star") EXPECT_NE(row["breaks"].get<std::string>().find("above the bound of 8 m/s"), std::string::npos);
+  }
+}
+
 TEST(Compare, AMinimumSnapThroughAnObstacleIsReportedAndNotFlown) {
   qjtest::ScratchDir dir("compare-obstacle");
   const std::string mission = dir.file("m.yaml", "goal: [10, 25, 15]\ncylinders:\n  - {center: [5, 12.5], radius: 1.5}\n");

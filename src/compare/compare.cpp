@@ -142,6 +142,9 @@ CompareResult compare_planners(const Params& params, const ControllerSettings& c
     if (!row.planned) continue;
     row.stats = reference_stats(*row.reference, params, mission);
     row.planned_energy = row.stats.energy;
+    const double speed_max = std::min(params.vehicle.speed_max, mission.bounds.speed_max.value_or(params.vehicle.speed_max));
+    if (row.stats.peak_speed > speed_max * (1.0 + 1e-3))
+      row.breaks = fmt::format("peak speed {:.2f} m/s above the bound of {:g} m/s", row.stats.peak_speed, speed_max);
     if (!row.stats.path_violation.empty()) {
       row.note = "not flown: the path " + row.stats.path_violation;
       continue;
@@ -203,7 +206,7 @@ nlohmann::json CompareResult::to_json() const {
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const CompareRow& r = rows[i];
     nlohmann::json e = {{"index", i}, {"name", r.name}, {"planner", r.planner}, {"planned", r.planned}, {"flown", r.flown},
-                        {"note", r.note}};
+                        {"note", r.note}, {"breaks", r.breaks}};
     if (r.planned) {
       const ReferenceStats& st = r.stats;
       e["plan"] = {{"duration_s", st.duration}, {"energy_J", st.energy}, {"peak_tilt_deg", st.peak_tilt_deg},

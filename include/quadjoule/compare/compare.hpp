@@ -42,6 +42,9 @@ struct CompareRow {
   std::string name;     ///< e.g. least_energy, min_snap_at_T_star
   std::string planner;  ///< least_energy, min_time, min_snap, trapezoid
   std::string note;     ///< why the row was not planned or not flown; empty when it was
+  /// The mission's speed bound (or the vehicle's) that the trajectory breaks, with by how much; empty when
+  /// it keeps it (the least-energy plans do; a baseline may not: it is a point outside their problem).
+  std::string breaks;
   bool planned = false, flown = false;
   double planned_energy = 0.0;        ///< J, metered on the reference (ReferenceStats::energy)
   ReferenceStats stats;
