@@ -344,9 +344,13 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
   PlanResult result;
   PlanInfo& info = result.info;
   info.phases = mission_in.phases();
-  // A re-plan keeps the margin for an unknown wind that its start (as flown) fits.
+  // A re-plan keeps the margin for an unknown wind that its start (as flown) fits, and the mission's
+  // clearance from obstacles and the geofence whatever the wind it keeps.
   Mission fitted = mission_in;
-  if (from) fitted.uncertainty.wind = margin_the_start_fits(params, mission_in, from->state);
+  if (from && mission_in.uncertainty.wind > 0.0) {
+    fitted.uncertainty.wind = margin_the_start_fits(params, mission_in, from->state);
+    fitted.uncertainty.clearance = wind_margin(mission_in, params).clearance;
+  }
   info.margin = margin_info(params, fitted);
 
   // The problem: checks, the NLP's cost, the first guess and mesh.
