@@ -442,7 +442,7 @@ void OutputTree::commit() {
   if (ec) throw IoError(fmt::format("{}: cannot list the staging directory: {}", staging_.string(), ec.message()));
   std::sort(names.begin(), names.end());
   // The tree's manifest goes into place first: a run killed during the renames leaves a manifest that
-  // names entries still missing or still the earlier run's, which readers refuse (check_tree_entries).
+  // names entries still missing or still the earlier run's, which readers refuse (check_tree).
   write_temporary(staging_ / kManifestName, tree_manifest(staging_, dir_, names));
   names.insert(names.begin(), kManifestName);
   const SignalsHeld held;
