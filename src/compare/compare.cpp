@@ -142,7 +142,7 @@ CompareResult compare_planners(const Params& params, const ControllerSettings& c
     if (!row.planned) continue;
     row.stats = reference_stats(*row.reference, params, mission);
     row.planned_energy = row.stats.energy;
-    const double speed_max = std::min(params.vehicle.speed_max, mission.bounds.speed_max.value_or(params.vehicle.speed_max));
+    const double speed_max = effective_speed_max(params, mission);  // the planner's: infinity for none
     if (row.stats.peak_speed > speed_max * (1.0 + 1e-3))
       row.breaks = fmt::format("peak speed {:.2f} m/s above the bound of {:g} m/s", row.stats.peak_speed, speed_max);
     if (!row.stats.path_violation.empty()) {

@@ -11,6 +11,16 @@
 #include "quadjoule/model/aero.hpp"
 #include "quadjoule/model/dynamics.hpp"
 
+namespace quadjoule {
+
+double effective_speed_max(const Params& params, const Mission& m) {
+  double v = params.vehicle.speed_max > 0.0 ? params.vehicle.speed_max : std::numeric_limits<double>::infinity();
+  if (m.bounds.speed_max) v = std::min(v, *m.bounds.speed_max);
+  return v;
+}
+
+}  // namespace quadjoule
+
 namespace quadjoule::detail {
 
 namespace {
@@ -143,11 +153,6 @@ void check_plan_start(const Mission& mission, const PlanStart& start) {
   }
 }
 
-double effective_speed_max(const Params& params, const Mission& m) {
-  double v = params.vehicle.speed_max > 0.0 ? params.vehicle.speed_max : std::numeric_limits<double>::infinity();
-  if (m.bounds.speed_max) v = std::min(v, *m.bounds.speed_max);
-  return v;
-}
 
 double cruise_speed(const Params& params, double speed_max) {
   const double vmax = std::isfinite(speed_max) ? speed_max : 40.0;

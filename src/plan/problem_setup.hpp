@@ -29,8 +29,7 @@ std::string route_time_check(const Mission& mission, double route_length, double
 /// Checks a re-plan's start (finite state, phase durations, interval edges and points); InputError if not.
 void check_plan_start(const Mission& mission, const PlanStart& start);
 
-/// The speed bound in force: the smaller of the vehicle's and the mission's; infinity for none.
-double effective_speed_max(const Params& params, const Mission& mission);
+using quadjoule::effective_speed_max;  // planner.hpp: the speed bound in force
 
 /// Least energy per metre of steady level flight (docs/model.md, aerodynamics and wind), searched over
 /// speed up to the bound: the cruise speed the initial guess flies. Without drag it is the bound (or

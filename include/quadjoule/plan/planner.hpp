@@ -169,6 +169,10 @@ std::vector<SweepPoint> sweep_final_times(const Params& params, const Mission& m
 /// Throws InputError for a malformed mission (bad bounds).
 PlanResult plan_mission(const Params& params, const Mission& mission, const PlannerSettings& settings = {});
 
+/// The speed bound a plan keeps [m/s]: the smaller of the vehicle's `speed_max` (0: none) and the
+/// mission's `bounds.speed_max`; infinity for none.
+double effective_speed_max(const Params& params, const Mission& mission);
+
 /// Where a re-plan starts (docs/replan.md): a state in flight instead of the hover at mission.start, and a
 /// previous plan's remainder as the initial guess and mesh.
 struct PlanStart {
