@@ -327,6 +327,18 @@ std::string set_id_of(const std::filesystem::path& dir) {
   }
 }
 
+/// The manifest at `manifest`, none where there is none; one that cannot be read is an InputError
+/// naming `what` it was to check.
+std::optional<nlohmann::json> read_manifest(const std::filesystem::path& manifest, const std::string& what) {
+  std::error_code ec;
+  if (!std::filesystem::exists(manifest, ec)) return std::nullopt;
+  try {
+    return read_json_file(manifest.string());
+  } catch (const std::exception& e) {
+    throw InputError(fmt::format("{}: cannot be read, so {} cannot be checked against it: {}", manifest.string(), what, e.what()));
+  }
+}
+
 /// The tree's manifest of the staged entries `names` (below `staging`): each file's checksum, and each
 /// directory's set id (empty for one without a manifest of its own).
 std::string tree_manifest(const std::filesystem::path& staging, const std::filesystem::path& dir, const std::vector<std::string>& names) {
@@ -376,22 +388,6 @@ void OutputSet::write_manifest() {
   staged_.emplace_back(tmp, manifest);
 }
 
-namespace {
-
-/// The manifest at `manifest`, none where there is none; one that cannot be read is an InputError
-/// naming `what` it was to check.
-std::optional<nlohmann::json> read_manifest(const std::filesystem::path& manifest, const std::string& what) {
-  std::error_code ec;
-  if (!std::filesystem::exists(manifest, ec)) return std::nullopt;
-  try {
-    return read_json_file(manifest.string());
-  } catch (const std::exception& e) {
-    throw InputError(fmt::format("{}: cannot be read, so {} cannot be checked against it: {}", manifest.string(), what, e.what()));
-  }
-}
-
-}  // namespace
-
 void check_in_set(const std::filesystem::path& file, std::string_view contents) {
   const std::filesystem::path manifest = file.parent_path() / kManifestName;
   const std::optional<nlohmann::json> read = read_manifest(manifest, file.filename().string());
@@ -432,7 +428,6 @@ OutputTree::~OutputTree() {
 }
 
 void OutputTree::remove(const std::string& name) { removals_.push_back(name); }
-
 
 void OutputTree::commit() {
   std::vector<std::string> names;
