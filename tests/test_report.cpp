@@ -204,7 +204,10 @@ TEST(Report, TheComparisonGetsItsFigures) {
   std::ifstream in(dir.path / "report" / "index.html");
   const std::string html((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_NE(html.find("Least energy against the baselines"), std::string::npos);
-  EXPECT_NE(html.find("saving vs min_snap_free_time"), std::string::npos);
+  // The savings are labelled by the table's row names, as compare prints them.
+  EXPECT_NE(html.find("<th>least_energy vs min_snap</th>"), std::string::npos);
+  EXPECT_NE(html.find("<th>least_energy_at_T_min_snap vs min_snap</th>"), std::string::npos);
+  EXPECT_EQ(html.find("saving vs"), std::string::npos);
 }
 
 TEST(Report, TunerConvergenceGetsItsFigure) {

@@ -7,6 +7,7 @@
 #include <limits>
 #include <map>
 #include <optional>
+#include <set>
 #include <cstdlib>
 #include <tuple>
 #include <type_traits>
@@ -731,11 +732,21 @@ std::string compare_summary_html(const nlohmann::json& j) {
       if (!get_or(r, "note", std::string()).empty()) text += "; " + get_or(r, "note", std::string());
       s += fmt::format("<tr><th>{}</th><td>{}</td></tr>\n", html_escape(get_or(r, "name", std::string("?"))), html_escape(text));
     }
+  // The savings are labelled by the table's row names, as compare prints them ("least_energy vs
+  // min_snap_at_T_star"), and a baseline that breaks the mission's bounds is said to.
+  std::set<std::string> breaking;
+  if (j.contains("rows") && j["rows"].is_array())
+    for (const auto& r : j["rows"])
+      if (r.is_object() && !get_or(r, "breaks", std::string()).empty()) breaking.insert(get_or(r, "name", std::string()));
   if (j.contains("savings") && j["savings"].is_object())
     for (const auto& [key, e] : j["savings"].items())
-      if (e.is_object())
-        s += fmt::format("<tr><th>saving vs {}</th><td>{:.2f} % planned, {}</td></tr>\n", html_escape(key), num(e, "planned_saving_pct"),
-                         e.contains("flown_saving_pct") && e["flown_saving_pct"].is_number() ? fmt::format("{:.2f} % flown", e["flown_saving_pct"].get<double>()) : std::string("not compared flown"));
+      if (e.is_object()) {
+        const std::string ours = get_or(e, "least_energy_row", std::string("least_energy")), base = get_or(e, "baseline_row", key);
+        std::string text = fmt::format("{:.2f} % planned, {}", num(e, "planned_saving_pct"),
+                                       e.contains("flown_saving_pct") && e["flown_saving_pct"].is_number() ? fmt::format("{:.2f} % flown", e["flown_saving_pct"].get<double>()) : std::string("not compared flown"));
+        if (breaking.count(base)) text += fmt::format(" ({} breaks the bounds)", base);
+        s += fmt::format("<tr><th>{} vs {}</th><td>{}</td></tr>\n", html_escape(ours), html_escape(base), html_escape(text));
+      }
   return s + "</table>\n";
 }
 
