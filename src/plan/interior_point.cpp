@@ -608,9 +608,19 @@ class InteriorPoint {
   /// (the total time's Sigma_s on the step's own term), J_d' (Sigma_s (d - s) + grad_s) on the gradient.
   void add_path_terms() {
     pt_.extra_hessian.clear();
+    pt_.extra_begin.clear();
     pt_.total_time_sigma = 0.0;
     if (paths_.rows.empty()) return;
-    pt_.extra_hessian.assign(layout_.collocation_points, Eigen::Matrix<double, kOcpVars, kOcpVars>::Zero());
+    // Counted per point first, then filled in place: the entries of point p at [extra_begin[p], ...).
+    pt_.extra_begin.assign(static_cast<std::size_t>(layout_.collocation_points) + 1, 0);
+    for (const auto& w : paths_.rows)
+      if (w.family >= 0) {
+        const int n = bounds_.path[w.family].n_terms;
+        pt_.extra_begin[static_cast<std::size_t>(w.point) + 1] += n * n + n;
+      }
+    for (std::size_t p = 1; p < pt_.extra_begin.size(); ++p) pt_.extra_begin[p] += pt_.extra_begin[p - 1];
+    pt_.extra_hessian.resize(static_cast<std::size_t>(pt_.extra_begin.back()));
+    std::vector<int> next(pt_.extra_begin.begin(), pt_.extra_begin.end() - 1);
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
       const auto& w = paths_.rows[r];
       const double sig = paths_.sigma(r);
@@ -622,12 +632,13 @@ class InteriorPoint {
       }
       const PathConstraint& pc = bounds_.path[w.family];
       const auto g = PathSlacks::row_gradient(pc, z_.data() + layout_.state_col(w.point));
-      auto& H = pt_.extra_hessian[w.point];
+      int& at = next[static_cast<std::size_t>(w.point)];
       for (int a = 0; a < pc.n_terms; ++a) {
         const auto ua = static_cast<std::size_t>(a);
         const int ca = pc.terms[ua].col;
-        for (int b = 0; b < pc.n_terms; ++b) H(ca, pc.terms[static_cast<std::size_t>(b)].col) += sig * g[ua] * g[static_cast<std::size_t>(b)];
-        H(ca, ca) += 2.0 * pc.terms[ua].weight * lambda_[w.row];
+        for (int b = 0; b < pc.n_terms; ++b)
+          pt_.extra_hessian[static_cast<std::size_t>(at++)] = {ca, pc.terms[static_cast<std::size_t>(b)].col, sig * g[ua] * g[static_cast<std::size_t>(b)]};
+        pt_.extra_hessian[static_cast<std::size_t>(at++)] = {ca, ca, 2.0 * pc.terms[ua].weight * lambda_[w.row]};
       }
     }
   }

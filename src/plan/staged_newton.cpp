@@ -78,7 +78,11 @@ void fill_interval(IntervalData& d, const OcpModel& model, const Layout& layout,
   for (int l = 0; l < d.n; ++l) {
     NodeData& nd = d.nodes[static_cast<std::size_t>(l)];
     nd = node_data(model, iv, l, pt.z.data() + layout.state_col(iv.first + l), d.T, pt.lambda.data(), rows, pt.obj_factor);
-    if (!pt.extra_hessian.empty()) nd.H += pt.extra_hessian[iv.first + l];
+    if (!pt.extra_begin.empty())
+      for (int e = pt.extra_begin[static_cast<std::size_t>(iv.first + l)]; e < pt.extra_begin[static_cast<std::size_t>(iv.first + l + 1)]; ++e) {
+        const auto& h = pt.extra_hessian[static_cast<std::size_t>(e)];
+        nd.H(h.row, h.col) += h.value;
+      }
   }
 }
 

@@ -44,9 +44,16 @@ struct NewtonPoint {
   std::vector<double> grad;    ///< right-hand side gradient, per variable
   std::vector<double> c;       ///< defects, rows as in RowMap
   double obj_factor = 1.0;     ///< the objective's weight in the Hessian (its scaling)
-  /// Added to each collocation point's Hessian block (empty: nothing): where path rows have been
-  /// eliminated through their slacks, J' Sigma_s J and the rows' own curvature.
-  std::vector<Eigen::Matrix<double, kOcpVars, kOcpVars>> extra_hessian;
+  /// Added to collocation points' Hessian blocks (empty: nothing): where path rows have been eliminated
+  /// through their slacks, J' Sigma_s J and the rows' own curvature. A row touches a few of its point's
+  /// variables (the speed bound three, an obstacle three), so the terms are kept as entries, point by
+  /// point: those of point p are extra_hessian[extra_begin[p], extra_begin[p + 1]).
+  struct HessianEntry {
+    int row = 0, col = 0;  ///< within the point's block [0, kOcpVars)
+    double value = 0.0;
+  };
+  std::vector<HessianEntry> extra_hessian;
+  std::vector<int> extra_begin;  ///< collocation_points + 1 offsets into extra_hessian (empty: none)
   /// The total-time row of more than one phase, eliminated through its slack: sigma (sum dT_p)^2 / 2 on
   /// the step's Hessian (its gradient the caller's, on the durations).
   double total_time_sigma = 0.0;
