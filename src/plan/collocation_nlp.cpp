@@ -419,6 +419,17 @@ void CollocationNlp::jacobian(Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Num
   if (!iRow && !values) const_cast<CollocationNlp*>(this)->nnz_jac_ = emit.count;
 }
 
+void CollocationNlp::jacobian_transpose_times(const double* values, const double* lambda, double* out) const {
+  std::fill(out, out + layout_.variables(), 0.0);
+  Triplets emit{nullptr, nullptr, nullptr};
+  emit.stored = values;
+  emit.lambda = lambda;
+  emit.product = out;
+  DefectBlock{layout_, rows_, bounds_, pattern_}.jacobian(nodes_, nullptr, false, emit);
+  for (std::size_t k = 0; k < bounds_.path.size(); ++k) PathBlock{layout_, rows_, bounds_.path[k], static_cast<int>(k)}.jacobian(nullptr, false, emit);
+  TotalTimeBlock{layout_, rows_, bounds_}.jacobian(emit);
+}
+
 bool CollocationNlp::eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Index nele_jac,
                                 Ipopt::Index* iRow, Ipopt::Index* jCol, Ipopt::Number* values) {
   if (values == nullptr) {

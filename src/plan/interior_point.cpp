@@ -34,24 +34,34 @@ Evaluation evaluate(CollocationNlp& nlp, const std::vector<double>& z, int m) {
   return e;
 }
 
-/// Transposed defect Jacobian times lambda (J' lambda), from CollocationNlp's triplets.
+/// Transposed defect Jacobian times lambda (J' lambda), from CollocationNlp's values at the last point
+/// given to at(). Only the values are kept: the rows and columns come from a structure pass each time
+/// (on survey_20's 2476 points the two index arrays were 4 MB of the peak).
+/// The last product is kept with its lambda: the KKT error asks for it two or three times an iteration
+/// with the same values and multipliers.
 struct Jacobian {
-  std::vector<Ipopt::Index> rows, cols;
+  const CollocationNlp* nlp = nullptr;
   std::vector<double> values;
-  void structure(CollocationNlp& nlp, int n, int m, int nnz) {
-    rows.resize(nnz);
-    cols.resize(nnz);
+  void structure(CollocationNlp& of, int nnz) {
+    nlp = &of;
     values.resize(nnz);
-    nlp.eval_jac_g(n, nullptr, false, m, nnz, rows.data(), cols.data(), nullptr);
   }
-  void at(CollocationNlp& nlp, const std::vector<double>& z, int m) {
-    nlp.eval_jac_g(static_cast<int>(z.size()), z.data(), false, m, static_cast<int>(values.size()), nullptr, nullptr, values.data());
+  void at(CollocationNlp& of, const std::vector<double>& z, int m) {
+    of.eval_jac_g(static_cast<int>(z.size()), z.data(), false, m, static_cast<int>(values.size()), nullptr, nullptr, values.data());
+    valid_ = false;
   }
-  [[nodiscard]] std::vector<double> transpose_times(const std::vector<double>& lambda, int n) const {
-    std::vector<double> out(n, 0.0);
-    for (std::size_t k = 0; k < values.size(); ++k) out[cols[k]] += values[k] * lambda[rows[k]];
-    return out;
+  [[nodiscard]] const std::vector<double>& transpose_times(const std::vector<double>& lambda, int n) const {
+    if (valid_ && product_lambda_ == lambda && static_cast<int>(product_.size()) == n) return product_;
+    product_.assign(n, 0.0);
+    nlp->jacobian_transpose_times(values.data(), lambda.data(), product_.data());
+    product_lambda_ = lambda;
+    valid_ = true;
+    return product_;
   }
+
+ private:
+  mutable std::vector<double> product_, product_lambda_;
+  mutable bool valid_ = false;
 };
 
 double sum_abs(const std::vector<double>& v) {
@@ -156,7 +166,7 @@ class InteriorPoint {
     std::vector<double> glo(m_), ghi(m_);
     nlp_.get_bounds_info(n_, lo_.data(), hi_.data(), m_, glo.data(), ghi.data());
     relax_bounds();
-    J_.structure(nlp_, n_, m_, nnz_j);
+    J_.structure(nlp_, nnz_j);
     {  // the variables' scaling (IPOPT's x_scaling): the regularization delta I is IPOPT's in the scaled NLP
       double obj_scaling = 1.0;
       bool use_x = false, use_g = false;
@@ -389,7 +399,7 @@ class InteriorPoint {
   };
 
   ErrorParts error_parts(double mu) const {
-    std::vector<double> dual = J_.transpose_times(lambda_, n_);
+    const std::vector<double>& dual = J_.transpose_times(lambda_, n_);
     double dual_max = 0.0;
     for (int i = 0; i < n_; ++i)
       if (!fixed_[i]) dual_max = std::max(dual_max, std::abs(dual[i] + sf_ * e_.grad[i] - zl_[i] + zu_[i]));
