@@ -163,9 +163,9 @@ std::optional<Mission> load_flight_mission(const std::string& mission_file, cons
   return load_mission_noted(mission_file, params, command);
 }
 
-bool events_refused(const std::optional<Mission>& mission, const std::string& mission_file, const std::string& command) {
+bool events_refused(const std::optional<Mission>& mission, const Params& params, const std::string& mission_file, const std::string& command) {
   if (!mission) return false;
-  const std::string why = event_refusal(*mission);
+  const std::string why = event_refusal(params, *mission);
   if (!why.empty()) std::cerr << fmt::format("quadjoule {}: planning {} failed: infeasible: {}\n", command, mission_file, why);
   return !why.empty();
 }

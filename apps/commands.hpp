@@ -57,7 +57,7 @@ FlightPlan plan_for_flight(const Params& params, const std::string& plan_dir, co
 std::optional<Mission> load_flight_mission(const std::string& mission_file, const Params& params, const std::string& command);
 /// A mission's events checked before any solve (event_refusal): when one cannot be flown, prints
 /// `quadjoule COMMAND: planning FILE failed: infeasible: REASON` and returns true (the command exits 3).
-bool events_refused(const std::optional<Mission>& mission, const std::string& mission_file, const std::string& command);
+bool events_refused(const std::optional<Mission>& mission, const Params& params, const std::string& mission_file, const std::string& command);
 /// "maximum deviation from the plan: 0.123 m at t = 3.810 s (limit 1 m)", for the summaries of track and mc --replay.
 std::string deviation_line(const TrackMetrics& m);
 /// One stderr warning line when the flight strayed beyond its deviation limit (docs/tracker.md); nothing otherwise.

@@ -304,8 +304,15 @@ int run_mc(const Common& common, McCliOptions& o) {
   if ((ms.wind_speed > 0 || ms.gust > 0 || ms.turbulence != Turbulence::None) && ms.unmodelled_drag.isZero())
     warn_wind_without_drag(job.params, "mc", "--wind, --gust or --turbulence (with --unmodelled-drag 0)");
   const std::optional<Mission> given = load_flight_mission(o.mission_file, job.params, "mc");
-  if (events_refused(given, o.mission_file, "mc")) return static_cast<int>(ExitCode::SolverFailed);
-  FlightPlan fp = plan_for_flight(job.params, o.plan_dir, "mc", given, o.mission_file, o.rotor_accel_weight);
+  if (events_refused(given, job.params, o.mission_file, "mc")) return static_cast<int>(ExitCode::SolverFailed);
+  FlightPlan fp = [&] {
+    const StopOnSigint on_sigint;  // Ctrl-C while the plan is made: stopped at its next iteration, said below
+    return plan_for_flight(job.params, o.plan_dir, "mc", given, o.mission_file, o.rotor_accel_weight);
+  }();
+  if (interrupted().load()) {
+    std::cerr << "quadjoule mc: interrupted while planning; nothing written\n";
+    return interrupted_exit_code();
+  }
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   job.plan = std::move(fp.trajectory);
   job.energy_plan = fp.energy;

@@ -3,12 +3,15 @@
 
 #include <atomic>
 #include <cmath>
+#include <filesystem>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
 #include "quadjoule/io/error.hpp"
+#include "quadjoule/io/output.hpp"
 #include "quadjoule/io/params_yaml.hpp"
 #include "quadjoule/io/qgc_plan.hpp"
 #include "quadjoule/plan/plan_io.hpp"
@@ -30,7 +33,7 @@ struct PlanOptions {
 };
 
 /// plan --export-qgc: the mission as a QGroundControl plan, each leg at the plan's mean speed on it.
-void export_qgc(const std::string& path, const Mission& m, const PlanResult& r, const BatteryResult& battery, const BatteryParams& pack) {
+std::string export_qgc_text(const Mission& m, const PlanResult& r, const BatteryResult& battery, const BatteryParams& pack) {
   std::vector<std::pair<double, Vec3>> knots;
   for (const TrajectoryInterval& iv : r.trajectory.intervals()) knots.emplace_back(iv.t0, r.trajectory.state(iv.t0).segment<3>(os::x));
   knots.emplace_back(r.info.tf, r.trajectory.state(r.info.tf).segment<3>(os::x));
@@ -40,7 +43,32 @@ void export_qgc(const std::string& path, const Mission& m, const PlanResult& r, 
   for (std::size_t k = 0; k < times.size(); ++k) speeds.push_back((route[k + 1] - route[k]).norm() / std::max(times[k], 1e-9));
   const nlohmann::json metadata = {{"generator", "quadjoule plan"}, {"tf_s", r.info.tf}, {"energy_J", r.info.energy},
                                    {"leg_times_s", times}, {"battery", battery_json(battery, pack)}};
-  write_file_atomic(path, qgc_plan_text(m, speeds, metadata));
+  return qgc_plan_text(m, speeds, metadata);
+}
+
+/// --export-qgc's path, checked before the solve: replaceable (check_replaceable), and not one of the
+/// plan set's own files in --out (plan.json replaced by the export made the set unreadable). An export
+/// into --out itself becomes a file of the set (listed in its manifest, published with it).
+/// True where the export goes into --out (a file of the set) rather than beside it.
+bool export_in_set(const std::string& path, const std::string& out_dir) {
+  const std::filesystem::path p(path);
+  std::error_code ec;
+  const auto dir = std::filesystem::weakly_canonical(p.has_parent_path() ? p.parent_path() : std::filesystem::path("."), ec);
+  return !ec && dir == std::filesystem::weakly_canonical(out_dir, ec);
+}
+
+void check_export_path(const std::string& path, const std::string& out_dir) {
+  if (!export_in_set(path, out_dir)) {
+    check_replaceable(path, "--export-qgc");
+    return;
+  }
+  const std::string name = std::filesystem::path(path).filename().string();
+  for (const char* own : {"plan.json", "plan.csv", "plan_trajectory.json", "battery.csv", "manifest.json"})
+    if (name == own) throw InputError(fmt::format("--export-qgc {}: is the plan set's own {} in --out {}; name another file", path, own, out_dir));
+  std::error_code ec;
+  const auto st = std::filesystem::symlink_status(path, ec);
+  if (!ec && std::filesystem::exists(st) && st.type() != std::filesystem::file_type::regular)
+    throw InputError(fmt::format("--export-qgc {}: is not a regular file: quadjoule replaces only regular files", path));
 }
 
 Vec3 as_vec3(const std::vector<double>& v) { return Vec3(v[0], v[1], v[2]); }
@@ -56,8 +84,8 @@ int run_sweep(const Common& common, const PlanOptions& o, const Params& p, const
   char c1 = 0, c2 = 0;
   std::istringstream ss(o.sweep);
   const bool read = static_cast<bool>(ss >> a >> c1 >> b >> c2 >> n) && (ss >> std::ws).eof();  // nothing after N (3:4:2:99)
-  if (!read || c1 != ':' || c2 != ':' || !(a > 0) || !(b >= a) || n < 1 || n > 1000)
-    throw InputError(fmt::format("--sweep-tf: '{}' is not A:B:N with 0 < A <= B and 1 <= N <= 1000", o.sweep));
+  if (!read || c1 != ':' || c2 != ':' || !(a > 0) || !(b >= a) || !(b <= 3600.0) || n < 1 || n > 1000)  // 3600 s: --tf's bound
+    throw InputError(fmt::format("--sweep-tf: '{}' is not A:B:N with 0 < A <= B <= 3600 [s] and 1 <= N <= 1000", o.sweep));
   OutputSet files(common.out_dir);
   const StopOnSigint on_sigint;
   const auto points = sweep_final_time(p, m, o.settings, a, b, n);
@@ -111,6 +139,73 @@ std::string margin_line(const MarginInfo& mg, double energy) {
 }
 }  // namespace
 
+/// The plan solved and its set published (plan.json, plan.csv, plan_trajectory.json, battery.csv, the
+/// export where it goes into --out), the summary printed; the exit code.
+int plan_and_publish(const Common& common, const PlanOptions& o, const Params& p, const Mission& m) {
+  const auto csv_rows = [&](double duration) { check_csv_rows(std::floor(duration / o.csv_dt) + 2, "plan.csv", fmt::format("--csv-dt {:g} (tf {:g} s)", o.csv_dt, duration)); };
+  OutputSet files(common.out_dir);  // locked from here: a second plan on this --out is refused at once
+  const PlanResult r = [&] {
+    const StopOnSigint on_sigint;
+    return plan_mission(p, m, o.settings);
+  }();
+  if (r.info.status == PlanStatus::Interrupted) return interrupted_exit("before the first mesh was solved");
+  if (succeeded(r.info.status)) csv_rows(r.info.tf);
+  write_plan(files, r, m, o.settings, p, o.csv_dt);
+  std::optional<BatteryResult> battery;
+  std::string refused;
+  if (succeeded(r.info.status)) {
+    const Table rows = plan_table(r.trajectory, o.csv_dt);
+    battery = plan_battery(p, m, rows);
+    add_plan_extras(files, m, rows, *battery, p.battery);
+    refused = battery_refusal(m, *battery);
+    if (!refused.empty()) {  // a plan that cuts into the mission's reserve is no plan to fly
+      nlohmann::json j = nlohmann::json::parse(files.staged("plan.json"));
+      j["status"] = "infeasible";
+      j["message"] = refused;
+      files.add("plan.json", j.dump(2) + "\n");
+      files.remove("plan_trajectory.json");
+    }
+  }
+  // The export is written with the set: into it where it lies in --out, else staged beside it and
+  // renamed after the set is published (a failed write then leaves neither).
+  std::optional<StagedFile> exported;
+  if (!o.export_qgc.empty() && refused.empty() && succeeded(r.info.status)) {
+    const std::string text = export_qgc_text(m, r, *battery, p.battery);
+    if (export_in_set(o.export_qgc, common.out_dir)) {
+      files.add(std::filesystem::path(o.export_qgc).filename().string(), text);
+    } else {
+      exported.emplace(o.export_qgc);
+      exported->stage(text);
+    }
+  }
+  const std::string refused_summary = refused.empty() ? std::string() : files.staged("plan.json");
+  files.commit();
+  if (exported) exported->publish();
+  if (!refused.empty()) {
+    if (common.json) std::cout << refused_summary;
+    std::cerr << "quadjoule plan: " << refused << "\n";
+    return static_cast<int>(ExitCode::SolverFailed);
+  }
+  const nlohmann::json j = plan_summary(r.info, m, o.settings);
+  if (common.json) std::cout << j.dump(2) << "\n";
+  // A plan returned short of the tolerance (or with another note) says so in one line on stderr, with --json too.
+  if (succeeded(r.info.status) && !r.info.message.empty()) std::cerr << fmt::format("quadjoule plan: note: {}\n", r.info.message);
+  if (!succeeded(r.info.status)) {
+    std::cerr << fmt::format("quadjoule plan: {}: {}\n", to_string(r.info.status), r.info.message);
+    return static_cast<int>(ExitCode::SolverFailed);
+  }
+  if (!common.json) {
+    std::cout << fmt::format("plan: {}  tf* = {:.4f} s  E* = {:.2f} J  ({} phase{}, {} intervals, {} nodes, mesh error {:.1e}, {} NLP iterations, {:.2f} s)\n",
+                             to_string(r.info.status), r.info.tf, r.info.energy, r.info.phases, r.info.phases > 1 ? "s" : "",
+                             r.info.mesh_intervals, r.info.nodes, r.info.mesh_error, r.info.nlp_iterations, r.info.solve_time);
+    if (r.info.margin) std::cout << margin_line(*r.info.margin, r.info.energy) << "\n";
+    std::cout << battery_line(*battery) << "\n";
+    std::cout << fmt::format("wrote {0}/plan.json, {0}/plan.csv, {0}/plan_trajectory.json, {0}/battery.csv\n", common.out_dir);
+  }
+  if (!o.export_qgc.empty() && !common.json) std::cout << fmt::format("wrote {}\n", o.export_qgc);
+  return 0;
+}
+
 void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   static PlanOptions o;
   CLI::App* cmd = app.add_subcommand("plan", "solve the least-energy optimal-control problem (LGR collocation, hp mesh, IPOPT)");
@@ -142,6 +237,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
       Mission m = o.mission_file.empty() ? Mission{} : load_mission_noted(o.mission_file, p, "plan");
       if (!o.export_qgc.empty() && !m.origin)
         throw InputError("--export-qgc: the mission has no geodetic origin (a QGroundControl plan's home, or a mission file's `origin`)");
+      if (!o.export_qgc.empty()) check_export_path(o.export_qgc, common.out_dir);
       if (!o.start.empty()) m.start = as_vec3(o.start);
       if (!o.goal.empty()) m.goal = as_vec3(o.goal);
       if (o.tf > 0.0) m.final_time = o.tf;
@@ -152,57 +248,7 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run) {
       o.settings.objective = o.objective == "time" ? PlanObjective::Time : PlanObjective::Energy;
       o.settings.stop = &interrupted();  // Ctrl-C stops the planner at its next IPOPT iteration
       if (!o.sweep.empty()) return run_sweep(common, o, p, m);
-      OutputSet files(common.out_dir);  // locked from here: a second plan on this --out is refused at once
-      const PlanResult r = [&] {
-        const StopOnSigint on_sigint;
-        return plan_mission(p, m, o.settings);
-      }();
-      if (r.info.status == PlanStatus::Interrupted) return interrupted_exit("before the first mesh was solved");
-      if (succeeded(r.info.status)) csv_rows(r.info.tf);
-      write_plan(files, r, m, o.settings, p, o.csv_dt);
-      std::optional<BatteryResult> battery;
-      std::string refused;
-      if (succeeded(r.info.status)) {
-        const Table rows = plan_table(r.trajectory, o.csv_dt);
-        battery = plan_battery(p, m, rows);
-        add_plan_extras(files, m, rows, *battery, p.battery);
-        refused = battery_refusal(m, *battery);
-        if (!refused.empty()) {  // a plan that cuts into the mission's reserve is no plan to fly
-          nlohmann::json j = nlohmann::json::parse(files.staged("plan.json"));
-          j["status"] = "infeasible";
-          j["message"] = refused;
-          files.add("plan.json", j.dump(2) + "\n");
-          files.remove("plan_trajectory.json");
-        }
-      }
-      const std::string refused_summary = refused.empty() ? std::string() : files.staged("plan.json");
-      files.commit();
-      if (!refused.empty()) {
-        if (common.json) std::cout << refused_summary;
-        std::cerr << "quadjoule plan: " << refused << "\n";
-        return static_cast<int>(ExitCode::SolverFailed);
-      }
-      const nlohmann::json j = plan_summary(r.info, m, o.settings);
-      if (common.json) std::cout << j.dump(2) << "\n";
-      // A plan returned short of the tolerance (or with another note) says so in one line on stderr, with --json too.
-      if (succeeded(r.info.status) && !r.info.message.empty()) std::cerr << fmt::format("quadjoule plan: note: {}\n", r.info.message);
-      if (!succeeded(r.info.status)) {
-        std::cerr << fmt::format("quadjoule plan: {}: {}\n", to_string(r.info.status), r.info.message);
-        return static_cast<int>(ExitCode::SolverFailed);
-      }
-      if (!common.json) {
-        std::cout << fmt::format("plan: {}  tf* = {:.4f} s  E* = {:.2f} J  ({} phase{}, {} intervals, {} nodes, mesh error {:.1e}, {} NLP iterations, {:.2f} s)\n",
-                                 to_string(r.info.status), r.info.tf, r.info.energy, r.info.phases, r.info.phases > 1 ? "s" : "",
-                                 r.info.mesh_intervals, r.info.nodes, r.info.mesh_error, r.info.nlp_iterations, r.info.solve_time);
-        if (r.info.margin) std::cout << margin_line(*r.info.margin, r.info.energy) << "\n";
-        std::cout << battery_line(*battery) << "\n";
-        std::cout << fmt::format("wrote {0}/plan.json, {0}/plan.csv, {0}/plan_trajectory.json, {0}/battery.csv\n", common.out_dir);
-      }
-      if (!o.export_qgc.empty()) {
-        export_qgc(o.export_qgc, m, r, *battery, p.battery);
-        if (!common.json) std::cout << fmt::format("wrote {}\n", o.export_qgc);
-      }
-      return 0;
+      return plan_and_publish(common, o, p, m);
     };
   });
 }

@@ -1,11 +1,14 @@
 // quadjoule: least-energy quadrotor missions. Thin command-line layer over the library; see docs/cli.md.
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <CLI/CLI.hpp>
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -13,6 +16,7 @@
 #include <cstdlib>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include "commands.hpp"
 #include "quadjoule/io/error.hpp"
@@ -112,6 +116,18 @@ int main(int argc, char** argv) {
   if (::fcntl(STDOUT_FILENO, F_GETFD) == -1) {
     std::cerr << "quadjoule: error: stdout is closed; nothing was run\n";
     return static_cast<int>(ExitCode::BadInput);
+  }
+  // A reader that closes the pipe early (`quadjoule params | head -1`): the write fails with EPIPE and
+  // check_stdout says so with exit 2, instead of the process dying of SIGPIPE (exit 141) in silence.
+  std::signal(SIGPIPE, SIG_IGN);
+  if (argc > 1 && argv[1][0] != '-') {  // a command that does not exist, named as such
+    const std::string name = argv[1];
+    std::vector<std::string> names;
+    for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) names.push_back(sub->get_name());
+    if (std::find(names.begin(), names.end(), name) == names.end()) {
+      std::cerr << fmt::format("quadjoule: error: unknown command '{}'; the commands are {} (see quadjoule --help)\n", one_line(name), fmt::join(names, ", "));
+      return static_cast<int>(ExitCode::BadInput);
+    }
   }
   try {
     app.parse(argc, argv);

@@ -111,6 +111,9 @@ void print_run_summary(const RunCliOptions& o, const Mission& m, const PlanResul
 int run_main(const Common& common, RunCliOptions& o) {
   const Params p = common.params_file.empty() ? Params{} : load_params(common.params_file);
   const Mission m = o.mission_file.empty() ? Mission{} : load_mission_noted(o.mission_file, p, "run");
+  if (o.compare && m.route_length() < 1e-2)  // compare/'s baselines have no route to fly: said before the plan is solved
+    throw InputError(fmt::format("{}: goal: the route from the start has no length ({:.3g} m); run's compare/ needs one to fly (or run --no-compare)",
+                                 o.mission_file.empty() ? std::string("mission") : o.mission_file, m.route_length()));
   // Made whole in a staging directory below --out and published at the end: a run that fails or is
   // stopped leaves --out as it was, and a finished one replaces every entry an earlier run wrote.
   OutputTree tree(common.out_dir);

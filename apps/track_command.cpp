@@ -47,10 +47,11 @@ std::string plans_csv(const std::vector<std::pair<double, std::shared_ptr<const 
 /// The one flight's summary on stdout (without --json).
 void print_track_summary(const TrackResult& r, const ControllerSettings& s, const Params& plant) {
   const TrackMetrics& m = r.metrics;
-  std::cout << fmt::format("track ({}): {}  completion {} (plan tf {:.3f} s)  RMS {:.3f} cm  max {:.3f} cm over [0, tf]  energy {:.1f} J ({:+.2f}% vs plan)  saturation {:.1f}%  QP median {:.1f} us, failures {}\n",
+  const std::string vs_plan = m.energy_plan > 0 ? fmt::format("{:+.2f}% vs plan", 100 * (m.energy / m.energy_plan - 1.0)) : "the plan's energy unknown: no plan.json";
+  std::cout << fmt::format("track ({}): {}  completion {} (plan tf {:.3f} s)  RMS {:.3f} cm  max {:.3f} cm over [0, tf]  energy {:.1f} J ({})  saturation {:.1f}%  QP median {:.1f} us, failures {}\n",
                            s.name, m.diverged ? "DIVERGED" : (m.completion_time >= 0 ? "completed" : "not completed"),
                            m.completion_time >= 0 ? fmt::format("{:.3f} s", m.completion_time) : std::string("-"), m.tf_plan,
-                           100 * m.rms_pos_err, 100 * m.max_pos_err, m.energy, 100 * (m.energy / m.energy_plan - 1.0),
+                           100 * m.rms_pos_err, 100 * m.max_pos_err, m.energy, vs_plan,
                            100 * m.saturation_fraction, m.qp_median_us, m.qp_failures);
   if (m.recovery_entries > 0)
     std::cout << fmt::format("recovery: {} entr{}, {:.2f} s in the recovery mode (the plan's clock held){}\n", m.recovery_entries,
@@ -88,12 +89,14 @@ int run_track(const Common& common, TrackCliOptions& o) {
     return interrupted_exit_code();
   };
   const std::optional<Mission> given = load_flight_mission(o.mission_file, p, "track");
-  if (events_refused(given, o.mission_file, "track")) return static_cast<int>(ExitCode::SolverFailed);
+  if (events_refused(given, p, o.mission_file, "track")) return static_cast<int>(ExitCode::SolverFailed);
   const FlightPlan fp = plan_for_flight(p, o.plan_dir, "track", given, o.mission_file, o.rotor_accel_weight);
   if (interrupted().load()) return stopped();
   if (!fp.ok) return static_cast<int>(ExitCode::SolverFailed);
   const Mission mission = flight_mission(given, o.mission_file, o.plan_dir, fp.trajectory, o.replan.enabled);
   check_event_times(mission, o.mission_file, fp.trajectory.duration(), topt.max_extra_time);
+  check_csv_rows(std::floor((fp.trajectory.duration() + topt.max_extra_time) / s.Ts) + 2, "track.csv",
+                 fmt::format("Ts {:g} s over the plan's {:.3f} s and --max-extra-time {:g} s", s.Ts, fp.trajectory.duration(), topt.max_extra_time));
   const std::optional<GeoPoint> origin = o.mission_file.empty() ? plan_origin(o.plan_dir) : mission.origin;
   if (o.replan.enabled) {
     ReplanSettings rs = o.replan.get();

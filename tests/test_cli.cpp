@@ -2,7 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <sys/stat.h>
+#include <fcntl.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
@@ -12,6 +14,7 @@
 #include <sstream>
 #include <nlohmann/json.hpp>
 
+#include "quadjoule/io/output.hpp"
 #include "test_util.hpp"
 
 using qjtest::run_quadjoule;
@@ -408,8 +411,31 @@ TEST(Cli, AStdoutThatCannotBeWrittenIsExit2AndParseErrorsAreOneLine) {
   EXPECT_EQ(rc, 2) << err;
   EXPECT_EQ(err, "quadjoule: error: stdout is closed; nothing was run\n");
   EXPECT_EQ(run_quadjoule("params > /dev/null").exit_code, 0);
-  // CLI11's errors in the one-line form of every other error.
-  for (const std::string args : {"sim --dt -1", "sim --bogus", "plan --tf", "", "track --preset fast"}) {
+  {  // a pipe whose reader has gone (`quadjoule params | true`): exit 2 with the message, not SIGPIPE's 141
+    int fds[2];
+    ASSERT_EQ(::pipe(fds), 0);
+    ::close(fds[0]);
+    const auto err = dir.path / "pipe.txt";
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      ::dup2(fds[1], STDOUT_FILENO);
+      const int e = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::dup2(e, STDERR_FILENO);
+      ::execl(QUADJOULE_EXE, QUADJOULE_EXE, "params", static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    ::close(fds[1]);
+    int status = 0;
+    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+    ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << WTERMSIG(status);
+    EXPECT_EQ(WEXITSTATUS(status), 2);
+    EXPECT_NE(slurp(err).find("quadjoule: error: stdout: cannot write the output (Broken pipe)"), std::string::npos) << slurp(err);
+  }
+  // CLI11's errors in the one-line form of every other error, and a command that does not exist named.
+  const auto bogus = run_quadjoule("bogus");
+  EXPECT_EQ(bogus.exit_code, 2);
+  EXPECT_EQ(bogus.output.rfind("quadjoule: error: unknown command 'bogus'; the commands are params, ", 0), 0u) << bogus.output;
+  for (const std::string args : {"sim --dt -1", "sim --bogus", "plan --tf", "", "track --preset fast", "bogus --out x"}) {
     const auto r = run_quadjoule(args);
     EXPECT_EQ(r.exit_code, 2) << args << ": " << r.output;
     EXPECT_EQ(r.output.rfind("quadjoule: error: ", 0), 0u) << args << ": " << r.output;
@@ -432,8 +458,23 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedInOneLineBeforeAnyWork) {
   text.replace(at, 24, "\"wind_mps\":[1e6,0.0,0.0]");
   std::filesystem::create_directories(dir.path / "windy");
   write_text(dir.path / "windy" / "plan_trajectory.json", text);
+  const auto fine = dir.path / "fine.yaml";
+  write_text(fine, "Ts: 0.0001\n");
+  const auto origin = dir.path / "origin.yaml";
+  write_text(origin, "origin: [47.3977, 8.5456, 488]\n");
+  std::filesystem::create_directories(dir.path / "a_directory");
   const auto out = dir.path / "out" / "deep";
   const std::vector<std::pair<std::string, std::string>> cases = {
+      {"plan --sweep-tf 1:1e5:2", "--sweep-tf: '1:1e5:2' is not A:B:N with 0 < A <= B <= 3600 [s]"},
+      {"run --mission " + same.string(), same.string() + ": goal: the route from the start has no length (0 m); run's compare/ needs one to fly"},
+      // 6 M rows of Ts = 0.1 ms over 600 s of extra time: refused before the flight (it ran out of memory)
+      {"track --plan " + plan.string() + " --controller " + fine.string() + " --plant-dt 1e-5 --max-extra-time 600",
+       "Ts 0.0001 s over the plan's "},
+      // --export-qgc onto what a rename would replace, or onto the plan set's own file, before the solve
+      {"plan --mission " + origin.string() + " --export-qgc /dev/null", "--export-qgc /dev/null: is a device or special file, not a regular file"},
+      {"plan --mission " + origin.string() + " --export-qgc " + (dir.path / "a_directory").string(), "a_directory: is a directory, not a regular file"},
+      {"plan --mission " + origin.string() + " --export-qgc " + (out / "plan.json").string(), "plan.json: is the plan set's own plan.json in --out"},
+      {"plan --mission " + origin.string() + " --export-qgc " + (dir.path / "nowhere" / "m.plan").string(), "nowhere does not exist"},
       {"track --plan " + plan.string() + " --controller " + ts.string(), ts.string() + ": Ts: 0.0001 s is not a whole number of plant steps of 0.001 s"},
       {"mc -n 1 --plan " + plan.string() + " --controller " + ts.string(), ts.string() + ": Ts: 0.0001 s is not a whole number of plant steps"},
       {"plan --sweep-tf 3:4:2:99", "--sweep-tf: '3:4:2:99' is not A:B:N"},
@@ -448,6 +489,73 @@ TEST(Cli, InputsOnceAcceptedSilentlyAreRefusedInOneLineBeforeAnyWork) {
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << args << ": " << r.output;
     EXPECT_FALSE(std::filesystem::exists(dir.path / "out")) << args << ": nothing written, no parent made";
   }
+}
+
+TEST(Cli, AnExportIntoOutIsAFileOfThePlanSetAndAReportNeverReplacesItsInput) {
+  ScratchDir dir("export-report");
+  const auto origin = dir.path / "origin.yaml";
+  write_text(origin, "origin: [47.3977, 8.5456, 488]\n");
+  const auto plan = dir.path / "p";
+  const auto made = run_quadjoule("plan --tolerance 1e-2 --mission " + origin.string() + " --export-qgc " + (plan / "mission.plan").string() + " --out " + plan.string());
+  ASSERT_EQ(made.exit_code, 0) << made.output;
+  const nlohmann::json manifest = qjtest::read_json(plan / "manifest.json");
+  EXPECT_TRUE(manifest["files"].contains("mission.plan")) << manifest.dump();
+  // report --out onto its input replaced the input's manifest (a run tree then read as mixed)
+  const std::string before = slurp(plan / "manifest.json");
+  const auto onto = run_quadjoule("report " + plan.string() + " --out " + plan.string());
+  EXPECT_EQ(onto.exit_code, 2) << onto.output;
+  EXPECT_NE(onto.output.find("is its input: the report would replace the outputs it reads"), std::string::npos) << onto.output;
+  EXPECT_EQ(slurp(plan / "manifest.json"), before);
+  const auto other = dir.path / "other";
+  ASSERT_EQ(run_quadjoule("plan --tolerance 1e-2 --out " + other.string()).exit_code, 0);
+  const auto over = run_quadjoule("report " + plan.string() + " --out " + other.string());
+  EXPECT_EQ(over.exit_code, 2) << over.output;
+  EXPECT_NE(over.output.find("holds another command's outputs (plan.json)"), std::string::npos) << over.output;
+  // A plan directory without its plan.json is flown with the energy comparison left out (it said
+  // "+inf% vs plan", and track.json a ratio of 0).
+  std::filesystem::create_directories(dir.path / "bare");
+  std::filesystem::copy_file(plan / "plan_trajectory.json", dir.path / "bare" / "plan_trajectory.json");
+  const auto flown = run_quadjoule("track --plan " + (dir.path / "bare").string() + " --out " + (dir.path / "t").string());
+  EXPECT_EQ(flown.exit_code, 0) << flown.output;
+  EXPECT_NE(flown.output.find("(the plan's energy unknown: no plan.json)"), std::string::npos) << flown.output;
+  const nlohmann::json track = qjtest::read_json(dir.path / "t" / "track.json");
+  EXPECT_TRUE(track["energy_plan_J"].is_null());
+  EXPECT_TRUE(track["energy_ratio"].is_null());
+}
+
+TEST(Cli, AnEventGoalInsideAnObstacleGrownByTheMarginsClearanceIsRefusedBeforeTheFlight) {
+  // The same point as the mission's goal is refused by plan; as an event goal it flew 18.5 s, then exit 4.
+  ScratchDir dir("event-clearance");
+  const auto m = dir.path / "m.yaml";
+  write_text(m, "goal: [10, 25, 15]\nuncertainty: {wind: 1, clearance: 1.0}\nspheres:\n  - {center: [0, 20, 10], radius: 2}\n"
+                "events: [{t: 1.5, goal: [0, 20, 12.5]}]\n");
+  const auto r = run_quadjoule("track --replan --mission " + m.string() + " --out " + (dir.path / "t").string());
+  EXPECT_EQ(r.exit_code, 3) << r.output;
+  EXPECT_NE(r.output.find("infeasible: with the clearance of 1 m for an unknown wind (uncertainty.clearance): events[0].goal (0, 20, 12.5) m is inside sphere obstacle 1"),
+            std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "t"));
+}
+
+TEST(Output, AnAbandonedSetRemovesTheEmptyParentsItMadeAndNoneThatWereThere) {
+  // `plan --out N/deep/o` stopped before its first mesh left N/ and N/deep/.
+  ScratchDir dir("abandoned-parents");
+  {
+    quadjoule::OutputSet set(dir.path / "a" / "b" / "c");
+    set.add("x.txt", "1\n");
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "a"));
+  std::filesystem::create_directories(dir.path / "keep");
+  { quadjoule::OutputSet set(dir.path / "keep" / "n" / "m"); }
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "keep"));
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "keep" / "n"));
+  { quadjoule::OutputTree tree(dir.path / "t1" / "t2"); }
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "t1"));
+  {
+    quadjoule::OutputSet set(dir.path / "s1" / "s2");
+    set.add("x.txt", "1\n");
+    set.commit();
+  }
+  EXPECT_TRUE(std::filesystem::exists(dir.path / "s1" / "s2" / "x.txt"));
 }
 
 TEST(Cli, APlanShortOfTheMeshToleranceSaysSoInOneStderrLineWithJsonToo) {

@@ -71,6 +71,32 @@ TEST(ParamsYaml, RejectionsNameFileLineKeyAndValue) {
   EXPECT_NE(message_of("vehicle: [\n").find("YAML syntax error"), std::string::npos);
 }
 
+TEST(ParamsYaml, BatteryNumbersNoPackHasAreRefusedWithKeyAndValue) {
+  // A capacity of 1e-300 mAh was taken, and the battery line printed a 390-character percentage.
+  EXPECT_EQ(message_of("battery: {capacity: 1e-300}\n"), "p.yaml:1: battery.capacity: value 1e-300 must be in [10, 1000000] mAh");
+  EXPECT_EQ(message_of("battery:\n  capacity: 2e6\n"), "p.yaml:2: battery.capacity: value 2e6 must be in [10, 1000000] mAh");
+  EXPECT_EQ(message_of("battery:\n  internal_resistance: 1e300\n"),
+            "p.yaml:2: battery.internal_resistance: value 1e300 must be in [0, 10] ohm");
+  EXPECT_EQ(message_of("battery:\n  cutoff_voltage: 1e-300\n"), "p.yaml:2: battery.cutoff_voltage: value 1e-300 must be in [0.5, 100] V");
+  EXPECT_EQ(message_of("battery:\n  ocv_curve: [1e-300, 2e-300, 3e-300, 4e-300, 5e-300, 6e-300, 7e-300, 8e-300, 9e-300, 1e-299, 2e-299]\n"),
+            "p.yaml:2: battery.ocv_curve: value 1e-300 at 0 %: the voltages must be in [0.5, 100] V and increasing");
+  EXPECT_EQ(message_of("battery:\n  ocv_curve: [3, 3.1, 3.2, 3.3, 3.4, 3.5, 3.6, 3.7, 3.8, 3.9, 1e300]\n"),
+            "p.yaml:2: battery.ocv_curve: value 1e+300 at 100 %: the voltages must be in [0.5, 100] V and increasing");
+  EXPECT_EQ(message_of("battery:\n  cells: 25\n"), "p.yaml:2: battery.cells: value 25 must be in [1, 24]");
+  // The ends of each range are packs.
+  EXPECT_EQ(message_of("battery: {capacity: 10, internal_resistance: 10, cutoff_voltage: 0.5}\n"), "(no error)");
+  EXPECT_EQ(message_of("battery: {capacity: 1000000, internal_resistance: 0, cells: 24}\n"), "(no error)");
+  // Parameters built in code are held to the same ranges.
+  Params p;
+  p.battery.capacity = 1e-300;
+  try {
+    validate_params(p, "code");
+    ADD_FAILURE() << "capacity 1e-300 accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), "code: battery.capacity: value 1e-300 must be in [10, 1000000] mAh");
+  }
+}
+
 TEST(Output, AtomicWriteLeavesNoTemporary) {
   qjtest::ScratchDir dir("atomic");
   const auto target = dir.path / "a.csv";
@@ -632,6 +658,46 @@ TEST(FuzzRegressions, BrokenPlanFilesStopWithExitCode2BeforeFlying) {
   const auto r = gap.track();
   EXPECT_EQ(r.exit_code, 2) << r.output;
   EXPECT_NE(r.output.find("intervals[1].t0_s: value 0.7 must be 0.5 (0 first, then the previous t1_s)"), std::string::npos) << r.output;
+}
+
+TEST(PlanTrajectory, AStateOrControlBeyondAnyFlightIsRefusedAtLoad) {
+  // A state of 1e308 is finite, so it was read, and track wrote inf and -nan into track.csv.
+  const std::string hover = "[0,0,0,0,0,0,0,0,0,0,0,0,496.4,496.4,496.4,496.4]";
+  const auto with = [&](const std::string& state1, const std::string& control) {
+    return tiny_plan("4000", R"({"t0_s":0,"t1_s":0.5,"state_tau":[-1,1],"states":[)" + hover + "," + state1 +
+                                 R"(],"control_tau":[-1],"controls":[)" + control + "]}");
+  };
+  struct Case {
+    std::string name, json, expected;
+  };
+  const std::vector<Case> cases = {
+      {"position", with("[1e308,0,0,0,0,0,0,0,0,0,0,0,496.4,496.4,496.4,496.4]", "[0,0,0,0]"),
+       "intervals[0].states[1][0]: x = 1e+308 is beyond any flight; it must lie in [-1e6, 1e6] m"},
+      {"velocity", with("[0,0,0,0,-2e4,0,0,0,0,0,0,0,496.4,496.4,496.4,496.4]", "[0,0,0,0]"),
+       "intervals[0].states[1][4]: ydot = -20000 is beyond any flight; it must lie in [-1e4, 1e4] m/s"},
+      {"angle", with("[0,0,0,0,0,0,0,0,3e4,0,0,0,496.4,496.4,496.4,496.4]", "[0,0,0,0]"),
+       "intervals[0].states[1][8]: psi = 30000 is beyond any flight; it must lie in [-1e4, 1e4] rad"},
+      {"rotor-backwards", with("[0,0,0,0,0,0,0,0,0,0,0,0,496.4,496.4,-5,496.4]", "[0,0,0,0]"),
+       "intervals[0].states[1][14]: O3 = -5 is beyond any flight; it must lie in [-0.001, 1e5] rad/s"},
+      {"rotor-fast", with("[0,0,0,0,0,0,0,0,0,0,0,0,496.4,496.4,496.4,2e5]", "[0,0,0,0]"),
+       "intervals[0].states[1][15]: O4 = 200000 is beyond any flight; it must lie in [-0.001, 1e5] rad/s"},
+      {"control", with(hover, "[0,0,0,-1e300]"),
+       "intervals[0].controls[0][3]: alpha4 = -1e+300 is beyond any flight; it must lie in [-1e7, 1e7] rad/s^2"},
+  };
+  for (const Case& c : cases) {
+    const PlanDir plan("plan-beyond-" + c.name, c.json);
+    const auto r = plan.track();
+    EXPECT_EQ(r.exit_code, 2) << c.name << ": " << r.output;
+    const std::string where = (plan.dir.path / "plan_trajectory.json").string() + ": ";
+    EXPECT_NE(r.output.find("quadjoule: error: " + where + c.expected + "\n"), std::string::npos) << c.name << ": " << r.output;
+    EXPECT_FALSE(std::filesystem::exists(plan.dir.path / "out")) << c.name;
+  }
+  // Values inside the ranges load (a rotor at the solver's relaxed zero among them); the flight itself
+  // may go as it will, so only the absence of a load error is checked.
+  const PlanDir inside("plan-inside", with("[0,0,0,0,0,0,0,0,0,0,0,0,496.4,496.4,496.4,-1e-8]", "[0,0,0,0]"));
+  const auto r = inside.track();
+  EXPECT_EQ(r.output.find("is beyond any flight"), std::string::npos) << r.output;
+  EXPECT_NE(r.exit_code, 2) << r.output;
 }
 
 TEST(FuzzRegressions, WrittenControllerFileReadsBackWhateverTheName) {

@@ -937,6 +937,8 @@ TEST(PlanCli, BadMissionFilesExitWith2) {
        }(),
        ":2: waypoints: 101 given; at most 100 (each waypoint is a phase"},
       {"bounds:\n  angle_max_deg: 95\n", ":2: bounds.angle_max_deg: value 95 must be in [1, 89]"},
+      // a clearance with the margin off (it was dropped without a word)
+      {"uncertainty: {wind: 0, clearance: 1}\n", ":1: uncertainty.clearance: 1 m with wind 0: wind 0 turns the margin and its clearance off"},
   };
   int i = 0;
   for (const auto& [yaml, expected] : cases) {

@@ -344,6 +344,40 @@ TEST(Qgc, WhatCannotBeHonouredIsRefusedNamingTheItemAndItsCommand) {
   }
 }
 
+TEST(Qgc, AKeyGivenTwiceIsRefusedWithItsPath) {
+  // A second "mission" appended to a plan was taken silently, the last one winning.
+  const nlohmann::json ok = plan_with({at(16, Vec3(5, 5, 5)), at(16, Vec3(9, 9, 9))});
+  const std::string text = ok.dump();
+  ASSERT_EQ(refusal(ok), "accepted");  // the same key in different objects is no repeat
+  const auto refused = [](const std::string& plan) {
+    try {
+      (void)parse_qgc_mission(plan, "t.plan");
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  const std::string second = nlohmann::json(plan_with({at(16, Vec3(1, 1, 1))})["mission"]).dump();
+  EXPECT_EQ(refused(text.substr(0, text.size() - 1) + ",\"mission\":" + second + "}"), "t.plan: mission: given twice");
+  // Inside the second item (after the first item's params list): the item's index is in the path.
+  const std::string item = "{\"autoContinue\":true,";
+  const std::size_t second_item = text.find(item, text.find(item) + 1);
+  ASSERT_NE(second_item, std::string::npos);
+  std::string nested = text;
+  nested.insert(second_item + item.size(), "\"frame\":3,");
+  EXPECT_EQ(refused(nested), "t.plan: mission.items[1].frame: given twice");
+  // Keys alike in their first 60 bytes are two keys.
+  const std::string long_key = std::string(70, 'k');
+  EXPECT_EQ(refused(text.substr(0, text.size() - 1) + ",\"" + long_key + "a\":1,\"" + long_key + "b\":1}"), "accepted");
+  // The command stops with exit 2 before planning, nothing written.
+  const qjtest::ScratchDir dir("qgc-twice");
+  const std::string file = dir.file("twice.plan", text.substr(0, text.size() - 1) + ",\"mission\":" + second + "}");
+  const auto r = qjtest::run_quadjoule("plan --mission " + file + " --out " + (dir.path / "p").string());
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  EXPECT_NE(r.output.find("quadjoule: error: " + file + ": mission: given twice\n"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir.path / "p"));
+}
+
 TEST(Qgc, TheLegacyWplFormatIsRead) {
   const GeoFrame frame(kHome);
   const GeoPoint a = frame.to_geodetic(Vec3(30, 40, 0));

@@ -515,7 +515,11 @@ TEST(ControllerYaml, KeysOverrideThePresetBadValuesNameTheirLineAndPrintedFilesR
     return std::string("(none)");
   };
   EXPECT_EQ(msg("horizon: 0\n"), "c.yaml:1: horizon: value 0 must be in [1, 60]");
-  EXPECT_EQ(msg("pole1: [-1, 2, -1]\n"), "c.yaml:1: pole1: value 2 must be < 0 (a stable pole)");
+  EXPECT_EQ(msg("pole1: [-1, 2, -1]\n"), "c.yaml:1: pole1: value 2 must be in [-1000, 0) 1/s (a stable pole)");
+  // Weights beyond twelve decades overflow the QP's numbers (Q 1e300 flew a whole flight on failed QPs).
+  EXPECT_EQ(msg("Q: [1e300, 1, 1]\n"), "c.yaml:1: Q: value 1e+300 must be in [1e-06, 1e+09]");
+  EXPECT_EQ(msg("R: [1, 1, 1e-300]\n"), "c.yaml:1: R: value 1e-300 must be in [1e-06, 1e+09]");
+  EXPECT_EQ(msg("pole2: [-1e6, -1, -1]\n"), "c.yaml:1: pole2: value -1000000 must be in [-1000, 0) 1/s (a stable pole)");
   EXPECT_EQ(msg("Ts: .nan\n"), "c.yaml:1: Ts: value .nan is not finite");
   EXPECT_EQ(msg("gain: 3\n"), "c.yaml:1: gain: unknown key");
   EXPECT_EQ(msg("offset_rate_max: -1\n"), "c.yaml:1: offset_rate_max: value -1 must be in [0, 1000]");

@@ -146,6 +146,48 @@ TEST(TuneCheckpoint, TheSeedCorpusIsAcceptedOrRefusedNamingTheField) {
   EXPECT_EQ(seen, static_cast<int>(expected.size()));
 }
 
+TEST(TuneCheckpoint, APopulationMemberOutsideTheTuneSpaceIsRefused) {
+  // Members of 1e308 were read as they were; each generation of the resumed run then evaluated nothing,
+  // and `tune --resume` ran thousands of them at the same evaluation count without ending.
+  std::ifstream in(std::filesystem::path(QUADJOULE_SOURCE_DIR) / "fuzz" / "corpus" / "tune_checkpoint" / "valid_written_by_tune.json");
+  const nlohmann::json good = nlohmann::json::parse(in);
+  const auto message = [](const nlohmann::json& j) {
+    try {
+      (void)parse_tune_checkpoint(j.dump(), "c.json", TuneSpace{});
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  ASSERT_EQ(message(good), "(no error)");
+  nlohmann::json huge = good;
+  for (auto& member : huge["population_x"]) member = std::vector<double>(14, 1e308);
+  EXPECT_EQ(message(huge), "c.json: population_x[0][0]: value 1e+308 is outside the tune space [-1, 5]");
+  nlohmann::json one_off = good;
+  one_off["population_x"][1][13] = 1.5;  // the preview switch lies in [0, 1]
+  EXPECT_EQ(message(one_off), "c.json: population_x[1][13]: value 1.5 is outside the tune space [0, 1]");
+}
+
+TEST(Tune, AGenerationThatEvaluatesNothingStopsTheSearch) {
+  // Objectives all alike make CMA-ES end each generation before it evaluates anything; with no time
+  // limit and evaluations left the loop went on for ever.
+  const ScenarioEvaluator alike = [](const ControllerSettings&, std::size_t) {
+    ScenarioScore s;
+    s.name = "alike";
+    s.score = 1e3;
+    return std::vector<ScenarioScore>{s};
+  };
+  TuneSettings settings;
+  settings.evaluations = 100;
+  settings.time_limit = 0.0;
+  settings.population = 5;
+  const std::atomic<bool> stop{false};
+  const TuneResult r = tune(TuneSpace{}, settings, alike, {}, stop);
+  EXPECT_EQ(r.stop_reason, "stalled: a CMA-ES generation evaluated nothing, its objectives all within 1e-12 or its step below 1e-12");
+  EXPECT_EQ(r.evaluations, 5);
+  EXPECT_EQ(r.best_objective, 1e3);
+}
+
 TEST(TuneCli, ACheckpointCutShortIsRefusedBeforeItIsUsed) {
   // best_x cut to 3 numbers and a convergence row of 2 were out-of-bounds reads (valgrind), then exit 0
   // with pole2: [inf, ...] in best.yaml. Now each field is checked first: exit 2, nothing written.

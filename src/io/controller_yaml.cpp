@@ -13,9 +13,12 @@ namespace {
 void read_vec3(MapReader& m, const std::string& key, Vec3& out, bool positive, bool negative) {
   std::vector<double> v;
   if (!m.numbers(key, v, 3)) return;
+  // Weights span twelve decades (the default yaw terminal weight is 6e5); beyond them the QP's numbers
+  // overflow or vanish (Q 1e300: 51 QP failures in one flight, flown to the end). Poles past -1000 1/s
+  // are faster than any loop here runs.
   for (double x : v) {
-    if (positive && !(x > 0.0)) m.fail(key, fmt::format("value {} must be > 0", x));
-    if (negative && !(x < 0.0)) m.fail(key, fmt::format("value {} must be < 0 (a stable pole)", x));
+    if (positive && !(x >= 1e-6 && x <= 1e9)) m.fail(key, fmt::format("value {} must be in [1e-06, 1e+09]", x));
+    if (negative && !(x < 0.0 && x >= -1000.0)) m.fail(key, fmt::format("value {} must be in [-1000, 0) 1/s (a stable pole)", x));
   }
   out = Vec3(v[0], v[1], v[2]);
 }

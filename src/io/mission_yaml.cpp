@@ -57,7 +57,12 @@ void read_bounds(MapReader& top, Mission& m) {
   if (auto u = top.map("uncertainty")) {
     u->number("wind", m.uncertainty.wind, yamlio::in_range(0.0, 20.0));
     double clearance = 0.0;
-    if (u->number("clearance", clearance, yamlio::in_range(0.0, 100.0))) m.uncertainty.clearance = clearance;
+    if (u->number("clearance", clearance, yamlio::in_range(0.0, 100.0))) {
+      m.uncertainty.clearance = clearance;
+      // The clearance is the margin's, and wind 0 turns the margin off: taken silently it did nothing.
+      if (clearance > 0.0 && m.uncertainty.wind == 0.0)
+        u->fail("clearance", fmt::format("{:g} m with wind 0: wind 0 turns the margin and its clearance off; give the wind the margin is for, or grow the obstacles themselves", clearance));
+    }
     u->finish();
   }
   if (auto b = top.map("bounds")) {

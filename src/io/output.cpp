@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <iostream>
 #include <cerrno>
 #include <cstdint>
 #include <charconv>
@@ -141,14 +142,25 @@ TreeLock::~TreeLock() { release(); }
 namespace {
 /// Creates `dir` if needed (`created`: it did not exist) and takes its tree lock; a refused lock removes
 /// the directory it created.
-TreeLock lock_output_directory(const std::filesystem::path& dir, bool& created) {
+/// Removes the directories from `dir` up to `top` (both included) that are empty: those an abandoned
+/// output created (`plan --out N/deep/o` stopped leaves neither N nor N/deep). Stops at the first that is
+/// not empty; `top` empty: nothing was created.
+void remove_created(const std::filesystem::path& dir, const std::filesystem::path& top) {
+  if (top.empty()) return;
+  for (std::filesystem::path p = dir; !p.empty(); p = p.parent_path()) {
+    if (::rmdir(p.c_str()) != 0 || p == top) return;
+  }
+}
+
+TreeLock lock_output_directory(const std::filesystem::path& dir, std::filesystem::path& created) {
   std::error_code ec;
-  created = !std::filesystem::exists(dir, ec);
+  created.clear();  // the topmost directory of dir's that is not there yet
+  for (std::filesystem::path p = dir; !p.empty() && !std::filesystem::exists(p, ec); p = p.parent_path()) created = p;
   ensure_directory(dir);
   try {
     return TreeLock(dir);
   } catch (...) {
-    if (created) ::rmdir(dir.c_str());
+    remove_created(dir, created);
     throw;
   }
 }
@@ -177,7 +189,43 @@ class SignalsHeld {
 
 }  // namespace
 
+void check_replaceable(const std::filesystem::path& path, const std::string& what) {
+  std::error_code ec;
+  const auto st = std::filesystem::symlink_status(path, ec);
+  if (!ec && std::filesystem::exists(st) && st.type() != std::filesystem::file_type::regular)
+    throw IoError(fmt::format("{}{}: is {}, not a regular file: quadjoule replaces only regular files", what.empty() ? "" : what + " ", path.string(),
+                              st.type() == std::filesystem::file_type::directory ? "a directory"
+                              : st.type() == std::filesystem::file_type::symlink ? "a symbolic link"
+                              : st.type() == std::filesystem::file_type::fifo    ? "a FIFO"
+                                                                                 : "a device or special file"));
+  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+  if (!std::filesystem::is_directory(dir, ec))
+    throw IoError(fmt::format("{}{}: the directory {} does not exist", what.empty() ? "" : what + " ", path.string(), dir.string()));
+}
+
+StagedFile::StagedFile(std::filesystem::path path) : path_(std::move(path)), tmp_(temporary_for(path_)) {}
+
+StagedFile::~StagedFile() {
+  if (!staged_) return;
+  std::error_code ignore;
+  std::filesystem::remove(tmp_, ignore);
+}
+
+void StagedFile::stage(std::string_view contents) {
+  check_replaceable(path_, "");
+  staged_ = true;  // from here a failed write's partial temporary is removed too
+  write_temporary(tmp_, contents);
+}
+
+void StagedFile::publish() {
+  std::error_code ec;
+  std::filesystem::rename(tmp_, path_, ec);
+  if (ec) throw IoError(fmt::format("{}: cannot rename into place: {}", path_.string(), ec.message()));
+  staged_ = false;
+}
+
 void write_file_atomic(const std::filesystem::path& path, std::string_view contents) {
+  check_replaceable(path, "");
   const std::filesystem::path tmp = temporary_for(path);
   write_temporary(tmp, contents);
   std::error_code ec;
@@ -237,7 +285,7 @@ OutputSet::~OutputSet() {
     if (f.fd >= 0) ::close(f.fd);
   if (!committed_) remove_temporaries();
   lock_.release();
-  if (!committed_ && created_) ::rmdir(dir_.c_str());  // only if empty; failure is harmless
+  if (!committed_) remove_created(dir_, created_);  // only the empty ones; failure is harmless
 }
 
 void OutputSet::add(const std::string& name, std::string_view contents) {
@@ -424,7 +472,7 @@ OutputTree::~OutputTree() {
   std::error_code ignore;
   if (!committed_) std::filesystem::remove_all(staging_, ignore);
   lock_.release();
-  if (!committed_ && created_) ::rmdir(dir_.c_str());  // only if empty
+  if (!committed_) remove_created(dir_, created_);  // only the empty ones
 }
 
 void OutputTree::remove(const std::string& name) { removals_.push_back(name); }
@@ -460,7 +508,12 @@ void OutputTree::commit() {
   }
   for (const std::string& name : removals_)
     if (std::find(names.begin(), names.end(), name) == names.end()) old.push_back(dir_ / name);
-  for (const auto& path : old) std::filesystem::remove_all(path, ec);
+  for (const auto& path : old) {
+    // What cannot be removed (a read-only directory inside it) is said, not left in silence: the next
+    // run into this tree sweeps it once it can.
+    if (std::filesystem::remove_all(path, ec); ec)
+      std::cerr << fmt::format("quadjoule: warning: {}: the earlier output could not be removed ({}); remove it by hand\n", path.string(), ec.message());
+  }
   std::filesystem::remove_all(staging_, ec);
   committed_ = true;
   if (!error.empty()) throw IoError(error);

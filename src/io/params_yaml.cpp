@@ -19,6 +19,17 @@ using yamlio::positive;
 
 namespace {
 
+// The battery numbers a pack can have: far wider than any real pack, but narrow enough that a slip is no
+// pack (a capacity of 1e-300 mAh printed a 390-character percentage in the battery line, a cell of 1e300 V
+// a 300-digit voltage, and a cell of 1e-300 V collapsed under any load).
+constexpr double kCapacityMin = 10.0, kCapacityMax = 1e6;        // mAh: 0.01 to 1000 Ah
+constexpr double kCellVoltageMin = 0.5, kCellVoltageMax = 100.0;  // V of one cell, resting or under load
+constexpr double kPackResistanceMax = 10.0;                       // ohm, the whole pack
+
+std::function<std::string(double)> within(double lo, double hi, const char* unit) {
+  return [=](double v) { return v >= lo && v <= hi ? std::string() : fmt::format("must be in [{}, {}] {}", lo, hi, unit); };
+}
+
 Params read(const YAML::Node& root, const std::string& origin, const Params& base) {
   Params p = base;
   MapReader top(root, "", origin);
@@ -81,16 +92,17 @@ Params read(const YAML::Node& root, const std::string& origin, const Params& bas
   if (auto m = top.map("battery")) {
     BatteryParams& b = p.battery;
     m->integer("cells", b.cells, 1, 24);
-    m->number("capacity", b.capacity, positive());
-    m->number("internal_resistance", b.internal_resistance, non_negative());
+    m->number("capacity", b.capacity, within(kCapacityMin, kCapacityMax, "mAh"));
+    m->number("internal_resistance", b.internal_resistance, within(0.0, kPackResistanceMax, "ohm"));
     std::vector<double> curve;
     if (m->numbers("ocv_curve", curve, b.ocv_curve.size())) {
       for (std::size_t i = 0; i < curve.size(); ++i)
-        if (!(curve[i] > 0.0) || (i > 0 && !(curve[i] > curve[i - 1])))
-          m->fail("ocv_curve", fmt::format("value {} at {} %: the voltages must be positive and increasing", curve[i], 10 * i));
+        if (!(curve[i] >= kCellVoltageMin && curve[i] <= kCellVoltageMax) || (i > 0 && !(curve[i] > curve[i - 1])))
+          m->fail("ocv_curve", fmt::format("value {} at {} %: the voltages must be in [{}, {}] V and increasing", curve[i],
+                                           10 * i, kCellVoltageMin, kCellVoltageMax));
       std::copy(curve.begin(), curve.end(), b.ocv_curve.begin());
     }
-    m->number("cutoff_voltage", b.cutoff_voltage, positive());
+    m->number("cutoff_voltage", b.cutoff_voltage, within(kCellVoltageMin, kCellVoltageMax, "V"));
     if (b.cutoff_voltage >= b.ocv_curve.back())
       m->fail(m->has("cutoff_voltage") ? "cutoff_voltage" : "ocv_curve",
               fmt::format("cut-off {} V must be below the full cell's {} V", b.cutoff_voltage, b.ocv_curve.back()));
@@ -113,7 +125,7 @@ Params load_params(const std::string& path, const Params& base) {
 }
 
 void validate_params(const Params& p, const std::string& origin) {
-  const auto bad = [&](const char* key, double value, const char* what) {
+  const auto bad = [&](const char* key, double value, const std::string& what) {
     throw InputError(fmt::format("{}: {}: value {} {}", origin, key, value, what));
   };
   const VehicleParams& v = p.vehicle;
@@ -137,13 +149,18 @@ void validate_params(const Params& p, const std::string& origin) {
   if (!(p.aero.quadratic_drag >= 0)) bad("aero.quadratic_drag", p.aero.quadratic_drag, "must be >= 0");
   if (!(p.actuator.time_constant > 0)) bad("actuator.time_constant", p.actuator.time_constant, "must be > 0");
   const BatteryParams& b = p.battery;
-  if (b.cells < 1) bad("battery.cells", b.cells, "must be >= 1");
-  if (!(b.capacity > 0) || !std::isfinite(b.capacity)) bad("battery.capacity", b.capacity, "must be > 0");
-  if (!(b.internal_resistance >= 0) || !std::isfinite(b.internal_resistance)) bad("battery.internal_resistance", b.internal_resistance, "must be >= 0");
+  if (b.cells < 1 || b.cells > 24) bad("battery.cells", b.cells, "must be in [1, 24]");
+  const auto outside = [](double x, double lo, double hi) { return !(x >= lo && x <= hi); };
+  if (outside(b.capacity, kCapacityMin, kCapacityMax))
+    bad("battery.capacity", b.capacity, fmt::format("must be in [{}, {}] mAh", kCapacityMin, kCapacityMax));
+  if (outside(b.internal_resistance, 0.0, kPackResistanceMax))
+    bad("battery.internal_resistance", b.internal_resistance, fmt::format("must be in [0, {}] ohm", kPackResistanceMax));
   for (std::size_t i = 0; i < b.ocv_curve.size(); ++i)
-    if (!(b.ocv_curve[i] > 0) || !std::isfinite(b.ocv_curve[i]) || (i > 0 && !(b.ocv_curve[i] > b.ocv_curve[i - 1])))
-      bad("battery.ocv_curve", b.ocv_curve[i], "must be positive, finite and increasing");
-  if (!(b.cutoff_voltage > 0) || !(b.cutoff_voltage < b.ocv_curve.back())) bad("battery.cutoff_voltage", b.cutoff_voltage, "must be in (0, the full cell's voltage)");
+    if (outside(b.ocv_curve[i], kCellVoltageMin, kCellVoltageMax) || (i > 0 && !(b.ocv_curve[i] > b.ocv_curve[i - 1])))
+      bad("battery.ocv_curve", b.ocv_curve[i], fmt::format("must be in [{}, {}] V and increasing", kCellVoltageMin, kCellVoltageMax));
+  if (outside(b.cutoff_voltage, kCellVoltageMin, kCellVoltageMax) || !(b.cutoff_voltage < b.ocv_curve.back()))
+    bad("battery.cutoff_voltage", b.cutoff_voltage,
+        fmt::format("must be in [{}, {}] V, below the full cell's voltage", kCellVoltageMin, kCellVoltageMax));
   if (!(b.reserve >= 0 && b.reserve <= 100)) bad("battery.reserve", b.reserve, "must be in [0, 100]");
   // Finite inputs can still overflow the motor power polynomial (kv 1e300 makes 1/KT^2 infinite); the
   // planner would then minimise an infinite energy.

@@ -10,6 +10,7 @@
 #include <limits>
 #include <optional>
 #include <map>
+#include <set>
 #include <sstream>
 #include <tuple>
 
@@ -368,8 +369,47 @@ void add_geofence(Mission& m, const nlohmann::json& fence, const GeoFrame& frame
                                   "spheres and cylinders)", where, polygon_exclusions, polygon_exclusions > 1 ? "s" : ""));
 }
 
+/// parse_json, refusing a key given twice in one object with the key's path (mission.items[2].command), as
+/// the YAML readers refuse one: nlohmann keeps the last silently, so a second "mission" appended to a plan
+/// replaced the first. One pass: the parser's callback keeps the keys of each open object.
+nlohmann::json parse_plan_json(const std::string& text, const std::string& origin) {
+  check_json_depth(text, origin);
+  struct Open {
+    bool array = false;
+    long index = -1;              // an array's element being read
+    std::string key;              // an object's key being read
+    std::set<std::string> keys;   // an object's keys so far
+  };
+  std::vector<Open> open;
+  const auto path = [&](const std::string& last) {
+    std::string out;
+    for (std::size_t i = 0; i + 1 < open.size(); ++i)
+      out += open[i].array ? fmt::format("[{}]", open[i].index) : (out.empty() ? "" : ".") + input_excerpt(open[i].key);
+    return out + (out.empty() ? "" : ".") + input_excerpt(last);
+  };
+  using Event = nlohmann::json::parse_event_t;
+  const nlohmann::json::parser_callback_t check = [&](int, Event event, nlohmann::json& parsed) {
+    if (event == Event::object_start || event == Event::array_start || event == Event::value) {
+      if (!open.empty() && open.back().array) ++open.back().index;
+      if (event != Event::value) open.push_back({event == Event::array_start, -1, {}, {}});
+    } else if (event == Event::object_end || event == Event::array_end) {
+      open.pop_back();
+    } else if (event == Event::key) {
+      Open& object = open.back();
+      object.key = parsed.get<std::string>();
+      if (!object.keys.insert(object.key).second) throw InputError(fmt::format("{}: {}: given twice", origin, path(object.key)));
+    }
+    return true;
+  };
+  try {
+    return nlohmann::json::parse(text, check);
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(fmt::format("{}: not valid JSON: {}", origin, e.what()));
+  }
+}
+
 Mission parse_json_plan(const std::string& text, const std::string& origin) {
-  const nlohmann::json j = parse_json(text, origin);
+  const nlohmann::json j = parse_plan_json(text, origin);
   if (!j.is_object()) throw InputError(fmt::format("{}: expected a JSON object (a QGroundControl plan)", origin));
   const auto top = [&](const char* key) -> const nlohmann::json& {
     const auto it = j.find(key);

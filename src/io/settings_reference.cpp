@@ -62,10 +62,10 @@ std::vector<YamlSpec> params_specs() {
       {"aero.linear_drag", "N s/m", "each >= 0", B, "D per inertial axis x, y, z in the drag F = -D (v - w) - c |v - w| (v - w)"},
       {"aero.quadratic_drag", "N s^2/m^2", ">= 0", B, "c of that drag, the airframe's 0.5 rho Cd A"},
       {"battery.cells", "-", "[1, 24]", B, "cells in series of the pack the motors draw from (docs/battery.md)"},
-      {"battery.capacity", "mAh", "> 0", B, "the pack's capacity"},
-      {"battery.internal_resistance", "ohm", ">= 0", B, "the whole pack's internal resistance, the sag under load"},
-      {"battery.ocv_curve", "V", "11 numbers, positive, increasing", A, "resting voltage of one cell at state of charge 0, 10, ..., 100 %, linear between"},
-      {"battery.cutoff_voltage", "V", "> 0", B, "lowest voltage of one cell under load, below the full cell's"},
+      {"battery.capacity", "mAh", "[10, 1000000]", B, "the pack's capacity (0.01 to 1000 Ah)"},
+      {"battery.internal_resistance", "ohm", "[0, 10]", B, "the whole pack's internal resistance, the sag under load"},
+      {"battery.ocv_curve", "V", "11 numbers in [0.5, 100], increasing", A, "resting voltage of one cell at state of charge 0, 10, ..., 100 %, linear between"},
+      {"battery.cutoff_voltage", "V", "[0.5, 100]", B, "lowest voltage of one cell under load, below the full cell's"},
       {"battery.reserve", "%", "[0, 100]", B, "charge a flight should leave; the battery line says whether it does (bounds.battery_reserve enforces one)"},
   };
 }
@@ -105,7 +105,7 @@ std::vector<YamlSpec> mission_specs() {
       {"bounds.battery_reserve", "%", "[0, 100]", B, "a plan that leaves less of the battery than this is infeasible (exit 3; docs/battery.md)",
        "none: the battery is reported, not enforced", "20"},
       {"uncertainty.wind", "m/s", "[0, 20]", B, "margin for a wind the plan does not know, from any direction: the tilt and thrust its drag asks for stay inside the bounds, obstacles and the geofence keep the clearance (docs/ocp.md)"},
-      {"uncertainty.clearance", "m", "[0, 100]", B, "obstacles grow and the geofence shrinks by this", "0.1 s x uncertainty.wind", "0.5"},
+      {"uncertainty.clearance", "m", "[0, 100]", B, "obstacles grow and the geofence shrinks by this", "0.1 s x uncertainty.wind", "0"},
   };
 }
 
@@ -116,11 +116,11 @@ std::vector<YamlSpec> controller_specs() {
       {"Ts", "s", "[0.0001, 1]", B, "inner (attitude MPC) sample time, a multiple of the 1 ms plant step"},
       {"outer_every", "inner steps", "[1, 1000]", A, "position loop every k inner steps (2 costs about 5x in RMS error)"},
       {"horizon", "inner steps", "[1, 60]", B, "MPC horizon N; keep N Ts >= ~0.08 s unless S is large"},
-      {"Q", "1/rad^2", "each > 0", B, "MPC weights on the roll, pitch and yaw errors"},
-      {"S", "1/rad^2", "each > 0", B, "MPC terminal weights on the roll, pitch and yaw errors"},
-      {"R", "1/(N m)^2", "each > 0", B, "MPC weights on the roll, pitch and yaw moment increments"},
-      {"pole1", "1/s", "each < 0", B, "first position-loop pole per axis x, y, z"},
-      {"pole2", "1/s", "each < 0", B, "second position-loop pole per axis x, y, z"},
+      {"Q", "1/rad^2", "each in [1e-06, 1e+09]", B, "MPC weights on the roll, pitch and yaw errors"},
+      {"S", "1/rad^2", "each in [1e-06, 1e+09]", B, "MPC terminal weights on the roll, pitch and yaw errors"},
+      {"R", "1/(N m)^2", "each in [1e-06, 1e+09]", B, "MPC weights on the roll, pitch and yaw moment increments"},
+      {"pole1", "1/s", "each in [-1000, 0)", B, "first position-loop pole per axis x, y, z"},
+      {"pole2", "1/s", "each in [-1000, 0)", B, "second position-loop pole per axis x, y, z"},
       {"position_integral_gain", "1/s^3", ">= 0", A, "integral action Ki of the position loop against steady wind and mass error; 0: off"},
       {"disturbance_observer_time", "s", "[0, 100]", A, "time constant of the outer loop's disturbance observer; 0: off (the integral action alone)"},
       {"accel_feedforward", "-", kBool, A, "add the plan's acceleration to the position loop's virtual input"},

@@ -294,3 +294,16 @@ ProblemBounds make_bounds(const Params& params, const Mission& m, double tf_gues
 }
 
 }  // namespace quadjoule::detail
+
+namespace quadjoule {
+
+std::string event_refusal(const Params& params, const Mission& m) {
+  if (std::string why = event_refusal(m); !why.empty()) return why;
+  const detail::WindMargin w = detail::wind_margin(m, params);
+  if (!w.active() || !(w.clearance > 0.0)) return {};
+  if (std::string why = event_refusal(detail::with_clearance(m, w.clearance)); !why.empty())
+    return fmt::format("with the clearance of {:g} m for an unknown wind (uncertainty.clearance): {}", w.clearance, why);
+  return {};
+}
+
+}  // namespace quadjoule

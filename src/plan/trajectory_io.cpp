@@ -11,6 +11,45 @@
 
 namespace quadjoule {
 
+namespace {
+// The widest value a column of `states` or `controls` can take in any flight, far beyond a real vehicle,
+// so that only a damaged or hand-edited file meets it: a state of 1e308 is finite, so it was read, and
+// `track` wrote inf and -nan into track.csv. The rotor speeds' floor sits a thousandth below zero for the
+// solver's relaxed bound (1e-8 below it) when vehicle.rotor_speed_min is 0.
+struct FlightRange {
+  const char* name;
+  double lo, hi;
+  const char* shown;  // the range with its unit, for the message
+};
+
+FlightRange state_range(int column) {
+  static const char* const names[] = {"x", "y", "z", "xdot", "ydot", "zdot", "phi", "theta", "psi",
+                                      "p", "q", "r", "O1", "O2", "O3", "O4"};
+  if (column < 3) return {names[column], -1e6, 1e6, "[-1e6, 1e6] m"};
+  if (column < 6) return {names[column], -1e4, 1e4, "[-1e4, 1e4] m/s"};
+  if (column < 9) return {names[column], -1e4, 1e4, "[-1e4, 1e4] rad"};
+  if (column < 12) return {names[column], -1e4, 1e4, "[-1e4, 1e4] rad/s"};
+  return {names[column], -1e-3, 1e5, "[-0.001, 1e5] rad/s"};
+}
+
+FlightRange control_range(int column) {
+  static const char* const names[] = {"alpha1", "alpha2", "alpha3", "alpha4"};
+  return {names[column], -1e7, 1e7, "[-1e7, 1e7] rad/s^2"};
+}
+
+/// Throws InputError naming `key[row][column]`, the column and the value for a value no flight can have.
+void check_flight_values(const Eigen::MatrixXd& m, FlightRange (*range)(int), const std::string& key,
+                         const std::string& origin) {
+  for (Eigen::Index r = 0; r < m.rows(); ++r)
+    for (Eigen::Index c = 0; c < m.cols(); ++c) {
+      const FlightRange f = range(static_cast<int>(c));
+      if (!(m(r, c) >= f.lo && m(r, c) <= f.hi))
+        throw InputError(fmt::format("{}: {}[{}][{}]: {} = {} is beyond any flight; it must lie in {}", origin, key, r, c,
+                                     f.name, m(r, c), f.shown));
+    }
+}
+}  // namespace
+
 std::vector<std::string> plan_columns() {
   return {"t_s",       "x_m",        "y_m",        "z_m",        "xdot_mps",   "ydot_mps",   "zdot_mps",
           "phi_rad",   "theta_rad",  "psi_rad",    "p_radps",    "q_radps",    "r_radps",    "O1_radps",
@@ -137,6 +176,8 @@ Trajectory trajectory_from_json(const nlohmann::json& j, const Params& params, c
     support(ti.control_tau, 1, at + ".control_tau");
     ti.states = matrix(field(iv, "states", at + ".states"), kOcpStates, at + ".states");
     ti.controls = matrix(field(iv, "controls", at + ".controls"), kOcpControls, at + ".controls");
+    check_flight_values(ti.states, state_range, at + ".states", origin);
+    check_flight_values(ti.controls, control_range, at + ".controls", origin);
     if (ti.states.rows() != ti.state_tau.size())
       throw fail(at + ".states", fmt::format("{} rows for {} state_tau points", ti.states.rows(), ti.state_tau.size()));
     if (ti.controls.rows() != ti.control_tau.size())

@@ -828,7 +828,24 @@ std::string report_summary_html(const std::string& file_name, std::string_view t
 }
 
 namespace {
+/// The report's directory must not be its input or above it (the published tree, its manifest first,
+/// would replace the outputs it reads: a run tree then read as mixed), nor a directory of another
+/// command's outputs (`--out DIR/plan` would replace the plan set).
+void check_report_out(const fs::path& dir, const fs::path& out) {
+  std::error_code ec;
+  const fs::path d = fs::weakly_canonical(dir, ec), o = fs::weakly_canonical(out, ec);
+  const auto [od, dd] = std::mismatch(o.begin(), o.end(), d.begin(), d.end());
+  if (od == o.end())
+    throw InputError(fmt::format("report {}: --out {} is {}: the report would replace the outputs it reads; name a directory of its own (default {}/report)",
+                                 dir.string(), out.string(), o == d ? "its input" : "above its input", dir.string()));
+  for (const char* own : {"plan.json", "track.json", "compare.json", "mc.json", "run.json", "sim.json", "tune.json", "checkpoint.json"})
+    if (fs::exists(o / own, ec))
+      throw InputError(fmt::format("report {}: --out {} holds another command's outputs ({}), which the report would replace; name a directory of its own",
+                                   dir.string(), out.string(), own));
+}
+
 ReportResult write_report_whole(const fs::path& dir, const fs::path& out, const fs::path& published_dir) {
+  check_report_out(dir, out);
   const Inputs in = discover(dir);
   check_inputs(in);
   // Everything is made in the tree's staging directory and published at the end: a failed or stopped

@@ -66,8 +66,9 @@ nlohmann::json TrackMetrics::to_json() const {
   j["energy_at_completion_J"] = energy_at_completion;
   j["arrival_time_s"] = arrival_time >= 0.0 ? nlohmann::json(arrival_time) : nlohmann::json(nullptr);
   j["energy_at_arrival_J"] = energy_at_arrival;
-  j["energy_plan_J"] = energy_plan;
-  j["energy_ratio"] = energy_plan > 0 ? energy / energy_plan : 0.0;
+  // null where the plan's energy is not known (a plan directory without its plan.json), not a ratio of 0
+  j["energy_plan_J"] = energy_plan > 0 ? nlohmann::json(energy_plan) : nlohmann::json(nullptr);
+  j["energy_ratio"] = energy_plan > 0 ? nlohmann::json(energy / energy_plan) : nlohmann::json(nullptr);
   j["saturation_fraction"] = saturation_fraction;
   j["diverged"] = diverged;
   j["recovery"] = {{"entries", recovery_entries}, {"time_s", recovery_time}, {"at_end", recovering_at_end}};

@@ -1,10 +1,12 @@
 #include "quadjoule/sim/flight_loop.hpp"
 
 #include <Eigen/Geometry>
+#include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
 
+#include "quadjoule/io/error.hpp"
 #include "quadjoule/model/dynamics.hpp"
 
 namespace quadjoule {
@@ -263,6 +265,11 @@ void FlightRecorder::add(double t, const ReferencePoint& ref, const Measurement&
   for (int i = 0; i < 3; ++i) row[c++] = meas.position(i);
   for (int i = 0; i < 3; ++i) row[c++] = meas.euler(i);
   row[c++] = out.recovering ? 1.0 : 0.0;
+  // The commands refuse a flight whose rows would pass the cap before it starts (track: Ts over the plan's
+  // duration and --max-extra-time); a re-plan that lengthens the flight is held to the same cap here.
+  if (static_cast<double>(table_.rows()) >= kMaxRecordedRows)
+    throw InputError(fmt::format("track.csv: the flight has passed {:.0f} rows of Ts = {:g} s ({:.1f} s flown), the most a CSV may have; give a longer Ts",
+                                 kMaxRecordedRows, t / static_cast<double>(table_.rows()), t));
   table_.add_row(row);
 }
 

@@ -42,10 +42,14 @@ TuneCheckpoint parse_tune_checkpoint(const std::string& text, const std::string&
   const std::size_t dim = lb.size();
   if (c.best_x.size() != dim) throw where(fmt::format("best_x: has {} numbers, the tune space {}", c.best_x.size(), dim));
   if (c.population.empty()) throw where("population_x: empty");
-  for (const auto& x : c.population) {
+  // Each member inside the box, as CMA-ES keeps them (its bounds are forced): a member of 1e308 made every
+  // candidate score alike, and CMA-ES then ended each generation before evaluating anything.
+  for (std::size_t i = 0; i < c.population.size(); ++i) {
+    const std::vector<double>& x = c.population[i];
     if (x.size() != dim) throw where(fmt::format("population_x: a member has {} numbers, the tune space {}", x.size(), dim));
-    for (const double v : x)
-      if (!std::isfinite(v)) throw where(fmt::format("population_x: value {} is not finite", v));
+    for (std::size_t d = 0; d < dim; ++d)
+      if (!std::isfinite(x[d]) || x[d] < lb[d] || x[d] > ub[d])
+        throw where(fmt::format("population_x[{}][{}]: value {} is outside the tune space [{}, {}]", i, d, x[d], lb[d], ub[d]));
   }
   for (std::size_t d = 0; d < dim; ++d) {
     const double v = c.best_x[d];

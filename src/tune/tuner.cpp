@@ -349,8 +349,16 @@ TuneResult tune(const TuneSpace& space, const TuneSettings& settings, const Scen
       continue;
     }
     const double g0 = elapsed();
+    const long evaluated = ctx.evaluations;
     pop = algo.evolve(pop);
     last_generation_time = elapsed() - g0;
+    if (ctx.evaluations == evaluated) {
+      // CMA-ES ends a generation before it evaluates when its population's objectives lie within 1e-12
+      // of each other (ftol) or its step is below 1e-12 (xtol), and ends every later one alike: without
+      // this stop the loop spun, never reaching the evaluation budget.
+      r.stop_reason = "stalled: a CMA-ES generation evaluated nothing, its objectives all within 1e-12 or its step below 1e-12";
+      break;
+    }
     record(g, best_of(pop));
   }
   if (ctx.best_x.empty()) throw std::runtime_error("tune: no evaluation was made (raise --evaluations)");

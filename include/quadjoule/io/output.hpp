@@ -12,8 +12,30 @@
 
 namespace quadjoule {
 
-/// Writes `contents` to `path` atomically (temporary file + rename). Throws IoError.
+/// Writes `contents` to `path` atomically (temporary file + rename). Throws IoError, also where `path`
+/// is there and is not a regular file (check_replaceable).
 void write_file_atomic(const std::filesystem::path& path, std::string_view contents);
+/// Throws IoError unless `path` can be replaced by a regular file: its directory exists, and `path` is
+/// either absent or a regular file (not a directory, a device such as /dev/full, a FIFO or a symbolic
+/// link, which a rename would replace). `what` names it in the message (a flag).
+void check_replaceable(const std::filesystem::path& path, const std::string& what);
+
+/// One file written in two steps, for a file that goes with an output set but lies outside its
+/// directory: stage() writes `<path>.tmp.<pid>` (the set not yet published), publish() renames it into
+/// place (after the set's commit). Destroyed unpublished, it removes its temporary. Throws IoError.
+class StagedFile {
+ public:
+  explicit StagedFile(std::filesystem::path path);
+  ~StagedFile();
+  StagedFile(const StagedFile&) = delete;
+  StagedFile& operator=(const StagedFile&) = delete;
+  void stage(std::string_view contents);
+  void publish();
+
+ private:
+  std::filesystem::path path_, tmp_;
+  bool staged_ = false;
+};
 /// Creates `dir` and its parents if needed. Throws IoError.
 void ensure_directory(const std::filesystem::path& dir);
 
@@ -82,7 +104,7 @@ class OutputSet {
   void remove_temporaries() const;
 
   std::filesystem::path dir_;
-  bool created_ = false;  // the directory did not exist before: an abandoned set removes it if empty
+  std::filesystem::path created_;  // the topmost directory it created (empty: none): an abandoned set removes those, if empty
   TreeLock lock_;
   std::vector<std::pair<std::filesystem::path, std::filesystem::path>> staged_;  // temporary, target
   std::vector<std::pair<std::string, std::string>> checksums_;  // file name, FNV-1a hex, of add's files
@@ -111,7 +133,7 @@ class OutputTree {
 
  private:
   std::filesystem::path dir_, staging_;
-  bool created_ = false;
+  std::filesystem::path created_;  // likewise
   TreeLock lock_;
   std::vector<std::string> removals_;
   bool committed_ = false;

@@ -172,6 +172,10 @@ PlanResult plan_mission(const Params& params, const Mission& mission, const Plan
 /// The speed bound a plan keeps [m/s]: the smaller of the vehicle's `speed_max` (0: none) and the
 /// mission's `bounds.speed_max`; infinity for none.
 double effective_speed_max(const Params& params, const Mission& mission);
+/// Why the mission's events cannot be flown to (empty: they can): an event's goal or waypoint below
+/// z_min, outside the geofence or inside an obstacle, each grown by the clearance of the mission's
+/// margin for an unknown wind (uncertainty.clearance) as the planner grows them for the start and goal.
+std::string event_refusal(const Params& params, const Mission& mission);
 
 /// Where a re-plan starts (docs/replan.md): a state in flight instead of the hover at mission.start, and a
 /// previous plan's remainder as the initial guess and mesh.

@@ -93,7 +93,7 @@ struct TuneResult {
   long evaluations = 0;
   int generations = 0;
   double wall_time = 0.0;
-  std::string stop_reason;                ///< "evaluations", "time limit", "interrupted", "converged"
+  std::string stop_reason;                ///< "evaluations", "time limit", "interrupted", "converged", "stalled: ..." (a generation that evaluated nothing)
 };
 
 /// The objective of settings `s` (controller model `params`) on one scenario (docs/tuner.md); finite for
