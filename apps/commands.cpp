@@ -184,8 +184,9 @@ void warn_deviation(const TrackMetrics& m, const char* command) {
 void check_event_times(const Mission& mission, const std::string& mission_file, double tf, double max_extra_time) {
   for (std::size_t i = 0; i < mission.events.size(); ++i)
     if (mission.events[i].t > tf + max_extra_time)
-      throw InputError(fmt::format("{}: events[{}].t: {:g} s is after the end of the flight, the plan's {:.3f} s + {:g} s of extra time (track --max-extra-time)",
-                                   mission_file, i, mission.events[i].t, tf, max_extra_time));
+      throw InputError(fmt::format("{}{}: events[{}].t: {:g} s is after the end of the flight, the plan's {:.3f} s + {:g} s of extra time (track --max-extra-time)",
+                                   mission_file, mission.events[i].line > 0 ? fmt::format(":{}", mission.events[i].line) : std::string(), i,
+                                   mission.events[i].t, tf, max_extra_time));
 }
 
 void warn_wind_without_drag(const Params& params, const std::string& command, const std::string& what) {

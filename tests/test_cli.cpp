@@ -370,7 +370,7 @@ TEST(Cli, EventsThatCannotBeFlownAreRefusedBeforeAnySolveOrFlight) {
   write_text(late, "goal: [10, 25, 15]\nevents:\n  - {t: 3600, goal: [12, 25, 15]}\n");
   const auto r = run_quadjoule("track --replan --max-extra-time 5 --mission " + late.string() + " --out " + (dir.path / "late").string());
   EXPECT_EQ(r.exit_code, 2) << r.output;
-  EXPECT_NE(r.output.find("quadjoule: error: " + late.string() + ": events[0].t: 3600 s is after the end of the flight, the plan's 3.548 s + 5 s of extra time"),
+  EXPECT_NE(r.output.find("quadjoule: error: " + late.string() + ":3: events[0].t: 3600 s is after the end of the flight, the plan's 3.548 s + 5 s of extra time"),
             std::string::npos) << r.output;
   EXPECT_FALSE(std::filesystem::exists(dir.path / "late"));
 }

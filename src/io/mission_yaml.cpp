@@ -148,6 +148,7 @@ Mission read(const YAML::Node& root, const std::string& origin) {
     for (std::size_t i = 0; i < seq->size(); ++i) {
       MapReader item((*seq)[i], fmt::format("events[{}]", i), origin);
       MissionEvent e;
+      e.line = (*seq)[i].Mark().line + 1;
       if (!item.number("t", e.t, yamlio::in_range(1e-3, 3600.0))) item.fail("t", "is required (s after take-off)");
       if (!m.events.empty() && !(e.t > m.events.back().t))
         item.fail("t", fmt::format("{:g} s: events must come in increasing time (the last was at {:g} s)", e.t, m.events.back().t));

@@ -64,6 +64,7 @@ struct MissionEvent {
   double t = 0.0;                              ///< s after take-off
   std::optional<Vec3> goal;                    ///< the new goal [m]
   std::optional<std::vector<Vec3>> waypoints;  ///< the waypoints still to pass, in order [m] (may be empty)
+  int line = 0;                                ///< the mission file's line of the event (0: not from a file), for messages
 };
 
 /// A mission file may list at most this many waypoints (each is a phase of the NLP: 1000 took 3 GB and
