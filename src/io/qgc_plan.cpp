@@ -384,8 +384,8 @@ nlohmann::json parse_plan_json(const std::string& text, const std::string& origi
   const auto path = [&](const std::string& last) {
     std::string out;
     for (std::size_t i = 0; i + 1 < open.size(); ++i)
-      out += open[i].array ? fmt::format("[{}]", open[i].index) : (out.empty() ? "" : ".") + input_excerpt(open[i].key);
-    return out + (out.empty() ? "" : ".") + input_excerpt(last);
+      out += open[i].array ? fmt::format("[{}]", open[i].index) : fmt::format("{}{}", out.empty() ? "" : ".", input_excerpt(open[i].key));
+    return fmt::format("{}{}{}", out, out.empty() ? "" : ".", input_excerpt(last));
   };
   using Event = nlohmann::json::parse_event_t;
   const nlohmann::json::parser_callback_t check = [&](int, Event event, nlohmann::json& parsed) {
@@ -479,9 +479,9 @@ Mission parse_wpl(const std::string& text, const std::string& origin) {
                                    origin, number, v.size()));
     if (v[0] != expected) throw InputError(fmt::format("{}:{}: index {} where {} was due", origin, number, v[0], expected));
     // MAVLink's frame is a uint8 and its command a uint16: a whole number in range, before the cast.
-    for (const auto& [field, name, top] : {std::tuple{2, "frame", 255.0}, std::tuple{3, "command", 65535.0}})
-      if (!(v[field] >= 0.0 && v[field] <= top && v[field] == std::floor(v[field])))
-        throw InputError(fmt::format("{}:{}: field {} ({}): {} is not a whole number in [0, {}]", origin, number, field + 1, name, v[field], top));
+    for (const auto& [col, name, top] : {std::tuple{2, "frame", 255.0}, std::tuple{3, "command", 65535.0}})
+      if (!(v[col] >= 0.0 && v[col] <= top && v[col] == std::floor(v[col])))
+        throw InputError(fmt::format("{}:{}: field {} ({}): {} is not a whole number in [0, {}]", origin, number, col + 1, name, v[col], top));
     Item item;
     item.where = fmt::format("{}:{}: item {}", origin, number, expected);
     item.frame = static_cast<int>(v[2]);
