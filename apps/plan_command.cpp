@@ -46,9 +46,6 @@ std::string export_qgc_text(const Mission& m, const PlanResult& r, const Battery
   return qgc_plan_text(m, speeds, metadata);
 }
 
-/// --export-qgc's path, checked before the solve: replaceable (check_replaceable), and not one of the
-/// plan set's own files in --out (plan.json replaced by the export made the set unreadable). An export
-/// into --out itself becomes a file of the set (listed in its manifest, published with it).
 /// True where the export goes into --out (a file of the set) rather than beside it.
 bool export_in_set(const std::string& path, const std::string& out_dir) {
   const std::filesystem::path p(path);
@@ -57,6 +54,9 @@ bool export_in_set(const std::string& path, const std::string& out_dir) {
   return !ec && dir == std::filesystem::weakly_canonical(out_dir, ec);
 }
 
+/// --export-qgc's path, checked before the solve: replaceable (check_replaceable), and not one of the
+/// plan set's own files in --out (plan.json replaced by the export made the set unreadable). An export
+/// into --out itself becomes a file of the set (listed in its manifest, published with it).
 void check_export_path(const std::string& path, const std::string& out_dir) {
   if (!export_in_set(path, out_dir)) {
     check_replaceable(path, "--export-qgc");
@@ -139,6 +139,8 @@ std::string margin_line(const MarginInfo& mg, double energy) {
 }
 }  // namespace
 
+namespace {
+
 /// The plan solved and its set published (plan.json, plan.csv, plan_trajectory.json, battery.csv, the
 /// export where it goes into --out), the summary printed; the exit code.
 int plan_and_publish(const Common& common, const PlanOptions& o, const Params& p, const Mission& m) {
@@ -205,6 +207,8 @@ int plan_and_publish(const Common& common, const PlanOptions& o, const Params& p
   if (!o.export_qgc.empty() && !common.json) std::cout << fmt::format("wrote {}\n", o.export_qgc);
   return 0;
 }
+
+}  // namespace
 
 void add_plan_command(CLI::App& app, Common& common, Runner& run) {
   static PlanOptions o;
