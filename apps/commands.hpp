@@ -24,9 +24,6 @@ struct Common {
   bool json = false;        ///< --json: print the summary JSON on stdout
 };
 
-/// A CSV a command writes has at most this many rows (plan --csv-dt with --tf, sim --dt with
-/// --record-period): a plan.csv row is about 400 bytes, so 1,000,000 rows are 0.4 GB of text.
-inline constexpr double kMaxCsvRows = 1e6;
 /// InputError "FLAGS: FILE would have N rows, more than the 1000000 a CSV may have" when `rows` exceeds it.
 void check_csv_rows(double rows, const std::string& file, const std::string& flags);
 

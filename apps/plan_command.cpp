@@ -65,10 +65,7 @@ void check_export_path(const std::string& path, const std::string& out_dir) {
   const std::string name = std::filesystem::path(path).filename().string();
   for (const char* own : {"plan.json", "plan.csv", "plan_trajectory.json", "battery.csv", "manifest.json"})
     if (name == own) throw InputError(fmt::format("--export-qgc {}: is the plan set's own {} in --out {}; name another file", path, own, out_dir));
-  std::error_code ec;
-  const auto st = std::filesystem::symlink_status(path, ec);
-  if (!ec && std::filesystem::exists(st) && st.type() != std::filesystem::file_type::regular)
-    throw InputError(fmt::format("--export-qgc {}: is not a regular file: quadjoule replaces only regular files", path));
+  check_regular_or_absent(path, "--export-qgc");  // its directory is --out, made with the set
 }
 
 Vec3 as_vec3(const std::vector<double>& v) { return Vec3(v[0], v[1], v[2]); }

@@ -140,8 +140,6 @@ void TreeLock::release() {
 TreeLock::~TreeLock() { release(); }
 
 namespace {
-/// Creates `dir` if needed (`created`: it did not exist) and takes its tree lock; a refused lock removes
-/// the directory it created.
 /// Removes the directories from `dir` up to `top` (both included) that are empty: those an abandoned
 /// output created (`plan --out N/deep/o` stopped leaves neither N nor N/deep). Stops at the first that is
 /// not empty; `top` empty: nothing was created.
@@ -152,6 +150,8 @@ void remove_created(const std::filesystem::path& dir, const std::filesystem::pat
   }
 }
 
+/// Creates `dir` and its missing parents (`created`: the topmost of them, empty for none) and takes its
+/// tree lock; a refused lock removes the directories it created.
 TreeLock lock_output_directory(const std::filesystem::path& dir, std::filesystem::path& created) {
   std::error_code ec;
   created.clear();  // the topmost directory of dir's that is not there yet
@@ -189,7 +189,7 @@ class SignalsHeld {
 
 }  // namespace
 
-void check_replaceable(const std::filesystem::path& path, const std::string& what) {
+void check_regular_or_absent(const std::filesystem::path& path, const std::string& what) {
   std::error_code ec;
   const auto st = std::filesystem::symlink_status(path, ec);
   if (!ec && std::filesystem::exists(st) && st.type() != std::filesystem::file_type::regular)
@@ -198,6 +198,11 @@ void check_replaceable(const std::filesystem::path& path, const std::string& wha
                               : st.type() == std::filesystem::file_type::symlink ? "a symbolic link"
                               : st.type() == std::filesystem::file_type::fifo    ? "a FIFO"
                                                                                  : "a device or special file"));
+}
+
+void check_replaceable(const std::filesystem::path& path, const std::string& what) {
+  check_regular_or_absent(path, what);
+  std::error_code ec;
   const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
   if (!std::filesystem::is_directory(dir, ec))
     throw IoError(fmt::format("{}{}: the directory {} does not exist", what.empty() ? "" : what + " ", path.string(), dir.string()));

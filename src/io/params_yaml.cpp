@@ -26,9 +26,6 @@ constexpr double kCapacityMin = 10.0, kCapacityMax = 1e6;        // mAh: 0.01 to
 constexpr double kCellVoltageMin = 0.5, kCellVoltageMax = 100.0;  // V of one cell, resting or under load
 constexpr double kPackResistanceMax = 10.0;                       // ohm, the whole pack
 
-std::function<std::string(double)> within(double lo, double hi, const char* unit) {
-  return [=](double v) { return v >= lo && v <= hi ? std::string() : fmt::format("must be in [{}, {}] {}", lo, hi, unit); };
-}
 
 Params read(const YAML::Node& root, const std::string& origin, const Params& base) {
   Params p = base;
@@ -92,8 +89,8 @@ Params read(const YAML::Node& root, const std::string& origin, const Params& bas
   if (auto m = top.map("battery")) {
     BatteryParams& b = p.battery;
     m->integer("cells", b.cells, 1, 24);
-    m->number("capacity", b.capacity, within(kCapacityMin, kCapacityMax, "mAh"));
-    m->number("internal_resistance", b.internal_resistance, within(0.0, kPackResistanceMax, "ohm"));
+    m->number("capacity", b.capacity, yamlio::in_range(kCapacityMin, kCapacityMax, "mAh"));
+    m->number("internal_resistance", b.internal_resistance, yamlio::in_range(0.0, kPackResistanceMax, "ohm"));
     std::vector<double> curve;
     if (m->numbers("ocv_curve", curve, b.ocv_curve.size())) {
       for (std::size_t i = 0; i < curve.size(); ++i)
@@ -102,7 +99,7 @@ Params read(const YAML::Node& root, const std::string& origin, const Params& bas
                                            10 * i, kCellVoltageMin, kCellVoltageMax));
       std::copy(curve.begin(), curve.end(), b.ocv_curve.begin());
     }
-    m->number("cutoff_voltage", b.cutoff_voltage, within(kCellVoltageMin, kCellVoltageMax, "V"));
+    m->number("cutoff_voltage", b.cutoff_voltage, yamlio::in_range(kCellVoltageMin, kCellVoltageMax, "V"));
     if (b.cutoff_voltage >= b.ocv_curve.back())
       m->fail(m->has("cutoff_voltage") ? "cutoff_voltage" : "ocv_curve",
               fmt::format("cut-off {} V must be below the full cell's {} V", b.cutoff_voltage, b.ocv_curve.back()));

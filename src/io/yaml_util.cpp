@@ -221,9 +221,10 @@ std::function<std::string(double)> positive() {
 std::function<std::string(double)> non_negative() {
   return [](double v) { return v >= 0.0 ? std::string() : std::string("must be >= 0"); };
 }
-std::function<std::string(double)> in_range(double lo, double hi) {
-  return [lo, hi](double v) {
-    return (v >= lo && v <= hi) ? std::string() : fmt::format("must be in [{}, {}]", lo, hi);
+std::function<std::string(double)> in_range(double lo, double hi, const char* unit) {
+  const std::string after = unit ? std::string(" ") + unit : std::string();
+  return [lo, hi, after](double v) {
+    return (v >= lo && v <= hi) ? std::string() : fmt::format("must be in [{}, {}]{}", lo, hi, after);
   };
 }
 

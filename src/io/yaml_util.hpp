@@ -82,6 +82,7 @@ class MapReader {
 /// Range checks for MapReader::number.
 std::function<std::string(double)> positive();
 std::function<std::string(double)> non_negative();
-std::function<std::string(double)> in_range(double lo, double hi);
+/// [lo, hi], the unit (if any) after the range in the message: "must be in [10, 1000000] mAh".
+std::function<std::string(double)> in_range(double lo, double hi, const char* unit = nullptr);
 
 }  // namespace quadjoule::yamlio

@@ -36,9 +36,9 @@ Evaluation evaluate(CollocationNlp& nlp, const std::vector<double>& z, int m) {
 
 /// Transposed defect Jacobian times lambda (J' lambda), from CollocationNlp's values at the last point
 /// given to at(). Only the values are kept: the rows and columns come from a structure pass each time
-/// (on survey_20's 2476 points the two index arrays were 4 MB of the peak).
-/// The last product is kept with its lambda: the KKT error asks for it two or three times an iteration
-/// with the same values and multipliers.
+/// (on survey_20's 2476 points the two index arrays were 4 MB of the peak), and the last product is kept
+/// with its lambda: the KKT error asks for it two or three times an iteration with the same values and
+/// multipliers.
 struct Jacobian {
   const CollocationNlp* nlp = nullptr;
   std::vector<double> values;

@@ -834,8 +834,7 @@ namespace {
 void check_report_out(const fs::path& dir, const fs::path& out) {
   std::error_code ec;
   const fs::path d = fs::weakly_canonical(dir, ec), o = fs::weakly_canonical(out, ec);
-  const auto [od, dd] = std::mismatch(o.begin(), o.end(), d.begin(), d.end());
-  if (od == o.end())
+  if (std::mismatch(o.begin(), o.end(), d.begin(), d.end()).first == o.end())  // o is d or above it
     throw InputError(fmt::format("report {}: --out {} is {}: the report would replace the outputs it reads; name a directory of its own (default {}/report)",
                                  dir.string(), out.string(), o == d ? "its input" : "above its input", dir.string()));
   for (const char* own : {"plan.json", "track.json", "compare.json", "mc.json", "run.json", "sim.json", "tune.json", "checkpoint.json"})

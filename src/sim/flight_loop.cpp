@@ -267,9 +267,9 @@ void FlightRecorder::add(double t, const ReferencePoint& ref, const Measurement&
   row[c++] = out.recovering ? 1.0 : 0.0;
   // The commands refuse a flight whose rows would pass the cap before it starts (track: Ts over the plan's
   // duration and --max-extra-time); a re-plan that lengthens the flight is held to the same cap here.
-  if (static_cast<double>(table_.rows()) >= kMaxRecordedRows)
+  if (static_cast<double>(table_.rows()) >= kMaxCsvRows)
     throw InputError(fmt::format("track.csv: the flight has passed {:.0f} rows of Ts = {:g} s ({:.1f} s flown), the most a CSV may have; give a longer Ts",
-                                 kMaxRecordedRows, t / static_cast<double>(table_.rows()), t));
+                                 kMaxCsvRows, t / static_cast<double>(table_.rows()), t));
   table_.add_row(row);
 }
 

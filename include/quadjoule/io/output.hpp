@@ -15,9 +15,11 @@ namespace quadjoule {
 /// Writes `contents` to `path` atomically (temporary file + rename). Throws IoError, also where `path`
 /// is there and is not a regular file (check_replaceable).
 void write_file_atomic(const std::filesystem::path& path, std::string_view contents);
-/// Throws IoError unless `path` can be replaced by a regular file: its directory exists, and `path` is
-/// either absent or a regular file (not a directory, a device such as /dev/full, a FIFO or a symbolic
-/// link, which a rename would replace). `what` names it in the message (a flag).
+/// Throws IoError unless `path` is absent or a regular file (not a directory, a device such as
+/// /dev/full, a FIFO or a symbolic link, which a rename would replace). `what` names it in the message
+/// (a flag).
+void check_regular_or_absent(const std::filesystem::path& path, const std::string& what);
+/// check_regular_or_absent, and `path`'s directory exists: `path` can be replaced by a regular file.
 void check_replaceable(const std::filesystem::path& path, const std::string& what);
 
 /// One file written in two steps, for a file that goes with an output set but lies outside its
@@ -190,6 +192,10 @@ Table read_csv(const std::string& path);
 
 /// Every input file is read whole, but at most this many bytes: a larger file, or a device that never
 /// ends (/dev/zero), is an InputError naming the file and the limit (it read until out of memory before).
+/// A CSV quadjoule writes has at most this many rows (plan --csv-dt with --tf, sim --dt with
+/// --record-period, track's Ts over the flight): a plan.csv row is about 400 bytes, so 1,000,000 rows are
+/// 0.4 GB of text.
+inline constexpr double kMaxCsvRows = 1e6;
 inline constexpr std::size_t kMaxInputBytes = std::size_t{256} << 20;
 std::string read_text_file(const std::string& path, std::size_t max_bytes = kMaxInputBytes);
 /// JSON input nests at most this deep (a plan file nested 100,000 deep overflowed the parser's stack).

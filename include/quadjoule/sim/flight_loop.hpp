@@ -163,8 +163,7 @@ class FlightMeasures {
 /// The per-step table of track.csv (track_columns()).
 class FlightRecorder {
  public:
-  /// The most rows a recorded flight may have (the CSV cap of the commands): past it add() throws InputError.
-  static constexpr double kMaxRecordedRows = 1e6;
+  /// Past kMaxCsvRows rows (io/output.hpp), add() throws InputError.
   FlightRecorder() : table_(track_columns()), row_(track_columns().size()) {}
   void add(double t, const ReferencePoint& ref, const Measurement& truth, const Measurement& meas,
            const ControlOutput& out, double power, double energy, double err);
