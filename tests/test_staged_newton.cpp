@@ -237,7 +237,7 @@ void expect_ipopts_optimum(const Case& c, const char* what, const InteriorPointS
   CollocationNlp nlp(c.model, c.bounds, *c.layout, ref.solution, true);
   double f_ref = 0.0;
   nlp.eval_f(static_cast<int>(ref.solution.size()), ref.solution.data(), true, f_ref);
-  std::printf("%s: interior point %d iterations, f %.9g; IPOPT %d iterations, f %.9g\n", what, ours.iterations, ours.objective, ref.iterations, f_ref);
+  std::printf("%s: interior point %d iterations, f %.9g (%s); IPOPT %d iterations, f %.9g\n", what, ours.iterations, ours.objective, ours.message.c_str(), ref.iterations, f_ref);
   EXPECT_NEAR(ours.objective, f_ref, 1e-6 * f_ref) << what;
   EXPECT_NEAR(ours.z[c.layout->duration_col(0)], ref.solution[c.layout->duration_col(0)], 1e-5) << what;
 }
@@ -247,6 +247,9 @@ TEST(InteriorPoint, OnAFixedMeshItFindsIpoptsOptimum) { expect_ipopts_optimum(Ca
 TEST(InteriorPoint, WithTheAdaptiveBarrierItFindsIpoptsOptimum) {
   InteriorPointSettings adaptive;
   adaptive.adaptive_mu = true;
+  // To the reference's own tolerance: at 1e-8 the solve may stop at mu 1e-8 (the monotone barrier after
+  // the free one), where the drag model's final time still sits 1.2e-5 s from IPOPT's.
+  adaptive.tolerance = 1e-10;
   expect_ipopts_optimum(Case(std::vector<int>(12, 5), 4), "seed model, adaptive barrier", adaptive);
   const Params drag = load_params(std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml");
   expect_ipopts_optimum(Case(std::vector<int>(12, 5), 5, &drag), "drag model, adaptive barrier", adaptive);

@@ -179,7 +179,18 @@ class InteriorPoint {
     start_inside_bounds();
     paths_.init(bounds, layout, rows_, evaluate(nlp_, z_, m_).c);
     for (std::size_t r = 0; r < paths_.rows.size(); ++r) lambda_[paths_.rows[r].row] = paths_.y[r];
+    if (settings.adaptive_mu) mu_based_path_multipliers();
     if (settings.start) warm_start(*settings.start);
+  }
+
+  /// The path rows' slack multipliers at mu over their slacks, as the bounds' are under the adaptive
+  /// barrier (start_inside_bounds).
+  void mu_based_path_multipliers() {
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
+      const auto& w = paths_.rows[r];
+      if (w.has_lo) paths_.vl[r] = mu_ / (paths_.s[r] - w.lo);
+      if (w.has_hi) paths_.vu[r] = mu_ / (w.hi - paths_.s[r]);
+    }
   }
 
   /// IPOPT's bound_relax_factor: each bound of a free variable moved out by 1e-8 of its size (at least
@@ -318,7 +329,11 @@ class InteriorPoint {
   }
 
  private:
-  /// Fixed variables on their value, the others strictly inside their bounds; bound multipliers 1.
+  /// Fixed variables on their value, the others strictly inside their bounds; bound multipliers 1, or
+  /// under the adaptive barrier mu over their slacks (IPOPT's bound_mult_init_method mu-based): the
+  /// barrier's probing starts from the mean complementarity, which multipliers of 1 made about 1000
+  /// (the rotor accelerations' slacks of 4000 rad/s^2) where mu_init is 0.1. Measured on a wind re-plan's
+  /// first mesh (docs/solver.md): in flight p50 / p95 120 / 176 -> 68 / 109 ms.
   void start_inside_bounds() {
     fixed_.assign(n_, false);
     has_lo_.assign(n_, false);
@@ -345,8 +360,8 @@ class InteriorPoint {
     zl_.assign(n_, 0.0);
     zu_.assign(n_, 0.0);
     for (int i = 0; i < n_; ++i) {
-      if (has_lo_[i]) zl_[i] = 1.0;
-      if (has_hi_[i]) zu_[i] = 1.0;
+      if (has_lo_[i]) zl_[i] = settings_.adaptive_mu ? mu_ / (z_[i] - lo_[i]) : 1.0;
+      if (has_hi_[i]) zu_[i] = settings_.adaptive_mu ? mu_ / (hi_[i] - z_[i]) : 1.0;
     }
   }
 
