@@ -110,19 +110,27 @@ target_compile_options(quadjoule_sim PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 # --- tune: CMA-ES (pagmo2) over the controller settings, threads or MPI ranks -------------------------
 find_package(Pagmo REQUIRED)
 find_package(Threads REQUIRED)
-# src/io/settings_reference.cpp (docs/settings.md) sits here: the lowest library that sees all four YAML readers.
-add_library(quadjoule_tune src/tune/tuner.cpp src/tune/tune_space.cpp src/tune/checkpoint.cpp src/io/settings_reference.cpp)
+# The tuner without its optimizer: the search space, the scenarios and their scores, the checkpoint file,
+# the MPI evaluator (no pagmo: the quadjoule program links this and not the CMA-ES, whose libpagmo costs a
+# process about 50 ms and 36 MB at start). src/io/settings_reference.cpp (docs/settings.md) sits here: the
+# lowest library that sees all four YAML readers.
+add_library(quadjoule_tune_core src/tune/scenarios.cpp src/tune/tune_space.cpp src/tune/checkpoint.cpp src/io/settings_reference.cpp)
+add_library(quadjoule::tune_core ALIAS quadjoule_tune_core)
+target_link_libraries(quadjoule_tune_core PUBLIC quadjoule::sim quadjoule::plan PRIVATE fmt::fmt yaml-cpp Threads::Threads)
+target_include_directories(quadjoule_tune_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/io)
+target_compile_options(quadjoule_tune_core PRIVATE ${QJ_WARNINGS})
+add_library(quadjoule_tune src/tune/tuner.cpp)
 add_library(quadjoule::tune ALIAS quadjoule_tune)
-target_link_libraries(quadjoule_tune PUBLIC quadjoule::sim quadjoule::plan PRIVATE Pagmo::pagmo fmt::fmt yaml-cpp Threads::Threads)
+target_link_libraries(quadjoule_tune PUBLIC quadjoule::tune_core quadjoule::sim quadjoule::plan PRIVATE Pagmo::pagmo fmt::fmt yaml-cpp Threads::Threads)
 target_include_directories(quadjoule_tune PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/io)
 target_compile_options(quadjoule_tune PRIVATE ${QJ_WARNINGS})
 option(QUADJOULE_WITH_MPI "Spread tuner evaluations over MPI ranks (OpenMPI)" ON)
 if(QUADJOULE_WITH_MPI)
   find_package(MPI COMPONENTS CXX)
   if(MPI_CXX_FOUND)
-    target_sources(quadjoule_tune PRIVATE src/tune/mpi_evaluator.cpp)
-    target_link_libraries(quadjoule_tune PUBLIC MPI::MPI_CXX)
-    target_compile_definitions(quadjoule_tune PUBLIC QUADJOULE_WITH_MPI)
+    target_sources(quadjoule_tune_core PRIVATE src/tune/mpi_evaluator.cpp)
+    target_link_libraries(quadjoule_tune_core PUBLIC MPI::MPI_CXX)
+    target_compile_definitions(quadjoule_tune_core PUBLIC QUADJOULE_WITH_MPI)
   else()
     message(STATUS "quadjoule: MPI not found, the tuner runs on threads only")
     set(QUADJOULE_WITH_MPI OFF)
@@ -160,14 +168,25 @@ target_link_libraries(quadjoule_compare PUBLIC quadjoule::sim quadjoule::plan PR
 target_compile_options(quadjoule_compare PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
 
 # --- the command-line tool -------------------------------------------------------------------------
-add_executable(quadjoule apps/quadjoule.cpp apps/commands.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp apps/report_command.cpp apps/tune_command.cpp apps/mc_command.cpp apps/compare_command.cpp apps/settings_command.cpp)
+# Two programs on one driver (apps/cli_main.cpp): quadjoule, every command, and quadjoule-tune, the
+# tuner, the one command that needs pagmo; `quadjoule tune` checks its flags and replaces itself with it.
+add_library(quadjoule_cli STATIC apps/cli_main.cpp apps/commands.cpp apps/tune_options.cpp)
+target_link_libraries(quadjoule_cli PUBLIC quadjoule::core quadjoule::plan quadjoule::sim quadjoule::replan quadjoule::tune_core CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+target_compile_options(quadjoule_cli PRIVATE ${QJ_WARNINGS})
+target_compile_definitions(quadjoule_cli PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
+add_executable(quadjoule apps/quadjoule.cpp apps/plan_command.cpp apps/track_command.cpp apps/run_command.cpp apps/report_command.cpp apps/mc_command.cpp apps/compare_command.cpp apps/settings_command.cpp)
+add_executable(quadjoule_tune_program apps/quadjoule_tune.cpp apps/tune_command.cpp)
+set_target_properties(quadjoule_tune_program PROPERTIES OUTPUT_NAME quadjoule-tune RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+add_dependencies(quadjoule quadjoule_tune_program)  # `quadjoule tune` needs it beside quadjoule
 # Debian's sequential MUMPS (behind IPOPT) exports stub MPI_Init & co.; with MPI, OpenMPI goes first on the
 # link line so that it comes first in the load order, or MPI_Init resolves to the stub.
 set(QJ_MPI_FIRST "")
 if(QUADJOULE_WITH_MPI)
   set(QJ_MPI_FIRST MPI::MPI_CXX)
 endif()
-target_link_libraries(quadjoule PRIVATE ${QJ_MPI_FIRST} quadjoule::core quadjoule::plan quadjoule::sim quadjoule::report quadjoule::tune quadjoule::compare quadjoule::replan CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(quadjoule PRIVATE ${QJ_MPI_FIRST} quadjoule_cli quadjoule::core quadjoule::plan quadjoule::sim quadjoule::report quadjoule::compare quadjoule::replan CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(quadjoule_tune_program PRIVATE ${QJ_MPI_FIRST} quadjoule_cli quadjoule::tune fmt::fmt)
+target_compile_options(quadjoule_tune_program PRIVATE ${QJ_WARNINGS})
 target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
 target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
 set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
@@ -176,7 +195,7 @@ set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINA
 # --- install: headers, libraries, the executable and a CMake package -------------------------------
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-foreach(t quadjoule_core quadjoule_trajectory quadjoule_plan quadjoule_compare quadjoule_replan quadjoule_capi_replan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_capi)
+foreach(t quadjoule_core quadjoule_trajectory quadjoule_plan quadjoule_compare quadjoule_replan quadjoule_capi_replan quadjoule_control quadjoule_estimate quadjoule_sim quadjoule_report quadjoule_tune quadjoule_tune_core quadjoule_capi)
   string(REPLACE "quadjoule_" "" short ${t})
   set_target_properties(${t} PROPERTIES EXPORT_NAME ${short})
 endforeach()
@@ -189,9 +208,9 @@ install(TARGETS quadjoule_core quadjoule_trajectory quadjoule_control quadjoule_
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS quadjoule_plan quadjoule_ocp quadjoule_compare quadjoule_replan quadjoule_capi_replan EXPORT quadjoulePlanTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS quadjoule_tune EXPORT quadjouleTuneTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+install(TARGETS quadjoule_tune quadjoule_tune_core EXPORT quadjouleTuneTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS quadjoule RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS quadjoule quadjoule_tune_program RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/quadjoule DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT quadjouleTargets NAMESPACE quadjoule:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)
 install(EXPORT quadjoulePlanTargets NAMESPACE quadjoule:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/quadjoule)

@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <atomic>
 #include <string>
+#include <vector>
 
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -22,6 +23,7 @@ struct Common {
   std::string params_file;  ///< --params
   std::string out_dir;      ///< --out (default quadjoule-out/COMMAND)
   bool json = false;        ///< --json: print the summary JSON on stdout
+  std::vector<std::string> args;  ///< the command line as given (`tune` hands it to quadjoule-tune)
 };
 
 /// InputError "FLAGS: FILE would have N rows, more than the 1000000 a CSV may have" when `rows` exceeds it.
@@ -154,7 +156,6 @@ void add_plan_command(CLI::App& app, Common& common, Runner& run);
 void add_track_command(CLI::App& app, Common& common, Runner& run);
 void add_run_command(CLI::App& app, Common& common, Runner& run);
 void add_report_command(CLI::App& app, Common& common, Runner& run);
-void add_tune_command(CLI::App& app, Common& common, Runner& run);
 void add_mc_command(CLI::App& app, Common& common, Runner& run);
 void add_compare_command(CLI::App& app, Common& common, Runner& run);
 /// `quadjoule settings`: the settings reference (docs/settings.md).

@@ -85,6 +85,9 @@ set_tests_properties(Examples.CapiPlanFixture PROPERTIES FIXTURES_SETUP capi_pla
 add_test(NAME Examples.03_flight_loop COMMAND example_03_flight_loop ${CMAKE_BINARY_DIR}/capi-plan)
 set_tests_properties(Examples.03_flight_loop PROPERTIES FIXTURES_REQUIRED capi_plan)
 set_tests_properties(Examples.01_plan_default Examples.02_track_default Examples.03_flight_loop PROPERTIES TIMEOUT 600)
+# `quadjoule tune` in its own program: quadjoule does not load libpagmo; without quadjoule-tune, exit 1.
+add_test(NAME Cli.TuneRunsInItsOwnProgramAndQuadjouleLoadsNoPagmo COMMAND bash ${CMAKE_SOURCE_DIR}/tests/tune_program.sh $<TARGET_FILE:quadjoule>
+         $<TARGET_FILE:quadjoule_tune_program> ${CMAKE_BINARY_DIR}/tune-program)
 # The README's "Plan your own mission" example, extracted from README.md and run as printed.
 add_test(NAME Readme.TheOwnMissionExampleRunsAsPrinted COMMAND bash ${CMAKE_SOURCE_DIR}/tests/readme_own_mission.sh $<TARGET_FILE:quadjoule> ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR}/readme-own-mission)
 set_tests_properties(Readme.TheOwnMissionExampleRunsAsPrinted PROPERTIES TIMEOUT 300)
