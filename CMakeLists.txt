@@ -73,6 +73,12 @@ add_library(quadjoule_plan
 add_library(quadjoule::plan ALIAS quadjoule_plan)
 target_link_libraries(quadjoule_plan PUBLIC quadjoule::trajectory PRIVATE quadjoule::ocp PkgConfig::IPOPT fmt::fmt)
 target_compile_options(quadjoule_plan PRIVATE ${QJ_WARNINGS} ${QJ_MATH_FLAGS})
+# The own solver's Newton step condenses its intervals on PlannerSettings::threads threads (OpenMP, GCC's
+# libgomp). Eigen's own OpenMP products stay off: their threads would nest inside those and split small
+# products.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+target_link_libraries(quadjoule_plan PRIVATE OpenMP::OpenMP_CXX)
+target_compile_definitions(quadjoule_plan PRIVATE EIGEN_DONT_PARALLELIZE)
 
 # --- ocp: quadjoule's own structured OCP solver (docs/solver.md); Eigen only, no IPOPT -----------------
 add_library(quadjoule_ocp src/ocp/riccati.cpp)

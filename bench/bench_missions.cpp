@@ -4,7 +4,7 @@
 // peak resident set size is its own. Usage: bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance
 // TOL] [--initial-end-width S] [--initial-waypoint-width S] [--initial-growth G] [--initial-points N]
 // [--yaw-rate-weight W] [--rotor-accel-weight W] [--refinement-target F] [--params FILE] [--solver
-// ipopt|riccati|both] [--json FILE]. With --solver both each mission is planned by both backends in the
+// ipopt|riccati|both] [--threads N] [--json FILE]. With --solver both each mission is planned by both backends in the
 // same run and printed side by side with the ratio of their wall times (docs/solver.md). Targets
 // (docs/planner.md): median <= 1 s, each <= 5 s, default <= 0.5 s, <= 200 MB. bench/missions_more holds
 // missions outside the set.
@@ -145,7 +145,7 @@ int main(int argc, char** argv) {
       std::cout << "bench_missions [--dir DIR] [--tolerance TOL] [--nlp-tolerance TOL] [--initial-end-width S]\n"
                    "               [--initial-waypoint-width S] [--initial-growth G] [--initial-points N]\n"
                    "               [--yaw-rate-weight W] [--rotor-accel-weight W] [--refinement-target F] [--params FILE]\n"
-                   "               [--solver ipopt|riccati|both] [--json FILE]\n"
+                   "               [--solver ipopt|riccati|both] [--threads N] [--json FILE]\n"
                    "Plans every DIR/*.yaml (default: the repository's bench/missions) on --params (default:\n"
                    "presets/drag_model.yaml) and prints a table. The --initial-* flags set the first mesh\n"
                    "(PlannerSettings, docs/planner.md): its interval at a hover end [s] (default 0.04; 0: the\n"
@@ -155,7 +155,9 @@ int main(int argc, char** argv) {
                    "--rotor-accel-weight PlannerSettings::rotor_accel_weight [W s^4/rad^4] (default 0),\n"
                    "--refinement-target PlannerSettings::refinement_target (default 0.1; 1: the published ph rule).\n"
                    "--solver picks the NLP backend (PlannerSettings::solver, default ipopt); both plans each mission\n"
-                   "with each backend in the same run and prints them side by side with the wall-time ratio.\n";
+                   "with each backend in the same run and prints them side by side with the wall-time ratio.\n"
+                   "--threads sets PlannerSettings::threads, the riccati backend's condensing threads (default 0:\n"
+                   "every hardware thread; the plans are the same on any count).\n";
       return 0;
     } else if (a == "--dir") {
       dir = next();
@@ -183,6 +185,8 @@ int main(int argc, char** argv) {
       solver = next();
       if (solver != "ipopt" && solver != "riccati" && solver != "both") throw InputError("bench_missions: --solver must be ipopt, riccati or both");
       settings.solver = solver == "riccati" ? PlanSolver::Riccati : PlanSolver::Ipopt;
+    } else if (a == "--threads") {
+      settings.threads = std::stoi(next());
     } else if (a == "--json") {
       json_file = next();
     } else {

@@ -4,7 +4,8 @@
 // condensing every interval, the Riccati recursion with one refinement step, the step expanded back),
 // the linear algebra of one interior-point iteration (an IPOPT iteration at this size costs 26-46 ms). The
 // mesh: K equal intervals of N points on the default mission (seed model, single phase, no path rows),
-// the route guess as the point, random multipliers and barrier diagonal. Arguments: K, N, condensing only.
+// the route guess as the point, random multipliers and barrier diagonal. Arguments: K, N, condensing only,
+// threads (StagedNewton's; the Riccati recursion stays on one).
 #include <benchmark/benchmark.h>
 
 #include <random>
@@ -46,7 +47,7 @@ void StagedNewtonStep(benchmark::State& state) {
     pt.grad.push_back(n01(rng));
   }
   pt.c.assign(rows.count(), 0.01);
-  StagedNewton step(model, bounds, layout);
+  StagedNewton step(model, bounds, layout, static_cast<int>(state.range(3)));
   std::vector<double> dz;
   const bool condense_only = state.range(2) == 1;
   for (auto _ : state) {
@@ -64,7 +65,11 @@ void StagedNewtonStep(benchmark::State& state) {
 
 // The default mission's final mesh holds about 340 points: 55-85 intervals of 4-7 points.
 // Third argument 1: the condensing alone (the rest of a step is the Riccati solve and the expansion).
-BENCHMARK(StagedNewtonStep)->Args({85, 4, 0})->Args({68, 5, 0})->Args({49, 7, 0})->Args({85, 4, 1})->Args({68, 5, 1})->Args({49, 7, 1})->Unit(benchmark::kMillisecond)->Repetitions(5)
+// Fourth: threads.
+BENCHMARK(StagedNewtonStep)
+    ->Args({85, 4, 0, 1})->Args({68, 5, 0, 1})->Args({49, 7, 0, 1})->Args({85, 4, 1, 1})->Args({68, 5, 1, 1})->Args({49, 7, 1, 1})
+    ->Args({85, 4, 0, 2})->Args({68, 5, 0, 2})->Args({49, 7, 0, 2})->Args({85, 4, 1, 2})->Args({68, 5, 1, 2})->Args({49, 7, 1, 2})
+    ->Unit(benchmark::kMillisecond)->Repetitions(5)->UseRealTime()
     ->ReportAggregatesOnly(true);
 
 namespace {

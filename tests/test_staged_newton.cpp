@@ -136,6 +136,36 @@ TEST(StagedNewton, TheCondensedRiccatiStepAndItsMultipliersAreThoseOfTheFullKktS
   }
 }
 
+TEST(StagedNewton, OnThreeThreadsTheStepAndItsMultipliersAreBitIdenticalToOnesAndThoseOfTheFullKktSystem) {
+  // Intervals of different sizes, so that the threads' shares differ in work; a second-order
+  // correction's and an inertia correction's recondensing on the same threads too.
+  Case c({5, 4, 6, 3, 5, 7, 4, 4, 6}, 5);
+  StagedNewton one(c.model, c.bounds, *c.layout, 1), three(c.model, c.bounds, *c.layout, 3);
+  const auto step = [&](StagedNewton& s, bool fresh) {
+    if (fresh) s.condense(c.point);
+    std::vector<double> dz, lambda;
+    EXPECT_EQ(s.solve(dz, &lambda).status, ocp::RiccatiStatus::Ok);
+    dz.insert(dz.end(), lambda.begin(), lambda.end());
+    return dz;
+  };
+  const std::vector<double> a1 = step(one, true), a3 = step(three, true);
+  EXPECT_EQ(a1, a3) << "the first step";
+  const VectorXd full = c.dense_step();
+  double diff = 0.0;
+  for (Eigen::Index i = 0; i < full.size(); ++i) diff = std::max(diff, std::abs(a3[static_cast<std::size_t>(i)] - full(i)));
+  EXPECT_LT(diff, 1e-8 * (1.0 + full.cwiseAbs().maxCoeff())) << "against the dense KKT solve";
+  for (double& v : c.point.sigma) v += 0.3;
+  one.recondense_sigma(c.point);
+  three.recondense_sigma(c.point);
+  EXPECT_EQ(step(one, false), step(three, false)) << "after an inertia correction";
+  for (double& v : c.point.c) v *= -0.7;
+  one.recondense_vectors(c.point);
+  three.recondense_vectors(c.point);
+  const std::vector<double> c1 = step(one, false), c3 = step(three, false);
+  EXPECT_EQ(c1, c3) << "after a second-order correction";
+  EXPECT_NE(c1, a1) << "the corrections changed the step (the comparison is not vacuous)";
+}
+
 TEST(StagedNewton, RecondensingASigmaOrTheVectorsAloneGivesTheStepOfAFullCondense) {
   Case c({5, 4, 6, 3, 5}, 4);
   StagedNewton staged(c.model, c.bounds, *c.layout);

@@ -321,7 +321,7 @@ std::vector<FlagSpec> flag_specs() {
       {"--from", "tune", "-", B},
       {"--evaluations", "tune", "-", B},
       {"--seed", "tune mc compare", "-", B},
-      {"--threads", "tune mc", "-", A},
+      {"--threads", "plan tune mc", "-", A},
       {"--population", "tune", "-", A},
       {"--disturbed", "tune", "-", A},
       {"--random-missions", "tune", "-", A},

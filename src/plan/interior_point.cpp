@@ -157,7 +157,7 @@ class InteriorPoint {
                 const InteriorPointSettings& settings)
       : settings_(settings), bounds_(bounds), layout_(layout), rows_(layout, bounds.path.size()),
         total_held_(rows_.total_time && bounds.total_lower == bounds.total_upper), nlp_(model, bounds, layout, z0, true),
-        newton_(model, bounds, layout), sf_(bounds.objective_scale), z_(std::move(z0)) {
+        newton_(model, bounds, layout, settings.threads), sf_(bounds.objective_scale), z_(std::move(z0)) {
     Ipopt::Index nnz_j, nnz_h;
     Ipopt::TNLP::IndexStyleEnum style;
     nlp_.get_nlp_info(n_, m_, nnz_j, nnz_h, style);

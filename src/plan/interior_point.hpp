@@ -41,6 +41,7 @@ struct InteriorPointSettings {
   double warm_push = 1e-6;
   const std::atomic<bool>* stop = nullptr;  ///< raised: the solve ends at the next iteration, timed out
   double time_limit = 1e20;                 ///< s of wall time; past it the solve ends, timed out
+  int threads = 1;  ///< threads of the Newton step's condensing (StagedNewton; the same iterates on any count)
 };
 
 struct InteriorPointResult {

@@ -17,6 +17,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <thread>
 
 #include "initial_guess.hpp"
 #include "interior_point.hpp"
@@ -255,6 +256,7 @@ InteriorPointResult riccati_attempt(const PlannerSettings& settings, const OcpMo
   }
   ips.stop = settings.stop;
   ips.time_limit = std::min(settings.max_cpu_seconds, request.budget());
+  ips.threads = settings.threads > 0 ? settings.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   return solve_interior_point(model, bounds, layout, z0, ips);
 }
 

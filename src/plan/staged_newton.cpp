@@ -7,6 +7,10 @@
 #include <algorithm>
 #include <stdexcept>
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 #include "model_hessian.hpp"
 
 namespace quadjoule::detail {
@@ -213,7 +217,7 @@ struct StagedNewton::Workspace {
 
 StagedNewton::~StagedNewton() = default;
 
-StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout)
+StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout, int threads)
     : model_(model), layout_(layout), rows_(layout, bounds.path.size()), nxs_(layout.phases > 1 ? nx + 1 : nx) {
   std::vector<double> lo(layout.variables()), hi(layout.variables());
   variable_bounds(bounds, layout, lo.data(), hi.data());
@@ -258,7 +262,8 @@ StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, c
       for (int r : state_groups_[g])
         for (int c : state_groups_[h]) group_depends_[g][h] = group_depends_[g][h] || pattern.jac[r][c];
   // What no condensing changes: each interval's integral-form matrix and held rows.
-  ws_ = std::make_unique<Workspace>();
+  ws_.resize(static_cast<std::size_t>(std::max(1, threads)));
+  for (auto& w : ws_) w = std::make_unique<Workspace>();
   maps_.resize(K);
   qp_.stages.resize(K);
   held_rows_.resize(K);
@@ -266,6 +271,9 @@ StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, c
     const IntervalLayout& iv = layout.intervals[k];
     maps_[k].A = iv.rule->D.rightCols(iv.points).partialPivLu().inverse();
     held_rows_[k] = held_rows(static_cast<int>(k));
+    const auto n = static_cast<std::size_t>(iv.points);
+    if (group_rows_.size() <= n) group_rows_.resize(n + 1);
+    if (group_rows_[n].empty()) group_rows_[n] = group_rows(state_groups_, iv.points);
   }
 }
 
@@ -284,31 +292,38 @@ std::vector<int> StagedNewton::held_rows(int k) const {
   return rows;
 }
 
-const std::vector<std::vector<int>>& StagedNewton::rows_of_groups(int n) {
-  if (static_cast<int>(group_rows_.size()) <= n) group_rows_.resize(static_cast<std::size_t>(n) + 1);
-  auto& rows = group_rows_[static_cast<std::size_t>(n)];
-  if (rows.empty()) rows = group_rows(state_groups_, n);
-  return rows;
+const std::vector<std::vector<int>>& StagedNewton::rows_of_groups(int n) const { return group_rows_[static_cast<std::size_t>(n)]; }
+
+template <typename Body>
+void StagedNewton::for_each_interval(const Body& body) {
+  const int K = static_cast<int>(layout_.intervals.size());
+#ifdef _OPENMP
+  // Intervals are independent here: each writes its own map and stage, with its thread's scratch.
+#pragma omp parallel for num_threads(static_cast<int>(ws_.size())) schedule(static) if (ws_.size() > 1)
+  for (int k = 0; k < K; ++k) body(k, *ws_[static_cast<std::size_t>(omp_get_thread_num())]);
+#else
+  for (int k = 0; k < K; ++k) body(k, *ws_[0]);
+#endif
 }
 
 template <typename Rhs>
-void StagedNewton::interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y) {
+void StagedNewton::interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y, Workspace& w) const {
   const auto G = state_groups_.size();
   const std::vector<std::vector<int>>& rows = rows_of_groups(n);
   const Eigen::Index cols = rhs.cols();
   Y.resize(rhs.rows(), cols);
   for (std::size_t g = 0; g < G; ++g) {
     const auto ng = static_cast<Eigen::Index>(rows[g].size());
-    Eigen::Map<Rhs> r = ws_->r.view<Rhs>(ng, cols);
+    Eigen::Map<Rhs> r = w.r.view<Rhs>(ng, cols);
     r = rhs(rows[g], Eigen::all);
     for (std::size_t h = 0; h < g; ++h)
       if (group_depends_[g][h]) {
-        Eigen::Map<Rhs> yh = ws_->t.view<Rhs>(static_cast<Eigen::Index>(rows[h].size()), cols);
+        Eigen::Map<Rhs> yh = w.t.view<Rhs>(static_cast<Eigen::Index>(rows[h].size()), cols);
         yh = Y(rows[h], Eigen::all);
         r.noalias() -= map.blocks[g * G + h] * yh;
       }
     if (group_depends_[g][g]) {
-      Eigen::Map<Rhs> solved = ws_->t.view<Rhs>(ng, cols);
+      Eigen::Map<Rhs> solved = w.t.view<Rhs>(ng, cols);
       solved = map.lu[g].solve(r);
       Y(rows[g], Eigen::all) = solved;
     } else {
@@ -317,10 +332,10 @@ void StagedNewton::interior_solve(const IntervalMap& map, int n, const Rhs& rhs,
   }
 }
 
-void StagedNewton::linearize_interval(int k, const NewtonPoint& pt) {
+void StagedNewton::linearize_interval(int k, const NewtonPoint& pt, Workspace& w) {
   const IntervalLayout& iv = layout_.intervals[k];
   IntervalMap& map = maps_[k];
-  IntervalData d(iv, map.A, ws_->nodes);
+  IntervalData d(iv, map.A, w.nodes);
   fill_interval(d, model_, layout_, rows_, pt);
   const int n = d.n, ni = nX * (n - 1), nxi = d.nxi(), nu = nU * n;
   // The interior states as functions of xi: M Y_xi = E, group by group of states in dependency order
@@ -338,17 +353,17 @@ void StagedNewton::linearize_interval(int k, const NewtonPoint& pt) {
         map.lu[g].compute(map.blocks[g * G + g]);
       }
     }
-    MatrixXd& E = ws_->E;
+    MatrixXd& E = w.E;
     E.resize(ni, nxi);
     for (int j = 1; j < n; ++j) integral_row(d, j, E.middleRows(nX * (j - 1), nX));
-    interior_solve<MatrixXd>(map, n, E, map.interior);
+    interior_solve<MatrixXd>(map, n, E, map.interior, w);
   } else {
     map.interior.resize(0, nxi);
   }
   // The stage's dynamics: dX_n = E_n xi + e_n + FA Y, FA_l = tau T A_{n-1,l} Fx_l; dT carried on, or (the
   // last interval of a phase) the next phase's duration taken from the stage's last input and S + T
   // passed on; the stage state has nxs_ components (S the 18th, where there is one).
-  MatrixXd& En = ws_->En;
+  MatrixXd& En = w.En;
   En.resize(nX, nxi);
   integral_row(d, n, En);
   map.FA.setZero(nX, ni);
@@ -384,95 +399,97 @@ void StagedNewton::linearize_interval(int k, const NewtonPoint& pt) {
 }
 
 void StagedNewton::assemble_cost(const NewtonPoint& pt) {
-  const int K = static_cast<int>(layout_.intervals.size());
-  for (int k = 0; k < K; ++k) {
-    const IntervalLayout& iv = layout_.intervals[k];
-    IntervalMap& map = maps_[k];
-    const int n = iv.points, nu = nU * n;
-    map.sn.resize(static_cast<std::size_t>(n));
-    for (int l = 0; l < n; ++l) {
-      const auto ul = static_cast<std::size_t>(l);
-      const int base = layout_.state_col(iv.first + l);
-      for (int c = 0; c < nZ; ++c) map.sn[ul](c) = pt.sigma[base + c];
-      map.sn[ul](nZ) = 0.0;
-    }
-    MatrixXd& H = ws_->H;
-    stage_hessian(n, map.interior, map.H0, map.sn, H, ws_->P, ws_->W);
-    if (phase_start_[k]) H(nX, nX) += pt.sigma[layout_.duration_col(iv.phase)];  // the duration's own diagonal, once, where it is first a state
-    ocp::Stage& s = qp_.stages[k];
-    const auto nus = s.B.cols();
-    s.Q.setZero(nxs_, nxs_);
-    s.Q.topLeftCorner(nx, nx) = H.topLeftCorner(nx, nx);
-    s.S.setZero(nus, nxs_);
-    s.S.topLeftCorner(nu, nx) = H.bottomLeftCorner(nu, nx);
-    s.R.setZero(nus, nus);
-    s.R.topLeftCorner(nu, nu) = H.bottomRightCorner(nu, nu);
-  }
+  for_each_interval([&](int k, Workspace& w) { interval_cost(k, pt, w); });
   ocp::Terminal& t = qp_.terminal;
   t.Q.setZero(nxs_, nxs_);
   if (nxs_ > nx) t.Q.bottomRightCorner(2, 2).setConstant(pt.total_time_sigma);
 }
 
-void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
-  const int K = static_cast<int>(layout_.intervals.size());
-  for (int k = 0; k < K; ++k) {
-    const IntervalLayout& iv = layout_.intervals[k];
-    IntervalMap& map = maps_[k];
-    const int n = iv.points, ni = nX * (n - 1), nxi = nx + nU * n, nu = nU * n;
-    MatrixXd& chat = ws_->chat;  // the defects in integral form, column j-1 for X_j
-    chat.setZero(nX, n);
-    for (int l = 0; l < n; ++l) {
-      const Eigen::Map<const VectorXd> cl(pt.c.data() + rows_.defect(iv.first + l, 0), nX);
-      chat.noalias() += cl * map.A.col(l).transpose();
-    }
-    // Y0 from M Y0 = -chat (interior rows), on M's kept blocks.
-    if (ni > 0) {
-      ws_->rhs = -Eigen::Map<const VectorXd>(chat.data(), ni);
-      interior_solve<VectorXd>(map, n, ws_->rhs, map.interior0);
-    } else {
-      map.interior0.resize(0);
-    }
-    ocp::Stage& s = qp_.stages[k];
-    s.b.setZero(nxs_);
-    s.b.head(nX) = -chat.col(n - 1);
-    if (ni > 0) s.b.head(nX).noalias() += map.FA * map.interior0;
-    // The gradient over xi: sum_l K_l' (Hn_l k_l + g_l), k_l = (Y0_l, 0, 0), Hn_l = H0_l + diag(sn_l).
-    VectorXd& h = ws_->h;
-    h.setZero(nxi);
-    map.gn.resize(static_cast<std::size_t>(n));
-    for (int l = 0; l < n; ++l) {
-      const int base = layout_.state_col(iv.first + l);
-      auto& gn = map.gn[static_cast<std::size_t>(l)];
-      for (int c = 0; c < nZ; ++c) gn(c) = pt.grad[base + c];
-      gn(nZ) = 0.0;
-      Eigen::Matrix<double, nZ + 1, 1> v = gn;
-      if (l > 0) {
-        const auto ul = static_cast<std::size_t>(l);
-        const auto y = map.interior0.segment<nX>(nX * (l - 1));
-        v.noalias() += map.H0[ul].leftCols<nX>() * y;
-        v.head<nX>() += map.sn[ul].head<nX>().cwiseProduct(y);
-        h.noalias() += map.interior.middleRows(nX * (l - 1), nX).transpose() * v.head<nX>();
-      } else {
-        h.head<nX>() += v.head<nX>();
-      }
-      h.segment<nU>(nx + nU * l) += v.segment<nU>(nX);
-      h(nX) += v(nZ);
-    }
-    if (phase_start_[k]) h(nX) += pt.grad[layout_.duration_col(iv.phase)];
-    s.q.setZero(nxs_);
-    s.q.head(nx) = h.head(nx);
-    s.r.setZero(s.B.cols());
-    s.r.head(nu) = h.tail(nu);
+void StagedNewton::interval_cost(int k, const NewtonPoint& pt, Workspace& w) {
+  const IntervalLayout& iv = layout_.intervals[k];
+  IntervalMap& map = maps_[k];
+  const int n = iv.points, nu = nU * n;
+  map.sn.resize(static_cast<std::size_t>(n));
+  for (int l = 0; l < n; ++l) {
+    const auto ul = static_cast<std::size_t>(l);
+    const int base = layout_.state_col(iv.first + l);
+    for (int c = 0; c < nZ; ++c) map.sn[ul](c) = pt.sigma[base + c];
+    map.sn[ul](nZ) = 0.0;
   }
+  MatrixXd& H = w.H;
+  stage_hessian(n, map.interior, map.H0, map.sn, H, w.P, w.W);
+  if (phase_start_[k]) H(nX, nX) += pt.sigma[layout_.duration_col(iv.phase)];  // the duration's own diagonal, once, where it is first a state
+  ocp::Stage& s = qp_.stages[k];
+  const auto nus = s.B.cols();
+  s.Q.setZero(nxs_, nxs_);
+  s.Q.topLeftCorner(nx, nx) = H.topLeftCorner(nx, nx);
+  s.S.setZero(nus, nxs_);
+  s.S.topLeftCorner(nu, nx) = H.bottomLeftCorner(nu, nx);
+  s.R.setZero(nus, nus);
+  s.R.topLeftCorner(nu, nu) = H.bottomRightCorner(nu, nu);
+}
+
+void StagedNewton::assemble_vectors(const NewtonPoint& pt) {
+  for_each_interval([&](int k, Workspace& w) { interval_vectors(k, pt, w); });
   ocp::Terminal& t = qp_.terminal;
   t.q.setZero(nxs_);
   t.e.setZero(t.C.rows());
   if (total_time_held_) t.e(t.C.rows() - 1) = -pt.c[rows_.total_time_row()];
 }
 
+void StagedNewton::interval_vectors(int k, const NewtonPoint& pt, Workspace& w) {
+  const IntervalLayout& iv = layout_.intervals[k];
+  IntervalMap& map = maps_[k];
+  const int n = iv.points, ni = nX * (n - 1), nxi = nx + nU * n, nu = nU * n;
+  MatrixXd& chat = w.chat;  // the defects in integral form, column j-1 for X_j
+  chat.setZero(nX, n);
+  for (int l = 0; l < n; ++l) {
+    const Eigen::Map<const VectorXd> cl(pt.c.data() + rows_.defect(iv.first + l, 0), nX);
+    chat.noalias() += cl * map.A.col(l).transpose();
+  }
+  // Y0 from M Y0 = -chat (interior rows), on M's kept blocks.
+  if (ni > 0) {
+    w.rhs = -Eigen::Map<const VectorXd>(chat.data(), ni);
+    interior_solve<VectorXd>(map, n, w.rhs, map.interior0, w);
+  } else {
+    map.interior0.resize(0);
+  }
+  ocp::Stage& s = qp_.stages[k];
+  s.b.setZero(nxs_);
+  s.b.head(nX) = -chat.col(n - 1);
+  if (ni > 0) s.b.head(nX).noalias() += map.FA * map.interior0;
+  // The gradient over xi: sum_l K_l' (Hn_l k_l + g_l), k_l = (Y0_l, 0, 0), Hn_l = H0_l + diag(sn_l).
+  VectorXd& h = w.h;
+  h.setZero(nxi);
+  map.gn.resize(static_cast<std::size_t>(n));
+  for (int l = 0; l < n; ++l) {
+    const int base = layout_.state_col(iv.first + l);
+    auto& gn = map.gn[static_cast<std::size_t>(l)];
+    for (int c = 0; c < nZ; ++c) gn(c) = pt.grad[base + c];
+    gn(nZ) = 0.0;
+    Eigen::Matrix<double, nZ + 1, 1> v = gn;
+    if (l > 0) {
+      const auto ul = static_cast<std::size_t>(l);
+      const auto y = map.interior0.segment<nX>(nX * (l - 1));
+      v.noalias() += map.H0[ul].leftCols<nX>() * y;
+      v.head<nX>() += map.sn[ul].head<nX>().cwiseProduct(y);
+      h.noalias() += map.interior.middleRows(nX * (l - 1), nX).transpose() * v.head<nX>();
+    } else {
+      h.head<nX>() += v.head<nX>();
+    }
+    h.segment<nU>(nx + nU * l) += v.segment<nU>(nX);
+    h(nX) += v(nZ);
+  }
+  if (phase_start_[k]) h(nX) += pt.grad[layout_.duration_col(iv.phase)];
+  s.q.setZero(nxs_);
+  s.q.head(nx) = h.head(nx);
+  s.r.setZero(s.B.cols());
+  s.r.head(nu) = h.tail(nu);
+}
+
 void StagedNewton::condense(const NewtonPoint& pt) {
-  const int K = static_cast<int>(layout_.intervals.size());  // stages and maps sized by the constructor
-  for (int k = 0; k < K; ++k) linearize_interval(k, pt);
+  // stages and maps sized by the constructor
+  for_each_interval([&](int k, Workspace& w) { linearize_interval(k, pt, w); });
   // The final point: its held states (the goal), the total time held or its slack's curvature; no node
   // of its own.
   ocp::Terminal& t = qp_.terminal;
@@ -500,26 +517,8 @@ ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double
   dz.assign(layout_.variables(), 0.0);
   if (lambda_plus) lambda_plus->assign(rows_.count(), 0.0);
   if (info.status != ocp::RiccatiStatus::Ok) return info;
+  for_each_interval([&](int k, Workspace& w) { interval_step(k, dz, lambda_plus, w); });
   const int K = static_cast<int>(layout_.intervals.size());
-  for (int k = 0; k < K; ++k) {
-    const IntervalLayout& iv = layout_.intervals[k];
-    const int n = iv.points;
-    const Eigen::VectorXd& x = solution_.x[k];
-    const Eigen::VectorXd& u = solution_.u[k];
-    Eigen::VectorXd& xi = ws_->xi;
-    xi.resize(nx + nU * n);
-    xi << x.head(nx), u.head(nU * n);
-    for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first) + c] = x(c);
-    if (phase_start_[k]) dz[layout_.duration_col(iv.phase)] = x(nX);
-    for (int l = 0; l < n; ++l)
-      for (int c = 0; c < nU; ++c) dz[layout_.control_col(iv.first + l) + c] = u(nU * l + c);
-    Eigen::VectorXd& Y = ws_->Y;
-    Y.noalias() = maps_[k].interior * xi;
-    Y += maps_[k].interior0;
-    for (int l = 1; l < n; ++l)
-      for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first + l) + c] = Y(nX * (l - 1) + c);
-    if (lambda_plus) interval_multipliers(k, xi, Y, *lambda_plus);
-  }
   const Eigen::VectorXd& xK = solution_.x[K];
   for (int c = 0; c < nX; ++c) dz[layout_.state_col(layout_.final_point()) + c] = xK(c);
   dz[layout_.duration_col(layout_.phases - 1)] = xK(nX);
@@ -529,7 +528,27 @@ ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double
   return info;
 }
 
-void StagedNewton::interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b, Eigen::VectorXd& pi) {
+void StagedNewton::interval_step(int k, std::vector<double>& dz, std::vector<double>* lambda_plus, Workspace& w) {
+  const IntervalLayout& iv = layout_.intervals[k];
+  const int n = iv.points;
+  const Eigen::VectorXd& x = solution_.x[k];
+  const Eigen::VectorXd& u = solution_.u[k];
+  Eigen::VectorXd& xi = w.xi;
+  xi.resize(nx + nU * n);
+  xi << x.head(nx), u.head(nU * n);
+  for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first) + c] = x(c);
+  if (phase_start_[k]) dz[layout_.duration_col(iv.phase)] = x(nX);
+  for (int l = 0; l < n; ++l)
+    for (int c = 0; c < nU; ++c) dz[layout_.control_col(iv.first + l) + c] = u(nU * l + c);
+  Eigen::VectorXd& Y = w.Y;
+  Y.noalias() = maps_[k].interior * xi;
+  Y += maps_[k].interior0;
+  for (int l = 1; l < n; ++l)
+    for (int c = 0; c < nX; ++c) dz[layout_.state_col(iv.first + l) + c] = Y(nX * (l - 1) + c);
+  if (lambda_plus) interval_multipliers(k, xi, Y, *lambda_plus, w);
+}
+
+void StagedNewton::interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b, Eigen::VectorXd& pi, Workspace& w) const {
   // M' is block upper triangular in the groups' order: the last group first, each from its own block
   // (the identity where the group does not depend on itself). Solving it densely instead mixes the
   // round-off of the large rows (rotor speeds) into the small ones (position), whose multipliers then
@@ -539,16 +558,16 @@ void StagedNewton::interior_multipliers(const IntervalMap& map, int n, const Eig
   pi.resize(b.size());
   for (std::size_t g = G; g-- > 0;) {
     const auto ng = static_cast<Eigen::Index>(rows[g].size());
-    Eigen::Map<Eigen::VectorXd> r = ws_->r.view<Eigen::VectorXd>(ng, 1);
+    Eigen::Map<Eigen::VectorXd> r = w.r.view<Eigen::VectorXd>(ng, 1);
     r = b(rows[g]);
     for (std::size_t h = g + 1; h < G; ++h)
       if (group_depends_[h][g]) {
-        Eigen::Map<Eigen::VectorXd> ph = ws_->t.view<Eigen::VectorXd>(static_cast<Eigen::Index>(rows[h].size()), 1);
+        Eigen::Map<Eigen::VectorXd> ph = w.t.view<Eigen::VectorXd>(static_cast<Eigen::Index>(rows[h].size()), 1);
         ph = pi(rows[h]);
         r.noalias() -= map.blocks[h * G + g].transpose() * ph;
       }
     if (group_depends_[g][g]) {
-      Eigen::Map<Eigen::VectorXd> solved = ws_->t.view<Eigen::VectorXd>(ng, 1);
+      Eigen::Map<Eigen::VectorXd> solved = w.t.view<Eigen::VectorXd>(ng, 1);
       solved = map.lu[g].transpose().solve(r);
       pi(rows[g]) = solved;
     } else {
@@ -557,32 +576,32 @@ void StagedNewton::interior_multipliers(const IntervalMap& map, int n, const Eig
   }
 }
 
-void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus) {
+void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus, Workspace& w) {
   // Stationarity in Y: g_Y - M' pi + FA' lambda_end = 0, with g_Y the nodes' gradient at the step; the
   // QP's rows are the integral rows' negatives, which are A times the differential ones.
   const IntervalLayout& iv = layout_.intervals[k];
   const IntervalMap& map = maps_[k];
   const int n = iv.points, ni = nX * (n - 1);
-  Eigen::VectorXd& lambda_end = ws_->lambda_end;
+  Eigen::VectorXd& lambda_end = w.lambda_end;
   lambda_end = solution_.lambda[k].head(nX);
-  Eigen::MatrixXd& rho = ws_->rho;  // the integral rows' multipliers, column j-1 for row j
+  Eigen::MatrixXd& rho = w.rho;  // the integral rows' multipliers, column j-1 for row j
   rho.resize(nX, n);
   rho.col(n - 1) = -lambda_end;
   if (ni > 0) {
-    Eigen::VectorXd& gY = ws_->gY;
+    Eigen::VectorXd& gY = w.gY;
     gY.resize(ni);
     for (int l = 1; l < n; ++l) {
-      Eigen::VectorXd& zl = ws_->zl;
+      Eigen::VectorXd& zl = w.zl;
       zl.resize(nZ + 1);
       zl << Y.segment(nX * (l - 1), nX), xi.segment(nx + nU * l, nU), xi(nX);
       const auto ul = static_cast<std::size_t>(l);
       gY.segment(nX * (l - 1), nX) = map.H0[ul].topRows<nX>() * zl + map.sn[ul].head<nX>().cwiseProduct(zl.head<nX>()) + map.gn[ul].head<nX>();
     }
     gY.noalias() += map.FA.transpose() * lambda_end;
-    interior_multipliers(map, n, gY, ws_->pi);
-    for (int j = 1; j < n; ++j) rho.col(j - 1) = -ws_->pi.segment(nX * (j - 1), nX);
+    interior_multipliers(map, n, gY, w.pi, w);
+    for (int j = 1; j < n; ++j) rho.col(j - 1) = -w.pi.segment(nX * (j - 1), nX);
   }
-  Eigen::VectorXd& lam = ws_->lam;
+  Eigen::VectorXd& lam = w.lam;
   for (int l = 0; l < n; ++l) {
     lam.noalias() = rho * map.A.col(l);  // sum_j A(j-1, l) rho_j
     for (int r = 0; r < nX; ++r) lambda_plus[rows_.defect(iv.first + l, r)] = lam(r);

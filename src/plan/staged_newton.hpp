@@ -66,7 +66,10 @@ struct NewtonPoint {
 /// variables.
 class StagedNewton {
  public:
-  StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout);
+  /// `threads`: the intervals' condensing and the step's recovery are spread over that many threads
+  /// (OpenMP; each interval's arithmetic is the same on any thread, so the step is bit-identical to one
+  /// thread's). The Riccati recursion between them is sequential.
+  StagedNewton(const OcpModel& model, const ProblemBounds& bounds, const Layout& layout, int threads = 1);
   ~StagedNewton();
   /// Builds the staged QP at `point` (condensing every interval).
   void condense(const NewtonPoint& point);
@@ -100,19 +103,27 @@ class StagedNewton {
   /// Y (resized) from M Y = rhs, group by group of states in dependency order (M is block lower
   /// triangular that way), on the interval's kept blocks and factors.
   /// (Rhs: Eigen::MatrixXd for the map, Eigen::VectorXd for the vectors.)
+  struct Workspace;
   template <typename Rhs>
-  void interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y);
+  void interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y, Workspace& w) const;
   /// pi from M' pi = b, group by group of states (M block lower triangular in their order).
-  void interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b, Eigen::VectorXd& pi);
-  void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus);
+  void interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b, Eigen::VectorXd& pi, Workspace& w) const;
+  void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus, Workspace& w);
+  /// `body(k, workspace)` for every interval k, on the step's threads.
+  template <typename Body>
+  void for_each_interval(const Body& body);
   /// Interval k's map, dynamics and node Hessians at `point` (the matrices that do not depend on sigma).
-  void linearize_interval(int k, const NewtonPoint& point);
+  void linearize_interval(int k, const NewtonPoint& point, Workspace& w);
+  /// Interval k's part of assemble_cost and assemble_vectors, and of the step's recovery in solve().
+  void interval_cost(int k, const NewtonPoint& point, Workspace& w);
+  void interval_vectors(int k, const NewtonPoint& point, Workspace& w);
+  void interval_step(int k, std::vector<double>& dz, std::vector<double>* lambda_plus, Workspace& w);
   /// The stages' Hessians (Q, S, R) and the terminal's, from the node Hessians and `point.sigma`.
   void assemble_cost(const NewtonPoint& point);
   /// The stages' vectors (q, r, b, the terminal's e) from `point.grad` and `point.c`.
   void assemble_vectors(const NewtonPoint& point);
-  /// Y's rows of each group of states for an interval of n points (cached per n).
-  const std::vector<std::vector<int>>& rows_of_groups(int n);
+  /// Y's rows of each group of states for an interval of n points (computed with the layout).
+  [[nodiscard]] const std::vector<std::vector<int>>& rows_of_groups(int n) const;
 
   /// Stage k's equality rows: the held components of its state (0..15: X, 16: the duration; at k = 0
   /// in more than one phase, 17: S).
@@ -140,12 +151,11 @@ class StagedNewton {
   ocp::RiccatiSolver solver_{1e-9};
   ocp::StagedSolution solution_;
   bool factored_ = false;  ///< the solver holds the factors of qp_'s matrices (only vectors changed since)
-  std::vector<std::vector<std::vector<int>>> group_rows_;  ///< rows_of_groups' cache, by n
+  std::vector<std::vector<std::vector<int>>> group_rows_;  ///< rows_of_groups(n), by n
   std::vector<std::vector<int>> held_rows_;  ///< held_rows(k), by k (the layout and its bounds are fixed)
   /// Scratch reused across intervals and calls, so that a step allocates nothing once its sizes have
   /// settled (staged_newton.cpp).
-  struct Workspace;
-  std::unique_ptr<Workspace> ws_;
+  std::vector<std::unique_ptr<Workspace>> ws_;  ///< one scratch per thread
 };
 
 }  // namespace quadjoule::detail

@@ -85,6 +85,9 @@ struct PlannerSettings {
   double tf_max_speed = 1.0;      ///< m/s: without a mission tf_max, tf_max = max(60 s, route length / this)
   HessianMode hessian = HessianMode::Exact;
   PlanSolver solver = PlanSolver::Ipopt;  ///< the NLP solver of each mesh (PlanSolver)
+  /// Threads of the riccati backend's Newton step (its intervals condensed in parallel; the iterates are
+  /// the same on any count): 0, every hardware thread. IPOPT's MUMPS stays on one.
+  int threads = 0;
   PlanObjective objective = PlanObjective::Energy;
   double time_energy_weight = 1e-2;  ///< with PlanObjective::Time, the weight of E beside P_hover tf
   /// W s^2/rad^2: the NLP's running cost gets yaw_rate_weight r^2 beside the motors' power (the reported

@@ -112,6 +112,8 @@ struct ReplanSettings {
     // No weighted matching in MUMPS's analysis: a warm re-plan takes a few iterations, and the matching's
     // one-off cost weighs as much as several of them (docs/replan.md, "Why these defaults").
     p.kkt_matching = false;
+    // One thread: a re-plan runs beside the flight it re-plans (and mc flies several at once).
+    p.threads = 1;
     return p;
   }
 };
