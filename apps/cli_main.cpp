@@ -88,7 +88,6 @@ int check_stdout(int rc) {
 namespace quadjoule::cli {
 
 int run_cli(int argc, char** argv, const CommandAdder& add_commands) {
-
   CLI::App app{"quadjoule " QUADJOULE_VERSION ": plan least-energy quadrotor missions, track them with an MPC cascade"};
   app.set_version_flag("--version", "quadjoule " QUADJOULE_VERSION);
   app.require_subcommand(1);
