@@ -157,7 +157,7 @@ int main(int argc, char** argv) {
                    "--solver picks the NLP backend (PlannerSettings::solver, default ipopt); both plans each mission\n"
                    "with each backend in the same run and prints them side by side with the wall-time ratio.\n"
                    "--threads sets PlannerSettings::threads, the riccati backend's condensing threads (default 0:\n"
-                   "every hardware thread; the plans are the same on any count).\n";
+                   "the hardware threads, at most 4; the plans are the same on any count).\n";
       return 0;
     } else if (a == "--dir") {
       dir = next();

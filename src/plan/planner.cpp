@@ -256,7 +256,9 @@ InteriorPointResult riccati_attempt(const PlannerSettings& settings, const OcpMo
   }
   ips.stop = settings.stop;
   ips.time_limit = std::min(settings.max_cpu_seconds, request.budget());
-  ips.threads = settings.threads > 0 ? settings.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  // 0: the hardware threads, at most four (the Riccati recursion between the condensings is sequential,
+  // about half a step on two threads: more threads gain little and spin idle through it).
+  ips.threads = settings.threads > 0 ? settings.threads : static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
   return solve_interior_point(model, bounds, layout, z0, ips);
 }
 

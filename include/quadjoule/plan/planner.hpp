@@ -86,7 +86,7 @@ struct PlannerSettings {
   HessianMode hessian = HessianMode::Exact;
   PlanSolver solver = PlanSolver::Ipopt;  ///< the NLP solver of each mesh (PlanSolver)
   /// Threads of the riccati backend's Newton step (its intervals condensed in parallel; the iterates are
-  /// the same on any count): 0, every hardware thread. IPOPT's MUMPS stays on one.
+  /// the same on any count): 0, the hardware threads, at most four. IPOPT's MUMPS stays on one.
   int threads = 0;
   PlanObjective objective = PlanObjective::Energy;
   double time_energy_weight = 1e-2;  ///< with PlanObjective::Time, the weight of E beside P_hover tf
