@@ -269,6 +269,14 @@ class InteriorPoint {
       }
       if (free_mode_) free_mode_ = free_progress(out.kkt_error);
       if (!free_mode_) monotone_update(out.kkt_error);
+      // A cold mesh on the monotone barrier that has spent kFloorIterations at its final barrier without
+      // converging is crawling (survey_20's first mesh: 57 iterations there, steps cut to 0.5-3 %, the KKT
+      // error between 5e-6 and 9e-3, then a line search with no step): it ends, and IPOPT takes the mesh.
+      at_floor_ = !settings_.start && !settings_.adaptive_mu && mu_ <= mu_min() ? at_floor_ + 1 : 0;
+      if (at_floor_ > kFloorIterations) {
+        out.message = fmt::format("{} iterations at the final barrier without converging (iteration {})", kFloorIterations, it);
+        break;
+      }
       if (!newton_step()) {
         out.message = fmt::format("no step with a positive definite reduced Hessian at iteration {} (the last solve: {}, {} negative, {} zero)", it,
                                   ocp::to_string(info_.status), info_.reduced_hessian.negative, info_.reduced_hessian.zero);
@@ -935,7 +943,10 @@ class InteriorPoint {
   ocp::RiccatiInfo info_;  ///< the last step's solve
   std::vector<double> dz_, lambda_plus_, dzl_, dzu_, trial_;
   static constexpr int kWatchdogTrigger = 5;
-  int acceptable_ = 0, tiny_steps_ = 0, short_steps_ = 0, failed_watchdogs_ = 0;
+  /// Iterations a cold monotone solve may spend at its final barrier (docs/solver.md: 25 cut only
+  /// survey_20's crawl on bench/missions, missions_more and 50 random missions).
+  static constexpr int kFloorIterations = 25;
+  int acceptable_ = 0, tiny_steps_ = 0, short_steps_ = 0, failed_watchdogs_ = 0, at_floor_ = 0;
   bool tiny_step_ = false;
   double mu_ = 0.1, delta_last_ = 0.0, tau_ = 0.99, alpha_ = 1.0, alpha_z_ = 1.0, filter_mu_ = -1.0;
   bool free_mode_ = false;          ///< the adaptive barrier's free mode: mu from probing each iteration
