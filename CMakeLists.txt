@@ -194,7 +194,6 @@ target_link_libraries(quadjoule PRIVATE ${QJ_MPI_FIRST} quadjoule_cli quadjoule:
 target_link_libraries(quadjoule_tune_program PRIVATE ${QJ_MPI_FIRST} quadjoule_cli quadjoule::tune fmt::fmt)
 target_compile_options(quadjoule_tune_program PRIVATE ${QJ_WARNINGS})
 target_compile_options(quadjoule PRIVATE ${QJ_WARNINGS})
-target_compile_definitions(quadjoule PRIVATE QUADJOULE_VERSION="${PROJECT_VERSION}")
 set_target_properties(quadjoule PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 

@@ -1,6 +1,5 @@
 // quadjoule: least-energy quadrotor missions. Thin command-line layer over the library; see docs/cli.md.
 #include "cli_main.hpp"
-#include "commands.hpp"
 #include "tune_command.hpp"
 
 namespace quadjoule::cli {

@@ -2,7 +2,6 @@
 // replaces itself with it (execv, same process, same arguments): loading libpagmo costs every process
 // about 50 ms and 36 MB at start (its static initializers), which `plan`, `track` and the rest need not pay.
 #include "cli_main.hpp"
-#include "commands.hpp"
 #include "tune_command.hpp"
 
 namespace quadjoule::cli {

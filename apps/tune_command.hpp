@@ -27,7 +27,8 @@ void add_tune_command(CLI::App& app, Common& common, Runner& run, TuneRunner how
 int run_tune(const Common& common, TuneCliOptions& options);
 
 /// Replaces this process with quadjoule-tune, from the directory this program is in, with the same
-/// arguments (`common.args`); returns only when that fails (an IoError naming the program and why).
+/// arguments (`common.args`); returns only by throwing when that fails (naming the program and why:
+/// an internal error, exit 1).
 int exec_tune_program(const Common& common, TuneCliOptions& options);
 
 }  // namespace quadjoule::cli

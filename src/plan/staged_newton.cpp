@@ -261,9 +261,9 @@ StagedNewton::StagedNewton(const OcpModel& model, const ProblemBounds& bounds, c
     for (std::size_t h = 0; h < G; ++h)
       for (int r : state_groups_[g])
         for (int c : state_groups_[h]) group_depends_[g][h] = group_depends_[g][h] || pattern.jac[r][c];
-  // What no condensing changes: each interval's integral-form matrix and held rows.
   ws_.resize(static_cast<std::size_t>(std::max(1, threads)));
   for (auto& w : ws_) w = std::make_unique<Workspace>();
+  // What no condensing changes: each interval's integral-form matrix, held rows and group rows.
   maps_.resize(K);
   qp_.stages.resize(K);
   held_rows_.resize(K);

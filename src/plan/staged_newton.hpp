@@ -100,10 +100,10 @@ class StagedNewton {
     std::vector<Eigen::Matrix<double, kOcpVars + 1, 1>> sn;
     std::vector<Eigen::Matrix<double, kOcpVars + 1, 1>> gn;  ///< nodes 0..N-1: the gradient over (z, dT)
   };
+  struct Workspace;  ///< a thread's scratch (staged_newton.cpp)
   /// Y (resized) from M Y = rhs, group by group of states in dependency order (M is block lower
   /// triangular that way), on the interval's kept blocks and factors.
   /// (Rhs: Eigen::MatrixXd for the map, Eigen::VectorXd for the vectors.)
-  struct Workspace;
   template <typename Rhs>
   void interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y, Workspace& w) const;
   /// pi from M' pi = b, group by group of states (M block lower triangular in their order).
