@@ -228,6 +228,56 @@ TEST(Riccati, ResolvingNewVectorsOnTheKeptFactorsGivesTheDenseSolution) {
   EXPECT_GT(compared, 10);
 }
 
+double largest_entry(const StagedSolution& s) {
+  double m = 0.0;
+  for (const auto* part : {&s.x, &s.u, &s.lambda, &s.mu})
+    for (const VectorXd& v : *part)
+      if (v.size() > 0) m = std::max(m, v.cwiseAbs().maxCoeff());
+  return m;
+}
+
+double largest_vector_entry(const StagedQp& qp) {
+  double m = 0.0;
+  const auto take = [&m](const VectorXd& v) { m = v.size() > 0 ? std::max(m, v.cwiseAbs().maxCoeff()) : m; };
+  for (const Stage& st : qp.stages) {
+    take(st.q);
+    take(st.r);
+    take(st.b);
+    take(st.e);
+  }
+  take(qp.terminal.q);
+  take(qp.terminal.e);
+  return m;
+}
+
+TEST(Riccati, RefinementEndsAtTheResidualRatioAndNeverLaterThanWithoutIt) {
+  Generator gen(31);
+  RiccatiSolver solver;
+  constexpr double ratio = 1e-10;
+  int full_steps = 0, ratio_steps = 0, met = 0;
+  for (int c = 0; c < 300; ++c) {
+    const StagedQp qp = gen.qp(c % 3 != 0, c % 2 == 0);
+    StagedSolution full, early;
+    const RiccatiInfo a = solver.solve(qp, full, 10);
+    const RiccatiInfo b = solver.solve(qp, early, 10, ratio);
+    if (a.status != RiccatiStatus::Ok) continue;
+    ASSERT_EQ(b.status, RiccatiStatus::Ok) << "case " << c;
+    EXPECT_LE(b.refinement_steps, a.refinement_steps) << "case " << c;
+    EXPECT_GE(b.refinement_steps, 1) << "case " << c << ": at least one step is taken";
+    full_steps += a.refinement_steps;
+    ratio_steps += b.refinement_steps;
+    const double scale = largest_vector_entry(qp);
+    // Where the full refinement gets within the ratio, the early stop's answer is within it too.
+    if (largest_entry(kkt_residual(qp, full)) <= ratio * (scale + largest_entry(full))) {
+      EXPECT_LE(largest_entry(kkt_residual(qp, early)), ratio * (scale + largest_entry(early))) << "case " << c;
+      ++met;
+    }
+  }
+  EXPECT_GT(met, 150);
+  EXPECT_LT(ratio_steps, full_steps) << "the ratio test ends some refinements sooner";
+  std::printf("refinement steps over the cases: %d without the ratio test, %d with it\n", full_steps, ratio_steps);
+}
+
 TEST(Riccati, RowsNothingCanMeetAreSingularAndMisSizedDataIsInvalid) {
   // x_0 (1 state, no input) asked to equal two different values: rank-deficient constraints.
   StagedQp qp;

@@ -207,12 +207,15 @@ RiccatiInfo RiccatiSolver::factor(const StagedQp& qp) {
       f.L = U1;
       if (Hww.rows() > 0) f.L.noalias() -= c.Z * f.Hww.solve(c.Z.transpose() * (f.Hux + f.Huu * U1));
     }
-    // P_k = Hxx + Hux' L + L' Hux + L' Huu L
+    // P_k = Hxx + Hux' L + L' Hux + L' Huu L. Without rows L = -Huu^-1 Hux makes the last two cancel
+    // (L' (Hux + Huu L) = 0), so P_k = Hxx + Hux' L: three of the four products saved on most stages.
     w.Pn = w.Hxx;
     w.Pn.noalias() += f.Hux.transpose() * f.L;
-    w.Pn.noalias() += f.L.transpose() * f.Hux;
-    w.HL.noalias() = f.L.transpose() * f.Huu;
-    w.Pn.noalias() += w.HL * f.L;
+    if (!c.none) {
+      w.Pn.noalias() += f.L.transpose() * f.Hux;
+      w.HL.noalias() = f.L.transpose() * f.Huu;
+      w.Pn.noalias() += w.HL * f.L;
+    }
     w.P = 0.5 * (w.Pn + w.Pn.transpose());
     w.G.swap(w.G_back);
   }
@@ -324,6 +327,7 @@ double max_abs(const std::vector<VectorXd>& vs) {
     if (v.size() > 0) m = std::max(m, v.cwiseAbs().maxCoeff());
   return m;
 }
+double max_abs_of(const VectorXd& v) { return v.size() > 0 ? v.cwiseAbs().maxCoeff() : 0.0; }
 double max_abs(const StagedSolution& s) { return std::max({max_abs(s.x), max_abs(s.u), max_abs(s.lambda), max_abs(s.mu)}); }
 /// out += sign * delta, part by part.
 void add(StagedSolution& out, const StagedSolution& delta, double sign) {
@@ -334,18 +338,18 @@ void add(StagedSolution& out, const StagedSolution& delta, double sign) {
 }
 }  // namespace
 
-RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
+RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int refinement_steps, double residual_ratio) {
   factored_ = factor(qp);
   if (factored_.status == RiccatiStatus::InvalidInput) return factored_;
-  return solve_factored(qp, out, refinement_steps);
+  return solve_factored(qp, out, refinement_steps, residual_ratio);
 }
 
-RiccatiInfo RiccatiSolver::resolve(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
+RiccatiInfo RiccatiSolver::resolve(const StagedQp& qp, StagedSolution& out, int refinement_steps, double residual_ratio) {
   if (factored_.status == RiccatiStatus::InvalidInput || static_cast<int>(factors_.size()) != qp.horizon()) return factored_;
-  return solve_factored(qp, out, refinement_steps);
+  return solve_factored(qp, out, refinement_steps, residual_ratio);
 }
 
-RiccatiInfo RiccatiSolver::solve_factored(const StagedQp& qp, StagedSolution& out, int refinement_steps) {
+RiccatiInfo RiccatiSolver::solve_factored(const StagedQp& qp, StagedSolution& out, int refinement_steps, double residual_ratio) {
   RiccatiInfo info = factored_;
   const int K = qp.horizon();
   Vectors& v = ws_.v;
@@ -368,9 +372,16 @@ RiccatiInfo RiccatiSolver::solve_factored(const StagedQp& qp, StagedSolution& ou
   double previous = std::numeric_limits<double>::infinity();
   StagedSolution& res = ws_.residual;
   StagedSolution& delta = ws_.delta;
+  // The right-hand side's size for the ratio test (IPOPT's residual_ratio: |r| / (|x| + |rhs|)).
+  double rhs = 0.0;
+  if (residual_ratio > 0.0) {
+    for (int k = 0; k < K; ++k) rhs = std::max({rhs, max_abs_of(v.q[k]), max_abs_of(v.r[k]), max_abs_of(v.b[k]), max_abs_of(v.e[k])});
+    rhs = std::max({rhs, max_abs_of(v.qK), max_abs_of(v.eK)});
+  }
   for (int step = 0; step < refinement_steps; ++step) {
     kkt_residual(qp, out, res);
     info.residual = max_abs(res);
+    if (step > 0 && info.residual <= residual_ratio * (rhs + max_abs(out))) break;
     if (step > 0 && info.residual > 0.5 * previous) {  // no longer converging: keep the better of the last two
       if (info.residual > previous) {
         add(out, delta, -1.0);

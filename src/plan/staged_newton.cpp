@@ -20,6 +20,10 @@ namespace {
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 constexpr int nX = kOcpStates, nU = kOcpControls, nZ = kOcpVars;
+/// The step's refinement ends at this residual ratio (IPOPT's residual_ratio_max). Refining on to where
+/// the residual stops halving (1e-13..1e-17, two more steps) changed no iteration count on the two
+/// mission sets (742 -> 743, 885 -> 885 iterations) and cost 4-9 % of their wall time.
+constexpr double kResidualRatio = 1e-10;
 constexpr int nx = nX + 1;  // an interval's own state: the 16 states and its phase's duration (S follows in more phases)
 
 /// f, df/dz and the node's Hessian blocks at point i.
@@ -132,13 +136,25 @@ void interior_block(const IntervalData& d, const std::vector<int>& gr, const std
 /// The stage's Hessian over xi: each node's (z_l, dT) = K_l xi + k_l pulled back, K_l' Hn_l K_l, with
 /// Hn_l = H0_l + diag(sn_l) (sigma only on the diagonal, added where it falls, never formed) and K_l the
 /// identity on (dX_0, dU_0, dT) at the first node and (Y_l, dU_l, dT) at the others. The interior nodes'
-/// states go through one product of the stacked Y: H += Y' blockdiag(Hxx_l) Y. H receives it; P and W are
-/// scratch.
+/// states go through one product of the stacked Y: H += Y' blockdiag(Hxx_l) Y (its lower half, mirrored).
+/// H receives it; P and W are scratch.
 void stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<Eigen::Matrix<double, nZ + 1, nZ + 1>>& H0,
                    const std::vector<Eigen::Matrix<double, nZ + 1, 1>>& sn, MatrixXd& H, MatrixXd& P,
                    Eigen::Matrix<double, Eigen::Dynamic, nU + 1>& W) {
   const int nxi = nx + nU * n, ni = nX * (n - 1);
   H.setZero(nxi, nxi);
+  if (ni > 0) {  // the interior nodes' states first: Y' blockdiag(Hxx_l) Y, symmetric, its lower half computed
+    P.resize(ni, nxi);  // blockdiag(Hxx_l) Y
+    for (int l = 1; l < n; ++l) {
+      const auto ul = static_cast<std::size_t>(l);
+      Eigen::Matrix<double, nX, nX> Hxx = H0[ul].topLeftCorner<nX, nX>();
+      Hxx.diagonal() += sn[ul].head<nX>();
+      P.middleRows(nX * (l - 1), nX).noalias() = Hxx * Y_xi.middleRows(nX * (l - 1), nX);
+    }
+    H.triangularView<Eigen::Lower>() += Y_xi.transpose() * P;
+    for (int c = 1; c < nxi; ++c)
+      for (int r = 0; r < c; ++r) H(r, c) = H(c, r);
+  }
   // The others of node l: its inputs and the duration, columns of xi.
   const auto others = [&](int l) {
     std::array<int, nU + 1> c{};
@@ -166,15 +182,6 @@ void stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<Eigen::Matrix<
     }
     add_others(0, c);
   }
-  if (ni == 0) return;
-  P.resize(ni, nxi);  // blockdiag(Hxx_l) Y
-  for (int l = 1; l < n; ++l) {
-    const auto ul = static_cast<std::size_t>(l);
-    Eigen::Matrix<double, nX, nX> Hxx = H0[ul].topLeftCorner<nX, nX>();
-    Hxx.diagonal() += sn[ul].head<nX>();
-    P.middleRows(nX * (l - 1), nX).noalias() = Hxx * Y_xi.middleRows(nX * (l - 1), nX);
-  }
-  H.noalias() += Y_xi.transpose() * P;
   for (int l = 1; l < n; ++l) {
     const auto c = others(l);
     W.noalias() = Y_xi.middleRows(nX * (l - 1), nX).transpose() * H0[static_cast<std::size_t>(l)].topRightCorner<nX, nU + 1>();
@@ -511,8 +518,10 @@ void StagedNewton::recondense_sigma(const NewtonPoint& pt) {
 void StagedNewton::recondense_vectors(const NewtonPoint& pt) { assemble_vectors(pt); }
 
 ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double>* lambda_plus) {
-  // Refined until the residual stops halving: each step gains about two digits on these QPs.
-  const ocp::RiccatiInfo info = factored_ ? solver_.resolve(qp_, solution_, 10) : solver_.solve(qp_, solution_, 10);
+  // Refined until the residual is within kResidualRatio of the vectors' and the answer's size, or stops
+  // halving: each step gains about two digits on these QPs, and the first solve is often 1e-2 off.
+  const ocp::RiccatiInfo info =
+      factored_ ? solver_.resolve(qp_, solution_, 10, kResidualRatio) : solver_.solve(qp_, solution_, 10, kResidualRatio);
   factored_ = true;
   dz.assign(layout_.variables(), 0.0);
   if (lambda_plus) lambda_plus->assign(rows_.count(), 0.0);

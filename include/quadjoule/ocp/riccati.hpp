@@ -125,13 +125,15 @@ class RiccatiSolver {
   /// recursion's own error grows with the conditioning of the constraint splits (measured up to 1e-8
   /// backward error on random QPs, 1e-14 after one step; on the collocation NLP's QPs, where the rows
   /// passed back are nearly dependent, each step gains about two digits). Refinement stops early when a
-  /// step no longer halves the residual (the worse of the last two answers is then dropped).
-  RiccatiInfo solve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1);
+  /// step no longer halves the residual (the worse of the last two answers is then dropped), or, after
+  /// at least one step, when the residual's largest entry is at most `residual_ratio` times the sum of
+  /// the right-hand side's and the answer's largest entries (IPOPT's residual_ratio_max test; 0: off).
+  RiccatiInfo solve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1, double residual_ratio = 0.0);
   /// Solves a QP whose matrices are those of the last solve() and whose vectors (q, r, b, e) may differ,
   /// on the factors that solve kept: a backward and a forward pass of vectors, the refinement as in
   /// solve(). The result's inertia and status are the last factorization's; with no factorization
   /// before (or another horizon), the status is InvalidInput and nothing is solved.
-  RiccatiInfo resolve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1);
+  RiccatiInfo resolve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1, double residual_ratio = 0.0);
 
  private:
   /// The vectors of a QP (q, r, b, e per stage; q and e at the end), the QP's own or a residual's.
@@ -148,7 +150,7 @@ class RiccatiSolver {
     StagedSolution residual, delta;
   };
   RiccatiInfo factor(const StagedQp& qp);
-  RiccatiInfo solve_factored(const StagedQp& qp, StagedSolution& out, int refinement_steps);
+  RiccatiInfo solve_factored(const StagedQp& qp, StagedSolution& out, int refinement_steps, double residual_ratio);
   RiccatiInfo factored_;  ///< the last factor()'s status and inertia
   void solve_vectors(const StagedQp& qp, const Vectors& v, StagedSolution& out);
   double rank_tolerance_, pivot_tolerance_;
