@@ -5,6 +5,7 @@
 #include <Eigen/LU>
 
 #include <algorithm>
+#include <array>
 #include <stdexcept>
 
 #ifdef _OPENMP
@@ -64,6 +65,23 @@ NodeData node_data(const OcpModel& model, const IntervalLayout& iv, int l, const
 }  // namespace
 
 namespace {
+
+using NodeHessian = Eigen::Matrix<double, nZ + 1, nZ + 1>;
+using PackedHessian = std::array<double, (nZ + 1) * (nZ + 2) / 2>;
+
+/// The node's Hessian over (z, dT), [H HT; HT' 0], packed: its lower triangle column by column.
+void pack(const NodeData& nd, PackedHessian& p) {
+  std::size_t at = 0;
+  for (int c = 0; c <= nZ; ++c)
+    for (int r = c; r <= nZ; ++r) p[at++] = r < nZ ? nd.H(r, c) : c < nZ ? nd.HT(c) : 0.0;
+}
+
+/// The full symmetric block from its packed lower triangle.
+void unpack(const PackedHessian& p, NodeHessian& H) {
+  std::size_t at = 0;
+  for (int c = 0; c <= nZ; ++c)
+    for (int r = c; r <= nZ; ++r) H(r, c) = H(c, r) = p[at++];
+}
 
 /// What condensing interval k needs: its nodes' derivatives and the integral form's matrix.
 struct IntervalData {
@@ -138,7 +156,7 @@ void interior_block(const IntervalData& d, const std::vector<int>& gr, const std
 /// identity on (dX_0, dU_0, dT) at the first node and (Y_l, dU_l, dT) at the others. The interior nodes'
 /// states go through one product of the stacked Y: H += Y' blockdiag(Hxx_l) Y (its lower half, mirrored).
 /// H receives it; P and W are scratch.
-void stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<Eigen::Matrix<double, nZ + 1, nZ + 1>>& H0,
+void stage_hessian(int n, const MatrixXd& Y_xi, const std::vector<NodeHessian>& H0,
                    const std::vector<Eigen::Matrix<double, nZ + 1, 1>>& sn, MatrixXd& H, MatrixXd& P,
                    Eigen::Matrix<double, Eigen::Dynamic, nU + 1>& W) {
   const int nxi = nx + nU * n, ni = nX * (n - 1);
@@ -215,6 +233,9 @@ class Scratch {
 /// calls.
 struct StagedNewton::Workspace {
   std::vector<NodeData> nodes;                          ///< an interval's nodes' derivatives
+  std::vector<NodeHessian> Hn;                          ///< an interval's node Hessians, unpacked
+  NodeHessian Hl;                                       ///< one node's, unpacked
+  std::vector<MatrixXd> blocks;                         ///< M's blocks between groups of states, [g * groups + h]
   MatrixXd E, En, H, P, chat;                           ///< the map's right-hand side, the end row, the stage Hessian, ...
   Eigen::Matrix<double, Eigen::Dynamic, nU + 1> W;      ///< a node's cross terms pulled back
   VectorXd rhs, h, xi, Y, zl, gY, pi, lambda_end, lam;  ///< vectors of the same
@@ -313,28 +334,59 @@ void StagedNewton::for_each_interval(const Body& body) {
 #endif
 }
 
-template <typename Rhs>
-void StagedNewton::interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y, Workspace& w) const {
+void StagedNewton::interior_solve(const IntervalMap& map, int n, const MatrixXd& rhs, MatrixXd& Y, Workspace& w) const {
   const auto G = state_groups_.size();
   const std::vector<std::vector<int>>& rows = rows_of_groups(n);
   const Eigen::Index cols = rhs.cols();
   Y.resize(rhs.rows(), cols);
   for (std::size_t g = 0; g < G; ++g) {
     const auto ng = static_cast<Eigen::Index>(rows[g].size());
-    Eigen::Map<Rhs> r = w.r.view<Rhs>(ng, cols);
+    Eigen::Map<MatrixXd> r = w.r.view<MatrixXd>(ng, cols);
     r = rhs(rows[g], Eigen::all);
     for (std::size_t h = 0; h < g; ++h)
       if (group_depends_[g][h]) {
-        Eigen::Map<Rhs> yh = w.t.view<Rhs>(static_cast<Eigen::Index>(rows[h].size()), cols);
+        Eigen::Map<MatrixXd> yh = w.t.view<MatrixXd>(static_cast<Eigen::Index>(rows[h].size()), cols);
         yh = Y(rows[h], Eigen::all);
-        r.noalias() -= map.blocks[g * G + h] * yh;
+        r.noalias() -= w.blocks[g * G + h] * yh;
       }
     if (group_depends_[g][g]) {
-      Eigen::Map<Rhs> solved = w.t.view<Rhs>(ng, cols);
+      Eigen::Map<MatrixXd> solved = w.t.view<MatrixXd>(ng, cols);
       solved = map.lu[g].solve(r);
       Y(rows[g], Eigen::all) = solved;
     } else {
       Y(rows[g], Eigen::all) = r;
+    }
+  }
+}
+
+void StagedNewton::interior_solve(const IntervalMap& map, int n, const VectorXd& rhs, VectorXd& Y, Workspace& w) const {
+  const auto G = state_groups_.size();
+  const std::vector<std::vector<int>>& rows = rows_of_groups(n);
+  Y.resize(rhs.size());
+  for (std::size_t g = 0; g < G; ++g) {
+    const std::vector<int>& gs = state_groups_[g];
+    const auto ng = static_cast<Eigen::Index>(gs.size());
+    Eigen::Map<VectorXd> r = w.r.view<VectorXd>(static_cast<Eigen::Index>(rows[g].size()), 1);
+    r = rhs(rows[g]);
+    // r_j += sum_l tau T A_{j-1,l} Fx_l(g, h) Y_l(h): M's block (g, h) is minus that.
+    for (std::size_t h = 0; h < g; ++h) {
+      if (!group_depends_[g][h]) continue;
+      const std::vector<int>& hs = state_groups_[h];
+      for (int l = 1; l < n; ++l) {
+        const auto& F = map.Fx[static_cast<std::size_t>(l - 1)];
+        for (Eigen::Index ri = 0; ri < ng; ++ri) {
+          double fy = 0.0;
+          for (int c : hs) fy += F(gs[static_cast<std::size_t>(ri)], c) * Y(nX * (l - 1) + c);
+          for (int j = 1; j < n; ++j) r((j - 1) * ng + ri) += map.tauT * map.A(j - 1, l) * fy;
+        }
+      }
+    }
+    if (group_depends_[g][g]) {
+      Eigen::Map<VectorXd> solved = w.t.view<VectorXd>(r.size(), 1);
+      solved = map.lu[g].solve(r);
+      Y(rows[g]) = solved;
+    } else {
+      Y(rows[g]) = r;
     }
   }
 }
@@ -346,36 +398,38 @@ void StagedNewton::linearize_interval(int k, const NewtonPoint& pt, Workspace& w
   fill_interval(d, model_, layout_, rows_, pt);
   const int n = d.n, ni = nX * (n - 1), nxi = d.nxi(), nu = nU * n;
   // The interior states as functions of xi: M Y_xi = E, group by group of states in dependency order
-  // (M is block lower triangular that way); M's blocks and its diagonal blocks' factors are kept for
-  // the vectors and the multipliers.
+  // (M is block lower triangular that way); M's diagonal blocks' factors and the nodes' Fx are kept for
+  // the vectors and the multipliers (the blocks themselves are scratch).
   const auto G = state_groups_.size();
-  map.blocks.resize(G * G);
+  w.blocks.resize(G * G);
   map.lu.resize(G);
+  map.tauT = d.tau * d.T;
+  map.Fx.resize(static_cast<std::size_t>(n - 1));
+  for (int l = 1; l < n; ++l) map.Fx[static_cast<std::size_t>(l - 1)] = d.nodes[l].df.leftCols(nX);
   if (ni > 0) {
     for (std::size_t g = 0; g < G; ++g) {
       for (std::size_t h = 0; h < g; ++h)
-        if (group_depends_[g][h]) interior_block(d, state_groups_[g], state_groups_[h], false, map.blocks[g * G + h]);
+        if (group_depends_[g][h]) interior_block(d, state_groups_[g], state_groups_[h], false, w.blocks[g * G + h]);
       if (group_depends_[g][g]) {  // otherwise no state of the group depends on the group: its block is the identity
-        interior_block(d, state_groups_[g], state_groups_[g], true, map.blocks[g * G + g]);
-        map.lu[g].compute(map.blocks[g * G + g]);
+        interior_block(d, state_groups_[g], state_groups_[g], true, w.blocks[g * G + g]);
+        map.lu[g].compute(w.blocks[g * G + g]);
       }
     }
     MatrixXd& E = w.E;
     E.resize(ni, nxi);
     for (int j = 1; j < n; ++j) integral_row(d, j, E.middleRows(nX * (j - 1), nX));
-    interior_solve<MatrixXd>(map, n, E, map.interior, w);
+    interior_solve(map, n, E, map.interior, w);
   } else {
     map.interior.resize(0, nxi);
   }
-  // The stage's dynamics: dX_n = E_n xi + e_n + FA Y, FA_l = tau T A_{n-1,l} Fx_l; dT carried on, or (the
+  // The stage's dynamics: dX_n = E_n xi + e_n + sum_l tau T A_{n-1,l} Fx_l Y_l; dT carried on, or (the
   // last interval of a phase) the next phase's duration taken from the stage's last input and S + T
   // passed on; the stage state has nxs_ components (S the 18th, where there is one).
   MatrixXd& En = w.En;
   En.resize(nX, nxi);
   integral_row(d, n, En);
-  map.FA.setZero(nX, ni);
-  for (int l = 1; l < n; ++l) map.FA.middleCols(nX * (l - 1), nX) = d.tau * d.T * d.A(n - 1, l) * d.nodes[l].df.leftCols(nX);
-  if (ni > 0) En.noalias() += map.FA * map.interior;
+  for (int l = 1; l < n; ++l)
+    En.noalias() += (map.tauT * d.A(n - 1, l)) * (map.Fx[static_cast<std::size_t>(l - 1)] * map.interior.middleRows(nX * (l - 1), nX));
   const bool next_phase = phase_end_[k];
   ocp::Stage& s = qp_.stages[k];
   s.A.setZero(nxs_, nxs_);
@@ -390,13 +444,7 @@ void StagedNewton::linearize_interval(int k, const NewtonPoint& pt, Workspace& w
   }
   if (nxs_ > nx) s.A(nx, nx) = 1.0;
   map.H0.resize(static_cast<std::size_t>(n));
-  for (int l = 0; l < n; ++l) {
-    auto& Hn = map.H0[static_cast<std::size_t>(l)];
-    Hn.topLeftCorner<nZ, nZ>() = d.nodes[l].H;
-    Hn.topRightCorner<nZ, 1>() = d.nodes[l].HT;
-    Hn.bottomLeftCorner<1, nZ>() = d.nodes[l].HT.transpose();
-    Hn(nZ, nZ) = 0.0;
-  }
+  for (int l = 0; l < n; ++l) pack(d.nodes[l], map.H0[static_cast<std::size_t>(l)]);
   const std::vector<int>& held = held_rows_[static_cast<std::size_t>(k)];
   const auto m = static_cast<Eigen::Index>(held.size());
   s.C.setZero(m, nxs_);
@@ -423,8 +471,10 @@ void StagedNewton::interval_cost(int k, const NewtonPoint& pt, Workspace& w) {
     for (int c = 0; c < nZ; ++c) map.sn[ul](c) = pt.sigma[base + c];
     map.sn[ul](nZ) = 0.0;
   }
+  w.Hn.resize(static_cast<std::size_t>(n));
+  for (int l = 0; l < n; ++l) unpack(map.H0[static_cast<std::size_t>(l)], w.Hn[static_cast<std::size_t>(l)]);
   MatrixXd& H = w.H;
-  stage_hessian(n, map.interior, map.H0, map.sn, H, w.P, w.W);
+  stage_hessian(n, map.interior, w.Hn, map.sn, H, w.P, w.W);
   if (phase_start_[k]) H(nX, nX) += pt.sigma[layout_.duration_col(iv.phase)];  // the duration's own diagonal, once, where it is first a state
   ocp::Stage& s = qp_.stages[k];
   const auto nus = s.B.cols();
@@ -454,17 +504,18 @@ void StagedNewton::interval_vectors(int k, const NewtonPoint& pt, Workspace& w) 
     const Eigen::Map<const VectorXd> cl(pt.c.data() + rows_.defect(iv.first + l, 0), nX);
     chat.noalias() += cl * map.A.col(l).transpose();
   }
-  // Y0 from M Y0 = -chat (interior rows), on M's kept blocks.
+  // Y0 from M Y0 = -chat (interior rows), on M's kept factors and Fx.
   if (ni > 0) {
     w.rhs = -Eigen::Map<const VectorXd>(chat.data(), ni);
-    interior_solve<VectorXd>(map, n, w.rhs, map.interior0, w);
+    interior_solve(map, n, w.rhs, map.interior0, w);
   } else {
     map.interior0.resize(0);
   }
   ocp::Stage& s = qp_.stages[k];
   s.b.setZero(nxs_);
   s.b.head(nX) = -chat.col(n - 1);
-  if (ni > 0) s.b.head(nX).noalias() += map.FA * map.interior0;
+  for (int l = 1; l < n; ++l)
+    s.b.head(nX).noalias() += (map.tauT * map.A(n - 1, l)) * (map.Fx[static_cast<std::size_t>(l - 1)] * map.interior0.segment<nX>(nX * (l - 1)));
   // The gradient over xi: sum_l K_l' (Hn_l k_l + g_l), k_l = (Y0_l, 0, 0), Hn_l = H0_l + diag(sn_l).
   VectorXd& h = w.h;
   h.setZero(nxi);
@@ -478,7 +529,8 @@ void StagedNewton::interval_vectors(int k, const NewtonPoint& pt, Workspace& w) 
     if (l > 0) {
       const auto ul = static_cast<std::size_t>(l);
       const auto y = map.interior0.segment<nX>(nX * (l - 1));
-      v.noalias() += map.H0[ul].leftCols<nX>() * y;
+      unpack(map.H0[ul], w.Hl);
+      v.noalias() += w.Hl.leftCols<nX>() * y;
       v.head<nX>() += map.sn[ul].head<nX>().cwiseProduct(y);
       h.noalias() += map.interior.middleRows(nX * (l - 1), nX).transpose() * v.head<nX>();
     } else {
@@ -569,12 +621,22 @@ void StagedNewton::interior_multipliers(const IntervalMap& map, int n, const Eig
     const auto ng = static_cast<Eigen::Index>(rows[g].size());
     Eigen::Map<Eigen::VectorXd> r = w.r.view<Eigen::VectorXd>(ng, 1);
     r = b(rows[g]);
-    for (std::size_t h = g + 1; h < G; ++h)
-      if (group_depends_[h][g]) {
-        Eigen::Map<Eigen::VectorXd> ph = w.t.view<Eigen::VectorXd>(static_cast<Eigen::Index>(rows[h].size()), 1);
-        ph = pi(rows[h]);
-        r.noalias() -= map.blocks[h * G + g].transpose() * ph;
+    // r_l -= (M's block (h, g))' pi_h = + sum_j tau T A_{j-1,l} Fx_l(h, g)' pi_j(h).
+    const std::vector<int>& gs = state_groups_[g];
+    const auto ngs = static_cast<Eigen::Index>(gs.size());
+    for (std::size_t h = g + 1; h < G; ++h) {
+      if (!group_depends_[h][g]) continue;
+      const std::vector<int>& hs = state_groups_[h];
+      for (int l = 1; l < n; ++l) {
+        const auto& F = map.Fx[static_cast<std::size_t>(l - 1)];
+        for (Eigen::Index ci = 0; ci < ngs; ++ci)
+          for (int j = 1; j < n; ++j) {
+            double fp = 0.0;
+            for (int rr : hs) fp += F(rr, gs[static_cast<std::size_t>(ci)]) * pi(nX * (j - 1) + rr);
+            r((l - 1) * ngs + ci) += map.tauT * map.A(j - 1, l) * fp;
+          }
       }
+    }
     if (group_depends_[g][g]) {
       Eigen::Map<Eigen::VectorXd> solved = w.t.view<Eigen::VectorXd>(ng, 1);
       solved = map.lu[g].transpose().solve(r);
@@ -586,7 +648,8 @@ void StagedNewton::interior_multipliers(const IntervalMap& map, int n, const Eig
 }
 
 void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus, Workspace& w) {
-  // Stationarity in Y: g_Y - M' pi + FA' lambda_end = 0, with g_Y the nodes' gradient at the step; the
+  // Stationarity in Y: g_Y - M' pi + FA' lambda_end = 0 (FA_l = tau T A_{N-1,l} Fx_l, the end state's
+  // dependence on node l), with g_Y the nodes' gradient at the step; the
   // QP's rows are the integral rows' negatives, which are A times the differential ones.
   const IntervalLayout& iv = layout_.intervals[k];
   const IntervalMap& map = maps_[k];
@@ -604,9 +667,10 @@ void StagedNewton::interval_multipliers(int k, const Eigen::VectorXd& xi, const 
       zl.resize(nZ + 1);
       zl << Y.segment(nX * (l - 1), nX), xi.segment(nx + nU * l, nU), xi(nX);
       const auto ul = static_cast<std::size_t>(l);
-      gY.segment(nX * (l - 1), nX) = map.H0[ul].topRows<nX>() * zl + map.sn[ul].head<nX>().cwiseProduct(zl.head<nX>()) + map.gn[ul].head<nX>();
+      unpack(map.H0[ul], w.Hl);
+      gY.segment(nX * (l - 1), nX) = w.Hl.topRows<nX>() * zl + map.sn[ul].head<nX>().cwiseProduct(zl.head<nX>()) + map.gn[ul].head<nX>();
+      gY.segment(nX * (l - 1), nX).noalias() += (map.tauT * map.A(n - 1, l)) * (map.Fx[ul - 1].transpose() * lambda_end);
     }
-    gY.noalias() += map.FA.transpose() * lambda_end;
     interior_multipliers(map, n, gY, w.pi, w);
     for (int j = 1; j < n; ++j) rho.col(j - 1) = -w.pi.segment(nX * (j - 1), nX);
   }

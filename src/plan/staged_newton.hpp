@@ -29,6 +29,7 @@
 
 #include <Eigen/LU>
 
+#include <array>
 #include <memory>
 #include <vector>
 
@@ -89,23 +90,28 @@ class StagedNewton {
   struct IntervalMap {  // node variables as affine functions of xi = (dX_0, dT, dU), and what the vectors and multipliers need
     Eigen::MatrixXd interior;  ///< Y_xi: 16 (N-1) x (17 + 4N)
     Eigen::VectorXd interior0; ///< Y0
-    std::vector<Eigen::MatrixXd> blocks;  ///< M's blocks between groups of states, [g * groups + h] (empty: none)
+    /// df/dx at the interior nodes 1..N-1 (index l - 1): M's blocks between groups of states are
+    /// delta_jl I - tau T A_{j-1,l} Fx_l restricted to the groups, and the end state's dependence on the
+    /// interior states is tau T A_{N-1,l} Fx_l; both are applied from these, never stored (survey_20:
+    /// 4.7 MB of blocks).
+    std::vector<Eigen::Matrix<double, kOcpStates, kOcpStates>> Fx;
+    double tauT = 0.0;  ///< tau T: the interval's half width times its phase's duration [s]
     std::vector<Eigen::PartialPivLU<Eigen::MatrixXd>> lu;  ///< M's diagonal blocks' factors (where a group depends on itself)
-    Eigen::MatrixXd FA;        ///< the end state's dependence on the interior states, 16 x 16 (N-1)
     Eigen::MatrixXd A;         ///< the integral form's matrix, N x N (computed once, with the layout)
-    using NodeHessian = Eigen::Matrix<double, kOcpVars + 1, kOcpVars + 1>;
-    std::vector<NodeHessian> H0;  ///< nodes 0..N-1: the node's Hessian over (z, dT), without sigma
-    /// ... and sigma on its diagonal (0 for dT): the Hessian with it is H0 + diag(sn), never formed (a
-    /// second copy of every node Hessian was 9 MB of survey_20's 105 MB peak).
+    /// Nodes 0..N-1: the node's Hessian over (z, dT), without sigma, symmetric: its lower triangle packed
+    /// column by column (231 of 441 entries; the full blocks were 8.8 MB of survey_20's 105 MB peak).
+    using PackedHessian = std::array<double, (kOcpVars + 1) * (kOcpVars + 2) / 2>;
+    std::vector<PackedHessian> H0;
+    /// ... and sigma on its diagonal (0 for dT): the Hessian with it is H0 + diag(sn), never formed.
     std::vector<Eigen::Matrix<double, kOcpVars + 1, 1>> sn;
     std::vector<Eigen::Matrix<double, kOcpVars + 1, 1>> gn;  ///< nodes 0..N-1: the gradient over (z, dT)
   };
   struct Workspace;  ///< a thread's scratch (staged_newton.cpp)
-  /// Y (resized) from M Y = rhs, group by group of states in dependency order (M is block lower
-  /// triangular that way), on the interval's kept blocks and factors.
-  /// (Rhs: Eigen::MatrixXd for the map, Eigen::VectorXd for the vectors.)
-  template <typename Rhs>
-  void interior_solve(const IntervalMap& map, int n, const Rhs& rhs, Rhs& Y, Workspace& w) const;
+  /// Y_xi (resized) from M Y = rhs, group by group of states in dependency order (M is block lower
+  /// triangular that way), on the blocks linearize_interval left in the workspace and the kept factors.
+  void interior_solve(const IntervalMap& map, int n, const Eigen::MatrixXd& rhs, Eigen::MatrixXd& Y, Workspace& w) const;
+  /// The same for one right-hand side, M's off-diagonal blocks applied from the kept Fx.
+  void interior_solve(const IntervalMap& map, int n, const Eigen::VectorXd& rhs, Eigen::VectorXd& Y, Workspace& w) const;
   /// pi from M' pi = b, group by group of states (M block lower triangular in their order).
   void interior_multipliers(const IntervalMap& map, int n, const Eigen::VectorXd& b, Eigen::VectorXd& pi, Workspace& w) const;
   void interval_multipliers(int k, const Eigen::VectorXd& xi, const Eigen::VectorXd& Y, std::vector<double>& lambda_plus, Workspace& w);
