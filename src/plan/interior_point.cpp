@@ -811,27 +811,25 @@ class InteriorPoint {
     double theta = 0.0, phi = 0.0;
   };
 
-  /// IPOPT's second-order correction of a rejected first trial (step length alpha): the same system with
-  /// the defects alpha c(z) + c(z + alpha dz) on its right-hand side, the corrected point z + dz_soc kept
-  /// inside the bounds. Fills `t` and the step (`dz`, `lambda`, paths_.ds); false where there is none.
-  bool second_order_correction(const Evaluation& et, Trial& t, std::vector<double>& dz, std::vector<double>& lambda) {
+  /// IPOPT's second-order correction of a rejected first trial: the step's system (its factors kept)
+  /// with the defects `c` and the slack rows' residuals `residual` on its right-hand side (the first
+  /// correction: alpha c(z) + c(z + alpha dz), alike for the rows; each further one: the last right-hand
+  /// side times its step length plus the defects at its point), the corrected point z + a dz_soc cut to
+  /// the fraction to the boundary (a into `a`). Fills `t` and the step (`dz`, `lambda`, paths_.ds);
+  /// false where there is none.
+  bool second_order_correction(const std::vector<double>& c, const std::vector<double>& residual, Trial& t, std::vector<double>& dz,
+                               std::vector<double>& lambda, double& a) {
     NewtonPoint soc;  // what recondense_vectors reads: the defects and the gradient
-    soc.c.resize(m_);
-    for (int r = 0; r < m_; ++r) soc.c[r] = alpha_ * e_.c[r] + et.c[r];
-    if (total_held_) soc.c[rows_.total_time_row()] = alpha_ * held_total_residual(e_.c) + held_total_residual(et.c);
+    soc.c = c;
     soc.grad = pt_.grad;
-    // The slack rows' residuals corrected likewise, alpha (d - s) + (d - s) at the trial, through the
-    // gradient terms that eliminated them (their Sigma_s times the residual's change).
-    std::vector<double> residual(paths_.rows.size());
-    for (std::size_t r = 0; r < paths_.rows.size(); ++r) {
-      const auto& w = paths_.rows[r];
-      residual[r] = alpha_ * (e_.c[w.row] - paths_.s[r]) + et.c[w.row] - trial_s_[r];
-      add_row_gradient(r, paths_.sigma(r) * (residual[r] - (e_.c[w.row] - paths_.s[r])), soc.grad);
-    }
+    // The slack rows' residuals corrected through the gradient terms that eliminated them (their
+    // Sigma_s times the residual's change).
+    for (std::size_t r = 0; r < paths_.rows.size(); ++r)
+      add_row_gradient(r, paths_.sigma(r) * (residual[r] - (e_.c[paths_.rows[r].row] - paths_.s[r])), soc.grad);
     newton_.recondense_vectors(soc);  // the step's matrices, its factors reused
     if (newton_.solve(dz, &lambda).status != ocp::RiccatiStatus::Ok) return false;
     path_steps(dz, lambda, &residual);
-    const double a = primal_step_bound(dz, paths_.ds);  // the corrected step cut to the fraction to the boundary
+    a = primal_step_bound(dz, paths_.ds);
     for (double& v : dz) v *= a;
     for (double& v : paths_.ds) v *= a;
     for (int r = 0; r < m_; ++r) lambda[r] = lambda_[r] + a * (lambda[r] - lambda_[r]);
@@ -845,12 +843,55 @@ class InteriorPoint {
     return std::isfinite(t.phi);
   }
 
+  /// Second-order corrections of the first trial `et` (at z + alpha dz, slacks trial_s_), as IPOPT's:
+  /// each from the last one's point while the infeasibility falls by 1 % a correction. True with the
+  /// accepted point in trial_ and the step in dz_ where one passes `accepts`.
+  template <typename Accepts>
+  bool corrected_trial(const Evaluation& et, const Accepts& accepts) {
+    const auto P = paths_.rows.size();
+    std::vector<double> c(m_), residual(P);
+    for (int r = 0; r < m_; ++r) c[r] = alpha_ * e_.c[r] + et.c[r];
+    if (total_held_) c[rows_.total_time_row()] = alpha_ * held_total_residual(e_.c) + held_total_residual(et.c);
+    for (std::size_t r = 0; r < P; ++r) {
+      const int row = paths_.rows[r].row;
+      residual[r] = alpha_ * (e_.c[row] - paths_.s[r]) + et.c[row] - trial_s_[r];
+    }
+    const std::vector<double> ds_keep = paths_.ds;
+    double theta_last = theta(et.c, trial_s_);
+    // A warm mesh gets IPOPT's four; a cold one keeps one. Four on the cold first meshes saved
+    // iterations on most missions but solved survey_20's in-house at a point 0.4-5 J above IPOPT's, down
+    // a flat valley, and the warm meshes after it crawled (3.4 -> 16 s; docs/solver.md).
+    const int max_soc = settings_.start ? 4 : 1;
+    for (int k = 0; k < max_soc; ++k) {
+      Trial t;
+      std::vector<double> dz_soc, lambda_soc;
+      double a = 0.0;
+      if (!second_order_correction(c, residual, t, dz_soc, lambda_soc, a)) break;
+      if (accepts(t.theta, t.phi)) {
+        trial_ = std::move(t.z);
+        trial_s_ = std::move(t.s);
+        dz_ = std::move(dz_soc);
+        lambda_plus_ = std::move(lambda_soc);
+        return true;
+      }
+      if (t.theta > 0.99 * theta_last) break;
+      theta_last = t.theta;
+      const double held = total_held_ ? a * c[rows_.total_time_row()] + held_total_residual(t.e.c) : 0.0;
+      for (int r = 0; r < m_; ++r) c[r] = a * c[r] + t.e.c[r];
+      if (total_held_) c[rows_.total_time_row()] = held;
+      for (std::size_t r = 0; r < P; ++r) residual[r] = a * residual[r] + t.e.c[paths_.rows[r].row] - t.s[r];
+      paths_.ds = ds_keep;
+    }
+    paths_.ds = ds_keep;
+    return false;
+  }
+
   /// IPOPT's filter line search, without restoration: a trial point must not be dominated by the
   /// filter's (theta, phi) pairs, theta = |c|_1, phi the barrier objective. Where the step descends phi
   /// and the infeasibility is small against it (the switching condition), phi must fall by Armijo's
   /// rule; otherwise theta or phi must fall by a margin, and the filter grows. A rejected first trial
-  /// gets one second-order correction, taken only where it passes the same test; the backtracking
-  /// otherwise goes on along the uncorrected step.
+  /// gets second-order corrections (corrected_trial), one taken only where it passes the same test; the
+  /// backtracking otherwise goes on along the uncorrected step.
   bool line_search() {
     if (mu_ != filter_mu_) {
       filter_.clear();
@@ -883,19 +924,7 @@ class InteriorPoint {
       const Evaluation et = evaluate(nlp_, trial_, m_);
       const double th = theta(et.c, trial_s_), ph = barrier_phi(trial_, et, trial_s_);
       if (accepts(th, ph)) return true;
-      if (cut == 0 && th >= theta0 && std::isfinite(ph)) {
-        const std::vector<double> ds_keep = paths_.ds;
-        Trial t;
-        std::vector<double> dz_soc, lambda_soc;
-        if (second_order_correction(et, t, dz_soc, lambda_soc) && accepts(t.theta, t.phi)) {
-          trial_ = std::move(t.z);
-          trial_s_ = std::move(t.s);
-          dz_ = std::move(dz_soc);
-          lambda_plus_ = std::move(lambda_soc);
-          return true;
-        }
-        paths_.ds = ds_keep;
-      }
+      if (cut == 0 && th >= theta0 && std::isfinite(ph) && corrected_trial(et, accepts)) return true;
     }
     return false;
   }
