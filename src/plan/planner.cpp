@@ -268,7 +268,23 @@ InteriorPointResult riccati_attempt(const PlannerSettings& settings, const OcpMo
 /// the interpolated point is far from the new mesh's answer; IPOPT cost 1.9-6.8 s on those meshes).
 /// `used` receives "riccati", "riccati (retry)", "ipopt" or "ipopt (fallback)". The interior point stops
 /// at the stop flag and the mesh's time budget as IPOPT does, with no fallback.
-MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, const OcpModel& model, const ProblemBounds& bounds,
+/// IPOPT's mesh solver, made when a mesh first needs it: the own solver's plans and re-plans mostly
+/// never do, and making it (IPOPT's application and options) cost about 1.6 ms a plan.
+class IpoptOnDemand {
+ public:
+  explicit IpoptOnDemand(const PlannerSettings& settings) : settings_(settings) {}
+  /// The solver, or null where IPOPT failed to initialise.
+  IpoptMeshSolver* get() {
+    if (!solver_) solver_ = std::make_unique<IpoptMeshSolver>(settings_);
+    return solver_->ready() ? solver_.get() : nullptr;
+  }
+
+ private:
+  const PlannerSettings& settings_;
+  std::unique_ptr<IpoptMeshSolver> solver_;
+};
+
+MeshSolve solve_mesh(const PlannerSettings& settings, IpoptOnDemand& ipopt, const OcpModel& model, const ProblemBounds& bounds,
                      const Layout& layout, const std::vector<double>& z0, const MeshSolveRequest& request, std::string& used) {
   used = "ipopt";
   if (settings.solver == PlanSolver::Riccati) {
@@ -298,7 +314,13 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptMeshSolver& ipopt, co
     }
     used = "ipopt (fallback)";
   }
-  return ipopt.solve(model, bounds, layout, z0, request);
+  IpoptMeshSolver* solver = ipopt.get();
+  if (!solver) {  // IPOPT failed to initialise: a failed mesh (ready() is checked first where IPOPT plans)
+    MeshSolve s;
+    s.status = MeshSolveStatus::Failed;
+    return s;
+  }
+  return solver->solve(model, bounds, layout, z0, request);
 }
 
 /// The plan's summary from the last solved mesh (the history's last entry with a mesh error).
@@ -373,8 +395,8 @@ PlanResult plan_mission_from(const Params& params, const Mission& mission_in, co
   ProblemBounds bounds = make_bounds(params, pb.mission, tf_guess, pb.speed_max);
   if (from) std::copy(from->state.data(), from->state.data() + kOcpStates, bounds.start.begin());
   Mesh mesh = initial_mesh(settings, durations, tf_guess, from);
-  IpoptMeshSolver solver(settings);
-  if (!solver.ready()) {
+  IpoptOnDemand solver(settings);
+  if (settings.solver == PlanSolver::Ipopt && !solver.get()) {
     info.status = PlanStatus::SolverFailed;
     info.message = "IPOPT failed to initialise";
     return result;
