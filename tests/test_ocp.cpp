@@ -278,6 +278,26 @@ TEST(Riccati, RefinementEndsAtTheResidualRatioAndNeverLaterThanWithoutIt) {
   std::printf("refinement steps over the cases: %d without the ratio test, %d with it\n", full_steps, ratio_steps);
 }
 
+TEST(Riccati, FactorizingAloneGivesTheInertiaAndResolvingOnItTheSolveOfBoth) {
+  Generator gen(41);
+  RiccatiSolver a, b;
+  int compared = 0;
+  for (int c = 0; c < 60; ++c) {
+    const StagedQp qp = gen.qp(c % 2 == 0, c % 3 == 0);
+    StagedSolution both, after;
+    const RiccatiInfo one = a.solve(qp, both, 10, 1e-10);
+    const RiccatiInfo inertia = b.factorize(qp);
+    EXPECT_EQ(inertia.status, one.status) << "case " << c;
+    EXPECT_EQ(inertia.kkt(), one.kkt()) << "case " << c;
+    EXPECT_EQ(inertia.refinement_steps, 0) << "case " << c << ": nothing solved";
+    if (one.status != RiccatiStatus::Ok) continue;
+    b.resolve(qp, after, 10, 1e-10);
+    EXPECT_EQ(largest_difference(both, after), 0.0) << "case " << c << ": the same arithmetic";
+    ++compared;
+  }
+  EXPECT_GT(compared, 20);
+}
+
 TEST(Riccati, RowsNothingCanMeetAreSingularAndMisSizedDataIsInvalid) {
   // x_0 (1 state, no input) asked to equal two different values: rank-deficient constraints.
   StagedQp qp;

@@ -344,6 +344,11 @@ RiccatiInfo RiccatiSolver::solve(const StagedQp& qp, StagedSolution& out, int re
   return solve_factored(qp, out, refinement_steps, residual_ratio);
 }
 
+RiccatiInfo RiccatiSolver::factorize(const StagedQp& qp) {
+  factored_ = factor(qp);
+  return factored_;
+}
+
 RiccatiInfo RiccatiSolver::resolve(const StagedQp& qp, StagedSolution& out, int refinement_steps, double residual_ratio) {
   if (factored_.status == RiccatiStatus::InvalidInput || static_cast<int>(factors_.size()) != qp.horizon()) return factored_;
   return solve_factored(qp, out, refinement_steps, residual_ratio);

@@ -484,8 +484,10 @@ class InteriorPoint {
       } else {
         newton_.recondense_sigma(pt_);  // only delta changed: the intervals' maps are kept
       }
-      info_ = newton_.solve(dz_, &lambda_plus_);
+      // The inertia first: a matrix that needs a larger delta is factored only, never solved.
+      info_ = newton_.factor();
       if (info_.convex()) {
+        info_ = newton_.solve(dz_, &lambda_plus_);  // on those factors
         delta_last_ = delta;
         found = true;
       } else {

@@ -569,6 +569,12 @@ void StagedNewton::recondense_sigma(const NewtonPoint& pt) {
 
 void StagedNewton::recondense_vectors(const NewtonPoint& pt) { assemble_vectors(pt); }
 
+ocp::RiccatiInfo StagedNewton::factor() {
+  const ocp::RiccatiInfo info = solver_.factorize(qp_);
+  factored_ = info.status != ocp::RiccatiStatus::InvalidInput;
+  return info;
+}
+
 ocp::RiccatiInfo StagedNewton::solve(std::vector<double>& dz, std::vector<double>* lambda_plus) {
   // Refined until the residual is within kResidualRatio of the vectors' and the answer's size, or stops
   // halving: each step gains about two digits on these QPs, and the first solve is often 1e-2 off.

@@ -81,6 +81,9 @@ class StagedNewton {
   /// correction): the vectors rebuilt from those two alone (the point's other fields are not read), and
   /// the next solve() reuses that solve's factors.
   void recondense_vectors(const NewtonPoint& point);
+  /// Factors it without solving: the step matrix's status and inertia (an inertia correction's test);
+  /// the next solve() reuses the factors.
+  ocp::RiccatiInfo factor();
   /// Solves it and writes dz (size layout.variables()) and, when not null, the new defect multipliers
   /// lambda+ (rows as in RowMap: the differential form's, recovered from the integral rows').
   ocp::RiccatiInfo solve(std::vector<double>& dz, std::vector<double>* lambda_plus = nullptr);

@@ -134,6 +134,10 @@ class RiccatiSolver {
   /// solve(). The result's inertia and status are the last factorization's; with no factorization
   /// before (or another horizon), the status is InvalidInput and nothing is solved.
   RiccatiInfo resolve(const StagedQp& qp, StagedSolution& out, int refinement_steps = 1, double residual_ratio = 0.0);
+  /// Factors the QP's matrices and keeps the factors for resolve(), solving nothing: the status and the
+  /// inertia, for an inertia test before a solve (an interior point's matrix that needs a larger
+  /// regularization is never solved).
+  RiccatiInfo factorize(const StagedQp& qp);
 
  private:
   /// The vectors of a QP (q, r, b, e per stage; q and e at the end), the QP's own or a residual's.
