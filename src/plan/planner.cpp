@@ -262,12 +262,6 @@ InteriorPointResult riccati_attempt(const PlannerSettings& settings, const OcpMo
   return solve_interior_point(model, bounds, layout, z0, ips);
 }
 
-/// One mesh's NLP: quadjoule's interior point where asked for, IPOPT otherwise or when it does not
-/// converge. A warm mesh that the interior point does not solve from the final barrier is tried once
-/// more from IPOPT's warm barrier before IPOPT gets it (docs/solver.md: the steps there stay short when
-/// the interpolated point is far from the new mesh's answer; IPOPT cost 1.9-6.8 s on those meshes).
-/// `used` receives "riccati", "riccati (retry)", "ipopt" or "ipopt (fallback)". The interior point stops
-/// at the stop flag and the mesh's time budget as IPOPT does, with no fallback.
 /// IPOPT's mesh solver, made when a mesh first needs it: the own solver's plans and re-plans mostly
 /// never do, and making it (IPOPT's application and options) cost about 1.6 ms a plan.
 class IpoptOnDemand {
@@ -284,6 +278,12 @@ class IpoptOnDemand {
   std::unique_ptr<IpoptMeshSolver> solver_;
 };
 
+/// One mesh's NLP: quadjoule's interior point where asked for, IPOPT otherwise or when it does not
+/// converge. A warm mesh that the interior point does not solve from the final barrier is tried once
+/// more from IPOPT's warm barrier before IPOPT gets it (docs/solver.md: the steps there stay short when
+/// the interpolated point is far from the new mesh's answer; IPOPT cost 1.9-6.8 s on those meshes).
+/// `used` receives "riccati", "riccati (retry)", "ipopt" or "ipopt (fallback)". The interior point stops
+/// at the stop flag and the mesh's time budget as IPOPT does, with no fallback.
 MeshSolve solve_mesh(const PlannerSettings& settings, IpoptOnDemand& ipopt, const OcpModel& model, const ProblemBounds& bounds,
                      const Layout& layout, const std::vector<double>& z0, const MeshSolveRequest& request, std::string& used) {
   used = "ipopt";
