@@ -272,6 +272,9 @@ class IpoptOnDemand {
     if (!solver_) solver_ = std::make_unique<IpoptMeshSolver>(settings_);
     return solver_->ready() ? solver_.get() : nullptr;
   }
+  /// Drops the solver and what its last solve kept (MUMPS's factors and workspace: 14 MB of survey_20's
+  /// heap through the own solver's later meshes); the next get() makes a new one.
+  void release() { solver_.reset(); }
 
  private:
   const PlannerSettings& settings_;
@@ -320,7 +323,9 @@ MeshSolve solve_mesh(const PlannerSettings& settings, IpoptOnDemand& ipopt, cons
     s.status = MeshSolveStatus::Failed;
     return s;
   }
-  return solver->solve(model, bounds, layout, z0, request);
+  MeshSolve s = solver->solve(model, bounds, layout, z0, request);
+  if (settings.solver == PlanSolver::Riccati) ipopt.release();  // a fallback: the own solver takes the next mesh
+  return s;
 }
 
 /// The plan's summary from the last solved mesh (the history's last entry with a mesh error).
