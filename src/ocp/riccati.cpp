@@ -321,13 +321,12 @@ void RiccatiSolver::solve_vectors(const StagedQp& qp, const Vectors& v, StagedSo
 }
 
 namespace {
+double max_abs(const VectorXd& v) { return v.size() > 0 ? v.cwiseAbs().maxCoeff() : 0.0; }
 double max_abs(const std::vector<VectorXd>& vs) {
   double m = 0.0;
-  for (const VectorXd& v : vs)
-    if (v.size() > 0) m = std::max(m, v.cwiseAbs().maxCoeff());
+  for (const VectorXd& v : vs) m = std::max(m, max_abs(v));
   return m;
 }
-double max_abs_of(const VectorXd& v) { return v.size() > 0 ? v.cwiseAbs().maxCoeff() : 0.0; }
 double max_abs(const StagedSolution& s) { return std::max({max_abs(s.x), max_abs(s.u), max_abs(s.lambda), max_abs(s.mu)}); }
 /// out += sign * delta, part by part.
 void add(StagedSolution& out, const StagedSolution& delta, double sign) {
@@ -378,11 +377,8 @@ RiccatiInfo RiccatiSolver::solve_factored(const StagedQp& qp, StagedSolution& ou
   StagedSolution& res = ws_.residual;
   StagedSolution& delta = ws_.delta;
   // The right-hand side's size for the ratio test (IPOPT's residual_ratio: |r| / (|x| + |rhs|)).
-  double rhs = 0.0;
-  if (residual_ratio > 0.0) {
-    for (int k = 0; k < K; ++k) rhs = std::max({rhs, max_abs_of(v.q[k]), max_abs_of(v.r[k]), max_abs_of(v.b[k]), max_abs_of(v.e[k])});
-    rhs = std::max({rhs, max_abs_of(v.qK), max_abs_of(v.eK)});
-  }
+  const double rhs =
+      residual_ratio > 0.0 ? std::max({max_abs(v.q), max_abs(v.r), max_abs(v.b), max_abs(v.e), max_abs(v.qK), max_abs(v.eK)}) : 0.0;
   for (int step = 0; step < refinement_steps; ++step) {
     kkt_residual(qp, out, res);
     info.residual = max_abs(res);

@@ -876,13 +876,12 @@ class InteriorPoint {
         lambda_plus_ = std::move(lambda_soc);
         return true;
       }
-      if (t.theta > 0.99 * theta_last) break;
+      if (k + 1 == max_soc || t.theta > 0.99 * theta_last) break;
       theta_last = t.theta;
       const double held = total_held_ ? a * c[rows_.total_time_row()] + held_total_residual(t.e.c) : 0.0;
       for (int r = 0; r < m_; ++r) c[r] = a * c[r] + t.e.c[r];
       if (total_held_) c[rows_.total_time_row()] = held;
       for (std::size_t r = 0; r < P; ++r) residual[r] = a * residual[r] + t.e.c[paths_.rows[r].row] - t.s[r];
-      paths_.ds = ds_keep;
     }
     paths_.ds = ds_keep;
     return false;

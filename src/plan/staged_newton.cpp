@@ -83,6 +83,15 @@ void unpack(const PackedHessian& p, NodeHessian& H) {
     for (int r = c; r <= nZ; ++r) H(r, c) = H(c, r) = p[at++];
 }
 
+/// out += FA Y, the end state's dependence on the interior states: sum_l tau T A_{N-1,l} Fx_l Y_l over the
+/// interior nodes l = 1..N-1 (`Fx` theirs, index l - 1), Y a map's or a vector's 16 rows a node.
+template <typename InY, typename Out>
+void add_end_dependence(const std::vector<Eigen::Matrix<double, nX, nX>>& Fx, double tauT, const MatrixXd& A, const InY& Y, Out&& out) {
+  const int n = static_cast<int>(Fx.size()) + 1;
+  for (int l = 1; l < n; ++l)
+    out.noalias() += (tauT * A(n - 1, l)) * (Fx[static_cast<std::size_t>(l - 1)] * Y.template middleRows<nX>(nX * (l - 1)));
+}
+
 /// What condensing interval k needs: its nodes' derivatives and the integral form's matrix.
 struct IntervalData {
   IntervalData(const IntervalLayout& layout, const MatrixXd& a, std::vector<NodeData>& buffer) : iv(layout), A(a), nodes(buffer) {}
@@ -428,8 +437,7 @@ void StagedNewton::linearize_interval(int k, const NewtonPoint& pt, Workspace& w
   MatrixXd& En = w.En;
   En.resize(nX, nxi);
   integral_row(d, n, En);
-  for (int l = 1; l < n; ++l)
-    En.noalias() += (map.tauT * d.A(n - 1, l)) * (map.Fx[static_cast<std::size_t>(l - 1)] * map.interior.middleRows(nX * (l - 1), nX));
+  add_end_dependence(map.Fx, map.tauT, map.A, map.interior, En);
   const bool next_phase = phase_end_[k];
   ocp::Stage& s = qp_.stages[k];
   s.A.setZero(nxs_, nxs_);
@@ -514,8 +522,7 @@ void StagedNewton::interval_vectors(int k, const NewtonPoint& pt, Workspace& w) 
   ocp::Stage& s = qp_.stages[k];
   s.b.setZero(nxs_);
   s.b.head(nX) = -chat.col(n - 1);
-  for (int l = 1; l < n; ++l)
-    s.b.head(nX).noalias() += (map.tauT * map.A(n - 1, l)) * (map.Fx[static_cast<std::size_t>(l - 1)] * map.interior0.segment<nX>(nX * (l - 1)));
+  add_end_dependence(map.Fx, map.tauT, map.A, map.interior0, s.b.head(nX));
   // The gradient over xi: sum_l K_l' (Hn_l k_l + g_l), k_l = (Y0_l, 0, 0), Hn_l = H0_l + diag(sn_l).
   VectorXd& h = w.h;
   h.setZero(nxi);
