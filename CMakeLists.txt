@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(quadjoule VERSION 0.10.8 DESCRIPTION "Least-energy quadrotor missions: plan, track, tune" LANGUAGES C CXX)
+project(quadjoule VERSION 0.10.9 DESCRIPTION "Least-energy quadrotor missions: plan, track, tune" LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

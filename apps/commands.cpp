@@ -171,8 +171,10 @@ bool events_refused(const std::optional<Mission>& mission, const Params& params,
 }
 
 std::string deviation_line(const TrackMetrics& m) {
-  return fmt::format("maximum deviation from the plan: {:.3f} m at t = {:.3f} s (limit {:g} m)", m.max_deviation, m.max_deviation_time,
-                     m.deviation_limit);
+  std::string s = fmt::format("maximum deviation from the plan: {:.3f} m at t = {:.3f} s (limit {:g} m)", m.max_deviation,
+                              m.max_deviation_time, m.deviation_limit);
+  if (m.wind_peak > 0.0) s += fmt::format("; fastest wind met {:.1f} m/s", m.wind_peak);
+  return s;
 }
 
 void warn_deviation(const TrackMetrics& m, const char* command) {

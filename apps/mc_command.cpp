@@ -187,7 +187,8 @@ nlohmann::json mc_settings_json(const McJob& job, int mpi_ranks) {
 void print_mc_summary(const McResult& r, const nlohmann::json& j, const std::filesystem::path& dir) {
   std::cout << fmt::format("mc: {} runs, {} failures, {} divergences, {} with a recovery ({:.1f} s)\n", r.run_count(), r.failures,
                            r.divergences, r.recovered, r.wall_time);
-  for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "max_deviation_m", "completion_time_s", "energy_J", "estimation_rms_position_error_m", "estimation_nis_mean"})
+  for (const char* key : {"rms_pos_err_m", "max_pos_err_m", "max_deviation_m", "completion_time_s", "energy_J", "wind_peak_mps",
+                          "estimation_rms_position_error_m", "estimation_nis_mean"})
     if (j.contains(key))
       std::cout << fmt::format("  {:<18} p50 {:10.4f}  p95 {:10.4f}  max {:10.4f}\n", key, j[key]["p50"].get<double>(),
                                j[key]["p95"].get<double>(), j[key]["max"].get<double>());

@@ -646,6 +646,39 @@ TEST(MaxDeviation, MonteCarloCountsAndPercentilesAreThoseOfTheRunsTable) {
   EXPECT_NE(r.output.find("max deviation from the plan:"), std::string::npos) << r.output;
 }
 
+// The fastest wind each flight met (TrackMetrics::wind_peak, mc.csv's wind_peak_mps): in a steady wind
+// alone it is that wind's speed; moderate turbulence adds to it in every run, and mc.json's percentiles
+// are those of the runs.
+TEST(WindPeak, IsTheSteadyWindsSpeedAloneAndTurbulenceRaisesItInEveryRun) {
+  const PlanResult& plan = qjtest::default_mission_plan_1e5();
+  ASSERT_TRUE(succeeded(plan.info.status));
+  McSettings s;
+  s.runs = 6;
+  s.wind_speed = 3.0;
+  s.seed = 11;
+  std::atomic<bool> stop{false};
+  const McResult steady = monte_carlo(Params{}, default_preset(), plan.trajectory, plan.info.energy, s, {}, stop);
+  ASSERT_EQ(steady.runs.size(), 6u);
+  for (const McRun& r : steady.runs) EXPECT_NEAR(r.metrics.wind_peak, 3.0, 1e-12);
+  s.turbulence = Turbulence::Moderate;
+  const McResult gusty = monte_carlo(Params{}, default_preset(), plan.trajectory, plan.info.energy, s, {}, stop);
+  ASSERT_EQ(gusty.runs.size(), 6u);
+  std::vector<double> peaks;
+  for (const McRun& r : gusty.runs) {
+    EXPECT_GT(r.metrics.wind_peak, 3.0 + 0.5) << "run " << r.index;
+    peaks.push_back(r.metrics.wind_peak);
+  }
+  std::sort(peaks.begin(), peaks.end());
+  const nlohmann::json j = gusty.summary();
+  EXPECT_EQ(j.at("wind_peak_mps").at("max").get<double>(), peaks.back());
+  EXPECT_EQ(j.at("wind_peak_mps").at("p50").get<double>(), nearest_rank(peaks, 0.5));
+  const Table t = gusty.table();
+  std::size_t c = 0;
+  while (c < t.columns().size() && t.columns()[c] != "wind_peak_mps") ++c;
+  ASSERT_LT(c, t.columns().size());
+  for (std::size_t i = 0; i < t.rows(); ++i) EXPECT_EQ(t.at(i, c), gusty.runs[i].metrics.wind_peak);
+}
+
 TEST(Recovery, EntersFarOffHoldsThePlansClockAndRejoinsWithoutAJump) {
   const PlanResult& plan = qjtest::default_mission_plan();
   for (const bool resume : {true, false}) {

@@ -58,6 +58,7 @@ nlohmann::json TrackMetrics::to_json() const {
   j["max_pos_err_m"] = max_pos_err;
   j["rms_pos_err_all_m"] = rms_pos_err_all;
   j["max_pos_err_all_m"] = max_pos_err_all;
+  j["wind_peak_mps"] = wind_peak;
   j["max_deviation"] = {{"distance_m", max_deviation}, {"t_s", max_deviation_time}, {"limit_m", deviation_limit},
                         {"exceeded", deviation_exceeded()}};
   j["energy_J"] = energy;

@@ -22,7 +22,8 @@ FlightVehicle::FlightVehicle(const Params& plant_params, const Vec3& plan_wind, 
       wind_now_(plan_wind + (wind ? wind->steady : Vec3::Zero())),
       aero_(!plant_params.aero.none()),
       dt_(plant_dt),
-      tf_(plan_duration) {
+      tf_(plan_duration),
+      peak_wind_(wind_now_.norm()) {
   // Dryden's longitudinal axis is the mean wind's: the plan's and the simulator's together.
   if (wind) wind_.emplace(*wind, plan_wind);
   plant_.set_command_period(command_period);
@@ -199,6 +200,7 @@ TrackMetrics FlightMeasures::finish(long steps, double Ts, const FlightVehicle& 
   M.flight_time = static_cast<double>(steps) * Ts;
   M.energy = vehicle.energy_within_plan();
   M.energy_to_completion = vehicle.energy();
+  M.wind_peak = vehicle.peak_wind();
   if (M.completion_time < 0.0) M.energy_at_completion = M.energy_to_completion;
   M.rms_pos_err = n_in_ ? std::sqrt(sum_sq_ / n_in_) : 0.0;
   M.rms_pos_err_all = n_all_ ? std::sqrt(sum_sq_all_ / n_all_) : 0.0;

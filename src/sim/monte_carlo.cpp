@@ -142,6 +142,7 @@ void McTally::add(const McRun& r) {
   rms_.push_back(r.metrics.rms_pos_err);
   maxerr_.push_back(r.metrics.max_pos_err);
   deviation_.push_back(r.metrics.max_deviation);
+  wind_peak_.push_back(r.metrics.wind_peak);
   for (int i = 0; i < 3; ++i) deviation_over[i] += r.metrics.max_deviation > kDeviationLevels[i] ? 1 : 0;
   deviation_exceeded += r.metrics.deviation_exceeded() ? 1 : 0;
   deviation_limit_ = r.metrics.deviation_limit;
@@ -186,6 +187,7 @@ nlohmann::json McTally::summary(double wall_time) const {
                              {"limit_m", deviation_limit_}, {"over_limit", deviation_exceeded}};
   j["completion_time_s"] = percentiles(completion_);
   j["energy_J"] = percentiles(energy_);
+  j["wind_peak_mps"] = percentiles(wind_peak_);
   if (!est_.empty()) {
     j["estimation_rms_position_error_m"] = percentiles(est_);
     j["estimation_nis_mean"] = percentiles(nis_);
@@ -210,7 +212,8 @@ nlohmann::json McTally::summary(double wall_time) const {
 std::vector<std::string> mc_columns(bool replan) {
   std::vector<std::string> columns = {"run", "seed", "wind_direction_rad", "completed", "diverged", "completion_time_s", "rms_pos_err_m",
                                       "max_pos_err_m", "energy_J", "saturation_fraction", "qp_failures", "est_rms_pos_err_m", "nis_mean",
-                                      "recovery_entries", "recovery_time_s", "max_deviation_m", "max_deviation_t_s"};
+                                      "recovery_entries", "recovery_time_s", "max_deviation_m", "max_deviation_t_s",
+                                      "wind_peak_mps"};
   // Re-planning runs (mc --replan) carry their re-plans and the plan made once as extra columns.
   if (replan)
     columns.insert(columns.end(), {"energy_at_completion_J", "replans_requested", "replans_switched", "replans_dropped",
@@ -224,7 +227,8 @@ std::vector<double> mc_row(const McRun& r) {
                              r.metrics.diverged ? 1.0 : 0.0, r.metrics.completion_time, r.metrics.rms_pos_err, r.metrics.max_pos_err,
                              r.metrics.energy, r.metrics.saturation_fraction, double(r.metrics.qp_failures),
                              r.metrics.estimation.rms_position_error, r.metrics.estimation.nis_mean, double(r.metrics.recovery_entries),
-                             r.metrics.recovery_time, r.metrics.max_deviation, r.metrics.max_deviation_time};
+                             r.metrics.recovery_time, r.metrics.max_deviation, r.metrics.max_deviation_time,
+                             r.metrics.wind_peak};
   if (r.replan) {
     const McReplanStats& x = *r.replan;
     const double lmax = x.latencies.empty() ? 0.0 : *std::max_element(x.latencies.begin(), x.latencies.end());

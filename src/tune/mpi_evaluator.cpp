@@ -138,8 +138,8 @@ McResult MpiSession::monte_carlo(const Params& params, const ControllerSettings&
   stopped_ = true;  // no serve() loop to end
   settings.rank = rank_;
   settings.ranks = size_;
-  // Each run as 19 doubles: what the table and the summary read. This rank's runs go straight into them.
-  constexpr int kRunLength = 19;
+  // Each run as 20 doubles: what the table and the summary read. This rank's runs go straight into them.
+  constexpr int kRunLength = 20;
   std::vector<double> local;
   const std::function<void(const McRun&)> on_run = std::move(settings.on_run);
   const bool keep_runs = settings.keep_runs;
@@ -149,7 +149,8 @@ McResult MpiSession::monte_carlo(const Params& params, const ControllerSettings&
     for (const double v : {double(r.index), double(r.seed), r.wind_direction, m.completion_time, m.flight_time, m.rms_pos_err,
                            m.max_pos_err, m.energy, m.saturation_fraction, double(m.qp_failures), m.diverged ? 1.0 : 0.0,
                            m.estimation.used ? 1.0 : 0.0, m.estimation.rms_position_error, m.estimation.nis_mean,
-                           double(m.recovery_entries), m.recovery_time, m.max_deviation, m.max_deviation_time, m.deviation_limit})
+                           double(m.recovery_entries), m.recovery_time, m.max_deviation, m.max_deviation_time, m.deviation_limit,
+                           m.wind_peak})
       local.push_back(v);
   };
   McResult mine = quadjoule::monte_carlo(params, controller, plan, energy_plan, settings,
@@ -201,6 +202,7 @@ McResult MpiSession::monte_carlo(const Params& params, const ControllerSettings&
     m.max_deviation = a[16];
     m.max_deviation_time = a[17];
     m.deviation_limit = a[18];
+    m.wind_peak = a[19];
     m.recovery_time = a[15];
     res.record(r, on_run, keep_runs);
   }

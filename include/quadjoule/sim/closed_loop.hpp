@@ -72,6 +72,9 @@ struct TrackMetrics {
   double arrival_time = -1.0;        ///< s
   double energy_at_arrival = 0.0;    ///< drawn until the arrival time (0 if it never arrived) [J]
   double energy_plan = 0.0;          ///< E* [J]
+  /// The fastest wind the vehicle met over the flight, steady wind, turbulence and gusts together [m/s]:
+  /// what a flight that strays from its plan was up against (docs/robustness.md).
+  double wind_peak = 0.0;
   double saturation_fraction = 0.0;  ///< share of control steps with a rotor at its bound
   bool diverged = false;
   int recovery_entries = 0;          ///< times the controller's recovery mode took over

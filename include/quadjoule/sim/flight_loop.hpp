@@ -47,6 +47,8 @@ class FlightVehicle {
   [[nodiscard]] const Params& params() const { return params_; }
   [[nodiscard]] double energy() const { return energy_; }                  ///< whole flight so far [J]
   [[nodiscard]] double energy_within_plan() const { return energy_plan_; } ///< over [0, plan duration] [J]
+  /// The fastest air the vehicle met: the largest |wind| over the plant steps so far [m/s].
+  [[nodiscard]] double peak_wind() const { return peak_wind_; }
 
  private:
   Params params_;
@@ -58,6 +60,7 @@ class FlightVehicle {
   bool aero_;
   double dt_, tf_;
   double energy_ = 0.0, energy_plan_ = 0.0;
+  double peak_wind_ = 0.0;
 };
 
 /// What the controller measures: the true state, or with sensors the error-state Kalman filter's estimate
@@ -191,7 +194,10 @@ void FlightVehicle::hold(const Vec4& rotor_speed_cmd, double t, long substeps, I
     const double tj = t + static_cast<double>(j) * dt_;
     if (wind_ || aero_) {
       const Vec3 v = inertial_velocity(x_);
-      if (wind_) wind_now_ = plan_wind_ + wind_->step(tj, dt_, x_(ps::z), (v - wind_now_).norm());
+      if (wind_) {
+        wind_now_ = plan_wind_ + wind_->step(tj, dt_, x_(ps::z), (v - wind_now_).norm());
+        peak_wind_ = std::max(peak_wind_, wind_now_.norm());
+      }
       in_.force = aero_force(params_.aero, v, wind_now_);
     }
     const double e = plant_.step(x_, in_, dt_);

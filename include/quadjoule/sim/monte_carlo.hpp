@@ -85,7 +85,7 @@ class McTally {
   [[nodiscard]] nlohmann::json summary(double wall_time) const;
 
  private:
-  std::vector<double> rms_, completion_, energy_, maxerr_, deviation_, est_, nis_;
+  std::vector<double> rms_, completion_, energy_, maxerr_, deviation_, est_, nis_, wind_peak_;
   double deviation_limit_ = 1.0;  ///< m, of the last run added
   bool replan_ = false;
   int requested_ = 0, switched_ = 0, failed_ = 0, late_ = 0, dropped_ = 0, once_failures_ = 0, once_divergences_ = 0;
