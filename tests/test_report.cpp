@@ -219,16 +219,18 @@ TEST(Report, TunerConvergenceGetsItsFigure) {
   EXPECT_NE(slurp(dir.path / "report" / "index.html").find("best_objective"), std::string::npos);
 }
 
-TEST(Report, MonteCarloGetsItsHistograms) {
+TEST(Report, MonteCarloGetsItsHistogramsAndTheDeviationAgainstTheWind) {
   qjtest::ScratchDir dir("report-mc");
   std::filesystem::path mc;
   ASSERT_NO_FATAL_FAILURE(fly_monte_carlo(dir.path, mc));
   const auto rep = qjtest::run_quadjoule("report " + mc.string());
   ASSERT_EQ(rep.exit_code, 0) << rep.output;
-  const std::string png = slurp(mc / "report" / "mc_histograms.png");
-  ASSERT_GT(png.size(), 1000u);
-  EXPECT_EQ(be32(png, 16), static_cast<unsigned>(quadjoule::kFigureWidth));
-  EXPECT_NE(slurp(mc / "report" / "index.html").find("src='mc_histograms.png'"), std::string::npos);
+  for (const char* fig : {"mc_histograms", "mc_deviation_wind"}) {
+    const std::string png = slurp(mc / "report" / (std::string(fig) + ".png"));
+    ASSERT_GT(png.size(), 1000u) << fig;
+    EXPECT_EQ(be32(png, 16), static_cast<unsigned>(quadjoule::kFigureWidth)) << fig;
+    EXPECT_NE(slurp(mc / "report" / "index.html").find("src='" + std::string(fig) + ".png'"), std::string::npos) << fig;
+  }
 }
 
 TEST(Report, TheCompletionHistogramCountsEveryCompletedRunOnce) {

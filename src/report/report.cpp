@@ -410,6 +410,21 @@ std::vector<Figure> mc_histogram_figure(const Inputs& in) {
   figs.push_back({"mc_histograms", deviation ? "Monte Carlo: RMS position error, completion time (runs that never completed left out), energy, maximum deviation"
                                              : "Monte Carlo: RMS position error, completion time (runs that never completed left out) and energy",
                   body + "unset multiplot\n"});
+  // Each run's maximum deviation against the fastest wind it met, where mc.csv has both: which winds the
+  // plan and the cascade hold, the runs that needed the recovery apart.
+  if (deviation && column("wind_peak_mps") < t.columns().size() && column("recovery_entries") < t.columns().size())
+    figs.push_back({"mc_deviation_wind", "Monte Carlo: each run's maximum deviation from the plan against the fastest wind it met (dashed: 0.25, 0.5, 1 m)",
+                    fmt::format("set xlabel 'fastest wind met [m/s]'\nset ylabel 'maximum deviation from the plan [m]'\nset logscale y\n"
+                                "set key top left\n"
+                                "set arrow 10 from graph 0, first 0.25 to graph 1, first 0.25 nohead dt 2 lc rgb '#d62728'\n"
+                                "set arrow 11 from graph 0, first 0.5 to graph 1, first 0.5 nohead dt 2 lc rgb '#d62728'\n"
+                                "set arrow 12 from graph 0, first 1 to graph 1, first 1 nohead dt 2 lc rgb '#d62728'\n"
+                                "plot {0} using \"wind_peak_mps\":(column(\"recovery_entries\") > 0 ? NaN : column(\"max_deviation_m\")) "
+                                "with points pt 7 ps 0.5 lc rgb '#1f77b4' title 'runs', \\\n"
+                                "     {0} using \"wind_peak_mps\":(column(\"recovery_entries\") > 0 ? column(\"max_deviation_m\") : NaN) "
+                                "with points pt 6 ps 0.8 lc rgb '#d62728' title 'runs that needed the recovery'\n"
+                                "unset arrow 10\nunset arrow 11\nunset arrow 12\nunset logscale y\n",
+                                q(in.mc_csv))});
   return figs;
 }
 
