@@ -803,7 +803,7 @@ TEST(RegressionReplan, ARecoveryEndsInAReplanFromTheHover) {
   // mode altogether), the recovery's tilt bound at 0.6 rad throughout, and the late wind trigger.
   qjtest::ScratchDir dir("replan-recovery");
   const std::string flags = kTightSettleTestShortCutoff + " --controller " +
-                            dir.file("unslewed.yaml", qjtest::kWithoutSlewBoundOrStagedRecoveryTilt);
+                            dir.file("unslewed.yaml", qjtest::kWithoutSlewBoundOrStagedRecoveryTilt + qjtest::kLinearWhilePlanFlown);
   const qjtest::Replay on = replanning_replay(1616, 65, dir.path / "on", flags + " --replan-after-recovery");
   ASSERT_EQ(on.exit_code, 0) << on.output;
   EXPECT_EQ(on.outcome(), "completed") << on.output;
@@ -828,7 +828,7 @@ TEST(RegressionReplan, ARecoveryEndsInAReplanFromTheHover) {
 TEST(RegressionReplan, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   qjtest::ScratchDir dir("replan-staged-tilt");
   const std::string flags = kTightSettleTestShortCutoff + " --replan-predict-plan-change --replan-start-error 0 --controller ";
-  const qjtest::Replay staged = replanning_replay(1717, 577, dir.path / "staged", flags + dir.file("staged.yaml", qjtest::kWithoutHoverLimits));
+  const qjtest::Replay staged = replanning_replay(1717, 577, dir.path / "staged", flags + dir.file("staged.yaml", qjtest::kWithoutHoverLimits + qjtest::kLinearWhilePlanFlown));
   ASSERT_EQ(staged.exit_code, 0) << staged.output;
   EXPECT_EQ(staged.outcome(), "completed") << staged.output;
   EXPECT_EQ(staged.recovery_entries(), 1) << staged.output;
@@ -836,7 +836,7 @@ TEST(RegressionReplan, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
   ASSERT_EQ(defaults.exit_code, 0) << defaults.output;
   EXPECT_EQ(defaults.outcome(), "completed") << defaults.output;
   const qjtest::Replay loose = replanning_replay(1717, 577, dir.path / "loose",
-                                                 flags + dir.file("loose.yaml", qjtest::kWithoutHoverLimits + "recovery: {tilt_limit: 0.9}\n"));
+                                                 flags + dir.file("loose.yaml", qjtest::kWithoutHoverLimits + qjtest::kLinearWhilePlanFlown + "recovery: {tilt_limit: 0.9}\n"));
   EXPECT_EQ(loose.outcome(), "diverged") << loose.output;
 }
 
@@ -852,7 +852,7 @@ TEST(RegressionReplan, TheRecoverysTiltBoundIsTightWhileItLevelsTheVehicle) {
 TEST(RegressionReplan, AReplanThatMissesItsStartIsDropped) {
   EXPECT_EQ(ReplanSettings{}.start_speed_error_max, 1.0);
   qjtest::ScratchDir dir("replan-start-error");
-  const std::string kOld = kTightSettleTestShortCutoff + " --replan-predict-plan-change";
+  const std::string kOld = kTightSettleTestShortCutoff + " --replan-predict-plan-change --controller " + dir.file("linear.yaml", qjtest::kLinearWhilePlanFlown);
   const qjtest::Replay kept = replanning_replay(1818, 930, dir.path / "kept", kOld);
   ASSERT_EQ(kept.exit_code, 0) << kept.output;
   EXPECT_EQ(kept.outcome(), "completed") << kept.output;
@@ -887,7 +887,8 @@ TEST(RegressionReplan, NoReplanReshapesTheFinalFlip) {
   const double once = defaults.completion_time_once();
   ASSERT_GT(once, 0.0) << defaults.output;
   EXPECT_LT(defaults.completion_time(), once) << defaults.output;
-  const qjtest::Replay late = replanning_replay(1616, 187, dir.path / "late", kTightSettleTestShortCutoff + " --replan-predict-plan-change");
+  const qjtest::Replay late = replanning_replay(1616, 187, dir.path / "late", kTightSettleTestShortCutoff + " --replan-predict-plan-change --controller " +
+                                                                                    dir.file("linear.yaml", qjtest::kLinearWhilePlanFlown));
   ASSERT_EQ(late.exit_code, 0) << late.output;
   EXPECT_EQ(late.recovery_entries(), 1) << late.output;
   EXPECT_GT(late.completion_time(), once + 3.0) << late.output;

@@ -421,7 +421,7 @@ TEST(RegressionThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery)
   // blend) and never completes. With the default 7 % headroom it completes without one
   // (docs/robustness.md).
   qjtest::ScratchDir dir("thrust-headroom");
-  const std::string unslewed = qjtest::kWithoutSlewBoundOrStagedRecoveryTilt;
+  const std::string unslewed = qjtest::kWithoutSlewBoundOrStagedRecoveryTilt + qjtest::kLinearWhilePlanFlown;
   const qjtest::Replay with = qjtest::replay_unknown_wind_run(1616, 6, dir.path / "with", " --controller " + dir.file("unslewed.yaml", unslewed));
   ASSERT_EQ(with.exit_code, 0) << with.output;
   EXPECT_EQ(with.outcome(), "completed") << with.output;
@@ -432,7 +432,7 @@ TEST(RegressionThrustHeadroom, ARunTheFullCollectiveLostIsFlownWithoutARecovery)
   EXPECT_EQ(without.recovery_entries(), 2) << without.output;
   // With the slew bound (the default) the flight completes without a recovery even on the full collective
   // range: the gust's roll and pitch demand no longer outruns the rotors.
-  const qjtest::Replay slewed = qjtest::replay_unknown_wind_run(1616, 6, dir.path / "slewed", " --controller " + dir.file("slewed.yaml", "thrust_headroom: 0\n"));
+  const qjtest::Replay slewed = qjtest::replay_unknown_wind_run(1616, 6, dir.path / "slewed", " --controller " + dir.file("slewed.yaml", "thrust_headroom: 0\n" + qjtest::kLinearWhilePlanFlown));
   EXPECT_EQ(slewed.outcome(), "completed") << slewed.output;
   EXPECT_EQ(slewed.recovery_entries(), 0) << slewed.output;
 }
@@ -523,6 +523,32 @@ TEST(HoverLimits, InTheUnknownWindCaseFewerFlightsEnterTheRecoveryWithThem) {
   EXPECT_GT(without.count("runs_with_recovery"), 3 * with.count("runs_with_recovery")) << with.output << without.output;
 }
 
+// A steady 10 m/s wind unknown to the plan, on the drag model, with a 10 m/s margin (seed 7373, 30 runs, no
+// turbulence): with the linear position loop the roll and pitch correction swings from one side to the
+// other at the slew bound and grows, and 10 flights stray more than 1 m from their plan; with the
+// square-root law while the plan is flown (plan_jerk_max, the default) none does, and fewer need the
+// recovery (docs/robustness.md).
+TEST(PlanJerk, InASteadyTenMetrePerSecondWindNoFlightStraysAMetreWithTheShapedLaw) {
+  qjtest::ScratchDir dir("plan-jerk");
+  const std::string drag = std::string(QUADJOULE_SOURCE_DIR) + "/presets/drag_model.yaml";
+  const std::string mission = dir.file("mission.yaml", "goal: [10, 25, 15]\nuncertainty: {wind: 10}\n");
+  const auto plan = dir.path / "plan";
+  ASSERT_EQ(qjtest::run_quadjoule("plan --params " + drag + " --mission " + mission + " --tolerance 1e-4 --out " + plan.string()).exit_code, 0);
+  const auto fly = [&](const std::string& name, const std::string& controller) {
+    const auto out = dir.path / name;
+    const auto r = qjtest::run_quadjoule("mc -n 30 --plan " + plan.string() + " --params " + drag + " --wind 10 --sensors --seed 7373" +
+                                         controller + " --out " + out.string());
+    EXPECT_EQ(r.exit_code, 0) << r.output;
+    return qjtest::read_json(out / "mc.json");
+  };
+  const nlohmann::json shaped = fly("shaped", "");
+  const nlohmann::json linear = fly("linear", " --controller " + dir.file("linear.yaml", "plan_jerk_max: 0\n"));
+  EXPECT_EQ(shaped.at("max_deviation_over").at("1_m").get<int>(), 0) << shaped.dump();
+  EXPECT_GE(linear.at("max_deviation_over").at("1_m").get<int>(), 5) << linear.dump();
+  EXPECT_EQ(shaped.at("divergences").get<int>(), 0);
+  EXPECT_LT(shaped.at("runs_with_recovery").get<int>(), linear.at("runs_with_recovery").get<int>());
+}
+
 TEST(RegressionHoverLimits, TheFlightsLostAtThePlansEndWithoutThemComplete) {
   // Flights of the 5 m/s unknown-wind case (plan made once) lost at the plan's end:
   // - seed 1818 run 345 and seed 2020 run 592, lost without the hover limits (kWithoutHoverLimits). Each
@@ -534,8 +560,8 @@ TEST(RegressionHoverLimits, TheFlightsLostAtThePlansEndWithoutThemComplete) {
   // With both hover limits (offset_rate_hover_max 4 rad/s, hover_tilt_limit 0.9 rad; the defaults) all
   // three complete (docs/robustness.md).
   qjtest::ScratchDir dir("hover-limit");
-  const std::string without_limits = dir.file("without_hover_limits.yaml", qjtest::kWithoutHoverLimits);
-  const std::string rate_only = dir.file("rate_only.yaml", "hover_tilt_limit: 0\nhover_jerk_max: 0\n");
+  const std::string without_limits = dir.file("without_hover_limits.yaml", qjtest::kWithoutHoverLimits + qjtest::kLinearWhilePlanFlown);
+  const std::string rate_only = dir.file("rate_only.yaml", "hover_tilt_limit: 0\nhover_jerk_max: 0\n" + qjtest::kLinearWhilePlanFlown);
   for (const auto& [seed, run, lost_with] : {std::tuple{1818, 345, without_limits}, std::tuple{2020, 592, without_limits},
                                             std::tuple{2525, 694, rate_only}}) {
     const qjtest::Replay limited = qjtest::replay_unknown_wind_run(seed, run, dir.path / "limited");
@@ -601,8 +627,8 @@ TEST(RegressionHoverLimits, WithTheShapedHoverLoopTheHoverAtTheGoalDoesNotSwingA
       if (csv.at(i, t_col) >= tf + 1.0) swing = std::max(swing, std::abs(csv.at(i, phi_col)));
     return std::pair{completion, swing};
   };
-  const auto [shaped_done, shaped_swing] = fly("shaped", "");
-  const auto [linear_done, linear_swing] = fly("linear", dir.file("linear.yaml", "hover_jerk_max: 0\n"));
+  const auto [shaped_done, shaped_swing] = fly("shaped", dir.file("shaped.yaml", qjtest::kLinearWhilePlanFlown));
+  const auto [linear_done, linear_swing] = fly("linear", dir.file("linear.yaml", "hover_jerk_max: 0\n" + qjtest::kLinearWhilePlanFlown));
   EXPECT_GT(linear_swing, 0.85) << "rad: the linear hover loop still swings at the bound a second past the end";
   EXPECT_GT(linear_done, 7.5) << "s";
   EXPECT_LT(shaped_swing, 0.3) << "rad";

@@ -109,6 +109,11 @@ inline const std::string kWithoutSlewBoundOrStagedRecoveryTilt = "offset_rate_ma
 /// (offset_rate_hover_max 0), no tilt bound (hover_tilt_limit 0), linear instead of square-root shaped
 /// (hover_jerk_max 0).
 inline const std::string kWithoutHoverLimits = "offset_rate_hover_max: 0\nhover_tilt_limit: 0\nhover_jerk_max: 0\n";
+/// The position loop linear while the plan is flown (plan_jerk_max 0), as it was when the single runs the
+/// regression tests replay were found: with the square-root law (the default) most of them no longer
+/// meet what they pin (the gust's swing, the recovery, the lost flip), so each flies that cascade to pin
+/// its own mechanism.
+inline const std::string kLinearWhilePlanFlown = "plan_jerk_max: 0\n";
 
 /// A fresh empty directory under the system temp dir, removed at scope exit.
 struct ScratchDir {

@@ -38,6 +38,7 @@ ControllerSettings seed_preset() {
   s.offset_rate_max = 0.0;
   s.hover_tilt_limit = 0.0;
   s.hover_jerk_max = 0.0;
+  s.plan_jerk_max = 0.0;
   s.warm_start = true;
   s.recovery.enabled = false;
   return s;
@@ -264,7 +265,10 @@ Vec3 Controller::position_demand(const Measurement& m, bool recovering, bool pas
   // The hover at the goal: the horizontal feedback kd (v_cmd - v), v_cmd = v_ref + (kp / kd) e, grows
   // with the square root of the velocity error beyond a linear region, so that as the error closes the
   // demand falls no faster than the tilt's slew bound can follow.
-  if (past_end && s.hover_jerk_max > 0.0) cascade::square_root_hover_law(virtual_input_, s.hover_jerk_max, 0.5 * (kd(0) + kd(1)));
+  // While the plan is flown the same law (plan_jerk_max) keeps a large error's demand within what the
+  // slew-bounded correction can follow and take back; the recovery has its own poles and tilt bound.
+  const double jerk = past_end ? s.hover_jerk_max : recovering ? 0.0 : s.plan_jerk_max;
+  if (jerk > 0.0) cascade::square_root_hover_law(virtual_input_, jerk, 0.5 * (kd(0) + kd(1)));
   if (s.position_integral_gain > 0.0) {
     if (!recovering) error_integral_ += e * (s.Ts * s.outer_every);  // held while recovering
     virtual_input_ += s.position_integral_gain * error_integral_;

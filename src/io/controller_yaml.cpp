@@ -62,9 +62,11 @@ ControllerSettings read(const YAML::Node& root, const std::string& origin, Contr
   // 0 (linear) or at least 10: the square-root law's demand falls with sqrt(jerk), so a small bound is
   // almost no feedback at all (in the 5 m/s unknown-wind case, 200 flights: 1 m/s^3 left 111 never
   // completed, 5 left 8; 10 and above fly as the default 40).
-  top.number("hover_jerk_max", s.hover_jerk_max, [](double v) {
+  const auto jerk_bound = [](double v) {
     return v == 0.0 || (v >= 10.0 && v <= 10000.0) ? std::string() : std::string("must be 0 (linear) or in [10, 10000]");
-  });
+  };
+  top.number("hover_jerk_max", s.hover_jerk_max, jerk_bound);
+  top.number("plan_jerk_max", s.plan_jerk_max, jerk_bound);
   top.integer("qp_max_iterations", s.qp_max_iterations, 0, 100000);
   top.boolean("warm_start", s.warm_start);
   if (auto rm = top.map("recovery")) {
@@ -136,6 +138,7 @@ std::string controller_to_yaml(const ControllerSettings& s) {
   out += fmt::format("offset_rate_hover_max: {:.10g} # [rad/s] the bound past the plan's end grows up to this, 0 = no limit\n", s.offset_rate_hover_max);
   out += fmt::format("hover_tilt_limit: {:.10g}      # [rad] bound on the tilt reference past the plan's end (the hover at the goal), 0 = none\n", s.hover_tilt_limit);
   out += fmt::format("hover_jerk_max: {:.10g}      # [m/s^3] square-root shaping of the horizontal feedback past the plan's end, 0 = linear\n", s.hover_jerk_max);
+  out += fmt::format("plan_jerk_max: {:.10g}       # [m/s^3] the same while the plan is flown, 0 = linear\n", s.plan_jerk_max);
   out += fmt::format("qp_max_iterations: {}\n", s.qp_max_iterations);
   out += fmt::format("warm_start: {}\n", s.warm_start);
   const RecoverySettings& r = s.recovery;

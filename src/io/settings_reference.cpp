@@ -138,6 +138,7 @@ std::vector<YamlSpec> controller_specs() {
       {"offset_rate_hover_max", "rad/s", "[0, 1000]", A, "the bound past the plan's end grows up to this; 0: no limit"},
       {"hover_tilt_limit", "rad", "[0, 1.2]", A, "bound on the tilt reference past the plan's end (the hover at the goal); 0: none"},
       {"hover_jerk_max", "m/s^3", "0 or [10, 10000]", A, "square-root shaping of the horizontal feedback past the plan's end; 0: linear (below 10 the hover is lost in wind)"},
+      {"plan_jerk_max", "m/s^3", "0 or [10, 10000]", A, "the same shaping while the plan is flown, so that a large error's demand stays within what the slew bound follows; 0: linear"},
       {"qp_max_iterations", "-", "[0, 100000]", A, "iteration cap of the MPC's QP; 0: the solver's default"},
       {"warm_start", "-", kBool, A, "warm-start the QP from the last active set"},
       {"recovery.enabled", "-", kBool, B, "recovery mode: level the vehicle and hold a hover when the attitude or navigation is lost"},

@@ -9,7 +9,7 @@
 namespace quadjoule {
 
 namespace {
-constexpr int kSettingsLength = 36;  // 35 settings, then the scenario count
+constexpr int kSettingsLength = 37;  // 36 settings, then the scenario count
 constexpr int kScoreLength = 7;
 
 std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
@@ -33,7 +33,8 @@ std::array<double, kSettingsLength> pack(const ControllerSettings& s) {
   a[i++] = s.offset_rate_hover_max;
   a[i++] = s.hover_tilt_limit;
   a[i++] = s.hover_jerk_max;
-  static_assert(35 < kSettingsLength);
+  a[i++] = s.plan_jerk_max;
+  static_assert(36 < kSettingsLength);
   return a;  // the last slot carries the scenario count
 }
 
@@ -59,6 +60,7 @@ ControllerSettings unpack(const std::array<double, kSettingsLength>& a) {
   s.offset_rate_hover_max = a[i++];
   s.hover_tilt_limit = a[i++];
   s.hover_jerk_max = a[i++];
+  s.plan_jerk_max = a[i++];
   return s;
 }
 

@@ -113,6 +113,12 @@ struct ControllerSettings {
   /// rate-limited tilt. Smaller: a softer hover that settles more slowly in turbulence. 0: linear (the seed
   /// preset).
   double hover_jerk_max = 40.0;
+  /// The same square-root shaping while the plan is flown [m/s^3] (0: linear, the seed preset). A demand
+  /// the slew bound cannot follow then no longer swings the roll and pitch correction from one side to
+  /// the other at offset_rate_max: in a steady 10 m/s wind on the drag model, 88 of 200 flights strayed
+  /// more than 1 m from their plan with the linear law, none with 30 (docs/robustness.md). Smaller: a
+  /// softer correction of large errors (10 let three flights of the 5 m/s unknown-wind case diverge).
+  double plan_jerk_max = 30.0;
   int qp_max_iterations = 0;       ///< 0: solver default
   bool warm_start = true;          ///< warm-start the QP from the last active set
   RecoverySettings recovery{.enabled = true};  ///< on in the default preset, off in the seed preset
