@@ -535,6 +535,7 @@ TEST(ControllerYaml, KeysOverrideThePresetBadValuesNameTheirLineAndPrintedFilesR
   d.offset_rate_hover_max = 6.5;
   d.hover_tilt_limit = 0.7;
   d.hover_jerk_max = 25.0;
+  d.plan_jerk_max = 15.0;
   d.recovery.level_time = 0.75;
   d.recovery.hold_tilt_limit = 0.85;
   const ControllerSettings d_back = parse_controller(controller_to_yaml(d), "printed", seed_preset());
@@ -543,24 +544,31 @@ TEST(ControllerYaml, KeysOverrideThePresetBadValuesNameTheirLineAndPrintedFilesR
   EXPECT_EQ(d_back.offset_rate_hover_max, 6.5);
   EXPECT_EQ(d_back.hover_tilt_limit, 0.7);
   EXPECT_EQ(d_back.hover_jerk_max, 25.0);
+  EXPECT_EQ(d_back.plan_jerk_max, 15.0);
   EXPECT_EQ(d_back.recovery.level_time, 0.75);
   EXPECT_EQ(d_back.recovery.hold_tilt_limit, 0.85);
 }
 
 // hover_jerk_max is 0 (linear) or at least 10 m/s^3: the square-root law's demand falls with the square
 // root of the bound, and in the 5 m/s unknown-wind case 1 m/s^3 left 111 of 200 flights never completed.
-TEST(ControllerYaml, TheHoverJerkBoundIsZeroOrWhereTheHoverHolds) {
+// plan_jerk_max, the same law while the plan is flown, takes the same range.
+TEST(ControllerYaml, TheHoverAndPlanJerkBoundsAreZeroOrWhereTheFlightHolds) {
   EXPECT_EQ(parse_controller("hover_jerk_max: 0\n", "c.yaml", default_preset()).hover_jerk_max, 0.0);
   EXPECT_EQ(parse_controller("hover_jerk_max: 10\n", "c.yaml", default_preset()).hover_jerk_max, 10.0);
-  for (const char* bad : {"hover_jerk_max: 0.01\n", "hover_jerk_max: 9.9\n", "hover_jerk_max: -1\n", "hover_jerk_max: 10001\n"}) {
-    try {
-      parse_controller(bad, "c.yaml", default_preset());
-      ADD_FAILURE() << bad << " was accepted";
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("c.yaml:1: hover_jerk_max: value"), std::string::npos) << e.what();
-      EXPECT_NE(std::string(e.what()).find("must be 0 (linear) or in [10, 10000]"), std::string::npos) << e.what();
+  EXPECT_EQ(parse_controller("plan_jerk_max: 0\n", "c.yaml", default_preset()).plan_jerk_max, 0.0);
+  EXPECT_EQ(default_preset().plan_jerk_max, 30.0);
+  EXPECT_EQ(seed_preset().plan_jerk_max, 0.0);
+  for (const char* key : {"hover_jerk_max", "plan_jerk_max"})
+    for (const char* bad : {"0.01", "9.9", "-1", "10001"}) {
+      const std::string yaml = std::string(key) + ": " + bad + "\n";
+      try {
+        parse_controller(yaml, "c.yaml", default_preset());
+        ADD_FAILURE() << yaml << " was accepted";
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("c.yaml:1: " + std::string(key) + ": value"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("must be 0 (linear) or in [10, 10000]"), std::string::npos) << e.what();
+      }
     }
-  }
 }
 
 // Ctrl-C (SIGINT) or SIGTERM stops a long flight at its next control step: exit 130 or 143, nothing
